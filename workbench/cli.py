@@ -1,0 +1,138 @@
+"""Command line: ``workbench SUBCOMMAND ...`` (also ``python -m workbench``).
+
+Exit codes: 0 success, 1 a verification tolerance failed, 2 invalid input (one line per problem
+on stderr, no traceback), 3 cancelled or interrupted.
+
+Subcommands live in the modules named in :data:`COMMANDS`; each provides
+``add_arguments(parser)`` and ``run(args) -> int`` and is imported only when used, so that the
+CLI never loads Qt unless ``gui`` is asked for.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import sys
+
+from workbench.errors import InputError, InputErrors, WorkbenchError
+
+#: subcommand -> (module, one-line help)
+COMMANDS = {
+    "ik": ("workbench.cli", "inverse kinematics of one pose: q, J_h, J_h^-1, condition number"),
+    "fk": ("workbench.cli", "forward kinematics of one actuator position"),
+    "run": ("workbench.studies.commands", "run a study file headless and write its results and report"),
+    "validate": ("workbench.studies.commands", "check study files and report every problem"),
+    "new-study": ("workbench.studies.commands", "write a commented study template"),
+    "report": ("workbench.reporting.commands", "re-render the report of saved results"),
+    "export-urdf": ("workbench.verify.commands", "write a robot's URDF and its loop-closure side file"),
+    "gui": ("workbench.gui.commands", "open the desktop workbench"),
+}
+
+
+def _finite(s: str) -> float:
+    try:
+        v = float(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number in SI units, got {s!r}") from None
+    if v != v or v in (float("inf"), float("-inf")):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {s!r}")
+    return v
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+# --- ik / fk -------------------------------------------------------------------------------
+def add_arguments(parser: argparse.ArgumentParser, name: str) -> None:
+    parser.add_argument("robot", help="robot file path or bundled name (orthoglide, 1prrr-2prpar)")
+    if name == "ik":
+        for c in "XYZ":
+            parser.add_argument(c.lower(), metavar=c, type=_finite, help=f"platform {c}, m")
+    else:
+        for c in ("Q1", "Q2", "Q3"):
+            parser.add_argument(c.lower(), metavar=c, type=_finite, help=f"actuator {c}, m")
+
+
+def run(args) -> int:
+    import numpy as np
+
+    from workbench.robots import load_robot
+
+    robot = load_robot(args.robot)
+    if args.command == "ik":
+        P = np.array([[args.x, args.y, args.z]])
+        q = robot.inverse_kinematics(P)
+        if np.ma.is_masked(q):
+            lim = robot.within_limits(P)
+            why = ("the inverse geometric model has no real solution" if not lim["igm"][0] else
+                   "an actuator would leave its stroke" if not lim["stroke"][0] else
+                   "a passive joint would leave its limits")
+            raise InputError(f"pose ({args.x}, {args.y}, {args.z}) m is unreachable: {why}",
+                             source=robot.description.source)
+        Jinv = robot.inverse_jacobian(P)[0].data
+        J = robot.jacobian(P)
+        if np.ma.is_masked(J):
+            raise InputError(f"pose ({args.x}, {args.y}, {args.z}) m is singular (det J_h^-1 = 0)",
+                             source=robot.description.source)
+        out = {"q": q[0].data.tolist(), "jacobian": J[0].data.tolist(),
+               "inverse_jacobian": Jinv.tolist(),
+               "condition_number": float(robot.condition_number(P)[0])}
+    else:
+        Q = np.array([[args.q1, args.q2, args.q3]])
+        P = robot.forward_kinematics(Q)
+        if np.ma.is_masked(P):
+            raise InputError(f"actuator position ({args.q1}, {args.q2}, {args.q3}) m has no "
+                             "assembly in the reference working mode", source=robot.description.source)
+        out = {"position": P[0].data.tolist()}
+    print(json.dumps(out))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from workbench import __version__
+
+    parser = _Parser(prog="workbench", description="Parallel robot design workbench.")
+    parser.add_argument("--version", action="version", version=f"workbench {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+    for name, (module, help_) in COMMANDS.items():
+        p = sub.add_parser(name, help=help_, description=help_)
+        p.set_defaults(_module=module)
+        try:
+            mod = importlib.import_module(module)
+        except ModuleNotFoundError as exc:
+            if not exc.name or not exc.name.startswith("workbench"):
+                raise
+            p.set_defaults(_missing=str(exc))
+            continue
+        mod.add_arguments(p, name)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if getattr(args, "_missing", None):
+        print(f"workbench {args.command}: not available in this installation ({args._missing})",
+              file=sys.stderr)
+        return 2
+    mod = importlib.import_module(args._module)
+    try:
+        return int(mod.run(args) or 0)
+    except InputErrors as exc:
+        for e in exc.errors:
+            print(e.one_line(), file=sys.stderr)
+        return 2
+    except (InputError, WorkbenchError) as exc:
+        print(str(exc), file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("workbench: interrupted", file=sys.stderr)
+        return 3
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,359 @@
+"""Robot description files (TOML): reading, validation, parameter overrides.
+
+A robot file is data: it is parsed with :mod:`tomllib`, checked key by key against what the
+architecture named by ``kind`` expects, and never evaluated. Every problem is reported as
+``file: key.path: what was expected, got what`` and all problems are reported at once.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from workbench.errors import InputError, InputErrors
+
+#: The newest robot file schema this version reads.
+ROBOT_SCHEMA_VERSION = 1
+
+#: Folder of the bundled robot files.
+BUNDLED_DIR = Path(__file__).resolve().parents[2] / "robots"
+
+
+@dataclass(frozen=True)
+class BodyInertia:
+    """Inertial data of one rigid body, in the body's own frame.
+
+    Attributes
+    ----------
+    mass : float
+        kg, >= 0 (a massless body is valid).
+    com : ndarray, shape (3,)
+        Centre of mass in the body frame, m.
+    inertia : ndarray, shape (3, 3)
+        Inertia tensor about the centre of mass, in body-frame axes, kg m^2.
+    """
+
+    mass: float
+    com: np.ndarray
+    inertia: np.ndarray
+
+    def to_dict(self) -> dict:
+        I = self.inertia
+        return {
+            "mass": float(self.mass),
+            "com": [float(c) for c in self.com],
+            "inertia": [float(I[0, 0]), float(I[1, 1]), float(I[2, 2]),
+                        float(I[0, 1]), float(I[0, 2]), float(I[1, 2])],
+        }
+
+
+@dataclass
+class RobotDescription:
+    """A validated robot file.
+
+    Attributes
+    ----------
+    kind : str
+        Stable architecture identifier, e.g. ``"orthoglide-3prpar"``.
+    name : str
+        Display name (a user string: escape it in any HTML).
+    geometry : dict of str to float
+        Parameters named as in the paper (l4a, l7b, ...), metres; ``elbow`` is +1 or -1.
+    strokes : dict of str to (float, float)
+        Actuator strokes ``q1, q2, q3`` as (min, max), m.
+    joint_limits : dict of str to (float, float)
+        Passive joint limits, radians (degrees in the file).
+    bodies : dict of str to BodyInertia
+        Every moving body.
+    source : str
+        Where the description came from (a path or ``<bundled name>``).
+    raw : dict
+        The parsed TOML table, for saving and provenance.
+    """
+
+    kind: str
+    name: str
+    geometry: dict[str, float]
+    strokes: dict[str, tuple[float, float]]
+    joint_limits: dict[str, tuple[float, float]]
+    bodies: dict[str, BodyInertia]
+    source: str = "<memory>"
+    raw: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def total_moving_mass(self) -> float:
+        """Sum of the masses of every moving body, kg."""
+        return float(sum(b.mass for b in self.bodies.values()))
+
+    def to_dict(self) -> dict:
+        """Every field, defaults included, in the file's layout (degrees for joint limits)."""
+        return {
+            "schema_version": ROBOT_SCHEMA_VERSION,
+            "kind": self.kind,
+            "name": self.name,
+            "geometry": {k: float(v) for k, v in self.geometry.items()},
+            "actuators": {k: [float(a), float(b)] for k, (a, b) in self.strokes.items()},
+            "joint_limits": {k: [math.degrees(a), math.degrees(b)]
+                             for k, (a, b) in self.joint_limits.items()},
+            "bodies": {k: b.to_dict() for k, b in self.bodies.items()},
+        }
+
+
+def bundled_names() -> list[str]:
+    """Names of the robot files shipped in ``robots/``."""
+    return sorted(p.stem for p in BUNDLED_DIR.glob("*.toml"))
+
+
+def resolve_robot_path(path_or_name: str | Path, base_dir: Path | None = None) -> Path:
+    """Find a robot file: an existing path (relative to ``base_dir`` if given) or a bundled name."""
+    s = str(path_or_name)
+    candidates = []
+    p = Path(s)
+    if base_dir is not None and not p.is_absolute():
+        candidates.append(Path(base_dir) / p)
+    candidates.append(p)
+    for c in candidates:
+        if c.is_file():
+            return c
+    bundled = BUNDLED_DIR / f"{s}.toml"
+    if "/" not in s and bundled.is_file():
+        return bundled
+    raise InputError(
+        f"no robot file or bundled robot named {s!r} (bundled: {', '.join(bundled_names())})",
+        source="robot")
+
+
+def read_toml(path: Path) -> dict:
+    """Parse a TOML file; syntax errors become one-line :class:`InputError`."""
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"invalid TOML: {exc}", source=str(path)) from None
+    except OSError as exc:
+        raise InputError(f"cannot read file: {exc.strerror}", source=str(path)) from None
+
+
+def deep_merge(base: dict, overrides: Mapping) -> dict:
+    """Return ``base`` with ``overrides`` merged in, table by table (neither is modified)."""
+    out = copy.deepcopy(base)
+    for k, v in overrides.items():
+        if isinstance(v, Mapping) and isinstance(out.get(k), dict):
+            out[k] = deep_merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+class _Checker:
+    """Collects every problem of one file."""
+
+    def __init__(self, source: str):
+        self.source = source
+        self.errors: list[InputError] = []
+
+    def err(self, key: str, msg: str) -> None:
+        self.errors.append(InputError(msg, self.source, key))
+
+    def number(self, table: Mapping, key: str, path: str, *, positive=False, nonneg=False,
+               unit="m") -> float | None:
+        if key not in table:
+            self.err(f"{path}.{key}" if path else key, f"missing (expected a number in {unit})")
+            return None
+        v = table[key]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            self.err(f"{path}.{key}" if path else key,
+                     f"expected a finite number in {unit}, got {v!r}")
+            return None
+        if positive and v <= 0:
+            self.err(f"{path}.{key}", f"expected a positive length in {unit}, got {v!r}")
+            return None
+        if nonneg and v < 0:
+            self.err(f"{path}.{key}", f"expected a non-negative number in {unit}, got {v!r}")
+            return None
+        return float(v)
+
+    def vector(self, table: Mapping, key: str, path: str, n: int, unit: str) -> np.ndarray | None:
+        v = table.get(key)
+        full = f"{path}.{key}"
+        if v is None:
+            self.err(full, f"missing (expected a list of {n} numbers in {unit})")
+            return None
+        if (not isinstance(v, list) or len(v) != n
+                or any(isinstance(x, bool) or not isinstance(x, (int, float))
+                       or not math.isfinite(x) for x in v)):
+            self.err(full, f"expected a list of {n} finite numbers in {unit}, got {v!r}")
+            return None
+        return np.array(v, dtype=float)
+
+    def interval(self, table: Mapping, key: str, path: str, unit: str) -> tuple[float, float] | None:
+        v = self.vector(table, key, path, 2, unit)
+        if v is None:
+            return None
+        if not v[0] < v[1]:
+            self.err(f"{path}.{key}", f"expected [min, max] with min < max in {unit}, got {list(v)}")
+            return None
+        return float(v[0]), float(v[1])
+
+    def unknown(self, table: Mapping, allowed, path: str) -> None:
+        for k in table:
+            if k not in allowed:
+                where = f"{path}.{k}" if path else k
+                self.err(where, f"unknown key (expected one of: {', '.join(sorted(allowed))})")
+
+
+def parse_robot(data: Mapping[str, Any], source: str = "<memory>") -> RobotDescription:
+    """Validate a parsed robot table and build a :class:`RobotDescription`.
+
+    Raises
+    ------
+    InputErrors
+        With one :class:`InputError` per problem found.
+    """
+    from workbench.robots.registry import architecture_for
+
+    ck = _Checker(source)
+    sv = data.get("schema_version")
+    if sv is None:
+        ck.err("schema_version", f"missing (expected an integer, at most {ROBOT_SCHEMA_VERSION})")
+    elif isinstance(sv, bool) or not isinstance(sv, int):
+        ck.err("schema_version", f"expected an integer, got {sv!r}")
+    elif sv > ROBOT_SCHEMA_VERSION:
+        ck.err("schema_version", f"version {sv} is newer than this workbench reads "
+                                 f"({ROBOT_SCHEMA_VERSION}); upgrade the workbench")
+    elif sv < 1:
+        ck.err("schema_version", f"expected an integer >= 1, got {sv}")
+    kind = data.get("kind")
+    arch = None
+    if not isinstance(kind, str):
+        ck.err("kind", f"expected an architecture name string, got {kind!r}")
+    else:
+        try:
+            arch = architecture_for(kind)
+        except KeyError as exc:
+            ck.err("kind", str(exc.args[0]))
+    name = data.get("name", kind if isinstance(kind, str) else "robot")
+    if not isinstance(name, str):
+        ck.err("name", f"expected a string, got {name!r}")
+        name = str(name)
+    ck.unknown(data, {"schema_version", "kind", "name", "description", "geometry", "actuators",
+                      "joint_limits", "bodies"}, "")
+    if "description" in data and not isinstance(data["description"], str):
+        ck.err("description", "expected a string")
+    if arch is None:
+        raise InputErrors(ck.errors)
+
+    geometry: dict[str, float] = {}
+    g = data.get("geometry")
+    if not isinstance(g, Mapping):
+        ck.err("geometry", "missing table (expected [geometry] with lengths in metres)")
+        g = {}
+    for key, spec in arch.GEOMETRY.items():
+        kindspec = spec.get("kind", "length")
+        if kindspec == "sign":
+            v = g.get(key, spec.get("default"))
+            if v not in (1, -1) or isinstance(v, bool):
+                ck.err(f"geometry.{key}", f"expected +1 or -1, got {v!r}")
+            else:
+                geometry[key] = float(v)
+            continue
+        if key not in g and "default" in spec:
+            geometry[key] = float(spec["default"])
+            continue
+        v = ck.number(g, key, "geometry", positive=(kindspec == "length"),
+                      nonneg=(kindspec == "nonneg"))
+        if v is not None:
+            geometry[key] = v
+    ck.unknown(g, set(arch.GEOMETRY), "geometry")
+
+    strokes: dict[str, tuple[float, float]] = {}
+    a = data.get("actuators")
+    if not isinstance(a, Mapping):
+        ck.err("actuators", "missing table (expected [actuators] with q1, q2, q3 = [min, max] in m)")
+        a = {}
+    for key in ("q1", "q2", "q3"):
+        iv = ck.interval(a, key, "actuators", "m")
+        if iv is not None:
+            strokes[key] = iv
+    ck.unknown(a, {"q1", "q2", "q3"}, "actuators")
+
+    limits: dict[str, tuple[float, float]] = {}
+    jl = data.get("joint_limits", {})
+    if not isinstance(jl, Mapping):
+        ck.err("joint_limits", "expected a table of [min, max] in degrees")
+        jl = {}
+    for key in arch.PASSIVE_JOINTS:
+        if key in jl:
+            iv = ck.interval(jl, key, "joint_limits", "degrees")
+            if iv is not None:
+                limits[key] = (math.radians(iv[0]), math.radians(iv[1]))
+        else:
+            limits[key] = (-math.pi, math.pi)
+    ck.unknown(jl, set(arch.PASSIVE_JOINTS), "joint_limits")
+
+    bodies: dict[str, BodyInertia] = {}
+    b = data.get("bodies")
+    if not isinstance(b, Mapping):
+        ck.err("bodies", f"missing table (expected [bodies.NAME] for {', '.join(arch.BODIES)})")
+        b = {}
+    for key in arch.BODIES:
+        t = b.get(key)
+        path = f"bodies.{key}"
+        if not isinstance(t, Mapping):
+            ck.err(path, "missing table (expected mass, com, inertia)")
+            continue
+        ck.unknown(t, {"mass", "com", "inertia", "note"}, path)
+        m = ck.number(t, "mass", path, nonneg=True, unit="kg")
+        com = ck.vector(t, "com", path, 3, "m") if "com" in t else np.zeros(3)
+        if "inertia" in t:
+            I6 = ck.vector(t, "inertia", path, 6, "kg m^2 [Ixx, Iyy, Izz, Ixy, Ixz, Iyz]")
+        else:
+            I6 = np.zeros(6)
+        if m is None or com is None or I6 is None:
+            continue
+        I = np.array([[I6[0], I6[3], I6[4]], [I6[3], I6[1], I6[5]], [I6[4], I6[5], I6[2]]])
+        ev = np.linalg.eigvalsh(I)
+        tol = 1e-12 * max(1.0, float(np.abs(ev).max()))
+        if ev.min() < -tol or (ev[0] + ev[1] < ev[2] - tol):
+            ck.err(f"{path}.inertia", "expected a physical inertia tensor (positive semi-definite, "
+                                      f"triangle inequality on principal moments), got {list(I6)}")
+            continue
+        bodies[key] = BodyInertia(m, com, I)
+    ck.unknown(b, set(arch.BODIES), "bodies")
+
+    if not ck.errors:
+        ck.errors.extend(InputError(msg, source, key) for key, msg in arch.check_geometry(geometry))
+    if ck.errors:
+        raise InputErrors(ck.errors)
+    return RobotDescription(kind=kind, name=name, geometry=geometry, strokes=strokes,
+                            joint_limits=limits, bodies=bodies, source=source, raw=dict(data))
+
+
+def load_description(path_or_name: str | Path, overrides: Mapping | None = None,
+                     base_dir: Path | None = None) -> RobotDescription:
+    """Read and validate a robot file (path or bundled name), with optional overrides.
+
+    Parameters
+    ----------
+    path_or_name : str or Path
+        A path to a ``.toml`` robot file or a bundled name (``orthoglide``, ``1prrr-2prpar``).
+    overrides : mapping, optional
+        Tables merged into the file before validation, e.g. ``{"geometry": {"l4a": 0.35}}``.
+    base_dir : Path, optional
+        Folder that relative paths are resolved against (a study file's folder).
+    """
+    path = resolve_robot_path(path_or_name, base_dir)
+    data = read_toml(path)
+    if overrides:
+        data = deep_merge(data, overrides)
+    try:
+        src = str(path.relative_to(Path.cwd()))
+    except ValueError:
+        src = str(path)
+    return parse_robot(data, source=src)

@@ -1,0 +1,337 @@
+"""Leg types, vectorised over N poses: closed-form inverse geometry, leg Jacobians, body frames.
+
+Conventions (SI units, radians)
+-------------------------------
+Each leg ``i`` has an actuator axis ``e`` and a right-handed leg frame ``E = [e, f, g]`` (columns,
+world coordinates). The platform keeps its orientation; ``P`` is the platform reference point
+(tool centre point). Leg ``i`` is attached to the platform at ``C = P + r e`` (``r`` =
+``platform_radius``) and its slider joint centre is at ``B = s e + o`` where ``o`` is the axis
+offset (zero for parallelogram legs) and ``s = q - l7 + r`` so that the paper's inverse geometric
+model holds exactly: ``q = P.e + sqrt(l4^2 - (P.f)^2 - (P.g)^2) + l7`` (eq. 2, 3).
+
+Leg coordinates ``theta = (q, phi2, phi3)``.
+
+PRPaR (prismatic, revolute, parallelogram, revolute): the first revolute joint turns about ``f``
+by ``phi2``; the parallelogram turns its two bars about ``R_f(phi2) g`` by ``phi3``; the bar
+direction from platform to slider is
+``u = cos(phi3) cos(phi2) e + sin(phi3) f - cos(phi3) sin(phi2) g`` and ``B - C = l4 u``.
+The two bars are offset by ``+-w/2`` along ``f`` (``w`` = ``parallelogram_width``).
+
+PRRR: three revolute joints with axes along ``e``; link l3 turns by ``phi2`` about ``e`` from
+``f``, link l4 by ``phi2 + phi3``: ``C - B = l3 (cos phi2 f + sin phi2 g) +
+l4 (cos(phi2+phi3) f + sin(phi2+phi3) g)``; ``B = s e + y0 f + z0 g``.
+
+Body frames (origin, rotation from body to world), used for drawing, dynamics, Pinocchio, PyBullet:
+
+========== =================================== =========================================
+body        origin                              rotation
+========== =================================== =========================================
+slider      B                                   E
+proximal    B                                   E R_y(phi2)        (PRPaR)
+bar1/bar2   C +- (w/2) f                         E R_y(phi2) R_z(phi3); local x = u (PRPaR)
+distal      C                                   E R_y(phi2)        (PRPaR)
+link3       B                                   E R_x(phi2); local y along the link (PRRR)
+link4       B + l3 (c2 f + s2 g)                E R_x(phi2+phi3); local y along the link
+========== =================================== =========================================
+
+Angles in ``R_x, R_y, R_z`` are about the leg-frame axes (e, f, g).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def rot_x(t):
+    """Rotation matrices about x, shape (N, 3, 3) for ``t`` of shape (N,)."""
+    c, s = np.cos(t), np.sin(t)
+    o, z = np.ones_like(t), np.zeros_like(t)
+    return np.stack([np.stack([o, z, z], -1), np.stack([z, c, -s], -1),
+                     np.stack([z, s, c], -1)], -2)
+
+
+def rot_y(t):
+    """Rotation matrices about y, shape (N, 3, 3)."""
+    c, s = np.cos(t), np.sin(t)
+    o, z = np.ones_like(t), np.zeros_like(t)
+    return np.stack([np.stack([c, z, s], -1), np.stack([z, o, z], -1),
+                     np.stack([-s, z, c], -1)], -2)
+
+
+def rot_z(t):
+    """Rotation matrices about z, shape (N, 3, 3)."""
+    c, s = np.cos(t), np.sin(t)
+    o, z = np.ones_like(t), np.zeros_like(t)
+    return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1),
+                     np.stack([z, z, o], -1)], -2)
+
+
+class Leg:
+    """Common interface of a leg. Subclasses implement the closed forms.
+
+    Parameters
+    ----------
+    label : str
+        ``"a"``, ``"b"`` or ``"c"``.
+    frame : array-like, shape (3, 3)
+        Columns e, f, g of the leg frame in world coordinates.
+    geometry : dict
+        The robot's geometry table.
+    """
+
+    type_name = "leg"
+    body_names: tuple[str, ...] = ()
+
+    def __init__(self, label: str, frame, geometry: dict):
+        self.label = label
+        self.E = np.asarray(frame, dtype=float)
+        self.e, self.f, self.g = self.E[:, 0], self.E[:, 1], self.E[:, 2]
+        self.l4 = float(geometry[f"l4{label}"])
+        self.l7 = float(geometry[f"l7{label}"])
+        self.r = float(geometry["platform_radius"])
+
+    # --- helpers -------------------------------------------------------------------------
+    def local(self, P):
+        """World vectors (N, 3) -> leg-frame components (N, 3) = (along e, f, g)."""
+        return P @ self.E
+
+    def world(self, p_local):
+        """Leg-frame components (..., 3) -> world vectors."""
+        return p_local @ self.E.T
+
+    def slider_position(self, q):
+        """Slider joint centre B, shape (N, 3), for actuator coordinates q, shape (N,)."""
+        return (q - self.l7 + self.r)[:, None] * self.e + self.axis_offset
+
+    axis_offset = np.zeros(3)
+
+
+class PRPaRLeg(Leg):
+    """Prismatic - revolute - parallelogram - revolute leg (Orthoglide leg, eq. 3 rows)."""
+
+    type_name = "PRPaR"
+
+    def __init__(self, label, frame, geometry):
+        super().__init__(label, frame, geometry)
+        self.w = float(geometry["parallelogram_width"])
+        L = label
+        self.body_names = (f"slider_{L}", f"proximal_{L}", f"bar1_{L}", f"bar2_{L}", f"distal_{L}")
+        self.joint_names = (f"q_{L}", f"phi2{L}", f"phi3{L}")
+
+    def inverse(self, P):
+        """Leg coordinates from platform positions.
+
+        Parameters
+        ----------
+        P : ndarray, shape (N, 3)
+
+        Returns
+        -------
+        theta : ndarray, shape (N, 3)
+            (q, phi2, phi3); NaN where unreachable.
+        S : ndarray, shape (N,)
+            ``sqrt(l4^2 - Pf^2 - Pg^2)``, the bar length projected on the actuator axis.
+        ok : ndarray of bool, shape (N,)
+        """
+        pl = self.local(P)
+        pe, pf, pg = pl[:, 0], pl[:, 1], pl[:, 2]
+        rad = self.l4 ** 2 - pf ** 2 - pg ** 2
+        ok = rad > 0.0
+        with np.errstate(invalid="ignore"):
+            S = np.sqrt(np.where(ok, rad, np.nan))
+        q = pe + S + self.l7
+        phi3 = np.arcsin(np.clip(-pf / self.l4, -1.0, 1.0))
+        phi2 = np.arctan2(pg, S)
+        return np.stack([q, phi2, phi3], -1), S, ok
+
+    def ik_row(self, P):
+        """Actuator coordinate and row of J_h^-1 (eq. 6): dq/dP = e - (Pf f + Pg g)/S.
+
+        Returns
+        -------
+        q : ndarray, shape (N,)
+        row : ndarray, shape (N, 3)
+        S : ndarray, shape (N,)
+        ok : ndarray of bool, shape (N,)
+        """
+        pl = P @ self.E
+        pf, pg = pl[:, 1], pl[:, 2]
+        rad = self.l4 * self.l4 - pf * pf - pg * pg
+        ok = rad > 0.0
+        S = np.sqrt(np.abs(rad))
+        q = pl[:, 0] + S + self.l7
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / S
+        row = self.e - (pf * inv)[:, None] * self.f - (pg * inv)[:, None] * self.g
+        return q, row, S, ok
+
+    def ik_row_dot(self, P, v):
+        """``d/dt(dq/dP) . v`` (the J_h^-1-dot v term of the acceleration map), shape (N,)."""
+        pl, vl = P @ self.E, v @ self.E
+        pf, pg, vf, vg = pl[:, 1], pl[:, 2], vl[:, 1], vl[:, 2]
+        S = np.sqrt(self.l4 ** 2 - pf ** 2 - pg ** 2)
+        pv = pf * vf + pg * vg
+        return -(vf * vf + vg * vg) / S - pv * pv / S ** 3
+
+    def bar_direction(self, phi2, phi3):
+        """Unit vector u from platform to slider along the bars, shape (N, 3)."""
+        c2, s2, c3, s3 = np.cos(phi2), np.sin(phi2), np.cos(phi3), np.sin(phi3)
+        return self.world(np.stack([c3 * c2, s3, -c3 * s2], -1))
+
+    def point(self, theta):
+        """Platform point P from leg coordinates, shape (N, 3)."""
+        q, phi2, phi3 = theta[:, 0], theta[:, 1], theta[:, 2]
+        return (q - self.l7)[:, None] * self.e - self.l4 * self.bar_direction(phi2, phi3)
+
+    def jacobian(self, theta):
+        """Leg Jacobian dP/dtheta, shape (N, 3, 3) (columns: q, phi2, phi3)."""
+        phi2, phi3 = theta[:, 1], theta[:, 2]
+        c2, s2, c3, s3 = np.cos(phi2), np.sin(phi2), np.cos(phi3), np.sin(phi3)
+        n = len(theta)
+        du2 = self.world(np.stack([-c3 * s2, np.zeros(n), -c3 * c2], -1))
+        du3 = self.world(np.stack([-s3 * c2, c3, s3 * s2], -1))
+        return np.stack([np.broadcast_to(self.e, (n, 3)), -self.l4 * du2, -self.l4 * du3], -1)
+
+    def jacobian_dot_rate(self, theta, dtheta):
+        """``Jdot(theta, dtheta) @ dtheta``, shape (N, 3)."""
+        phi2, phi3 = theta[:, 1], theta[:, 2]
+        d2, d3 = dtheta[:, 1], dtheta[:, 2]
+        c2, s2, c3, s3 = np.cos(phi2), np.sin(phi2), np.cos(phi3), np.sin(phi3)
+        u22 = np.stack([-c3 * c2, np.zeros_like(c2), c3 * s2], -1)
+        u23 = np.stack([s3 * s2, np.zeros_like(c2), s3 * c2], -1)
+        u33 = np.stack([-c3 * c2, -s3, c3 * s2], -1)
+        acc = u22 * (d2 * d2)[:, None] + 2 * u23 * (d2 * d3)[:, None] + u33 * (d3 * d3)[:, None]
+        return -self.l4 * self.world(acc)
+
+    def body_frames(self, theta):
+        """Body frames of this leg.
+
+        Returns
+        -------
+        dict of str to (R, origin)
+            ``R`` shape (N, 3, 3) body-to-world rotation, ``origin`` shape (N, 3).
+        """
+        q, phi2, phi3 = theta[:, 0], theta[:, 1], theta[:, 2]
+        B = self.slider_position(q)
+        C = self.point(theta) + self.r * self.e
+        Ry = self.E @ rot_y(phi2)
+        Rbar = Ry @ rot_z(phi3)
+        n = len(theta)
+        E = np.broadcast_to(self.E, (n, 3, 3))
+        half = 0.5 * self.w * self.f
+        L = self.label
+        return {
+            f"slider_{L}": (E, B),
+            f"proximal_{L}": (Ry, B),
+            f"bar1_{L}": (Rbar, C + half),
+            f"bar2_{L}": (Rbar, C - half),
+            f"distal_{L}": (Ry, C),
+        }
+
+    def passive_in_limits(self, theta, limits):
+        L = self.label
+        ok = np.ones(len(theta), bool)
+        for j, key in ((1, f"phi2{L}"), (2, f"phi3{L}")):
+            lo, hi = limits.get(key, (-np.pi, np.pi))
+            ok &= (theta[:, j] >= lo) & (theta[:, j] <= hi)
+        return ok
+
+
+class PRRRLeg(Leg):
+    """Prismatic - revolute - revolute - revolute leg with revolute axes along the actuator.
+
+    The decoupled leg of the 1PRRR+2PRPaR robot: ``q1 = x + l7a`` (eq. 2).
+    """
+
+    type_name = "PRRR"
+
+    def __init__(self, label, frame, geometry):
+        super().__init__(label, frame, geometry)
+        self.l3 = float(geometry[f"l3{label}"])
+        self.y0 = float(geometry[f"y0{label}"])
+        self.z0 = float(geometry[f"z0{label}"])
+        self.elbow = float(geometry.get("elbow", 1.0))
+        self.axis_offset = self.y0 * self.f + self.z0 * self.g
+        L = label
+        self.body_names = (f"slider_{L}", f"link3_{L}", f"link4_{L}")
+        self.joint_names = (f"q_{L}", f"phi2{L}", f"phi3{L}")
+
+    def inverse(self, P):
+        """Leg coordinates (q, phi2, phi3) with the elbow branch of the description.
+
+        Returns
+        -------
+        theta : ndarray, shape (N, 3)
+        S : ndarray, shape (N,)
+            ``l3 l4 sin(phi3)`` (determinant of the planar 2R Jacobian).
+        ok : ndarray of bool, shape (N,)
+        """
+        pl = self.local(P)
+        dy, dz = pl[:, 1] - self.y0, pl[:, 2] - self.z0
+        d2 = dy * dy + dz * dz
+        c3 = (d2 - self.l3 ** 2 - self.l4 ** 2) / (2 * self.l3 * self.l4)
+        ok = np.abs(c3) < 1.0
+        phi3 = self.elbow * np.arccos(np.where(ok, c3, np.nan))
+        phi2 = np.arctan2(dz, dy) - np.arctan2(self.l4 * np.sin(phi3),
+                                               self.l3 + self.l4 * np.cos(phi3))
+        phi2 = (phi2 + np.pi) % (2 * np.pi) - np.pi
+        q = pl[:, 0] + self.l7
+        return np.stack([q, phi2, phi3], -1), self.l3 * self.l4 * np.sin(phi3), ok
+
+    def ik_row(self, P):
+        """q = P.e + l7 and the constant row e of J_h^-1 (eq. 5). ``ok`` also checks the reach."""
+        pl = P @ self.E
+        dy, dz = pl[:, 1] - self.y0, pl[:, 2] - self.z0
+        d2 = dy * dy + dz * dz
+        ok = (d2 < (self.l3 + self.l4) ** 2) & (d2 > (self.l3 - self.l4) ** 2)
+        q = pl[:, 0] + self.l7
+        row = np.broadcast_to(self.e, P.shape)
+        return q, row, np.ones(len(P)), ok
+
+    def ik_row_dot(self, P, v):
+        return np.zeros(len(P))
+
+    def point(self, theta):
+        q, phi2, phi3 = theta[:, 0], theta[:, 1], theta[:, 2]
+        p12 = phi2 + phi3
+        fy = self.y0 + self.l3 * np.cos(phi2) + self.l4 * np.cos(p12)
+        fz = self.z0 + self.l3 * np.sin(phi2) + self.l4 * np.sin(p12)
+        return self.world(np.stack([q - self.l7, fy, fz], -1))
+
+    def jacobian(self, theta):
+        phi2, phi3 = theta[:, 1], theta[:, 2]
+        p12 = phi2 + phi3
+        s2, c2, s23, c23 = np.sin(phi2), np.cos(phi2), np.sin(p12), np.cos(p12)
+        z = np.zeros_like(phi2)
+        o = np.ones_like(phi2)
+        Jl = np.stack([np.stack([o, z, z], -1),
+                       np.stack([z, -self.l3 * s2 - self.l4 * s23, -self.l4 * s23], -1),
+                       np.stack([z, self.l3 * c2 + self.l4 * c23, self.l4 * c23], -1)], -2)
+        return self.E @ Jl
+
+    def jacobian_dot_rate(self, theta, dtheta):
+        phi2, phi3 = theta[:, 1], theta[:, 2]
+        d2, d23 = dtheta[:, 1], dtheta[:, 1] + dtheta[:, 2]
+        p12 = phi2 + phi3
+        ay = -self.l3 * np.cos(phi2) * d2 ** 2 - self.l4 * np.cos(p12) * d23 ** 2
+        az = -self.l3 * np.sin(phi2) * d2 ** 2 - self.l4 * np.sin(p12) * d23 ** 2
+        return self.world(np.stack([np.zeros_like(ay), ay, az], -1))
+
+    def body_frames(self, theta):
+        q, phi2, phi3 = theta[:, 0], theta[:, 1], theta[:, 2]
+        B = self.slider_position(q)
+        n = len(theta)
+        E = np.broadcast_to(self.E, (n, 3, 3))
+        R3 = self.E @ rot_x(phi2)
+        R4 = self.E @ rot_x(phi2 + phi3)
+        K = B + self.l3 * (np.cos(phi2)[:, None] * self.f + np.sin(phi2)[:, None] * self.g)
+        L = self.label
+        return {f"slider_{L}": (E, B), f"link3_{L}": (R3, B), f"link4_{L}": (R4, K)}
+
+    def passive_in_limits(self, theta, limits):
+        L = self.label
+        ok = np.ones(len(theta), bool)
+        for j, key in ((1, f"phi2{L}"), (2, f"phi3{L}")):
+            lo, hi = limits.get(key, (-np.pi, np.pi))
+            ok &= (theta[:, j] >= lo) & (theta[:, j] <= hi)
+        return ok
