@@ -41,3 +41,7 @@ class InputErrors(WorkbenchError):
 
 class UnreachablePoseError(WorkbenchError):
     """A single pose asked for by a person is outside what the robot can reach."""
+
+
+class Cancelled(WorkbenchError):
+    """A long computation was cancelled through its ``cancel`` callback."""
