@@ -1,0 +1,1 @@
+"""Analyses: workspace, conditioning, singularities, trajectories, dynamics. Pure numpy."""

@@ -1,0 +1,1 @@
+"""Desktop workbench (the only package that imports PySide6 and pyqtgraph)."""

@@ -1,0 +1,1 @@
+"""Reports: figures (matplotlib), HTML (jinja2) and PDF."""

@@ -1,0 +1,1 @@
+"""Study files, validation and the runner."""

@@ -1,0 +1,1 @@
+"""Independent verification: Pinocchio and PyBullet models built from the same description."""
