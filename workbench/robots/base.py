@@ -331,12 +331,21 @@ class ParallelRobot:
         return out[0] if single else out
 
     def condition_number(self, points) -> np.ma.MaskedArray:
-        """2-norm condition number of J_h, shape (N,)."""
+        """2-norm condition number of J_h, shape (N,) (closed form, :mod:`workbench.linalg3`).
+
+        kappa(J_h) = kappa(J_h^-1) = sigma_max / sigma_min; inf at a singular pose. Computed in
+        cache-sized chunks: the temporaries of the closed forms stay in cache.
+        """
+        from workbench.linalg3 import CHUNK, condition_number3
+
         P, single = _as_points(points)
-        _, Jinv, ok = self.solve_ik(P)
-        s = np.linalg.svd(np.where(ok[:, None, None], Jinv, np.eye(3)), compute_uv=False)
-        with np.errstate(divide="ignore"):
-            c = s[:, 0] / s[:, -1]
+        n = len(P)
+        c = np.empty(n)
+        ok = np.empty(n, bool)
+        for k in range(0, n, CHUNK):
+            _, Jinv, okk = self.solve_ik(P[k:k + CHUNK])
+            c[k:k + CHUNK] = condition_number3(Jinv)
+            ok[k:k + CHUNK] = okk
         out = np.ma.MaskedArray(np.where(ok, c, 0.0), mask=~ok)
         return out[0] if single else out
 
