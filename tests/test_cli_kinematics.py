@@ -1,0 +1,175 @@
+"""``workbench ik`` / ``workbench fk`` through ``python -m workbench`` in a subprocess."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import workbench
+
+ROOT = Path(__file__).resolve().parents[1]
+ORTHO_FILE = ROOT / "robots" / "orthoglide.toml"
+
+
+def cli(*args, cwd=None):
+    res = subprocess.run([sys.executable, "-m", "workbench", *map(str, args)],
+                         capture_output=True, text=True, cwd=cwd or ROOT, timeout=60)
+    return res.returncode, res.stdout, res.stderr
+
+
+def assert_clean_error(rc, out, err, *words):
+    assert rc == 2, (rc, out, err)
+    assert "Traceback" not in err and "Traceback" not in out
+    lines = [ln for ln in err.strip().splitlines() if ln.strip()]
+    assert len(lines) >= 1
+    for w in words:
+        assert w in err, (w, err)
+    return lines
+
+
+def bad_file(tmp_path, text, name="bad.toml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+@pytest.mark.parametrize("name", ["orthoglide", "1prrr-2prpar"])
+def test_ik_json(name):
+    P = [0.012, -0.034, 0.056]
+    rc, out, err = cli("ik", name, *P)
+    assert rc == 0, err
+    data = json.loads(out)
+    assert set(data) == {"q", "jacobian", "inverse_jacobian", "condition_number"}
+    robot = workbench.load_robot(name)
+    Pa = np.array([P])
+    np.testing.assert_allclose(data["q"], robot.inverse_kinematics(Pa).data[0], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(data["inverse_jacobian"], robot.inverse_jacobian(Pa).data[0],
+                               rtol=0, atol=1e-15)
+    J = np.array(data["jacobian"])
+    np.testing.assert_allclose(J @ np.array(data["inverse_jacobian"]), np.eye(3), atol=1e-13)
+    s = np.linalg.svd(J, compute_uv=False)
+    assert data["condition_number"] == pytest.approx(s[0] / s[-1], rel=1e-12)
+
+
+@pytest.mark.parametrize("name", ["orthoglide", "1prrr-2prpar"])
+def test_fk_json_round_trip(name):
+    P = np.array([0.03, 0.02, -0.05])
+    rc, out, err = cli("ik", name, *P)
+    q = json.loads(out)["q"]
+    rc, out, err = cli("fk", name, *[repr(v) for v in q])
+    assert rc == 0, err
+    data = json.loads(out)
+    assert set(data) == {"position"}
+    np.testing.assert_allclose(data["position"], P, rtol=0, atol=1e-12)
+
+
+def test_robot_file_path(tmp_path):
+    rc, out, err = cli("ik", ORTHO_FILE, 0, 0, 0)
+    assert rc == 0, err
+    np.testing.assert_allclose(json.loads(out)["jacobian"], np.eye(3), atol=1e-15)
+    # a relative path from another folder
+    rc, out, err = cli("ik", Path("robots") / "orthoglide.toml", 0, 0, 0, cwd=ROOT)
+    assert rc == 0, err
+
+
+def test_unreachable_pose():
+    rc, out, err = cli("ik", "orthoglide", 0, 0.5, 0.5)
+    lines = assert_clean_error(rc, out, err, "unreachable")
+    assert len(lines) == 1
+    assert out == ""
+
+
+def test_stroke_limit_reported():
+    # IGM real but q1 outside [0.18, 0.46]
+    rc, out, err = cli("ik", "orthoglide", 0.2, 0.0, 0.0)
+    lines = assert_clean_error(rc, out, err, "unreachable", "stroke")
+    assert len(lines) == 1
+
+
+def test_fk_no_assembly():
+    rc, out, err = cli("fk", "orthoglide", 2, 2, 2)
+    lines = assert_clean_error(rc, out, err, "assembly")
+    assert len(lines) == 1
+
+
+@pytest.mark.parametrize("args,word", [
+    (("ik", "orthoglide", "a", "0", "0"), "expected a number"),
+    (("ik", "orthoglide", "nan", "0", "0"), "finite"),
+    (("ik", "orthoglide", "0", "0"), "required"),
+    (("fk", "orthoglide", "0.3", "0.3", "0.3", "0.3"), "unrecognized"),
+    (("ik", "no-such-robot", "0", "0", "0"), "no-such-robot"),
+    (("nonsense",), "invalid choice"),
+])
+def test_bad_arguments(args, word):
+    rc, out, err = cli(*args)
+    lines = assert_clean_error(rc, out, err, word)
+    assert len(lines) <= 2          # argparse prints a usage line before its one-line error
+    assert word in lines[-1]
+
+
+def _ortho_text():
+    return ORTHO_FILE.read_text()
+
+
+def test_syntax_error(tmp_path):
+    p = bad_file(tmp_path, _ortho_text().replace("l4a = 0.31", "l4a = = 0.31"))
+    rc, out, err = cli("ik", p, 0, 0, 0)
+    lines = assert_clean_error(rc, out, err, "invalid TOML", "bad.toml")
+    assert len(lines) == 1
+
+
+def test_unknown_key(tmp_path):
+    p = bad_file(tmp_path, _ortho_text().replace("l4a = 0.31", "l4a = 0.31\nl9z = 1.0"))
+    rc, out, err = cli("ik", p, 0, 0, 0)
+    lines = assert_clean_error(rc, out, err, "geometry.l9z", "unknown key")
+    assert len(lines) == 1
+
+
+def test_negative_length(tmp_path):
+    p = bad_file(tmp_path, _ortho_text().replace("l4b = 0.31", "l4b = -0.31"))
+    rc, out, err = cli("ik", p, 0, 0, 0)
+    lines = assert_clean_error(rc, out, err, "geometry.l4b", "positive")
+    assert len(lines) == 1
+
+
+def test_missing_body(tmp_path):
+    text = _ortho_text()
+    start = text.index("[bodies.bar2_b]")
+    end = text.index("[bodies.distal_b]")
+    p = bad_file(tmp_path, text[:start] + text[end:])
+    rc, out, err = cli("ik", p, 0, 0, 0)
+    lines = assert_clean_error(rc, out, err, "bodies.bar2_b", "missing")
+    assert len(lines) == 1
+
+
+def test_newer_schema_version(tmp_path):
+    p = bad_file(tmp_path, _ortho_text().replace("schema_version = 1", "schema_version = 99"))
+    rc, out, err = cli("ik", p, 0, 0, 0)
+    lines = assert_clean_error(rc, out, err, "schema_version", "newer")
+    assert len(lines) == 1
+
+
+def test_several_problems_one_line_each(tmp_path):
+    text = _ortho_text().replace("l4b = 0.31", "l4b = -0.31").replace("l7c = 0.05", "l7c = 'x'")
+    p = bad_file(tmp_path, text)
+    rc, out, err = cli("ik", p, 0, 0, 0)
+    lines = assert_clean_error(rc, out, err, "geometry.l4b", "geometry.l7c")
+    assert len(lines) == 2
+    assert all(ln.startswith(str(p)) or "bad.toml" in ln for ln in lines)
+
+
+def test_missing_file(tmp_path):
+    rc, out, err = cli("fk", tmp_path / "nothing.toml", 0.3, 0.3, 0.3)
+    lines = assert_clean_error(rc, out, err, "nothing.toml")
+    assert len(lines) == 1
+
+
+def test_help():
+    for sub in ("ik", "fk"):
+        rc, out, err = cli(sub, "--help")
+        assert rc == 0 and "ROBOT" in out.upper()
