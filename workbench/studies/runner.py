@@ -1,0 +1,480 @@
+"""Run a study: every enabled analysis for every robot, comparison, verification, saved results.
+
+:func:`run_study` is the one entry point used by the GUI, the CLI and the tests. Results go to
+``out_dir``::
+
+    results.json   {"schema_version", "study", "provenance", "robots": [...], "comparison",
+                    "verification": {"passed", "checks": [...]}}
+    arrays.npz     "{robot_key}/{analysis}/{array_name}" -> array
+    report.html    (and report.pdf) when workbench.reporting is available
+
+The directory is built in a temporary sibling folder and renamed into place at the very end, so
+a run that fails, is cancelled or is killed leaves ``out_dir`` exactly as it was.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime as _dt
+import hashlib
+import importlib
+import importlib.metadata
+import inspect
+import json
+import math
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from workbench.errors import Cancelled, InputError, InputErrors
+from workbench.studies.migrations import STUDY_SCHEMA_VERSION
+from workbench.studies.registry import ANALYSES
+from workbench.studies.study import Study, load_study
+
+#: Version of the results.json layout.
+RESULTS_SCHEMA_VERSION = 1
+
+#: Packages whose versions go into the provenance.
+PROVENANCE_PACKAGES = ("numpy", "scipy", "pin", "pybullet", "PySide6", "pyqtgraph", "open3d",
+                       "jinja2", "matplotlib")
+
+Progress = Callable[[float, str], None]
+
+
+@dataclasses.dataclass
+class RobotRun:
+    """The results of one robot: the robot model and one result object per analysis kind."""
+
+    key: str
+    robot: Any
+    results: dict[str, Any] = dataclasses.field(default_factory=dict)
+    timings: dict[str, float] = dataclasses.field(default_factory=dict)
+
+
+@dataclasses.dataclass
+class StudyResult:
+    """What :func:`run_study` returns.
+
+    Attributes
+    ----------
+    study : Study
+    out_dir : Path
+        Where results.json, arrays.npz and the reports now are.
+    robots : list of RobotRun
+    comparison : dict
+    verification : dict
+        ``{"passed": bool, "checks": [{"robot", "check", "value", "tolerance", "passed"}]}``.
+    provenance : dict
+    reports : dict of str to Path
+        Report files written, by format (paths inside ``out_dir``).
+    messages : list of str
+        Things a person should know (report formats skipped and why, ...).
+    timings : dict of str to float
+        Wall time per step, s.
+    """
+
+    study: Study
+    out_dir: Path
+    robots: list[RobotRun]
+    comparison: dict
+    verification: dict
+    provenance: dict
+    reports: dict = dataclasses.field(default_factory=dict)
+    messages: list = dataclasses.field(default_factory=list)
+    timings: dict = dataclasses.field(default_factory=dict)
+
+    @property
+    def passed(self) -> bool:
+        """True when every verification check passed (or there was none)."""
+        return bool(self.verification.get("passed", True))
+
+    @property
+    def results_json(self) -> Path:
+        return self.out_dir / "results.json"
+
+    @property
+    def arrays_npz(self) -> Path:
+        return self.out_dir / "arrays.npz"
+
+
+# --- small helpers ------------------------------------------------------------------------------
+def jsonable(v):
+    """Plain JSON data: numpy to Python, tuples to lists, non-finite floats to None."""
+    if isinstance(v, dict):
+        return {str(k): jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [jsonable(x) for x in v]
+    if isinstance(v, np.ndarray):
+        return jsonable(v.tolist())
+    if isinstance(v, (np.bool_, bool)):
+        return bool(v)
+    if isinstance(v, (np.integer, int)):
+        return int(v)
+    if isinstance(v, (np.floating, float)):
+        f = float(v)
+        return f if math.isfinite(f) else None
+    if isinstance(v, Path):
+        return str(v)
+    if v is None or isinstance(v, str):
+        return v
+    if dataclasses.is_dataclass(v) and not isinstance(v, type):
+        return jsonable(dataclasses.asdict(v))
+    return str(v)
+
+
+def _git_revision() -> str | None:
+    root = Path(__file__).resolve().parents[2]
+    if not (root / ".git").exists():
+        return None
+    try:
+        rev = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True,
+                             text=True, timeout=10)
+        if rev.returncode != 0:
+            return None
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=10)
+        return rev.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def provenance(study: Study) -> dict:
+    """Study file and hash, package versions, date, git revision, platform."""
+    import workbench
+
+    versions = {}
+    for name in PROVENANCE_PACKAGES:
+        try:
+            versions[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            versions[name] = None
+    return {
+        "study_file": study.source,
+        "study_sha256": study.sha256,
+        "study_migrated_from": study.migrated_from,
+        "workbench_version": workbench.__version__,
+        "git_revision": _git_revision(),
+        "date": _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat(),
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "packages": versions,
+    }
+
+
+def _call_analysis(fn: Callable, robot, settings, done: dict, progress, cancel):
+    """Call a ``run_*`` function, passing earlier results by parameter name.
+
+    Parameters named like an earlier analysis kind (``trajectory_result``, ``dynamics``, ...)
+    receive that result; ``settings``, ``progress`` and ``cancel`` are passed by name.
+    """
+    sig = inspect.signature(fn)
+    args, kwargs = [], {}
+    params = list(sig.parameters.values())
+    for i, p in enumerate(params):
+        name = p.name
+        if i == 0 and name in ("robot", "model", "r"):
+            args.append(robot)
+            continue
+        if name == "settings":
+            value = settings
+        elif name == "progress":
+            value = progress
+        elif name == "cancel":
+            value = cancel
+        elif name == "robot":
+            value = robot
+        else:
+            match = [k for k in done if k in name or (k == "trajectory" and name.startswith("traj"))
+                     or (k == "dynamics" and name in ("closed_form", "forces", "dyn"))]
+            if match:
+                value = done[match[0]]
+            elif p.default is not inspect.Parameter.empty:
+                continue
+            else:
+                raise TypeError(f"{fn.__module__}.{fn.__name__}: no value for parameter {name!r}")
+        if p.kind is inspect.Parameter.POSITIONAL_ONLY:
+            args.append(value)
+        else:
+            kwargs[name] = value
+    return fn(*args, **kwargs)
+
+
+# --- verification summary --------------------------------------------------------------------
+def _checks_of(kind: str, robot_key: str, result, settings) -> list[dict]:
+    """Verification checks a result reports: ``result.checks(settings)`` or ``result.checks()``."""
+    fn = getattr(result, "checks", None)
+    if fn is None:
+        fn = getattr(result, "verification_checks", None)
+    if fn is None:
+        return []
+    try:
+        items = fn(settings)
+    except TypeError:
+        items = fn()
+    out = []
+    for c in items or []:
+        if dataclasses.is_dataclass(c):
+            c = dataclasses.asdict(c)
+        c = dict(c)
+        value, tol = c.get("value"), c.get("tolerance")
+        passed = c.get("passed")
+        if passed is None and value is not None and tol is not None:
+            passed = abs(float(value)) <= float(tol)
+        out.append({"robot": robot_key, "analysis": kind, "check": str(c.get("check", c.get("name"))),
+                    "value": jsonable(value), "tolerance": jsonable(tol),
+                    "passed": bool(passed) if passed is not None else True,
+                    **({"unit": c["unit"]} if "unit" in c else {}),
+                    **({"note": c["note"]} if "note" in c else {})})
+    return out
+
+
+def verification_summary(runs: list[RobotRun], study: Study) -> dict:
+    checks = []
+    for run in runs:
+        for kind in ("dynamics", "pinocchio", "pybullet"):
+            if kind in run.results:
+                checks.extend(_checks_of(kind, run.key, run.results[kind], study.settings(kind)))
+    return {"passed": all(c["passed"] for c in checks), "checks": checks}
+
+
+def _comparison(runs: list[RobotRun], study: Study) -> dict:
+    """``workbench.analysis.comparison.compare`` over the robots' results, when available."""
+    try:
+        mod = importlib.import_module("workbench.analysis.comparison")
+        compare = mod.compare
+    except (ImportError, AttributeError):
+        return {}
+    by_robot = {r.key: dict(r.results) for r in runs}
+    robots = {r.key: r.robot for r in runs}
+    sig = inspect.signature(compare)
+    kwargs = {}
+    if "robots" in sig.parameters:
+        kwargs["robots"] = robots
+    if "study" in sig.parameters:
+        kwargs["study"] = study
+    out = compare(by_robot, **kwargs)
+    if hasattr(out, "scalars"):
+        out = out.scalars()
+    return jsonable(out)
+
+
+# --- output directory ------------------------------------------------------------------------
+def _check_out_dir(out_dir: Path) -> None:
+    if out_dir.exists():
+        if not out_dir.is_dir():
+            raise InputError("exists and is not a directory", source=str(out_dir))
+        entries = [p.name for p in out_dir.iterdir()]
+        if entries and "results.json" not in entries:
+            raise InputError("the output directory exists and does not hold study results "
+                             "(no results.json); choose another with -o", source=str(out_dir))
+
+
+def _clean_stale(out_dir: Path) -> None:
+    """Remove temporary siblings left by killed runs (their process is gone)."""
+    for p in out_dir.parent.glob(f".{out_dir.name}.partial-*"):
+        try:
+            pid = int(p.name.rsplit("-", 1)[1])
+        except ValueError:
+            continue
+        try:
+            os.kill(pid, 0)
+            continue  # still running
+        except ProcessLookupError:
+            shutil.rmtree(p, ignore_errors=True)
+        except PermissionError:
+            continue
+
+
+def _replace_dir(tmp: Path, out_dir: Path) -> None:
+    """Move ``tmp`` to ``out_dir``, replacing an older results folder."""
+    old = None
+    if out_dir.exists():
+        old = out_dir.with_name(f".{out_dir.name}.old-{os.getpid()}")
+        if old.exists():
+            shutil.rmtree(old)
+        os.replace(out_dir, old)
+    os.replace(tmp, out_dir)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def save_arrays(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    with open(path, "wb") as fh:
+        np.savez(fh, **{k: np.asarray(v) for k, v in sorted(arrays.items())})
+
+
+def _render(results_dir: Path, formats) -> tuple[dict, list[str]]:
+    try:
+        from workbench.reporting import render_report  # type: ignore[attr-defined]
+    except ImportError:
+        try:
+            from workbench.reporting.report import render_report  # type: ignore
+        except ImportError as exc:
+            return {}, [f"report not written: workbench.reporting.render_report is not available "
+                        f"in this installation ({exc})"]
+    out = render_report(results_dir, list(formats))
+    messages = list(getattr(out, "messages", []) or [])
+    if isinstance(out, dict):
+        paths = {k: Path(v) for k, v in out.items() if v}
+    elif isinstance(out, (list, tuple)):
+        paths = {Path(p).suffix.lstrip("."): Path(p) for p in out}
+    else:
+        paths = {f: results_dir / f"report.{f}" for f in formats
+                 if (results_dir / f"report.{f}").exists()}
+    return paths, messages
+
+
+# --- the runner ------------------------------------------------------------------------------
+def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress | None = None,
+              cancel: Callable[[], bool] | None = None, formats=None) -> StudyResult:
+    """Run every enabled analysis of a study for every robot and save the results.
+
+    Parameters
+    ----------
+    study : Study or path
+        A validated :class:`Study` (or a study file, loaded and validated first).
+    out_dir : path
+        Results folder; replaced atomically at the end (created if missing). An existing
+        folder must be empty or hold earlier results.
+    progress : callable(fraction, message), optional
+        Called with the overall fraction done in [0, 1].
+    cancel : callable() -> bool, optional
+        Checked between steps and inside the analyses; True stops the run with
+        :class:`~workbench.errors.Cancelled` and leaves ``out_dir`` untouched.
+    formats : sequence of str, optional
+        Report formats (``"html"``, ``"pdf"``); default: the study's ``[report] formats``;
+        an empty sequence writes no report.
+
+    Returns
+    -------
+    StudyResult
+
+    Raises
+    ------
+    InputError, InputErrors
+        Invalid study, or an analysis found invalid input (e.g. an unreachable trajectory).
+    Cancelled
+    """
+    from workbench.robots import build_robot
+
+    t_start = time.perf_counter()
+    if not isinstance(study, Study):
+        study = load_study(study)
+    out_dir = Path(out_dir).resolve()
+    formats = tuple(study.report.formats if formats is None else formats)
+    for f in formats:
+        if f not in ("html", "pdf"):
+            raise InputError(f"unknown report format {f!r} (expected html or pdf)", "--format")
+    _check_out_dir(out_dir)
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    _clean_stale(out_dir)
+
+    report = progress or (lambda f, m: None)
+    kinds = study.enabled_kinds()
+    n_steps = max(1, len(study.robots) * len(kinds)) + 1 + (1 if formats else 0)
+    state = {"step": 0}
+
+    def sub_progress(label: str):
+        base = state["step"]
+
+        def p(fraction, message=""):
+            f = min(max(float(fraction), 0.0), 1.0)
+            report((base + f) / n_steps, f"{label}: {message}" if message else label)
+        return p
+
+    def check_cancel():
+        if cancel is not None and cancel():
+            raise Cancelled("study run cancelled")
+
+    tmp = out_dir.with_name(f".{out_dir.name}.partial-{os.getpid()}")
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    timings: dict[str, float] = {}
+    try:
+        tmp.mkdir(parents=True)
+        runs: list[RobotRun] = []
+        for entry in study.robots:
+            robot = build_robot(entry.description)
+            run = RobotRun(entry.key, robot)
+            runs.append(run)
+            for kind in kinds:
+                check_cancel()
+                label = f"{entry.key} {kind}"
+                report(state["step"] / n_steps, label)
+                fn = ANALYSES[kind].run_function()
+                t0 = time.perf_counter()
+                run.results[kind] = _call_analysis(fn, robot, study.settings(kind), run.results,
+                                                   sub_progress(label), cancel)
+                run.timings[kind] = time.perf_counter() - t0
+                timings[f"{entry.key}/{kind}"] = run.timings[kind]
+                state["step"] += 1
+        check_cancel()
+        report(state["step"] / n_steps, "comparison and verification summary")
+        t0 = time.perf_counter()
+        comparison = _comparison(runs, study)
+        verification = verification_summary(runs, study)
+        prov = provenance(study)
+        arrays: dict[str, np.ndarray] = {}
+        robots_json = []
+        for run in runs:
+            analyses = {}
+            for kind, res in run.results.items():
+                analyses[kind] = jsonable(res.scalars())
+                for name, a in res.arrays().items():
+                    arrays[f"{run.key}/{kind}/{name}"] = np.asarray(a)
+            d = run.robot.description
+            robots_json.append({"key": run.key, "name": d.name, "kind": d.kind,
+                                "source": d.source, "description": jsonable(d.to_dict()),
+                                "analyses": analyses,
+                                "timings": {k: round(v, 6) for k, v in run.timings.items()}})
+        doc = {"schema_version": RESULTS_SCHEMA_VERSION,
+               "study_schema_version": STUDY_SCHEMA_VERSION,
+               "study": jsonable(study.to_dict()),
+               "provenance": prov,
+               "robots": robots_json,
+               "comparison": comparison,
+               "verification": verification}
+        save_arrays(tmp / "arrays.npz", arrays)
+        (tmp / "results.json").write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n",
+                                          encoding="utf-8")
+        timings["save"] = time.perf_counter() - t0
+        state["step"] += 1
+        reports, messages = {}, []
+        if formats:
+            check_cancel()
+            report(state["step"] / n_steps, f"report ({', '.join(formats)})")
+            t0 = time.perf_counter()
+            reports, messages = _render(tmp, formats)
+            timings["report"] = time.perf_counter() - t0
+        check_cancel()
+        _replace_dir(tmp, out_dir)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    reports = {k: out_dir / Path(v).name for k, v in reports.items()}
+    timings["total"] = time.perf_counter() - t_start
+    report(1.0, "done")
+    return StudyResult(study=study, out_dir=out_dir, robots=runs, comparison=comparison,
+                       verification=verification, provenance=prov, reports=reports,
+                       messages=messages, timings=timings)
+
+
+def load_arrays(results_dir: str | Path) -> dict[str, np.ndarray]:
+    """Every array of a results folder, by ``robot/analysis/name``."""
+    with np.load(Path(results_dir) / "arrays.npz", allow_pickle=False) as z:
+        return {k: z[k] for k in z.files}
+
+
+def file_sha256(path: str | Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+__all__ = ["run_study", "StudyResult", "RobotRun", "provenance", "verification_summary",
+           "load_arrays", "jsonable", "RESULTS_SCHEMA_VERSION"]
