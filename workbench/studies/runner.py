@@ -235,12 +235,71 @@ def _checks_of(kind: str, robot_key: str, result, settings) -> list[dict]:
     return out
 
 
+#: Checks used when a settings class has no tolerance field for them:
+#: kind -> [(check name, scalar key, default tolerance)]
+DEFAULT_CHECKS = {
+    "pinocchio": [("closed form vs Pinocchio: max |F_cf - F_pin| / peak |F_cf|", "max_rel_diff_per_actuator", 1e-6),
+                  ("Pinocchio forward dynamics fed with the closed-form forces: relative "
+                   "acceleration error", "round_trip_error_closed_form", 1e-6)],
+}
+
+
+def _find_scalar(d, key):
+    """The value of ``key`` anywhere in nested scalars (breadth first), or None."""
+    queue = [d]
+    while queue:
+        cur = queue.pop(0)
+        if isinstance(cur, dict):
+            if key in cur and not isinstance(cur[key], dict):
+                return cur[key]
+            queue.extend(v for v in cur.values() if isinstance(v, dict))
+    return None
+
+
+def _tolerance_checks(kind: str, robot_key: str, scalars: dict, settings) -> list[dict]:
+    """Checks from tolerance fields: a settings field whose doc starts with "tolerance" is
+    compared with the scalar of the same name (``value <= tolerance``); a list value gives one
+    check per actuator."""
+    out = []
+    fields_ = dataclasses.fields(settings) if dataclasses.is_dataclass(settings) else ()
+    tol_fields = {f.name: f for f in fields_
+                  if str(f.metadata.get("doc", "")).lower().startswith("tolerance")}
+    items = [(f.metadata["doc"].split(":", 1)[-1].strip(), name, getattr(settings, name),
+              f.metadata.get("unit", "")) for name, f in tol_fields.items()]
+    for name, key, tol in DEFAULT_CHECKS.get(kind, []):
+        if not any(k == key for _, k, _, _ in items):
+            items.append((name, key, tol, ""))
+    for label, key, tol, unit in items:
+        value = _find_scalar(scalars, key)
+        if value is None:
+            continue
+        values = value if isinstance(value, list) else [value]
+        for i, v in enumerate(values):
+            if v is None or isinstance(v, (dict, list, str)):
+                continue
+            name = f"{label} (F_q{i + 1})" if isinstance(value, list) else label
+            out.append({"robot": robot_key, "analysis": kind, "check": name, "key": key,
+                        "value": float(v), "tolerance": float(tol),
+                        "passed": bool(abs(float(v)) <= float(tol)),
+                        **({"unit": unit} if unit else {})})
+    return out
+
+
 def verification_summary(runs: list[RobotRun], study: Study) -> dict:
+    """Every verification check of every robot, pass/fail against the study's tolerances.
+
+    A result object may list its own checks (``result.checks(settings)``); otherwise the
+    tolerance fields of the settings are compared with the result's scalars.
+    """
     checks = []
     for run in runs:
         for kind in ("dynamics", "pinocchio", "pybullet"):
-            if kind in run.results:
-                checks.extend(_checks_of(kind, run.key, run.results[kind], study.settings(kind)))
+            if kind not in run.results:
+                continue
+            res, settings = run.results[kind], study.settings(kind)
+            own = _checks_of(kind, run.key, res, settings)
+            checks.extend(own if own else
+                          _tolerance_checks(kind, run.key, jsonable(res.scalars()), settings))
     return {"passed": all(c["passed"] for c in checks), "checks": checks}
 
 
