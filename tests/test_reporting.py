@@ -1,0 +1,276 @@
+"""Reports: HTML sections and numbers, escaping, PDF pages and text, determinism.
+
+The results directory used here is built by :func:`make_results_dir` from the core kinematics
+(IGM, J_h^-1, condition numbers, a quintic trajectory). The driving forces are
+**synthetic, tests-only**: a lumped-mass virtual-work estimate F_q = J_h^T m (a + g e_z) in place
+of the closed-form dynamics, and the "Pinocchio"/"PyBullet" histories are that estimate with a
+seeded perturbation. They exercise the report, not the physics. When ``run_study`` is available
+the last tests also render a report of a real small study.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from workbench.reporting import SECTIONS, fmt, load_results, render_report
+from workbench.reporting.pdf import pdf_engine_problem
+
+ROOT = Path(__file__).resolve().parents[1]
+G = 9.81
+
+
+def _quintic(p0, p1, T, n):
+    t = np.linspace(0.0, T, n)
+    s = t / T
+    h = 10 * s**3 - 15 * s**4 + 6 * s**5
+    hd = (30 * s**2 - 60 * s**3 + 30 * s**4) / T
+    hdd = (60 * s - 180 * s**2 + 120 * s**3) / T**2
+    d = np.asarray(p1) - np.asarray(p0)
+    return t, p0 + h[:, None] * d, hd[:, None] * d, hdd[:, None] * d
+
+
+def make_results_dir(path: Path, names: dict | None = None, sections=None, seed: int = 0) -> Path:
+    """Write results.json + arrays.npz in the study-results layout (tests-only data).
+
+    Parameters
+    ----------
+    path : Path
+        Folder to create.
+    names : dict, optional
+        Display name per robot key (to test escaping).
+    sections : list of str, optional
+        ``study.report.sections``.
+    """
+    from workbench import load_robot
+
+    rng = np.random.default_rng(seed)
+    path.mkdir(parents=True, exist_ok=True)
+    study = {
+        "schema_version": 1, "title": "Orthoglide versus 1PRRR+2PRPaR",
+        "description": "Reproduction of the paper's comparison (tests-only fixture data)",
+        "robots": [{"key": "orthoglide", "file": "orthoglide"},
+                   {"key": "prrr", "file": "1prrr-2prpar"}],
+        "analyses": {"workspace": {"enabled": True}, "maps": {"enabled": True},
+                     "trajectory": {"enabled": True}, "dynamics": {"enabled": True},
+                     "pinocchio": {"enabled": True}, "pybullet": {"enabled": True}},
+        "report": {"sections": list(sections or SECTIONS), "author": "Test <author> & co",
+                   "formats": ["html", "pdf"]},
+    }
+    arrays = {}
+    robots = []
+    checks = []
+    for key, file in (("orthoglide", "orthoglide"), ("prrr", "1prrr-2prpar")):
+        robot = load_robot(file)
+        name = (names or {}).get(key, robot.name)
+        # workspace: grid points within all limits
+        h = np.linspace(-0.2, 0.2, 21)
+        X, Y, Z = np.meshgrid(h, h, h, indexing="ij")
+        pts = np.stack([X.ravel(), Y.ravel(), Z.ravel()], -1)
+        ok = robot.within_limits(pts)["all"]
+        dv = (h[1] - h[0]) ** 3
+        ws = {"volume_m3": float(ok.sum() * dv), "n_points": int(ok.sum()),
+              "largest_cube_side_m": float(0.2 if key == "orthoglide" else 0.18)}
+        arrays[f"{key}/workspace/points"] = pts[ok]
+        # conditioning map at z = 0
+        xs = np.linspace(-0.15, 0.15, 41)
+        XX, YY = np.meshgrid(xs, xs)
+        P2 = np.stack([XX.ravel(), YY.ravel(), np.zeros(XX.size)], -1)
+        kappa = np.ma.filled(robot.condition_number(P2).astype(float), np.nan).reshape(XX.shape)
+        arrays[f"{key}/maps/kappa"] = kappa
+        arrays[f"{key}/maps/x"] = xs
+        arrays[f"{key}/maps/y"] = xs
+        maps = {"kappa_min": float(np.nanmin(kappa)), "kappa_max": float(np.nanmax(kappa)),
+                "kappa_mean": float(np.nanmean(kappa))}
+        # trajectory
+        t, P, v, a = _quintic([-0.05, -0.04, -0.03], [0.06, 0.05, 0.04], 1.0, 101)
+        q, Jinv, okq = robot.solve_ik(P)
+        qdot = np.einsum("nij,nj->ni", Jinv, v)
+        arrays.update({f"{key}/trajectory/t": t, f"{key}/trajectory/P": P,
+                       f"{key}/trajectory/q": q, f"{key}/trajectory/qdot": qdot})
+        traj = {"duration_s": 1.0, "max_actuator_speed_m_s": float(np.abs(qdot).max())}
+        # synthetic dynamics (tests only): F = J_h^T m (a + g e_z)
+        m = robot.description.total_moving_mass
+        f = m * (a + np.array([0.0, 0.0, G]))
+        J = np.linalg.inv(Jinv)
+        F = np.einsum("nji,nj->ni", J, f)
+        arrays[f"{key}/dynamics/t"] = t
+        arrays[f"{key}/dynamics/F"] = F
+        dyn = {"peak_force_N": [float(x) for x in np.abs(F).max(0)],
+               "rms_force_N": [float(x) for x in np.sqrt((F ** 2).mean(0))],
+               "energy_J": float(np.trapezoid(np.abs(F * qdot).sum(1), t))}
+        Fp = F * (1 + 1e-9 * rng.standard_normal(F.shape))
+        Fb = F + 0.01 * rng.standard_normal(F.shape)
+        arrays[f"{key}/pinocchio/t"] = t
+        arrays[f"{key}/pinocchio/F"] = Fp
+        arrays[f"{key}/pybullet/t"] = t
+        arrays[f"{key}/pybullet/F"] = Fb
+        pin = {"max_abs_error_N": float(np.abs(Fp - F).max())}
+        pyb = {"max_abs_error_N": float(np.abs(Fb - F).max())}
+        checks += [{"robot": name, "check": "closed form vs Pinocchio, max |ΔF| (N)",
+                    "value": pin["max_abs_error_N"], "tolerance": 1e-6,
+                    "passed": pin["max_abs_error_N"] < 1e-6},
+                   {"robot": name, "check": "closed form vs PyBullet, max |ΔF| (N)",
+                    "value": pyb["max_abs_error_N"], "tolerance": 0.1,
+                    "passed": pyb["max_abs_error_N"] < 0.1}]
+        robots.append({"key": key, "name": name, "kind": robot.kind,
+                       "description": robot.description.to_dict() | {"name": name},
+                       "analyses": {"workspace": ws, "maps": maps, "trajectory": traj,
+                                    "dynamics": dyn, "pinocchio": pin, "pybullet": pyb}})
+    peak = {r["key"]: max(r["analyses"]["dynamics"]["peak_force_N"]) for r in robots}
+    results = {
+        "schema_version": 1, "study": study,
+        "provenance": {"study_file": "studies/paper-comparison.toml",
+                       "study_sha256": "0" * 64, "date": "2026-12-13T02:00:00Z",
+                       "versions": {"workbench": "0.1.0", "numpy": np.__version__},
+                       "git_revision": "test"},
+        "robots": robots,
+        "comparison": {"claims": [
+            {"id": "coupling", "claim": "Coupled motions need larger actuator displacements.",
+             "ours": "q2, q3 of both robots and q1 of the Orthoglide move more than the platform",
+             "agrees": True},
+            {"id": "forces", "claim": "The 1PRRR+2PRPaR needs larger driving forces.",
+             "ours": {"peak_force_orthoglide_N": peak["orthoglide"],
+                      "peak_force_prrr_N": peak["prrr"]},
+             "agrees": bool(peak["prrr"] > peak["orthoglide"])}]},
+        "verification": {"passed": all(c["passed"] for c in checks), "checks": checks},
+    }
+    (path / "results.json").write_text(json.dumps(results, indent=2, ensure_ascii=False),
+                                       encoding="utf-8")
+    np.savez_compressed(path / "arrays.npz", **arrays)
+    return path
+
+
+@pytest.fixture(scope="module")
+def results_dir(tmp_path_factory):
+    return make_results_dir(tmp_path_factory.mktemp("paper") / "paper-comparison")
+
+
+@pytest.fixture(scope="module")
+def rendered(results_dir):
+    paths = render_report(results_dir, formats=("html", "pdf"))
+    return results_dir, paths
+
+
+def _text_of_html(s: str) -> str:
+    s = re.sub(r"<svg.*?</svg>", " ", s, flags=re.S)
+    s = re.sub(r"<style.*?</style>", " ", s, flags=re.S)
+    return html.unescape(re.sub(r"<[^>]+>", " ", s))
+
+
+def test_every_section_and_the_numbers(rendered):
+    d, paths = rendered
+    page = paths["html"].read_text(encoding="utf-8")
+    results, _ = load_results(d)
+    text = _text_of_html(page)
+    for sid, title in SECTIONS.items():
+        assert f'id="{sid}"' in page, sid
+        assert title in text, title
+    for r in results["robots"]:
+        assert r["name"] in text
+        a = r["analyses"]
+        for v in (a["workspace"]["volume_m3"], a["workspace"]["largest_cube_side_m"],
+                  a["maps"]["kappa_max"], a["pinocchio"]["max_abs_error_N"],
+                  *a["dynamics"]["peak_force_N"]):
+            assert fmt(v) in text, (r["key"], v)
+        total = sum(b["mass"] for b in r["description"]["bodies"].values())
+        assert fmt(total) in text
+    for c in results["verification"]["checks"]:
+        assert fmt(c["value"]) in text
+    assert results["provenance"]["study_sha256"] in text
+    assert "Coupled motions need larger actuator displacements." in text
+    # self-contained: no external resource
+    assert not re.search(r'(src|href)="(https?:)?//', page)
+    assert "<script" not in page
+    # figures: inline SVG with axis units, both robots' colours
+    assert page.count("<svg") >= 8
+    assert "time t (s)" in page and "F_q1 (N)" in page
+
+
+def test_section_selection(tmp_path):
+    d = make_results_dir(tmp_path / "r", sections=["summary", "dynamics"])
+    page = render_report(d, formats=("html",))["html"].read_text(encoding="utf-8")
+    assert 'id="summary"' in page and 'id="dynamics"' in page
+    assert 'id="workspace"' not in page and 'id="provenance"' not in page
+    assert not (d / "report.pdf").exists()
+
+
+def test_user_strings_are_escaped(tmp_path):
+    evil = "<script>alert(1)</script>"
+    d = make_results_dir(tmp_path / "evil", names={"prrr": evil})
+    page = render_report(d, formats=("html",))["html"].read_text(encoding="utf-8")
+    assert evil not in page
+    assert "&lt;script&gt;alert(1)&lt;/script&gt;" in page
+    assert "Test &lt;author&gt; &amp; co" in page
+    assert "<script" not in page  # not in figures (SVG text is escaped) either
+
+
+def test_rerender_is_byte_identical(rendered, tmp_path):
+    d, paths = rendered
+    first = paths["html"].read_bytes()
+    copy = tmp_path / "copy"
+    copy.mkdir()
+    for name in ("results.json", "arrays.npz"):
+        shutil.copy(d / name, copy / name)
+    again = render_report(copy, formats=("html",))["html"].read_bytes()
+    assert again == first
+
+
+def test_report_command(rendered, capsys):
+    from workbench.cli import main
+
+    d, _ = rendered
+    before = (d / "report.html").read_bytes()
+    assert main(["report", str(d), "--format", "html"]) == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    assert out[-1] == str(d / "report.html")
+    assert (d / "report.html").read_bytes() == before
+    assert main(["report", str(d / "nope")]) == 2
+
+
+@pytest.mark.skipif(pdf_engine_problem() is not None, reason="QtWebEngine missing")
+def test_pdf_pages_and_text(rendered):
+    d, paths = rendered
+    assert "pdf" in paths, paths.messages
+    pdf = paths["pdf"]
+    info = subprocess.run(["pdfinfo", str(pdf)], capture_output=True, text=True, check=True)
+    pages = int(re.search(r"Pages:\s+(\d+)", info.stdout).group(1))
+    assert 9 <= pages <= 30, pages
+    text = subprocess.run(["pdftotext", "-layout", str(pdf), "-"], capture_output=True,
+                          text=True, check=True).stdout
+    for title in SECTIONS.values():
+        assert title in text, title
+    results, _ = load_results(d)
+    for r in results["robots"]:
+        assert fmt(r["analyses"]["workspace"]["volume_m3"]) in text
+        for v in r["analyses"]["dynamics"]["peak_force_N"]:
+            assert fmt(v) in text
+    assert f"page 1 of {pages}" in text and f"page {pages} of {pages}" in text
+    # the table of contents links survive as named destinations
+    from pypdf import PdfReader
+
+    dests = PdfReader(str(pdf)).named_destinations
+    assert {"summary", "dynamics", "provenance"} <= {k.lstrip("/") for k in dests}
+    assert not list(d.glob("*.part"))
+
+
+def test_pdf_missing_engine_still_writes_html(rendered, tmp_path, monkeypatch):
+    import workbench.reporting.pdf as pdfmod
+
+    d, _ = rendered
+    copy = tmp_path / "nopdf"
+    copy.mkdir()
+    for name in ("results.json", "arrays.npz"):
+        shutil.copy(d / name, copy / name)
+    monkeypatch.setattr(pdfmod, "pdf_engine_problem",
+                        lambda: "PySide6.QtWebEngineCore is not installed")
+    paths = render_report(copy)
+    assert paths["html"].exists() and "pdf" not in paths
+    assert "QtWebEngineCore is not installed" in paths.messages[0]

@@ -1,0 +1,39 @@
+"""``workbench report RESULTS_DIR [--format html,pdf]``: re-render a saved study's report.
+
+Reads only results.json and arrays.npz (nothing is recomputed); the last line on stdout is the
+path of the report (the PDF when it was written, else the HTML).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from workbench.errors import InputError
+
+
+def add_arguments(parser, name: str) -> None:
+    parser.add_argument("results_dir", metavar="RESULTS_DIR",
+                        help="a study's results folder (with results.json and arrays.npz)")
+    parser.add_argument("--format", default="html,pdf", metavar="FORMATS",
+                        help="comma-separated: html, pdf (default: html,pdf)")
+    parser.add_argument("--pdf-timeout", type=float, default=120.0, metavar="S",
+                        help="seconds allowed to the PDF engine (default 120)")
+
+
+def run(args) -> int:
+    d = Path(args.results_dir)
+    if not (d / "results.json").is_file():
+        raise InputError("no results.json here (expected a study results folder)",
+                         source=str(d))
+    formats = [f.strip() for f in args.format.split(",") if f.strip()]
+    from workbench.reporting import render_report
+
+    paths = render_report(d, formats=formats, pdf_timeout=args.pdf_timeout)
+    for m in paths.messages:
+        print(m, file=sys.stderr)
+    for fmt_, p in paths.items():
+        if fmt_ != "pdf" and "pdf" in paths:
+            print(p)
+    print(paths["pdf"] if "pdf" in paths else paths["html"])
+    return 0

@@ -1,0 +1,498 @@
+"""The report's figures, drawn from saved arrays only (never recomputing an analysis).
+
+Each ``*_figures(robots, arrays)`` returns a list of ``{"id", "caption", "svg"}`` (or ``"png"``
+data URI) dicts. ``robots`` are the report's robot views (``key``, ``name``, ``colour``, ...),
+``arrays[robot_key][analysis][name]`` the contents of arrays.npz. Array names are looked up
+case-insensitively among the usual spellings (``t``/``time``, ``P``/``position``, ``q``,
+``F``/``forces``); a figure whose arrays are absent is left out.
+
+Robots keep one colour in every figure (:func:`figures_common.robot_colour`); each axis has a
+label with its unit; line figures are SVG (text kept as text), dense 3D scatters PNG.
+"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+from workbench.reporting.figures_common import (figure_png_base64, figure_svg,
+                                                image_png_base64, new_figure, style)
+
+AXES = ("X", "Y", "Z")
+
+T_NAMES = ("t", "time", "times", "t_s")
+P_NAMES = ("P", "position", "positions", "p", "xyz", "P_h", "x_h", "platform")
+V_NAMES = ("v", "velocity", "velocities", "P_dot", "pdot")
+Q_NAMES = ("q", "q_a", "actuators", "actuator_positions", "joints")
+QD_NAMES = ("qdot", "q_dot", "dq", "actuator_velocities", "qd")
+F_NAMES = ("F", "F_q", "Fq", "forces", "force", "driving_forces", "tau", "tau_a", "F_a")
+POW_NAMES = ("power", "powers", "P_w", "power_w")
+
+
+def find(arrays: dict, robot_key: str, analysis: str, names, ndim=None, last=None):
+    """The first array of ``arrays[robot_key][analysis]`` named one of ``names`` (any case).
+
+    ``ndim`` and ``last`` (size of the last axis) filter the candidates. None if absent.
+    """
+    group = (arrays.get(robot_key) or {}).get(analysis) or {}
+    lower = {k.lower(): k for k in group}
+    for n in names:
+        k = n if n in group else lower.get(n.lower())
+        if k is None:
+            continue
+        a = np.asarray(group[k])
+        if ndim is not None and a.ndim != ndim:
+            continue
+        if last is not None and (a.ndim == 0 or a.shape[-1] != last):
+            continue
+        if a.dtype.kind not in "fiub":
+            continue
+        return a
+    return None
+
+
+def _time(arrays, rk, analysis, n):
+    t = find(arrays, rk, analysis, T_NAMES, ndim=1)
+    if t is None or len(t) != n:
+        for other in ("trajectory", "dynamics"):
+            t = find(arrays, rk, other, T_NAMES, ndim=1)
+            if t is not None and len(t) == n:
+                return t
+        return None
+    return t
+
+
+def _finish(fig, ident, caption):
+    return {"id": ident, "caption": caption, "svg": figure_svg(fig, ident), "png": None}
+
+
+def _legend(ax, **kw):
+    h, l = ax.get_legend_handles_labels()
+    if h:
+        ax.legend(loc=kw.pop("loc", "best"), frameon=True, framealpha=0.9, **kw)
+
+
+# --- robot pictures --------------------------------------------------------------------------
+def _robot_segments(description: dict):
+    """Line segments of a robot at its home pose (P = 0), drawn from the saved description."""
+    from workbench.robots import build_robot, parse_robot
+
+    robot = build_robot(parse_robot(description, source="<results.json>"))
+    P = np.zeros((1, 3))
+    theta, ok = robot.joint_coordinates(P)
+    frames = robot.body_frames(theta)
+    segs = []  # (p0, p1, style)
+    for leg in robot.legs:
+        B = frames[leg.body_names[0]][1][0]
+        lo, hi = robot.strokes[robot.legs.index(leg)]
+        rail0 = leg.slider_position(np.array([lo]))[0]
+        rail1 = leg.slider_position(np.array([hi]))[0]
+        segs.append((rail0, rail1, "rail"))
+        C = P[0] + leg.r * leg.e
+        for name in leg.body_names[1:]:
+            R, o = frames[name][0][0], frames[name][1][0]
+            if name.startswith("bar"):
+                segs.append((o, o + leg.l4 * (R @ np.array([1.0, 0, 0])), "bar"))
+            elif name.startswith("link3"):
+                segs.append((o, o + leg.l3 * (R @ np.array([0, 1.0, 0])), "bar"))
+            elif name.startswith("link4"):
+                segs.append((o, o + leg.l4 * (R @ np.array([0, 1.0, 0])), "bar"))
+            elif name.startswith("proximal") or name.startswith("distal"):
+                half = 0.5 * getattr(leg, "w", 0.0) * leg.f
+                segs.append((o - half, o + half, "joint"))
+        segs.append((C, P[0], "platform"))
+        segs.append((B, B, "slider"))
+    return segs, bool(ok[0])
+
+
+def robot_pictures(robots, arrays):
+    """A picture of each robot: the PyBullet camera image when saved, else a 3D line drawing."""
+    out = []
+    for r in robots:
+        img = None
+        for an in ("pybullet", "render", "robot"):
+            group = (arrays.get(r["key"]) or {}).get(an) or {}
+            for k, a in group.items():
+                if re.search(r"image|render|rgb|camera", k.lower()) and a.ndim == 3 \
+                        and a.shape[-1] in (3, 4):
+                    img = a
+                    break
+            if img is not None:
+                break
+        ident = f"robot-{r['index']}"
+        if img is not None:
+            out.append({"id": ident, "caption": f"{r['name']}: PyBullet rendering at the home "
+                        "pose.", "svg": None, "png": image_png_base64(img), "robot": r["index"]})
+            continue
+        segs, ok = _robot_segments(r["description"])
+        with style():
+            fig = new_figure(3.4, 3.2)
+            ax = fig.add_subplot(projection="3d")
+            for p0, p1, kind in segs:
+                if kind == "rail":
+                    ax.plot(*np.stack([p0, p1]).T, color="0.55", lw=3.0, solid_capstyle="butt")
+                elif kind == "slider":
+                    ax.scatter(*p0, color=r["colour"], s=40, marker="s", depthshade=False)
+                elif kind == "platform":
+                    ax.plot(*np.stack([p0, p1]).T, color="0.15", lw=2.0)
+                elif kind == "joint":
+                    ax.plot(*np.stack([p0, p1]).T, color="0.3", lw=1.6)
+                else:
+                    ax.plot(*np.stack([p0, p1]).T, color=r["colour"], lw=1.6)
+            ax.scatter(0, 0, 0, color="k", s=14, depthshade=False)
+            pts = np.concatenate([np.stack([a, b]) for a, b, _ in segs])
+            c = 0.5 * (pts.min(0) + pts.max(0))
+            h = 0.5 * float((pts.max(0) - pts.min(0)).max())
+            ax.set_xlim(c[0] - h, c[0] + h)
+            ax.set_ylim(c[1] - h, c[1] + h)
+            ax.set_zlim(c[2] - h, c[2] + h)
+            ax.set_box_aspect((1, 1, 1))
+            ax.set_xlabel("x (m)", labelpad=-4)
+            ax.set_ylabel("y (m)", labelpad=-4)
+            ax.set_zlabel("z (m)", labelpad=-4)
+            ax.tick_params(labelsize=6, pad=0)
+            ax.view_init(elev=22, azim=-58)
+            ax.set_title(r["name"], color=r["colour"])
+            out.append(dict(_finish(fig, ident, f"{r['name']} at the home pose P = (0, 0, 0) m: "
+                                    "grey actuator rails, legs in the robot's colour."),
+                            robot=r["index"]))
+    return out
+
+
+# --- workspace -------------------------------------------------------------------------------
+def _workspace_points(arrays, rk):
+    g = (arrays.get(rk) or {}).get("workspace") or {}
+    pts = find(arrays, rk, "workspace", ("points", "reachable", "reachable_points", "inside",
+                                          "P", "samples", "grid_points", "grid"), ndim=2, last=3)
+    if pts is not None:
+        mask = None
+        for n in ("mask", "ok", "reachable_mask", "inside_mask", "valid", "all", "within"):
+            m = find(arrays, rk, "workspace", (n,), ndim=1)
+            if m is not None and len(m) == len(pts):
+                mask = m.astype(bool)
+                break
+        return pts[mask] if mask is not None else pts
+    for k, a in g.items():  # boolean voxel grid + axis vectors
+        if a.ndim == 3 and a.dtype == bool:
+            axes = [find(arrays, rk, "workspace", (n, f"{n}_axis", f"{n}s"), ndim=1)
+                    for n in ("x", "y", "z")]
+            if all(ax is not None for ax in axes) and tuple(len(x) for x in axes) == a.shape:
+                X, Y, Z = np.meshgrid(*axes, indexing="ij")
+                return np.stack([X[a], Y[a], Z[a]], -1)
+    return None
+
+
+def workspace_figures(robots, arrays):
+    """3D view of the reachable points and sections through the middle, both robots."""
+    clouds = [(r, _workspace_points(arrays, r["key"])) for r in robots]
+    clouds = [(r, p) for r, p in clouds if p is not None and len(p)]
+    if not clouds:
+        return []
+    out = []
+    with style():
+        fig = new_figure(7.0, 3.3)
+        for j, (r, p) in enumerate(clouds):
+            ax = fig.add_subplot(1, len(clouds), j + 1, projection="3d")
+            step = max(1, len(p) // 4000)
+            s = p[::step]
+            ax.scatter(s[:, 0], s[:, 1], s[:, 2], s=1.2, color=r["colour"], alpha=0.35,
+                       depthshade=False, rasterized=True)
+            ax.set_xlabel("x (m)", labelpad=-3)
+            ax.set_ylabel("y (m)", labelpad=-3)
+            ax.set_zlabel("z (m)", labelpad=-3)
+            ax.tick_params(labelsize=6, pad=0)
+            ax.set_box_aspect((1, 1, 1))
+            ax.set_title(r["name"], color=r["colour"])
+            ax.view_init(elev=24, azim=-55)
+        out.append({"id": "ws-3d", "caption": "Reachable workspace (sampled points within the "
+                    "strokes and joint limits), 3D view.", "svg": None,
+                    "png": figure_png_base64(fig, dpi=130)})
+        # sections z = const, y = const, x = const through the middle of the union
+        allp = np.concatenate([p for _, p in clouds])
+        mid = np.median(allp, axis=0)
+        fig = new_figure(7.0, 2.6)
+        for i, (a, b, c) in enumerate(((0, 1, 2), (0, 2, 1), (1, 2, 0))):
+            ax = fig.add_subplot(1, 3, i + 1)
+            for r, p in clouds:
+                vals = np.unique(np.round(p[:, c], 9))
+                tol = 0.51 * (np.min(np.diff(vals)) if len(vals) > 1 else 1e-3)
+                if len(vals) > 200:
+                    tol = 0.01 * (vals[-1] - vals[0])
+                sel = np.abs(p[:, c] - mid[c]) <= tol
+                ax.scatter(p[sel, a], p[sel, b], s=2.0, color=r["colour"], alpha=0.5,
+                           label=r["name"], rasterized=True, linewidths=0)
+            ax.set_xlabel(f"{'xyz'[a]} (m)")
+            ax.set_ylabel(f"{'xyz'[b]} (m)")
+            ax.set_title(f"section {'xyz'[c]} = {mid[c]:.3g} m")
+            ax.set_aspect("equal", adjustable="datalim")
+            if i == 0:
+                _legend(ax, markerscale=4, loc="upper right")
+        fig.tight_layout()
+        out.append(_finish(fig, "ws-sections", "Workspace sections through the median "
+                           "reachable point, both robots overlaid."))
+    return out
+
+
+# --- conditioning ----------------------------------------------------------------------------
+def _maps(arrays, rk):
+    g = (arrays.get(rk) or {}).get("maps") or {}
+    res = {}
+    for k, a in g.items():
+        if a.dtype.kind == "f" and a.ndim in (2, 3) and min(a.shape[-2:]) > 2:
+            res[k] = a
+    return res
+
+
+def _map_axes(arrays, rk, shape):
+    ny, nx = shape[-2:]
+    xs = ys = None
+    for names, n, which in ((("x", "u", "x_axis", "xs", "h"), nx, "x"),
+                            (("y", "v", "y_axis", "ys", "w"), ny, "y")):
+        a = find(arrays, rk, "maps", names, ndim=1)
+        if a is not None and len(a) == n:
+            if which == "x":
+                xs = a
+            else:
+                ys = a
+    return xs, ys
+
+
+def conditioning_figures(robots, arrays):
+    """Each saved map (condition number, ...) side by side, one colour scale for both robots."""
+    from matplotlib.colors import LogNorm, Normalize
+
+    per = [(r, _maps(arrays, r["key"])) for r in robots]
+    names = []
+    for _, m in per:
+        for k in m:
+            if k not in names:
+                names.append(k)
+    out = []
+    for name in names:
+        have = [(r, m[name]) for r, m in per if name in m]
+        slices = []
+        for r, a in have:
+            if a.ndim == 3:
+                a = a[a.shape[0] // 2]
+            slices.append((r, a))
+        finite = np.concatenate([a[np.isfinite(a)].ravel() for _, a in slices])
+        if finite.size == 0:
+            continue
+        lo, hi = float(np.min(finite)), float(np.max(finite))
+        is_kappa = bool(re.search(r"kappa|cond", name.lower()))
+        if is_kappa and lo >= 1.0:
+            hi = min(hi, 100.0 * lo) if hi > 100.0 * lo else hi
+            norm = LogNorm(vmin=lo, vmax=max(hi, lo * 1.01))
+        else:
+            norm = Normalize(vmin=lo, vmax=hi if hi > lo else lo + 1.0)
+        with style():
+            fig = new_figure(7.0, 3.1)
+            axs = fig.subplots(1, len(slices), squeeze=False)[0]
+            im = None
+            for ax, (r, a) in zip(axs, slices):
+                xs, ys = _map_axes(arrays, r["key"], a.shape)
+                extent = None
+                if xs is not None and ys is not None:
+                    extent = (xs[0], xs[-1], ys[0], ys[-1])
+                masked = np.ma.masked_invalid(a)
+                im = ax.imshow(masked, origin="lower", extent=extent, norm=norm,
+                               cmap="viridis", aspect="equal", interpolation="nearest")
+                ax.set_title(r["name"], color=r["colour"])
+                ax.set_xlabel("x (m)" if extent else "grid index")
+                ax.set_ylabel("y (m)" if extent else "grid index")
+                ax.grid(False)
+            cb = fig.colorbar(im, ax=list(axs), shrink=0.9)
+            label = "condition number κ(J_h) (–)" if is_kappa else name.replace("_", " ")
+            cb.set_label(label)
+            out.append(_finish(fig, f"map-{re.sub(r'[^a-z0-9]+', '-', name.lower())}",
+                               f"{label}: same colour scale for both robots; white: "
+                               "unreachable or singular."))
+    return out
+
+
+# --- trajectory (paper Fig. 10-12) -----------------------------------------------------------
+def trajectory_figures(robots, arrays):
+    """Per axis: platform displacement and actuator displacement q_i of each robot."""
+    data = []
+    for r in robots:
+        P = find(arrays, r["key"], "trajectory", P_NAMES, ndim=2, last=3)
+        q = find(arrays, r["key"], "trajectory", Q_NAMES, ndim=2, last=3)
+        if P is None or q is None:
+            continue
+        t = _time(arrays, r["key"], "trajectory", len(P))
+        if t is None:
+            t = np.arange(len(P), dtype=float)
+        data.append((r, t, P, q))
+    if not data:
+        return []
+    out = []
+    fig_no = {0: 10, 1: 11, 2: 12}
+    with style():
+        for i in range(3):
+            fig = new_figure(7.0, 2.5)
+            ax = fig.add_subplot()
+            r0, t0, P0, _ = data[0]
+            ax.plot(t0, (P0[:, i] - P0[0, i]) * 1e3, color="0.1", lw=1.8,
+                    label=f"platform {'xyz'[i]}_h − {'xyz'[i]}_h(0)")
+            for r, t, P, q in data:
+                ax.plot(t, (q[:, i] - q[0, i]) * 1e3, color=r["colour"], ls="--",
+                        label=f"q{i + 1} − q{i + 1}(0), {r['name']}")
+            ax.set_xlabel("time t (s)")
+            ax.set_ylabel("displacement (mm)")
+            ax.set_title(f"Motion along {AXES[i]}: platform and actuator q{i + 1} "
+                         f"(paper Fig. {fig_no[i]})")
+            _legend(ax, fontsize=7)
+            out.append(_finish(fig, f"traj-{AXES[i].lower()}",
+                               f"Displacement along {AXES[i]} of the platform (solid) and of "
+                               f"actuator q{i + 1} (dashed, one colour per robot); equivalent "
+                               f"of the paper's Fig. {fig_no[i]}."))
+        # the 3D path itself, once
+        fig = new_figure(7.0, 2.4)
+        axs = fig.subplots(1, 3)
+        r0, t0, P0, _ = data[0]
+        for i, ax in enumerate(axs):
+            ax.plot(t0, P0[:, i] * 1e3, color="0.1")
+            ax.set_xlabel("time t (s)")
+            ax.set_ylabel(f"{'xyz'[i]}_h (mm)")
+        fig.tight_layout()
+        out.append(_finish(fig, "traj-path", "Platform path x_h(t), y_h(t), z_h(t) (the same "
+                           "for both robots)."))
+    return out
+
+
+# --- driving forces (paper Fig. 13-15) -------------------------------------------------------
+def _forces(arrays, rk, analysis="dynamics"):
+    F = find(arrays, rk, analysis, F_NAMES, ndim=2, last=3)
+    if F is None:
+        return None, None
+    t = _time(arrays, rk, analysis, len(F))
+    return (t if t is not None else np.arange(len(F), dtype=float)), F
+
+
+def _actuator_velocity(arrays, rk, t, n):
+    qd = find(arrays, rk, "dynamics", QD_NAMES, ndim=2, last=3)
+    if qd is None:
+        qd = find(arrays, rk, "trajectory", QD_NAMES, ndim=2, last=3)
+    if qd is None:
+        q = find(arrays, rk, "trajectory", Q_NAMES, ndim=2, last=3)
+        if q is not None and len(q) == n and n > 2:
+            qd = np.gradient(q, t, axis=0)
+    return qd if qd is not None and len(qd) == n else None
+
+
+def force_figures(robots, arrays):
+    """F_q1, F_q2, F_q3 of both robots (one figure per actuator) and the actuator power."""
+    data = [(r,) + _forces(arrays, r["key"]) for r in robots]
+    data = [d for d in data if d[2] is not None]
+    if not data:
+        return []
+    out = []
+    with style():
+        for i in range(3):
+            fig = new_figure(7.0, 2.5)
+            ax = fig.add_subplot()
+            for r, t, F in data:
+                ax.plot(t, F[:, i], color=r["colour"], label=r["name"])
+            ax.set_xlabel("time t (s)")
+            ax.set_ylabel(f"F_q{i + 1} (N)")
+            ax.set_title(f"Driving force F_q{i + 1} (paper Fig. {13 + i})")
+            _legend(ax)
+            out.append(_finish(fig, f"force-{i + 1}", f"Driving force of actuator {i + 1} for "
+                               f"both robots; equivalent of the paper's Fig. {13 + i}."))
+        power = []
+        for r, t, F in data:
+            pw = find(arrays, r["key"], "dynamics", POW_NAMES)
+            if pw is None:
+                qd = _actuator_velocity(arrays, r["key"], t, len(F))
+                if qd is None:
+                    continue
+                pw = F * qd
+            pw = np.asarray(pw)
+            power.append((r, t, pw.sum(-1) if pw.ndim == 2 else pw))
+        if power:
+            fig = new_figure(7.0, 2.5)
+            ax = fig.add_subplot()
+            for r, t, pw in power:
+                if len(pw) == len(t):
+                    ax.plot(t, pw, color=r["colour"], label=r["name"])
+            ax.axhline(0.0, color="0.4", lw=0.6)
+            ax.set_xlabel("time t (s)")
+            ax.set_ylabel("total power Σ F_qi q̇_i (W)")
+            ax.set_title("Mechanical power of the actuators")
+            _legend(ax)
+            out.append(_finish(fig, "power", "Total actuator power Σ F_qi q̇_i; negative: "
+                               "the actuators brake the motion."))
+    return out
+
+
+def force_statistics(robots, arrays) -> list[dict]:
+    """Peak |F|, RMS F per actuator, peak power and energy, computed from the saved arrays.
+
+    Returns one row per (robot, actuator) with formatted strings and raw values.
+    """
+    from workbench.reporting.report import fmt
+
+    rows = []
+    for r in robots:
+        t, F = _forces(arrays, r["key"])
+        if F is None:
+            continue
+        qd = _actuator_velocity(arrays, r["key"], t, len(F))
+        for i in range(3):
+            f = F[:, i]
+            peak = float(np.max(np.abs(f)))
+            rms = float(np.sqrt(np.mean(f ** 2)))
+            pw_peak = energy = None
+            if qd is not None:
+                p = f * qd[:, i]
+                pw_peak = float(np.max(np.abs(p)))
+                energy = float(np.trapezoid(np.abs(p), t)) if len(t) > 1 else 0.0
+            rows.append({"robot": r["name"], "colour": r["colour"], "actuator": f"q{i + 1}",
+                         "peak": fmt(peak), "rms": fmt(rms), "power": fmt(pw_peak),
+                         "energy": fmt(energy),
+                         "raw": {"peak": peak, "rms": rms, "power": pw_peak,
+                                 "energy": energy}})
+    return rows
+
+
+# --- verification ----------------------------------------------------------------------------
+def verification_figures(robots, arrays):
+    """Per robot and actuator: closed form vs Pinocchio vs PyBullet forces, and their differences."""
+    out = []
+    engines = (("dynamics", "closed form", "-", 1.8), ("pinocchio", "Pinocchio", "--", 1.2),
+               ("pybullet", "PyBullet", ":", 1.4))
+    with style():
+        for r in robots:
+            series = []
+            for an, label, ls, lw in engines:
+                t, F = _forces(arrays, r["key"], an)
+                if F is not None:
+                    series.append((label, ls, lw, t, F))
+            if len(series) < 2:
+                continue
+            fig = new_figure(7.0, 3.6)
+            axs = fig.subplots(2, 3, sharex=True, gridspec_kw={"height_ratios": [2, 1]})
+            ref_label, _, _, t_ref, F_ref = series[0]
+            for i in range(3):
+                ax, axd = axs[0, i], axs[1, i]
+                for label, ls, lw, t, F in series:
+                    ax.plot(t, F[:, i], ls=ls, lw=lw, color=r["colour"] if ls == "-" else
+                            ("0.15" if ls == "--" else "#E69F00"), label=label)
+                    if label != ref_label and len(t) == len(t_ref):
+                        axd.plot(t, F[:, i] - F_ref[:, i], ls=ls, lw=1.0,
+                                 color="0.15" if ls == "--" else "#E69F00",
+                                 label=f"{label} − {ref_label}")
+                ax.set_title(f"F_q{i + 1}")
+                ax.set_ylabel("force (N)" if i == 0 else "")
+                axd.set_xlabel("time t (s)")
+                axd.set_ylabel("difference (N)" if i == 0 else "")
+                if i == 0:
+                    _legend(ax, fontsize=6.5)
+                    _legend(axd, fontsize=6.5)
+            fig.suptitle(r["name"], color=r["colour"], fontsize=9.5)
+            fig.tight_layout()
+            out.append(_finish(fig, f"verif-{r['index']}",
+                               f"{r['name']}: driving forces from the closed-form model and from "
+                               "the independent engines (top) and their differences (bottom)."))
+    return out

@@ -1,0 +1,203 @@
+"""HTML to PDF with QtWebEngine ``printToPdf``, run in a child process.
+
+The parent (CLI, study runner, tests) calls :func:`html_to_pdf`, which starts
+``python -m workbench.reporting.pdf IN.html OUT.pdf`` with ``QT_QPA_PLATFORM=offscreen``
+and a timeout, so that Qt is never loaded in the calling process. The child loads the
+file (``load()``, no 2 MB ``setHtml`` limit), prints it to A4 with 15 mm margins, then stamps
+"page i of n" at the foot of every page with pypdf (QtWebEngine draws no CSS margin boxes)
+and turns the table of contents' ``#anchor`` links into PDF links if printToPdf left them
+out. The output is written to a temporary file and renamed into place.
+
+Root needs ``QTWEBENGINE_DISABLE_SANDBOX=1`` (otherwise the renderer hangs, hence the
+timeout): it is set for the child when the parent runs as root.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+#: Seconds before the child process is killed.
+DEFAULT_TIMEOUT = 120.0
+
+
+class PdfUnavailable(RuntimeError):
+    """The PDF engine could not run; the message says what is missing."""
+
+
+def pdf_engine_problem() -> str | None:
+    """Why the PDF engine cannot run here, or None when it looks available.
+
+    Checks only that the modules exist (cheap, no Qt import in this process).
+    """
+    import importlib.util
+
+    for mod in ("PySide6", "PySide6.QtWebEngineCore"):
+        try:
+            if importlib.util.find_spec(mod) is None:
+                return f"{mod} is not installed (pip install pyside6)"
+        except (ImportError, ValueError):
+            return f"{mod} is not installed (pip install pyside6)"
+    return None
+
+
+def html_to_pdf(html_path: str | os.PathLike, pdf_path: str | os.PathLike, *,
+                timeout: float = DEFAULT_TIMEOUT) -> Path:
+    """Print an HTML file to PDF in a headless QtWebEngine child process.
+
+    Parameters
+    ----------
+    html_path : path
+        The self-contained HTML file.
+    pdf_path : path
+        Where to write the PDF (atomically: temporary file in the same folder, then rename).
+    timeout : float
+        Seconds before the child is killed.
+
+    Returns
+    -------
+    Path
+        ``pdf_path``.
+
+    Raises
+    ------
+    PdfUnavailable
+        When QtWebEngine is missing, the child fails or times out; the message says why.
+    """
+    problem = pdf_engine_problem()
+    if problem:
+        raise PdfUnavailable(problem)
+    html_path = Path(html_path).resolve()
+    pdf_path = Path(pdf_path).resolve()
+    env = dict(os.environ)
+    env["QT_QPA_PLATFORM"] = "offscreen"
+    env.setdefault("QTWEBENGINE_CHROMIUM_FLAGS", "--disable-gpu --disable-logging")
+    if hasattr(os, "geteuid") and os.geteuid() == 0:
+        env["QTWEBENGINE_DISABLE_SANDBOX"] = "1"
+    fd, tmp = tempfile.mkstemp(prefix=".report-", suffix=".pdf.part", dir=pdf_path.parent)
+    os.close(fd)
+    try:
+        try:
+            proc = subprocess.run(
+                [sys.executable, "-m", "workbench.reporting.pdf", str(html_path), tmp],
+                env=env, capture_output=True, text=True, timeout=timeout)
+        except subprocess.TimeoutExpired:
+            raise PdfUnavailable(f"QtWebEngine did not finish printing within {timeout:g} s "
+                                 "(as root it needs QTWEBENGINE_DISABLE_SANDBOX=1)") from None
+        if proc.returncode != 0 or os.path.getsize(tmp) == 0:
+            lines = [ln for ln in (proc.stderr or "").strip().splitlines()
+                     if ln.startswith("pdf:")] or (proc.stderr or "").strip().splitlines()[-3:]
+            raise PdfUnavailable("QtWebEngine printToPdf failed: "
+                                 + (" | ".join(lines) or f"exit code {proc.returncode}"))
+        os.replace(tmp, pdf_path)
+        tmp = None
+    finally:
+        if tmp is not None and os.path.exists(tmp):
+            os.unlink(tmp)
+    return pdf_path
+
+
+# --- post-processing with pypdf (in the child) -----------------------------------------
+def stamp_page_numbers(pdf_file: str | os.PathLike, *, font_size: float = 8.0,
+                       bottom_mm: float = 7.0, label: str = "") -> int:
+    """Write "page i of n" centred at the foot of every page, in place.
+
+    Uses pypdf to append a small content stream (Helvetica, a standard PDF font, so nothing
+    is embedded). Returns the page count. Raises ImportError when pypdf is missing.
+    """
+    from pypdf import PdfReader, PdfWriter
+    from pypdf.generic import (ContentStream, DictionaryObject, NameObject)
+
+    reader = PdfReader(str(pdf_file))
+    writer = PdfWriter(clone_from=reader)  # keeps the catalog: named destinations, outline
+    n = len(writer.pages)
+    font = DictionaryObject({
+        NameObject("/Type"): NameObject("/Font"),
+        NameObject("/Subtype"): NameObject("/Type1"),
+        NameObject("/BaseFont"): NameObject("/Helvetica"),
+        NameObject("/Encoding"): NameObject("/WinAnsiEncoding"),
+    })
+    font_ref = writer._add_object(font)
+    for i, page in enumerate(writer.pages, start=1):
+        w = float(page.mediabox.width)
+        x0 = float(page.mediabox.left)
+        y0 = float(page.mediabox.bottom)
+        text = f"{label}page {i} of {n}".encode("latin-1", "replace")
+        text = text.replace(b"\\", b"\\\\").replace(b"(", b"\\(").replace(b")", b"\\)")
+        tw = 0.5 * font_size * len(text)  # Helvetica average glyph width ~0.5 em
+        x = x0 + (w - tw) / 2.0
+        y = y0 + bottom_mm / 25.4 * 72.0
+        ops = (b"q 0.35 g BT /WbPageNo %.2f Tf %.2f %.2f Td (" % (font_size, x, y)
+               + text + b") Tj ET Q")
+        res = page.get("/Resources")
+        res = res.get_object() if res is not None else DictionaryObject()
+        fonts = res.get("/Font")
+        fonts = fonts.get_object() if fonts is not None else DictionaryObject()
+        fonts[NameObject("/WbPageNo")] = font_ref
+        res[NameObject("/Font")] = fonts
+        page[NameObject("/Resources")] = res
+        stream = ContentStream(None, writer)
+        stream.set_data(ops)
+        # wrap the existing content in q/Q so a dangling transform cannot move the stamp
+        contents = page.get_contents()
+        base = contents.get_data() if contents is not None else b""
+        new = ContentStream(None, writer)
+        new.set_data(b"q\n" + base + b"\nQ\n" + ops + b"\n")
+        page.replace_contents(new)
+    writer.add_metadata({"/Producer": "workbench (QtWebEngine, pypdf)"})
+    tmp = str(pdf_file) + ".stamp"
+    with open(tmp, "wb") as fh:
+        writer.write(fh)
+    os.replace(tmp, pdf_file)
+    return n
+
+
+def _child(html_file: str, pdf_file: str, timeout_ms: int = 90_000) -> int:
+    """Run in the child process: load, print, stamp page numbers."""
+    from PySide6.QtCore import QMarginsF, QTimer, QUrl
+    from PySide6.QtGui import QPageLayout, QPageSize
+    from PySide6.QtWidgets import QApplication
+    from PySide6.QtWebEngineCore import QWebEnginePage
+
+    app = QApplication.instance() or QApplication(["workbench-pdf"])
+    page = QWebEnginePage()
+    state = {"rc": 3, "msg": "timed out"}
+
+    def on_printed(path, ok):
+        state["rc"], state["msg"] = (0, "ok") if ok else (1, "printToPdf returned failure")
+        app.quit()
+
+    def on_loaded(ok):
+        if not ok:
+            state["rc"], state["msg"] = 1, f"could not load {html_file}"
+            app.quit()
+            return
+        layout = QPageLayout(QPageSize(QPageSize.A4), QPageLayout.Portrait,
+                             QMarginsF(15, 14, 15, 16), QPageLayout.Millimeter)
+        # give images and fonts one event-loop turn to settle
+        QTimer.singleShot(200, lambda: page.printToPdf(pdf_file, layout))
+
+    page.pdfPrintingFinished.connect(on_printed)
+    page.loadFinished.connect(on_loaded)
+    QTimer.singleShot(timeout_ms, app.quit)
+    page.load(QUrl.fromLocalFile(os.path.abspath(html_file)))
+    app.exec()
+    if state["rc"] != 0:
+        print(f"pdf: {state['msg']}", file=sys.stderr)
+        return state["rc"]
+    try:
+        n = stamp_page_numbers(pdf_file)
+        print(f"pdf: {n} pages, page numbers stamped", file=sys.stderr)
+    except ImportError:
+        print("pdf: pypdf is not installed: PDF written without page numbers", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    if len(sys.argv) != 3:
+        print("usage: python -m workbench.reporting.pdf IN.html OUT.pdf", file=sys.stderr)
+        sys.exit(2)
+    sys.exit(_child(sys.argv[1], sys.argv[2]))

@@ -1,0 +1,561 @@
+"""Render a study's saved results (results.json + arrays.npz) as report.html and report.pdf.
+
+The report reads nothing but the results directory, so ``workbench report DIR`` gives the same
+bytes as the run that wrote it: no clock, no random ids, matplotlib SVG with a fixed hash salt
+and no date. Every user string (study title, author, robot names) goes through jinja2's
+autoescaping; undefined template variables are errors (``StrictUndefined``).
+
+Sections (each only when the study asked for it in ``study.report.sections`` and the analyses
+behind it ran): summary, robots, kinematics, workspace, conditioning, trajectory, dynamics,
+verification, claims, provenance.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+import numpy as np
+
+#: Folder of the jinja2 templates.
+TEMPLATE_DIR = Path(__file__).resolve().parents[2] / "reports" / "templates"
+
+#: Every section, in report order: key -> title.
+SECTIONS = {
+    "summary": "Summary",
+    "robots": "Robot descriptions",
+    "kinematics": "Kinematic and dynamic models",
+    "workspace": "Workspace",
+    "conditioning": "Conditioning and singularities",
+    "trajectory": "Trajectory",
+    "dynamics": "Driving forces",
+    "verification": "Verification",
+    "claims": "The paper's claims and our numbers",
+    "provenance": "Provenance",
+}
+
+#: Analyses (results.json ``robots[i].analyses`` keys) a section needs; empty: always possible.
+SECTION_ANALYSES = {
+    "workspace": ("workspace",),
+    "conditioning": ("maps",),
+    "trajectory": ("trajectory",),
+    "dynamics": ("dynamics",),
+    "verification": ("pinocchio", "pybullet"),
+}
+
+
+class ReportPaths(dict):
+    """``{format: Path}`` of what was written, plus ``messages`` (what was skipped and why)."""
+
+    def __init__(self, *a, **kw):
+        super().__init__(*a, **kw)
+        self.messages: list[str] = []
+        self.timings: dict[str, float] = {}
+
+
+# --- loading -----------------------------------------------------------------------------
+def load_results(results_dir: str | os.PathLike) -> tuple[dict, dict]:
+    """Read ``results.json`` and ``arrays.npz`` of a results directory.
+
+    Returns
+    -------
+    results : dict
+        The parsed results.json.
+    arrays : dict
+        ``arrays[robot_key][analysis][name] -> ndarray`` from the ``"{robot}/{analysis}/{name}"``
+        keys of arrays.npz (empty when the file is absent).
+    """
+    d = Path(results_dir)
+    results = json.loads((d / "results.json").read_text(encoding="utf-8"))
+    arrays: dict = {}
+    npz = d / "arrays.npz"
+    if npz.exists():
+        with np.load(npz, allow_pickle=False) as z:
+            for key in sorted(z.files):
+                parts = key.split("/")
+                if len(parts) < 3:
+                    arrays.setdefault("_", {}).setdefault("_", {})[key] = z[key]
+                    continue
+                rk, an, name = parts[0], parts[1], "/".join(parts[2:])
+                arrays.setdefault(rk, {}).setdefault(an, {})[name] = z[key]
+    return results, arrays
+
+
+# --- number formatting (the tests use the same function to look numbers up) ---------------
+def fmt(v: Any, digits: int = 4) -> str:
+    """Format a number for the report: ``digits`` significant figures, '-' for None/NaN."""
+    if v is None:
+        return "–"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        f = float(v)
+        if math.isnan(f):
+            return "–"
+        if math.isinf(f):
+            return "∞" if f > 0 else "−∞"
+        if f == 0.0:
+            return "0"
+        a = abs(f)
+        if 1e-3 <= a < 1e5:
+            s = f"{f:.{digits}g}"
+        else:
+            s = f"{f:.{digits - 1}e}"
+            m, e = s.split("e")
+            s = f"{m}e{int(e)}"
+        return s
+    if isinstance(v, (list, tuple)):
+        return ", ".join(fmt(x, digits) for x in v)
+    return str(v)
+
+
+_UNIT_SUFFIX = [
+    ("_m3", "m³"), ("_m2", "m²"), ("_mm", "mm"), ("_m_s2", "m/s²"), ("_m_s", "m/s"), ("_m", "m"),
+    ("_kg", "kg"), ("_n", "N"), ("_w", "W"), ("_j", "J"), ("_s", "s"), ("_deg", "°"),
+    ("_rad", "rad"), ("_pct", "%"), ("_percent", "%"), ("_hz", "Hz"), ("_nm", "N m"),
+]
+_UNIT_WORDS = [
+    (r"volume", "m³"), (r"energy", "J"), (r"power", "W"), (r"force|^f_?q|_f$|^f\d", "N"),
+    (r"mass", "kg"), (r"cube|side|length|radius|stroke|distance|displacement|residual_m",
+     "m"), (r"duration|time|^t_", "s"), (r"velocity|speed", "m/s"),
+    (r"acceleration|accel", "m/s²"),
+]
+
+
+def guess_unit(key: str) -> str:
+    """Unit of a scalar from its key (``*_m3`` m³, ``*_N`` N, ..., else by name), '' if unknown."""
+    k = key.lower()
+    for suf, u in _UNIT_SUFFIX:
+        if k.endswith(suf):
+            return u
+    if any(w in k for w in ("kappa", "condition", "ratio", "fraction", "count", "number",
+                             "passed", "rel", "index", "n_", "samples")):
+        return ""
+    for pat, u in _UNIT_WORDS:
+        if re.search(pat, k):
+            return u
+    return ""
+
+
+def better_direction(key: str) -> int:
+    """+1 when a larger value is better, -1 when smaller is better, 0 when it is no ranking."""
+    k = key.lower()
+    if re.search(r"singular|error|residual|deviation|kappa|condition|force|power|energy|"
+                 r"peak|rms|max_abs|torque|mass|effort|time|duration", k):
+        if re.search(r"min_?sv|isotrop|dexter|manipulab|inverse_condition|1_over", k):
+            return +1
+        return -1
+    if re.search(r"volume|cube|side|reach|isotrop|dexter|manipulab|coverage|fraction_reach",
+                 k):
+        return +1
+    return 0
+
+
+def flatten(d: Any, prefix: str = "") -> dict[str, Any]:
+    """Flatten nested scalars to ``{"a.b.c": leaf}``; lists of numbers stay leaves.
+
+    ``{"value": v, "unit": u}`` dicts become one leaf ``(v, u)``.
+    """
+    out: dict[str, Any] = {}
+    if isinstance(d, Mapping):
+        if "value" in d and set(d) <= {"value", "unit", "doc", "description"}:
+            out[prefix] = (d["value"], d.get("unit", ""))
+            return out
+        for k, v in d.items():
+            out.update(flatten(v, f"{prefix}.{k}" if prefix else str(k)))
+    elif isinstance(d, (list, tuple)) and d and all(isinstance(x, Mapping) for x in d):
+        for i, v in enumerate(d):
+            out.update(flatten(v, f"{prefix}[{i}]"))
+    else:
+        out[prefix] = d
+    return out
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _is_numeric_leaf(v) -> bool:
+    if isinstance(v, tuple) and len(v) == 2:
+        v = v[0]
+    if _is_number(v):
+        return True
+    return isinstance(v, list) and 0 < len(v) <= 9 and all(_is_number(x) for x in v)
+
+
+def _label(key: str) -> str:
+    """Readable label of a flattened key: underscores to spaces, unit suffix dropped."""
+    last = key
+    for suf, _u in _UNIT_SUFFIX:
+        if last.lower().endswith(suf):
+            last = last[: -len(suf)]
+            break
+    return last.replace("_", " ").replace(".", " · ")
+
+
+# --- the view model ------------------------------------------------------------------------
+def _robot_views(results: dict) -> list[dict]:
+    from workbench.reporting.figures_common import robot_colour
+
+    views = []
+    for i, r in enumerate(results.get("robots", [])):
+        key = str(r.get("key", f"robot{i}"))
+        desc = r.get("description") or {}
+        views.append({
+            "index": i, "key": key, "name": str(r.get("name") or desc.get("name") or key),
+            "kind": str(r.get("kind") or desc.get("kind") or ""),
+            "colour": robot_colour(key, i, r.get("kind")),
+            "description": desc, "analyses": r.get("analyses") or {},
+        })
+    return views
+
+
+def comparison_rows(robots: list[dict], analysis: str) -> list[dict]:
+    """Side-by-side rows of one analysis's numeric scalars for every robot.
+
+    Returns
+    -------
+    list of dict
+        ``{"key", "label", "unit", "values": [str per robot], "raw": [value per robot],
+        "best": index of the better robot or None}``.
+    """
+    flats = [flatten(r["analyses"].get(analysis) or {}) for r in robots]
+    keys: list[str] = []
+    for f in flats:
+        for k, v in f.items():
+            if _is_numeric_leaf(v) and k not in keys:
+                keys.append(k)
+    rows = []
+    for k in keys:
+        raw, unit = [], guess_unit(k.split(".")[-1])
+        for f in flats:
+            v = f.get(k)
+            if isinstance(v, tuple):
+                v, unit = v[0], v[1] or unit
+            raw.append(v)
+        best = None
+        direction = better_direction(k)
+        nums = [v if _is_number(v) else None for v in raw]
+        if direction and len(robots) > 1 and all(n is not None for n in nums):
+            vals = [abs(n) for n in nums] if re.search(r"force|power|torque", k.lower()) else nums
+            if len(set(vals)) > 1:
+                best = int(np.argmax(vals) if direction > 0 else np.argmin(vals))
+        rows.append({"key": k, "label": _label(k), "unit": unit,
+                     "values": [fmt(v) for v in raw], "raw": raw, "best": best})
+    return rows
+
+
+def _headline(rows: list[dict], patterns: Iterable[str], limit: int = 4) -> list[dict]:
+    out = []
+    for pat in patterns:
+        for r in rows:
+            if re.search(pat, r["key"].lower()) and r not in out:
+                out.append(r)
+                break
+    for r in rows:
+        if len(out) >= limit:
+            break
+        if r not in out and r["best"] is not None:
+            out.append(r)
+    return out[:limit]
+
+
+_SUMMARY_PATTERNS = {
+    "workspace": ("volume", "cube"),
+    "maps": ("kappa.*(max|mean)|condition.*(max|mean)", "singular"),
+    "trajectory": ("peak|max",),
+    "dynamics": (r"peak.*f|max.*f|force.*peak|force.*max", "rms", "energy", "power"),
+    "pinocchio": ("max|error|dev",),
+    "pybullet": ("max|error|dev",),
+}
+
+_ANALYSIS_TITLES = {"workspace": "Workspace", "maps": "Conditioning", "trajectory": "Trajectory",
+                    "dynamics": "Driving forces", "pinocchio": "Pinocchio check",
+                    "pybullet": "PyBullet check"}
+
+
+def _requested_sections(results: dict, robots: list[dict]) -> list[str]:
+    study = results.get("study") or {}
+    rep = study.get("report") or {}
+    asked = rep.get("sections")
+    if not asked:
+        asked = list(SECTIONS)
+    analyses_cfg = study.get("analyses") or {}
+    out = []
+    for s in SECTIONS:
+        if s not in asked:
+            continue
+        need = SECTION_ANALYSES.get(s)
+        if need:
+            enabled = []
+            for a in need:
+                cfg = analyses_cfg.get(a)
+                if isinstance(cfg, Mapping) and cfg.get("enabled") is False:
+                    continue
+                if any(r["analyses"].get(a) for r in robots):
+                    enabled.append(a)
+            if s == "verification" and (results.get("verification") or {}).get("checks"):
+                enabled.append("checks")
+            if not enabled:
+                continue
+        if s == "claims" and not results.get("comparison"):
+            continue
+        out.append(s)
+    return out
+
+
+def _json_table(obj: Any) -> list[dict]:
+    """Generic rendering of JSON: a list of {"cols", "rows"} tables (strings)."""
+    tables = []
+    if isinstance(obj, Mapping):
+        simple = {k: v for k, v in obj.items() if not isinstance(v, (Mapping, list))
+                  or (isinstance(v, list) and not any(isinstance(x, Mapping) for x in v))}
+        if simple:
+            tables.append({"title": "", "cols": ["quantity", "value"],
+                           "rows": [[_label(k), fmt(v) if not isinstance(v, str) else v]
+                                    for k, v in simple.items()]})
+        for k, v in obj.items():
+            if k in simple:
+                continue
+            for t in _json_table(v):
+                t["title"] = f"{_label(k)}{' · ' + t['title'] if t['title'] else ''}"
+                tables.append(t)
+    elif isinstance(obj, list) and obj and all(isinstance(x, Mapping) for x in obj):
+        cols: list[str] = []
+        for x in obj:
+            for k in x:
+                if k not in cols:
+                    cols.append(k)
+        rows = []
+        for x in obj:
+            row = []
+            for c in cols:
+                v = x.get(c)
+                row.append(v if isinstance(v, str) else fmt(v) if not isinstance(v, (Mapping, list))
+                           or isinstance(v, list) and all(_is_number(e) for e in v)
+                           else json.dumps(v, sort_keys=True))
+            rows.append(row)
+        tables.append({"title": "", "cols": [_label(c) for c in cols], "rows": rows,
+                       "raw_cols": cols})
+    return tables
+
+
+def _claims(results: dict, robots: list[dict]) -> dict:
+    comp = results.get("comparison") or {}
+    claims = None
+    for k in ("claims", "paper_claims", "paper"):
+        if isinstance(comp.get(k), list):
+            claims = comp[k]
+            break
+    rows = []
+    if claims:
+        for c in claims:
+            if not isinstance(c, Mapping):
+                continue
+            text = c.get("claim") or c.get("text") or c.get("paper") or c.get("statement") or ""
+            ours = c.get("ours") or c.get("finding") or c.get("result") or c.get("our_numbers")
+            if isinstance(ours, (Mapping, list)):
+                ours = "; ".join(f"{_label(k)} = {fmt(v)}" for k, v in flatten(ours).items())
+            verdict = c.get("agrees", c.get("holds", c.get("supported", c.get("verdict"))))
+            rows.append({"id": str(c.get("id", c.get("key", ""))), "claim": str(text),
+                         "ours": "" if ours is None else (ours if isinstance(ours, str)
+                                                          else fmt(ours)),
+                         "verdict": verdict})
+    rest = {k: v for k, v in comp.items() if claims is None or comp.get(k) is not claims}
+    return {"rows": rows, "tables": _json_table(rest)}
+
+
+def _verification(results: dict) -> dict:
+    ver = results.get("verification") or {}
+    checks = []
+    for c in ver.get("checks") or []:
+        checks.append({
+            "robot": str(c.get("robot", "")), "check": str(c.get("check", "")),
+            "value": fmt(c.get("value")), "tolerance": fmt(c.get("tolerance")),
+            "passed": bool(c.get("passed")),
+        })
+    return {"passed": ver.get("passed"), "checks": checks,
+            "n_failed": sum(1 for c in checks if not c["passed"])}
+
+
+def _robot_description(rv: dict) -> dict:
+    d = rv["description"]
+    geometry = [{"name": k, "value": fmt(v), "unit": "m" if k.startswith(("l", "platform",
+                                                                      "parallelogram", "y0",
+                                                                      "z0")) else ""}
+                for k, v in (d.get("geometry") or {}).items()]
+    strokes = [{"name": k, "min": fmt(v[0]), "max": fmt(v[1])}
+               for k, v in (d.get("actuators") or {}).items()]
+    limits = [{"name": k, "min": fmt(v[0]), "max": fmt(v[1])}
+              for k, v in (d.get("joint_limits") or {}).items()]
+    bodies = [{"name": k, "mass": fmt(b.get("mass")),
+               "com": fmt(b.get("com")), "inertia": fmt(b.get("inertia"), 3)}
+              for k, b in (d.get("bodies") or {}).items()]
+    total = sum(float(b.get("mass", 0.0)) for b in (d.get("bodies") or {}).values())
+    return {"geometry": geometry, "strokes": strokes, "limits": limits, "bodies": bodies,
+            "total_mass": fmt(total), "total_mass_raw": total,
+            "text": str(d.get("description", ""))}
+
+
+def build_context(results: dict, arrays: dict) -> dict:
+    """Everything the template shows, as plain strings and lists (figures as SVG strings)."""
+    from markupsafe import Markup
+
+    from workbench.reporting import figures_report as figs
+
+    robots = _robot_views(results)
+    study = results.get("study") or {}
+    sections = _requested_sections(results, robots)
+    analyses = [a for a in ("workspace", "maps", "trajectory", "dynamics", "pinocchio",
+                            "pybullet") if any(r["analyses"].get(a) for r in robots)]
+    tables = {a: comparison_rows(robots, a) for a in analyses}
+    summary = []
+    for a in analyses:
+        for row in _headline(tables[a], _SUMMARY_PATTERNS.get(a, ())):
+            summary.append(dict(row, analysis=_ANALYSIS_TITLES.get(a, a)))
+    # who is better at what
+    wins: dict[int, list[str]] = {r["index"]: [] for r in robots}
+    for row in summary:
+        if row["best"] is not None:
+            wins[row["best"]].append(f"{row['label']} ({row['analysis'].lower()})")
+    for r in robots:
+        r["view"] = _robot_description(r)
+        r["wins"] = wins.get(r["index"], [])
+
+    fig: dict[str, list] = {}
+    warnings: list[str] = []
+
+    def add(section, fn, *a):
+        try:
+            items = fn(*a) or []
+        except Exception as exc:  # a figure must never take the report down
+            warnings.append(f"{section}: figure skipped ({type(exc).__name__}: {exc})")
+            items = []
+        for it in items:
+            it["svg"] = Markup(it["svg"]) if it.get("svg") else None
+        fig.setdefault(section, []).extend(items)
+
+    if "robots" in sections:
+        add("robots", figs.robot_pictures, robots, arrays)
+    if "workspace" in sections:
+        add("workspace", figs.workspace_figures, robots, arrays)
+    if "conditioning" in sections:
+        add("conditioning", figs.conditioning_figures, robots, arrays)
+    if "trajectory" in sections:
+        add("trajectory", figs.trajectory_figures, robots, arrays)
+    if "dynamics" in sections:
+        add("dynamics", figs.force_figures, robots, arrays)
+    if "verification" in sections:
+        add("verification", figs.verification_figures, robots, arrays)
+
+    force_stats = figs.force_statistics(robots, arrays) if "dynamics" in sections else []
+    prov = results.get("provenance") or {}
+    title = str(study.get("title") or study.get("name") or "Comparison of parallel robots")
+    author = str((study.get("report") or {}).get("author") or study.get("author") or "")
+    toc = [{"id": s, "title": SECTIONS[s], "number": i + 1} for i, s in enumerate(sections)]
+    return {
+        "title": title, "author": author,
+        "description": str(study.get("description") or ""),
+        "date": str(prov.get("date") or prov.get("created") or ""),
+        "robots": robots, "sections": sections, "toc": toc,
+        "number": {s: i + 1 for i, s in enumerate(sections)},
+        "tables": tables, "analysis_titles": _ANALYSIS_TITLES, "summary": summary,
+        "figures": fig, "force_stats": force_stats,
+        "verification": _verification(results), "claims": _claims(results, robots),
+        "provenance": _json_table(prov),
+        "study_json": json.dumps(study, indent=2, sort_keys=False, ensure_ascii=False),
+        "warnings": warnings,
+        "css": Markup((TEMPLATE_DIR / "report.css").read_text(encoding="utf-8")),
+    }
+
+
+def _environment():
+    from jinja2 import Environment, FileSystemLoader, StrictUndefined
+
+    env = Environment(loader=FileSystemLoader(str(TEMPLATE_DIR)), autoescape=True,
+                      undefined=StrictUndefined, trim_blocks=True, lstrip_blocks=True,
+                      keep_trailing_newline=True)
+    env.filters["fmt"] = fmt
+    return env
+
+
+def render_html(results: dict, arrays: dict) -> str:
+    """The report as one self-contained HTML string (deterministic for the same input)."""
+    ctx = build_context(results, arrays)
+    return _environment().get_template("report.html.j2").render(**ctx)
+
+
+def _write_atomic(path: Path, data: bytes) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}-", suffix=".part", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def render_report(results_dir: str | os.PathLike, formats: Iterable[str] = ("html", "pdf"),
+                  *, pdf_timeout: float = 120.0) -> ReportPaths:
+    """Write ``report.html`` (and ``report.pdf``) into a results directory.
+
+    Reads only ``results.json`` and ``arrays.npz`` from ``results_dir``. The HTML is always
+    written when a PDF is asked for (the PDF is printed from it).
+
+    Parameters
+    ----------
+    results_dir : path
+    formats : iterable of {"html", "pdf"}
+    pdf_timeout : float
+        Seconds allowed to the QtWebEngine child process.
+
+    Returns
+    -------
+    ReportPaths
+        ``{"html": Path, "pdf": Path}`` for what was written; ``.messages`` says what was not
+        and why (e.g. "PDF not written: PySide6.QtWebEngineCore is not installed").
+    """
+    formats = [f.strip().lower() for f in formats if f.strip()]
+    bad = [f for f in formats if f not in ("html", "pdf")]
+    if bad:
+        from workbench.errors import InputError
+        raise InputError(f"unknown report format {bad[0]!r} (expected html, pdf)",
+                         source=str(results_dir), key="format")
+    d = Path(results_dir)
+    out = ReportPaths()
+    t0 = time.perf_counter()
+    results, arrays = load_results(d)
+    html = render_html(results, arrays)
+    html_path = d / "report.html"
+    _write_atomic(html_path, html.encode("utf-8"))
+    out["html"] = html_path
+    out.timings["html"] = time.perf_counter() - t0
+    if "pdf" in formats:
+        from workbench.reporting.pdf import PdfUnavailable, html_to_pdf
+
+        t1 = time.perf_counter()
+        try:
+            out["pdf"] = html_to_pdf(html_path, d / "report.pdf", timeout=pdf_timeout)
+            out.timings["pdf"] = time.perf_counter() - t1
+        except PdfUnavailable as exc:
+            out.messages.append(f"PDF not written: {exc}; the HTML report is {html_path}")
+    return out
+
+
+def main(argv=None) -> int:  # pragma: no cover - convenience: python -m workbench.reporting.report
+    paths = render_report(argv[0] if argv else sys.argv[1])
+    for m in paths.messages:
+        print(m, file=sys.stderr)
+    print(paths.get("pdf", paths["html"]))
+    return 0
