@@ -1,0 +1,651 @@
+"""PyBullet verification: the simulated robot must reproduce the computed motion and forces.
+
+The robot is loaded from the URDF of :mod:`workbench.verify.urdf` (tree, exact inertias) and its
+loops are closed with PyBullet point-to-point constraints (side file). Two runs in DIRECT mode
+along a trajectory, at the simulator's fixed time step:
+
+* **feed-forward**: the closed-form driving forces ``F(t)`` (paper eq. 7) applied to the
+  prismatic joints in TORQUE_CONTROL plus a light PD on the actuators only,
+  ``F_pd = kp (q_ref - q) + kd (qd_ref - qd)``. If the closed-form model and the simulator agree,
+  the PD has almost nothing to do: the PD share ``max |F_pd| / max |F|`` is small, the platform
+  follows the planned path (tracking error), keeps its orientation (drift) and the loops stay
+  closed (residual: largest distance between the two pivots of any constraint).
+* **tracking**: POSITION_CONTROL of the actuators along ``q(t)``; the simulator's motor forces
+  (``getJointState()[3]``) against the closed-form forces, RMS and max error as fractions of the
+  peak force, separately inside and after the start-up window (the first steps, where the
+  motors' velocity-level servo meets the initial state).
+
+Timing: PyBullet integrates semi-implicitly, ``v_{k+1} = v_k + h a_k``, ``q_{k+1} = q_k + h v_{k+1}``,
+so positions obey the central difference ``q_{k+1} - 2 q_k + q_{k-1} = h^2 a_k`` (second order).
+The force commanded in step ``k`` is the closed-form force at ``t_k``; the reported motor force of
+step ``k`` is compared with the closed-form force at ``t_k`` too; the PD references are the plan
+at ``t_k`` against the state read before the step.
+
+Only this module (and :mod:`workbench.verify.urdf`'s callers in ``verify``) import pybullet.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+import time
+from dataclasses import asdict, dataclass, field, fields, replace
+
+import numpy as np
+
+from workbench.errors import Cancelled
+from workbench.verify import urdf as _urdf
+
+GRAVITY = 9.81
+
+
+@dataclass(frozen=True)
+class PyBulletSettings:
+    """Settings of the PyBullet verification (study file table ``[analyses.pybullet]``)."""
+
+    time_step: float = field(default=1e-3, metadata={
+        "doc": "fixed simulator time step; the trajectory is resampled to it", "unit": "s"})
+    solver_iterations: int = field(default=100, metadata={
+        "doc": "constraint solver iterations per step (numSolverIterations)", "unit": ""})
+    erp: float = field(default=0.8, metadata={
+        "doc": "error reduction parameter of the loop-closure constraints (0..1)", "unit": ""})
+    kp: float = field(default=2.0e4, metadata={
+        "doc": "feed-forward run: proportional gain of the light PD on each actuator", "unit": "N/m"})
+    kd: float = field(default=3.0e2, metadata={
+        "doc": "feed-forward run: derivative gain of the light PD on each actuator", "unit": "N s/m"})
+    position_gain: float = field(default=1.0, metadata={
+        "doc": "tracking run: POSITION_CONTROL positionGain (Bullet's motor asks for the joint "
+               "velocity kp (q* - q)/h + v + kd (v* - v); kp = kd = 1 with v* = 0 lands on q* "
+               "each step)", "unit": ""})
+    velocity_gain: float = field(default=1.0, metadata={
+        "doc": "tracking run: POSITION_CONTROL velocityGain (see position_gain)", "unit": ""})
+    max_force: float = field(default=1.0e4, metadata={
+        "doc": "largest actuator force in the tracking run and largest loop-closure force",
+        "unit": "N"})
+    gravity: float = field(default=GRAVITY, metadata={
+        "doc": "gravity acceleration along -z", "unit": "m/s^2"})
+    startup_skip: float = field(default=0.005, metadata={
+        "doc": "start-up window excluded from the tracking-run force error (reported apart)",
+        "unit": "s"})
+    pd_share: float = field(default=0.02, metadata={
+        "doc": "tolerance: max |PD force| / peak |closed-form force| in the feed-forward run",
+        "unit": ""})
+    tracking_error: float = field(default=1e-4, metadata={
+        "doc": "tolerance: largest platform position error in the feed-forward run", "unit": "m"})
+    orientation_drift: float = field(default=1e-3, metadata={
+        "doc": "tolerance: largest platform rotation angle in the feed-forward run", "unit": "rad"})
+    loop_residual: float = field(default=1e-5, metadata={
+        "doc": "tolerance: largest gap in any loop-closure constraint", "unit": "m"})
+    force_rms: float = field(default=0.02, metadata={
+        "doc": "tolerance: RMS motor force error / peak force in the tracking run, after start-up",
+        "unit": ""})
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+# --- loading -----------------------------------------------------------------------------------
+class SimRobot:
+    """A robot loaded in a PyBullet client with its loops closed.
+
+    Attributes
+    ----------
+    client : int
+    body : int
+    joint_index : dict of str to int
+        URDF joint name -> PyBullet joint (= child link) index.
+    link_index : dict of str to int
+        Link name -> PyBullet link index (base = -1).
+    names, M : list of str, ndarray (n, 9)
+        Non-fixed joints and the map ``value = M (theta - theta0)``.
+    actuators : list of int
+        Joint indices of q_a, q_b, q_c.
+    constraints : list of (name, uid, parent_link, child_link, pivot_parent, pivot_child)
+        Pivots in link frames.
+    """
+
+    def __init__(self, p, client, robot, settings, theta_init, dtheta_init=None):
+        self.p, self.client, self.robot = p, client, robot
+        spec = _urdf.model_spec(robot)
+        self.spec = spec
+        self.theta0 = spec["theta0"]
+        self.names, self.M = _urdf.joint_map(spec)
+        text = _urdf.urdf_string(robot, collisions=False)
+        fd, path = tempfile.mkstemp(suffix=".urdf", prefix="workbench_")
+        try:
+            with os.fdopen(fd, "w") as fh:
+                fh.write(text)
+            self.body = p.loadURDF(path, useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE,
+                                   physicsClientId=client)
+        finally:
+            os.unlink(path)
+        self.joint_index, self.link_index = {}, {"base": -1}
+        for j in range(p.getNumJoints(self.body, physicsClientId=client)):
+            info = p.getJointInfo(self.body, j, physicsClientId=client)
+            self.joint_index[info[1].decode()] = j
+            self.link_index[info[12].decode()] = j
+        self.movable = [self.joint_index[n] for n in self.names]
+        self.actuators = [self.joint_index[f"q_{leg.label}"] for leg in robot.legs]
+        n_all = p.getNumJoints(self.body, physicsClientId=client)
+        for j in range(-1, n_all):
+            p.changeDynamics(self.body, j, linearDamping=0.0, angularDamping=0.0,
+                             jointDamping=0.0, physicsClientId=client)
+        # free every joint motor (loadURDF puts velocity motors on all joints)
+        p.setJointMotorControlArray(self.body, self.movable, p.VELOCITY_CONTROL,
+                                    forces=[0.0] * len(self.movable), physicsClientId=client)
+        self.reset(theta_init, dtheta_init)
+        # centre-of-mass frames of the links (constraint pivots are relative to them)
+        self.com_frame = {}
+        for name, li in self.link_index.items():
+            if li < 0:
+                self.com_frame[name] = (np.eye(3), np.zeros(3))
+                continue
+            d = p.getDynamicsInfo(self.body, li, physicsClientId=client)
+            R = np.array(p.getMatrixFromQuaternion(d[4])).reshape(3, 3)
+            self.com_frame[name] = (R, np.array(d[3]))
+        self.constraints = []
+        for c in spec["closures"]:
+            piv = []
+            for link, pt in ((c["parent"], c["parent_pivot"]), (c["child"], c["child_pivot"])):
+                R, o = self.com_frame[link]
+                piv.append(R.T @ (np.asarray(pt) - o))
+            uid = p.createConstraint(self.body, self.link_index[c["parent"]], self.body,
+                                     self.link_index[c["child"]], p.JOINT_POINT2POINT, [0, 0, 0],
+                                     piv[0].tolist(), piv[1].tolist(), physicsClientId=client)
+            p.changeConstraint(uid, maxForce=settings.max_force * 10, erp=settings.erp,
+                               physicsClientId=client)
+            self.constraints.append((c["name"], uid, c["parent"], c["child"],
+                                     np.asarray(c["parent_pivot"]), np.asarray(c["child_pivot"])))
+
+    def joint_values(self, theta):
+        """URDF joint values, shape (N, n), for leg coordinates theta (N, 9)."""
+        return (theta - self.theta0) @ self.M.T
+
+    def reset(self, theta, dtheta=None):
+        """Put every joint at the configuration theta (9,) (and rates dtheta (9,))."""
+        vals = self.joint_values(np.asarray(theta)[None])[0]
+        rates = (np.zeros_like(vals) if dtheta is None
+                 else (np.asarray(dtheta)[None] @ self.M.T)[0])
+        for j, v, w in zip(self.movable, vals, rates):
+            self.p.resetJointState(self.body, j, float(v), float(w), physicsClientId=self.client)
+
+    def link_pose(self, name):
+        """World pose (R (3, 3), origin (3,)) of a URDF link frame, from the current state."""
+        li = self.link_index[name]
+        if li < 0:
+            return np.eye(3), np.zeros(3)
+        s = self.p.getLinkState(self.body, li, computeForwardKinematics=True,
+                                physicsClientId=self.client)
+        return np.array(self.p.getMatrixFromQuaternion(s[5])).reshape(3, 3), np.array(s[4])
+
+    def platform_pose(self):
+        """Platform body frame: rotation (3, 3) and position P (3,)."""
+        R, o = self.link_pose("platform")
+        Rl, pl = _urdf.link_from_body(self.robot, "platform")
+        Rb = R @ Rl.T
+        return Rb, o - Rb @ pl
+
+    def loop_residuals(self):
+        """Gap between the two pivots of every closure, shape (n_closures,), m."""
+        out = []
+        for _, _, a, b, pa, pb in self.constraints:
+            Ra, oa = self.link_pose(a)
+            Rb, ob = self.link_pose(b)
+            out.append(np.linalg.norm((oa + Ra @ pa) - (ob + Rb @ pb)))
+        return np.array(out)
+
+    def actuator_state(self):
+        """Positions and velocities of the three actuators (leg coordinates q), (3,), (3,)."""
+        st = self.p.getJointStates(self.body, self.actuators, physicsClientId=self.client)
+        q0 = self.theta0[[0, 3, 6]]
+        return np.array([s[0] for s in st]) + q0, np.array([s[1] for s in st])
+
+    def motor_forces(self):
+        st = self.p.getJointStates(self.body, self.actuators, physicsClientId=self.client)
+        return np.array([s[3] for s in st])
+
+
+def connect(settings):
+    """A DIRECT PyBullet client with gravity and the solver settings. Returns (pybullet, client)."""
+    import pybullet as p
+
+    client = p.connect(p.DIRECT)
+    p.setGravity(0, 0, -settings.gravity, physicsClientId=client)
+    p.setPhysicsEngineParameter(fixedTimeStep=settings.time_step,
+                                numSolverIterations=int(settings.solver_iterations),
+                                numSubSteps=0, erp=settings.erp, physicsClientId=client)
+    return p, client
+
+
+# --- trajectory and reference forces (used until / besides the analysis modules) -----------------
+def quintic_trajectory(robot, x0, x1, duration, time_step):
+    """Point-to-point quintic (paper: fifth-order polynomial, rest to rest) sampled at time_step.
+
+    Returns
+    -------
+    dict
+        ``t`` (N,), ``x, v, a`` (N, 3), ``q, qd, qdd`` (N, 3), ``theta`` (N, 9).
+    """
+    n = int(round(duration / time_step)) + 1
+    t = np.linspace(0.0, duration, n)
+    tau = t / duration
+    s = 10 * tau ** 3 - 15 * tau ** 4 + 6 * tau ** 5
+    sd = (30 * tau ** 2 - 60 * tau ** 3 + 30 * tau ** 4) / duration
+    sdd = (60 * tau - 180 * tau ** 2 + 120 * tau ** 3) / duration ** 2
+    D = np.asarray(x1, float) - np.asarray(x0, float)
+    x = np.asarray(x0, float) + s[:, None] * D
+    v, a = sd[:, None] * D, sdd[:, None] * D
+    q, Jinv, ok = robot.solve_ik(x)
+    qd = (Jinv @ v[..., None])[..., 0]
+    qdd = (Jinv @ a[..., None])[..., 0] + robot.inverse_jacobian_dot_v(x, v)
+    theta, _ = robot.joint_coordinates(x)
+    return {"t": t, "x": x, "v": v, "a": a, "q": q, "qd": qd, "qdd": qdd, "theta": theta}
+
+
+def _traj(traj):
+    """Plain arrays from a dict or an object with attributes t, x, v, a, q, qd, qdd, theta."""
+    keys = ("t", "x", "v", "a", "q", "qd", "qdd", "theta")
+    get = traj.get if isinstance(traj, dict) else (lambda k: getattr(traj, k, None))
+    out = {k: None if get(k) is None else np.asarray(get(k), float) for k in keys}
+    missing = [k for k in keys if out[k] is None]
+    if missing:
+        raise ValueError(f"trajectory lacks {missing}")
+    return out
+
+
+def _skew_vec(S):
+    return 0.5 * np.stack([S[..., 2, 1] - S[..., 1, 2], S[..., 0, 2] - S[..., 2, 0],
+                           S[..., 1, 0] - S[..., 0, 1]], -1)
+
+
+def virtual_work_forces(robot, x, v, a, gravity=GRAVITY, h=1e-5):
+    """Actuator forces by virtual work on every body, kinematics by finite differences.
+
+    An independent numerical inverse dynamics (no Lagrangian algebra, no simulator): body
+    centre-of-mass positions and rotations come from ``robot.body_frames``; their Jacobians with
+    respect to the 9 leg coordinates and the velocity-product terms by central differences; then
+    ``F = G^T sum_b [Jc_b^T m_b (cdd_b + g e_z) + Jw_b^T (I_b wd_b + w_b x I_b w_b)]`` with
+    ``G = dtheta/dq``. Accurate to about 1e-7 relative.
+
+    Parameters
+    ----------
+    x, v, a : ndarray, shape (N, 3)
+        Platform position, velocity, acceleration.
+
+    Returns
+    -------
+    F : ndarray, shape (N, 3)
+        Driving forces along the actuator axes, N.
+    """
+    theta, dth, ddth, ok = robot.motion(x, v, a)
+    n = len(x)
+    _, Jinv, _ = robot.solve_ik(x)
+    Jh = np.linalg.inv(Jinv)
+    G = np.stack([robot.joint_rates(theta, Jh[:, :, k]) for k in range(3)], -1)   # (N, 9, 3)
+    names = [b for b in robot.bodies if robot.bodies[b].mass > 0]
+
+    def poses(th):
+        fr = robot.body_frames(th)
+        return {b: (fr[b][0], fr[b][1] + fr[b][0] @ robot.bodies[b].com) for b in names}
+
+    def jac(th):
+        """Jc (N,3,9), Jw (N,3,9) per body at th."""
+        base = poses(th)
+        Jc = {b: np.zeros((n, 3, 9)) for b in names}
+        Jw = {b: np.zeros((n, 3, 9)) for b in names}
+        for j in range(9):
+            d = np.zeros(9)
+            d[j] = h
+            pp, pm = poses(th + d), poses(th - d)
+            for b in names:
+                Jc[b][:, :, j] = (pp[b][1] - pm[b][1]) / (2 * h)
+                dR = (pp[b][0] - pm[b][0]) / (2 * h)
+                Jw[b][:, :, j] = _skew_vec(dR @ np.swapaxes(base[b][0], 1, 2))
+        return base, Jc, Jw
+
+    base, Jc, Jw = jac(theta)
+    hs = 1e-4   # step along the motion for the velocity-product terms
+    _, Jcp, Jwp = jac(theta + hs * dth)
+    _, Jcm, Jwm = jac(theta - hs * dth)
+    Q = np.zeros((n, 9))
+    gvec = np.array([0.0, 0.0, gravity])
+    for b in names:
+        bi = robot.bodies[b]
+        R = base[b][0]
+        Iw = R @ bi.inertia @ np.swapaxes(R, 1, 2)
+        cd_dot = ((Jcp[b] - Jcm[b]) @ dth[..., None])[..., 0] / (2 * hs)
+        w_dot = ((Jwp[b] - Jwm[b]) @ dth[..., None])[..., 0] / (2 * hs)
+        cdd = (Jc[b] @ ddth[..., None])[..., 0] + cd_dot
+        w = (Jw[b] @ dth[..., None])[..., 0]
+        wd = (Jw[b] @ ddth[..., None])[..., 0] + w_dot
+        fc = bi.mass * (cdd + gvec)
+        tw = (Iw @ wd[..., None])[..., 0] + np.cross(w, (Iw @ w[..., None])[..., 0])
+        Q += (np.swapaxes(Jc[b], 1, 2) @ fc[..., None])[..., 0]
+        Q += (np.swapaxes(Jw[b], 1, 2) @ tw[..., None])[..., 0]
+    return (np.swapaxes(G, 1, 2) @ Q[..., None])[..., 0]
+
+
+# --- the two runs ---------------------------------------------------------------------------------
+def _resample(t_src, Y, t_new):
+    """Linear resampling of the columns of Y (N, k) to t_new (exact when the grids coincide)."""
+    if len(t_src) == len(t_new) and np.allclose(t_src, t_new, rtol=0, atol=1e-12):
+        return np.asarray(Y, float)
+    Y = np.asarray(Y, float)
+    return np.stack([np.interp(t_new, t_src, Y[:, j]) for j in range(Y.shape[1])], -1)
+
+
+def _rotation_angle(R):
+    c = np.clip(0.5 * (np.trace(R) - 1.0), -1.0, 1.0)
+    return float(np.arccos(c))
+
+
+def _simulate(robot, settings, tr, F_cf, mode, progress=None, cancel=None, frac=(0.0, 1.0),
+              sim_robot=None):
+    """One run; returns a dict of arrays over the N steps."""
+    p, client = connect(settings)
+    try:
+        theta = tr["theta"]
+        dth0 = robot.joint_rates(theta[:1], tr["v"][:1])[0]
+        sim = SimRobot(p, client, sim_robot or robot, settings, theta[0], dth0)
+        n = len(tr["t"])
+        q0 = sim.theta0[[0, 3, 6]]
+        out = {k: np.zeros((n, 3)) for k in ("x_sim", "q_sim", "qd_sim", "F_cmd", "F_pd", "F_motor")}
+        out["rot_angle"] = np.zeros(n)
+        out["loop_residual"] = np.zeros(n)
+        acts = sim.actuators
+        if mode != "tracking":
+            # free the actuator motors too: pure torque control
+            p.setJointMotorControlArray(sim.body, acts, p.VELOCITY_CONTROL, forces=[0.0] * 3,
+                                        physicsClientId=client)
+        chunk = max(1, n // 20)
+        t_wall = time.perf_counter()
+        for k in range(n):
+            q, qd = sim.actuator_state()
+            Rp, Pp = sim.platform_pose()
+            out["q_sim"][k], out["qd_sim"][k], out["x_sim"][k] = q, qd, Pp
+            out["rot_angle"][k] = _rotation_angle(Rp)
+            out["loop_residual"][k] = sim.loop_residuals().max() if sim.constraints else 0.0
+            if k == n - 1:
+                break
+            if mode == "feedforward":
+                pd = settings.kp * (tr["q"][k] - q) + settings.kd * (tr["qd"][k] - qd)
+                F = F_cf[k] + pd
+                out["F_pd"][k], out["F_cmd"][k] = pd, F
+                p.setJointMotorControlArray(sim.body, acts, p.TORQUE_CONTROL, forces=F.tolist(),
+                                            physicsClientId=client)
+            else:
+                # Bullet's joint motor asks for the joint velocity
+                # kp (q* - q)/h + v + kd (v* - v); with kp = kd = 1 and v* = 0 that is
+                # (q*(t_{k+1}) - q_k)/h: the actuator lands on the planned position every step.
+                p.setJointMotorControlArray(
+                    sim.body, acts, p.POSITION_CONTROL,
+                    targetPositions=(tr["q"][k + 1] - q0).tolist(),
+                    targetVelocities=[0.0] * 3,
+                    positionGains=[settings.position_gain] * 3,
+                    velocityGains=[settings.velocity_gain] * 3,
+                    forces=[settings.max_force] * 3, physicsClientId=client)
+            p.stepSimulation(physicsClientId=client)
+            if mode == "tracking":
+                out["F_motor"][k] = sim.motor_forces()
+            if k % chunk == 0:
+                if cancel is not None and cancel():
+                    raise Cancelled("PyBullet verification cancelled")
+                if progress is not None:
+                    progress(frac[0] + (frac[1] - frac[0]) * k / n, f"PyBullet {mode} run")
+        out["wall_time"] = time.perf_counter() - t_wall
+        return out
+    finally:
+        p.disconnect(physicsClientId=client)
+
+
+# --- results --------------------------------------------------------------------------------------
+_ARRAYS = ("t", "F_closed_form", "x_ref", "ff_x", "ff_F_pd", "ff_rotation", "ff_loop_residual",
+           "tr_x", "tr_F_motor", "tr_loop_residual")
+
+
+@dataclass
+class PyBulletResult:
+    """Outcome of :func:`run_pybullet`.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+        Simulation time, s.
+    F_closed_form : ndarray, shape (N, 3)
+        The closed-form forces fed forward / compared against, N.
+    x_ref : ndarray, shape (N, 3)
+        Planned platform positions, m.
+    ff_x, ff_F_pd : ndarray, shape (N, 3)
+        Feed-forward run: simulated platform positions (m), PD forces (N).
+    ff_rotation, ff_loop_residual : ndarray, shape (N,)
+        Feed-forward run: platform rotation angle (rad), largest loop-closure gap (m).
+    tr_x, tr_F_motor : ndarray, shape (N, 3)
+        Tracking run: platform positions (m) and motor forces of each step (N; the last row
+        repeats the one before: no step follows the last sample).
+    tr_loop_residual : ndarray, shape (N,)
+    summary : dict
+        The figures of :meth:`scalars` (computed once from the arrays and settings).
+    """
+
+    t: np.ndarray
+    F_closed_form: np.ndarray
+    x_ref: np.ndarray
+    ff_x: np.ndarray
+    ff_F_pd: np.ndarray
+    ff_rotation: np.ndarray
+    ff_loop_residual: np.ndarray
+    tr_x: np.ndarray
+    tr_F_motor: np.ndarray
+    tr_loop_residual: np.ndarray
+    summary: dict = field(default_factory=dict)
+
+    def scalars(self) -> dict:
+        """JSON-serialisable figures: settings, per-run errors, checks, timing."""
+        return json.loads(json.dumps(self.summary))
+
+    def arrays(self) -> dict:
+        return {k: np.asarray(getattr(self, k)) for k in _ARRAYS}
+
+    @property
+    def passed(self) -> bool:
+        return bool(self.summary.get("passed", False))
+
+    @property
+    def checks(self) -> list:
+        return list(self.summary.get("checks", []))
+
+    @classmethod
+    def from_saved(cls, scalars: dict, arrays: dict) -> "PyBulletResult":
+        return cls(**{k: np.asarray(arrays[k]) for k in _ARRAYS}, summary=dict(scalars))
+
+
+def _figures(settings, t, F, x_ref, ff, tr, wall):
+    """The summary dict (errors as fractions of the peak closed-form force)."""
+    peak_i = np.abs(F).max(0)
+    peak = float(peak_i.max())
+    pd = np.abs(ff["F_pd"][:-1]).max(0)
+    x_err_ff = np.linalg.norm(ff["x_sim"] - x_ref, axis=1)
+    x_err_tr = np.linalg.norm(tr["x_sim"] - x_ref, axis=1)
+    e = tr["F_motor"][:-1] - F[:-1]
+    h = settings.time_step
+    n0 = min(max(int(round(settings.startup_skip / h)), 0), len(e) - 1)
+
+    def err(block):
+        if len(block) == 0:
+            return {"rms": [0.0] * 3, "max": [0.0] * 3, "rms_fraction": 0.0, "max_fraction": 0.0}
+        rms = np.sqrt((block ** 2).mean(0))
+        mx = np.abs(block).max(0)
+        return {"rms": rms.tolist(), "max": mx.tolist(),
+                "rms_fraction": float(rms.max() / peak), "max_fraction": float(mx.max() / peak),
+                "rms_fraction_per_actuator": (rms / peak_i).tolist(),
+                "max_fraction_per_actuator": (mx / peak_i).tolist()}
+
+    after, inside = err(e[n0:]), err(e[:n0])
+    sim_time = float(t[-1] - t[0])
+    summary = {
+        "settings": settings.to_dict(),
+        "samples": int(len(t)),
+        "simulated_time": sim_time,
+        "peak_force": peak,
+        "peak_force_per_actuator": peak_i.tolist(),
+        "feedforward": {
+            "pd_share": float(pd.max() / peak),
+            "pd_share_per_actuator": (pd / peak_i).tolist(),
+            "pd_max": pd.tolist(),
+            "tracking_error": float(x_err_ff.max()),
+            "tracking_error_rms": float(np.sqrt((x_err_ff ** 2).mean())),
+            "orientation_drift": float(ff["rot_angle"].max()),
+            "loop_residual": float(ff["loop_residual"].max()),
+            "wall_time": wall["feedforward"],
+            "wall_time_per_simulated_second": wall["feedforward"] / sim_time,
+        },
+        "tracking": {
+            "startup_window": n0 * h,
+            "startup_steps": int(n0),
+            "after_startup": after,
+            "inside_startup": inside,
+            "tracking_error": float(x_err_tr.max()),
+            "loop_residual": float(tr["loop_residual"].max()),
+            "wall_time": wall["tracking"],
+            "wall_time_per_simulated_second": wall["tracking"] / sim_time,
+        },
+    }
+    checks = [
+        ("feed-forward PD share of peak force", summary["feedforward"]["pd_share"], settings.pd_share),
+        ("feed-forward platform tracking error (m)", summary["feedforward"]["tracking_error"],
+         settings.tracking_error),
+        ("feed-forward platform orientation drift (rad)", summary["feedforward"]["orientation_drift"],
+         settings.orientation_drift),
+        ("feed-forward loop-closure residual (m)", summary["feedforward"]["loop_residual"],
+         settings.loop_residual),
+        ("tracking loop-closure residual (m)", summary["tracking"]["loop_residual"],
+         settings.loop_residual),
+        ("tracking RMS force error / peak force after start-up", after["rms_fraction"],
+         settings.force_rms),
+    ]
+    summary["checks"] = [{"check": c, "value": float(v), "tolerance": float(tol),
+                          "passed": bool(np.isfinite(v) and v <= tol)} for c, v, tol in checks]
+    summary["passed"] = all(c["passed"] for c in summary["checks"])
+    return summary
+
+
+def run_pybullet(robot, settings: PyBulletSettings, traj, closed_form_forces, progress=None,
+                 cancel=None, sim_robot=None) -> PyBulletResult:
+    """Simulate the robot along a trajectory in PyBullet (DIRECT) and compare with the model.
+
+    Parameters
+    ----------
+    robot : ParallelRobot
+        The model the trajectory and the closed-form forces belong to.
+    settings : PyBulletSettings
+    traj : dict or object
+        ``t`` (N,), ``x, v, a`` (N, 3), ``q, qd, qdd`` (N, 3), ``theta`` (N, 9) (e.g. a
+        :class:`workbench.analysis.trajectory.Trajectory`). Resampled to ``settings.time_step``
+        when its grid differs (platform motion interpolated, joints recomputed).
+    closed_form_forces : ndarray, shape (N, 3)
+        Driving forces ``F_q1..3`` on the same samples, N.
+    progress, cancel : callable, optional
+        ``progress(fraction, message)``; ``cancel() -> bool`` (raises Cancelled).
+    sim_robot : ParallelRobot, optional
+        Build the simulator from this robot instead (same geometry, other inertias): the
+        non-circularity test gives it a heavier platform.
+
+    Returns
+    -------
+    PyBulletResult
+    """
+    tr = _traj(traj)
+    F = np.asarray(closed_form_forces, float)
+    h = float(settings.time_step)
+    t_src = tr["t"]
+    n = int(round((t_src[-1] - t_src[0]) / h)) + 1
+    t = t_src[0] + h * np.arange(n)
+    if not (len(t) == len(t_src) and np.allclose(t, t_src, rtol=0, atol=1e-9)):
+        x, v, a = (_resample(t_src, tr[k], t) for k in ("x", "v", "a"))
+        q, Jinv, _ = robot.solve_ik(x)
+        tr = {"t": t, "x": x, "v": v, "a": a, "q": q, "qd": (Jinv @ v[..., None])[..., 0],
+              "theta": robot.joint_coordinates(x)[0]}
+        tr["qdd"] = (Jinv @ a[..., None])[..., 0] + robot.inverse_jacobian_dot_v(x, v)
+        F = _resample(t_src, F, t)
+    wall = {}
+    ff = _simulate(robot, settings, tr, F, "feedforward", progress, cancel, (0.0, 0.5), sim_robot)
+    wall["feedforward"] = ff["wall_time"]
+    trk = _simulate(robot, settings, tr, F, "tracking", progress, cancel, (0.5, 1.0), sim_robot)
+    wall["tracking"] = trk["wall_time"]
+    trk["F_motor"][-1] = trk["F_motor"][-2]
+    ff["F_pd"][-1] = ff["F_pd"][-2]
+    summary = _figures(settings, t, F, tr["x"], ff, trk, wall)
+    if progress is not None:
+        progress(1.0, "PyBullet verification done")
+    return PyBulletResult(t=t, F_closed_form=F, x_ref=tr["x"], ff_x=ff["x_sim"], ff_F_pd=ff["F_pd"],
+                          ff_rotation=ff["rot_angle"], ff_loop_residual=ff["loop_residual"],
+                          tr_x=trk["x_sim"], tr_F_motor=trk["F_motor"],
+                          tr_loop_residual=trk["loop_residual"], summary=summary)
+
+
+# --- rendering ------------------------------------------------------------------------------------
+def render_images(robot, poses, size=(640, 480), camera=None):
+    """Pictures of the robot at platform positions, PyBullet's TinyRenderer (headless).
+
+    Parameters
+    ----------
+    robot : ParallelRobot
+    poses : array-like, shape (K, 3)
+        Platform positions, m (each must be reachable).
+    size : (int, int)
+        Width, height in pixels.
+    camera : dict, optional
+        ``target`` (3,), ``distance`` m, ``yaw``, ``pitch`` degrees, ``fov`` degrees.
+
+    Returns
+    -------
+    list of ndarray, shape (height, width, 3), uint8
+    """
+    settings = PyBulletSettings()
+    P = np.atleast_2d(np.asarray(poses, float))
+    theta, ok = robot.joint_coordinates(P)
+    if not np.all(ok):
+        raise ValueError(f"poses {P[~ok].tolist()} are not reachable")
+    import pybullet as p
+
+    client = p.connect(p.DIRECT)
+    try:
+        spec = _urdf.model_spec(robot)
+        text = _urdf.urdf_string(robot, collisions=False)
+        fd, path = tempfile.mkstemp(suffix=".urdf", prefix="workbench_")
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+        try:
+            body = p.loadURDF(path, useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE,
+                              physicsClientId=client)
+        finally:
+            os.unlink(path)
+        names, M = _urdf.joint_map(spec)
+        index = {p.getJointInfo(body, j, physicsClientId=client)[1].decode(): j
+                 for j in range(p.getNumJoints(body, physicsClientId=client))}
+        frames = _urdf.link_frames(robot, theta)
+        pts = np.concatenate([o for _, o in frames.values()])
+        cam = {"target": 0.5 * (pts.min(0) + pts.max(0)), "distance": 1.25, "yaw": 135.0,
+               "pitch": -28.0, "fov": 45.0}
+        cam.update(camera or {})
+        w, hgt = int(size[0]), int(size[1])
+        view = p.computeViewMatrixFromYawPitchRoll(list(map(float, cam["target"])),
+                                                   float(cam["distance"]), float(cam["yaw"]),
+                                                   float(cam["pitch"]), 0.0, 2,
+                                                   physicsClientId=client)
+        proj = p.computeProjectionMatrixFOV(float(cam["fov"]), w / hgt, 0.02, 10.0,
+                                            physicsClientId=client)
+        images = []
+        for k in range(len(P)):
+            vals = (theta[k] - spec["theta0"]) @ M.T
+            for nme, v in zip(names, vals):
+                p.resetJointState(body, index[nme], float(v), 0.0, physicsClientId=client)
+            _, _, rgba, _, _ = p.getCameraImage(w, hgt, view, proj, renderer=p.ER_TINY_RENDERER,
+                                                lightDirection=[1.0, 0.6, 2.0], shadow=0,
+                                                physicsClientId=client)
+            images.append(np.asarray(rgba, np.uint8).reshape(hgt, w, 4)[:, :, :3].copy())
+        return images
+    finally:
+        p.disconnect(physicsClientId=client)
