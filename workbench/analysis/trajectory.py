@@ -204,7 +204,9 @@ def plan_normalised(settings: TrajectorySettings, tau: np.ndarray):
     if settings.law == "quintic" or len(W) == 2:
         s, ds, dds = quintic_profile(tau)
         d = W[-1] - W[0]
-        return W[0] + s[:, None] * d, ds[:, None] * d, dds[:, None] * d
+        # (1 - s) x0 + s x1 hits both end points exactly in floating point
+        x = (1.0 - s)[:, None] * W[0] + s[:, None] * W[-1]
+        return x, ds[:, None] * d, dds[:, None] * d
     from scipy.interpolate import CubicSpline
 
     chord = np.linalg.norm(np.diff(W, axis=0), axis=1)
@@ -223,6 +225,9 @@ def plan_normalised(settings: TrajectorySettings, tau: np.ndarray):
         h = knots[k + 1] - knots[k]
         x[m], dx[m], ddx[m] = quintic_hermite(W[k], V[k], A[k], W[k + 1], V[k + 1], A[k + 1],
                                              h, tau[m] - knots[k])
+    # the end points exactly, at rest
+    for m, p in ((tau <= 0.0, W[0]), (tau >= 1.0, W[-1])):
+        x[m], dx[m], ddx[m] = p, 0.0, 0.0
     return x, dx, ddx
 
 
@@ -255,11 +260,41 @@ def plan(settings: TrajectorySettings, robot=None) -> Trajectory:
     return Trajectory(t=t, x=x, v=dx / T, a=ddx / (T * T))
 
 
+def _joint_derivatives(robot, settings, tau):
+    """``|dq/dtau|`` and ``|d2q/dtau2|`` along the path, each shape (M, 3), and the IGM mask."""
+    x, dx, ddx = plan_normalised(settings, tau)
+    q, Jinv, ok = robot.solve_ik(x)
+    dq = (Jinv @ dx[..., None])[..., 0]
+    ddq = (Jinv @ ddx[..., None])[..., 0] + robot.inverse_jacobian_dot_v(x, dx)
+    return np.abs(dq), np.abs(ddq), ok, x
+
+
+def _peak(fun, samples: int) -> float:
+    """Maximum over tau in [0, 1] of ``fun(tau)`` (M, k): a grid, then two local refinements
+    around the best sample of every column (the peak to about 1e-12 relative)."""
+    tau = np.linspace(0.0, 1.0, samples)
+    vals = fun(tau)
+    best = float(vals.max())
+    step = tau[1] - tau[0]
+    for j in range(vals.shape[1]):
+        centre = tau[int(np.argmax(vals[:, j]))]
+        h = step
+        for _ in range(3):
+            loc = np.clip(np.linspace(centre - h, centre + h, 201), 0.0, 1.0)
+            v = fun(loc)[:, j]
+            centre = loc[int(np.argmax(v))]
+            best = max(best, float(v.max()))
+            h = 2 * h / 200
+    return best
+
+
 def minimum_duration(robot, settings: TrajectorySettings, samples: int = 2001) -> float:
     """Smallest duration meeting the actuator velocity and acceleration limits.
 
-    The path is sampled densely in ``tau``; with ``qd0 = max |dq/dtau|`` and
-    ``qdd0 = max |d2q/dtau2|`` the limits give ``T >= qd0 / vmax`` and ``T >= sqrt(qdd0 / amax)``.
+    With ``qd0 = max |dq/dtau|`` and ``qdd0 = max |d2q/dtau2|`` over the path (``tau = t/T``),
+    ``qdot = (dq/dtau) / T`` and ``qddot = (d2q/dtau2) / T^2``, so the limits give
+    ``T >= qd0 / vmax`` and ``T >= sqrt(qdd0 / amax)``. The peaks are found on a grid of
+    ``samples`` points refined locally around each maximum.
 
     Returns
     -------
@@ -270,17 +305,15 @@ def minimum_duration(robot, settings: TrajectorySettings, samples: int = 2001) -
     if vmax <= 0 and amax <= 0:
         return float(settings.duration)
     tau = np.linspace(0.0, 1.0, samples)
-    x, dx, ddx = plan_normalised(settings, tau)
-    q, Jinv, ok = robot.solve_ik(x)
+    _, _, ok, x = _joint_derivatives(robot, settings, tau)
     if not np.all(ok):
         _raise_unreachable(robot, settings, tau * settings.duration, x, ok)
-    dq = (Jinv @ dx[..., None])[..., 0]
-    ddq = (Jinv @ ddx[..., None])[..., 0] + robot.inverse_jacobian_dot_v(x, dx)
     T = 0.0
     if vmax > 0:
-        T = max(T, float(np.abs(dq).max()) / vmax)
+        T = max(T, _peak(lambda u: _joint_derivatives(robot, settings, u)[0], samples) / vmax)
     if amax > 0:
-        T = max(T, math.sqrt(float(np.abs(ddq).max()) / amax))
+        T = max(T, math.sqrt(_peak(lambda u: _joint_derivatives(robot, settings, u)[1],
+                                   samples) / amax))
     if T <= 0:
         return float(settings.duration)
     return T

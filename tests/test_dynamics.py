@@ -1,0 +1,225 @@
+"""Closed-form inverse dynamics against independent answers.
+
+* massless legs: virtual work on the platform and the sliders alone;
+* energy balance: the actuators' work equals the change of T + V, with T and V computed from body
+  velocities obtained by complex-step differentiation of ``robot.body_frames`` (not from the
+  dynamics module's Jacobians);
+* statics: at rest the forces are the gradient of the potential energy through the forward
+  geometric model (finite differences);
+* the loop closures hold along the trajectory.
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+import workbench
+from workbench.analysis.dynamics import (
+    DynamicsResult, DynamicsSettings, body_motions, inverse_dynamics, inverse_dynamics_cartesian,
+    run_dynamics)
+from workbench.analysis.trajectory import TrajectorySettings, run_trajectory
+
+ROBOTS = ("orthoglide", "1prrr-2prpar")
+G = 9.81
+WAYPOINTS = TrajectorySettings(law="waypoints", duration=0.8, time_step=1e-4,
+                               waypoints=((0, 0, 0), (0.05, 0.02, -0.03), (-0.02, 0.06, 0.01),
+                                          (0.04, -0.04, 0.05)))
+
+
+def leg_body_names(robot):
+    return [n for n in robot.bodies if n not in ("platform", "payload")]
+
+
+def random_inertia_overrides(robot, rng):
+    """Every body gets a random mass, centre of mass offset and full (non-diagonal) inertia."""
+    out = {}
+    for name in robot.bodies:
+        m = float(rng.uniform(0.05, 1.0))
+        a, b, c = rng.uniform(0.01, 0.1, 3)
+        p = m / 5 * np.array([b * b + c * c, a * a + c * c, a * a + b * b])
+        Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        I = Q @ np.diag(p) @ Q.T
+        out[name] = {"mass": m, "com": [float(x) for x in rng.uniform(-0.05, 0.05, 3)],
+                     "inertia": [I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]]}
+    return {"bodies": out}
+
+
+def energies(robot, theta, dtheta, g=G, h=1e-30):
+    """Kinetic and potential energy of every body, from complex-step body velocities.
+
+    ``body_frames(theta + i h dtheta)`` has imaginary part ``h d/dt`` of each frame (exact to
+    rounding): origin velocity ``Im(o)/h`` and ``Rdot = Im(R)/h``; ``R^T Rdot`` is the skew
+    matrix of the body-frame angular velocity.
+
+    Returns
+    -------
+    T, V : ndarray, shape (N,)
+    """
+    frames = robot.body_frames(theta + 1j * h * dtheta)
+    T = np.zeros(len(theta))
+    V = np.zeros(len(theta))
+    for name, (R, o) in frames.items():
+        b = robot.bodies[name]
+        R, o = np.asarray(R, dtype=complex), np.asarray(o, dtype=complex)
+        Rr, Rd = R.real, R.imag / h
+        c = o.real + Rr @ b.com
+        vc = o.imag / h + Rd @ b.com
+        Om = np.swapaxes(Rr, 1, 2) @ Rd
+        wb = np.stack([Om[:, 2, 1], Om[:, 0, 2], Om[:, 1, 0]], -1)
+        T += 0.5 * b.mass * np.sum(vc * vc, 1) + 0.5 * np.einsum("ni,ij,nj->n", wb, b.inertia, wb)
+        V += b.mass * g * c[:, 2]
+    return T, V
+
+
+@pytest.fixture(scope="module", params=ROBOTS)
+def robot(request):
+    return workbench.load_robot(request.param)
+
+
+@pytest.fixture(scope="module")
+def paper(robot):
+    tr = run_trajectory(robot, TrajectorySettings())
+    return tr, run_dynamics(robot, tr)
+
+
+def test_body_motions_agree_with_body_frames(robot):
+    rng = np.random.default_rng(1)
+    P = rng.uniform(-0.08, 0.08, (50, 3))
+    v, a = rng.normal(size=(2, 50, 3))
+    th, dth, ddth, ok = robot.motion(P, v, a)
+    assert ok.all()
+    frames = robot.body_frames(th)
+    bm = body_motions(robot, th, dth, ddth)
+    assert set(bm) == set(frames) == set(robot.bodies)
+    for name, (R, o) in frames.items():
+        np.testing.assert_allclose(bm[name][1].R, R, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(bm[name][1].origin, o, rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("traj", ["paper", "waypoints"])
+def test_massless_legs_match_virtual_work(robot, traj):
+    """Every leg body except the sliders massless: by virtual work
+    ``F = J_h^T (m_platform + m_payload) (a + g e_z) + m_slider,i (qddot_i + g e_i . e_z)``
+    (the platform translates, the sliders translate along their axes e_i)."""
+    kind = robot.description.raw["kind"]
+    legs = [n for n in leg_body_names(robot) if not n.startswith("slider")]
+    rm = workbench.load_robot(
+        "orthoglide" if kind == "orthoglide-3prpar" else "1prrr-2prpar",
+        overrides={"bodies": {n: {"mass": 0.0, "inertia": [0] * 6} for n in legs}})
+    st = TrajectorySettings() if traj == "paper" else WAYPOINTS
+    tr = run_trajectory(rm, st)
+    F = run_dynamics(rm, tr).F
+    _, Jinv, ok = rm.solve_ik(tr.x)
+    assert ok.all()
+    Jh = np.linalg.inv(Jinv)
+    m_p = rm.bodies["platform"].mass + rm.bodies["payload"].mass
+    f = m_p * (tr.a + G * np.array([0.0, 0.0, 1.0]))
+    F_vw = np.einsum("nij,ni->nj", Jh, f)
+    for i, leg in enumerate(rm.legs):
+        F_vw[:, i] += rm.bodies[f"slider_{leg.label}"].mass * (tr.qdd[:, i] + G * leg.e[2])
+    err = np.abs(F - F_vw).max() / np.abs(F_vw).max()
+    assert err < 1e-9, err
+
+
+def _check_energy_balance(robot, tr, dyn, gravity, rtol):
+    T, V = energies(robot, tr.theta, tr.dtheta, g=gravity)
+    E = (T + V) - (T[0] + V[0])
+    W = dyn.energy.sum(axis=1)          # cumulative actuator work, J
+    err = np.abs(W - E).max() / np.abs(E).max()
+    assert err < rtol, err
+    return err
+
+
+def test_energy_balance_paper_trajectory(robot, paper):
+    tr, dyn = paper
+    _check_energy_balance(robot, tr, dyn, G, 1e-6)
+
+
+def test_energy_balance_kinetic_only_full_inertia(robot):
+    """Without gravity the work is the kinetic energy alone (a sharper check of the inertia
+    terms); random masses, centre-of-mass offsets and full inertia tensors on every body."""
+    kind = "orthoglide" if robot.kind == "orthoglide-3prpar" else "1prrr-2prpar"
+    rr = workbench.load_robot(kind, overrides=random_inertia_overrides(robot,
+                                                                       np.random.default_rng(7)))
+    for st in (TrajectorySettings(), WAYPOINTS):
+        tr = run_trajectory(rr, st)
+        for g in (0.0, G):
+            dyn = run_dynamics(rr, tr, DynamicsSettings(gravity=g))
+            _check_energy_balance(rr, tr, dyn, g, 1e-6)
+
+
+def test_static_equilibrium_is_gradient_of_potential(robot):
+    """At rest F = dV/dq, V(q) the potential energy of every body at the pose of the forward
+    geometric model; central differences in q."""
+    rng = np.random.default_rng(3)
+    P = rng.uniform(-0.08, 0.08, (8, 3))
+    P = P[robot.within_limits(P)["all"]]
+    assert len(P) >= 5
+    q, _, _ = robot.solve_ik(P)
+    zero = np.zeros_like(P)
+    F, lam, ok = inverse_dynamics_cartesian(robot, P, zero, zero)
+    assert ok.all()
+
+    def V(qq):
+        Pq, okq = robot.forward_arrays(qq)
+        assert okq.all()
+        th, _ = robot.joint_coordinates(Pq)
+        com = robot.body_com_positions(th)
+        return sum(robot.bodies[k].mass * G * c[:, 2] for k, c in com.items())
+
+    h = 1e-5
+    dV = np.empty_like(q)
+    for i in range(3):
+        dq = np.zeros(3)
+        dq[i] = h
+        dV[:, i] = (V(q + dq) - V(q - dq)) / (2 * h)
+    np.testing.assert_allclose(F, dV, rtol=0, atol=1e-7 * np.abs(dV).max())
+    # and with no gravity nothing is needed at rest
+    F0, lam0, _ = inverse_dynamics_cartesian(robot, P, zero, zero, gravity=0.0)
+    np.testing.assert_allclose(F0, 0.0, atol=1e-12)
+    np.testing.assert_allclose(lam0, 0.0, atol=1e-12)
+
+
+def test_constraints_hold_along_trajectory(robot, paper):
+    tr, _ = paper
+    np.testing.assert_allclose(robot.constraint_residual(tr.theta), 0.0, atol=1e-12)
+    Gq = robot.constraint_jacobian(tr.theta)
+    scale = np.abs(tr.dtheta).max()
+    np.testing.assert_allclose(np.einsum("nij,nj->ni", Gq, tr.dtheta), 0.0, atol=1e-12 * scale)
+    # acceleration level: d/dt (Gamma_theta thetadot) = 0, via finite differences in time
+    h = tr.t[1] - tr.t[0]
+    gd = np.einsum("nij,nj->ni", Gq, tr.dtheta)
+    np.testing.assert_allclose((gd[2:] - gd[:-2]) / (2 * h), 0.0, atol=1e-9 * scale)
+
+
+def test_paper_trajectory_numbers(robot, paper):
+    tr, dyn = paper
+    s = dyn.scalars()
+    json.dumps(s)
+    # the vertical actuator carries the weight: 4.3 kg * 9.81 within a factor 2 over the motion
+    assert 10 < s["peak_force"]["q3"] < 60
+    assert s["total_moving_mass"] == pytest.approx(4.3, rel=1e-12)
+    np.testing.assert_allclose(dyn.power, dyn.F * tr.qd, rtol=0, atol=0)
+    assert dyn.energy[0].tolist() == [0.0, 0.0, 0.0]
+
+
+def test_chunking_and_result_round_trip(robot, paper):
+    tr, dyn = paper
+    F1, lam1 = inverse_dynamics(robot, tr.theta, tr.dtheta, tr.ddtheta, chunk=97)
+    np.testing.assert_allclose(F1, dyn.F, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(lam1, dyn.lam, rtol=0, atol=1e-12)
+    back = DynamicsResult.from_saved(json.loads(json.dumps(dyn.scalars())), dyn.arrays())
+    assert back.scalars() == dyn.scalars()
+    for k in DynamicsResult.ARRAYS:
+        np.testing.assert_array_equal(getattr(back, k), getattr(dyn, k))
+
+
+def test_cancel_between_chunks(robot, paper):
+    from workbench.errors import Cancelled
+    tr, _ = paper
+    calls = []
+    with pytest.raises(Cancelled):
+        run_dynamics(robot, tr, DynamicsSettings(chunk=100), progress=lambda f, m: calls.append(f),
+                     cancel=lambda: len(calls) >= 2)
+    assert len(calls) == 2
