@@ -1,0 +1,760 @@
+"""Pinocchio multibody model of a robot, built from the same description as the closed form.
+
+The model is an independent check of the closed-form kinematics and dynamics (issue 2 item 6,
+issue 4 item 3). Pinocchio is imported here only (and lazily, so that importing this module
+without Pinocchio installed fails only when a model is built).
+
+Tree
+----
+Every leg hangs from the world by its prismatic actuator (the slider), then its passive joints:
+
+* PRPaR leg: slider --RY(phi2)--> proximal --RZ(phi3)--> bar1 --RZ(-phi3)--> distal, and
+  proximal --RZ(phi3)--> bar2 (both parallelogram bars are real bodies);
+* PRRR leg: slider --RX(phi2)--> link3 --RX(phi3)--> link4.
+
+The platform (with the payload) is carried by leg ``robot.PLATFORM_LEG`` through its last
+revolute joint (RY(-phi2) on a PRPaR leg, RX(-(phi2+phi3)) on a PRRR leg). Joint axes are the
+local axes of the body frames of :mod:`workbench.robots.legs` (x = e, y = f, z = g of the leg
+frame); joint placements are computed from ``robot.body_frames`` at a reference pose, so the
+tree and the closed form share one geometric description.
+
+Loop closures (``pin.RigidConstraintModel``, ``CONTACT_3D``, ``LOCAL``)
+-----------------------------------------------------------------------
+* each parallelogram: the platform-side end of bar2 meets the distal body at ``C - (w/2) f``
+  (3 equations, rank 1: the loop is over-constrained, hence ``mu > 0`` in forward dynamics);
+* each leg that does not carry the platform: its last body is joined to the platform by the
+  leg's last revolute joint, modelled as two point contacts on the joint axis (``C`` and
+  ``C + d axis``): 6 equations, rank 5.
+
+Coordinates: ``q_pin`` has one entry per tree joint (all one-dimensional, ``nq == nv``); it is
+a linear function of the closed-form leg coordinates, ``q_pin = T theta``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, fields
+from typing import Any, Callable
+
+import numpy as np
+
+from workbench.errors import Cancelled
+
+#: distance between the two point contacts that model a revolute joint to the platform, m
+AXIS_SPAN = 0.05
+
+
+def _pin():
+    import pinocchio as pin
+    return pin
+
+
+def _se3(R, p):
+    pin = _pin()
+    return pin.SE3(np.array(R, dtype=float), np.array(p, dtype=float))
+
+
+def _joint_motion(kind: str, value: float):
+    """The motion of a one-dimensional joint as an SE3 (rotation/translation along a local axis)."""
+    pin = _pin()
+    ax = {"X": 0, "Y": 1, "Z": 2}[kind[1]]
+    if kind[0] == "P":
+        p = np.zeros(3)
+        p[ax] = value
+        return pin.SE3(np.eye(3), p)
+    w = np.zeros(3)
+    w[ax] = value
+    return pin.SE3(pin.exp3(w), np.zeros(3))
+
+
+@dataclass
+class _JointSpec:
+    name: str
+    parent: str | None           # name of the parent joint (None: world)
+    kind: str                    # "PX", "RX", "RY", "RZ"
+    coeff: np.ndarray            # q_joint = coeff . theta_leg (3,)
+    frame: Callable              # (theta_leg (N,3), body frames) -> (R (N,3,3), p (N,3)) after motion
+    bodies: tuple = ()
+    actuated: bool = False
+
+
+def _leg_joints(robot, i: int) -> list[_JointSpec]:
+    """Tree joints of leg ``i`` (and the platform joint if the leg carries it)."""
+    leg = robot.legs[i]
+    L = leg.label
+    carries = i == robot.PLATFORM_LEG
+
+    def C_of(th):
+        return leg.point(th) + leg.r * leg.e
+
+    if leg.type_name == "PRPaR":
+        half = 0.5 * leg.w * leg.f
+        js = [
+            _JointSpec(f"q_{L}", None, "PX", np.array([1.0, 0, 0]),
+                       lambda th, fr: fr[f"slider_{L}"], (f"slider_{L}",), True),
+            _JointSpec(f"phi2{L}", f"q_{L}", "RY", np.array([0, 1.0, 0]),
+                       lambda th, fr: fr[f"proximal_{L}"], (f"proximal_{L}",)),
+            _JointSpec(f"phi3{L}_bar1", f"phi2{L}", "RZ", np.array([0, 0, 1.0]),
+                       lambda th, fr: (fr[f"bar1_{L}"][0], fr[f"proximal_{L}"][1] + half),
+                       (f"bar1_{L}",)),
+            _JointSpec(f"phi4{L}", f"phi3{L}_bar1", "RZ", np.array([0, 0, -1.0]),
+                       lambda th, fr: (fr[f"distal_{L}"][0], C_of(th) + half), (f"distal_{L}",)),
+        ]
+        if carries:
+            js.append(_JointSpec(f"phi5{L}", f"phi4{L}", "RY", np.array([0, -1.0, 0]),
+                                 lambda th, fr: (np.broadcast_to(leg.E, (len(th), 3, 3)), C_of(th)),
+                                 ("platform", "payload")))
+        # bar2 last: Pinocchio needs the joints in depth-first order (contiguous subtrees)
+        js.append(
+            _JointSpec(f"phi3{L}_bar2", f"phi2{L}", "RZ", np.array([0, 0, 1.0]),
+                       lambda th, fr: (fr[f"bar2_{L}"][0], fr[f"proximal_{L}"][1] - half),
+                       (f"bar2_{L}",)))
+    else:
+        js = [
+            _JointSpec(f"q_{L}", None, "PX", np.array([1.0, 0, 0]),
+                       lambda th, fr: fr[f"slider_{L}"], (f"slider_{L}",), True),
+            _JointSpec(f"phi2{L}", f"q_{L}", "RX", np.array([0, 1.0, 0]),
+                       lambda th, fr: fr[f"link3_{L}"], (f"link3_{L}",)),
+            _JointSpec(f"phi3{L}", f"phi2{L}", "RX", np.array([0, 0, 1.0]),
+                       lambda th, fr: fr[f"link4_{L}"], (f"link4_{L}",)),
+        ]
+        if carries:
+            js.append(_JointSpec(f"phi4{L}", f"phi3{L}", "RX", np.array([0, -1.0, -1.0]),
+                                 lambda th, fr: (np.broadcast_to(leg.E, (len(th), 3, 3)), C_of(th)),
+                                 ("platform", "payload")))
+    return js
+
+
+class PinocchioModel:
+    """Pinocchio tree + loop closures of a :class:`~workbench.robots.base.ParallelRobot`.
+
+    Parameters
+    ----------
+    robot : ParallelRobot
+    gravity : float, optional
+        Magnitude of gravity along -z, m/s^2.
+    mu : float, optional
+        Proximal regularisation of ``constraintDynamics`` (the parallelogram loops are
+        over-constrained: ``mu = 0`` gives NaN).
+    max_iter : int, optional
+        Proximal iterations of ``constraintDynamics``.
+
+    Attributes
+    ----------
+    model, data : pinocchio.Model, pinocchio.Data
+    constraints : pinocchio.StdVec_RigidConstraintModel
+    nq : int
+    actuated : ndarray of int, shape (3,)
+        Indices of q1, q2, q3 in ``q_pin``.
+    T : ndarray, shape (nq, 9)
+        ``q_pin = T theta`` (theta = the robot's 9 leg coordinates).
+    platform_frame : int
+        Frame id of the platform (at P, world-aligned).
+    """
+
+    def __init__(self, robot, gravity: float = 9.81, mu: float = 1e-8, max_iter: int = 20):
+        pin = _pin()
+        self.robot = robot
+        self.gravity = float(gravity)
+        self.mu = float(mu)
+        self.max_iter = int(max_iter)
+        model = pin.Model()
+        model.name = robot.name
+        model.gravity = pin.Motion(np.array([0.0, 0.0, -self.gravity, 0.0, 0.0, 0.0]))
+
+        # reference pose: the centre of the workspace
+        P_ref = np.zeros((1, 3))
+        theta_ref, ok = robot.joint_coordinates(P_ref)
+        if not ok.all():
+            raise ValueError(f"{robot.name}: the reference pose P = 0 is not reachable")
+        frames_ref = robot.body_frames(theta_ref)
+
+        self.joint_ids: dict[str, int] = {}
+        self._oMj_ref: dict[str, Any] = {}
+        T = []
+        actuated = []
+        self.body_joint: dict[str, str] = {}
+        for i, leg in enumerate(robot.legs):
+            th_leg = theta_ref[:, 3 * i:3 * i + 3]
+            specs = _leg_joints(robot, i)
+            for s in specs:
+                R, p = s.frame(th_leg, frames_ref)
+                oMj = _se3(R[0], p[0])
+                q_ref = float(s.coeff @ th_leg[0])
+                parent_id = 0 if s.parent is None else self.joint_ids[s.parent]
+                oMp = pin.SE3.Identity() if s.parent is None else self._oMj_ref[s.parent]
+                placement = oMp.inverse() * oMj * _joint_motion(s.kind, q_ref).inverse()
+                jmodel = {"PX": pin.JointModelPX, "RX": pin.JointModelRX,
+                          "RY": pin.JointModelRY, "RZ": pin.JointModelRZ}[s.kind]()
+                jid = model.addJoint(parent_id, jmodel, placement, s.name)
+                self.joint_ids[s.name] = jid
+                self._oMj_ref[s.name] = oMj
+                row = np.zeros(9)
+                row[3 * i:3 * i + 3] = s.coeff
+                T.append(row)
+                if s.actuated:
+                    actuated.append(model.joints[jid].idx_q)
+                for b in s.bodies:
+                    Rb, ob = frames_ref[b]
+                    jMb = oMj.inverse() * _se3(Rb[0], ob[0])
+                    bi = robot.bodies[b]
+                    inertia = pin.Inertia(float(bi.mass), np.array(bi.com, float),
+                                          np.array(bi.inertia, float))
+                    model.appendBodyToJoint(jid, inertia, jMb)
+                    model.addFrame(pin.Frame(b, jid, jMb, pin.FrameType.BODY))
+                    self.body_joint[b] = s.name
+        self.model = model
+        self.data = model.createData()
+        self.nq = model.nq
+        assert model.nq == model.nv == len(T)
+        self.T = np.array(T)
+        self.actuated = np.array(actuated, dtype=int)
+        self.passive = np.setdiff1d(np.arange(self.nq), self.actuated)
+        self.platform_frame = model.getFrameId("platform")
+
+        # --- loop closures ------------------------------------------------------------------
+        cms = pin.StdVec_RigidConstraintModel()
+        self.constraint_names: list[str] = []
+        Cref = {}
+        for i, leg in enumerate(robot.legs):
+            Cref[i] = leg.point(theta_ref[:, 3 * i:3 * i + 3])[0] + leg.r * leg.e
+
+        def point_contact(name, j1, j2, point):
+            M = _se3(np.eye(3), point)
+            cm = pin.RigidConstraintModel(
+                pin.ContactType.CONTACT_3D, model,
+                self.joint_ids[j1], self._oMj_ref[j1].inverse() * M,
+                self.joint_ids[j2], self._oMj_ref[j2].inverse() * M,
+                pin.ReferenceFrame.LOCAL)
+            cm.name = name
+            cms.append(cm)
+            self.constraint_names.append(name)
+
+        plat_joint = self.body_joint["platform"]
+        for i, leg in enumerate(robot.legs):
+            L = leg.label
+            if leg.type_name == "PRPaR":
+                point_contact(f"parallelogram_{L}", f"phi3{L}_bar2", f"phi4{L}",
+                              Cref[i] - 0.5 * leg.w * leg.f)
+            if i == robot.PLATFORM_LEG:
+                continue
+            last = f"phi4{L}" if leg.type_name == "PRPaR" else f"phi3{L}"
+            axis = leg.f if leg.type_name == "PRPaR" else leg.e
+            point_contact(f"platform_{L}_1", last, plat_joint, Cref[i])
+            point_contact(f"platform_{L}_2", last, plat_joint, Cref[i] + AXIS_SPAN * axis)
+        self.constraints = cms
+        self.constraint_datas = pin.StdVec_RigidConstraintData()
+        for cm in cms:
+            self.constraint_datas.append(cm.createData())
+        self.nc = sum(int(cm.residualSize()) if callable(cm.residualSize) else int(cm.residualSize) for cm in cms)
+        pin.initConstraintDynamics(model, self.data, self.constraints, self.constraint_datas)
+        self._S = np.zeros((self.nq, 3))
+        self._S[self.actuated, np.arange(3)] = 1.0
+
+    # --- kinematics --------------------------------------------------------------------------
+    def q_from_theta(self, theta: np.ndarray) -> np.ndarray:
+        """Pinocchio coordinates from the 9 closed-form leg coordinates, (N, 9) -> (N, nq)."""
+        return np.asarray(theta) @ self.T.T
+
+    def constraint_residual(self, q: np.ndarray) -> np.ndarray:
+        """Loop-closure residual, shape (nc,): point 1 minus point 2, in contact frame 1.
+
+        Its derivative is Pinocchio's constraint Jacobian (:meth:`constraint_jacobian`).
+        """
+        pin = _pin()
+        pin.forwardKinematics(self.model, self.data, q)
+        out = []
+        for cm in self.constraints:
+            oMc1 = self.data.oMi[cm.joint1_id] * cm.joint1_placement
+            oMc2 = self.data.oMi[cm.joint2_id] * cm.joint2_placement
+            out.append(oMc1.rotation.T @ (oMc1.translation - oMc2.translation))
+        return np.concatenate(out)
+
+    def constraint_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """``d residual / dq``, shape (nc, nq) (``getConstraintsJacobian``)."""
+        pin = _pin()
+        pin.computeJointJacobians(self.model, self.data, q)
+        for cm, cd in zip(self.constraints, self.constraint_datas):
+            cm.calc(self.model, self.data, cd)
+        return pin.getConstraintsJacobian(self.model, self.data, self.constraints,
+                                          self.constraint_datas).copy()
+
+    def assemble(self, P: np.ndarray, tol: float = 1e-12, max_steps: int = 8,
+                 return_residual: bool = False):
+        """Closed configurations at platform positions.
+
+        Starts from the closed-form leg coordinates and runs Newton steps on the loop-closure
+        residual over the passive joints (actuators fixed) until ``|residual| < tol``.
+
+        Parameters
+        ----------
+        P : ndarray, shape (N, 3)
+
+        Returns
+        -------
+        q_pin : ndarray, shape (N, nq)
+            NaN rows where the closed form has no solution.
+        residual : ndarray, shape (N,)
+            Max abs loop-closure residual after polishing, m (if ``return_residual``).
+        """
+        P = np.atleast_2d(np.asarray(P, float))
+        theta, ok = self.robot.joint_coordinates(P)
+        Q = self.q_from_theta(np.where(ok[:, None], theta, 0.0))
+        res = np.full(len(P), np.nan)
+        for k in range(len(P)):
+            if not ok[k]:
+                continue
+            Q[k], res[k] = self.polish(Q[k], tol, max_steps)
+        Q[~ok] = np.nan
+        return (Q, res) if return_residual else Q
+
+    def polish(self, q: np.ndarray, tol: float = 1e-12, max_steps: int = 8):
+        """Newton steps on the loop closures over the passive joints, actuators fixed.
+
+        Parameters
+        ----------
+        q : ndarray, shape (nq,)
+            Start configuration.
+
+        Returns
+        -------
+        q : ndarray, shape (nq,)
+        residual : float
+            Max abs loop-closure residual at the end, m.
+        """
+        q = np.array(q, float)
+        for _ in range(max_steps):
+            r = self.constraint_residual(q)
+            if np.abs(r).max() < tol:
+                break
+            Jp = self.constraint_jacobian(q)[:, self.passive]
+            q[self.passive] -= np.linalg.lstsq(Jp, r, rcond=None)[0]
+        return q, float(np.abs(self.constraint_residual(q)).max())
+
+    def platform_position(self, q: np.ndarray) -> np.ndarray:
+        """Platform point P from the tree (leg ``PLATFORM_LEG``), (nq,) -> (3,) or (N, nq) -> (N, 3)."""
+        pin = _pin()
+        Q = np.atleast_2d(q)
+        out = np.empty((len(Q), 3))
+        for k, qk in enumerate(Q):
+            pin.forwardKinematics(self.model, self.data, qk)
+            out[k] = pin.updateFramePlacement(self.model, self.data, self.platform_frame).translation
+        return out[0] if np.ndim(q) == 1 else out
+
+    def null_space(self, q: np.ndarray) -> np.ndarray:
+        """``G = dq_pin / dq_a`` (nq, 3): the constraint null space scaled so ``S G = I``."""
+        Jc = self.constraint_jacobian(q)
+        _, s, Vt = np.linalg.svd(Jc)
+        Z = Vt[-3:].T                               # the 3 directions with smallest singular values
+        G = Z @ np.linalg.inv(Z[self.actuated])
+        return G
+
+    def actuator_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """``dP/dq_a`` (3, 3) from the constraint null space (compare with J_h).
+
+        Parameters
+        ----------
+        q : ndarray, shape (nq,) or (N, nq)
+
+        Returns
+        -------
+        ndarray, shape (3, 3) or (N, 3, 3)
+        """
+        pin = _pin()
+        Q = np.atleast_2d(q)
+        out = np.empty((len(Q), 3, 3))
+        for k, qk in enumerate(Q):
+            G = self.null_space(qk)                 # also runs computeJointJacobians(qk)
+            Jp = pin.getFrameJacobian(self.model, self.data, self.platform_frame,
+                                      pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3]
+            out[k] = Jp @ G
+        return out[0] if np.ndim(q) == 1 else out
+
+    def joint_motion(self, q: np.ndarray, v: np.ndarray, a: np.ndarray):
+        """Joint velocity and acceleration of the tree from platform velocity and acceleration.
+
+        Solves ``[Jc; Jp] qdot = [0; v]`` and ``[Jc; Jp] qddot = [-gamma_c; a - gamma_p]`` with
+        Pinocchio's Jacobians and drifts only (independent of the closed-form joint rates).
+
+        Parameters
+        ----------
+        q : ndarray, shape (nq,)
+        v, a : ndarray, shape (3,)
+
+        Returns
+        -------
+        qdot, qddot : ndarray, shape (nq,)
+        """
+        pin = _pin()
+        model, data = self.model, self.data
+        Jc = self.constraint_jacobian(q)
+        Jp = pin.getFrameJacobian(model, data, self.platform_frame,
+                                  pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3]
+        A = np.vstack([Jc, Jp])
+        qd = np.linalg.lstsq(A, np.concatenate([np.zeros(self.nc), v]), rcond=None)[0]
+        gc, gp = self.drifts(q, qd)
+        qdd = np.linalg.lstsq(A, np.concatenate([-gc, a - gp]), rcond=None)[0]
+        return qd, qdd
+
+    def drifts(self, q: np.ndarray, qd: np.ndarray):
+        """Accelerations at zero joint acceleration: of the constraints (nc,) and of P (3,)."""
+        pin = _pin()
+        model, data = self.model, self.data
+        pin.forwardKinematics(model, data, q, qd, np.zeros(self.nq))
+        gc = self._constraint_acceleration()
+        gp = pin.getFrameClassicalAcceleration(model, data, self.platform_frame,
+                                               pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).linear
+        return gc, np.array(gp)
+
+    def _constraint_acceleration(self) -> np.ndarray:
+        """Second time derivative of :meth:`constraint_residual` after ``forwardKinematics(q, v, a)``.
+
+        ``d2/dt2 [R1^T (p2 - p1)]`` from the classical accelerations of the two contact points.
+        """
+        pin = _pin()
+        data = self.data
+        out = []
+        for cm in self.constraints:
+            pts = []
+            for jid, M in ((cm.joint1_id, cm.joint1_placement), (cm.joint2_id, cm.joint2_placement)):
+                Rj = data.oMi[jid].rotation
+                vj, aj = data.v[jid], data.a[jid]     # spatial, in the joint's local frame
+                r = Rj @ M.translation                # joint origin -> point, world axes
+                w = Rj @ vj.angular
+                dw = Rj @ aj.angular
+                vp = Rj @ vj.linear + np.cross(w, r)  # velocity of the point
+                ap = (Rj @ aj.linear + np.cross(w, Rj @ vj.linear) + np.cross(dw, r)
+                      + np.cross(w, np.cross(w, r)))  # classical acceleration of the point
+                pts.append(((data.oMi[jid] * M).translation, w, dw, vp, ap))
+            (p1, w1, dw1, v1, a1), (p2, _, _, v2, a2) = pts
+            R1 = (data.oMi[cm.joint1_id] * cm.joint1_placement).rotation
+            d, dd, ddd = p2 - p1, v2 - v1, a2 - a1
+            # e = R1^T d, de = R1^T (dd - w1 x d),
+            # dde = R1^T (ddd - 2 w1 x dd - dw1 x d + w1 x (w1 x d))
+            # (sign: the residual is point 1 minus point 2, as Pinocchio's Jacobian)
+            out.append(-R1.T @ (ddd - 2 * np.cross(w1, dd) - np.cross(dw1, d)
+                                + np.cross(w1, np.cross(w1, d))))
+        return np.concatenate(out)
+
+    # --- dynamics ----------------------------------------------------------------------------
+    def _id_one(self, q, qd, qdd):
+        pin = _pin()
+        tau = pin.rnea(self.model, self.data, q, qd, qdd)
+        Jc = self.constraint_jacobian(q)
+        A = np.hstack([self._S, Jc.T])
+        x = np.linalg.lstsq(A, tau, rcond=None)[0]
+        return x[:3], x[3:]
+
+    def _fd_one(self, q, qd, F):
+        pin = _pin()
+        prox = pin.ProximalSettings(1e-12, 1e-12, self.mu, self.max_iter)
+        tau = self._S @ F
+        ddq = pin.constraintDynamics(self.model, self.data, q, qd, tau, self.constraints,
+                                     self.constraint_datas, prox)
+        ddq = np.array(ddq)
+        pin.forwardKinematics(self.model, self.data, q, qd, ddq)
+        acc = pin.getFrameClassicalAcceleration(self.model, self.data, self.platform_frame,
+                                                pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).linear
+        return np.array(acc), ddq
+
+    def inverse_dynamics(self, P, v, a, return_joint_motion: bool = False):
+        """Actuator forces by ``[S^T Jc^T] [tau_a; lambda] = rnea(q, qdot, qddot)`` (least squares).
+
+        Parameters
+        ----------
+        P, v, a : ndarray, shape (N, 3)
+            Platform position, velocity, acceleration (SI).
+
+        Returns
+        -------
+        F : ndarray, shape (N, 3)
+            Actuator forces F_q1, F_q2, F_q3, N (NaN where P is unreachable).
+        lam : ndarray, shape (N, nc)
+            Constraint multipliers (minimum-norm: the closures are redundant).
+        """
+        P, v, a = (np.atleast_2d(np.asarray(x, float)) for x in (P, v, a))
+        Q = self.assemble(P)
+        n = len(P)
+        F = np.full((n, 3), np.nan)
+        lam = np.full((n, self.nc), np.nan)
+        QD = np.full((n, self.nq), np.nan)
+        QDD = np.full((n, self.nq), np.nan)
+        for k in range(n):
+            if not np.isfinite(Q[k]).all():
+                continue
+            QD[k], QDD[k] = self.joint_motion(Q[k], v[k], a[k])
+            F[k], lam[k] = self._id_one(Q[k], QD[k], QDD[k])
+        if return_joint_motion:
+            return F, lam, Q, QD, QDD
+        return F, lam
+
+    def forward_dynamics(self, P, v, F):
+        """Platform acceleration from actuator forces by ``constraintDynamics``.
+
+        Parameters
+        ----------
+        P, v : ndarray, shape (N, 3)
+        F : ndarray, shape (N, 3)
+            Actuator forces, N.
+
+        Returns
+        -------
+        a : ndarray, shape (N, 3)
+            Platform acceleration, m/s^2.
+        """
+        P, v, F = (np.atleast_2d(np.asarray(x, float)) for x in (P, v, F))
+        Q = self.assemble(P)
+        out = np.full((len(P), 3), np.nan)
+        zero = np.zeros(3)
+        for k in range(len(P)):
+            if not np.isfinite(Q[k]).all():
+                continue
+            qd, _ = self.joint_motion(Q[k], v[k], zero)
+            out[k] = self._fd_one(Q[k], qd, F[k])[0]
+        return out
+
+
+# --- analysis protocol ---------------------------------------------------------------------
+@dataclass(frozen=True)
+class PinocchioSettings:
+    """Settings of the Pinocchio cross-check along a trajectory."""
+
+    gravity: float = field(default=9.81, metadata={
+        "doc": "gravity along -z used by the Pinocchio model", "unit": "m/s^2"})
+    mu: float = field(default=1e-8, metadata={
+        "doc": "proximal regularisation of constraintDynamics (over-constrained loops need > 0)",
+        "unit": ""})
+    max_iter: int = field(default=20, metadata={
+        "doc": "proximal iterations of constraintDynamics", "unit": ""})
+    stride: int = field(default=1, metadata={
+        "doc": "use every stride-th trajectory sample (Pinocchio runs one sample at a time)",
+        "unit": ""})
+    round_trip: bool = field(default=True, metadata={
+        "doc": "feed the forces back into constrained forward dynamics and compare accelerations",
+        "unit": ""})
+    chunk: int = field(default=50, metadata={
+        "doc": "samples between progress reports and cancel checks", "unit": ""})
+
+    def to_dict(self) -> dict:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+def _trajectory_arrays(traj):
+    """(t, x, v, a) from a tuple, a mapping or an object with such attributes."""
+    names = (("t", "time"), ("x", "position", "P"), ("v", "velocity"), ("a", "acceleration"))
+    if isinstance(traj, (tuple, list)):
+        t, x, v, a = traj
+    else:
+        get = (traj.get if isinstance(traj, dict) else
+               (lambda k, d=None: getattr(traj, k, d)))
+        vals = []
+        for alts in names:
+            val = None
+            for k in alts:
+                val = get(k, None)
+                if val is not None:
+                    break
+            if val is None:
+                raise ValueError(f"trajectory has no {alts[0]!r} array")
+            vals.append(val)
+        t, x, v, a = vals
+    t = np.asarray(t, float).reshape(-1)
+    x, v, a = (np.asarray(y, float).reshape(-1, 3) for y in (x, v, a))
+    if not (len(t) == len(x) == len(v) == len(a)):
+        raise ValueError("trajectory arrays t, x, v, a have different lengths")
+    return t, x, v, a
+
+
+def _closed_form_forces(closed_form):
+    if closed_form is None:
+        return None
+    if isinstance(closed_form, np.ndarray) or isinstance(closed_form, (list, tuple)):
+        return np.asarray(closed_form, float).reshape(-1, 3)
+    for k in ("F", "forces", "force"):
+        val = closed_form.get(k) if isinstance(closed_form, dict) else getattr(closed_form, k, None)
+        if val is not None:
+            return np.asarray(val, float).reshape(-1, 3)
+    raise ValueError("closed_form: expected an (N, 3) array of actuator forces")
+
+
+@dataclass
+class PinocchioResult:
+    """Pinocchio actuator forces along a trajectory and their agreement with the closed form.
+
+    Attributes
+    ----------
+    t : ndarray, shape (M,)
+        Sample times used (every ``stride``-th), s.
+    F : ndarray, shape (M, 3)
+        Pinocchio's actuator forces F_q1..3, N.
+    F_closed_form : ndarray, shape (M, 3) or None
+    a_planned, a_round_trip : ndarray, shape (M, 3)
+        Planned platform acceleration and the one from forward dynamics fed with ``F``, m/s^2.
+    a_round_trip_closed_form : ndarray, shape (M, 3) or None
+        Forward dynamics fed with the closed-form forces.
+    assembly_residual : ndarray, shape (M,)
+        Loop-closure residual of the assembled configurations, m.
+    lam_norm : ndarray, shape (M,)
+        Euclidean norm of the (minimum-norm) constraint multipliers, N.
+    info : dict
+        Scalars (see :meth:`scalars`).
+    """
+
+    t: np.ndarray
+    F: np.ndarray
+    a_planned: np.ndarray
+    a_round_trip: np.ndarray
+    assembly_residual: np.ndarray
+    lam_norm: np.ndarray
+    F_closed_form: np.ndarray | None = None
+    a_round_trip_closed_form: np.ndarray | None = None
+    info: dict = field(default_factory=dict)
+
+    def scalars(self) -> dict:
+        return dict(self.info)
+
+    def arrays(self) -> dict:
+        out = {"t": self.t, "F": self.F, "a_planned": self.a_planned,
+               "a_round_trip": self.a_round_trip, "assembly_residual": self.assembly_residual,
+               "lam_norm": self.lam_norm}
+        if self.F_closed_form is not None:
+            out["F_closed_form"] = self.F_closed_form
+        if self.a_round_trip_closed_form is not None:
+            out["a_round_trip_closed_form"] = self.a_round_trip_closed_form
+        return out
+
+    @classmethod
+    def from_saved(cls, scalars: dict, arrays: dict) -> "PinocchioResult":
+        g = arrays.get
+        return cls(t=np.asarray(g("t")), F=np.asarray(g("F")), a_planned=np.asarray(g("a_planned")),
+                   a_round_trip=np.asarray(g("a_round_trip")),
+                   assembly_residual=np.asarray(g("assembly_residual")),
+                   lam_norm=np.asarray(g("lam_norm")),
+                   F_closed_form=None if g("F_closed_form") is None else np.asarray(g("F_closed_form")),
+                   a_round_trip_closed_form=(None if g("a_round_trip_closed_form") is None
+                                             else np.asarray(g("a_round_trip_closed_form"))),
+                   info=dict(scalars))
+
+
+def _rel_err_per_actuator(F, ref):
+    peak = np.nanmax(np.abs(ref), axis=0)
+    diff = np.nanmax(np.abs(F - ref), axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(peak > 0, diff / peak, diff)
+
+
+def _accel_err(a, ref):
+    diff = float(np.nanmax(np.abs(a - ref))) if len(a) else 0.0
+    peak = float(np.nanmax(np.abs(ref))) if len(ref) else 0.0
+    return diff, diff / peak if peak > 0 else diff
+
+
+def run_pinocchio(robot, settings: PinocchioSettings | None = None, traj=None, closed_form=None,
+                  progress=None, cancel=None) -> PinocchioResult:
+    """Pinocchio constrained inverse dynamics along a trajectory, compared with the closed form.
+
+    Parameters
+    ----------
+    robot : ParallelRobot
+    settings : PinocchioSettings, optional
+    traj : tuple (t, x, v, a) or mapping/object with those arrays
+        ``t`` shape (N,), platform ``x, v, a`` shape (N, 3), SI units.
+    closed_form : ndarray, shape (N, 3), optional
+        Closed-form actuator forces at the same samples (also accepted: an object with ``F``).
+    progress : callable(fraction, message), optional
+    cancel : callable() -> bool, optional
+        Checked between chunks; raises :class:`workbench.errors.Cancelled`.
+
+    Returns
+    -------
+    PinocchioResult
+        ``scalars()`` holds ``max_rel_diff_per_actuator`` (max |F_pin - F_cf| / peak |F_cf|
+        per actuator), ``max_rel_diff``, ``round_trip_error`` (forward dynamics fed with the
+        Pinocchio forces vs planned acceleration, relative to the peak acceleration),
+        ``round_trip_error_closed_form`` (fed with the closed-form forces), residuals and timing.
+    """
+    settings = settings or PinocchioSettings()
+    if traj is None:
+        raise ValueError("run_pinocchio needs a trajectory (t, x, v, a)")
+    t, x, v, a = _trajectory_arrays(traj)
+    Fcf = _closed_form_forces(closed_form)
+    if Fcf is not None and len(Fcf) != len(t):
+        raise ValueError(f"closed_form has {len(Fcf)} samples, the trajectory {len(t)}")
+    idx = np.arange(0, len(t), max(1, int(settings.stride)))
+    t, x, v, a = t[idx], x[idx], v[idx], a[idx]
+    if Fcf is not None:
+        Fcf = Fcf[idx]
+    n = len(t)
+    t0 = time.perf_counter()
+    pm = PinocchioModel(robot, gravity=settings.gravity, mu=settings.mu, max_iter=settings.max_iter)
+    build_s = time.perf_counter() - t0
+
+    F = np.full((n, 3), np.nan)
+    lam_norm = np.full(n, np.nan)
+    a_rt = np.full((n, 3), np.nan)
+    a_rt_cf = np.full((n, 3), np.nan) if Fcf is not None else None
+    res = np.full(n, np.nan)
+    vel_res = 0.0
+    acc_res = 0.0
+    t_id = t_fd = 0.0
+    chunk = max(1, int(settings.chunk))
+    for start in range(0, n, chunk):
+        if cancel is not None and cancel():
+            raise Cancelled("Pinocchio cross-check cancelled")
+        sl = slice(start, min(n, start + chunk))
+        ta = time.perf_counter()
+        Q, r = pm.assemble(x[sl], return_residual=True)
+        res[sl] = r
+        for j, k in enumerate(range(sl.start, sl.stop)):
+            q = Q[j]
+            if not np.isfinite(q).all():
+                continue
+            qd, qdd = pm.joint_motion(q, v[k], a[k])
+            F[k], lam = pm._id_one(q, qd, qdd)
+            lam_norm[k] = float(np.linalg.norm(lam))
+            Jc = pm.constraint_jacobian(q)
+            vel_res = max(vel_res, float(np.abs(Jc @ qd).max()))
+            tb = time.perf_counter()
+            t_id += tb - ta
+            if settings.round_trip:
+                a_rt[k] = pm._fd_one(q, qd, F[k])[0]
+                if Fcf is not None and np.isfinite(Fcf[k]).all():
+                    a_rt_cf[k] = pm._fd_one(q, qd, Fcf[k])[0]
+            ta = time.perf_counter()
+            t_fd += ta - tb
+        if progress is not None:
+            progress(sl.stop / max(n, 1), f"Pinocchio dynamics {sl.stop}/{n} samples")
+
+    ok = np.isfinite(F).all(axis=1)
+    info: dict[str, Any] = {
+        "settings": settings.to_dict(),
+        "samples": int(n),
+        "samples_ok": int(ok.sum()),
+        "nq": int(pm.nq),
+        "constraint_rows": int(pm.nc),
+        "max_assembly_residual": float(np.nanmax(res)) if ok.any() else None,
+        "max_constraint_velocity_residual": vel_res,
+        "peak_force": [float(f) for f in np.nanmax(np.abs(F), axis=0)] if ok.any() else None,
+        "build_seconds": build_s,
+        "inverse_dynamics_samples_per_second": float(ok.sum() / t_id) if t_id > 0 else None,
+    }
+    if settings.round_trip and ok.any():
+        abs_e, rel_e = _accel_err(a_rt[ok], a[ok])
+        info["round_trip_error"] = rel_e
+        info["round_trip_error_abs"] = abs_e
+        if Fcf is not None:
+            okc = ok & np.isfinite(a_rt_cf).all(axis=1)
+            abs_c, rel_c = _accel_err(a_rt_cf[okc], a[okc])
+            info["round_trip_error_closed_form"] = rel_c
+            info["round_trip_error_closed_form_abs"] = abs_c
+    if Fcf is not None and ok.any():
+        okc = ok & np.isfinite(Fcf).all(axis=1)
+        rel = _rel_err_per_actuator(F[okc], Fcf[okc])
+        info["max_rel_diff_per_actuator"] = [float(r) for r in rel]
+        info["max_rel_diff"] = float(np.max(rel))
+        info["max_abs_diff"] = float(np.nanmax(np.abs(F[okc] - Fcf[okc])))
+    if progress is not None:
+        progress(1.0, "Pinocchio dynamics done")
+    return PinocchioResult(t=t, F=F, a_planned=a, a_round_trip=a_rt, assembly_residual=res,
+                           lam_norm=lam_norm, F_closed_form=Fcf, a_round_trip_closed_form=a_rt_cf,
+                           info=info)
