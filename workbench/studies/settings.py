@@ -160,14 +160,19 @@ def describe(spec: Spec, meta: Mapping) -> str:
     if k == "optional":
         return f"{describe(spec.args[0], meta)} or {NONE!r}"
     if k == "seq":
+        if spec.args[0].kind == "any":
+            return "a list"
         n = ""
         if "min_items" in meta and meta.get("min_items") == meta.get("max_items"):
             n = f"{meta['min_items']} "
         return f"a list of {n}items, each {describe(spec.args[0], meta)}"
     if k == "tuple":
         inner = spec.args[0]
+        extra = ", strictly increasing" if meta.get("ordered") else ""
         if all(a == inner for a in spec.args):
-            extra = ", strictly increasing" if meta.get("ordered") else ""
+            if inner.kind == "tuple" and all(a == inner.args[0] for a in inner.args):
+                return (f"a list of {len(spec.args)} lists of {len(inner.args)} values (each "
+                        f"{describe(inner.args[0], meta)}{extra})")
             return f"a list of {len(spec.args)} values, each {describe(inner, meta)}{extra}"
         return f"a list of {len(spec.args)} values"
     if k == "dict":
@@ -187,12 +192,18 @@ class _Errors:
         self.items.append(InputError(msg, self.source, key))
 
 
+def _listify(v):
+    if isinstance(v, (list, tuple)):
+        return [_listify(x) for x in v]
+    return v
+
+
 def _show(v) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
-    if isinstance(v, dict):
+    if isinstance(v, Mapping):
         return "a table"
-    s = repr(v)
+    s = repr(_listify(v))
     return s if len(s) <= 60 else s[:57] + "..."
 
 
@@ -224,6 +235,9 @@ def check_value(spec: Spec, value, meta: Mapping, key: str, errs: _Errors):
     if k == "optional":
         if value is None or value == NONE:
             return None
+        if isinstance(value, str) and spec.args[0].kind not in ("str", "literal"):
+            fail()
+            return _BAD
         return check_value(spec.args[0], value, meta, key, errs)
     if k == "bool":
         if not isinstance(value, bool):
@@ -275,7 +289,7 @@ def check_value(spec: Spec, value, meta: Mapping, key: str, errs: _Errors):
             return _BAD
         if meta.get("ordered") and all(isinstance(x, (int, float)) for x in out):
             if any(not a < b for a, b in zip(out, out[1:])):
-                errs.add(key, f"expected {describe(spec, meta)}, strictly increasing, got {_show(value)}")
+                errs.add(key, f"expected {describe(spec, meta)}, got {_show(value)}")
                 return _BAD
         return tuple(out)
     if k == "dict":

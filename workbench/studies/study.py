@@ -52,6 +52,7 @@ REPORT_SECTIONS = ("summary", "robots", "kinematics", "workspace", "conditioning
                    "dynamics", "verification", "claims", "provenance")
 REPORT_FORMATS = ("html", "pdf")
 
+_NP_REPR = re.compile(r"np\.\w+\(([^()]*)\)")
 _KEY_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]*$")
 
 
@@ -435,6 +436,7 @@ def _load_robot(entry: RobotEntry, path: str, base_dir: Path, source: str,
         return load_description(entry.robot, entry.overrides or None, base_dir)
     except (InputError, InputErrors) as exc:
         for e in (exc.errors if isinstance(exc, InputErrors) else [exc]):
+            e = InputError(_NP_REPR.sub(r"\1", e.message), e.source, e.key)
             if e.key and _in_overrides(entry.overrides, e.key):
                 errors.append(InputError(f"{e.message} (robot file {e.source})", source,
                                          f"{path}.overrides.{e.key}"))
