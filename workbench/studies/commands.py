@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 import time
@@ -91,6 +92,32 @@ class _ProgressPrinter:
             self.stream.flush()
 
 
+@contextlib.contextmanager
+def _c_stdout_to_stderr():
+    """Send what C libraries print on file descriptor 1 (PyBullet's banners and warnings) to
+    stderr while the study runs, so that stdout holds only the paths printed at the end."""
+    try:
+        fd_out = sys.stdout.fileno()
+        fd_err = sys.stderr.fileno()
+    except (AttributeError, OSError, ValueError):  # captured streams (tests): nothing to do
+        yield
+        return
+    sys.stdout.flush()
+    saved = os.dup(fd_out)
+    try:
+        os.dup2(fd_err, fd_out)
+        yield
+    finally:
+        try:
+            import ctypes
+            ctypes.CDLL(None).fflush(None)
+        except (OSError, AttributeError):
+            pass
+        sys.stdout.flush()
+        os.dup2(saved, fd_out)
+        os.close(saved)
+
+
 def _run(args) -> int:
     from workbench.studies.runner import run_study
     from workbench.studies.study import load_study
@@ -101,7 +128,8 @@ def _run(args) -> int:
     printer = None if args.quiet else _ProgressPrinter()
     t0 = time.perf_counter()
     try:
-        result = run_study(study, out, progress=printer, formats=formats)
+        with _c_stdout_to_stderr():
+            result = run_study(study, out, progress=printer, formats=formats)
     except Cancelled:
         if printer:
             printer.finish()

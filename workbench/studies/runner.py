@@ -192,8 +192,10 @@ def _call_analysis(fn: Callable, robot, settings, done: dict, progress, cancel):
             value = robot
         else:
             match = [k for k in done if k in name or (k == "trajectory" and name.startswith("traj"))
-                     or (k == "dynamics" and name in ("closed_form", "forces", "dyn"))]
-            if match:
+                     or (k == "dynamics" and name in ("closed_form", "dyn"))]
+            if "dynamics" in done and "force" in name:
+                value = np.asarray(done["dynamics"].F)  # closed-form F_q1..3, (N, 3)
+            elif match:
                 value = done[match[0]]
             elif p.default is not inspect.Parameter.empty:
                 continue
@@ -214,10 +216,13 @@ def _checks_of(kind: str, robot_key: str, result, settings) -> list[dict]:
         fn = getattr(result, "verification_checks", None)
     if fn is None:
         return []
-    try:
-        items = fn(settings)
-    except TypeError:
-        items = fn()
+    if callable(fn):
+        try:
+            items = fn(settings)
+        except TypeError:
+            items = fn()
+    else:
+        items = fn
     out = []
     for c in items or []:
         if dataclasses.is_dataclass(c):
@@ -349,6 +354,15 @@ def _clean_stale(out_dir: Path) -> None:
             shutil.rmtree(p, ignore_errors=True)
         except PermissionError:
             continue
+
+
+def _normalise_permissions(folder: Path) -> None:
+    """Files written through mkstemp are private (0600): give them the usual umask mode."""
+    umask = os.umask(0)
+    os.umask(umask)
+    for p in folder.iterdir():
+        if p.is_file():
+            os.chmod(p, 0o666 & ~umask)
 
 
 def _replace_dir(tmp: Path, out_dir: Path) -> None:
@@ -513,6 +527,7 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
             reports, messages = _render(tmp, formats)
             timings["report"] = time.perf_counter() - t0
         check_cancel()
+        _normalise_permissions(tmp)
         _replace_dir(tmp, out_dir)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
