@@ -18,8 +18,10 @@ along a trajectory, at the simulator's fixed time step:
 Timing: PyBullet integrates semi-implicitly, ``v_{k+1} = v_k + h a_k``, ``q_{k+1} = q_k + h v_{k+1}``,
 so positions obey the central difference ``q_{k+1} - 2 q_k + q_{k-1} = h^2 a_k`` (second order).
 The force commanded in step ``k`` is the closed-form force at ``t_k``; the reported motor force of
-step ``k`` is compared with the closed-form force at ``t_k`` too; the PD references are the plan
-at ``t_k`` against the state read before the step.
+step ``k`` is compared with the closed-form force at ``t_k`` too; the PD compares the state read
+before the step with the plan at ``t_k``: position ``q(t_k)``, and, since PyBullet's joint rate is
+``(q_k - q_{k-1})/h`` (the rate at ``t_k - h/2``), the rate ``(q(t_k) - q(t_{k-1}))/h``; comparing
+it with ``qdot(t_k)`` instead would make the D term fight a half-step offset ``h qddot / 2``.
 
 Only this module (and :mod:`workbench.verify.urdf`'s callers in ``verify``) import pybullet.
 """
@@ -49,6 +51,10 @@ class PyBulletSettings:
         "doc": "fixed simulator time step; the trajectory is resampled to it", "unit": "s"})
     solver_iterations: int = field(default=100, metadata={
         "doc": "constraint solver iterations per step (numSolverIterations)", "unit": ""})
+    solver_residual_threshold: float = field(default=1e-10, metadata={
+        "doc": "the solver stops iterating below this residual (solverResidualThreshold; "
+               "PyBullet's 1e-7 leaves 10 times more PD force and 30 times more platform rotation)",
+        "unit": "m/s"})
     erp: float = field(default=0.8, metadata={
         "doc": "error reduction parameter of the loop-closure constraints (0..1)", "unit": ""})
     kp: float = field(default=2.0e4, metadata={
@@ -69,6 +75,11 @@ class PyBulletSettings:
     startup_skip: float = field(default=0.005, metadata={
         "doc": "start-up window excluded from the tracking-run force error (reported apart)",
         "unit": "s"})
+    render: bool = field(default=True, metadata={
+        "doc": "also render a TinyRenderer picture of the simulated robot at the home pose",
+        "unit": ""})
+    image_width: int = field(default=640, metadata={"doc": "picture width", "unit": "px"})
+    image_height: int = field(default=480, metadata={"doc": "picture height", "unit": "px"})
     pd_share: float = field(default=0.02, metadata={
         "doc": "tolerance: max |PD force| / peak |closed-form force| in the feed-forward run",
         "unit": ""})
@@ -81,6 +92,28 @@ class PyBulletSettings:
     force_rms: float = field(default=0.02, metadata={
         "doc": "tolerance: RMS motor force error / peak force in the tracking run, after start-up",
         "unit": ""})
+
+    def validate(self, source: str = "pybullet") -> None:
+        """Raise :class:`InputError` on the first invalid field."""
+        from workbench.errors import InputError
+
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if f.name == "render":
+                if not isinstance(v, bool):
+                    raise InputError(f"expected true or false, got {v!r}", source, f.name)
+                continue
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise InputError(f"expected a finite number, got {v!r}", source, f.name)
+            if f.name in ("solver_iterations", "image_width", "image_height") and (
+                    not isinstance(v, int) or v < 1):
+                raise InputError(f"expected a positive integer, got {v!r}", source, f.name)
+            if f.name == "erp" and not 0 < v <= 1:
+                raise InputError(f"expected a number in (0, 1], got {v!r}", source, f.name)
+            if f.name in ("time_step", "max_force") and v <= 0:
+                raise InputError(f"expected a positive number, got {v!r}", source, f.name)
+            if v < 0:
+                raise InputError(f"expected a non-negative number, got {v!r}", source, f.name)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -215,7 +248,9 @@ def connect(settings):
     p.setGravity(0, 0, -settings.gravity, physicsClientId=client)
     p.setPhysicsEngineParameter(fixedTimeStep=settings.time_step,
                                 numSolverIterations=int(settings.solver_iterations),
-                                numSubSteps=0, erp=settings.erp, physicsClientId=client)
+                                numSubSteps=0, erp=settings.erp,
+                                solverResidualThreshold=settings.solver_residual_threshold,
+                                physicsClientId=client)
     return p, client
 
 
@@ -337,8 +372,10 @@ def _resample(t_src, Y, t_new):
 
 
 def _rotation_angle(R):
-    c = np.clip(0.5 * (np.trace(R) - 1.0), -1.0, 1.0)
-    return float(np.arccos(c))
+    """Rotation angle of R (3, 3), accurate for small angles too."""
+    s = np.linalg.norm(_skew_vec(R))
+    c = 0.5 * (np.trace(R) - 1.0)
+    return float(np.arctan2(s, c))
 
 
 def _simulate(robot, settings, tr, F_cf, mode, progress=None, cancel=None, frac=(0.0, 1.0),
@@ -360,6 +397,7 @@ def _simulate(robot, settings, tr, F_cf, mode, progress=None, cancel=None, frac=
             p.setJointMotorControlArray(sim.body, acts, p.VELOCITY_CONTROL, forces=[0.0] * 3,
                                         physicsClientId=client)
         chunk = max(1, n // 20)
+        h = float(settings.time_step)
         t_wall = time.perf_counter()
         for k in range(n):
             q, qd = sim.actuator_state()
@@ -370,7 +408,10 @@ def _simulate(robot, settings, tr, F_cf, mode, progress=None, cancel=None, frac=
             if k == n - 1:
                 break
             if mode == "feedforward":
-                pd = settings.kp * (tr["q"][k] - q) + settings.kd * (tr["qd"][k] - qd)
+                # PyBullet's joint velocity is (q_k - q_{k-1})/h, the rate at t_k - h/2:
+                # compare it with the plan's rate over the same interval
+                qd_ref = tr["qd"][0] if k == 0 else (tr["q"][k] - tr["q"][k - 1]) / h
+                pd = settings.kp * (tr["q"][k] - q) + settings.kd * (qd_ref - qd)
                 F = F_cf[k] + pd
                 out["F_pd"][k], out["F_cmd"][k] = pd, F
                 p.setJointMotorControlArray(sim.body, acts, p.TORQUE_CONTROL, forces=F.tolist(),
@@ -401,8 +442,8 @@ def _simulate(robot, settings, tr, F_cf, mode, progress=None, cancel=None, frac=
 
 
 # --- results --------------------------------------------------------------------------------------
-_ARRAYS = ("t", "F_closed_form", "x_ref", "ff_x", "ff_F_pd", "ff_rotation", "ff_loop_residual",
-           "tr_x", "tr_F_motor", "tr_loop_residual")
+_ARRAYS = ("t", "F", "F_closed_form", "x_ref", "ff_x", "ff_F_pd", "ff_rotation",
+           "ff_loop_residual", "tr_x", "tr_loop_residual")
 
 
 @dataclass
@@ -413,6 +454,9 @@ class PyBulletResult:
     ----------
     t : ndarray, shape (N,)
         Simulation time, s.
+    F : ndarray, shape (N, 3)
+        Tracking run: the simulator's motor forces of each step (N; the last row repeats the
+        one before: no step follows the last sample).
     F_closed_form : ndarray, shape (N, 3)
         The closed-form forces fed forward / compared against, N.
     x_ref : ndarray, shape (N, 3)
@@ -421,15 +465,17 @@ class PyBulletResult:
         Feed-forward run: simulated platform positions (m), PD forces (N).
     ff_rotation, ff_loop_residual : ndarray, shape (N,)
         Feed-forward run: platform rotation angle (rad), largest loop-closure gap (m).
-    tr_x, tr_F_motor : ndarray, shape (N, 3)
-        Tracking run: platform positions (m) and motor forces of each step (N; the last row
-        repeats the one before: no step follows the last sample).
+    tr_x : ndarray, shape (N, 3)
+        Tracking run: platform positions, m.
     tr_loop_residual : ndarray, shape (N,)
+    image : ndarray, shape (H, W, 3) or None
+        TinyRenderer picture at the home pose (``settings.render``).
     summary : dict
         The figures of :meth:`scalars` (computed once from the arrays and settings).
     """
 
     t: np.ndarray
+    F: np.ndarray
     F_closed_form: np.ndarray
     x_ref: np.ndarray
     ff_x: np.ndarray
@@ -437,28 +483,47 @@ class PyBulletResult:
     ff_rotation: np.ndarray
     ff_loop_residual: np.ndarray
     tr_x: np.ndarray
-    tr_F_motor: np.ndarray
     tr_loop_residual: np.ndarray
     summary: dict = field(default_factory=dict)
+    image: np.ndarray | None = None
 
     def scalars(self) -> dict:
         """JSON-serialisable figures: settings, per-run errors, checks, timing."""
         return json.loads(json.dumps(self.summary))
 
     def arrays(self) -> dict:
-        return {k: np.asarray(getattr(self, k)) for k in _ARRAYS}
+        out = {k: np.asarray(getattr(self, k)) for k in _ARRAYS}
+        if self.image is not None:
+            out["render_image"] = np.asarray(self.image, np.uint8)
+        return out
 
     @property
     def passed(self) -> bool:
         return bool(self.summary.get("passed", False))
 
-    @property
-    def checks(self) -> list:
-        return list(self.summary.get("checks", []))
+    def checks(self, settings: "PyBulletSettings | None" = None) -> list:
+        """Pass/fail of each figure: against ``settings``' tolerances when given (a study may
+        set its own), else against those of the run.
+
+        Returns
+        -------
+        list of dict
+            ``check``, ``key``, ``value``, ``tolerance``, ``unit``, ``passed``.
+        """
+        out = []
+        for c in self.summary.get("checks", []):
+            c = dict(c)
+            if settings is not None and hasattr(settings, c["key"]):
+                c["tolerance"] = float(getattr(settings, c["key"]))
+                c["passed"] = bool(np.isfinite(c["value"]) and c["value"] <= c["tolerance"])
+            out.append(c)
+        return out
 
     @classmethod
     def from_saved(cls, scalars: dict, arrays: dict) -> "PyBulletResult":
-        return cls(**{k: np.asarray(arrays[k]) for k in _ARRAYS}, summary=dict(scalars))
+        img = arrays.get("render_image")
+        return cls(**{k: np.asarray(arrays[k]) for k in _ARRAYS}, summary=dict(scalars),
+                   image=None if img is None else np.asarray(img))
 
 
 def _figures(settings, t, F, x_ref, ff, tr, wall):
@@ -513,20 +578,21 @@ def _figures(settings, t, F, x_ref, ff, tr, wall):
         },
     }
     checks = [
-        ("feed-forward PD share of peak force", summary["feedforward"]["pd_share"], settings.pd_share),
-        ("feed-forward platform tracking error (m)", summary["feedforward"]["tracking_error"],
-         settings.tracking_error),
-        ("feed-forward platform orientation drift (rad)", summary["feedforward"]["orientation_drift"],
-         settings.orientation_drift),
-        ("feed-forward loop-closure residual (m)", summary["feedforward"]["loop_residual"],
-         settings.loop_residual),
-        ("tracking loop-closure residual (m)", summary["tracking"]["loop_residual"],
-         settings.loop_residual),
-        ("tracking RMS force error / peak force after start-up", after["rms_fraction"],
-         settings.force_rms),
+        ("feed-forward PD share of peak force", "pd_share", summary["feedforward"]["pd_share"], ""),
+        ("feed-forward platform tracking error", "tracking_error",
+         summary["feedforward"]["tracking_error"], "m"),
+        ("feed-forward platform orientation drift", "orientation_drift",
+         summary["feedforward"]["orientation_drift"], "rad"),
+        ("feed-forward loop-closure residual", "loop_residual",
+         summary["feedforward"]["loop_residual"], "m"),
+        ("tracking loop-closure residual", "loop_residual", summary["tracking"]["loop_residual"], "m"),
+        ("tracking RMS force error / peak force after start-up", "force_rms",
+         after["rms_fraction"], ""),
     ]
-    summary["checks"] = [{"check": c, "value": float(v), "tolerance": float(tol),
-                          "passed": bool(np.isfinite(v) and v <= tol)} for c, v, tol in checks]
+    summary["checks"] = [{"check": c, "key": key, "value": float(v),
+                          "tolerance": float(getattr(settings, key)), "unit": unit,
+                          "passed": bool(np.isfinite(v) and v <= getattr(settings, key))}
+                         for c, key, v, unit in checks]
     summary["passed"] = all(c["passed"] for c in summary["checks"])
     return summary
 
@@ -556,8 +622,10 @@ def run_pybullet(robot, settings: PyBulletSettings, traj, closed_form_forces, pr
     -------
     PyBulletResult
     """
+    settings = settings or PyBulletSettings()
+    settings.validate()
     tr = _traj(traj)
-    F = np.asarray(closed_form_forces, float)
+    F = _forces_array(closed_form_forces)
     h = float(settings.time_step)
     t_src = tr["t"]
     n = int(round((t_src[-1] - t_src[0]) / h)) + 1
@@ -577,12 +645,28 @@ def run_pybullet(robot, settings: PyBulletSettings, traj, closed_form_forces, pr
     trk["F_motor"][-1] = trk["F_motor"][-2]
     ff["F_pd"][-1] = ff["F_pd"][-2]
     summary = _figures(settings, t, F, tr["x"], ff, trk, wall)
+    image = None
+    if settings.render:
+        home = np.zeros((1, 3))
+        if not robot.within_limits(home)["igm"][0]:
+            home = tr["x"][:1]
+        image = render_images(sim_robot or robot, home, (settings.image_width,
+                                                         settings.image_height))[0]
     if progress is not None:
         progress(1.0, "PyBullet verification done")
-    return PyBulletResult(t=t, F_closed_form=F, x_ref=tr["x"], ff_x=ff["x_sim"], ff_F_pd=ff["F_pd"],
-                          ff_rotation=ff["rot_angle"], ff_loop_residual=ff["loop_residual"],
-                          tr_x=trk["x_sim"], tr_F_motor=trk["F_motor"],
-                          tr_loop_residual=trk["loop_residual"], summary=summary)
+    return PyBulletResult(t=t, F=trk["F_motor"], F_closed_form=F, x_ref=tr["x"], ff_x=ff["x_sim"],
+                          ff_F_pd=ff["F_pd"], ff_rotation=ff["rot_angle"],
+                          ff_loop_residual=ff["loop_residual"], tr_x=trk["x_sim"],
+                          tr_loop_residual=trk["loop_residual"], summary=summary, image=image)
+
+
+def _forces_array(forces):
+    """(N, 3) forces from an array, a DynamicsResult (``.F``) or anything with ``.arrays()["F"]``."""
+    if hasattr(forces, "F"):
+        return np.asarray(forces.F, float)
+    if hasattr(forces, "arrays"):
+        return np.asarray(forces.arrays()["F"], float)
+    return np.asarray(forces, float)
 
 
 # --- rendering ------------------------------------------------------------------------------------
@@ -627,8 +711,8 @@ def render_images(robot, poses, size=(640, 480), camera=None):
                  for j in range(p.getNumJoints(body, physicsClientId=client))}
         frames = _urdf.link_frames(robot, theta)
         pts = np.concatenate([o for _, o in frames.values()])
-        cam = {"target": 0.5 * (pts.min(0) + pts.max(0)), "distance": 1.25, "yaw": 135.0,
-               "pitch": -28.0, "fov": 45.0}
+        cam = {"target": 0.5 * (pts.min(0) + pts.max(0)), "distance": 1.05, "yaw": 160.0,
+               "pitch": -22.0, "fov": 45.0}
         cam.update(camera or {})
         w, hgt = int(size[0]), int(size[1])
         view = p.computeViewMatrixFromYawPitchRoll(list(map(float, cam["target"])),

@@ -25,10 +25,14 @@ origin: the bars (link frame at the slider-side pivot, ``+l4`` along the bar fro
 and the platform (link frame at ``C_a`` with the leg frame's axes). The URDF inertials are the
 body data expressed in link frames; :func:`link_from_body` gives those constant transforms.
 
-Massless bodies: PyBullet needs a positive mass and inertia on every moving link. Bodies with
-``mass < MIN_MASS`` get ``MIN_MASS`` (1e-5 kg) and principal inertias below ``MIN_INERTIA``
-(1e-10 kg m^2) are raised to it; at the accelerations of a study (about 10 m/s^2 with gravity)
-that is 1e-4 N per body, below 1e-5 of the peak forces (``tests/test_urdf.py`` checks it).
+Massless bodies: PyBullet needs a positive mass and inertia on every moving link, and its
+iterative constraint solver converges badly when the loops are made of nearly massless links
+(measured on the Orthoglide with massless legs: at 1e-5 kg the loop gaps reach 1 cm; at 1e-3 kg
+with 1000 solver iterations they stay below 5e-6 m). So bodies with ``mass < MIN_MASS`` get
+``MIN_MASS`` = 1e-3 kg and principal inertias below ``MIN_INERTIA`` = 1e-8 kg m^2 are raised to
+it. For the massless-leg Orthoglide (12 such bodies) that changes the closed-form forces by about
+0.5 % of the peak force, which ``tests/test_pybullet.py`` measures and reports; the bundled
+robots have no massless body, so nothing is changed for them.
 """
 
 from __future__ import annotations
@@ -41,9 +45,9 @@ from xml.sax.saxutils import escape
 import numpy as np
 
 #: mass given to a massless body in the simulator, kg
-MIN_MASS = 1e-5
+MIN_MASS = 1e-3
 #: smallest principal inertia given to a body in the simulator, kg m^2
-MIN_INERTIA = 1e-10
+MIN_INERTIA = 1e-8
 
 LEG_COLOURS = {"a": (0.85, 0.25, 0.20, 1.0), "b": (0.20, 0.65, 0.25, 1.0),
                "c": (0.20, 0.40, 0.85, 1.0)}
@@ -342,7 +346,10 @@ def urdf_string(robot, P_ref=None, collisions=True):
     order = ["base"] + [j["child"] for j in spec["joints"]]
     for link in order:
         lines.append(f'  <link name="{link}">')
-        if link != "base":
+        if link == "base":
+            lines.append('    <inertial><mass value="0"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" '
+                         'iyz="0" izz="0"/></inertial>')
+        else:
             m, c, I = link_inertial(robot, link)
             lines.append(f'    <inertial><origin xyz="{_fmt(c)}" rpy="0 0 0"/><mass value="{m:.12g}"/>'
                          f'<inertia ixx="{I[0, 0]:.12g}" ixy="{I[0, 1]:.12g}" ixz="{I[0, 2]:.12g}" '

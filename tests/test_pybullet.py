@@ -1,0 +1,176 @@
+"""PyBullet verification (issue 5): the simulated robots reproduce the closed-form motion and forces.
+
+Paper-like trajectory: quintic from [-0.06, -0.05, -0.04] to [0.06, 0.05, 0.04] m in 0.6 s,
+1 ms steps; forces from the closed-form Lagrange model (workbench.analysis.dynamics). Each
+figure is asserted twice: against the issue's tolerance and against a tighter bound close to
+what is reached (a regression guard); the reached values are in the final note.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pybullet")
+
+import workbench  # noqa: E402
+from workbench.analysis.dynamics import run_dynamics  # noqa: E402
+from workbench.analysis.trajectory import TrajectorySettings, run_trajectory  # noqa: E402
+from workbench.verify import urdf as U  # noqa: E402
+from workbench.verify.pybullet_sim import (PyBulletResult, PyBulletSettings, SimRobot,  # noqa: E402
+                                           connect, render_images, run_pybullet)
+
+ROBOTS = ["orthoglide", "1prrr-2prpar"]
+PAPER = TrajectorySettings(law="quintic", waypoints=((-0.06, -0.05, -0.04), (0.06, 0.05, 0.04)),
+                           duration=0.6, time_step=1e-3)
+
+
+def _plan(robot):
+    tr = run_trajectory(robot, PAPER)
+    return tr, run_dynamics(robot, tr)
+
+
+@pytest.fixture(scope="module", params=ROBOTS)
+def run(request):
+    robot = workbench.load_robot(request.param)
+    tr, dyn = _plan(robot)
+    res = run_pybullet(robot, PyBulletSettings(render=False), tr, dyn.F)
+    return request.param, robot, tr, dyn, res
+
+
+def test_trajectory_is_the_paper_like_one(run):
+    _, robot, tr, _, res = run
+    assert len(tr.t) == 601 and tr.t[-1] == pytest.approx(0.6, abs=1e-12)
+    np.testing.assert_allclose(tr.x[0], [-0.06, -0.05, -0.04], atol=1e-15)
+    np.testing.assert_allclose(tr.x[-1], [0.06, 0.05, 0.04], atol=1e-15)
+    assert res.summary["samples"] == 601
+
+
+def test_feedforward_pd_share(run):
+    """Closed-form forces in TORQUE_CONTROL: the light PD has almost nothing to add."""
+    s = run[4].scalars()["feedforward"]
+    assert s["pd_share"] < 0.02                     # issue: 2 % of the peak force
+    assert s["pd_share"] < 1e-3                     # reached: 8e-5 (Orthoglide), 2.5e-4 (PRRR)
+
+
+def test_feedforward_tracking_and_loops(run):
+    s = run[4].scalars()["feedforward"]
+    assert s["tracking_error"] < 1e-4               # issue: 0.1 mm
+    assert s["tracking_error"] < 5e-6               # reached: 7e-7 .. 9e-7 m
+    assert s["loop_residual"] < 1e-5                # issue: 0.01 mm
+    assert s["loop_residual"] < 3e-6                # reached: 6e-7 .. 7e-7 m
+    assert s["orientation_drift"] < 1e-4            # reached: 2e-7 .. 5e-6 rad
+
+
+def test_tracking_force_error_after_and_inside_startup(run):
+    """POSITION_CONTROL along q(t): motor forces vs closed form; the start-up is reported too."""
+    s = run[4].scalars()["tracking"]
+    after, inside = s["after_startup"], s["inside_startup"]
+    assert s["startup_window"] == pytest.approx(0.005) and s["startup_steps"] == 5
+    assert after["rms_fraction"] < 0.02             # issue: 2 % of the peak force
+    assert after["rms_fraction"] < 5e-4             # reached: 4e-5 (Orthoglide), 9e-6 (PRRR)
+    assert after["max_fraction"] < 2e-3
+    # the start-up window is reported, not hidden: finite, larger than after it, still small
+    assert np.isfinite(inside["rms_fraction"]) and inside["max_fraction"] > after["max_fraction"]
+    assert inside["max_fraction"] < 0.02
+    assert s["loop_residual"] < 1e-5 and s["tracking_error"] < 1e-5
+
+
+def test_checks_pass_and_round_trip(run):
+    name, robot, tr, dyn, res = run
+    assert res.passed and all(c["passed"] for c in res.checks())
+    strict = PyBulletSettings(pd_share=1e-9)
+    assert not all(c["passed"] for c in res.checks(strict))
+    back = PyBulletResult.from_saved(res.scalars(), res.arrays())
+    assert back.scalars() == res.scalars()
+    np.testing.assert_array_equal(back.F, res.F)
+    assert res.scalars()["feedforward"]["wall_time_per_simulated_second"] > 0
+
+
+def test_masses_and_inertias_read_back_from_pybullet():
+    """getDynamicsInfo of every link equals the description (mass, centre of mass, inertia)."""
+    for name in ROBOTS:
+        robot = workbench.load_robot(name)
+        settings = PyBulletSettings()
+        p, client = connect(settings)
+        try:
+            sim = SimRobot(p, client, robot, settings, U.reference_theta(robot))
+            seen = set()
+            for link, li in sim.link_index.items():
+                if li < 0:
+                    continue
+                d = p.getDynamicsInfo(sim.body, li, physicsClientId=client)
+                b = robot.bodies[link]
+                assert d[0] == pytest.approx(b.mass, rel=1e-14)
+                R = np.array(p.getMatrixFromQuaternion(d[4])).reshape(3, 3)
+                I_link = R @ np.diag(d[2]) @ R.T
+                Rl, pl = U.link_from_body(robot, link)
+                np.testing.assert_allclose(Rl @ I_link @ Rl.T, b.inertia, rtol=1e-12, atol=1e-15)
+                np.testing.assert_allclose(Rl @ np.array(d[3]) + pl, b.com, rtol=0, atol=1e-14)
+                seen.add(link)
+            assert seen == set(robot.bodies)
+        finally:
+            p.disconnect(physicsClientId=client)
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_doubled_platform_mass_in_simulator_fails(name):
+    """Non-circularity: the simulator uses its own inertias; a heavier platform there only
+    (closed-form forces of the original robot) must fail the verification."""
+    robot = workbench.load_robot(name)
+    pb = robot.bodies["platform"]
+    heavy = workbench.load_robot(name, overrides={"bodies": {"platform": {
+        "mass": 2 * pb.mass, "inertia": (2 * np.array(pb.to_dict()["inertia"])).tolist()}}})
+    assert heavy.bodies["platform"].mass == pytest.approx(2 * pb.mass)
+    tr, dyn = _plan(robot)
+    res = run_pybullet(robot, PyBulletSettings(render=False), tr, dyn.F, sim_robot=heavy)
+    s = res.scalars()
+    assert not res.passed
+    assert s["feedforward"]["pd_share"] > 0.02
+    assert s["feedforward"]["tracking_error"] > 1e-4
+    assert s["tracking"]["after_startup"]["rms_fraction"] > 0.02
+
+
+def test_massless_legs_floor_mass():
+    """Massless leg bodies get MIN_MASS / MIN_INERTIA in PyBullet. Measured: the floor changes
+    the closed-form forces by < 1 % of the peak, and the simulated massless-leg robot still
+    passes every check against the closed-form forces of the truly massless robot."""
+    base = workbench.load_robot("orthoglide")
+    legs = [b for b in base.bodies if b not in ("platform", "payload") and not b.startswith("slider")]
+    robot = workbench.load_robot("orthoglide", overrides={"bodies": {
+        b: {"mass": 0.0, "inertia": [0.0] * 6} for b in legs}})
+    floored = workbench.load_robot("orthoglide", overrides={"bodies": {
+        b: {"mass": U.MIN_MASS, "inertia": [U.MIN_INERTIA] * 3 + [0.0] * 3} for b in legs}})
+    assert robot.bodies["bar1_a"].mass == 0.0
+    m, _, I = U.simulated_inertia(robot.bodies["bar1_a"])
+    assert m == U.MIN_MASS and np.all(np.linalg.eigvalsh(I) >= U.MIN_INERTIA * (1 - 1e-9))
+    tr, dyn = _plan(robot)
+    _, dyn_floor = _plan(floored)
+    peak = np.abs(dyn.F).max()
+    effect = np.abs(dyn_floor.F - dyn.F).max() / peak
+    assert 0 < effect < 0.01                        # measured: 5.5e-3
+    res = run_pybullet(robot, PyBulletSettings(render=False, solver_iterations=1000), tr, dyn.F)
+    s = res.scalars()
+    assert res.passed
+    assert s["feedforward"]["pd_share"] < effect + 2e-3
+    assert s["tracking"]["after_startup"]["rms_fraction"] < 0.01
+
+
+def test_render_images_show_three_coloured_legs(tmp_path):
+    """TinyRenderer pictures: not blank, each leg colour present (red a, green b, blue c)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    for name in ROBOTS:
+        robot = workbench.load_robot(name)
+        imgs = render_images(robot, [[0.0, 0.0, 0.0], [0.06, -0.05, 0.04]], (320, 240))
+        assert len(imgs) == 2
+        for k, im in enumerate(imgs):
+            assert im.shape == (240, 320, 3) and im.dtype == np.uint8
+            r, g, b = (im[..., i].astype(int) for i in range(3))
+            assert np.sum((r > 150) & (g < 110) & (b < 110)) > 100      # leg a
+            assert np.sum((g > 120) & (r < 100) & (b < 100)) > 100      # leg b
+            assert np.sum((b > 150) & (r < 100) & (g < 150)) > 100      # leg c
+            plt.imsave(tmp_path / f"{name}_{k}.png", im)
+        assert not np.array_equal(imgs[0], imgs[1])
