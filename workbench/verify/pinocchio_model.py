@@ -49,6 +49,13 @@ def _pin():
     return pin
 
 
+def _cross(a, b):
+    """Row-wise cross product of (K, 3) arrays (faster than numpy.cross for small K)."""
+    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
+    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], -1)
+
+
 def _se3(R, p):
     pin = _pin()
     return pin.SE3(np.array(R, dtype=float), np.array(p, dtype=float))
@@ -243,6 +250,9 @@ class PinocchioModel:
             point_contact(f"platform_{L}_1", last, plat_joint, Cref[i])
             point_contact(f"platform_{L}_2", last, plat_joint, Cref[i] + AXIS_SPAN * axis)
         self.constraints = cms
+        self._contact_local = np.array([M.translation for cm in cms
+                                        for M in (cm.joint1_placement, cm.joint2_placement)])
+        self._contact_rot1 = np.array([cm.joint1_placement.rotation for cm in cms])
         self.constraint_datas = pin.StdVec_RigidConstraintData()
         for cm in cms:
             self.constraint_datas.append(cm.createData())
@@ -370,7 +380,7 @@ class PinocchioModel:
             out[k] = Jp @ G
         return out[0] if np.ndim(q) == 1 else out
 
-    def joint_motion(self, q: np.ndarray, v: np.ndarray, a: np.ndarray):
+    def joint_motion(self, q: np.ndarray, v: np.ndarray, a: np.ndarray, return_jacobian=False):
         """Joint velocity and acceleration of the tree from platform velocity and acceleration.
 
         Solves ``[Jc; Jp] qdot = [0; v]`` and ``[Jc; Jp] qddot = [-gamma_c; a - gamma_p]`` with
@@ -394,7 +404,7 @@ class PinocchioModel:
         qd = np.linalg.lstsq(A, np.concatenate([np.zeros(self.nc), v]), rcond=None)[0]
         gc, gp = self.drifts(q, qd)
         qdd = np.linalg.lstsq(A, np.concatenate([-gc, a - gp]), rcond=None)[0]
-        return qd, qdd
+        return (qd, qdd, Jc) if return_jacobian else (qd, qdd)
 
     def drifts(self, q: np.ndarray, qd: np.ndarray):
         """Accelerations at zero joint acceleration: of the constraints (nc,) and of P (3,)."""
@@ -409,38 +419,43 @@ class PinocchioModel:
     def _constraint_acceleration(self) -> np.ndarray:
         """Second time derivative of :meth:`constraint_residual` after ``forwardKinematics(q, v, a)``.
 
-        ``d2/dt2 [R1^T (p2 - p1)]`` from the classical accelerations of the two contact points.
+        From the classical accelerations of the two contact points of every closure (vectorised
+        over the closures): with ``d = p1 - p2`` and ``e = R1^T d``,
+        ``e'' = R1^T (d'' - 2 w1 x d' - w1' x d + w1 x (w1 x d))``.
         """
-        pin = _pin()
         data = self.data
-        out = []
+        Rs, ts, vl, va, al, aa = [], [], [], [], [], []
         for cm in self.constraints:
-            pts = []
             for jid, M in ((cm.joint1_id, cm.joint1_placement), (cm.joint2_id, cm.joint2_placement)):
-                Rj = data.oMi[jid].rotation
-                vj, aj = data.v[jid], data.a[jid]     # spatial, in the joint's local frame
-                r = Rj @ M.translation                # joint origin -> point, world axes
-                w = Rj @ vj.angular
-                dw = Rj @ aj.angular
-                vp = Rj @ vj.linear + np.cross(w, r)  # velocity of the point
-                ap = (Rj @ aj.linear + np.cross(w, Rj @ vj.linear) + np.cross(dw, r)
-                      + np.cross(w, np.cross(w, r)))  # classical acceleration of the point
-                pts.append(((data.oMi[jid] * M).translation, w, dw, vp, ap))
-            (p1, w1, dw1, v1, a1), (p2, _, _, v2, a2) = pts
-            R1 = (data.oMi[cm.joint1_id] * cm.joint1_placement).rotation
-            d, dd, ddd = p2 - p1, v2 - v1, a2 - a1
-            # e = R1^T d, de = R1^T (dd - w1 x d),
-            # dde = R1^T (ddd - 2 w1 x dd - dw1 x d + w1 x (w1 x d))
-            # (sign: the residual is point 1 minus point 2, as Pinocchio's Jacobian)
-            out.append(-R1.T @ (ddd - 2 * np.cross(w1, dd) - np.cross(dw1, d)
-                                + np.cross(w1, np.cross(w1, d))))
-        return np.concatenate(out)
+                oMj = data.oMi[jid]
+                Rs.append(oMj.rotation)
+                ts.append(oMj.translation)
+                vj, aj = data.v[jid], data.a[jid]      # spatial, in the joint's local frame
+                vl.append(vj.linear)
+                va.append(vj.angular)
+                al.append(aj.linear)
+                aa.append(aj.angular)
+        R = np.array(Rs)                               # (2K, 3, 3)
+        r = np.einsum("kij,kj->ki", R, self._contact_local)   # joint origin -> point, world
+        p = np.array(ts) + r
+        w = np.einsum("kij,kj->ki", R, np.array(va))
+        dw = np.einsum("kij,kj->ki", R, np.array(aa))
+        vo = np.einsum("kij,kj->ki", R, np.array(vl))
+        vp = vo + _cross(w, r)
+        ap = (np.einsum("kij,kj->ki", R, np.array(al)) + _cross(w, vo) + _cross(dw, r)
+              + _cross(w, _cross(w, r)))
+        w1, dw1 = w[0::2], dw[0::2]
+        d, dd, ddd = p[0::2] - p[1::2], vp[0::2] - vp[1::2], ap[0::2] - ap[1::2]
+        R1 = R[0::2] @ self._contact_rot1              # contact frame 1 rotations (K, 3, 3)
+        rhs = ddd - 2 * _cross(w1, dd) - _cross(dw1, d) + _cross(w1, _cross(w1, d))
+        return np.einsum("kji,kj->ki", R1, rhs).reshape(-1)
 
     # --- dynamics ----------------------------------------------------------------------------
-    def _id_one(self, q, qd, qdd):
+    def _id_one(self, q, qd, qdd, Jc=None):
         pin = _pin()
         tau = pin.rnea(self.model, self.data, q, qd, qdd)
-        Jc = self.constraint_jacobian(q)
+        if Jc is None:
+            Jc = self.constraint_jacobian(q)
         A = np.hstack([self._S, Jc.T])
         x = np.linalg.lstsq(A, tau, rcond=None)[0]
         return x[:3], x[3:]
@@ -482,8 +497,8 @@ class PinocchioModel:
         for k in range(n):
             if not np.isfinite(Q[k]).all():
                 continue
-            QD[k], QDD[k] = self.joint_motion(Q[k], v[k], a[k])
-            F[k], lam[k] = self._id_one(Q[k], QD[k], QDD[k])
+            QD[k], QDD[k], Jc = self.joint_motion(Q[k], v[k], a[k], return_jacobian=True)
+            F[k], lam[k] = self._id_one(Q[k], QD[k], QDD[k], Jc)
         if return_joint_motion:
             return F, lam, Q, QD, QDD
         return F, lam
@@ -709,10 +724,9 @@ def run_pinocchio(robot, settings: PinocchioSettings | None = None, traj=None, c
             q = Q[j]
             if not np.isfinite(q).all():
                 continue
-            qd, qdd = pm.joint_motion(q, v[k], a[k])
-            F[k], lam = pm._id_one(q, qd, qdd)
+            qd, qdd, Jc = pm.joint_motion(q, v[k], a[k], return_jacobian=True)
+            F[k], lam = pm._id_one(q, qd, qdd, Jc)
             lam_norm[k] = float(np.linalg.norm(lam))
-            Jc = pm.constraint_jacobian(q)
             vel_res = max(vel_res, float(np.abs(Jc @ qd).max()))
             tb = time.perf_counter()
             t_id += tb - ta
