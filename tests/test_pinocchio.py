@@ -327,3 +327,18 @@ def test_settings_metadata():
     from dataclasses import fields
     for f in fields(PinocchioSettings):
         assert "doc" in f.metadata and "unit" in f.metadata, f.name
+
+
+def test_result_checks():
+    robot = workbench.load_robot("orthoglide")
+    traj = quintic_traj(n=11)
+    F_ref, _ = PinocchioModel(robot).inverse_dynamics(traj[1], traj[2], traj[3])
+    res = run_pinocchio(robot, PinocchioSettings(), traj, closed_form=F_ref)
+    checks = res.checks(PinocchioSettings())
+    assert len(checks) == 7 and all(c["passed"] for c in checks)
+    bad = F_ref * 1.001
+    res = run_pinocchio(robot, PinocchioSettings(force_tolerance=1e-4), traj, closed_form=bad)
+    checks = res.checks()                      # tolerances from the saved settings
+    failed = [c for c in checks if not c["passed"]]
+    assert len(failed) == 4                    # three actuators and the closed-form round trip
+    assert all(c["tolerance"] == 1e-4 for c in failed[:3])

@@ -549,6 +549,15 @@ class PinocchioSettings:
         "unit": ""})
     chunk: int = field(default=50, metadata={
         "doc": "samples between progress reports and cancel checks", "unit": ""})
+    force_tolerance: float = field(default=1e-6, metadata={
+        "doc": "largest allowed max |F_pin - F_cf| / peak |F_cf| per actuator (verification check)",
+        "unit": ""})
+    round_trip_tolerance: float = field(default=1e-6, metadata={
+        "doc": "largest allowed forward-dynamics acceleration error relative to the peak planned "
+               "acceleration (verification check)", "unit": ""})
+    assembly_tolerance: float = field(default=1e-9, metadata={
+        "doc": "largest allowed loop-closure residual of the assembled configurations "
+               "(verification check)", "unit": "m"})
 
     def to_dict(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self)}
@@ -627,6 +636,37 @@ class PinocchioResult:
 
     def scalars(self) -> dict:
         return dict(self.info)
+
+    def checks(self, settings: PinocchioSettings | None = None) -> list[dict]:
+        """Verification checks ``{"check", "value", "tolerance", "passed", "unit"}``.
+
+        Closed form vs Pinocchio per actuator (when closed-form forces were given), the
+        forward-dynamics round trips and the assembly residual, against the settings' tolerances.
+        """
+        st = settings if isinstance(settings, PinocchioSettings) else PinocchioSettings(
+            **{k: v for k, v in self.info.get("settings", {}).items()
+               if k in {f.name for f in fields(PinocchioSettings)}})
+        out = []
+
+        def add(name, value, tol, unit=""):
+            if value is None:
+                return
+            out.append({"check": name, "value": float(value), "tolerance": float(tol),
+                        "passed": bool(np.isfinite(value) and abs(value) <= tol), "unit": unit})
+        for i, r in enumerate(self.info.get("max_rel_diff_per_actuator") or []):
+            add(f"closed form vs Pinocchio: max |F_cf - F_pin| / peak |F_cf| (F_q{i + 1})", r,
+                st.force_tolerance)
+        add("Pinocchio forward dynamics fed with the closed-form forces: max acceleration error "
+            "/ peak acceleration", self.info.get("round_trip_error_closed_form"),
+            st.round_trip_tolerance)
+        add("Pinocchio inverse then forward dynamics: max acceleration error / peak acceleration",
+            self.info.get("round_trip_error"), st.round_trip_tolerance)
+        add("Pinocchio assembly: max loop-closure residual", self.info.get("max_assembly_residual"),
+            st.assembly_tolerance, "m")
+        if self.info.get("samples_ok") is not None:
+            missing = self.info["samples"] - self.info["samples_ok"]
+            add("trajectory samples Pinocchio could not assemble", missing, 0)
+        return out
 
     def arrays(self) -> dict:
         out = {"t": self.t, "F": self.F, "a_planned": self.a_planned,
