@@ -126,7 +126,7 @@ def _claim_a(keys, names, coupling) -> dict:
         "holds": holds,
         "evidence": evidence,
         "explanation": " ".join(notes),
-        "figure": "fig10_12_displacements",
+        "figures": ["fig10_displacement_x", "fig11_displacement_y", "fig12_displacement_z"],
     }
 
 
@@ -147,7 +147,8 @@ def _claim_b(keys, names, dyn_scalars, coupling, start_forces) -> dict:
                          "needs larger driving forces",
                 "holds": False, "evidence": evidence,
                 "explanation": "needs one robot with three coupled motions and one with a decoupled "
-                               "motion; not evaluated", "figure": "fig13_15_forces"}
+                               "motion; not evaluated",
+                "figures": ["fig13_force_q1", "fig14_force_q2", "fig15_force_q3"]}
     d, f = dec[0], full[0]
     same_mass = abs(masses[d] - masses[f]) <= EQUAL_RTOL * max(masses[d], masses[f])
     pk_d, pk_f = dyn_scalars[d]["peak_force"], dyn_scalars[f]["peak_force"]
@@ -190,7 +191,7 @@ def _claim_b(keys, names, dyn_scalars, coupling, start_forces) -> dict:
         "holds": holds,
         "evidence": evidence,
         "explanation": " ".join(notes),
-        "figure": "fig13_15_forces",
+        "figures": ["fig13_force_q1", "fig14_force_q2", "fig15_force_q3"],
     }
 
 
@@ -214,7 +215,8 @@ def compare(results: dict) -> dict:
         ``totals``: per quantity, the sum over actuators per robot and which robot needs more;
         ``coupling``: :func:`motion_coupling` per robot;
         ``claims``: ``{"a": {...}, "b": {...}}``, each ``{"claim", "holds", "evidence",
-        "explanation", "figure"}``.
+        "explanation", "figures"}`` (``figures``: the names used by
+        :mod:`workbench.reporting.figures_dynamics`).
     """
     keys = list(results)
     names = {}

@@ -91,7 +91,7 @@ class DynamicsSettings:
 
     gravity: float = field(default=GRAVITY, metadata={
         "doc": "gravitational acceleration, along -z", "unit": "m/s^2"})
-    chunk: int = field(default=4096, metadata={
+    chunk: int = field(default=8192, metadata={
         "doc": "samples computed per vectorised block (progress and cancel between blocks)",
         "unit": ""})
 
@@ -106,8 +106,10 @@ class DynamicsSettings:
         return asdict(self)
 
 
-# --- small vector helpers (all (N, 3) or (N, 3, k)); explicit components are several times
-# faster than np.cross / batched matmul on 3-vectors -----------------------------------------
+# --- small vector helpers --------------------------------------------------------------------
+# A Jacobian is kept as a tuple of its three columns (one per leg coordinate), each None (zero),
+# a constant (3,) vector or an (N, 3) array: most columns of the body Jacobians are zero or
+# constant, and skipping them is the main cost saving. A rotation is kept the same way (columns).
 def _cross(a, b):
     """Row-wise cross product of (N, 3) arrays (either may be a (3,) vector)."""
     a = np.broadcast_to(a, np.broadcast_shapes(np.shape(a), np.shape(b)))
@@ -121,20 +123,17 @@ def _cross(a, b):
     return out
 
 
-def _skew_times(r, J):
-    """``[r]_x J`` for r (N, 3), J (N, 3, k): column-wise ``r x J[:, :, j]``."""
-    return np.stack([_cross(r, J[:, :, j]) for j in range(J.shape[2])], -1)
+def _dot(col, vec):
+    """Row-wise ``col . vec`` for a column (3,) or (N, 3) and vec (N, 3), shape (N,)."""
+    if col.ndim == 1:
+        return vec @ col
+    return np.einsum("ni,ni->n", col, vec)
 
 
-def _matvec(R, v):
-    """``R v`` for R (N, 3, 3) and v (N, 3) or (3,)."""
-    v = np.broadcast_to(v, R.shape[:-1])
-    return R[:, :, 0] * v[:, 0:1] + R[:, :, 1] * v[:, 1:2] + R[:, :, 2] * v[:, 2:3]
-
-
-def _mattvec(J, f):
-    """``J^T f`` for J (N, 3, k) and f (N, 3)."""
-    return J[:, 0, :] * f[:, 0:1] + J[:, 1, :] * f[:, 1:2] + J[:, 2, :] * f[:, 2:3]
+def _columns_matrix(cols, n):
+    """Stack columns (None, (3,) or (N, 3)) into an (N, 3, 3) matrix."""
+    return np.stack([np.zeros((n, 3)) if c is None else np.broadcast_to(c, (n, 3))
+                     for c in cols], -1)
 
 
 def _bcast(v, n):
@@ -147,30 +146,40 @@ class BodyMotion:
 
     Attributes
     ----------
-    R : ndarray, shape (N, 3, 3)
-        Body-to-world rotation.
+    Rc : tuple of 3 arrays
+        Columns of the body-to-world rotation, each (3,) (constant) or (N, 3).
     origin : ndarray, shape (N, 3)
-    Jo : ndarray, shape (N, 3, 3)
-        d(origin)/d(theta_leg).
+    Jo : tuple of 3
+        Columns of d(origin)/d(theta_leg): None (zero), (3,) or (N, 3).
     ao : ndarray, shape (N, 3)
         Origin acceleration.
-    Jw : ndarray, shape (N, 3, 3) or None
-        Angular velocity Jacobian (None: the body translates).
+    Jw : tuple of 3 or None
+        Columns of the angular-velocity Jacobian (None: the body translates).
     w, wdot : ndarray, shape (N, 3) or None
     """
 
-    R: np.ndarray
+    Rc: tuple
     origin: np.ndarray
-    Jo: np.ndarray
+    Jo: tuple
     ao: np.ndarray
-    Jw: np.ndarray | None = None
+    Jw: tuple | None = None
     w: np.ndarray | None = None
     wdot: np.ndarray | None = None
+
+    @property
+    def R(self) -> np.ndarray:
+        """Body-to-world rotation, shape (N, 3, 3)."""
+        return _columns_matrix(self.Rc, len(self.origin))
+
+    def jacobians(self):
+        """``(J_o, J_w)`` as (N, 3, 3) arrays (J_w zero for a translating body)."""
+        n = len(self.origin)
+        Jw = self.Jw if self.Jw is not None else (None, None, None)
+        return _columns_matrix(self.Jo, n), _columns_matrix(Jw, n)
 
 
 def _prpar_motion(leg, th, dth, ddth):
     """Body motions of a PRPaR leg (see the module docstring)."""
-    n = len(th)
     q, phi2, phi3 = th[:, 0], th[:, 1], th[:, 2]
     d2, d3 = dth[:, 1], dth[:, 2]
     dd2, dd3 = ddth[:, 1], ddth[:, 2]
@@ -178,42 +187,37 @@ def _prpar_motion(leg, th, dth, ddth):
     B = leg.slider_position(q)
     J = leg.jacobian(th)
     P = leg.point(th)
-    aP = _matvec(J, ddth) + leg.jacobian_dot_rate(th, dth)
+    aP = np.einsum("nij,nj->ni", J, ddth) + leg.jacobian_dot_rate(th, dth)
     C = P + leg.r * e
     # R_y = E R_y(phi2) = [c2 e - s2 g, f, s2 e + c2 g]; R_bar = R_y R_z(phi3) (explicit columns)
     c2, s2 = np.cos(phi2)[:, None], np.sin(phi2)[:, None]
     c3, s3 = np.cos(phi3)[:, None], np.sin(phi3)[:, None]
     g1 = c2 * e - s2 * g
     g2 = s2 * e + c2 * g
-    fN = _bcast(f, n)
-    Ry = np.stack([g1, fN, g2], -1)
-    Rbar = np.stack([c3 * g1 + s3 * f, -s3 * g1 + c3 * f, g2], -1)
-    Jo_B = np.zeros((n, 3, 3))
-    Jo_B[:, :, 0] = e
+    Ry = (g1, f, g2)
+    Rbar = (c3 * g1 + s3 * f, -s3 * g1 + c3 * f, g2)
+    Jo_B = (e, None, None)
     aB = ddth[:, 0:1] * e
-    Jw_f = np.zeros((n, 3, 3))
-    Jw_f[:, :, 1] = f
+    JP = (e, np.ascontiguousarray(J[:, :, 1]), np.ascontiguousarray(J[:, :, 2]))
+    Jw_f = (None, f, None)
     w_f = d2[:, None] * f
     wd_f = dd2[:, None] * f
-    Jw_bar = Jw_f.copy()
-    Jw_bar[:, :, 2] = g2
+    Jw_bar = (None, f, g2)
     w_bar = w_f + d3[:, None] * g2
     wd_bar = wd_f + dd3[:, None] * g2 + (d3 * d2)[:, None] * _cross(f, g2)
     half = 0.5 * leg.w * f
-    E = np.broadcast_to(leg.E, (n, 3, 3))
     L = leg.label
     return {
-        f"slider_{L}": BodyMotion(E, B, Jo_B, aB),
+        f"slider_{L}": BodyMotion((leg.e, leg.f, leg.g), B, Jo_B, aB),
         f"proximal_{L}": BodyMotion(Ry, B, Jo_B, aB, Jw_f, w_f, wd_f),
-        f"bar1_{L}": BodyMotion(Rbar, C + half, J, aP, Jw_bar, w_bar, wd_bar),
-        f"bar2_{L}": BodyMotion(Rbar, C - half, J, aP, Jw_bar, w_bar, wd_bar),
-        f"distal_{L}": BodyMotion(Ry, C, J, aP, Jw_f, w_f, wd_f),
-    }, (P, J, aP)
+        f"bar1_{L}": BodyMotion(Rbar, C + half, JP, aP, Jw_bar, w_bar, wd_bar),
+        f"bar2_{L}": BodyMotion(Rbar, C - half, JP, aP, Jw_bar, w_bar, wd_bar),
+        f"distal_{L}": BodyMotion(Ry, C, JP, aP, Jw_f, w_f, wd_f),
+    }, (P, JP, aP)
 
 
 def _prrr_motion(leg, th, dth, ddth):
     """Body motions of a PRRR leg (see the module docstring)."""
-    n = len(th)
     q, phi2, phi3 = th[:, 0], th[:, 1], th[:, 2]
     d2, d3 = dth[:, 1], dth[:, 2]
     dd2, dd3 = ddth[:, 1], ddth[:, 2]
@@ -223,37 +227,34 @@ def _prrr_motion(leg, th, dth, ddth):
     radial = c2 * f + s2 * g
     tangent = -s2 * f + c2 * g
     K = B + leg.l3 * radial
-    Jo_B = np.zeros((n, 3, 3))
-    Jo_B[:, :, 0] = e
+    Jo_B = (e, None, None)
     aB = ddth[:, 0:1] * e
-    Jo_K = Jo_B.copy()
-    Jo_K[:, :, 1] = leg.l3 * tangent
+    Jo_K = (e, leg.l3 * tangent, None)
     aK = aB + leg.l3 * (tangent * dd2[:, None] - radial * (d2 * d2)[:, None])
-    Jw3 = np.zeros((n, 3, 3))
-    Jw3[:, :, 1] = e
-    Jw4 = Jw3.copy()
-    Jw4[:, :, 2] = e
+    Jw3 = (None, e, None)
+    Jw4 = (None, e, e)
     w3, wd3 = d2[:, None] * e, dd2[:, None] * e
     w4, wd4 = (d2 + d3)[:, None] * e, (dd2 + dd3)[:, None] * e
-    E = np.broadcast_to(leg.E, (n, 3, 3))
     # E R_x(a) = [e, c f + s g, -s f + c g]
-    eN = _bcast(e, n)
-    R3 = np.stack([eN, radial, tangent], -1)
+    R3 = (e, radial, tangent)
     c23, s23 = np.cos(phi2 + phi3)[:, None], np.sin(phi2 + phi3)[:, None]
-    R4 = np.stack([eN, c23 * f + s23 * g, -s23 * f + c23 * g], -1)
+    R4 = (e, c23 * f + s23 * g, -s23 * f + c23 * g)
     J = leg.jacobian(th)
     P = leg.point(th)
-    aP = _matvec(J, ddth) + leg.jacobian_dot_rate(th, dth)
+    aP = np.einsum("nij,nj->ni", J, ddth) + leg.jacobian_dot_rate(th, dth)
+    JP = (e, np.ascontiguousarray(J[:, :, 1]), np.ascontiguousarray(J[:, :, 2]))
     L = leg.label
     return {
-        f"slider_{L}": BodyMotion(E, B, Jo_B, aB),
+        f"slider_{L}": BodyMotion((leg.e, leg.f, leg.g), B, Jo_B, aB),
         f"link3_{L}": BodyMotion(R3, B, Jo_B, aB, Jw3, w3, wd3),
         f"link4_{L}": BodyMotion(R4, K, Jo_K, aK, Jw4, w4, wd4),
-    }, (P, J, aP)
+    }, (P, JP, aP)
 
 
 #: leg type name -> body-motion kernel; a new leg type registers its kernel here
 LEG_KERNELS = {"PRPaR": _prpar_motion, "PRRR": _prrr_motion}
+
+_WORLD = (np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0]))
 
 
 def body_motions(robot, theta, dtheta, ddtheta):
@@ -276,13 +277,12 @@ def body_motions(robot, theta, dtheta, ddtheta):
             kernel = LEG_KERNELS[leg.type_name]
         except KeyError:
             raise NotImplementedError(f"no dynamics kernel for leg type {leg.type_name!r}") from None
-        bodies, (P, J, aP) = kernel(leg, theta[:, sl], dtheta[:, sl], ddtheta[:, sl])
+        bodies, (P, JP, aP) = kernel(leg, theta[:, sl], dtheta[:, sl], ddtheta[:, sl])
         for k, m in bodies.items():
             out[k] = (i, m)
         if i == robot.PLATFORM_LEG:
-            I = np.broadcast_to(np.eye(3), (len(P), 3, 3))
             for k in ("platform", "payload"):
-                out[k] = (i, BodyMotion(I, P, J, aP))
+                out[k] = (i, BodyMotion(_WORLD, P, JP, aP))
     return out
 
 
@@ -298,7 +298,7 @@ def generalized_forces(robot, theta, dtheta, ddtheta, gravity: float = GRAVITY):
     n = len(theta)
     tau = np.zeros((n, 9))
     ge = gravity * E_Z
-    # id(Jacobian) -> [Jacobian, leg index, summed force or moment]
+    # id(Jacobian) -> [Jacobian columns, leg index, summed force or moment]
     forces: dict[int, list] = {}
     moments: dict[int, list] = {}
 
@@ -319,11 +319,11 @@ def generalized_forces(robot, theta, dtheta, ddtheta, gravity: float = GRAVITY):
             add(forces, bm.Jo, i, b.mass * (bm.ao + ge))
             continue
         w, wd = bm.w, bm.wdot
-        has_r = bool(np.any(b.com))
         moment = None
         if b.mass != 0.0:
-            if has_r:
-                r = _matvec(bm.R, b.com)
+            if np.any(b.com):
+                r = sum(c * b.com[k] for k, c in enumerate(bm.Rc) if b.com[k] != 0.0)
+                r = np.broadcast_to(r, (n, 3))
                 ac = bm.ao + _cross(wd, r) + _cross(w, _cross(w, r))
                 f = b.mass * (ac + ge)
                 moment = _cross(r, f)
@@ -332,15 +332,20 @@ def generalized_forces(robot, theta, dtheta, ddtheta, gravity: float = GRAVITY):
             add(forces, bm.Jo, i, f)
         if has_I:
             # Euler's equation in body axes: I wdot_b + w_b x I w_b, then back to world axes
-            wb, wdb = _mattvec(bm.R, w), _mattvec(bm.R, wd)
+            wb = np.stack([_dot(c, w) for c in bm.Rc], -1)
+            wdb = np.stack([_dot(c, wd) for c in bm.Rc], -1)
             I = b.inertia
-            nI = _matvec(bm.R, wdb @ I.T + _cross(wb, wb @ I.T))
+            nb = wdb @ I.T + _cross(wb, wb @ I.T)
+            nI = sum(np.multiply.outer(nb[:, k], c) if c.ndim == 1 else c * nb[:, k:k + 1]
+                     for k, c in enumerate(bm.Rc))
             moment = nI if moment is None else moment + nI
         if moment is not None:
             add(moments, bm.Jw, i, moment)
     for store in (forces, moments):
         for J, i, vec in store.values():
-            tau[:, 3 * i:3 * i + 3] += _mattvec(J, vec)
+            for k, col in enumerate(J):
+                if col is not None:
+                    tau[:, 3 * i + k] += _dot(col, vec)
     return tau
 
 
@@ -353,7 +358,7 @@ def actuator_selector(robot) -> np.ndarray:
 
 
 #: samples per vectorised block: blocks that stay in the CPU cache run about twice as fast
-DEFAULT_CHUNK = 4096
+DEFAULT_CHUNK = 8192
 
 
 def _inverse_dynamics_block(robot, theta, dtheta, ddtheta, gravity):
