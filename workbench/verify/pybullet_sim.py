@@ -597,8 +597,8 @@ def _figures(settings, t, F, x_ref, ff, tr, wall):
     return summary
 
 
-def run_pybullet(robot, settings: PyBulletSettings, traj, closed_form_forces, progress=None,
-                 cancel=None, sim_robot=None) -> PyBulletResult:
+def run_pybullet(robot, settings: PyBulletSettings, traj, closed_form_forces=None, progress=None,
+                 cancel=None, sim_robot=None, dynamics=None) -> PyBulletResult:
     """Simulate the robot along a trajectory in PyBullet (DIRECT) and compare with the model.
 
     Parameters
@@ -610,13 +610,16 @@ def run_pybullet(robot, settings: PyBulletSettings, traj, closed_form_forces, pr
         ``t`` (N,), ``x, v, a`` (N, 3), ``q, qd, qdd`` (N, 3), ``theta`` (N, 9) (e.g. a
         :class:`workbench.analysis.trajectory.Trajectory`). Resampled to ``settings.time_step``
         when its grid differs (platform motion interpolated, joints recomputed).
-    closed_form_forces : ndarray, shape (N, 3)
+    closed_form_forces : ndarray, shape (N, 3), or DynamicsResult
         Driving forces ``F_q1..3`` on the same samples, N.
     progress, cancel : callable, optional
         ``progress(fraction, message)``; ``cancel() -> bool`` (raises Cancelled).
     sim_robot : ParallelRobot, optional
         Build the simulator from this robot instead (same geometry, other inertias): the
         non-circularity test gives it a heavier platform.
+    dynamics : DynamicsResult, optional
+        Used when ``closed_form_forces`` is not given (the study runner passes earlier results
+        by parameter name).
 
     Returns
     -------
@@ -625,6 +628,10 @@ def run_pybullet(robot, settings: PyBulletSettings, traj, closed_form_forces, pr
     settings = settings or PyBulletSettings()
     settings.validate()
     tr = _traj(traj)
+    if closed_form_forces is None:
+        if dynamics is None:
+            raise ValueError("run_pybullet needs the closed-form forces (or a dynamics result)")
+        closed_form_forces = dynamics
     F = _forces_array(closed_form_forces)
     h = float(settings.time_step)
     t_src = tr["t"]
@@ -681,7 +688,9 @@ def render_images(robot, poses, size=(640, 480), camera=None):
     size : (int, int)
         Width, height in pixels.
     camera : dict, optional
-        ``target`` (3,), ``distance`` m, ``yaw``, ``pitch`` degrees, ``fov`` degrees.
+        ``target`` (3,) m (default the centre of the robot's bounding box), ``distance`` m,
+        ``azimuth`` (degrees from +x about z, default 20), ``elevation`` (degrees above the
+        x-y plane, default 25), ``fov`` (degrees).
 
     Returns
     -------
@@ -710,15 +719,19 @@ def render_images(robot, poses, size=(640, 480), camera=None):
         index = {p.getJointInfo(body, j, physicsClientId=client)[1].decode(): j
                  for j in range(p.getNumJoints(body, physicsClientId=client))}
         frames = _urdf.link_frames(robot, theta)
-        pts = np.concatenate([o for _, o in frames.values()])
-        cam = {"target": 0.5 * (pts.min(0) + pts.max(0)), "distance": 1.05, "yaw": 160.0,
-               "pitch": -22.0, "fov": 45.0}
+        rails = [leg.slider_position(robot.strokes[i]) for i, leg in enumerate(robot.legs)]
+        pts = np.concatenate([o for _, o in frames.values()] + rails)
+        lo, hi = pts.min(0), pts.max(0)
+        cam = {"target": 0.5 * (lo + hi), "distance": 1.3 * float(np.linalg.norm(hi - lo)),
+               "azimuth": 20.0, "elevation": 25.0, "fov": 40.0}
         cam.update(camera or {})
         w, hgt = int(size[0]), int(size[1])
-        view = p.computeViewMatrixFromYawPitchRoll(list(map(float, cam["target"])),
-                                                   float(cam["distance"]), float(cam["yaw"]),
-                                                   float(cam["pitch"]), 0.0, 2,
-                                                   physicsClientId=client)
+        az, el = np.radians(cam["azimuth"]), np.radians(cam["elevation"])
+        target = np.asarray(cam["target"], float)
+        eye = target + float(cam["distance"]) * np.array([np.cos(az) * np.cos(el),
+                                                          np.sin(az) * np.cos(el), np.sin(el)])
+        view = p.computeViewMatrix(eye.tolist(), target.tolist(), [0.0, 0.0, 1.0],
+                                   physicsClientId=client)
         proj = p.computeProjectionMatrixFOV(float(cam["fov"]), w / hgt, 0.02, 10.0,
                                             physicsClientId=client)
         images = []
