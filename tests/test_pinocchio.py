@@ -342,3 +342,31 @@ def test_result_checks():
     failed = [c for c in checks if not c["passed"]]
     assert len(failed) == 4                    # three actuators and the closed-form round trip
     assert all(c["tolerance"] == 1e-4 for c in failed[:3])
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_forward_dynamics_massless_legs_fallback(name):
+    """Massless legs make M singular: constraintDynamics gives NaN, the KKT fallback does not."""
+    robot = massless_legs(name)
+    model = PinocchioModel(robot)
+    P = poses(robot, 4, seed=15)
+    rng = np.random.default_rng(16)
+    v = rng.normal(0, 0.5, P.shape)
+    a = rng.normal(0, 5.0, P.shape)
+    F, _ = model.inverse_dynamics(P, v, a)
+    np.testing.assert_allclose(model.forward_dynamics(P, v, F), a, rtol=0,
+                               atol=1e-9 * np.abs(a).max())
+    assert model.fd_fallbacks == len(P)
+
+
+def test_gravity_from_closed_form_result():
+    class Dyn:
+        F = np.zeros((5, 3))
+        settings = {"gravity": 9.80665}
+    robot = workbench.load_robot("orthoglide")
+    res = run_pinocchio(robot, PinocchioSettings(round_trip=False), quintic_traj(n=5),
+                        closed_form=Dyn())
+    assert res.scalars()["gravity"] == 9.80665
+    res = run_pinocchio(robot, PinocchioSettings(gravity=1.62, round_trip=False),
+                        quintic_traj(n=5), closed_form=Dyn())
+    assert res.scalars()["gravity"] == 1.62

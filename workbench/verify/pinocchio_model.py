@@ -165,6 +165,8 @@ class PinocchioModel:
         self.gravity = float(gravity)
         self.mu = float(mu)
         self.max_iter = int(max_iter)
+        #: forward-dynamics samples solved by the KKT fallback (singular mass matrix)
+        self.fd_fallbacks = 0
         model = pin.Model()
         model.name = robot.name
         model.gravity = pin.Motion(np.array([0.0, 0.0, -self.gravity, 0.0, 0.0, 0.0]))
@@ -461,12 +463,28 @@ class PinocchioModel:
         return x[:3], x[3:]
 
     def _fd_one(self, q, qd, F):
+        """Constrained forward dynamics of one sample: (platform acceleration (3,), qddot (nq,)).
+
+        ``constraintDynamics`` (proximal, ``mu > 0``). When the mass matrix is singular (bodies
+        without inertia, e.g. massless legs) it returns NaN; then the KKT system
+        ``[M Jc^T; Jc 0] [qddot; -lambda] = [S^T F - h; -gamma]`` is solved by least squares
+        with Pinocchio's M, h, Jc and drift (unique qddot as long as the 3-DOF motion has
+        inertia) and ``self.fd_fallbacks`` counts it.
+        """
         pin = _pin()
         prox = pin.ProximalSettings(1e-12, 1e-12, self.mu, self.max_iter)
         tau = self._S @ F
-        ddq = pin.constraintDynamics(self.model, self.data, q, qd, tau, self.constraints,
-                                     self.constraint_datas, prox)
-        ddq = np.array(ddq)
+        ddq = np.array(pin.constraintDynamics(self.model, self.data, q, qd, tau, self.constraints,
+                                              self.constraint_datas, prox))
+        if not np.isfinite(ddq).all():
+            self.fd_fallbacks += 1
+            M = pin.crba(self.model, self.data, q)
+            M = np.triu(M) + np.triu(M, 1).T
+            h = pin.nonLinearEffects(self.model, self.data, q, qd)
+            Jc = self.constraint_jacobian(q)
+            gc, _ = self.drifts(q, qd)
+            K = np.block([[M, Jc.T], [Jc, np.zeros((self.nc, self.nc))]])
+            ddq = np.linalg.lstsq(K, np.concatenate([tau - h, -gc]), rcond=None)[0][:self.nq]
         pin.forwardKinematics(self.model, self.data, q, qd, ddq)
         acc = pin.getFrameClassicalAcceleration(self.model, self.data, self.platform_frame,
                                                 pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).linear
@@ -534,8 +552,9 @@ class PinocchioModel:
 class PinocchioSettings:
     """Settings of the Pinocchio cross-check along a trajectory."""
 
-    gravity: float = field(default=9.81, metadata={
-        "doc": "gravity along -z used by the Pinocchio model", "unit": "m/s^2"})
+    gravity: float = field(default=0.0, metadata={
+        "doc": "gravity along -z used by the Pinocchio model; 0 = the dynamics analysis' gravity "
+               "(9.81 without one)", "unit": "m/s^2"})
     mu: float = field(default=1e-8, metadata={
         "doc": "proximal regularisation of constraintDynamics (over-constrained loops need > 0)",
         "unit": ""})
@@ -599,6 +618,14 @@ def _closed_form_forces(closed_form):
         if val is not None:
             return np.asarray(val, float).reshape(-1, 3)
     raise ValueError("closed_form: expected an (N, 3) array of actuator forces")
+
+
+def _closed_form_gravity(closed_form) -> float | None:
+    """Gravity recorded by a closed-form dynamics result (``.settings["gravity"]``), if any."""
+    st = getattr(closed_form, "settings", None)
+    if isinstance(st, dict) and isinstance(st.get("gravity"), (int, float)):
+        return float(st["gravity"])
+    return None
 
 
 @dataclass
@@ -741,7 +768,8 @@ def run_pinocchio(robot, settings: PinocchioSettings | None = None, traj=None, c
         Fcf = Fcf[idx]
     n = len(t)
     t0 = time.perf_counter()
-    pm = PinocchioModel(robot, gravity=settings.gravity, mu=settings.mu, max_iter=settings.max_iter)
+    gravity = float(settings.gravity) or _closed_form_gravity(closed_form) or 9.81
+    pm = PinocchioModel(robot, gravity=gravity, mu=settings.mu, max_iter=settings.max_iter)
     build_s = time.perf_counter() - t0
 
     F = np.full((n, 3), np.nan)
@@ -791,6 +819,8 @@ def run_pinocchio(robot, settings: PinocchioSettings | None = None, traj=None, c
         "peak_force": [float(f) for f in np.nanmax(np.abs(F), axis=0)] if ok.any() else None,
         "build_seconds": build_s,
         "inverse_dynamics_samples_per_second": float(ok.sum() / t_id) if t_id > 0 else None,
+        "gravity": float(gravity),
+        "forward_dynamics_kkt_fallbacks": int(pm.fd_fallbacks),
     }
     if settings.round_trip and ok.any():
         abs_e, rel_e = _accel_err(a_rt[ok], a[ok])
