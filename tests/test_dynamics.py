@@ -223,3 +223,66 @@ def test_cancel_between_chunks(robot, paper):
         run_dynamics(robot, tr, DynamicsSettings(chunk=100), progress=lambda f, m: calls.append(f),
                      cancel=lambda: len(calls) >= 2)
     assert len(calls) == 2
+
+
+@pytest.fixture(scope="module")
+def both():
+    out = {}
+    for k in ROBOTS:
+        r = workbench.load_robot(k)
+        tr = run_trajectory(r, TrajectorySettings())
+        out[k] = {"trajectory": tr, "dynamics": run_dynamics(r, tr)}
+    return out
+
+
+def test_comparison_claims_on_paper_trajectory(both):
+    from workbench.analysis.comparison import compare
+
+    c = compare(both)
+    json.dumps(c)
+    a, b = c["claims"]["a"], c["claims"]["b"]
+    for claim in (a, b):
+        assert set(claim) >= {"claim", "holds", "evidence", "explanation", "figures"}
+        assert claim["explanation"]
+    # (a): the decoupled actuator q1 of the 1PRRR+2PRPaR robot moves exactly as the platform
+    ev = a["evidence"]["1prrr-2prpar"]
+    assert not ev["x"]["coupled"] and ev["y"]["coupled"] and ev["z"]["coupled"]
+    assert ev["x"]["range_ratio"] == pytest.approx(1.0, rel=1e-12)
+    assert all(a["evidence"]["orthoglide"][ax]["coupled"] for ax in "xyz")
+    # on this symmetric path every coupled actuator travels exactly as far as the platform
+    # (IGM eq. 3: same coupling term at both ends, q monotonic), so (a) does not hold as stated
+    assert a["holds"] is False
+    for k in ROBOTS:
+        for ax in "xyz":
+            assert a["evidence"][k][ax]["range_ratio"] == pytest.approx(1.0, rel=1e-9)
+            if a["evidence"][k][ax]["coupled"]:
+                assert a["evidence"][k][ax]["speed_ratio"] > 1.01
+    # (b): equal total mass; the decoupled robot needs larger peak forces on every actuator
+    assert b["evidence"]["total_moving_mass"]["orthoglide"] == pytest.approx(
+        b["evidence"]["total_moving_mass"]["1prrr-2prpar"], rel=1e-12)
+    assert b["holds"] is True
+    peak = b["evidence"]["peak_force"]
+    assert all(peak["1prrr-2prpar"][q] > peak["orthoglide"][q] for q in ("q1", "q2", "q3"))
+    # table rows agree with the result scalars
+    row = next(r for r in c["table"] if r["quantity"] == "peak_force" and r["actuator"] == "q3")
+    assert row["larger"] == "1prrr-2prpar"
+    assert row["values"]["orthoglide"] == both["orthoglide"]["dynamics"].scalars()["peak_force"]["q3"]
+
+
+def test_dynamics_figures_svg_and_png(both, tmp_path):
+    import xml.etree.ElementTree as ET
+
+    from workbench.reporting import figures_dynamics as fd
+
+    trs = {k: v["trajectory"] for k, v in both.items()}
+    dys = {k: v["dynamics"] for k, v in both.items()}
+    for name, fig in (("fig10", fd.fig_displacement(trs, 0)), ("fig15", fd.fig_force(dys, 2))):
+        paths = fd.save_figure(fig, tmp_path / name)
+        svg = paths["svg"].read_text()
+        ET.fromstring(svg)                       # well-formed XML
+        assert "time (s)" in svg
+        for colour in fd.ROBOT_COLOURS[:2]:
+            assert colour in svg
+        assert paths["png"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        ax = fig.axes[0]
+        assert [t.get_text() for t in ax.get_legend().get_texts()][-1].startswith("1PRRR")
