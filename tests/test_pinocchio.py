@@ -370,3 +370,32 @@ def test_gravity_from_closed_form_result():
     res = run_pinocchio(robot, PinocchioSettings(gravity=1.62, round_trip=False),
                         quintic_traj(n=5), closed_form=Dyn())
     assert res.scalars()["gravity"] == 1.62
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+@pytest.mark.parametrize("platform_leg", [1, 2])
+def test_platform_carried_by_another_leg(name, platform_leg):
+    """The tree may hang the platform from any leg: same positions, J_h and forces."""
+    from workbench.analysis.dynamics import inverse_dynamics_cartesian
+    robot = workbench.load_robot(name)
+    robot.PLATFORM_LEG = platform_leg
+    model = PinocchioModel(robot, gravity=G)
+    P = poses(robot, 8, seed=17)
+    rng = np.random.default_rng(18)
+    v = rng.normal(0, 0.5, P.shape)
+    a = rng.normal(0, 5.0, P.shape)
+    Q = model.assemble(P)
+    np.testing.assert_allclose(model.platform_position(Q), P, atol=1e-9)
+    np.testing.assert_allclose(model.actuator_jacobian(Q), robot.jacobian(P).data, atol=1e-8)
+    F, _ = model.inverse_dynamics(P, v, a)
+    F_cf, _, _ = inverse_dynamics_cartesian(robot, P, v, a, gravity=G)
+    np.testing.assert_allclose(F, F_cf, rtol=0, atol=1e-9 * np.abs(F_cf).max())
+    np.testing.assert_allclose(model.forward_dynamics(P, v, F), a, atol=1e-9 * np.abs(a).max())
+
+
+def test_import_does_not_load_pinocchio():
+    import subprocess
+    import sys
+    code = ("import sys, workbench.verify.pinocchio_model as m; "
+            "assert 'pinocchio' not in sys.modules, 'eager import'")
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=60)
