@@ -54,14 +54,15 @@ def make_results_dir(path: Path, names: dict | None = None, sections=None, seed:
     rng = np.random.default_rng(seed)
     path.mkdir(parents=True, exist_ok=True)
     study = {
-        "schema_version": 1, "title": "Orthoglide versus 1PRRR+2PRPaR",
+        "schema_version": 1, "kind": "study", "name": "paper-comparison",
         "description": "Reproduction of the paper's comparison (tests-only fixture data)",
         "robots": [{"key": "orthoglide", "file": "orthoglide"},
                    {"key": "prrr", "file": "1prrr-2prpar"}],
         "analyses": {"workspace": {"enabled": True}, "maps": {"enabled": True},
                      "trajectory": {"enabled": True}, "dynamics": {"enabled": True},
                      "pinocchio": {"enabled": True}, "pybullet": {"enabled": True}},
-        "report": {"sections": list(sections or SECTIONS), "author": "Test <author> & co",
+        "report": {"title": "Orthoglide versus 1PRRR+2PRPaR",
+                   "sections": list(sections or SECTIONS), "author": "Test <author> & co",
                    "formats": ["html", "pdf"]},
     }
     arrays = {}

@@ -18,10 +18,14 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt  # noqa: E402
 
-try:  # colours agreed with the workspace/dynamics figure modules, when they exist
-    from workbench.reporting.figures_workspace import ROBOT_COLOURS as _SHARED_COLOURS
-except Exception:  # pragma: no cover - module written by another part of the project
-    _SHARED_COLOURS = None
+_SHARED_COLOURS = None
+for _mod in ("figures_dynamics", "figures_workspace"):  # the colours the figure modules agreed on
+    try:
+        _SHARED_COLOURS = __import__(f"workbench.reporting.{_mod}",
+                                     fromlist=["ROBOT_COLOURS"]).ROBOT_COLOURS
+        break
+    except Exception:  # pragma: no cover - module absent in this installation
+        continue
 
 #: fallback palette (colour-blind safe, prints distinguishably in grey)
 _PALETTE = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9")

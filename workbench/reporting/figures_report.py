@@ -22,7 +22,7 @@ from workbench.reporting.figures_common import (figure_png_base64, figure_svg,
 AXES = ("X", "Y", "Z")
 
 T_NAMES = ("t", "time", "times", "t_s")
-P_NAMES = ("P", "position", "positions", "p", "xyz", "P_h", "x_h", "platform")
+P_NAMES = ("x", "P", "position", "positions", "p", "xyz", "P_h", "x_h", "platform")
 V_NAMES = ("v", "velocity", "velocities", "P_dot", "pdot")
 Q_NAMES = ("q", "q_a", "actuators", "actuator_positions", "joints")
 QD_NAMES = ("qdot", "q_dot", "dq", "actuator_velocities", "qd")
@@ -161,43 +161,71 @@ def robot_pictures(robots, arrays):
 
 
 # --- workspace -------------------------------------------------------------------------------
+def _voxels(arrays, rk, name):
+    """Points of a boolean voxel grid ``workspace/<name>`` on the saved x, y, z axes, or None."""
+    a = find(arrays, rk, "workspace", (name,), ndim=3)
+    if a is None or a.dtype != bool:
+        return None
+    axes = [find(arrays, rk, "workspace", (n, f"{n}_axis", f"{n}s"), ndim=1) for n in "xyz"]
+    if any(ax is None for ax in axes) or tuple(len(x) for x in axes) != a.shape:
+        return None
+    X, Y, Z = np.meshgrid(*axes, indexing="ij")
+    return np.stack([X[a], Y[a], Z[a]], -1)
+
+
 def _workspace_points(arrays, rk):
-    g = (arrays.get(rk) or {}).get("workspace") or {}
-    pts = find(arrays, rk, "workspace", ("points", "reachable", "reachable_points", "inside",
-                                          "P", "samples", "grid_points", "grid"), ndim=2, last=3)
-    if pts is not None:
-        mask = None
-        for n in ("mask", "ok", "reachable_mask", "inside_mask", "valid", "all", "within"):
-            m = find(arrays, rk, "workspace", (n,), ndim=1)
-            if m is not None and len(m) == len(pts):
-                mask = m.astype(bool)
-                break
-        return pts[mask] if mask is not None else pts
-    for k, a in g.items():  # boolean voxel grid + axis vectors
-        if a.ndim == 3 and a.dtype == bool:
-            axes = [find(arrays, rk, "workspace", (n, f"{n}_axis", f"{n}s"), ndim=1)
-                    for n in ("x", "y", "z")]
-            if all(ax is not None for ax in axes) and tuple(len(x) for x in axes) == a.shape:
-                X, Y, Z = np.meshgrid(*axes, indexing="ij")
-                return np.stack([X[a], Y[a], Z[a]], -1)
+    """Reachable points (M, 3) and, when saved, those within the psi bounds (K, 3)."""
+    pts = _voxels(arrays, rk, "reachable")
+    psi = _voxels(arrays, rk, "psi_ok")
+    if pts is None:
+        pts = find(arrays, rk, "workspace", ("points", "reachable_points", "inside", "P",
+                                              "samples", "grid_points", "boundary_points"),
+                   ndim=2, last=3)
+        if pts is not None:
+            for n in ("mask", "ok", "reachable_mask", "inside_mask", "valid", "all"):
+                m = find(arrays, rk, "workspace", (n,), ndim=1)
+                if m is not None and len(m) == len(pts):
+                    pts = pts[m.astype(bool)]
+                    break
+    return pts, psi
+
+
+def _cube(r):
+    c = (r["analyses"].get("workspace") or {}).get("cube")
+    if isinstance(c, dict) and "side" in c and "centre" in c:
+        return float(c["side"]), np.asarray(c["centre"], float)
     return None
 
 
 def workspace_figures(robots, arrays):
-    """3D view of the reachable points and sections through the middle, both robots."""
-    clouds = [(r, _workspace_points(arrays, r["key"])) for r in robots]
-    clouds = [(r, p) for r, p in clouds if p is not None and len(p)]
+    """3D view of the reachable points, and sections through the largest cube's centre."""
+    from matplotlib.patches import Rectangle
+
+    clouds = []
+    for r in robots:
+        p, psi = _workspace_points(arrays, r["key"])
+        if p is not None and len(p):
+            clouds.append((r, p, psi))
     if not clouds:
         return []
     out = []
     with style():
         fig = new_figure(7.0, 3.3)
-        for j, (r, p) in enumerate(clouds):
+        for j, (r, p, _) in enumerate(clouds):
             ax = fig.add_subplot(1, len(clouds), j + 1, projection="3d")
-            step = max(1, len(p) // 4000)
+            step = max(1, len(p) // 5000)
             s = p[::step]
-            ax.scatter(s[:, 0], s[:, 1], s[:, 2], s=1.2, color=r["colour"], alpha=0.35,
+            ax.scatter(s[:, 0], s[:, 1], s[:, 2], s=1.0, color=r["colour"], alpha=0.25,
                        depthshade=False, rasterized=True)
+            cube = _cube(r)
+            if cube is not None:
+                a, c = cube
+                corners = c + 0.5 * a * np.array([[i, j_, k] for i in (-1, 1) for j_ in (-1, 1)
+                                                   for k in (-1, 1)])
+                for u in range(8):
+                    for v in range(u + 1, 8):
+                        if np.sum(corners[u] != corners[v]) == 1:
+                            ax.plot(*corners[[u, v]].T, color="k", lw=0.9)
             ax.set_xlabel("x (m)", labelpad=-3)
             ax.set_ylabel("y (m)", labelpad=-3)
             ax.set_zlabel("z (m)", labelpad=-3)
@@ -205,32 +233,42 @@ def workspace_figures(robots, arrays):
             ax.set_box_aspect((1, 1, 1))
             ax.set_title(r["name"], color=r["colour"])
             ax.view_init(elev=24, azim=-55)
-        out.append({"id": "ws-3d", "caption": "Reachable workspace (sampled points within the "
-                    "strokes and joint limits), 3D view.", "svg": None,
-                    "png": figure_png_base64(fig, dpi=130)})
-        # sections z = const, y = const, x = const through the middle of the union
-        allp = np.concatenate([p for _, p in clouds])
-        mid = np.median(allp, axis=0)
-        fig = new_figure(7.0, 2.6)
+        out.append({"id": "ws-3d", "caption": "Reachable workspace (grid points within the "
+                    "strokes and joint limits), 3D view; black: the largest cube within the "
+                    "ψ bounds.", "svg": None, "png": figure_png_base64(fig, dpi=130)})
+        # sections through the first robot's cube centre (else the median point)
+        cube0 = _cube(clouds[0][0])
+        mid = cube0[1] if cube0 is not None else np.median(clouds[0][1], axis=0)
+        fig = new_figure(7.0, 2.8)
         for i, (a, b, c) in enumerate(((0, 1, 2), (0, 2, 1), (1, 2, 0))):
             ax = fig.add_subplot(1, 3, i + 1)
-            for r, p in clouds:
-                vals = np.unique(np.round(p[:, c], 9))
-                tol = 0.51 * (np.min(np.diff(vals)) if len(vals) > 1 else 1e-3)
-                if len(vals) > 200:
-                    tol = 0.01 * (vals[-1] - vals[0])
-                sel = np.abs(p[:, c] - mid[c]) <= tol
-                ax.scatter(p[sel, a], p[sel, b], s=2.0, color=r["colour"], alpha=0.5,
-                           label=r["name"], rasterized=True, linewidths=0)
+            for r, p, psi in clouds:
+                for pts, alpha, lab in ((p, 0.22, r["name"]), (psi, 0.75, None)):
+                    if pts is None or not len(pts):
+                        continue
+                    vals = np.unique(np.round(pts[:, c], 9))
+                    near = vals[np.argmin(np.abs(vals - mid[c]))]
+                    tol = 0.5 * (np.min(np.diff(vals)) if len(vals) > 1 else 1e-3)
+                    sel = np.abs(pts[:, c] - near) <= tol
+                    ax.scatter(pts[sel, a], pts[sel, b], s=3.0, color=r["colour"],
+                               alpha=alpha, label=lab, rasterized=True, linewidths=0,
+                               marker="s")
+                cube = _cube(r)
+                if cube is not None:
+                    side, cc = cube
+                    ax.add_patch(Rectangle((cc[a] - side / 2, cc[b] - side / 2), side, side,
+                                           fill=False, ec=r["colour"], lw=1.2))
             ax.set_xlabel(f"{'xyz'[a]} (m)")
             ax.set_ylabel(f"{'xyz'[b]} (m)")
-            ax.set_title(f"section {'xyz'[c]} = {mid[c]:.3g} m")
+            ax.set_title(f"section {'xyz'[c]} ≈ {mid[c]:.3g} m")
             ax.set_aspect("equal", adjustable="datalim")
             if i == 0:
-                _legend(ax, markerscale=4, loc="upper right")
+                _legend(ax, markerscale=3, loc="lower left", fontsize=6.5)
         fig.tight_layout()
-        out.append(_finish(fig, "ws-sections", "Workspace sections through the median "
-                           "reachable point, both robots overlaid."))
+        out.append(_finish(fig, "ws-sections", "Workspace sections through the centre of the "
+                           "largest cube: light, reachable; dark, within the ψ bounds "
+                           "(velocity transmission factors); squares, the largest cube of "
+                           "each robot."))
     return out
 
 
@@ -312,7 +350,45 @@ def conditioning_figures(robots, arrays):
 
 
 # --- trajectory (paper Fig. 10-12) -----------------------------------------------------------
+def _figures_dynamics():
+    try:
+        from workbench.reporting import figures_dynamics
+        return figures_dynamics
+    except Exception:  # pragma: no cover - module absent
+        return None
+
+
+def _results_like(robots, arrays, analysis, names):
+    """``{key: namespace(t, <names>..., robot_name)}`` when every robot has those arrays."""
+    from types import SimpleNamespace
+
+    out = {}
+    for r in robots:
+        group = (arrays.get(r["key"]) or {}).get(analysis) or {}
+        if not all(n in group for n in ("t",) + tuple(names)):
+            return None
+        out[r["key"]] = SimpleNamespace(robot_name=r["name"],
+                                        **{n: group[n] for n in ("t",) + tuple(names)})
+    return out or None
+
+
 def trajectory_figures(robots, arrays):
+    """Paper Fig. 10-12 (figures_dynamics.fig_displacement when available) and the path."""
+    fd = _figures_dynamics()
+    trs = _results_like(robots, arrays, "trajectory", ("x", "q"))
+    if fd is not None and trs is not None:
+        out = []
+        for i in range(3):
+            fig = fd.fig_displacement(trs, i)
+            out.append(_finish(fig, f"traj-{AXES[i].lower()}",
+                               f"Paper Fig. {10 + i}: displacement along {AXES[i]} of the platform "
+                               f"(solid) and of actuator q{i + 1} (dashed, one colour per robot); "
+                               f"below, the part of the actuator motion due to the coupling."))
+        return out
+    return _trajectory_figures_fallback(robots, arrays)
+
+
+def _trajectory_figures_fallback(robots, arrays):
     """Per axis: platform displacement and actuator displacement q_i of each robot."""
     data = []
     for r in robots:
@@ -382,6 +458,25 @@ def _actuator_velocity(arrays, rk, t, n):
 
 
 def force_figures(robots, arrays):
+    """Paper Fig. 13-15, power, work and loop-closure forces (figures_dynamics when available)."""
+    fd = _figures_dynamics()
+    dys = _results_like(robots, arrays, "dynamics", ("F", "power", "energy", "lam"))
+    if fd is not None and dys is not None:
+        out = []
+        for i in range(3):
+            out.append(_finish(fd.fig_force(dys, i), f"force-{i + 1}",
+                               f"Paper Fig. {13 + i}: driving force F_q{i + 1} of both robots "
+                               "along the same platform trajectory."))
+        out.append(_finish(fd.fig_power(dys), "power", "Actuator power F_qi q̇_i; negative: the "
+                           "actuator brakes the motion."))
+        out.append(_finish(fd.fig_energy(dys), "energy", "Cumulative actuator work ∫ F_qi q̇_i dt."))
+        out.append(_finish(fd.fig_multipliers(dys), "multipliers", "Magnitude of the Lagrange "
+                           "multipliers λ (loop-closure forces between the legs)."))
+        return out
+    return _force_figures_fallback(robots, arrays)
+
+
+def _force_figures_fallback(robots, arrays):
     """F_q1, F_q2, F_q3 of both robots (one figure per actuator) and the actuator power."""
     data = [(r,) + _forces(arrays, r["key"]) for r in robots]
     data = [d for d in data if d[2] is not None]

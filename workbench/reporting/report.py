@@ -160,6 +160,17 @@ def better_direction(key: str) -> int:
     return 0
 
 
+class Components(list):
+    """Numbers of one quantity per actuator or axis (``q1, q2, q3``, ``x, y, z``): one row."""
+
+    def __init__(self, values, names):
+        super().__init__(values)
+        self.names = list(names)
+
+
+_COMPONENT = re.compile(r"q\d|[xyz]|lambda\d+|F_q\d|[abc]")
+
+
 def flatten(d: Any, prefix: str = "") -> dict[str, Any]:
     """Flatten nested scalars to ``{"a.b.c": leaf}``; lists of numbers stay leaves.
 
@@ -169,6 +180,10 @@ def flatten(d: Any, prefix: str = "") -> dict[str, Any]:
     if isinstance(d, Mapping):
         if "value" in d and set(d) <= {"value", "unit", "doc", "description"}:
             out[prefix] = (d["value"], d.get("unit", ""))
+            return out
+        if (prefix and len(d) >= 2 and all(_COMPONENT.fullmatch(str(k)) for k in d)
+                and all(_is_number(v) for v in d.values())):
+            out[prefix] = Components(list(d.values()), list(d))
             return out
         for k, v in d.items():
             out.update(flatten(v, f"{prefix}.{k}" if prefix else str(k)))
@@ -219,6 +234,20 @@ def _robot_views(results: dict) -> list[dict]:
     return views
 
 
+#: Scalars that describe the run rather than the robot: left out of the comparison tables.
+_SKIP_KEY = re.compile(r"(^|\.)(settings|timing|robot|law|chunk|nq|build_seconds)(\.|$)|"
+                       r"seconds|per_second|samples_ok")
+
+
+def _unit_of_path(key: str) -> str:
+    for part in reversed(key.split(".")):
+        part = re.sub(r"\[\d+\]$", "", part)
+        if re.fullmatch(r"q\d|x|y|z|lambda\d+|min|max|[abc]", part):
+            continue
+        return guess_unit(part)
+    return ""
+
+
 def comparison_rows(robots: list[dict], analysis: str) -> list[dict]:
     """Side-by-side rows of one analysis's numeric scalars for every robot.
 
@@ -232,11 +261,11 @@ def comparison_rows(robots: list[dict], analysis: str) -> list[dict]:
     keys: list[str] = []
     for f in flats:
         for k, v in f.items():
-            if _is_numeric_leaf(v) and k not in keys:
+            if _is_numeric_leaf(v) and k not in keys and not _SKIP_KEY.search(k):
                 keys.append(k)
     rows = []
     for k in keys:
-        raw, unit = [], guess_unit(k.split(".")[-1])
+        raw, unit = [], _unit_of_path(k)
         for f in flats:
             v = f.get(k)
             if isinstance(v, tuple):
@@ -244,38 +273,38 @@ def comparison_rows(robots: list[dict], analysis: str) -> list[dict]:
             raw.append(v)
         best = None
         direction = better_direction(k)
-        nums = [v if _is_number(v) else None for v in raw]
+        names = next((v.names for v in raw if isinstance(v, Components)), None)
+        # one number per robot to rank: the largest component (peak over the actuators)
+        nums = [v if _is_number(v) else (max(abs(x) for x in v) if isinstance(v, list)
+                                         and v else None) for v in raw]
         if direction and len(robots) > 1 and all(n is not None for n in nums):
             vals = [abs(n) for n in nums] if re.search(r"force|power|torque", k.lower()) else nums
             if len(set(vals)) > 1:
                 best = int(np.argmax(vals) if direction > 0 else np.argmin(vals))
-        rows.append({"key": k, "label": _label(k), "unit": unit,
+        label = _label(k) + (f" ({', '.join(names)})" if names else "")
+        rows.append({"key": k, "label": label, "unit": unit,
                      "values": [fmt(v) for v in raw], "raw": raw, "best": best})
     return rows
 
 
-def _headline(rows: list[dict], patterns: Iterable[str], limit: int = 4) -> list[dict]:
+def _headline(rows: list[dict], patterns: Iterable[str], limit: int = 9) -> list[dict]:
+    """Rows matching the patterns (every match, in pattern order), at most ``limit``."""
     out = []
     for pat in patterns:
         for r in rows:
             if re.search(pat, r["key"].lower()) and r not in out:
                 out.append(r)
-                break
-    for r in rows:
-        if len(out) >= limit:
-            break
-        if r not in out and r["best"] is not None:
-            out.append(r)
     return out[:limit]
 
 
+#: Which scalars make the summary, per analysis (regular expressions on the flattened key).
 _SUMMARY_PATTERNS = {
-    "workspace": ("volume", "cube"),
-    "maps": ("kappa.*(max|mean)|condition.*(max|mean)", "singular"),
-    "trajectory": ("peak|max",),
-    "dynamics": (r"peak.*f|max.*f|force.*peak|force.*max", "rms", "energy", "power"),
-    "pinocchio": ("max|error|dev",),
-    "pybullet": ("max|error|dev",),
+    "workspace": (r"^volume(_m3)?$", r"^volume_psi$", r"cube(\.side|_side)"),
+    "maps": (r"kappa.*(max|mean)|condition.*(max|mean|median)", r"singular"),
+    "trajectory": (r"^actuator_displacement", r"max_abs_qd\b"),
+    "dynamics": (r"^peak_force", r"^rms_force", r"^energy_abs|^energy_j$"),
+    "pinocchio": (),
+    "pybullet": (),
 }
 
 _ANALYSIS_TITLES = {"workspace": "Workspace", "maps": "Conditioning", "trajectory": "Trajectory",
@@ -307,16 +336,54 @@ def _requested_sections(results: dict, robots: list[dict]) -> list[str]:
                 enabled.append("checks")
             if not enabled:
                 continue
-        if s == "claims" and not results.get("comparison"):
+        if s == "claims" and not results.get("comparison") and not _paper_claims_from_scalars(
+                robots):
             continue
         out.append(s)
     return out
 
 
-def _json_table(obj: Any) -> list[dict]:
+def _cell(v, names: Mapping | None = None) -> str:
+    if isinstance(v, str):
+        return (names or {}).get(v, v)
+    if isinstance(v, Components):
+        return fmt(list(v))
+    if isinstance(v, (Mapping, list)) and not (isinstance(v, list)
+                                               and all(_is_number(e) for e in v)):
+        return json.dumps(v, sort_keys=True)
+    return fmt(v)
+
+
+def _records_table(obj: Mapping, names: Mapping | None = None) -> dict | None:
+    """``{row: {col: scalar}}`` (same columns in every row) as one table, else None."""
+    if len(obj) < 2 or not all(isinstance(v, Mapping) and v for v in obj.values()):
+        return None
+    flats = {k: flatten(v) for k, v in obj.items()}
+    cols = list(next(iter(flats.values())))
+    if len(cols) > 16 or any(list(f) != cols for f in flats.values()):
+        return None
+    if any(isinstance(x, Mapping) for f in flats.values() for x in f.values()):
+        return None
+    names = names or {}
+    col_labels = [" · ".join(names.get(p, _label(p)) for p in c.split(".")) for c in cols]
+    row_labels = [names.get(str(k), _label(str(k))) for k in flats]
+    if len(cols) > 7 and len(flats) <= 7:  # wide: transpose (quantities down, records across)
+        rows = [[lab] + [_cell(f[c], names) for f in flats.values()]
+                for lab, c in zip(col_labels, cols)]
+        return {"title": "", "cols": [""] + row_labels, "rows": rows, "numeric_from": 1}
+    rows = [[lab] + [_cell(f[c], names) for c in cols]
+            for lab, f in zip(row_labels, flats.values())]
+    return {"title": "", "cols": [""] + col_labels, "rows": rows}
+
+
+def _json_table(obj: Any, names: Mapping | None = None) -> list[dict]:
     """Generic rendering of JSON: a list of {"cols", "rows"} tables (strings)."""
     tables = []
+    names = names or {}
     if isinstance(obj, Mapping):
+        rec = _records_table(obj, names)
+        if rec is not None:
+            return [rec]
         simple = {k: v for k, v in obj.items() if not isinstance(v, (Mapping, list))
                   or (isinstance(v, list) and not any(isinstance(x, Mapping) for x in v))}
         if simple:
@@ -326,8 +393,9 @@ def _json_table(obj: Any) -> list[dict]:
         for k, v in obj.items():
             if k in simple:
                 continue
-            for t in _json_table(v):
-                t["title"] = f"{_label(k)}{' · ' + t['title'] if t['title'] else ''}"
+            for t in _json_table(v, names):
+                head = names.get(str(k), _label(str(k)))
+                t["title"] = f"{head}{' · ' + t['title'] if t['title'] else ''}"
                 tables.append(t)
     elif isinstance(obj, list) and obj and all(isinstance(x, Mapping) for x in obj):
         cols: list[str] = []
@@ -349,12 +417,74 @@ def _json_table(obj: Any) -> list[dict]:
     return tables
 
 
+def _paper_claims_from_scalars(robots: list[dict]) -> list[dict]:
+    """The paper's two simulation claims checked against the saved scalars.
+
+    Used when results.json has no ``comparison`` (the comparison analysis did not run).
+    """
+    rows = []
+    by_kind = {r["kind"]: r for r in robots}
+    ortho = next((r for k, r in by_kind.items() if k.startswith("orthoglide")), None)
+    prrr = next((r for k, r in by_kind.items() if k.startswith("1prrr")), None)
+    # claim 1: coupled motions need larger actuator motions (paper Fig. 10-12)
+    parts, verdicts = [], []
+    for r in robots:
+        tr = r["analyses"].get("trajectory") or {}
+        at, pt = tr.get("actuator_travel"), tr.get("platform_travel")
+        if not (isinstance(at, Mapping) and isinstance(pt, Mapping)):
+            continue
+        ratios = []
+        for i, (qa, ax) in enumerate((("q1", "x"), ("q2", "y"), ("q3", "z"))):
+            if at.get(qa) is not None and pt.get(ax):
+                ratios.append((qa, float(at[qa]) / float(pt[ax])))
+        if not ratios:
+            continue
+        parts.append(f"{r['name']}: actuator/platform travel "
+                     + ", ".join(f"{q} {fmt(x)}" for q, x in ratios))
+        decoupled = {"q1"} if r["kind"].startswith("1prrr") else set()
+        coupled_ok = all(x > 1.0 + 1e-6 for q, x in ratios if q not in decoupled)
+        decoupled_ok = all(abs(x - 1.0) < 1e-6 for q, x in ratios if q in decoupled)
+        verdicts.append(coupled_ok and decoupled_ok)
+    if parts:
+        rows.append({"id": "coupling", "claim": "For the same platform displacement, the coupled "
+                     "motions (all three of the Orthoglide, q2 and q3 of the 1PRRR+2PRPaR) need "
+                     "larger actuator displacements; q1 of the 1PRRR+2PRPaR follows x exactly "
+                     "(Fig. 10–12).", "ours": "; ".join(parts),
+                     "verdict": all(verdicts) if verdicts else None})
+    # claim 2: equal total mass, the 1PRRR+2PRPaR needs larger forces (Fig. 13-15)
+    if ortho is not None and prrr is not None:
+        fo = (ortho["analyses"].get("dynamics") or {}).get("peak_force")
+        fp = (prrr["analyses"].get("dynamics") or {}).get("peak_force")
+        if isinstance(fo, Mapping) and isinstance(fp, Mapping):
+            common = [q for q in ("q1", "q2", "q3") if q in fo and q in fp]
+            mo = (ortho["analyses"].get("dynamics") or {}).get("total_moving_mass")
+            mp = (prrr["analyses"].get("dynamics") or {}).get("total_moving_mass")
+            ours = (f"peak |F| {prrr['name']} / {ortho['name']}: "
+                    + ", ".join(f"{q} {fmt(fp[q])} / {fmt(fo[q])} N" for q in common))
+            if mo is not None and mp is not None:
+                ours += f"; moving masses {fmt(mp)} / {fmt(mo)} kg"
+            rows.append({"id": "forces", "claim": "With the same total moving mass, the driving "
+                         "forces of the 1PRRR+2PRPaR are larger than those of the Orthoglide "
+                         "(Fig. 13–15).", "ours": ours,
+                         "verdict": bool(all(abs(fp[q]) >= abs(fo[q]) for q in common))
+                         if common else None})
+    return rows
+
+
 def _claims(results: dict, robots: list[dict]) -> dict:
     comp = results.get("comparison") or {}
-    claims = None
+    if not comp:
+        rows = _paper_claims_from_scalars(robots)
+        return {"rows": rows, "tables": [], "derived": True}
+    claims, claims_key = None, None
     for k in ("claims", "paper_claims", "paper"):
         if isinstance(comp.get(k), list):
             claims = comp[k]
+            break
+        if isinstance(comp.get(k), Mapping) and all(isinstance(v, Mapping)
+                                                    for v in comp[k].values()):
+            claims = [dict(v, id=v.get("id", ck)) for ck, v in comp[k].items()]
+            claims_key = k
             break
     rows = []
     if claims:
@@ -362,7 +492,8 @@ def _claims(results: dict, robots: list[dict]) -> dict:
             if not isinstance(c, Mapping):
                 continue
             text = c.get("claim") or c.get("text") or c.get("paper") or c.get("statement") or ""
-            ours = c.get("ours") or c.get("finding") or c.get("result") or c.get("our_numbers")
+            ours = (c.get("ours") or c.get("finding") or c.get("result") or c.get("our_numbers")
+                    or c.get("explanation"))
             if isinstance(ours, (Mapping, list)):
                 ours = "; ".join(f"{_label(k)} = {fmt(v)}" for k, v in flatten(ours).items())
             verdict = c.get("agrees", c.get("holds", c.get("supported", c.get("verdict"))))
@@ -370,16 +501,41 @@ def _claims(results: dict, robots: list[dict]) -> dict:
                          "ours": "" if ours is None else (ours if isinstance(ours, str)
                                                           else fmt(ours)),
                          "verdict": verdict})
-    rest = {k: v for k, v in comp.items() if claims is None or comp.get(k) is not claims}
-    return {"rows": rows, "tables": _json_table(rest)}
+    names = {str(r["key"]): r["name"] for r in robots}
+    keys = [str(r["key"]) for r in robots]
+    tables = []
+    table = comp.get("table")
+    if isinstance(table, list) and table and all(isinstance(t, Mapping) and
+                                                 isinstance(t.get("values"), Mapping)
+                                                 for t in table):
+        trs = []
+        for t in table:
+            vals = t["values"]
+            trs.append([str(t.get("label") or _label(str(t.get("quantity", "")))),
+                        str(t.get("actuator", "")), str(t.get("unit", ""))]
+                       + [fmt(vals.get(k)) for k in keys]
+                       + [names.get(str(t.get("larger")), str(t.get("larger", ""))),
+                          fmt(t.get("ratio"))])
+        tables.append({"title": "Driving forces, power and energy per actuator",
+                       "cols": ["quantity", "actuator", "unit"] + [names[k] for k in keys]
+                       + ["needs more", "ratio"], "rows": trs, "numeric_from": 3})
+    skip = {"table", "robots", "names", claims_key}
+    rest = {k: v for k, v in comp.items()
+            if k not in skip and (claims is None or comp.get(k) is not claims)}
+    for t in _json_table(rest, names):
+        t["title"] = t["title"] or "Comparison"
+        tables.append(t)
+    return {"rows": rows, "tables": tables, "derived": False}
 
 
 def _verification(results: dict) -> dict:
     ver = results.get("verification") or {}
+    names = {str(r.get("key")): str(r.get("name") or r.get("key"))
+             for r in results.get("robots", [])}
     checks = []
     for c in ver.get("checks") or []:
         checks.append({
-            "robot": str(c.get("robot", "")), "check": str(c.get("check", "")),
+            "robot": names.get(str(c.get("robot", "")), str(c.get("robot", ""))), "check": str(c.get("check", "")),
             "value": fmt(c.get("value")), "tolerance": fmt(c.get("tolerance")),
             "passed": bool(c.get("passed")),
         })
@@ -426,7 +582,8 @@ def build_context(results: dict, arrays: dict) -> dict:
     wins: dict[int, list[str]] = {r["index"]: [] for r in robots}
     for row in summary:
         if row["best"] is not None:
-            wins[row["best"]].append(f"{row['label']} ({row['analysis'].lower()})")
+            lab = re.sub(r" \(.*\)$", "", row["label"])
+            wins[row["best"]].append(f"{row['analysis'].lower()}: {lab}")
     for r in robots:
         r["view"] = _robot_description(r)
         r["wins"] = wins.get(r["index"], [])
@@ -459,8 +616,10 @@ def build_context(results: dict, arrays: dict) -> dict:
 
     force_stats = figs.force_statistics(robots, arrays) if "dynamics" in sections else []
     prov = results.get("provenance") or {}
-    title = str(study.get("title") or study.get("name") or "Comparison of parallel robots")
-    author = str((study.get("report") or {}).get("author") or study.get("author") or "")
+    rep = study.get("report") or {}
+    title = str(rep.get("title") or study.get("title") or study.get("name")
+                or "Comparison of parallel robots")
+    author = str(rep.get("author") or study.get("author") or "")
     toc = [{"id": s, "title": SECTIONS[s], "number": i + 1} for i, s in enumerate(sections)]
     return {
         "title": title, "author": author,
@@ -472,10 +631,25 @@ def build_context(results: dict, arrays: dict) -> dict:
         "figures": fig, "force_stats": force_stats,
         "verification": _verification(results), "claims": _claims(results, robots),
         "provenance": _json_table(prov),
-        "study_json": json.dumps(study, indent=2, sort_keys=False, ensure_ascii=False),
+        "study_lines": study_lines(study),
         "warnings": warnings,
         "css": Markup((TEMPLATE_DIR / "report.css").read_text(encoding="utf-8")),
     }
+
+
+def study_lines(study: Mapping, prefix: str = "") -> list[str]:
+    """The study as ``key.path = value`` lines (values in JSON), every field."""
+    out = []
+    for k, v in study.items():
+        key = f"{prefix}.{k}" if prefix else str(k)
+        if isinstance(v, Mapping) and v:
+            out.extend(study_lines(v, key))
+        elif isinstance(v, list) and v and all(isinstance(x, Mapping) for x in v):
+            for i, x in enumerate(v):
+                out.extend(study_lines(x, f"{key}[{i}]"))
+        else:
+            out.append(f"{key} = {json.dumps(v, ensure_ascii=False)}")
+    return out
 
 
 def _environment():
@@ -485,7 +659,17 @@ def _environment():
                       undefined=StrictUndefined, trim_blocks=True, lstrip_blocks=True,
                       keep_trailing_newline=True)
     env.filters["fmt"] = fmt
+    env.filters["nums"] = _nums_filter
     return env
+
+
+def _nums_filter(value) -> "Markup":
+    """Wrap each number of a ``"a, b, c"`` cell in a no-break span (lines break at commas only)."""
+    from markupsafe import Markup, escape
+
+    parts = str(value).split(", ")
+    return Markup(", ").join(Markup('<span class="n">') + escape(p) + Markup("</span>")
+                             for p in parts)
 
 
 def render_html(results: dict, arrays: dict) -> str:
