@@ -28,6 +28,27 @@ Loop closures (``pin.RigidConstraintModel``, ``CONTACT_3D``, ``LOCAL``)
 
 Coordinates: ``q_pin`` has one entry per tree joint (all one-dimensional, ``nq == nv``); it is
 a linear function of the closed-form leg coordinates, ``q_pin = T theta``.
+
+Independence from the closed form
+---------------------------------
+Shared: the geometry (through ``robot.body_frames`` at one reference pose), the inertias, the
+platform trajectory, and the closed-form leg coordinates as the *start* of the assembly (Newton
+on the loop closures then verifies them). Not shared: joint velocities and accelerations of the
+tree (from Pinocchio's constraint and frame Jacobians and its kinematic drifts), the dynamics
+(RNEA, CRBA, ``constraintDynamics``), dp/dq (constraint null space).
+
+Notes (Pinocchio 4.1)
+---------------------
+* Joints must be added in depth-first order (every subtree a contiguous index range): with a
+  branch added between a joint and its child, ``rnea`` stays right but ``crba`` and
+  ``constraintDynamics`` are silently wrong. Bar 2 of each parallelogram is therefore added
+  after the distal body (and the platform).
+* The point-contact Jacobian is ``d/dq [R1^T (p1 - p2)]`` (point 1 minus point 2).
+* With redundant closures the proximal solver never meets its own residual tolerance (it runs
+  ``max_iter`` iterations) but the accelerations are exact to ~1e-14; 20 iterations suffice.
+* A tree with bodies without inertia (massless legs) has a singular mass matrix:
+  ``constraintDynamics`` returns NaN; :meth:`PinocchioModel.forward_dynamics` then solves the
+  KKT system by least squares.
 """
 
 from __future__ import annotations
