@@ -174,3 +174,33 @@ def test_render_images_show_three_coloured_legs(tmp_path):
             assert np.sum((b > 150) & (r < 100) & (g < 150)) > 100      # leg c
             plt.imsave(tmp_path / f"{name}_{k}.png", im)
         assert not np.array_equal(imgs[0], imgs[1])
+
+
+def test_coarser_trajectory_is_resampled_exactly():
+    """A 2 ms trajectory is resampled to the 1 ms simulator step (quintic Hermite, exact for the
+    quintic law) and verifies as well as the native grid."""
+    from workbench.verify.pybullet_sim import quintic_hermite
+
+    robot = workbench.load_robot("1prrr-2prpar")
+    coarse = run_trajectory(robot, TrajectorySettings(
+        law="quintic", waypoints=PAPER.waypoints, duration=0.6, time_step=2e-3))
+    fine = run_trajectory(robot, PAPER)
+    x, v, a = quintic_hermite(coarse.t, coarse.x, coarse.v, coarse.a, fine.t)
+    np.testing.assert_allclose(x, fine.x, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(v, fine.v, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(a, fine.a, rtol=0, atol=1e-10)
+    res = run_pybullet(robot, PyBulletSettings(render=False), coarse, run_dynamics(robot, coarse))
+    assert res.summary["samples"] == 601 and res.passed
+    assert res.scalars()["tracking"]["after_startup"]["rms_fraction"] < 5e-4
+
+
+def test_progress_and_cancel():
+    from workbench.errors import Cancelled
+
+    robot = workbench.load_robot("orthoglide")
+    tr, dyn = _plan(robot)
+    seen = []
+    with pytest.raises(Cancelled):
+        run_pybullet(robot, PyBulletSettings(render=False), tr, dyn,
+                     progress=lambda f, m: seen.append(f), cancel=lambda: len(seen) >= 3)
+    assert len(seen) == 3 and all(0 <= f < 0.5 for f in seen)

@@ -213,19 +213,37 @@ class SimRobot:
                                 physicsClientId=self.client)
         return np.array(self.p.getMatrixFromQuaternion(s[5])).reshape(3, 3), np.array(s[4])
 
-    def platform_pose(self):
+    def link_poses(self, names):
+        """World poses of several link frames in one call: dict name -> (R, origin)."""
+        idx = [self.link_index[n] for n in names]
+        states = self.p.getLinkStates(self.body, idx, computeForwardKinematics=True,
+                                      physicsClientId=self.client)
+        out = {}
+        for n, st in zip(names, states):
+            out[n] = (np.array(self.p.getMatrixFromQuaternion(st[5])).reshape(3, 3),
+                      np.array(st[4]))
+        return out
+
+    def _watched(self):
+        if not hasattr(self, "_watch"):
+            self._watch = sorted({"platform"} | {c[2] for c in self.constraints}
+                                 | {c[3] for c in self.constraints})
+        return self._watch
+
+    def platform_pose(self, poses=None):
         """Platform body frame: rotation (3, 3) and position P (3,)."""
-        R, o = self.link_pose("platform")
+        R, o = (poses or self.link_poses(["platform"]))["platform"]
         Rl, pl = _urdf.link_from_body(self.robot, "platform")
         Rb = R @ Rl.T
         return Rb, o - Rb @ pl
 
-    def loop_residuals(self):
+    def loop_residuals(self, poses=None):
         """Gap between the two pivots of every closure, shape (n_closures,), m."""
+        poses = poses or self.link_poses(self._watched())
         out = []
         for _, _, a, b, pa, pb in self.constraints:
-            Ra, oa = self.link_pose(a)
-            Rb, ob = self.link_pose(b)
+            Ra, oa = poses[a]
+            Rb, ob = poses[b]
             out.append(np.linalg.norm((oa + Ra @ pa) - (ob + Rb @ pb)))
         return np.array(out)
 
@@ -363,12 +381,46 @@ def virtual_work_forces(robot, x, v, a, gravity=GRAVITY, h=1e-5):
 
 
 # --- the two runs ---------------------------------------------------------------------------------
-def _resample(t_src, Y, t_new):
-    """Linear resampling of the columns of Y (N, k) to t_new (exact when the grids coincide)."""
-    if len(t_src) == len(t_new) and np.allclose(t_src, t_new, rtol=0, atol=1e-12):
-        return np.asarray(Y, float)
-    Y = np.asarray(Y, float)
-    return np.stack([np.interp(t_new, t_src, Y[:, j]) for j in range(Y.shape[1])], -1)
+def quintic_hermite(t_src, x, v, a, t_new):
+    """Resample a motion known by position, velocity and acceleration at samples.
+
+    Quintic Hermite interpolation on each interval: exact for fifth-order polynomial segments
+    (the paper's point-to-point law, quintic waypoint segments whose knots are samples), and
+    twice continuously differentiable, so the resampled motion has no acceleration spikes
+    (linear interpolation of positions would put them at every source sample, which a
+    position-controlled simulation turns into force noise).
+
+    Parameters
+    ----------
+    t_src : ndarray, shape (N,)
+    x, v, a : ndarray, shape (N, k)
+    t_new : ndarray, shape (M,)
+        Within ``[t_src[0], t_src[-1]]``.
+
+    Returns
+    -------
+    x, v, a : ndarray, shape (M, k)
+    """
+    t_src = np.asarray(t_src, float)
+    i = np.clip(np.searchsorted(t_src, t_new, side="right") - 1, 0, len(t_src) - 2)
+    T = (t_src[i + 1] - t_src[i])[:, None]
+    s = ((t_new - t_src[i])[:, None]) / T
+    s2, s3, s4, s5 = s ** 2, s ** 3, s ** 4, s ** 5
+    H = [1 - 10 * s3 + 15 * s4 - 6 * s5, s - 6 * s3 + 8 * s4 - 3 * s5,
+         0.5 * (s2 - 3 * s3 + 3 * s4 - s5), 10 * s3 - 15 * s4 + 6 * s5,
+         -4 * s3 + 7 * s4 - 3 * s5, 0.5 * (s3 - 2 * s4 + s5)]
+    dH = [-30 * s2 + 60 * s3 - 30 * s4, 1 - 18 * s2 + 32 * s3 - 15 * s4,
+          0.5 * (2 * s - 9 * s2 + 12 * s3 - 5 * s4), 30 * s2 - 60 * s3 + 30 * s4,
+          -12 * s2 + 28 * s3 - 15 * s4, 0.5 * (3 * s2 - 8 * s3 + 5 * s4)]
+    ddH = [-60 * s + 180 * s2 - 120 * s3, -36 * s + 96 * s2 - 60 * s3,
+           0.5 * (2 - 18 * s + 36 * s2 - 20 * s3), 60 * s - 180 * s2 + 120 * s3,
+           -24 * s + 84 * s2 - 60 * s3, 0.5 * (6 * s - 24 * s2 + 20 * s3)]
+    x, v, a = (np.asarray(z, float) for z in (x, v, a))
+    terms = [x[i], T * v[i], T * T * a[i], x[i + 1], T * v[i + 1], T * T * a[i + 1]]
+    X = sum(h * c for h, c in zip(H, terms))
+    V = sum(h * c for h, c in zip(dH, terms)) / T
+    A = sum(h * c for h, c in zip(ddH, terms)) / (T * T)
+    return X, V, A
 
 
 def _rotation_angle(R):
@@ -401,10 +453,11 @@ def _simulate(robot, settings, tr, F_cf, mode, progress=None, cancel=None, frac=
         t_wall = time.perf_counter()
         for k in range(n):
             q, qd = sim.actuator_state()
-            Rp, Pp = sim.platform_pose()
+            poses = sim.link_poses(sim._watched())
+            Rp, Pp = sim.platform_pose(poses)
             out["q_sim"][k], out["qd_sim"][k], out["x_sim"][k] = q, qd, Pp
             out["rot_angle"][k] = _rotation_angle(Rp)
-            out["loop_residual"][k] = sim.loop_residuals().max() if sim.constraints else 0.0
+            out["loop_residual"][k] = sim.loop_residuals(poses).max() if sim.constraints else 0.0
             if k == n - 1:
                 break
             if mode == "feedforward":
@@ -609,7 +662,9 @@ def run_pybullet(robot, settings: PyBulletSettings, traj, closed_form_forces=Non
     traj : dict or object
         ``t`` (N,), ``x, v, a`` (N, 3), ``q, qd, qdd`` (N, 3), ``theta`` (N, 9) (e.g. a
         :class:`workbench.analysis.trajectory.Trajectory`). Resampled to ``settings.time_step``
-        when its grid differs (platform motion interpolated, joints recomputed).
+        when its grid differs: platform motion by quintic Hermite interpolation
+        (:func:`quintic_hermite`, exact for quintic segments), joints recomputed from it, forces
+        by a cubic spline.
     closed_form_forces : ndarray, shape (N, 3), or DynamicsResult
         Driving forces ``F_q1..3`` on the same samples, N.
     progress, cancel : callable, optional
@@ -638,12 +693,14 @@ def run_pybullet(robot, settings: PyBulletSettings, traj, closed_form_forces=Non
     n = int(round((t_src[-1] - t_src[0]) / h)) + 1
     t = t_src[0] + h * np.arange(n)
     if not (len(t) == len(t_src) and np.allclose(t, t_src, rtol=0, atol=1e-9)):
-        x, v, a = (_resample(t_src, tr[k], t) for k in ("x", "v", "a"))
+        x, v, a = quintic_hermite(t_src, tr["x"], tr["v"], tr["a"], t)
         q, Jinv, _ = robot.solve_ik(x)
         tr = {"t": t, "x": x, "v": v, "a": a, "q": q, "qd": (Jinv @ v[..., None])[..., 0],
               "theta": robot.joint_coordinates(x)[0]}
         tr["qdd"] = (Jinv @ a[..., None])[..., 0] + robot.inverse_jacobian_dot_v(x, v)
-        F = _resample(t_src, F, t)
+        from scipy.interpolate import CubicSpline
+
+        F = CubicSpline(t_src, F, axis=0)(t)
     wall = {}
     ff = _simulate(robot, settings, tr, F, "feedforward", progress, cancel, (0.0, 0.5), sim_robot)
     wall["feedforward"] = ff["wall_time"]
