@@ -108,8 +108,8 @@ def test_fk_no_assembly():
 def test_bad_arguments(args, word):
     rc, out, err = cli(*args)
     lines = assert_clean_error(rc, out, err, word)
-    assert len(lines) <= 2          # argparse prints a usage line before its one-line error
-    assert word in lines[-1]
+    assert len(lines) == 1, lines   # no usage block: one line naming the problem
+    assert word in lines[0]
 
 
 def _ortho_text():
