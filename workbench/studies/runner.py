@@ -315,6 +315,8 @@ def _comparison(runs: list[RobotRun], study: Study) -> dict:
         compare = mod.compare
     except (ImportError, AttributeError):
         return {}
+    if not runs or not all("trajectory" in r.results and "dynamics" in r.results for r in runs):
+        return {}  # the comparison is about driving forces along a common trajectory
     by_robot = {r.key: dict(r.results) for r in runs}
     robots = {r.key: r.robot for r in runs}
     sig = inspect.signature(compare)
@@ -392,7 +394,12 @@ def _render(results_dir: Path, formats) -> tuple[dict, list[str]]:
         except ImportError as exc:
             return {}, [f"report not written: workbench.reporting.render_report is not available "
                         f"in this installation ({exc})"]
-    out = render_report(results_dir, list(formats))
+    try:
+        out = render_report(results_dir, list(formats))
+    except Exception as exc:  # noqa: BLE001 - the results stay valid without a report
+        return {}, [f"report not written: the report renderer failed "
+                    f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}); "
+                    f"re-render later with `workbench report DIR`"]
     messages = list(getattr(out, "messages", []) or [])
     if isinstance(out, dict):
         paths = {k: Path(v) for k, v in out.items() if v}

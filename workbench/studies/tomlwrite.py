@@ -17,7 +17,7 @@ _BARE = re.compile(r"^[A-Za-z0-9_-]+$")
 
 
 def key(k: str) -> str:
-    return k if _BARE.match(k) else json.dumps(k, ensure_ascii=False)
+    return k if _BARE.match(k) else value(k)
 
 
 def value(v) -> str:
@@ -34,7 +34,7 @@ def value(v) -> str:
         r = repr(v)
         return r if any(c in r for c in ".en") else r + ".0"
     if isinstance(v, str):
-        return json.dumps(v, ensure_ascii=False)
+        return json.dumps(v, ensure_ascii=False).replace("\x7f", "\\u007f")
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(value(x) for x in v) + "]"
     if isinstance(v, Mapping):
