@@ -1,0 +1,482 @@
+"""The desktop workbench main window and the ``workbench-gui`` launcher.
+
+Layout: the study panel (left), the 3D view over the plot tabs (centre), the platform position
+and status panels (right), the log (bottom); the status bar holds the run progress and the
+cancel button. All model logic lives in :mod:`workbench.gui.state`,
+:mod:`workbench.gui.study_model` and the core packages; this module only wires views.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from PySide6 import QtCore, QtGui, QtWidgets
+
+from workbench.gui import study_model
+from workbench.gui.panels import JogPanel, LogPanel, StatusPanel
+from workbench.gui.plots import MapsTab, TrajectoryTab
+from workbench.gui.state import Manipulator
+from workbench.gui.study_panel import StudyPanel
+from workbench.gui.view3d import RobotView3D
+from workbench.gui.worker import Worker
+
+
+class MainWindow(QtWidgets.QMainWindow):
+    """The workbench window.
+
+    Parameters
+    ----------
+    study : str or Path, optional
+        A study file to open; a new two-robot comparison study otherwise.
+    """
+
+    def __init__(self, study=None, parent=None):
+        super().__init__(parent)
+        self.setWindowTitle("Parallel robot workbench")
+        self.resize(1560, 960)
+        self.study_path: Path | None = None
+        self.results_dir: Path | None = None
+        self.worker: Worker | None = None
+        self.manipulator = Manipulator([])
+
+        # centre: 3D view over tabs
+        self.view3d = RobotView3D()
+        self.tabs = QtWidgets.QTabWidget()
+        self.maps = MapsTab()
+        self.trajectory = TrajectoryTab()
+        self.results_tree = QtWidgets.QTreeWidget()
+        self.results_tree.setHeaderLabels(["result", "value"])
+        self.tabs.addTab(self.maps, "Maps")
+        self.tabs.addTab(self.trajectory, "Trajectory")
+        self.tabs.addTab(self.results_tree, "Results")
+        centre = QtWidgets.QSplitter(QtCore.Qt.Orientation.Vertical)
+        top = QtWidgets.QWidget()
+        tl = QtWidgets.QVBoxLayout(top)
+        tl.setContentsMargins(0, 0, 0, 0)
+        tl.addLayout(self._view_bar())
+        tl.addWidget(self.view3d, 1)
+        centre.addWidget(top)
+        centre.addWidget(self.tabs)
+        centre.setSizes([560, 400])
+        self.setCentralWidget(centre)
+
+        # docks
+        self.study = StudyPanel()
+        self._dock("Study", self.study, QtCore.Qt.DockWidgetArea.LeftDockWidgetArea)
+        right = QtWidgets.QWidget()
+        rl = QtWidgets.QVBoxLayout(right)
+        rl.setContentsMargins(0, 0, 0, 0)
+        self.jog = JogPanel()
+        self.status_panel = StatusPanel()
+        rl.addWidget(self.jog)
+        scroll = QtWidgets.QScrollArea()
+        scroll.setWidgetResizable(True)
+        scroll.setWidget(self.status_panel)
+        rl.addWidget(scroll, 1)
+        right.setMinimumWidth(400)
+        rdock = self._dock("Pose and status", right, QtCore.Qt.DockWidgetArea.RightDockWidgetArea)
+        self.log_panel = LogPanel()
+        ldock = self._dock("Log", self.log_panel, QtCore.Qt.DockWidgetArea.BottomDockWidgetArea)
+        sdock = self.findChild(QtWidgets.QDockWidget, "Study")
+        self.resizeDocks([ldock], [110], QtCore.Qt.Orientation.Vertical)
+        self.resizeDocks([sdock, rdock], [330, 400], QtCore.Qt.Orientation.Horizontal)
+
+        # status bar
+        self.progress = QtWidgets.QProgressBar()
+        self.progress.setRange(0, 1000)
+        self.progress.setMaximumWidth(300)
+        self.progress_label = QtWidgets.QLabel("")
+        self.cancel_btn = QtWidgets.QPushButton("Cancel")
+        self.cancel_btn.setEnabled(False)
+        self.cancel_btn.clicked.connect(self.cancel_run)
+        sb = self.statusBar()
+        sb.addPermanentWidget(self.progress_label)
+        sb.addPermanentWidget(self.progress)
+        sb.addPermanentWidget(self.cancel_btn)
+
+        self._menus()
+        self._shortcuts()
+
+        # wiring
+        for v in (self.view3d, self.status_panel, self.jog, self.maps, self.trajectory):
+            v.set_manipulator(self.manipulator)
+        self.jog.drag_mode_changed.connect(self.view3d.set_drag_mode)
+        self.study.robots_changed.connect(self._robots_changed)
+        self.study.message.connect(self.log)
+        self.trajectory.log.connect(self.log)
+        self.manipulator.subscribe(self._pose_changed)
+        if self.view3d.reason:
+            self.log(self.view3d.reason, "warning")
+        if study is not None:
+            self.open_study(study)
+        else:
+            self.study.set_study(study_model.default_study())
+
+    # --- construction helpers --------------------------------------------------------------
+    def _dock(self, title, widget, area):
+        d = QtWidgets.QDockWidget(title, self)
+        d.setObjectName(title)
+        d.setWidget(widget)
+        self.addDockWidget(area, d)
+        return d
+
+    def _view_bar(self):
+        bar = QtWidgets.QHBoxLayout()
+        bar.setContentsMargins(4, 2, 4, 2)
+        bar.addWidget(QtWidgets.QLabel("robots"))
+        self.layout_combo = QtWidgets.QComboBox()
+        self.layout_combo.addItems(["side by side", "overlay"])
+        self.layout_combo.currentTextChanged.connect(self.view3d.set_layout_mode)
+        bar.addWidget(self.layout_combo)
+        self.cloud_box = QtWidgets.QCheckBox("workspace cloud (colour: 1/kappa)")
+        self.cloud_box.toggled.connect(self.view3d.set_cloud_visible)
+        bar.addWidget(self.cloud_box)
+        bar.addStretch(1)
+        self.clamp_label = QtWidgets.QLabel("")
+        bar.addWidget(self.clamp_label)
+        return bar
+
+    def _menus(self):
+        m = self.menuBar().addMenu("&File")
+        self.act_open = m.addAction("&Open study...", self._open_dialog, QtGui.QKeySequence.StandardKey.Open)
+        self.act_save = m.addAction("&Save study", self._save, QtGui.QKeySequence.StandardKey.Save)
+        m.addAction("Save study &as...", self._save_as_dialog)
+        m.addSeparator()
+        m.addAction("Load &results...", self._results_dialog)
+        m.addAction("Export report (HTML)", lambda: self.export_report(("html",)))
+        m.addAction("Export report (HTML + PDF)", lambda: self.export_report(("html", "pdf")))
+        m.addSeparator()
+        m.addAction("Save &screenshot...", self._screenshot_dialog)
+        m.addAction("&Quit", self.close, QtGui.QKeySequence.StandardKey.Quit)
+        r = self.menuBar().addMenu("&Run")
+        self.act_run = r.addAction("&Run study", self.run_study, QtGui.QKeySequence("F5"))
+        r.addAction("&Cancel run", self.cancel_run, QtGui.QKeySequence("Esc"))
+        r.addAction("Compute &trajectory", self.trajectory.compute)
+
+    def _shortcuts(self):
+        keys = {QtCore.Qt.Key.Key_Left: (0, -1), QtCore.Qt.Key.Key_Right: (0, 1),
+                QtCore.Qt.Key.Key_Down: (1, -1), QtCore.Qt.Key.Key_Up: (1, 1),
+                QtCore.Qt.Key.Key_PageDown: (2, -1), QtCore.Qt.Key.Key_PageUp: (2, 1)}
+        for key, (axis, sign) in keys.items():
+            for target, ctx in ((self.view3d, QtCore.Qt.ShortcutContext.WidgetWithChildrenShortcut),
+                                (self, QtCore.Qt.ShortcutContext.WindowShortcut)):
+                seq = QtGui.QKeySequence(key) if target is self.view3d else \
+                    QtGui.QKeySequence(QtCore.Qt.KeyboardModifier.AltModifier | key)
+                sc = QtGui.QShortcut(seq, target)
+                sc.setContext(ctx)
+                sc.activated.connect(lambda a=axis, s=sign: self.jog.jog(a, s))
+
+    # --- model events ----------------------------------------------------------------------
+    def _robots_changed(self, robots):
+        self.manipulator.set_robots([r for _, r in robots])
+        self.log("robots: " + ", ".join(f"{r.name} ({k})" for k, r in robots))
+
+    def _pose_changed(self, m):
+        mv = m.last_move
+        if mv is not None and mv.clamped:
+            self.clamp_label.setText("clamped: " + ("; ".join(mv.reasons[:2]) or "limit"))
+            self.clamp_label.setStyleSheet("color:#8a1c1c; font-weight:bold;")
+        else:
+            worst = max((s.level for s in m.status), default=0)
+            self.clamp_label.setText("near a singularity or a limit" if worst else "")
+            self.clamp_label.setStyleSheet("color:#7a4f00;" if worst else "")
+
+    def log(self, message: str, level: str = "info"):
+        self.log_panel.log(message, level)
+
+    # --- study files -----------------------------------------------------------------------
+    def open_study(self, path):
+        """Load a study file into the panels (problems are shown inline, not raised)."""
+        from workbench.errors import InputErrors
+        path = Path(path)
+        try:
+            table, errors = study_model.load_study_table(path)
+        except InputErrors as exc:
+            for e in exc.errors:
+                self.log(e.one_line(), "error")
+            return False
+        for e in errors:
+            self.log(e.one_line(), "error")
+        self.study_path = path
+        self.study.set_study(table, str(path), path.parent)
+        traj = (table.get("analyses") or {}).get("trajectory")
+        if isinstance(traj, dict):
+            self.trajectory.load_settings(traj)
+        self.setWindowTitle(f"Parallel robot workbench - {path.name}")
+        self.log(f"opened {path}")
+        return True
+
+    def current_table(self) -> dict:
+        """The study table with the trajectory tab's waypoints, law and duration merged in."""
+        import copy
+        table = copy.deepcopy(self.study.table)
+        an = table.setdefault("analyses", {})
+        if "trajectory" in an and isinstance(an["trajectory"], dict):
+            an["trajectory"].update(self.trajectory.settings_table())
+        return table
+
+    def save_study(self, path=None) -> Path | None:
+        path = Path(path) if path else self.study_path
+        if path is None:
+            return None
+        table = self.current_table()
+        study_model.save_study_table(table, path)
+        self.study_path = path
+        self.log(f"saved {path}")
+        return path
+
+    def _open_dialog(self):
+        p, _ = QtWidgets.QFileDialog.getOpenFileName(self, "Open study", "", "Study (*.toml)")
+        if p:
+            self.open_study(p)
+
+    def _save(self):
+        if self.study_path is None:
+            self._save_as_dialog()
+        else:
+            self.save_study()
+
+    def _save_as_dialog(self):
+        p, _ = QtWidgets.QFileDialog.getSaveFileName(self, "Save study", "study.toml", "Study (*.toml)")
+        if p:
+            self.save_study(p)
+
+    # --- runs ------------------------------------------------------------------------------
+    def run_study(self, out_dir=None):
+        """Run the study in a worker thread; progress in the status bar; results loaded at the end."""
+        if self.worker is not None and self.worker.isRunning():
+            self.log("a run is already in progress", "warning")
+            return None
+        run = study_model.run_study_function()
+        if run is None:
+            self.log("study runs unavailable: workbench.studies.runner.run_study is missing", "error")
+            return None
+        from workbench.errors import InputError, InputErrors
+        try:
+            study = study_model.parse_study(self.current_table(), str(self.study_path or "<gui>"),
+                                            self.study_path.parent if self.study_path else None)
+        except (InputError, InputErrors) as exc:
+            self.study.validate()
+            self.log(f"the study has problems, not running: {exc}", "error")
+            return None
+        if out_dir is None:
+            base = self.study_path.parent if self.study_path else Path(tempfile.gettempdir())
+            stem = self.study_path.stem if self.study_path else "study"
+            out_dir = base / f"{stem}-results"
+        out_dir = Path(out_dir)
+        return self.start_worker(run, study, out_dir, on_done=lambda _: self.load_results(out_dir))
+
+    def start_worker(self, fn, *args, on_done=None, **kwargs) -> Worker:
+        """Run ``fn(*args, progress=, cancel=)`` in a :class:`Worker` wired to the status bar."""
+        w = Worker(fn, *args, parent=self, **kwargs)
+        self.worker = w
+        w.progressed.connect(self._progress)
+        w.succeeded.connect(lambda out: self._run_done(out, on_done))
+        w.failed.connect(self._run_failed)
+        w.was_cancelled.connect(self._run_cancelled)
+        self.cancel_btn.setEnabled(True)
+        self.act_run.setEnabled(False)
+        self.progress.setValue(0)
+        self.progress_label.setText("running...")
+        self.log("run started")
+        w.start()
+        return w
+
+    def _progress(self, f, msg):
+        self.progress.setValue(int(1000 * max(0.0, min(1.0, f))))
+        self.progress_label.setText(msg)
+
+    def _finish(self):
+        self.cancel_btn.setEnabled(False)
+        self.act_run.setEnabled(True)
+
+    def _run_done(self, out, on_done):
+        self._finish()
+        self.progress.setValue(1000)
+        self.progress_label.setText("done")
+        self.log("run finished")
+        if on_done is not None:
+            on_done(out)
+
+    def _run_failed(self, msg):
+        self._finish()
+        self.progress_label.setText("failed")
+        self.log(f"run failed: {msg}", "error")
+
+    def _run_cancelled(self):
+        self._finish()
+        self.progress_label.setText("cancelled")
+        self.log("run cancelled", "warning")
+
+    def cancel_run(self):
+        if self.worker is not None and self.worker.isRunning():
+            self.worker.cancel()
+            self.progress_label.setText("cancelling...")
+
+    # --- results ---------------------------------------------------------------------------
+    def load_results(self, out_dir) -> bool:
+        """Load ``results.json`` and ``arrays.npz`` of a study run into the views."""
+        out_dir = Path(out_dir)
+        try:
+            res = json.loads((out_dir / "results.json").read_text())
+        except (OSError, ValueError) as exc:
+            self.log(f"cannot read results in {out_dir}: {exc}", "error")
+            return False
+        arrays = {}
+        if (out_dir / "arrays.npz").is_file():
+            with np.load(out_dir / "arrays.npz") as z:
+                arrays = {k: z[k] for k in z.files}
+        self.results_dir = out_dir
+        self.results = res
+        self.results_tree.clear()
+        self._tree_add(self.results_tree.invisibleRootItem(), "robots",
+                       {r.get("name", r.get("key")): r.get("analyses", {}) for r in res.get("robots", [])})
+        for k in ("comparison", "verification", "provenance"):
+            if k in res:
+                self._tree_add(self.results_tree.invisibleRootItem(), k, res[k])
+        self.results_tree.resizeColumnToContents(0)
+        self._plot_saved_trajectories(res, arrays)
+        ver = res.get("verification", {})
+        if "passed" in ver:
+            self.log(f"verification {'passed' if ver['passed'] else 'FAILED'}",
+                     "info" if ver["passed"] else "error")
+        self.log(f"results loaded from {out_dir}")
+        return True
+
+    def _tree_add(self, parent, key, value, depth=0):
+        if isinstance(value, dict):
+            it = QtWidgets.QTreeWidgetItem(parent, [str(key), ""])
+            for k, v in value.items():
+                self._tree_add(it, k, v, depth + 1)
+            it.setExpanded(depth < 1)
+        elif isinstance(value, list) and value and isinstance(value[0], dict):
+            it = QtWidgets.QTreeWidgetItem(parent, [str(key), f"{len(value)} items"])
+            for i, v in enumerate(value):
+                self._tree_add(it, f"[{i}]", v, depth + 1)
+        else:
+            if isinstance(value, float):
+                text = f"{value:.6g}"
+            else:
+                text = json.dumps(value) if not isinstance(value, str) else value
+            QtWidgets.QTreeWidgetItem(parent, [str(key), text[:200]])
+
+    def _plot_saved_trajectories(self, res, arrays):
+        try:
+            from workbench.analysis.dynamics import DynamicsResult
+            from workbench.analysis.trajectory import TrajectoryResult
+        except ImportError:
+            return
+        triples = []
+        for r in res.get("robots", []):
+            key, an = r.get("key"), r.get("analyses", {})
+            pre = f"{key}/trajectory/"
+            ta = {k[len(pre):]: v for k, v in arrays.items() if k.startswith(pre)}
+            if "trajectory" not in an or "t" not in ta:
+                continue
+            tr = TrajectoryResult.from_saved(an["trajectory"], ta)
+            dyn = None
+            pre = f"{key}/dynamics/"
+            da = {k[len(pre):]: v for k, v in arrays.items() if k.startswith(pre)}
+            if "dynamics" in an and "F" in da:
+                try:
+                    dyn = DynamicsResult.from_saved(an["dynamics"], da)
+                except Exception:
+                    dyn = None
+            triples.append((r.get("name", key), tr, dyn))
+        if triples:
+            self.trajectory.show_results(triples)
+
+    def _results_dialog(self):
+        d = QtWidgets.QFileDialog.getExistingDirectory(self, "Results directory")
+        if d:
+            self.load_results(d)
+
+    def export_report(self, formats=("html",), results_dir=None):
+        """Render the report of the loaded results (HTML, PDF) with workbench.reporting."""
+        results_dir = Path(results_dir) if results_dir else self.results_dir
+        if results_dir is None:
+            self.log("no results loaded: run the study or load results first", "warning")
+            return None
+        render = study_model.render_report_function()
+        if render is None:
+            self.log("reports unavailable: workbench.reporting.render_report is missing", "error")
+            return None
+        try:
+            out = render(results_dir, formats)
+        except Exception as exc:
+            self.log(f"report failed: {exc}", "error")
+            return None
+        self.log(f"report written: {out}")
+        return out
+
+    # --- screenshots -----------------------------------------------------------------------
+    def screenshot(self, path) -> Path:
+        """Save the whole window, with the GL frame composited in (grab() leaves it blank)."""
+        img = self.grab().toImage()
+        if self.view3d.gl_view is not None:
+            gl_img = self.view3d.gl_view.grabFramebuffer()
+            top_left = self.view3d.gl_view.mapTo(self, QtCore.QPoint(0, 0))
+            p = QtGui.QPainter(img)
+            dpr = img.devicePixelRatio() or 1.0
+            p.drawImage(QtCore.QRectF(top_left.x(), top_left.y(), self.view3d.gl_view.width(),
+                                      self.view3d.gl_view.height()), gl_img)
+            p.end()
+            del dpr
+        img.save(str(path))
+        return Path(path)
+
+    def _screenshot_dialog(self):
+        p, _ = QtWidgets.QFileDialog.getSaveFileName(self, "Screenshot", "workbench.png", "PNG (*.png)")
+        if p:
+            self.screenshot(p)
+
+    def closeEvent(self, ev):
+        if self.worker is not None and self.worker.isRunning():
+            self.worker.cancel()
+            self.worker.wait(5000)
+        super().closeEvent(ev)
+
+
+# --- launcher ------------------------------------------------------------------------------------
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("study", nargs="?", help="study file to open (a new comparison otherwise)")
+    parser.add_argument("--no-gl", action="store_true",
+                        help="do not use OpenGL (the 3D view is replaced by a note)")
+    parser.add_argument("--screenshot", metavar="PNG",
+                        help="open, save a screenshot of the window to PNG and quit")
+
+
+def launch(args) -> int:
+    """Create the application and the window from parsed arguments; run the event loop."""
+    import os
+    if args.no_gl:
+        os.environ["WORKBENCH_NO_GL"] = "1"
+    app = QtWidgets.QApplication.instance() or QtWidgets.QApplication(sys.argv[:1])
+    app.setApplicationName("workbench")
+    if args.study is not None and not Path(args.study).is_file():
+        print(f"workbench gui: {args.study}: no such study file", file=sys.stderr)
+        return 2
+    win = MainWindow(args.study)
+    win.show()
+    if args.screenshot:
+        def shot():
+            win.screenshot(args.screenshot)
+            app.quit()
+        QtCore.QTimer.singleShot(800, shot)
+    return int(app.exec())
+
+
+def main(argv=None) -> int:
+    """Entry point of the ``workbench-gui`` console script."""
+    parser = argparse.ArgumentParser(prog="workbench-gui", description="The desktop workbench.")
+    add_arguments(parser)
+    return launch(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

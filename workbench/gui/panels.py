@@ -1,0 +1,199 @@
+"""Small Qt panels: pose status (q, J_h, conditioning, singularity distance), jogging, log."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from PySide6 import QtCore, QtGui, QtWidgets
+
+from workbench.gui.state import DRAG_MODES, LIMIT, OK, WARN
+
+LEVEL_STYLE = {OK: "background:#e6f4ea; color:#1e5631;",
+               WARN: "background:#fff4d6; color:#7a4f00;",
+               LIMIT: "background:#fde2e1; color:#8a1c1c;"}
+LEVEL_TEXT = {OK: "ok", WARN: "warning", LIMIT: "limit"}
+
+
+def _fmt_mat(M, scale=1.0, digits=3):
+    if M is None or not np.all(np.isfinite(M)):
+        return "singular"
+    rows = ["[" + "  ".join(f"{v * scale:+.{digits}f}" for v in r) + "]" for r in M]
+    return "\n".join(rows)
+
+
+class RobotStatusBox(QtWidgets.QGroupBox):
+    """Status of one robot at the current pose."""
+
+    def __init__(self, title, parent=None):
+        super().__init__(title, parent)
+        form = QtWidgets.QFormLayout(self)
+        form.setContentsMargins(6, 4, 6, 4)
+        self.fields = {}
+        mono = QtGui.QFontDatabase.systemFont(QtGui.QFontDatabase.SystemFont.FixedFont)
+        for key, label in (("q", "q1, q2, q3 (mm)"), ("passive", "phi2, phi3 (deg)"),
+                           ("J", "J_h"), ("cond", "cond(J_h)"), ("psi", "psi (transm.)"),
+                           ("det", "det A, det B (norm.)"), ("dist", "dist. to singularity"),
+                           ("state", "state")):
+            lab = QtWidgets.QLabel("-")
+            lab.setTextInteractionFlags(QtCore.Qt.TextInteractionFlag.TextSelectableByMouse)
+            if key in ("J", "q", "passive"):
+                lab.setFont(mono)
+            form.addRow(label, lab)
+            self.fields[key] = lab
+
+    def show_status(self, st):
+        f = self.fields
+        f["q"].setText("  ".join(f"{v * 1e3:8.2f}" for v in st.q))
+        th = np.degrees(st.theta.reshape(3, 3)[:, 1:])
+        f["passive"].setText("\n".join(f"{a:+7.2f} {b:+7.2f}" for a, b in th))
+        f["J"].setText(_fmt_mat(st.J))
+        f["cond"].setText(f"{st.cond:.3f}  (1/k = {st.inv_cond:.3f})" if np.isfinite(st.cond)
+                          else "inf (singular)")
+        f["psi"].setText("  ".join(f"{v:.3f}" for v in st.psi))
+        f["det"].setText(f"{st.det_A:+.3f}  {st.det_B:+.3f}")
+        d = st.dist_sing
+        f["dist"].setText(f"{d * 1e3:.1f} mm ({st.dist_method})" if np.isfinite(d) else "n/a")
+        msg = LEVEL_TEXT[st.level] + ("" if not st.messages else ": " + "; ".join(st.messages))
+        f["state"].setText(msg)
+        f["state"].setWordWrap(True)
+        f["state"].setStyleSheet(LEVEL_STYLE[st.level] + "padding:2px;")
+
+
+class StatusPanel(QtWidgets.QWidget):
+    """Platform pose, per-robot status boxes and the last clamp warning."""
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        self.manipulator = None
+        lay = QtWidgets.QVBoxLayout(self)
+        lay.setContentsMargins(4, 4, 4, 4)
+        self.pose = QtWidgets.QLabel("P = -")
+        self.pose.setStyleSheet("font-weight:bold;")
+        lay.addWidget(self.pose)
+        self.warning = QtWidgets.QLabel("")
+        self.warning.setWordWrap(True)
+        lay.addWidget(self.warning)
+        self.boxes_layout = QtWidgets.QVBoxLayout()
+        lay.addLayout(self.boxes_layout)
+        lay.addStretch(1)
+        self.boxes: list[RobotStatusBox] = []
+        self.last_warning = ""
+
+    def set_manipulator(self, m):
+        if self.manipulator is not None:
+            self.manipulator.unsubscribe(self._on_changed)
+        self.manipulator = m
+        m.subscribe(self._on_changed)
+        self._on_changed(m)
+
+    def _on_changed(self, m):
+        if len(self.boxes) != len(m.robots) or any(
+                b.title() != r.name for b, r in zip(self.boxes, m.robots)):
+            for b in self.boxes:
+                b.setParent(None)
+                b.deleteLater()
+            self.boxes = [RobotStatusBox(r.name) for r in m.robots]
+            for b in self.boxes:
+                self.boxes_layout.addWidget(b)
+        P = m.P * 1e3
+        self.pose.setText(f"P = ({P[0]:.2f}, {P[1]:.2f}, {P[2]:.2f}) mm")
+        for b, st in zip(self.boxes, m.status):
+            b.show_status(st)
+        mv = m.last_move
+        if mv is not None and mv.clamped:
+            self.last_warning = "Move clamped at the workspace boundary: " + (
+                "; ".join(mv.reasons) if mv.reasons else "limit reached")
+            self.warning.setText(self.last_warning)
+            self.warning.setStyleSheet(LEVEL_STYLE[LIMIT] + "padding:3px;")
+        else:
+            self.last_warning = ""
+            self.warning.setText("")
+            self.warning.setStyleSheet("")
+
+
+class JogPanel(QtWidgets.QGroupBox):
+    """Spin boxes for P (mm), jog buttons and the drag constraint."""
+
+    drag_mode_changed = QtCore.Signal(str)
+
+    def __init__(self, parent=None):
+        super().__init__("Platform position", parent)
+        self.manipulator = None
+        grid = QtWidgets.QGridLayout(self)
+        self.spins = []
+        for k, c in enumerate("xyz"):
+            grid.addWidget(QtWidgets.QLabel(f"{c} (mm)"), k, 0)
+            s = QtWidgets.QDoubleSpinBox()
+            s.setRange(-500, 500)
+            s.setDecimals(2)
+            s.setSingleStep(1.0)
+            s.setKeyboardTracking(False)
+            s.valueChanged.connect(self._spin_changed)
+            grid.addWidget(s, k, 1)
+            minus = QtWidgets.QToolButton(text="-")
+            plus = QtWidgets.QToolButton(text="+")
+            minus.clicked.connect(lambda _=False, a=k: self.jog(a, -1))
+            plus.clicked.connect(lambda _=False, a=k: self.jog(a, +1))
+            grid.addWidget(minus, k, 2)
+            grid.addWidget(plus, k, 3)
+            self.spins.append(s)
+        grid.addWidget(QtWidgets.QLabel("step (mm)"), 3, 0)
+        self.step = QtWidgets.QDoubleSpinBox()
+        self.step.setRange(0.01, 100)
+        self.step.setValue(5.0)
+        grid.addWidget(self.step, 3, 1)
+        grid.addWidget(QtWidgets.QLabel("drag on"), 4, 0)
+        self.mode = QtWidgets.QComboBox()
+        self.mode.addItems(list(DRAG_MODES))
+        self.mode.currentTextChanged.connect(self.drag_mode_changed)
+        grid.addWidget(self.mode, 4, 1, 1, 3)
+        self.home = QtWidgets.QPushButton("Home")
+        self.home.clicked.connect(self._home)
+        grid.addWidget(self.home, 5, 1)
+        hint = QtWidgets.QLabel("Drag the yellow handle in the 3D view; arrows / PgUp / PgDn "
+                                "jog x, y, z.")
+        hint.setWordWrap(True)
+        hint.setStyleSheet("color:#666;")
+        grid.addWidget(hint, 6, 0, 1, 4)
+        self._updating = False
+
+    def set_manipulator(self, m):
+        if self.manipulator is not None:
+            self.manipulator.unsubscribe(self._on_changed)
+        self.manipulator = m
+        m.subscribe(self._on_changed)
+        self._on_changed(m)
+
+    def _on_changed(self, m):
+        self._updating = True
+        for s, v in zip(self.spins, m.P):
+            s.setValue(v * 1e3)
+        self._updating = False
+
+    def _spin_changed(self, _):
+        if self._updating or self.manipulator is None:
+            return
+        P = np.array([s.value() for s in self.spins]) * 1e-3
+        self.manipulator.move_to(P)
+
+    def jog(self, axis, sign):
+        if self.manipulator is not None:
+            self.manipulator.jog(axis, sign * self.step.value() * 1e-3)
+
+    def _home(self):
+        if self.manipulator is not None:
+            self.manipulator.move_to(self.manipulator.home())
+
+
+class LogPanel(QtWidgets.QPlainTextEdit):
+    """Read-only log with time stamps."""
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        self.setReadOnly(True)
+        self.setMaximumBlockCount(5000)
+
+    def log(self, message: str, level: str = "info"):
+        stamp = time.strftime("%H:%M:%S")
+        self.appendPlainText(f"{stamp} [{level}] {message}")

@@ -1,0 +1,378 @@
+"""2D tabs (pyqtgraph): conditioning maps with a slice control, trajectories with q(t), F(t)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pyqtgraph as pg
+from PySide6 import QtCore, QtWidgets
+
+from workbench.gui.state import inverse_condition_slice
+from workbench.gui.view3d import ROBOT_COLORS
+
+pg.setConfigOptions(antialias=True, background="w", foreground="k")
+
+AXES = "xyz"
+
+
+def _qcolor(c, alpha=255):
+    return (int(c[0] * 255), int(c[1] * 255), int(c[2] * 255), alpha)
+
+
+class MapsTab(QtWidgets.QWidget):
+    """Heat maps of 1/kappa(J_h) on a slice ``P[axis] = value``, one per robot, same scale.
+
+    Clicking a map moves the platform there (through the manipulator, so it is clamped).
+    When a study result holds a map for the slice, it can be shown instead of the live map.
+    """
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        self.manipulator = None
+        self.half = 0.2
+        self.n = 81
+        lay = QtWidgets.QVBoxLayout(self)
+        bar = QtWidgets.QHBoxLayout()
+        bar.addWidget(QtWidgets.QLabel("slice normal"))
+        self.axis = QtWidgets.QComboBox()
+        self.axis.addItems(["z", "y", "x"])
+        bar.addWidget(self.axis)
+        bar.addWidget(QtWidgets.QLabel("at (mm)"))
+        self.slider = QtWidgets.QSlider(QtCore.Qt.Orientation.Horizontal)
+        self.slider.setRange(-200, 200)
+        self.slider.setValue(0)
+        bar.addWidget(self.slider, 1)
+        self.value_label = QtWidgets.QLabel("0")
+        self.value_label.setMinimumWidth(40)
+        bar.addWidget(self.value_label)
+        self.follow = QtWidgets.QCheckBox("follow platform")
+        bar.addWidget(self.follow)
+        lay.addLayout(bar)
+        self.glw = pg.GraphicsLayoutWidget()
+        lay.addWidget(self.glw, 1)
+        self.info = QtWidgets.QLabel("1/kappa(J_h): 1 = isotropic, 0 = singular; white = outside "
+                                     "the workspace. Click a map to move the platform there.")
+        self.info.setStyleSheet("color:#555;")
+        lay.addWidget(self.info)
+        self.plots, self.images, self.markers = [], [], []
+        self.cmap = pg.colormap.get("viridis")
+        self.colorbar = None
+        self.axis.currentTextChanged.connect(self.recompute)
+        self.slider.valueChanged.connect(self._slider)
+        self._timer = QtCore.QTimer(self, singleShot=True, interval=60)
+        self._timer.timeout.connect(self.recompute)
+
+    def set_manipulator(self, m):
+        if self.manipulator is not None:
+            self.manipulator.unsubscribe(self._on_changed)
+        self.manipulator = m
+        m.subscribe(self._on_changed)
+        self._robots = None
+        self._on_changed(m)
+
+    @property
+    def axis_index(self) -> int:
+        return AXES.index(self.axis.currentText())
+
+    def _slider(self, v):
+        self.value_label.setText(str(v))
+        self._timer.start()
+
+    def _on_changed(self, m):
+        if getattr(self, "_robots", None) != list(m.robots):
+            self._robots = list(m.robots)
+            self._build_plots()
+            self.recompute()
+        elif self.follow.isChecked():
+            v = int(round(m.P[self.axis_index] * 1e3))
+            if v != self.slider.value():
+                self.slider.blockSignals(True)
+                self.slider.setValue(v)
+                self.value_label.setText(str(v))
+                self.slider.blockSignals(False)
+                self.recompute()
+        self._update_markers()
+
+    def _build_plots(self):
+        self.glw.clear()
+        self.plots, self.images, self.markers = [], [], []
+        for k, r in enumerate(self._robots):
+            p = self.glw.addPlot(row=0, col=k, title=r.name)
+            p.setAspectLocked(True)
+            img = pg.ImageItem()
+            img.setColorMap(self.cmap)
+            p.addItem(img)
+            mk = pg.ScatterPlotItem(size=12, symbol="+", pen=pg.mkPen("r", width=2), brush=None)
+            p.addItem(mk)
+            img.mouseClickEvent = (lambda ev, kk=k: self._clicked(ev, kk))
+            self.plots.append(p)
+            self.images.append(img)
+            self.markers.append(mk)
+        if self.images:
+            self.colorbar = pg.ColorBarItem(values=(0, 1), colorMap=self.cmap, label="1/kappa",
+                                            interactive=False)
+            self.colorbar.setImageItem(self.images, insert_in=self.plots[-1])
+
+    def recompute(self):
+        """Compute and show the maps of the current slice."""
+        if not self._robots:
+            return
+        ax = self.axis_index
+        others = [AXES[k] for k in range(3) if k != ax]
+        val = self.slider.value() * 1e-3
+        self._last = []
+        for p, img, r in zip(self.plots, self.images, self._robots):
+            u, v, im = inverse_condition_slice(r, ax, val, self.half, self.n)
+            self._last.append((u, v, im))
+            img.setImage(np.nan_to_num(im, nan=np.nan), levels=(0, 1), autoLevels=False)
+            du = (u[-1] - u[0]) / (len(u) - 1)
+            dv = (v[-1] - v[0]) / (len(v) - 1)
+            img.setRect(QtCore.QRectF((u[0] - du / 2) * 1e3, (v[0] - dv / 2) * 1e3,
+                                      (u[-1] - u[0] + du) * 1e3, (v[-1] - v[0] + dv) * 1e3))
+            p.setLabel("bottom", f"{others[0]} (mm)")
+            p.setLabel("left", f"{others[1]} (mm)")
+        self._update_markers()
+
+    def map_to_pose(self, u_mm: float, v_mm: float) -> np.ndarray:
+        """Platform position of a map point (mm in the slice plane)."""
+        ax = self.axis_index
+        others = [k for k in range(3) if k != ax]
+        P = np.zeros(3)
+        P[ax] = self.slider.value() * 1e-3
+        P[others[0]] = u_mm * 1e-3
+        P[others[1]] = v_mm * 1e-3
+        return P
+
+    def click_at(self, u_mm: float, v_mm: float):
+        """Move the platform to a map point (as a click does); returns the MoveResult."""
+        if self.manipulator is None:
+            return None
+        return self.manipulator.move_to(self.map_to_pose(u_mm, v_mm))
+
+    def _clicked(self, ev, k):
+        pos = self.images[k].mapToView(ev.pos()) if hasattr(self.images[k], "mapToView") else ev.pos()
+        ev.accept()
+        self.click_at(pos.x(), pos.y())
+
+    def _update_markers(self):
+        if self.manipulator is None:
+            return
+        ax = self.axis_index
+        others = [k for k in range(3) if k != ax]
+        P = self.manipulator.P * 1e3
+        for mk in self.markers:
+            mk.setData([P[others[0]]], [P[others[1]]])
+
+
+class TrajectoryTab(QtWidgets.QWidget):
+    """Waypoints, law and duration; q(t) and F(t) of every robot; animation with a time slider."""
+
+    log = QtCore.Signal(str, str)
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        self.manipulator = None
+        self.results = []          # list of (robot, TrajectoryResult, DynamicsResult | None)
+        split = QtWidgets.QHBoxLayout(self)
+        left = QtWidgets.QVBoxLayout()
+        split.addLayout(left, 0)
+        self.table = QtWidgets.QTableWidget(0, 3)
+        self.table.setHorizontalHeaderLabels(["x (mm)", "y (mm)", "z (mm)"])
+        self.table.setMinimumWidth(240)
+        self.table.horizontalHeader().setSectionResizeMode(QtWidgets.QHeaderView.ResizeMode.Stretch)
+        left.addWidget(self.table, 1)
+        row = QtWidgets.QHBoxLayout()
+        self.add_pose = QtWidgets.QPushButton("Add current pose")
+        self.add_pose.clicked.connect(self.add_current_pose)
+        self.remove = QtWidgets.QPushButton("Remove")
+        self.remove.clicked.connect(self._remove)
+        row.addWidget(self.add_pose)
+        row.addWidget(self.remove)
+        left.addLayout(row)
+        form = QtWidgets.QFormLayout()
+        self.law = QtWidgets.QComboBox()
+        self.law.addItems(["quintic", "waypoints"])
+        form.addRow("law", self.law)
+        self.duration = QtWidgets.QDoubleSpinBox()
+        self.duration.setRange(0.01, 100)
+        self.duration.setDecimals(3)
+        self.duration.setValue(0.6)
+        self.duration.setSuffix(" s")
+        form.addRow("duration", self.duration)
+        left.addLayout(form)
+        self.compute_btn = QtWidgets.QPushButton("Compute q(t), F(t)")
+        self.compute_btn.clicked.connect(self.compute)
+        left.addWidget(self.compute_btn)
+        self.error = QtWidgets.QLabel("")
+        self.error.setWordWrap(True)
+        self.error.setStyleSheet("color:#8a1c1c;")
+        left.addWidget(self.error)
+
+        right = QtWidgets.QVBoxLayout()
+        split.addLayout(right, 1)
+        self.glw = pg.GraphicsLayoutWidget()
+        right.addWidget(self.glw, 1)
+        self.p_q = self.glw.addPlot(row=0, col=0, title="actuator displacement q(t) - q(0)")
+        self.p_q.setLabel("left", "mm")
+        self.p_q.addLegend(offset=(5, 5), labelTextSize="8pt")
+        self.p_f = self.glw.addPlot(row=1, col=0, title="driving forces F(t)")
+        self.p_f.setLabel("left", "N")
+        self.p_f.setLabel("bottom", "t (s)")
+        self.p_f.setXLink(self.p_q)
+        self.cursors = [pg.InfiniteLine(angle=90, pen=pg.mkPen((120, 120, 120), width=1))
+                        for _ in range(2)]
+        self.p_q.addItem(self.cursors[0])
+        self.p_f.addItem(self.cursors[1])
+        play = QtWidgets.QHBoxLayout()
+        self.play_btn = QtWidgets.QPushButton("Play")
+        self.play_btn.setCheckable(True)
+        self.play_btn.toggled.connect(self._play)
+        play.addWidget(self.play_btn)
+        self.time = QtWidgets.QSlider(QtCore.Qt.Orientation.Horizontal)
+        self.time.setRange(0, 1000)
+        self.time.valueChanged.connect(self._time_changed)
+        play.addWidget(self.time, 1)
+        self.time_label = QtWidgets.QLabel("t = 0.000 s")
+        play.addWidget(self.time_label)
+        right.addLayout(play)
+        self.timer = QtCore.QTimer(self, interval=30)
+        self.timer.timeout.connect(self._tick)
+        self.set_waypoints([(-0.06, -0.05, -0.04), (0.06, 0.05, 0.04)])
+
+    def set_manipulator(self, m):
+        self.manipulator = m
+
+    # waypoints
+    def waypoints(self) -> np.ndarray:
+        """Waypoints (K, 3) in m from the table (rows that do not parse are skipped)."""
+        pts = []
+        for r in range(self.table.rowCount()):
+            try:
+                pts.append([float(self.table.item(r, c).text()) * 1e-3 for c in range(3)])
+            except (AttributeError, ValueError):
+                continue
+        return np.array(pts).reshape(-1, 3)
+
+    def set_waypoints(self, pts):
+        self.table.setRowCount(0)
+        for p in np.asarray(pts, float).reshape(-1, 3):
+            self._append(p)
+
+    def _append(self, p):
+        r = self.table.rowCount()
+        self.table.insertRow(r)
+        for c in range(3):
+            self.table.setItem(r, c, QtWidgets.QTableWidgetItem(f"{p[c] * 1e3:.2f}"))
+
+    def add_current_pose(self):
+        if self.manipulator is not None:
+            self._append(self.manipulator.P)
+
+    def _remove(self):
+        rows = sorted({i.row() for i in self.table.selectedIndexes()}, reverse=True)
+        for r in rows or [self.table.rowCount() - 1]:
+            if r >= 0:
+                self.table.removeRow(r)
+
+    def settings_table(self) -> dict:
+        return {"law": self.law.currentText(), "duration": float(self.duration.value()),
+                "waypoints": self.waypoints().tolist()}
+
+    def load_settings(self, table: dict):
+        if not table:
+            return
+        if "waypoints" in table:
+            self.set_waypoints(table["waypoints"])
+        if table.get("law") in ("quintic", "waypoints"):
+            self.law.setCurrentText(table["law"])
+        if "duration" in table:
+            self.duration.setValue(float(table["duration"]))
+
+    # computing
+    def compute(self) -> bool:
+        """Plan the trajectory for every robot and its inverse dynamics; plot them."""
+        self.error.setText("")
+        if self.manipulator is None:
+            return False
+        try:
+            from workbench.analysis.trajectory import TrajectorySettings, run_trajectory
+        except ImportError as exc:
+            self.error.setText(f"trajectories unavailable: {exc}")
+            return False
+        try:
+            from workbench.analysis.dynamics import run_dynamics
+        except ImportError:
+            run_dynamics = None
+        W = self.waypoints()
+        settings = TrajectorySettings(law=self.law.currentText(), duration=float(self.duration.value()),
+                                      waypoints=tuple(map(tuple, W)))
+        results = []
+        from workbench.errors import InputError, InputErrors
+        for r in self.manipulator.robots:
+            try:
+                settings.validate()
+                tr = run_trajectory(r, settings)
+            except (InputError, InputErrors) as exc:
+                self.error.setText(f"{r.name}: {exc}")
+                self.log.emit(f"trajectory refused for {r.name}: {exc}", "warning")
+                return False
+            dyn = None
+            if run_dynamics is not None:
+                try:
+                    dyn = run_dynamics(r, tr)
+                except Exception as exc:   # keep the kinematics even if dynamics fails
+                    self.log.emit(f"dynamics failed for {r.name}: {exc}", "error")
+            results.append((r, tr, dyn))
+        self.show_results(results)
+        self.log.emit("trajectory computed for " + ", ".join(r.name for r, _, _ in results), "info")
+        return True
+
+    def show_results(self, results):
+        """Plot (robot or name, trajectory result, dynamics result or None) triples."""
+        self.results = results
+        self.p_q.clear()
+        self.p_f.clear()
+        if self.p_q.legend is not None:
+            self.p_q.legend.clear()
+        self.p_q.addItem(self.cursors[0])
+        self.p_f.addItem(self.cursors[1])
+        styles = [QtCore.Qt.PenStyle.SolidLine, QtCore.Qt.PenStyle.DashLine,
+                  QtCore.Qt.PenStyle.DotLine]
+        axis_colors = [(214, 39, 40), (44, 160, 44), (31, 119, 180)]
+        for k, (r, tr, dyn) in enumerate(results):
+            name = r if isinstance(r, str) else r.name
+            for i in range(3):
+                pen = pg.mkPen(axis_colors[i], width=2, style=styles[k % 3])
+                self.p_q.plot(tr.t, (tr.q[:, i] - tr.q[0, i]) * 1e3, pen=pen,
+                              name=f"q{i + 1} {name}")
+                if dyn is not None:
+                    self.p_f.plot(dyn.t, dyn.F[:, i], pen=pen, name=f"F_q{i + 1} {name}")
+        self.time.setValue(0)
+        self._time_changed(0)
+
+    # animation
+    def _play(self, on):
+        if on and self.results:
+            self.timer.start()
+        else:
+            self.timer.stop()
+            self.play_btn.setChecked(False)
+
+    def _tick(self):
+        v = self.time.value() + 10
+        if v > self.time.maximum():
+            v = 0
+            self.play_btn.setChecked(False)
+        self.time.setValue(v)
+
+    def _time_changed(self, v):
+        if not self.results:
+            return
+        tr = self.results[0][1]
+        T = float(tr.t[-1])
+        t = T * v / self.time.maximum()
+        self.time_label.setText(f"t = {t:.3f} s")
+        for c in self.cursors:
+            c.setValue(t)
+        k = int(np.clip(np.searchsorted(tr.t, t), 0, len(tr.t) - 1))
+        if self.manipulator is not None:
+            self.manipulator.move_to(tr.x[k])

@@ -1,0 +1,698 @@
+"""Qt-free state of the interactive workbench: the manipulated pose, clamping, status, picking.
+
+Nothing in this module imports Qt or pyqtgraph, so the logic behind direct manipulation is
+tested (and timed) without a display:
+
+* :class:`Manipulator` holds one or more robots that share the platform position ``P`` (the
+  comparison mode: the same pose on both robots), moves ``P`` on request, and refuses poses
+  outside the common workspace by bisecting along the move to the last reachable pose;
+* :class:`PoseStatus` is what the status panel shows for one robot: actuator values ``q``,
+  ``J_h``, its condition number, the distance to the nearest singularity, the stroke margins
+  and a warning level;
+* :func:`screen_ray`, :func:`drag_on_plane`, :func:`drag_on_axis` map a mouse position to a
+  platform displacement constrained to a plane or an axis, as in a CAD program;
+* :func:`robot_drawing` turns ``robot.body_frames(theta)`` into line segments and boxes.
+
+Units: SI inside (m, rad); the view converts to mm and degrees for display.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+#: warning levels of a pose
+OK, WARN, LIMIT = 0, 1, 2
+
+#: a pose is refused when 1/kappa(J_h) falls below this (too close to a singularity to drive)
+DEFAULT_MIN_INV_COND = 0.05
+#: a pose is flagged (orange) when 1/kappa(J_h) falls below this
+DEFAULT_WARN_INV_COND = 0.25
+#: a pose is flagged when an actuator is closer to its stroke end than this fraction of the stroke
+DEFAULT_WARN_STROKE_FRACTION = 0.05
+
+
+# --- distance to singularity ------------------------------------------------------------------
+def _external_distance():
+    """``workbench.analysis.singularities.distance_to_singularity`` when it is installed."""
+    try:
+        from workbench.analysis.singularities import distance_to_singularity
+    except Exception:  # not written yet, or broken: the local estimate is used
+        return None
+    return distance_to_singularity
+
+
+def normalized_determinants(robot, P: np.ndarray):
+    """Scale-free singularity indices of the velocity equation ``A v = B qdot``.
+
+    Parameters
+    ----------
+    robot : ParallelRobot
+    P : ndarray, shape (N, 3)
+
+    Returns
+    -------
+    dA : ndarray, shape (N,)
+        ``det A / prod_i |A_i|`` (rows normalised): 1 when the leg constraint directions are
+        orthogonal, 0 at a parallel (type 2) singularity.
+    dB : ndarray, shape (N,)
+        ``prod_i |B_ii|`` for unit-normalised rows, 0 at a serial (type 1) singularity.
+    ok : ndarray of bool, shape (N,)
+    """
+    A, B, ok = robot.velocity_matrices(P)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        n = np.linalg.norm(A, axis=2)
+        dA = np.linalg.det(np.where(ok[:, None, None], A, np.eye(3))) / np.prod(n, axis=1)
+        dB = np.prod(np.abs(np.diagonal(B, axis1=1, axis2=2)) / n, axis=1)
+    dA = np.where(ok, dA, 0.0)
+    dB = np.where(ok, dB, 0.0)
+    return dA, dB, ok
+
+
+def singularity_distance_estimate(robot, P: np.ndarray, h: float = 1e-4) -> np.ndarray:
+    """Local estimate of the distance (m) to the nearest serial or parallel singularity.
+
+    For ``f`` each normalised determinant of :func:`normalized_determinants`, the distance at
+    which the quadratic model ``|f| - |grad f| d - |H| d^2 / 2`` reaches zero (``|H|`` the
+    largest diagonal second derivative, central differences with step ``h``); the smaller of
+    the two. Exact for a linear ``f``; still finite where ``grad f = 0`` (the Orthoglide's
+    isotropic point). Used until :func:`workbench.analysis.singularities.distance_to_singularity`
+    is available.
+
+    Parameters
+    ----------
+    P : ndarray, shape (N, 3)
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        NaN where the IGM is not real.
+    """
+    P = np.atleast_2d(P)
+    n = len(P)
+    offs = np.concatenate([np.zeros((1, 3)), h * np.eye(3), -h * np.eye(3)])   # (7, 3)
+    pts = (P[:, None, :] + offs[None]).reshape(-1, 3)
+    dA, dB, ok = normalized_determinants(robot, pts)
+    out = []
+    for f in (dA.reshape(n, 7), dB.reshape(n, 7)):
+        f0 = np.abs(f[:, 0])
+        g = np.linalg.norm((f[:, 1:4] - f[:, 4:7]) / (2 * h), axis=1)
+        H = np.max(np.abs(f[:, 1:4] - 2 * f[:, :1] + f[:, 4:7]), axis=1) / h ** 2
+        with np.errstate(divide="ignore", invalid="ignore"):
+            quad = (np.sqrt(g * g + 2 * H * f0) - g) / H
+            lin = f0 / g
+        d = np.where(H > 1e-9, quad, np.where(g > 1e-12, lin, np.inf))
+        out.append(d)
+    d = np.minimum(out[0], out[1])
+    return np.where(ok.reshape(n, 7).all(axis=1), d, np.nan)
+
+
+def distance_to_singularity(robot, P: np.ndarray) -> tuple[np.ndarray, str]:
+    """Distance (m) of each pose to the nearest singularity and the method used.
+
+    Returns
+    -------
+    d : ndarray, shape (N,)
+    method : str
+        ``"analysis"`` (the analysis package) or ``"first-order"`` (local estimate).
+    """
+    ext = _external_distance()
+    if ext is not None:
+        try:
+            d = np.asarray(ext(robot, np.atleast_2d(P)), dtype=float).reshape(-1)
+            if d.shape == (len(np.atleast_2d(P)),):
+                return d, "analysis"
+        except Exception:
+            pass
+    return singularity_distance_estimate(robot, P), "first-order"
+
+
+# --- status of one pose -----------------------------------------------------------------------
+@dataclass
+class PoseStatus:
+    """Everything the status panel shows for one robot at one pose (SI units).
+
+    Attributes
+    ----------
+    P : ndarray, shape (3,)
+    q : ndarray, shape (3,)
+        Actuator coordinates q1, q2, q3, m.
+    theta : ndarray, shape (9,)
+        Leg coordinates (q, phi2, phi3 per leg).
+    J : ndarray, shape (3, 3)
+        ``J_h`` with ``v = J_h qdot`` (NaN when singular).
+    Jinv : ndarray, shape (3, 3)
+    cond : float
+        2-norm condition number of J_h (inf when singular).
+    psi : ndarray, shape (3,)
+        Velocity transmission factors (singular values of J_h), descending.
+    det_A, det_B : float
+        Normalised determinants (see :func:`normalized_determinants`).
+    dist_sing : float
+        Distance to the nearest singularity, m.
+    stroke_margin : ndarray, shape (3,)
+        Distance of each actuator to its nearer stroke end, as a fraction of the stroke.
+    reachable : bool
+    level : int
+        OK, WARN or LIMIT.
+    messages : list of str
+    """
+
+    P: np.ndarray
+    q: np.ndarray
+    theta: np.ndarray
+    J: np.ndarray
+    Jinv: np.ndarray
+    cond: float
+    psi: np.ndarray
+    det_A: float
+    det_B: float
+    dist_sing: float
+    dist_method: str
+    stroke_margin: np.ndarray
+    reachable: bool
+    level: int
+    messages: list = field(default_factory=list)
+
+    @property
+    def inv_cond(self) -> float:
+        return 0.0 if not np.isfinite(self.cond) or self.cond == 0 else 1.0 / self.cond
+
+
+def why_unreachable(robot, P: np.ndarray, min_inv_cond: float = DEFAULT_MIN_INV_COND) -> list[str]:
+    """Plain-language reasons why the poses ``P`` (N, 3) are refused; one list for all rows."""
+    P = np.atleast_2d(P)
+    theta, igm_ok = robot.joint_coordinates(P)
+    q, Jinv, ok = robot.solve_ik(P)
+    reasons = []
+    names = [leg.label for leg in robot.legs]
+    for i, leg in enumerate(robot.legs):
+        th, _, oki = leg.inverse(P)
+        if not oki.all():
+            reasons.append(f"leg {names[i]} cannot reach (IGM not real)")
+    with np.errstate(invalid="ignore"):
+        for i in range(3):
+            lo, hi = robot.strokes[i]
+            if np.any(q[:, i] < lo) or np.any(q[:, i] > hi):
+                reasons.append(f"actuator q{i + 1} leaves its stroke [{lo * 1e3:.0f}, {hi * 1e3:.0f}] mm")
+        for i, leg in enumerate(robot.legs):
+            thi = theta[:, 3 * i:3 * i + 3]
+            for j, key in ((1, f"phi2{leg.label}"), (2, f"phi3{leg.label}")):
+                lo, hi = robot.joint_limits.get(key, (-np.pi, np.pi))
+                if np.any(thi[:, j] < lo) or np.any(thi[:, j] > hi):
+                    reasons.append(f"passive joint {key} leaves [{np.degrees(lo):.0f}, "
+                                   f"{np.degrees(hi):.0f}] deg")
+    if not reasons:
+        s = np.linalg.svd(np.where(ok[:, None, None], Jinv, np.eye(3)), compute_uv=False)
+        if np.any(s[:, -1] / s[:, 0] < min_inv_cond):
+            reasons.append(f"too close to a singularity (1/kappa < {min_inv_cond:g})")
+    return reasons
+
+
+def feasible(robot, P: np.ndarray, min_inv_cond: float = DEFAULT_MIN_INV_COND) -> np.ndarray:
+    """Poses (N, 3) the manipulator accepts: inside every limit, det A > 0 (reference mode)
+    and 1/kappa(J_h) >= ``min_inv_cond``. Shape (N,) bool."""
+    P = np.atleast_2d(P)
+    lim = robot.within_limits(P)["all"]
+    _, Jinv, ok = robot.solve_ik(P)
+    good = lim & ok
+    Js = np.where(good[:, None, None], Jinv, np.eye(3))
+    s = np.linalg.svd(Js, compute_uv=False)
+    A, _, _ = robot.velocity_matrices(P)
+    with np.errstate(invalid="ignore"):
+        detA = np.linalg.det(np.where(good[:, None, None], A, np.eye(3)))
+    return good & (s[:, -1] >= min_inv_cond * s[:, 0]) & (detA > 0)
+
+
+def pose_status(robot, P, min_inv_cond: float = DEFAULT_MIN_INV_COND,
+                warn_inv_cond: float = DEFAULT_WARN_INV_COND,
+                warn_stroke: float = DEFAULT_WARN_STROKE_FRACTION) -> PoseStatus:
+    """Compute the :class:`PoseStatus` of one robot at one platform position ``P`` (3,)."""
+    P = np.asarray(P, dtype=float).reshape(1, 3)
+    q, Jinv, ok = robot.solve_ik(P)
+    theta, _ = robot.joint_coordinates(P)
+    Ji = Jinv[0]
+    if ok[0]:
+        s = np.linalg.svd(Ji, compute_uv=False)   # singular values of J_h^-1
+        cond = float(s[0] / s[-1]) if s[-1] > 0 else np.inf
+        with np.errstate(divide="ignore"):
+            psi = np.sort(1.0 / s)[::-1]
+        J = np.linalg.inv(Ji) if s[-1] > 1e-12 else np.full((3, 3), np.nan)
+    else:
+        cond, psi, J = np.inf, np.full(3, np.nan), np.full((3, 3), np.nan)
+    dA, dB, _ = normalized_determinants(robot, P)
+    dist, method = distance_to_singularity(robot, P)
+    span = robot.strokes[:, 1] - robot.strokes[:, 0]
+    margin = np.minimum(q[0] - robot.strokes[:, 0], robot.strokes[:, 1] - q[0]) / span
+    reachable = bool(feasible(robot, P, min_inv_cond)[0])
+    messages = [] if reachable else why_unreachable(robot, P, min_inv_cond)
+    level = OK if reachable else LIMIT
+    if reachable:
+        inv_c = 1.0 / cond
+        if inv_c < warn_inv_cond:
+            level = WARN
+            messages.append(f"near a singularity: 1/kappa = {inv_c:.2f}")
+        for i in np.flatnonzero(margin < warn_stroke):
+            level = WARN
+            messages.append(f"actuator q{i + 1} near its stroke end ({margin[i] * 100:.1f} % left)")
+    return PoseStatus(P=P[0].copy(), q=q[0].copy(), theta=theta[0].copy(), J=J, Jinv=Ji.copy(),
+                      cond=cond, psi=psi, det_A=float(dA[0]), det_B=float(dB[0]),
+                      dist_sing=float(dist[0]), dist_method=method, stroke_margin=margin,
+                      reachable=reachable, level=level, messages=messages)
+
+
+# --- the manipulator --------------------------------------------------------------------------
+@dataclass
+class MoveResult:
+    """Outcome of a requested move.
+
+    Attributes
+    ----------
+    P : ndarray, shape (3,)
+        Where the platform ended up.
+    requested : ndarray, shape (3,)
+    clamped : bool
+        True when the move was cut short at the workspace boundary.
+    reasons : list of str
+        Why the rest of the move was refused (empty when not clamped).
+    """
+
+    P: np.ndarray
+    requested: np.ndarray
+    clamped: bool
+    reasons: list
+
+
+class Manipulator:
+    """The interactively driven platform position, shared by one or more robots.
+
+    Parameters
+    ----------
+    robots : list of ParallelRobot
+        Every robot shown; a pose is accepted only when every robot accepts it (compare the
+        robots at the same platform position).
+    P : array-like, shape (3,), optional
+        Start pose; the origin by default (both bundled robots reach it, the Orthoglide's
+        isotropic point).
+    min_inv_cond : float
+        Poses with 1/kappa(J_h) below this are refused.
+
+    Notes
+    -----
+    Listeners registered with :meth:`subscribe` are called as ``fn(manipulator)`` after every
+    change (move, robot replaced); the Qt views subscribe to it.
+    """
+
+    def __init__(self, robots, P=None, min_inv_cond: float = DEFAULT_MIN_INV_COND,
+                 warn_inv_cond: float = DEFAULT_WARN_INV_COND):
+        self.robots = list(robots)
+        self.min_inv_cond = float(min_inv_cond)
+        self.warn_inv_cond = float(warn_inv_cond)
+        self.P = np.zeros(3) if P is None else np.asarray(P, dtype=float).copy()
+        self.last_move: MoveResult | None = None
+        self._listeners = []
+        self._status: list[PoseStatus] | None = None
+        if self.robots and not self.accepts(self.P[None])[0]:
+            self.P = self.home()
+
+    # events
+    def subscribe(self, fn) -> None:
+        self._listeners.append(fn)
+
+    def unsubscribe(self, fn) -> None:
+        if fn in self._listeners:
+            self._listeners.remove(fn)
+
+    def _changed(self) -> None:
+        self._status = None
+        for fn in list(self._listeners):
+            fn(self)
+
+    # queries
+    def accepts(self, P: np.ndarray) -> np.ndarray:
+        """Poses (N, 3) accepted by every robot, shape (N,) bool."""
+        P = np.atleast_2d(P)
+        ok = np.ones(len(P), bool)
+        for r in self.robots:
+            ok &= feasible(r, P, self.min_inv_cond)
+        return ok
+
+    def reasons(self, P) -> list[str]:
+        """Why each robot refuses pose ``P`` (3,): ``"name: reason"`` lines."""
+        out = []
+        for r in self.robots:
+            if not feasible(r, np.atleast_2d(P), self.min_inv_cond)[0]:
+                out += [f"{r.name}: {m}" for m in why_unreachable(r, np.atleast_2d(P), self.min_inv_cond)]
+        return out
+
+    @property
+    def status(self) -> list[PoseStatus]:
+        """One :class:`PoseStatus` per robot at the current pose (cached until the next move)."""
+        if self._status is None:
+            self._status = [pose_status(r, self.P, self.min_inv_cond, self.warn_inv_cond)
+                            for r in self.robots]
+        return self._status
+
+    def theta(self, i: int = 0) -> np.ndarray:
+        """Leg coordinates of robot ``i`` at the current pose, shape (9,)."""
+        return self.robots[i].joint_coordinates(self.P[None])[0][0]
+
+    def home(self) -> np.ndarray:
+        """A pose every robot accepts: the origin, else the best point of a coarse grid."""
+        if not self.robots or self.accepts(np.zeros((1, 3)))[0]:
+            return np.zeros(3)
+        g = np.linspace(-0.2, 0.2, 21)
+        P = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3)
+        ok = self.accepts(P)
+        if not ok.any():
+            return np.zeros(3)
+        cand = P[ok]
+        return cand[np.argmin(np.linalg.norm(cand, axis=1))].copy()
+
+    # changes
+    def set_robots(self, robots) -> None:
+        """Replace the robots (after an edit); keep the pose when it is still accepted."""
+        self.robots = list(robots)
+        if self.robots and not self.accepts(self.P[None])[0]:
+            self.P = self.home()
+        self._changed()
+
+    def clamp(self, P0: np.ndarray, P1: np.ndarray, samples: int = 33, rounds: int = 4):
+        """Last accepted pose on the segment from ``P0`` (accepted) toward ``P1``.
+
+        The segment is sampled (``samples`` points, vectorised), then the first crossing of
+        the boundary is refined by ``rounds`` rounds of ``samples``-point subdivision (a
+        bisection ``samples`` ways at a time): the refused part is located to
+        ``|P1 - P0| / (samples - 1) ** (rounds + 1)``.
+
+        Returns
+        -------
+        P : ndarray, shape (3,)
+        clamped : bool
+        """
+        P0 = np.asarray(P0, float)
+        P1 = np.asarray(P1, float)
+        t = np.linspace(0.0, 1.0, samples)
+        ok = self.accepts(P0 + t[:, None] * (P1 - P0))
+        if ok.all():
+            return P1.copy(), False
+        bad = int(np.argmin(ok))
+        if bad == 0:
+            return P0.copy(), True
+        lo, hi = t[bad - 1], t[bad]
+        for _ in range(rounds):
+            tt = np.linspace(lo, hi, samples)
+            ok = self.accepts(P0 + tt[:, None] * (P1 - P0))
+            ok[0] = True
+            b = int(np.argmin(ok)) if not ok.all() else samples - 1
+            lo, hi = tt[b - 1], tt[b]
+        return P0 + lo * (P1 - P0), True
+
+    def move_to(self, P) -> MoveResult:
+        """Move the platform toward ``P`` (3,), clamped to the last accepted pose on the way."""
+        P = np.asarray(P, dtype=float).reshape(3)
+        if not np.all(np.isfinite(P)):
+            res = MoveResult(self.P.copy(), P, True, ["non-finite target"])
+            self.last_move = res
+            return res
+        if self.accepts(P[None])[0] and self._straight_ok(P):
+            newP, clamped = P.copy(), False
+        else:
+            newP, clamped = self.clamp(self.P, P)
+        reasons = self.reasons(self._beyond(newP, P)) if clamped else []
+        self.P = newP
+        res = MoveResult(newP.copy(), P, clamped, reasons)
+        self.last_move = res
+        self._changed()
+        return res
+
+    def _straight_ok(self, P) -> bool:
+        # a long jump may cross a hole of the workspace: check a few points on the way
+        if np.linalg.norm(P - self.P) < 5e-3:
+            return True
+        t = np.linspace(0, 1, 9)[1:-1]
+        return bool(self.accepts(self.P + t[:, None] * (P - self.P)).all())
+
+    def _beyond(self, P, target):
+        d = target - P
+        n = np.linalg.norm(d)
+        if n < 1e-12:
+            return P
+        return P + d * min(1.0, 1e-4 / n)
+
+    def jog(self, axis: int, step: float) -> MoveResult:
+        """Move by ``step`` metres along world axis ``axis`` (0, 1, 2)."""
+        P = self.P.copy()
+        P[axis] += step
+        return self.move_to(P)
+
+
+# --- picking: mouse to constrained platform motion ----------------------------------------------
+def screen_ray(view: np.ndarray, proj: np.ndarray, width: float, height: float,
+               x: float, y: float) -> tuple[np.ndarray, np.ndarray]:
+    """World-space ray under a pixel.
+
+    Parameters
+    ----------
+    view, proj : ndarray, shape (4, 4)
+        Camera view and projection matrices (column vectors: ``clip = proj @ view @ X``).
+    width, height : float
+        Viewport size in the same pixels as ``x``, ``y`` (origin top-left).
+
+    Returns
+    -------
+    origin : ndarray, shape (3,)
+    direction : ndarray, shape (3,)
+        Unit vector.
+    """
+    ndc = np.array([2.0 * x / width - 1.0, 1.0 - 2.0 * y / height])
+    inv = np.linalg.inv(proj @ view)
+    near = inv @ np.array([ndc[0], ndc[1], -1.0, 1.0])
+    far = inv @ np.array([ndc[0], ndc[1], 1.0, 1.0])
+    near = near[:3] / near[3]
+    far = far[:3] / far[3]
+    d = far - near
+    return near, d / np.linalg.norm(d)
+
+
+def project_point(view: np.ndarray, proj: np.ndarray, width: float, height: float, X) -> np.ndarray:
+    """Pixel coordinates (x, y) of world point ``X`` (3,) (origin top-left)."""
+    c = proj @ view @ np.append(np.asarray(X, float), 1.0)
+    ndc = c[:3] / c[3]
+    return np.array([(ndc[0] + 1.0) * 0.5 * width, (1.0 - ndc[1]) * 0.5 * height])
+
+
+def drag_on_plane(origin, direction, point, normal):
+    """Intersection of a ray with the plane through ``point`` of normal ``normal``; None when
+    the ray is (nearly) parallel to the plane."""
+    n = np.asarray(normal, float)
+    denom = float(direction @ n)
+    if abs(denom) < 1e-9:
+        return None
+    t = float((np.asarray(point) - origin) @ n) / denom
+    return origin + t * direction
+
+
+def drag_on_axis(origin, direction, point, axis):
+    """Point of the line ``point + s axis`` closest to the ray; None when they are parallel."""
+    a = np.asarray(axis, float) / np.linalg.norm(axis)
+    w0 = np.asarray(point, float) - origin
+    b = float(a @ direction)
+    den = 1.0 - b * b
+    if den < 1e-9:
+        return None
+    s = (b * float(direction @ w0) - float(a @ w0)) / den
+    return np.asarray(point, float) + s * a
+
+
+#: the constraint modes of a drag: name -> ("plane", normal) or ("axis", direction)
+DRAG_MODES = {
+    "XY plane": ("plane", (0.0, 0.0, 1.0)),
+    "XZ plane": ("plane", (0.0, 1.0, 0.0)),
+    "YZ plane": ("plane", (1.0, 0.0, 0.0)),
+    "X axis": ("axis", (1.0, 0.0, 0.0)),
+    "Y axis": ("axis", (0.0, 1.0, 0.0)),
+    "Z axis": ("axis", (0.0, 0.0, 1.0)),
+}
+
+
+class Drag:
+    """One drag gesture: the platform follows the mouse on a plane or along an axis.
+
+    Parameters
+    ----------
+    mode : str
+        A key of :data:`DRAG_MODES`.
+    P0 : array-like, shape (3,)
+        Platform position when the drag started.
+    ray0 : (origin, direction)
+        Ray under the mouse when the drag started.
+    """
+
+    def __init__(self, mode: str, P0, ray0):
+        self.kind, vec = DRAG_MODES[mode]
+        self.vec = np.asarray(vec, float)
+        self.P0 = np.asarray(P0, float).copy()
+        self.hit0 = self._hit(*ray0)
+        if self.hit0 is None:
+            self.hit0 = self.P0.copy()
+
+    def _hit(self, origin, direction):
+        if self.kind == "plane":
+            return drag_on_plane(origin, direction, self.P0, self.vec)
+        return drag_on_axis(origin, direction, self.P0, self.vec)
+
+    def target(self, origin, direction):
+        """Requested platform position for the current ray (None when undefined)."""
+        h = self._hit(origin, direction)
+        if h is None:
+            return None
+        d = h - self.hit0
+        if self.kind == "plane":
+            d = d - (d @ self.vec) * self.vec
+        else:
+            d = (d @ self.vec) * self.vec
+        return self.P0 + d
+
+
+# --- drawing geometry ---------------------------------------------------------------------------
+@dataclass
+class RobotDrawing:
+    """Line segments and boxes of one robot at one pose, world coordinates (m).
+
+    Attributes
+    ----------
+    segments : ndarray, shape (M, 2, 3)
+        Bars and links as segments.
+    segment_leg : ndarray of int, shape (M,)
+        Leg index of each segment (-1 for the platform).
+    sliders : list of (R (3, 3), centre (3,))
+    platform : ndarray, shape (3, 3)
+        The three platform-side joint centres C_a, C_b, C_c.
+    joints : ndarray, shape (K, 3)
+        Joint centres (for dots).
+    """
+
+    segments: np.ndarray
+    segment_leg: np.ndarray
+    sliders: list
+    platform: np.ndarray
+    joints: np.ndarray
+
+
+def robot_drawing(robot, theta: np.ndarray) -> RobotDrawing:
+    """Drawing geometry from ``robot.body_frames(theta)``.
+
+    PRPaR legs: both parallelogram bars (body x axis, length l4), the proximal and distal
+    cross links (width w). PRRR legs: link l3 and link l4 (body y axis). The platform
+    triangle joins the three legs' platform-side joints.
+
+    Parameters
+    ----------
+    theta : ndarray, shape (9,)
+    """
+    th = np.asarray(theta, float).reshape(1, 9)
+    frames = robot.body_frames(th)
+    segs, legs, sliders, joints, plat = [], [], [], [], []
+    P = frames["platform"][1][0]
+    for i, leg in enumerate(robot.legs):
+        L = leg.label
+        R, B = frames[f"slider_{L}"]
+        sliders.append((R[0], B[0]))
+        if leg.type_name == "PRPaR":
+            hw = 0.5 * leg.w * leg.f
+            for bar in ("bar1", "bar2"):
+                Rb, o = frames[f"{bar}_{L}"]
+                a = o[0]
+                segs.append((a, a + leg.l4 * Rb[0][:, 0]))
+                legs.append(i)
+            C = frames[f"distal_{L}"][1][0]
+            segs += [(C - hw, C + hw), (B[0] - hw, B[0] + hw)]
+            legs += [i, i]
+            joints += [C - hw, C + hw, B[0] - hw, B[0] + hw]
+        else:
+            R3, o3 = frames[f"link3_{L}"]
+            R4, o4 = frames[f"link4_{L}"]
+            K = o4[0]
+            C = K + leg.l4 * R4[0][:, 1]
+            segs += [(o3[0], K), (K, C)]
+            legs += [i, i]
+            joints += [o3[0], K, C]
+        plat.append(C)
+        segs.append((P, C))
+        legs.append(-1)
+    plat = np.array(plat)
+    for k in range(3):
+        segs.append((plat[k], plat[(k + 1) % 3]))
+        legs.append(-1)
+    return RobotDrawing(segments=np.array(segs, float), segment_leg=np.array(legs),
+                        sliders=sliders, platform=plat, joints=np.array(joints))
+
+
+def actuator_axes(robot, margin: float = 0.05) -> np.ndarray:
+    """Actuator axes as segments covering each stroke plus ``margin`` (m), shape (3, 2, 3)."""
+    out = []
+    for i, leg in enumerate(robot.legs):
+        lo, hi = robot.strokes[i]
+        a = leg.slider_position(np.array([lo - margin]))[0]
+        b = leg.slider_position(np.array([hi + margin]))[0]
+        out.append((a, b))
+    return np.array(out)
+
+
+def workspace_cloud(robot, half: float = 0.2, n: int = 24, min_inv_cond: float = DEFAULT_MIN_INV_COND):
+    """Accepted grid points and their 1/kappa, for the point-cloud display.
+
+    Returns
+    -------
+    P : ndarray, shape (K, 3)
+    inv_cond : ndarray, shape (K,)
+    """
+    g = np.linspace(-half, half, n)
+    P = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3)
+    ok = feasible(robot, P, min_inv_cond)
+    P = P[ok]
+    _, Jinv, _ = robot.solve_ik(P)
+    s = np.linalg.svd(Jinv, compute_uv=False)
+    return P, s[:, -1] / s[:, 0]
+
+
+def inverse_condition_slice(robot, axis: int, value: float, half: float = 0.2, n: int = 81):
+    """1/kappa(J_h) on the plane ``P[axis] = value`` (NaN outside the workspace).
+
+    Used by the map tab when no saved map result covers the slice.
+
+    Returns
+    -------
+    u, v : ndarray, shape (n,)
+        Coordinates along the two other axes (in increasing axis order).
+    image : ndarray, shape (n, n)
+        ``image[i, j]`` at ``(u[i], v[j])``.
+    """
+    u = np.linspace(-half, half, n)
+    v = np.linspace(-half, half, n)
+    U, V = np.meshgrid(u, v, indexing="ij")
+    others = [k for k in range(3) if k != axis]
+    P = np.empty((n * n, 3))
+    P[:, axis] = value
+    P[:, others[0]] = U.ravel()
+    P[:, others[1]] = V.ravel()
+    lim = robot.within_limits(P)["all"]
+    _, Jinv, ok = robot.solve_ik(P)
+    good = lim & ok
+    s = np.linalg.svd(np.where(good[:, None, None], Jinv, np.eye(3)), compute_uv=False)
+    img = np.where(good, s[:, -1] / s[:, 0], np.nan).reshape(n, n)
+    return u, v, img
+
+
+def color_for_inv_cond(c: float, warn: float = DEFAULT_WARN_INV_COND,
+                       refuse: float = DEFAULT_MIN_INV_COND) -> tuple:
+    """RGBA in [0, 1]: green for well-conditioned, orange near ``warn``, red at ``refuse``."""
+    if not np.isfinite(c):
+        return (0.8, 0.1, 0.1, 1.0)
+    t = float(np.clip((c - refuse) / max(1e-9, 1.0 - refuse), 0.0, 1.0))
+    if c < warn:
+        u = float(np.clip((c - refuse) / max(1e-9, warn - refuse), 0, 1))
+        return (0.9, 0.15 + 0.5 * u, 0.1, 1.0)
+    return (0.9 * (1 - t) + 0.1 * t, 0.65 + 0.2 * t, 0.15, 1.0)

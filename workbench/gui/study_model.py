@@ -1,0 +1,252 @@
+"""Qt-free glue between the GUI and study files: load, validate, save, build the robots.
+
+The GUI edits a study as a plain table in the file layout (schema version 1)::
+
+    {"schema_version": 1, "name": ..., "robots": [{"key", "robot", "overrides"}],
+     "analyses": {"workspace": {...}, "maps": {...}, "trajectory": {...}, ...}, "report": {...}}
+
+and hands it to :mod:`workbench.studies` (the same code as the CLI) for validation, saving and
+running. The studies package is imported when used, so the GUI keeps working (with
+robot-level validation only) in an installation where it is missing.
+"""
+
+from __future__ import annotations
+
+import copy
+import importlib
+import tomllib
+from pathlib import Path
+
+from workbench.errors import InputError, InputErrors
+
+BUNDLED = ("orthoglide", "1prrr-2prpar")
+
+
+def default_study(robots=BUNDLED) -> dict:
+    """A new study comparing ``robots`` with every available analysis at its defaults."""
+    try:
+        from workbench.studies.study import default_study as _default
+        return _default(list(robots), name="comparison").to_dict()
+    except ImportError:
+        pass
+    return {
+        "schema_version": 1,
+        "name": "comparison",
+        "robots": [{"key": _key(r), "robot": r, "overrides": {}} for r in robots],
+        "analyses": {"trajectory": _defaults("workbench.analysis.trajectory", "TrajectorySettings"),
+                     "dynamics": _defaults("workbench.analysis.dynamics", "DynamicsSettings")},
+    }
+
+
+def _key(name: str) -> str:
+    return {"orthoglide": "orthoglide", "1prrr-2prpar": "prrr"}.get(name, Path(str(name)).stem)
+
+
+def _defaults(module: str, cls: str) -> dict:
+    try:
+        c = getattr(importlib.import_module(module), cls)
+        return _plain(c().to_dict())
+    except Exception:
+        return {}
+
+
+def _plain(v):
+    if isinstance(v, dict):
+        return {k: _plain(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_plain(x) for x in v]
+    if hasattr(v, "item"):
+        return v.item()
+    return v
+
+
+def study_to_table(study) -> dict:
+    """The file table of a study object (``to_dict``/``to_table``) or a table unchanged."""
+    if isinstance(study, dict):
+        return copy.deepcopy(study)
+    for n in ("to_table", "to_dict", "as_dict"):
+        fn = getattr(study, n, None)
+        if callable(fn):
+            return copy.deepcopy(fn())
+    raise TypeError(f"cannot turn {type(study).__name__} into a study table")
+
+
+def load_study_table(path) -> tuple[dict, list[InputError]]:
+    """Read a study file into its table, and every problem found.
+
+    A valid file comes back complete (every setting, defaults included, migrated to the current
+    schema); an invalid one comes back as written, with its problems, so that the panel can
+    show the problems next to the values.
+    """
+    path = Path(path)
+    try:
+        from workbench.studies.study import load_study, read_study_table
+    except ImportError:
+        load_study = read_study_table = None
+    if load_study is not None:
+        try:
+            return load_study(path).to_dict(), []
+        except InputErrors as exc:
+            errors = list(exc.errors)
+        except InputError as exc:
+            errors = [exc]
+        try:
+            table, _, _ = read_study_table(path)
+        except InputError as exc:
+            raise InputErrors([exc]) from None
+        return table, errors
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh), []
+    except tomllib.TOMLDecodeError as exc:
+        raise InputErrors([InputError(f"invalid TOML: {exc}", source=str(path))]) from None
+    except OSError as exc:
+        raise InputErrors([InputError(f"cannot read file: {exc.strerror}", source=str(path))]) from None
+
+
+def parse_study(table: dict, source: str = "<gui>", base_dir=None):
+    """Validated :class:`workbench.studies.study.Study` from a table (raises InputErrors), or
+    None in an installation without the studies package."""
+    try:
+        from workbench.studies.study import parse_study as _parse
+    except ImportError:
+        return None
+    return _parse(copy.deepcopy(table), source=source,
+                  base_dir=Path(base_dir) if base_dir is not None else None)
+
+
+def validate_table(table: dict, source: str = "<gui>", base_dir=None) -> list[InputError]:
+    """Every problem of a study table, as one-line :class:`InputError` (empty when valid)."""
+    try:
+        if parse_study(table, source, base_dir) is not None:
+            return []
+    except InputErrors as exc:
+        return list(exc.errors)
+    except InputError as exc:
+        return [exc]
+    # no studies API: check the robots at least
+    errors = []
+    _, errs = build_robots(table, base_dir)
+    errors += errs
+    return errors
+
+
+def build_robots(table: dict, base_dir=None):
+    """The robots of a study table with their overrides.
+
+    Returns
+    -------
+    robots : list of (key, ParallelRobot)
+    errors : list of InputError
+        Robots that failed are left out; their problems are here, keyed ``robots[i]...``.
+    """
+    from workbench.robots import load_robot
+
+    robots, errors = [], []
+    for i, entry in enumerate(table.get("robots", [])):
+        if not isinstance(entry, dict) or "robot" not in entry:
+            errors.append(InputError("expected a table with 'robot'", "study", f"robots[{i}]"))
+            continue
+        try:
+            r = load_robot(entry["robot"], entry.get("overrides") or None, base_dir=base_dir)
+        except InputErrors as exc:
+            errors += [InputError(e.message, e.source, f"robots[{i}].{e.key}" if e.key else
+                                  f"robots[{i}]") for e in exc.errors]
+            continue
+        except InputError as exc:
+            errors.append(InputError(exc.message, exc.source,
+                                     f"robots[{i}].{exc.key}" if exc.key else f"robots[{i}]"))
+            continue
+        robots.append((entry.get("key", f"r{i}"), r))
+    return robots, errors
+
+
+def dumps_table(table: dict) -> str:
+    """TOML text of a study table, written by the studies package as the CLI writes it
+    (every field, documented) when the table is valid."""
+    try:
+        from workbench.studies.study import dumps_study
+        study = parse_study(table)
+        if study is not None:
+            return dumps_study(study)
+    except (ImportError, InputError, InputErrors):
+        pass
+    try:
+        from workbench.studies.tomlwrite import dumps
+        return dumps(table)
+    except Exception:
+        return _mini_toml(table)
+
+
+def save_study_table(table: dict, path) -> Path:
+    """Write a study table to ``path`` (atomically). A valid study is written by
+    :func:`workbench.studies.study.save_study`; an invalid one is still written as it is."""
+    path = Path(path)
+    try:
+        from workbench.studies.study import save_study
+        study = parse_study(table, str(path), path.resolve().parent)
+        if study is not None:
+            return save_study(study, path)
+    except (ImportError, InputError, InputErrors):
+        pass
+    text = dumps_table(table)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text, encoding="utf-8")
+    tmp.replace(path)
+    return path
+
+
+def _mini_toml(table: dict) -> str:  # last resort writer, no comments
+    import json
+
+    def val(v):
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, (int, float)):
+            return repr(v)
+        if isinstance(v, str):
+            return json.dumps(v)
+        if isinstance(v, (list, tuple)):
+            return "[" + ", ".join(val(x) for x in v) + "]"
+        if isinstance(v, dict):
+            return "{" + ", ".join(f"{json.dumps(k)} = {val(x)}" for k, x in v.items()) + "}"
+        raise TypeError(type(v))
+
+    lines, tables = [], []
+    for k, v in table.items():
+        if isinstance(v, dict):
+            tables.append((k, v))
+        elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
+            tables.append((k, v))
+        else:
+            lines.append(f"{k} = {val(v)}")
+    for k, v in tables:
+        if isinstance(v, list):
+            for item in v:
+                lines.append(f"\n[[{k}]]")
+                lines += [f"{kk} = {val(vv)}" for kk, vv in item.items()]
+        else:
+            lines.append(f"\n[{k}]")
+            lines += [f"{kk} = {val(vv)}" for kk, vv in v.items()]
+    return "\n".join(lines) + "\n"
+
+
+def run_study_function():
+    """``workbench.studies.runner.run_study`` or None."""
+    try:
+        from workbench.studies.runner import run_study
+    except Exception:
+        return None
+    return run_study
+
+
+def render_report_function():
+    """``workbench.reporting.render_report`` or None."""
+    try:
+        from workbench.reporting import render_report
+    except Exception:
+        try:
+            from workbench.reporting.report import render_report
+        except Exception:
+            return None
+    return render_report

@@ -1,0 +1,268 @@
+"""The study panel: robots, their parameters, the analyses and their settings, editable in place.
+
+Every edit is validated at once; problems appear next to the value they concern (third column,
+red) and in a list below the tree. Robots that validate are rebuilt and handed to the views
+(signal :attr:`StudyPanel.robots_changed`).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import re
+import tomllib
+
+from PySide6 import QtCore, QtGui, QtWidgets
+
+from workbench.gui import study_model
+
+PATH_ROLE = QtCore.Qt.ItemDataRole.UserRole + 1
+RED = QtGui.QBrush(QtGui.QColor(170, 20, 20))
+
+
+def parse_value(text: str):
+    """A typed value from what a person typed: a TOML literal (number, list, bool, string) or,
+    failing that, the text itself."""
+    t = text.strip()
+    try:
+        return tomllib.loads(f"v = {t}")["v"]
+    except tomllib.TOMLDecodeError:
+        return t
+
+
+def show_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, str):
+        return v
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(show_value(x) if not isinstance(x, str) else f'"{x}"' for x in v) + "]"
+    return str(v)
+
+
+def path_aliases(path: tuple) -> set[str]:
+    """Spellings of a key path that validators use: ``robots[0].overrides.geometry.l4a``,
+    ``robots[0].geometry.l4a``, ``robots.0.overrides.geometry.l4a``."""
+    def join(parts, bracket=True):
+        s = ""
+        for p in parts:
+            if isinstance(p, int):
+                s += f"[{p}]" if bracket else f".{p}"
+            else:
+                s += ("." if s else "") + p
+        return s
+    out = {join(path), join(path, False)}
+    if "overrides" in path:
+        p2 = tuple(p for p in path if p != "overrides")
+        out |= {join(p2), join(p2, False)}
+    return out
+
+
+class StudyPanel(QtWidgets.QWidget):
+    """Editable tree of a study table."""
+
+    robots_changed = QtCore.Signal(list)     # list of (key, ParallelRobot)
+    study_edited = QtCore.Signal()
+    message = QtCore.Signal(str, str)        # text, level
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        self.table: dict = study_model.default_study()
+        self.source = "<new study>"
+        self.base_dir = None
+        self.robots: list = []
+        self.errors: list = []
+        lay = QtWidgets.QVBoxLayout(self)
+        lay.setContentsMargins(2, 2, 2, 2)
+        self.title = QtWidgets.QLabel()
+        self.title.setStyleSheet("font-weight:bold;")
+        lay.addWidget(self.title)
+        self.tree = QtWidgets.QTreeWidget()
+        self.tree.setColumnCount(3)
+        self.tree.setHeaderLabels(["key", "value", "message"])
+        self.tree.setAlternatingRowColors(True)
+        self.tree.itemChanged.connect(self._item_changed)
+        lay.addWidget(self.tree, 1)
+        self.messages = QtWidgets.QListWidget()
+        self.messages.setMaximumHeight(110)
+        lay.addWidget(QtWidgets.QLabel("Validation"))
+        lay.addWidget(self.messages)
+        self._items: dict[tuple, QtWidgets.QTreeWidgetItem] = {}
+        self._filling = False
+
+    # --- filling ---------------------------------------------------------------------------
+    def set_study(self, table: dict, source: str = "<new study>", base_dir=None):
+        """Show a study table (file layout) and build its robots."""
+        self.table = copy.deepcopy(table)
+        self.source = source
+        self.base_dir = base_dir
+        self._rebuild_robots(force=True)
+        self.fill()
+        self.validate()
+
+    def fill(self):
+        self._filling = True
+        self.tree.clear()
+        self._items = {}
+        self.title.setText(f"Study: {self.table.get('name', '(unnamed)')}  [{self.source}]")
+        for k, v in self.table.items():
+            if k in ("robots", "analyses"):
+                continue
+            self._add(None, (k,), k, v)
+        rob = QtWidgets.QTreeWidgetItem(self.tree, ["robots", "", ""])
+        self._items[("robots",)] = rob
+        built = dict(self.robots)
+        for i, entry in enumerate(self.table.get("robots", [])):
+            key = entry.get("key", f"r{i}")
+            it = QtWidgets.QTreeWidgetItem(rob, [key, "", ""])
+            self._items[("robots", i)] = it
+            self._add(it, ("robots", i, "robot"), "robot", entry.get("robot", ""))
+            r = built.get(key)
+            if r is not None:
+                it.setText(1, r.name)
+                geo = QtWidgets.QTreeWidgetItem(it, ["geometry", "", "m (elbow: +1/-1)"])
+                ov = (entry.get("overrides") or {}).get("geometry", {})
+                for g, val in r.description.geometry.items():
+                    self._add(geo, ("robots", i, "overrides", "geometry", g), g, ov.get(g, val),
+                              overridden=g in ov)
+                bod = QtWidgets.QTreeWidgetItem(it, ["bodies (mass)", "", "kg"])
+                bov = (entry.get("overrides") or {}).get("bodies", {})
+                for b, inert in r.bodies.items():
+                    val = bov.get(b, {}).get("mass", inert.mass)
+                    self._add(bod, ("robots", i, "overrides", "bodies", b, "mass"), b, val,
+                              overridden="mass" in bov.get(b, {}))
+                st = QtWidgets.QTreeWidgetItem(it, ["actuators", "", "m [min, max]"])
+                aov = (entry.get("overrides") or {}).get("actuators", {})
+                for q, (lo, hi) in r.description.strokes.items():
+                    self._add(st, ("robots", i, "overrides", "actuators", q), q,
+                              aov.get(q, [lo, hi]), overridden=q in aov)
+            it.setExpanded(True)
+        rob.setExpanded(True)
+        an = QtWidgets.QTreeWidgetItem(self.tree, ["analyses", "", ""])
+        self._items[("analyses",)] = an
+        for name, settings in (self.table.get("analyses") or {}).items():
+            a = QtWidgets.QTreeWidgetItem(an, [name, "", ""])
+            self._items[("analyses", name)] = a
+            if isinstance(settings, dict):
+                for k, v in settings.items():
+                    self._add(a, ("analyses", name, k), k, v)
+        an.setExpanded(True)
+        for k, v in self.table.items():
+            pass
+        self.tree.resizeColumnToContents(0)
+        self._filling = False
+
+    def _add(self, parent, path, key, value, overridden=False):
+        if isinstance(value, dict):
+            it = QtWidgets.QTreeWidgetItem(parent if parent is not None else self.tree, [key, "", ""])
+            self._items[path] = it
+            for k, v in value.items():
+                self._add(it, path + (k,), k, v)
+            return it
+        it = QtWidgets.QTreeWidgetItem(parent if parent is not None else self.tree,
+                                       [key, show_value(value), ""])
+        it.setFlags(it.flags() | QtCore.Qt.ItemFlag.ItemIsEditable)
+        it.setData(0, PATH_ROLE, path)
+        if overridden:
+            f = it.font(1)
+            f.setBold(True)
+            it.setFont(1, f)
+        self._items[path] = it
+        return it
+
+    def item_for(self, path: tuple):
+        """The tree item of a key path, e.g. ``("robots", 0, "overrides", "geometry", "l4a")``."""
+        return self._items.get(tuple(path))
+
+    # --- editing ---------------------------------------------------------------------------
+    def set_value(self, path: tuple, value):
+        """Set a value in the study table as if typed into the tree (validates, rebuilds)."""
+        it = self.item_for(path)
+        if it is not None:
+            it.setText(1, show_value(value))   # -> _item_changed
+        else:
+            self._apply(tuple(path), value)
+
+    def _item_changed(self, item, column):
+        if self._filling or column != 1:
+            return
+        path = item.data(0, PATH_ROLE)
+        if path is None:
+            return
+        self._apply(tuple(path), parse_value(item.text(1)))
+
+    def _apply(self, path, value):
+        d = self.table
+        for p in path[:-1]:
+            if isinstance(p, int):
+                d = d[p]
+            else:
+                if not isinstance(d.get(p), (dict, list)):
+                    d[p] = {}
+                d = d[p]
+        d[path[-1]] = value
+        if path[0] == "name":
+            self.title.setText(f"Study: {value}  [{self.source}]")
+        robot_edit = path[0] == "robots"
+        if robot_edit:
+            self._rebuild_robots(changed=path[1] if len(path) > 1 else None)
+            if len(path) == 3 and path[2] == "robot":
+                self._filling = True
+                self.fill()
+        self.validate()
+        self.study_edited.emit()
+
+    def _rebuild_robots(self, force=False, changed=None):
+        robots, errors = study_model.build_robots(self.table, self.base_dir)
+        self._robot_errors = errors
+        if not robots and not force:
+            return
+        old = dict(self.robots)
+        new = []
+        keys = [e.get("key", f"r{i}") for i, e in enumerate(self.table.get("robots", []))]
+        got = dict(robots)
+        for k in keys:
+            if k in got:
+                new.append((k, got[k]))
+            elif k in old:        # invalid edit: keep showing the last valid robot
+                new.append((k, old[k]))
+        self.robots = new
+        self.robots_changed.emit(list(self.robots))
+
+    def validate(self) -> list:
+        """Validate the table; show the messages inline. Returns the InputErrors."""
+        errs = study_model.validate_table(self.table, self.source, self.base_dir)
+        seen = {e.one_line() for e in errs}
+        for e in getattr(self, "_robot_errors", []):
+            if e.one_line() not in seen:
+                errs.append(e)
+        self.errors = errs
+        for it in self._items.values():
+            it.setText(2, "") if it.data(0, PATH_ROLE) is not None else None
+            it.setForeground(2, QtGui.QBrush())
+        self.messages.clear()
+        alias = {}
+        for path, it in self._items.items():
+            for a in path_aliases(path):
+                alias[a] = it
+        for e in errs:
+            self.messages.addItem(e.one_line())
+            self.messages.item(self.messages.count() - 1).setForeground(RED)
+            key = (e.key or "").replace("'", "")
+            it = alias.get(key)
+            if it is None and key:         # longest known prefix
+                best = max((a for a in alias if key.startswith(a)), key=len, default=None)
+                it = alias.get(best) if best else None
+            if it is not None:
+                it.setText(2, e.message)
+                it.setForeground(2, RED)
+                it.setToolTip(2, e.one_line())
+                p = it.parent()
+                while p is not None:
+                    p.setExpanded(True)
+                    p = p.parent()
+        if not errs:
+            self.messages.addItem("no problems")
+        return errs

@@ -1,0 +1,397 @@
+"""The 3D view: robots drawn from their body frames, the workspace cloud, platform dragging.
+
+The view is a thin layer over :class:`workbench.gui.state.Manipulator`: it draws what the
+manipulator holds and turns mouse motion into ``manipulator.move_to``. Where OpenGL cannot be
+had (Qt's offscreen platform, no GL context, PyOpenGL missing) :func:`gl_unavailable_reason`
+says why and :class:`RobotView3D` shows that reason in a label instead of a ``GLViewWidget``
+(creating one under the offscreen platform crashes the process).
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+from PySide6 import QtCore, QtGui, QtWidgets
+
+from workbench.gui.state import (DRAG_MODES, LIMIT, WARN, Drag, actuator_axes, color_for_inv_cond,
+                                 project_point, robot_drawing, screen_ray, workspace_cloud)
+
+#: robot colours, the same in every view (and in the plots)
+ROBOT_COLORS = [(0.12, 0.47, 0.71, 1.0), (1.0, 0.50, 0.05, 1.0), (0.17, 0.63, 0.17, 1.0)]
+WARN_COLOR = (1.0, 0.65, 0.0, 1.0)
+LIMIT_COLOR = (0.9, 0.1, 0.1, 1.0)
+
+#: side-by-side offset between robots (m)
+SIDE_OFFSET = np.array([0.0, -0.9, 0.0])
+
+_GL_REASON_CACHE: list = []
+
+
+def gl_unavailable_reason() -> str | None:
+    """Why the 3D view cannot run here, or None when OpenGL is available.
+
+    Checks, in order: ``WORKBENCH_NO_GL`` set; a Qt platform without OpenGL windows
+    (offscreen, minimal); pyqtgraph.opengl / PyOpenGL not importable; an OpenGL context that
+    cannot be created.
+    """
+    if os.environ.get("WORKBENCH_NO_GL"):
+        return "3D view off: WORKBENCH_NO_GL is set"
+    if _GL_REASON_CACHE:
+        return _GL_REASON_CACHE[0]
+    reason = _gl_reason()
+    _GL_REASON_CACHE.append(reason)
+    return reason
+
+
+def _gl_reason() -> str | None:
+    app = QtGui.QGuiApplication.instance()
+    platform = app.platformName() if app is not None else os.environ.get("QT_QPA_PLATFORM", "")
+    if platform in ("offscreen", "minimal", "minimalegl", "vnc"):
+        return (f"3D view off: the Qt platform '{platform}' has no OpenGL windows "
+                "(run on a display, or under xvfb-run with QT_QPA_PLATFORM=xcb)")
+    try:
+        import OpenGL.GL  # noqa: F401
+        import pyqtgraph.opengl  # noqa: F401
+    except Exception as exc:  # pragma: no cover - depends on the installation
+        return f"3D view off: pyqtgraph.opengl / PyOpenGL cannot be imported ({exc})"
+    ctx = QtGui.QOpenGLContext()
+    if not ctx.create():
+        return "3D view off: no OpenGL context could be created on this display"
+    surf = QtGui.QOffscreenSurface()
+    surf.create()
+    ok = ctx.makeCurrent(surf)
+    if ok:
+        ctx.doneCurrent()
+    surf.destroy()
+    if not ok:
+        return "3D view off: the OpenGL context cannot be made current"
+    return None
+
+
+def _qmat_to_np(m) -> np.ndarray:
+    return np.array(m.data(), dtype=float).reshape(4, 4).T
+
+
+def _box_mesh(size):
+    """Vertices (8, 3) and faces (12, 3) of a box centred at 0 with edge lengths ``size``."""
+    sx, sy, sz = 0.5 * np.asarray(size)
+    v = np.array([[x, y, z] for x in (-sx, sx) for y in (-sy, sy) for z in (-sz, sz)])
+    f = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                  [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+    return v, f
+
+
+class _RobotItems:
+    """The GL items of one robot."""
+
+    def __init__(self, gl, view, robot, color, offset, alpha=1.0):
+        self.gl = gl
+        self.robot = robot
+        self.color = np.array(color)
+        self.color[3] = alpha
+        self.offset = np.asarray(offset, float)
+        self.items = []
+        axes = actuator_axes(robot) + self.offset
+        self.axes = gl.GLLinePlotItem(pos=axes.reshape(-1, 3), mode="lines", width=2,
+                                      color=(0.55, 0.55, 0.55, 0.8 * alpha), antialias=True)
+        self.lines = gl.GLLinePlotItem(pos=np.zeros((2, 3)), mode="lines", width=4, antialias=True)
+        self.joints = gl.GLScatterPlotItem(pos=np.zeros((1, 3)), size=7, color=(0.2, 0.2, 0.2, alpha))
+        v, f = _box_mesh((0.09, 0.07, 0.07))
+        self.sliders = []
+        for _ in robot.legs:
+            light = 0.55 + 0.45 * self.color[:3]
+            m = gl.GLMeshItem(vertexes=v, faces=f, smooth=False, drawEdges=True,
+                              edgeColor=tuple(self.color[:3] * 0.6) + (1.0,),
+                              color=tuple(light) + (self.color[3],), glOptions="opaque")
+            self.sliders.append(m)
+        self.platform = gl.GLMeshItem(vertexes=np.zeros((3, 3)), faces=np.array([[0, 1, 2]]),
+                                      smooth=False, color=(0.3, 0.8, 0.3, alpha), glOptions="opaque")
+        self.handle = gl.GLScatterPlotItem(pos=np.zeros((1, 3)), size=16,
+                                           color=(1.0, 0.9, 0.0, 1.0))
+        self.guide = gl.GLLinePlotItem(pos=np.zeros((2, 3)), mode="lines", width=2,
+                                       color=(0.85, 0.7, 0.0, 0.9), antialias=True)
+        from OpenGL import GL
+        on_top = {GL.GL_DEPTH_TEST: False, GL.GL_BLEND: True,
+                  GL.GL_CULL_FACE: False, "glBlendFunc": (GL.GL_SRC_ALPHA, GL.GL_ONE_MINUS_SRC_ALPHA)}
+        self.handle.setGLOptions(on_top)
+        self.guide.setGLOptions(on_top)
+        self.handle.setDepthValue(10)
+        self.guide.setDepthValue(9)
+        self.cloud = gl.GLScatterPlotItem(pos=np.zeros((1, 3)), size=3, pxMode=True)
+        self.cloud.setGLOptions("translucent")
+        self.cloud.setVisible(False)
+        self._cloud_done = False
+        self.label = None
+        if hasattr(gl, "GLTextItem"):
+            self.label = gl.GLTextItem(pos=self.offset + np.array([0.0, 0.0, 0.32]),
+                                       text=robot.name, color=QtGui.QColor.fromRgbF(*color))
+        for it in [self.axes, self.lines, self.joints, *self.sliders, self.platform, self.guide,
+                   self.handle, self.cloud] + ([self.label] if self.label else []):
+            view.addItem(it)
+            self.items.append(it)
+
+    def remove(self, view):
+        for it in self.items:
+            view.removeItem(it)
+        self.items = []
+
+    def set_cloud_visible(self, on: bool):
+        if on and not self._cloud_done:
+            P, c = workspace_cloud(self.robot)
+            cols = np.array([color_for_inv_cond(x) for x in c]) if len(c) else np.zeros((0, 4))
+            cols[:, 3] = 0.35
+            self.cloud.setData(pos=P + self.offset, color=cols)
+            self._cloud_done = True
+        self.cloud.setVisible(on)
+
+    def update(self, theta, status, drag_mode):
+        d = robot_drawing(self.robot, theta)
+        off = self.offset
+        seg = d.segments + off
+        cols = np.repeat(self.color[None], len(seg), 0)
+        margin = status.stroke_margin
+        for i in range(3):
+            if status.level >= WARN and margin[i] < 0.05:
+                cols[d.segment_leg == i] = WARN_COLOR
+        pc = color_for_inv_cond(status.inv_cond)
+        cols[d.segment_leg == -1] = (0.25, 0.25, 0.25, self.color[3])
+        self.lines.setData(pos=seg.reshape(-1, 3), color=np.repeat(cols, 2, 0))
+        self.joints.setData(pos=d.joints + off)
+        for m, (R, B) in zip(self.sliders, d.sliders):
+            T = np.eye(4)
+            T[:3, :3] = R
+            T[:3, 3] = B + off
+            m.setTransform(QtGui.QMatrix4x4(*T.ravel()))
+        self.platform.setMeshData(vertexes=d.platform + off, faces=np.array([[0, 1, 2]]),
+                                  color=pc)
+        P = status.P + off
+        hc = (1.0, 0.9, 0.0, 1.0) if status.level < LIMIT else LIMIT_COLOR
+        self.handle.setData(pos=P[None], color=hc)
+        kind, vec = DRAG_MODES[drag_mode]
+        vec = np.asarray(vec)
+        L = 0.12
+        if kind == "axis":
+            g = [P - L * vec, P + L * vec]
+        else:
+            a, b = [np.eye(3)[k] for k in range(3) if vec[k] == 0]
+            g = [P - L * a, P + L * a, P - L * b, P + L * b]
+        self.guide.setData(pos=np.array(g))
+
+
+def _make_gl_view_class():
+    import pyqtgraph.opengl as gl
+
+    class DragGLView(gl.GLViewWidget):
+        """GLViewWidget whose left button drags the platform when pressed on its handle."""
+
+        dragged = QtCore.Signal()
+
+        def __init__(self, owner):
+            super().__init__()
+            self.owner = owner
+            self._drag = None
+            self.pick_radius = 18.0
+
+        def matrices(self):
+            w, h = max(1, self.width()), max(1, self.height())
+            view = _qmat_to_np(self.viewMatrix())
+            proj = _qmat_to_np(self.projectionMatrix((0, 0, w, h), (0, 0, w, h)))
+            return view, proj, w, h
+
+        def ray_at(self, x, y):
+            view, proj, w, h = self.matrices()
+            return screen_ray(view, proj, w, h, x, y)
+
+        def handle_pixel(self, i=0):
+            view, proj, w, h = self.matrices()
+            return project_point(view, proj, w, h, self.owner.handle_position(i))
+
+        def mousePressEvent(self, ev):
+            pos = ev.position()
+            if ev.button() == QtCore.Qt.MouseButton.LeftButton and self.owner.manipulator is not None:
+                for i in range(len(self.owner.manipulator.robots)):
+                    px = self.handle_pixel(i)
+                    if np.hypot(px[0] - pos.x(), px[1] - pos.y()) <= self.pick_radius:
+                        self.start_drag(pos.x(), pos.y(), i)
+                        ev.accept()
+                        return
+            super().mousePressEvent(ev)
+
+        def start_drag(self, x, y, i=0):
+            off = self.owner.offsets[i]
+            o, d = self.ray_at(x, y)
+            m = self.owner.manipulator
+            self._drag = (Drag(self.owner.drag_mode, m.P + off, (o, d)), off)
+
+        def drag_to(self, x, y):
+            """Move the platform for the mouse at (x, y); returns the MoveResult or None."""
+            if self._drag is None:
+                return None
+            drag, off = self._drag
+            tgt = drag.target(*self.ray_at(x, y))
+            if tgt is None:
+                return None
+            res = self.owner.manipulator.move_to(tgt - off)
+            self.dragged.emit()
+            return res
+
+        def end_drag(self):
+            self._drag = None
+
+        def mouseMoveEvent(self, ev):
+            if self._drag is not None:
+                pos = ev.position()
+                self.drag_to(pos.x(), pos.y())
+                ev.accept()
+                return
+            super().mouseMoveEvent(ev)
+
+        def mouseReleaseEvent(self, ev):
+            if self._drag is not None:
+                self.end_drag()
+                ev.accept()
+                return
+            super().mouseReleaseEvent(ev)
+
+    return DragGLView
+
+
+class RobotView3D(QtWidgets.QWidget):
+    """3D view of the manipulator's robots, or a label saying why 3D is off.
+
+    Attributes
+    ----------
+    gl_view : GLViewWidget subclass or None
+    reason : str or None
+        Why the 3D view is off.
+    """
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        self.manipulator = None
+        self.drag_mode = "XY plane"
+        self.layout_mode = "side by side"
+        self.show_cloud = False
+        self.offsets = [np.zeros(3)]
+        self._items: list[_RobotItems] = []
+        lay = QtWidgets.QVBoxLayout(self)
+        lay.setContentsMargins(0, 0, 0, 0)
+        self.reason = gl_unavailable_reason()
+        self.gl_view = None
+        if self.reason is None:
+            try:
+                import pyqtgraph.opengl as gl
+                self._gl = gl
+                self.gl_view = _make_gl_view_class()(self)
+                self.gl_view.setBackgroundColor((250, 250, 252))
+                self.gl_view.setCameraPosition(distance=1.9, elevation=22, azimuth=-35)
+                grid = gl.GLGridItem()
+                grid.setSize(2.4, 2.4)
+                grid.setSpacing(0.1, 0.1)
+                grid.setColor((180, 180, 190, 120))
+                grid.translate(0, -0.45, -0.25)
+                self.gl_view.addItem(grid)
+                self._add_frame(gl)
+                lay.addWidget(self.gl_view)
+            except Exception as exc:  # pragma: no cover - GL failures are machine specific
+                self.reason = f"3D view off: {exc}"
+                self.gl_view = None
+        if self.gl_view is None:
+            self.label = QtWidgets.QLabel(self.reason)
+            self.label.setWordWrap(True)
+            self.label.setAlignment(QtCore.Qt.AlignmentFlag.AlignCenter)
+            self.label.setStyleSheet("color: #555; background: #eee; padding: 20px;")
+            lay.addWidget(self.label)
+
+    def _add_frame(self, gl):
+        L = 0.08
+        for k, c in enumerate([(0.9, 0.1, 0.1, 1), (0.1, 0.7, 0.1, 1), (0.1, 0.2, 0.9, 1)]):
+            e = np.zeros((2, 3))
+            e[1, k] = L
+            self.gl_view.addItem(gl.GLLinePlotItem(pos=e, color=c, width=3, antialias=True))
+
+    @property
+    def available(self) -> bool:
+        return self.gl_view is not None
+
+    # model binding
+    def set_manipulator(self, manipulator):
+        if self.manipulator is not None:
+            self.manipulator.unsubscribe(self._on_changed)
+        self.manipulator = manipulator
+        manipulator.subscribe(self._on_changed)
+        self.rebuild()
+
+    def _on_changed(self, m):
+        if [it.robot for it in self._items] != list(m.robots):
+            self.rebuild()
+        else:
+            self.refresh()
+
+    def handle_position(self, i=0) -> np.ndarray:
+        return self.manipulator.P + self.offsets[i]
+
+    def set_layout_mode(self, mode: str):
+        """``"side by side"`` or ``"overlay"``."""
+        self.layout_mode = mode
+        self.rebuild()
+
+    def set_drag_mode(self, mode: str):
+        self.drag_mode = mode
+        self.refresh()
+
+    def set_cloud_visible(self, on: bool):
+        self.show_cloud = bool(on)
+        for it in self._items:
+            it.set_cloud_visible(self.show_cloud)
+        self._redraw()
+
+    def rebuild(self):
+        m = self.manipulator
+        n = len(m.robots) if m is not None else 0
+        if self.layout_mode == "overlay":
+            self.offsets = [np.zeros(3) for _ in range(n)]
+        else:
+            self.offsets = [(k - 0.5 * (n - 1)) * SIDE_OFFSET for k in range(n)] or [np.zeros(3)]
+        if self.gl_view is None:
+            return
+        for it in self._items:
+            it.remove(self.gl_view)
+        self._items = []
+        for k, r in enumerate(m.robots if m is not None else []):
+            alpha = 0.55 if (self.layout_mode == "overlay" and k > 0) else 1.0
+            it = _RobotItems(self._gl, self.gl_view, r, ROBOT_COLORS[k % len(ROBOT_COLORS)],
+                             self.offsets[k], alpha)
+            it.set_cloud_visible(self.show_cloud)
+            self._items.append(it)
+        self.reset_camera()
+        self.refresh()
+
+    def reset_camera(self):
+        """Frame every robot: centre between them, distance from their spread."""
+        if self.gl_view is None:
+            return
+        c = np.mean(self.offsets, axis=0) + np.array([0.12, 0.12, 0.08])
+        spread = float(np.ptp(np.array(self.offsets)[:, 1])) if len(self.offsets) > 1 else 0.0
+        self.gl_view.setCameraPosition(pos=QtGui.QVector3D(*c), distance=1.25 + 1.1 * spread,
+                                       elevation=24, azimuth=-30)
+
+    def refresh(self):
+        """Redraw the robots at the manipulator's pose."""
+        if self.gl_view is None or self.manipulator is None:
+            return
+        st = self.manipulator.status
+        for k, it in enumerate(self._items):
+            it.update(st[k].theta, st[k], self.drag_mode)
+        self._redraw()
+
+    def _redraw(self):
+        if self.gl_view is not None:
+            self.gl_view.update()
+
+    def grab_image(self) -> QtGui.QImage:
+        """The rendered frame (grabFramebuffer) or the label's picture."""
+        if self.gl_view is not None:
+            return self.gl_view.grabFramebuffer()
+        return self.grab().toImage()
