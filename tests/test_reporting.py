@@ -275,3 +275,79 @@ def test_pdf_missing_engine_still_writes_html(rendered, tmp_path, monkeypatch):
     paths = render_report(copy)
     assert paths["html"].exists() and "pdf" not in paths
     assert "QtWebEngineCore is not installed" in paths.messages[0]
+
+
+# --- a real (small) study through run_study ------------------------------------------------
+SMALL_STUDY = """
+schema_version = 1
+kind = "study"
+name = "report-small"
+description = "small study for the report tests"
+
+[[robots]]
+key = "orthoglide"
+robot = "orthoglide"
+
+[[robots]]
+key = "prrr"
+robot = "1prrr-2prpar"
+
+[analyses.workspace]
+step = 0.04
+
+[analyses.trajectory]
+law = "quintic"
+waypoints = [[-0.06, -0.05, -0.04], [0.06, 0.05, 0.04]]
+duration = 0.6
+time_step = 0.01
+
+[analyses.dynamics]
+gravity = 9.81
+
+[analyses.pinocchio]
+enabled = false
+
+[analyses.pybullet]
+enabled = false
+
+[report]
+title = "Small <study> & report"
+formats = ["html"]
+"""
+
+
+@pytest.fixture(scope="module")
+def small_study_run(tmp_path_factory):
+    runner = pytest.importorskip("workbench.studies.runner")
+    base = tmp_path_factory.mktemp("study")
+    path = base / "small.toml"
+    path.write_text(SMALL_STUDY, encoding="utf-8")
+    res = runner.run_study(path, base / "out", formats=("html",))
+    return res
+
+
+@pytest.mark.slow
+def test_run_study_report_rerenders_byte_identical(small_study_run, tmp_path):
+    out = small_study_run.out_dir
+    written = (out / "report.html").read_bytes()
+    copy = tmp_path / "copy"
+    copy.mkdir()
+    for name in ("results.json", "arrays.npz"):
+        shutil.copy(out / name, copy / name)
+    again = render_report(copy, formats=("html",))["html"].read_bytes()
+    assert again == written
+    page = written.decode("utf-8")
+    assert "Small &lt;study&gt; &amp; report" in page
+    results, _ = load_results(out)
+    text = _text_of_html(page)
+    for r in results["robots"]:
+        ws = r["analyses"]["workspace"]
+        assert fmt(ws["volume"]) in text and fmt(ws["cube"]["side"]) in text
+        for q, v in r["analyses"]["dynamics"]["peak_force"].items():
+            assert fmt(v) in text, (r["key"], q)
+    for sid in ("summary", "robots", "kinematics", "workspace", "trajectory", "dynamics",
+                "provenance"):
+        assert f'id="{sid}"' in page
+    # no Pinocchio/PyBullet ran: the verification section is left out unless checks exist
+    if not results["verification"].get("checks"):
+        assert 'id="verification"' not in page
