@@ -286,3 +286,32 @@ def test_dynamics_figures_svg_and_png(both, tmp_path):
         assert paths["png"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         ax = fig.axes[0]
         assert [t.get_text() for t in ax.get_legend().get_texts()][-1].startswith("1PRRR")
+
+
+def test_symbolic_lagrangian_matches_body_jacobian_form(robot):
+    """Two derivations of tau = d/dt dL/dthetadot - dL/dtheta: sympy differentiation of the
+    Lagrangian (generated code) and the hand-derived body Jacobians (J_v^T m (a + g) + J_w^T (I
+    wdot + w x I w)); random states (each leg is an open chain, no closure needed), random full
+    inertia tensors and centre-of-mass offsets."""
+    from workbench.analysis.dynamics import generalized_forces, generalized_forces_lagrange
+
+    rng = np.random.default_rng(11)
+    kind = "orthoglide" if robot.kind == "orthoglide-3prpar" else "1prrr-2prpar"
+    rr = workbench.load_robot(kind, overrides=random_inertia_overrides(robot, rng))
+    th, dth, ddth = rng.normal(size=(3, 500, 9))
+    for g in (0.0, G):
+        a = generalized_forces(rr, th, dth, ddth, g)
+        b = generalized_forces_lagrange(rr, th, dth, ddth, g)
+        np.testing.assert_allclose(b, a, rtol=0, atol=1e-12 * np.abs(a).max())
+    tr = run_trajectory(rr, TrajectorySettings())
+    F1 = run_dynamics(rr, tr, DynamicsSettings(method="lagrange")).F
+    F2 = run_dynamics(rr, tr, DynamicsSettings(method="body-jacobians")).F
+    np.testing.assert_allclose(F1, F2, rtol=0, atol=1e-12 * np.abs(F1).max())
+
+
+def test_generated_lagrange_module_is_up_to_date():
+    """Regenerating workbench/analysis/lagrange_generated.py from the derivation gives the
+    committed file (the derivation is reproducible from the repository)."""
+    from workbench.analysis import lagrange_derivation as ld
+
+    assert ld.GENERATED.read_text() == ld.generate_source()
