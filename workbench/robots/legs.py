@@ -162,7 +162,10 @@ class PRPaRLeg(Leg):
         q = pl[:, 0] + S + self.l7
         with np.errstate(divide="ignore", invalid="ignore"):
             inv = 1.0 / S
-        row = self.e - (pf * inv)[:, None] * self.f - (pg * inv)[:, None] * self.g
+        a, b = -pf * inv, -pg * inv
+        row = np.empty_like(P)
+        for j in range(3):  # row = e + a f + b g, column by column (no (N, 3) temporaries)
+            row[:, j] = self.e[j] + a * self.f[j] + b * self.g[j]
         return q, row, S, ok
 
     def ik_row_dot(self, P, v):
