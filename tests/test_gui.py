@@ -22,6 +22,9 @@ pytest.importorskip("PySide6")
 pytest.importorskip("pytestqt")
 
 import workbench  # noqa: E402
+from workbench.gui.view3d import prepare_application  # noqa: E402
+
+prepare_application()     # before pytest-qt creates the QApplication
 from workbench.gui.state import (Drag, Manipulator, drag_on_axis, feasible,  # noqa: E402
                                  project_point, screen_ray)
 

@@ -456,6 +456,8 @@ def launch(args) -> int:
     import os
     if args.no_gl:
         os.environ["WORKBENCH_NO_GL"] = "1"
+    from workbench.gui.view3d import prepare_application
+    prepare_application()
     app = QtWidgets.QApplication.instance() or QtWidgets.QApplication(sys.argv[:1])
     app.setApplicationName("workbench")
     if args.study is not None and not Path(args.study).is_file():

@@ -28,6 +28,16 @@ SIDE_OFFSET = np.array([0.0, -0.9, 0.0])
 _GL_REASON_CACHE: list = []
 
 
+def prepare_application() -> None:
+    """Call before the QApplication exists: share OpenGL contexts between widgets.
+
+    pyqtgraph caches some shader programs per class, valid in the context they were compiled
+    in; with shared contexts every GL view (a test creates several) can use them.
+    """
+    if QtCore.QCoreApplication.instance() is None:
+        QtCore.QCoreApplication.setAttribute(QtCore.Qt.ApplicationAttribute.AA_ShareOpenGLContexts)
+
+
 def gl_unavailable_reason() -> str | None:
     """Why the 3D view cannot run here, or None when OpenGL is available.
 

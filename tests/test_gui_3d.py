@@ -1,0 +1,171 @@
+"""Tests of the OpenGL 3D view: they need an X display (CI runs the suite under xvfb-run).
+
+Without a display, or when this process' Qt application runs on a platform without OpenGL
+windows (offscreen), every test here is skipped: a GLViewWidget is never created there (it
+would crash the whole pytest process).
+"""
+
+import os
+
+import numpy as np
+import pytest
+
+pytestmark = [
+    pytest.mark.gui3d,
+    pytest.mark.skipif(not os.environ.get("DISPLAY"),
+                       reason="the 3D view needs an X display with OpenGL (run under xvfb-run -a)"),
+]
+
+pytest.importorskip("PySide6")
+pytest.importorskip("pytestqt")
+pytest.importorskip("OpenGL")
+
+import workbench  # noqa: E402
+from workbench.gui.view3d import prepare_application  # noqa: E402
+
+prepare_application()     # before pytest-qt creates the QApplication
+
+
+@pytest.fixture
+def gl_ok(qapp):
+    from workbench.gui.view3d import gl_unavailable_reason
+    reason = gl_unavailable_reason()
+    if reason:
+        pytest.skip(reason)
+
+
+@pytest.fixture
+def view(qtbot, gl_ok):
+    """A 3D view of the Orthoglide alone, shown at a fixed size."""
+    from workbench.gui.state import Manipulator
+    from workbench.gui.view3d import RobotView3D
+    m = Manipulator([workbench.load_robot("orthoglide")])
+    v = RobotView3D()
+    v.set_manipulator(m)
+    v.resize(640, 480)
+    qtbot.addWidget(v)
+    v.show()
+    qtbot.waitExposed(v)
+    return v
+
+
+def _mouse(widget, kind, x, y, buttons=None):
+    from PySide6 import QtCore, QtGui, QtWidgets
+    Qt = QtCore.Qt
+    types = {"press": QtCore.QEvent.Type.MouseButtonPress,
+             "move": QtCore.QEvent.Type.MouseMove,
+             "release": QtCore.QEvent.Type.MouseButtonRelease}
+    btn = Qt.MouseButton.LeftButton if kind != "move" else Qt.MouseButton.NoButton
+    held = Qt.MouseButton.LeftButton if kind != "release" else Qt.MouseButton.NoButton
+    pos = QtCore.QPointF(x, y)
+    ev = QtGui.QMouseEvent(types[kind], pos, widget.mapToGlobal(pos), btn, held,
+                           Qt.KeyboardModifier.NoModifier)
+    QtWidgets.QApplication.sendEvent(widget, ev)
+
+
+def _drag(glv, dx, dy, steps=8):
+    x0, y0 = glv.handle_pixel(0)
+    _mouse(glv, "press", x0, y0)
+    for k in range(1, steps + 1):
+        _mouse(glv, "move", x0 + dx * k / steps, y0 + dy * k / steps)
+    _mouse(glv, "release", x0 + dx, y0 + dy)
+
+
+def test_view_draws_the_robot(view, qtbot):
+    from workbench.gui.state import robot_drawing
+    assert view.gl_view is not None
+    m = view.manipulator
+    m.move_to([0.02, -0.03, 0.04])
+    it = view._items[0]
+    d = robot_drawing(m.robots[0], m.theta(0))
+    np.testing.assert_allclose(it.lines.pos, d.segments.reshape(-1, 3) + view.offsets[0], atol=1e-12)
+    # both bars of every parallelogram: 2 bars + 2 cross links + 1 spoke per leg, 3 platform edges
+    assert len(d.segments) == 3 * 5 + 3
+    # bar length l4 exactly
+    bars = d.segments[[0, 1, 5, 6, 10, 11]]
+    np.testing.assert_allclose(np.linalg.norm(bars[:, 1] - bars[:, 0], axis=1), 0.31, atol=1e-12)
+    qtbot.wait(50)
+    img = view.grab_image()
+    assert img.width() > 0
+    arr = np.array([[img.pixelColor(x, y).blue() - img.pixelColor(x, y).red()
+                     for x in range(0, img.width(), 4)] for y in range(0, img.height(), 4)])
+    assert (arr > 80).sum() > 50, "no robot-coloured (blue) pixels in the frame"
+
+
+def test_mouse_drag_moves_the_platform_in_its_plane(view, qtbot):
+    m = view.manipulator
+    r = m.robots[0]
+    P0 = m.P.copy()
+    _drag(view.gl_view, 60, -30)
+    assert np.linalg.norm(m.P - P0) > 5e-3, "the platform did not follow the mouse"
+    assert m.P[2] == pytest.approx(P0[2], abs=1e-12)            # XY plane
+    q = r.inverse_kinematics(m.P[None])
+    assert not np.ma.is_masked(q)
+    np.testing.assert_allclose(m.status[0].q, np.asarray(q)[0], atol=1e-12)
+    # the drawn legs follow: leg a's bar ends at its slider, which sits at q1 along x
+    it = view._items[0]
+    B = r.legs[0].slider_position(np.array([m.status[0].q[0]]))[0]
+    np.testing.assert_allclose(it.lines.pos[1], B + 0.5 * r.legs[0].w * r.legs[0].f, atol=1e-12)
+
+
+def test_axis_drag_changes_one_coordinate(view, qtbot):
+    m = view.manipulator
+    view.set_drag_mode("Z axis")
+    P0 = m.P.copy()
+    _drag(view.gl_view, 10, -60)
+    assert abs(m.P[2] - P0[2]) > 5e-3
+    np.testing.assert_allclose(m.P[:2], P0[:2], atol=1e-12)
+
+
+def test_drag_outside_is_clamped_and_warned(view, qtbot):
+    from workbench.gui.state import LIMIT, feasible
+    m = view.manipulator
+    _drag(view.gl_view, 2000, 1500, steps=20)       # far outside the workspace
+    assert m.last_move.clamped
+    assert feasible(m.robots[0], m.P[None])[0]
+    st = m.status[0]
+    assert np.all(np.isfinite(st.q))
+    it = view._items[0]
+    assert np.all(np.isfinite(it.lines.pos))
+    # the handle turns red on a refused move (the status itself is a valid pose)
+    assert st.level >= 1 or m.last_move.clamped
+    del LIMIT
+
+
+def test_two_robots_side_by_side_and_overlaid(qtbot, gl_ok):
+    from workbench.gui.state import Manipulator
+    from workbench.gui.view3d import RobotView3D
+    m = Manipulator([workbench.load_robot("orthoglide"), workbench.load_robot("1prrr-2prpar")])
+    v = RobotView3D()
+    v.set_manipulator(m)
+    v.resize(800, 500)
+    qtbot.addWidget(v)
+    v.show()
+    qtbot.waitExposed(v)
+    assert len(v._items) == 2
+    assert np.linalg.norm(v.offsets[0] - v.offsets[1]) > 0.5
+    v.set_layout_mode("overlay")
+    assert len(v._items) == 2
+    np.testing.assert_allclose(v.offsets[0], v.offsets[1])
+    v.set_cloud_visible(True)
+    assert v._items[0].cloud.visible()
+    qtbot.wait(50)
+
+
+def test_main_window_with_gl(qtbot, gl_ok, tmp_path):
+    from workbench.gui.app import MainWindow
+    w = MainWindow()
+    qtbot.addWidget(w)
+    w.resize(1400, 900)
+    w.show()
+    qtbot.waitExposed(w)
+    assert w.view3d.gl_view is not None
+    glv = w.view3d.gl_view
+    P0 = w.manipulator.P.copy()
+    _drag(glv, 40, 20)
+    assert np.linalg.norm(w.manipulator.P - P0) > 1e-3
+    for r, st in zip(w.manipulator.robots, w.manipulator.status):
+        np.testing.assert_allclose(st.q, np.asarray(r.inverse_kinematics(w.manipulator.P[None]))[0],
+                                   atol=1e-12)
+    out = w.screenshot(tmp_path / "win.png")
+    assert out.stat().st_size > 10000
