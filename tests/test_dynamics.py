@@ -263,6 +263,15 @@ def test_comparison_claims_on_paper_trajectory(both):
     assert b["holds"] is True
     peak = b["evidence"]["peak_force"]
     assert all(peak["1prrr-2prpar"][q] > peak["orthoglide"][q] for q in ("q1", "q2", "q3"))
+    # where leg a's link weight goes (with the robots given): the PRRR links load q3 more
+    c2 = compare(both, {k: workbench.load_robot(k) for k in ROBOTS})
+    sh = c2["claims"]["b"]["evidence"]["leg_weight_share_at_start"]
+    assert sh["1prrr-2prpar"]["a"]["on_actuators"][2] > sh["orthoglide"]["a"]["on_actuators"][2]
+    # a leg's links weigh 0.4 kg; at P = 0 an Orthoglide parallelogram leg a puts exactly half
+    # of it on q3 by symmetry (checked here through leg_weight_share at the isotropic point)
+    from workbench.analysis.comparison import leg_weight_share
+    half = leg_weight_share(workbench.load_robot("orthoglide"), [0.0, 0.0, 0.0])["a"]
+    np.testing.assert_allclose(half["on_actuators"], [0.0, 0.0, 0.2], atol=1e-12)
     # table rows agree with the result scalars
     row = next(r for r in c["table"] if r["quantity"] == "peak_force" and r["actuator"] == "q3")
     assert row["larger"] == "1prrr-2prpar"

@@ -130,12 +130,49 @@ def _claim_a(keys, names, coupling) -> dict:
     }
 
 
-def _claim_b(keys, names, dyn_scalars, coupling, start_forces) -> dict:
+def leg_weight_share(robot, P, gravity: float = 9.81) -> dict:
+    """Where the weight of each leg's links goes, at rest at the pose ``P``.
+
+    For each leg, the actuator forces due to the gravity of that leg's bodies other than the
+    slider (the slider's weight rests on its guide), divided by ``g``: the mass each actuator
+    carries for that leg, kg.
+
+    Parameters
+    ----------
+    robot : ParallelRobot
+    P : array-like, shape (3,)
+
+    Returns
+    -------
+    dict
+        leg label -> {"links_mass": kg, "on_actuators": [kg on q1, q2, q3]}.
+    """
+    import copy
+    from dataclasses import replace
+
+    from workbench.analysis.dynamics import inverse_dynamics_cartesian
+
+    P = np.asarray(P, dtype=float).reshape(1, 3)
+    zero = np.zeros((1, 3))
+    out = {}
+    for leg in robot.legs:
+        links = [n for n in leg.body_names if not n.startswith("slider")]
+        rc = copy.copy(robot)
+        rc.bodies = {n: (b if n in links else replace(b, mass=0.0, inertia=np.zeros((3, 3))))
+                     for n, b in robot.bodies.items()}
+        F, _, ok = inverse_dynamics_cartesian(rc, P, zero, zero, gravity=gravity)
+        out[leg.label] = {"links_mass": float(sum(robot.bodies[n].mass for n in links)),
+                          "on_actuators": [float(x) for x in F[0] / gravity] if ok[0] else None}
+    return out
+
+
+def _claim_b(keys, names, dyn_scalars, coupling, start_forces, shares=None) -> dict:
     ncoupled = {k: sum(c["coupled"] for c in coupling[k].values()) for k in keys}
     masses = {k: dyn_scalars[k]["total_moving_mass"] for k in keys}
     dec = [k for k in keys if ncoupled[k] < 3]
     full = [k for k in keys if ncoupled[k] == 3]
     evidence = {
+        "leg_weight_share_at_start": shares or {},
         "coupled_axes": ncoupled,
         "total_moving_mass": masses,
         "peak_force": {k: dyn_scalars[k]["peak_force"] for k in keys},
@@ -178,13 +215,24 @@ def _claim_b(keys, names, dyn_scalars, coupling, start_forces) -> dict:
                      "peaks, not the average effort, carry the difference.")
     sd, sf = start_forces.get(d), start_forces.get(f)
     if sd is not None and sf is not None:
+        share = ""
+        if shares and d in shares and f in shares:
+            dec_axes = [i for i, c in enumerate(coupling[d].values()) if not c["coupled"]]
+            lab = "abc"[dec_axes[0]] if dec_axes else "a"
+            sd_, sf_ = shares[d].get(lab), shares[f].get(lab)
+            if sd_ and sf_ and sd_["on_actuators"] and sf_["on_actuators"]:
+                share = (f" Computed at the start pose: of the {sd_['links_mass']:.2f} kg of links of "
+                         f"leg {lab}, {sd_['on_actuators'][2]:.3f} kg rests on q3 in {names[d]} "
+                         f"against {sf_['on_actuators'][2]:.3f} kg of {sf_['links_mass']:.2f} kg in "
+                         f"{names[f]}.")
         notes.append(f"The vertical actuator q3 dominates through gravity: at rest at the start "
                      f"F_q3 = {sd[2]:.2f} N ({names[d]}) vs {sf[2]:.2f} N ({names[f]}). In the "
                      "PRRR leg the three revolute axes are parallel to x: the moments of its links' weight "
                      "about those axes can only be balanced through the platform, so most of that "
                      "weight reaches the parallelogram legs b and c (q3 mostly, q2 through the "
                      "inclination of leg b), whereas a parallelogram bar of leg a, with a two-axis "
-                     "joint at each end, puts about half of its weight on the slider's guide.")
+                     "joint at each end, puts about half of its weight on the slider's guide."
+                     + share)
     return {
         "claim": "(b) with the same total moving mass the robot with one decoupled motion needs "
                  "larger driving forces",
@@ -195,7 +243,7 @@ def _claim_b(keys, names, dyn_scalars, coupling, start_forces) -> dict:
     }
 
 
-def compare(results: dict) -> dict:
+def compare(results: dict, robots: dict | None = None) -> dict:
     """Compare robots along the same trajectory.
 
     Parameters
@@ -203,6 +251,9 @@ def compare(results: dict) -> dict:
     results : dict
         ``robot_key -> {"trajectory": TrajectoryResult, "dynamics": DynamicsResult}``, in
         display order.
+    robots : dict, optional
+        ``robot_key -> ParallelRobot``; when given, claim (b) also reports where the weight of
+        each leg's links goes at the start pose (:func:`leg_weight_share`).
 
     Returns
     -------
@@ -228,6 +279,10 @@ def compare(results: dict) -> dict:
         coupling[k] = motion_coupling(tr)
         if np.allclose(tr.v[0], 0.0, atol=1e-15) and np.allclose(tr.a[0], 0.0, atol=1e-15):
             start_forces[k] = [float(x) for x in dyn.F[0]]
+    shares = None
+    if robots:
+        shares = {k: leg_weight_share(robots[k], results[k]["trajectory"].x[0])
+                  for k in keys if k in robots}
     table = []
     totals = {}
     for qty, unit, label in QUANTITIES:
@@ -248,8 +303,8 @@ def compare(results: dict) -> dict:
         "totals": totals,
         "coupling": coupling,
         "claims": {"a": _claim_a(keys, names, coupling),
-                   "b": _claim_b(keys, names, dyn_scalars, coupling, start_forces)},
+                   "b": _claim_b(keys, names, dyn_scalars, coupling, start_forces, shares)},
     }
 
 
-__all__ = ["compare", "motion_coupling", "QUANTITIES"]
+__all__ = ["compare", "motion_coupling", "leg_weight_share", "QUANTITIES"]
