@@ -324,3 +324,29 @@ def test_generated_lagrange_module_is_up_to_date():
     from workbench.analysis import lagrange_derivation as ld
 
     assert ld.GENERATED.read_text() == ld.generate_source()
+
+
+def test_constraint_equations_as_written_in_the_docstring(robot):
+    """The 6 loop-closure equations written out in workbench.analysis.dynamics (eq. 9, 10
+    re-derived) equal robot.constraint_residual for random leg coordinates."""
+    rng = np.random.default_rng(5)
+    th = rng.uniform(-1.0, 1.0, (40, 9))
+    g = robot.geometry
+    q1, p2a, p3a, q2, p2b, p3b, q3, p2c, p3c = th.T
+    c, s = np.cos, np.sin
+    if robot.kind == "orthoglide-3prpar":
+        Pa_x = q1 - g["l7a"] - g["l4a"] * c(p3a) * c(p2a)
+        Pa_y = -g["l4a"] * s(p3a)
+        Pa_z = g["l4a"] * c(p3a) * s(p2a)
+    else:
+        Pa_x = q1 - g["l7a"]
+        Pa_y = g["y0a"] + g["l3a"] * c(p2a) + g["l4a"] * c(p2a + p3a)
+        Pa_z = g["z0a"] + g["l3a"] * s(p2a) + g["l4a"] * s(p2a + p3a)
+    gamma = np.stack([
+        Pa_x - g["l4b"] * c(p3b) * s(p2b),
+        Pa_y - q2 + g["l7b"] + g["l4b"] * c(p3b) * c(p2b),
+        Pa_z + g["l4b"] * s(p3b),
+        Pa_x + g["l4c"] * s(p3c),
+        Pa_y - g["l4c"] * c(p3c) * s(p2c),
+        Pa_z - q3 + g["l7c"] + g["l4c"] * c(p3c) * c(p2c)], -1)
+    np.testing.assert_allclose(robot.constraint_residual(th), gamma, rtol=0, atol=1e-15)

@@ -16,8 +16,32 @@ alone would place (:meth:`Leg.point`),
 
 ``Gamma_theta = dGamma/dtheta = [[J_a, -J_b, 0], [J_a, 0, -J_c]]`` (6 x 9) with the leg Jacobians
 ``J_i = dP_i/dtheta_i`` (``robot.constraint_residual``, ``robot.constraint_jacobian``). Written
-out for the Orthoglide, ``P_a - P_b`` has the components of eq. 9 (the paper's print mixes the
-rows and the l4/l3 indices; e.g. its Gamma_3 has ``l_{3b}`` for ``l_{4b}`` in eq. 10).
+out with ``cNk = cos(phiNk)``, ``sNk = sin(phiNk)``, ``c23a = cos(phi2a + phi3a)``:
+
+Orthoglide (leg frames (x, y, z), (y, z, x), (z, x, y))::
+
+    Gamma_1 = q1 - l7a - l4a c3a c2a - l4b c3b s2b          (x of P_a - P_b)
+    Gamma_2 = -l4a s3a - q2 + l7b + l4b c3b c2b             (y)
+    Gamma_3 = l4a c3a s2a + l4b s3b                         (z)
+    Gamma_4 = q1 - l7a - l4a c3a c2a + l4c s3c              (x of P_a - P_c)
+    Gamma_5 = -l4a s3a - l4c c3c s2c                        (y)
+    Gamma_6 = l4a c3a s2a - q3 + l7c + l4c c3c c2c          (z)
+
+1PRRR+2PRPaR (``P_a = (q1 - l7a, y0a + l3a c2a + l4a c23a, z0a + l3a s2a + l4a s23a)``)::
+
+    Gamma_1 = q1 - l7a - l4b c3b s2b
+    Gamma_2 = y0a + l3a c2a + l4a c23a - q2 + l7b + l4b c3b c2b
+    Gamma_3 = z0a + l3a s2a + l4a s23a + l4b s3b
+    Gamma_4 = q1 - l7a + l4c s3c
+    Gamma_5 = y0a + l3a c2a + l4a c23a - l4c c3c s2c
+    Gamma_6 = z0a + l3a s2a + l4a s23a - q3 + l7c + l4c c3c c2c
+
+(tested against ``robot.constraint_residual``). Up to the signs of the passive angles (the
+paper defines them in its figures, ours are in :mod:`workbench.robots.legs`) these are the rows of
+eq. 9 and 10 in another order (``cos(a+b)/2 + cos(a-b)/2 = cos a cos b`` turns the paper's
+Gamma_3 of eq. 9 into our Gamma_1). The print has ``l_{3b}`` in Gamma_3 of eq. 10 where leg b, a
+parallelogram leg, only has ``l_{4b}``, and eq. 10 leaves out the offset (y0a, z0a) of the PRRR
+leg's actuator axis.
 
 Lagrange equations with multipliers (eq. 7)
 -------------------------------------------
