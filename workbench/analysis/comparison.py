@@ -45,7 +45,8 @@ def motion_coupling(trajectory) -> dict:
     dict
         axis -> {"actuator", "coupled", "platform_range", "actuator_range", "range_ratio",
         "platform_net", "actuator_net", "platform_travel", "actuator_travel", "travel_ratio",
-        "platform_peak_speed", "actuator_peak_speed", "speed_ratio", "actuator_monotonic"}.
+        "platform_peak_speed", "actuator_peak_speed", "speed_ratio", "actuator_monotonic",
+        "max_lead"} (largest ``|(q_i - q_i(0)) - (x_i - x_i(0))|``, m).
     """
     tr = trajectory
     x, q, v, qd, t = tr.x, tr.q, tr.v, tr.qd, tr.t
@@ -73,6 +74,7 @@ def motion_coupling(trajectory) -> dict:
             "speed_ratio": (float(np.abs(qd[:, i]).max() / np.abs(v[:, i]).max())
                             if np.abs(v[:, i]).max() > 0 else float("nan")),
             "actuator_monotonic": bool(np.all(dq >= -1e-15) or np.all(dq <= 1e-15)),
+            "max_lead": float(np.abs((q[:, i] - q[0, i]) - (x[:, i] - x[0, i])).max()),
         }
     return out
 
@@ -93,6 +95,7 @@ def _claim_a(keys, names, coupling) -> dict:
                  if not c["coupled"]]
     rr = [c["range_ratio"] for _, _, c in coupled]
     sr = [c["speed_ratio"] for _, _, c in coupled]
+    ld = [c["max_lead"] for _, _, c in coupled]
     if decoupled:
         notes.append(f"The decoupled actuator ({', '.join(decoupled)}) moves exactly as the "
                      f"platform (q1 = x + l7a, eq. 2).")
@@ -109,8 +112,9 @@ def _claim_a(keys, names, coupling) -> dict:
                 "sqrt(l4^2 - x_j^2 - x_k^2) + l7 (eq. 3) and the end points are symmetric about "
                 "the isotropic point, so the coupling term has the same value at both ends"
                 + (" and q_i is monotonic" if mono else "") + ". The coupling shows in the rates "
-                f"instead: the coupled actuators' peak speed is {min(sr):.4f} to {max(sr):.4f} times "
-                "the platform's along the same axis (the coupling term adds speed mid-path).")
+                f"instead: mid-path the coupled actuators run ahead of the platform by up to "
+                f"{1e3 * min(ld):.1f} to {1e3 * max(ld):.1f} mm and their peak speed is {min(sr):.4f} "
+                f"to {max(sr):.4f} times the platform's along the same axis.")
         else:
             notes.append(
                 f"Some coupled actuators move less than the platform (ratios {min(rr):.4f} to "
