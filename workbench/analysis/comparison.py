@@ -46,7 +46,8 @@ def motion_coupling(trajectory) -> dict:
         axis -> {"actuator", "coupled", "platform_range", "actuator_range", "range_ratio",
         "platform_net", "actuator_net", "platform_travel", "actuator_travel", "travel_ratio",
         "platform_peak_speed", "actuator_peak_speed", "speed_ratio", "actuator_monotonic",
-        "max_lead"} (largest ``|(q_i - q_i(0)) - (x_i - x_i(0))|``, m).
+        "max_lead", "offset_at_start"} (``max_lead``: largest
+        ``|(q_i - q_i(0)) - (x_i - x_i(0))|``, m; ``offset_at_start``: ``q_i(0) - x_i(0)``, m).
     """
     tr = trajectory
     x, q, v, qd, t = tr.x, tr.q, tr.v, tr.qd, tr.t
@@ -75,6 +76,7 @@ def motion_coupling(trajectory) -> dict:
                             if np.abs(v[:, i]).max() > 0 else float("nan")),
             "actuator_monotonic": bool(np.all(dq >= -1e-15) or np.all(dq <= 1e-15)),
             "max_lead": float(np.abs((q[:, i] - q[0, i]) - (x[:, i] - x[0, i])).max()),
+            "offset_at_start": float(q[0, i] - x[0, i]),
         }
     return out
 
@@ -109,8 +111,9 @@ def _claim_a(keys, names, coupling) -> dict:
             notes.append(
                 "On this trajectory the coupled actuators move exactly as far as the platform "
                 f"(displacement ratios {min(rr):.6f} to {max(rr):.6f}): q_i = x_i + "
-                "sqrt(l4^2 - x_j^2 - x_k^2) + l7 (eq. 3) and the end points are symmetric about "
-                "the isotropic point, so the coupling term has the same value at both ends"
+                "sqrt(l4^2 - x_j^2 - x_k^2) + l7 (eq. 3) and x_j^2 + x_k^2 is the same at both end "
+                "points (here they are symmetric about the isotropic point), so the coupling term "
+                "has the same value at both ends"
                 + (" and q_i is monotonic" if mono else "") + ". The coupling shows in the rates "
                 f"instead: mid-path the coupled actuators run ahead of the platform by up to "
                 f"{1e3 * min(ld):.1f} to {1e3 * max(ld):.1f} mm and their peak speed is {min(sr):.4f} "
@@ -121,9 +124,10 @@ def _claim_a(keys, names, coupling) -> dict:
                 f"{max(rr):.4f}): the coupling term sqrt(l4^2 - x_j^2 - x_k^2) of eq. 3 can add to or "
                 "subtract from x_i depending on where the path goes relative to the isotropic "
                 "point, so 'bigger' is not a property of the architecture alone.")
+        off = [c["offset_at_start"] for _, _, c in coupled]
         notes.append("The paper's Fig. 10-12 draw q_i and x_i on the same axes; q_i carries the "
-                     "offset sqrt(l4^2 - ...) + l7 (about 0.36 m here), which makes q_i look "
-                     "'bigger' without the actuator moving more.")
+                     f"offset sqrt(l4^2 - ...) + l7 ({min(off):.3f} to {max(off):.3f} m here at the "
+                     "start), which makes q_i look 'bigger' without the actuator moving more.")
     return {
         "claim": "(a) for the same platform displacement the coupled actuators move more than the "
                  "platform (the decoupled one moves the same)",
