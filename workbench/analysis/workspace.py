@@ -1,0 +1,687 @@
+"""Reachable workspace on a 3D grid, its volume, and the largest cube within the psi bounds.
+
+Definitions
+-----------
+A platform position ``P`` is *reachable* when the inverse geometric model is real, every
+actuator is inside its stroke and every passive joint inside its limits
+(:meth:`ParallelRobot.within_limits`), and, optionally, ``1/kappa(J_h)`` is above a threshold.
+
+The *velocity transmission factors* are the singular values of ``J_h`` (``v = J_h qdot``,
+eq. 1), i.e. the inverses of the singular values of ``J_h^-1`` (eq. 5, 6). The Orthoglide's
+design criterion (Chablat & Wenger 2003) asks for all of them in ``[psi_min, psi_max]`` over a
+cube; :func:`run_workspace` reports the largest axis-aligned cube whose every point is reachable
+and meets that criterion.
+
+Accuracy
+--------
+* Volume: every grid line (along x, y and z) is cut where reachability changes between two
+  nodes; each cut is refined by bisection on the reachability predicate, so the reachable
+  length of each line is exact (to ``step / 2^bisection_steps``). The volume is the trapezoid
+  quadrature of these lengths over the two other axes, averaged over the three directions (the
+  spread of the three is reported as an error estimate). Plain voxel counting is reported too.
+* Cube: a chessboard distance transform of the grid gives the best node-centred cube; its centre
+  is then moved continuously (pattern search) and, for each centre, the side found by bisection
+  on a sampled check of the cube's faces (the interior is covered by the grid nodes).
+
+Both change by far less than 0.5 % when the step is halved (tests/test_workspace.py).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from workbench.errors import Cancelled
+from workbench.linalg3 import CHUNK, singular_values3
+
+__all__ = ["WorkspaceSettings", "WorkspaceResult", "run_workspace", "default_box", "grid_axes",
+           "evaluate_reachable", "reachable_predicate", "largest_cube", "line_crossings",
+           "check_cancel"]
+
+
+@dataclass(frozen=True)
+class WorkspaceSettings:
+    """Settings of the workspace analysis (study file table ``[analyses.workspace]``)."""
+
+    box: tuple[tuple[float, float], tuple[float, float], tuple[float, float]] | None = field(
+        default=None, metadata={
+            "doc": "search box [[xmin, xmax], [ymin, ymax], [zmin, zmax]]; 'none' = derived from "
+                   "the robot (bounding box of a coarse reachability scan, plus a margin)",
+            "unit": "m", "ordered": True})
+    step: float = field(default=0.01, metadata={
+        "doc": "grid step of the 3D grid", "unit": "m", "positive": True})
+    psi_min: float = field(default=0.5, metadata={
+        "doc": "smallest allowed velocity transmission factor (singular value of J_h) in the cube",
+        "unit": "1", "nonneg": True})
+    psi_max: float = field(default=2.0, metadata={
+        "doc": "largest allowed velocity transmission factor (singular value of J_h) in the cube",
+        "unit": "1", "positive": True})
+    min_inverse_condition: float | None = field(default=None, metadata={
+        "doc": "if set, a point belongs to the workspace only if 1/kappa(J_h) is at least this",
+        "unit": "1", "min": 0.0, "max": 1.0})
+    refine: bool = field(default=True, metadata={
+        "doc": "refine the boundary by bisection along grid lines and the cube continuously "
+               "(else plain voxel counting and the grid cube)", "unit": ""})
+    bisection_steps: int = field(default=12, metadata={
+        "doc": "bisection steps per boundary crossing (the crossing is then known to "
+               "step / 2^n)", "unit": "", "min": 1, "max": 40})
+
+
+# --- helpers shared with maps and singularities ---------------------------------------------
+def check_cancel(cancel) -> None:
+    """Raise :class:`Cancelled` when the ``cancel`` callback says so."""
+    if cancel is not None and cancel():
+        raise Cancelled("cancelled")
+
+
+def _report(progress, fraction: float, message: str) -> None:
+    if progress is not None:
+        progress(float(min(max(fraction, 0.0), 1.0)), message)
+
+
+def _settings_obj(cls, settings):
+    if settings is None:
+        return cls()
+    if isinstance(settings, dict):
+        return cls(**settings)
+    return settings
+
+
+def default_box(robot, margin_steps: float = 1.0, resolution: int = 56) -> np.ndarray:
+    """A search box holding the whole reachable workspace, derived from the robot.
+
+    Scans a cube of half-size (largest |stroke| + longest link + largest |l7|) on a coarse grid
+    and returns the bounding box of the reachable nodes grown by ``margin_steps`` coarse steps
+    (clipped to the scanned cube).
+
+    Returns
+    -------
+    ndarray, shape (3, 2)
+        ``[[xmin, xmax], [ymin, ymax], [zmin, zmax]]`` in m.
+    """
+    links = max(getattr(leg, "l4", 0.0) + getattr(leg, "l3", 0.0) for leg in robot.legs)
+    l7 = max(abs(getattr(leg, "l7", 0.0)) for leg in robot.legs)
+    R = float(np.max(np.abs(robot.strokes)) + links + l7)
+    ax = np.linspace(-R, R, resolution)
+    h = ax[1] - ax[0]
+    P = np.stack(np.meshgrid(ax, ax, ax, indexing="ij"), -1).reshape(-1, 3)
+    ok = evaluate_reachable(robot, P)
+    if not ok.any():
+        return np.array([[-R, R]] * 3)
+    pts = P[ok]
+    lo = np.maximum(pts.min(0) - margin_steps * h, -R)
+    hi = np.minimum(pts.max(0) + margin_steps * h, R)
+    return np.stack([lo, hi], -1)
+
+
+def grid_axes(box, step: float) -> list[np.ndarray]:
+    """Node coordinates along x, y, z: the box is covered with a whole number of steps of at most
+    ``step`` (each axis keeps its end points exactly).
+
+    Returns
+    -------
+    list of 3 ndarray
+    """
+    box = np.asarray(box, float)
+    out = []
+    for lo, hi in box:
+        n = max(int(math.ceil((hi - lo) / step - 1e-9)), 1)
+        out.append(np.linspace(lo, hi, n + 1))
+    return out
+
+
+def _grid_points(axes) -> np.ndarray:
+    return np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+
+
+def evaluate_reachable(robot, P: np.ndarray, min_inverse_condition: float | None = None,
+                       psi: tuple[float, float] | None = None):
+    """Reachability (and the psi criterion) at points, in cache-sized chunks.
+
+    Parameters
+    ----------
+    robot : ParallelRobot
+    P : ndarray, shape (N, 3)
+    min_inverse_condition : float, optional
+        Also require ``1/kappa(J_h) >= min_inverse_condition``.
+    psi : (float, float), optional
+        If given, also return the mask of reachable points whose velocity transmission factors
+        (singular values of J_h) are all within ``[psi_min, psi_max]``.
+
+    Returns
+    -------
+    reachable : ndarray of bool, shape (N,)
+    psi_ok : ndarray of bool, shape (N,), only if ``psi`` is given
+    """
+    n = len(P)
+    reach = np.empty(n, bool)
+    psi_ok = np.empty(n, bool) if psi is not None else None
+    need_sv = psi is not None or min_inverse_condition is not None
+    for k in range(0, n, CHUNK):
+        Pk = P[k:k + CHUNK]
+        q, Jinv, ok = robot.solve_ik(Pk)
+        ok &= robot.within_limits(Pk, q)["all"]
+        if need_sv:
+            s = singular_values3(np.where(ok[:, None, None], Jinv, np.eye(3)))
+            if min_inverse_condition is not None:
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    ok &= s[:, 2] >= min_inverse_condition * s[:, 0]
+            if psi is not None:
+                # sigma(J_h) = 1 / sigma(J_h^-1): psi_min <= 1/s_max and 1/s_min <= psi_max
+                with np.errstate(invalid="ignore"):
+                    good = (s[:, 0] * psi[0] <= 1.0) & (s[:, 2] * psi[1] >= 1.0)
+                psi_ok[k:k + CHUNK] = ok & good
+        reach[k:k + CHUNK] = ok
+    return (reach, psi_ok) if psi is not None else reach
+
+
+def reachable_predicate(robot, settings: WorkspaceSettings, which: str = "reachable"):
+    """``f(P (N, 3)) -> bool (N,)``: reachability or the cube criterion ('psi')."""
+    thr = settings.min_inverse_condition
+    if which == "psi":
+        psi = (settings.psi_min, settings.psi_max)
+        return lambda P: evaluate_reachable(robot, P, thr, psi)[1]
+    return lambda P: evaluate_reachable(robot, P, thr)
+
+
+def line_crossings(F: np.ndarray, axes, axis: int, predicate, steps: int):
+    """Cuts of the grid lines along ``axis`` where ``F`` changes, refined by bisection.
+
+    Parameters
+    ----------
+    F : ndarray of bool, shape (nx, ny, nz)
+    axes : list of 3 ndarray
+    axis : int
+    predicate : callable, (M, 3) -> bool (M,)
+    steps : int
+        Bisection steps.
+
+    Returns
+    -------
+    idx : ndarray of int, shape (M, 3)
+        Grid index of the lower node of each cut segment.
+    t : ndarray, shape (M,)
+        Position of the cut from the lower node, in (0, h_axis).
+    points : ndarray, shape (M, 3)
+        The refined boundary points.
+    lower_inside : ndarray of bool, shape (M,)
+        Whether the lower node is inside.
+    """
+    a = np.moveaxis(F, axis, -1)
+    cut = a[..., :-1] != a[..., 1:]
+    idx = np.argwhere(cut)                     # indices in the moved layout
+    # back to (i, j, k) order
+    order = list(range(3))
+    moved = order[:axis] + order[axis + 1:] + [axis]
+    ijk = np.empty_like(idx)
+    ijk[:, moved] = idx
+    lower_inside = F[tuple(ijk.T)]
+    base = np.stack([axes[d][ijk[:, d]] for d in range(3)], -1) if len(ijk) else np.zeros((0, 3))
+    h = np.diff(axes[axis])[ijk[:, axis]] if len(ijk) else np.zeros(0)
+    lo = np.zeros(len(ijk))
+    hi = h.copy()
+    for _ in range(steps if len(ijk) else 0):
+        mid = 0.5 * (lo + hi)
+        Pm = base.copy()
+        Pm[:, axis] += mid
+        same = predicate(Pm) == lower_inside
+        lo = np.where(same, mid, lo)
+        hi = np.where(same, hi, mid)
+    t = 0.5 * (lo + hi)
+    pts = base.copy()
+    pts[:, axis] += t
+    return ijk, t, pts, lower_inside
+
+
+def _trapezoid_weights(x: np.ndarray) -> np.ndarray:
+    w = np.empty_like(x)
+    if len(x) == 1:
+        return np.ones(1)
+    d = np.diff(x)
+    w[0] = 0.5 * d[0]
+    w[-1] = 0.5 * d[-1]
+    w[1:-1] = 0.5 * (d[:-1] + d[1:])
+    return w
+
+
+def _line_volume(F, axes, axis, crossings) -> float:
+    """Volume from the reachable lengths of the lines along ``axis`` (trapezoid over the others)."""
+    a = np.moveaxis(F, axis, -1)
+    h = np.diff(axes[axis])
+    full = (a[..., :-1] & a[..., 1:]).astype(float) @ h          # (.., ..) lengths, both in
+    ijk, t, _, lower_inside = crossings
+    part = np.where(lower_inside, t, h[ijk[:, axis]] - t)
+    others = [d for d in range(3) if d != axis]
+    np.add.at(full, (ijk[:, others[0]], ijk[:, others[1]]), part)
+    w0 = _trapezoid_weights(axes[others[0]])
+    w1 = _trapezoid_weights(axes[others[1]])
+    return float(w0 @ full @ w1)
+
+
+def _edge_fractions(F, axes, axis, crossings):
+    """Inside fraction of every grid edge along ``axis`` and whether it is cut.
+
+    Returns
+    -------
+    frac : ndarray, shape of ``F`` with ``axis`` one shorter
+    cut : ndarray of bool, same shape
+    """
+    lo = np.take(F, np.arange(F.shape[axis] - 1), axis=axis)
+    hi = np.take(F, np.arange(1, F.shape[axis]), axis=axis)
+    frac = (lo & hi).astype(float)
+    cut = lo != hi
+    ijk, t, _, lower_inside = crossings
+    h = np.diff(axes[axis])[ijk[:, axis]]
+    frac[tuple(ijk.T)] = np.where(lower_inside, t, h - t) / h
+    return frac, cut
+
+
+def _cell_volume(F, axes, crossings) -> float:
+    """Volume from the refined cuts of the 12 edges of every cell.
+
+    For each cell and direction ``d``, the mean inside fraction of its 4 edges along ``d`` is the
+    exact volume fraction when the boundary is a plane cutting those 4 edges; per cell the
+    directions are weighted by the square of how many of their 4 edges are cut, which selects
+    the direction most normal to the boundary (a face perpendicular to x is exact from the x
+    edges, while the y and z edges would only see it to one cell).
+    """
+    num = 0.0
+    den = 0.0
+    for axis in range(3):
+        frac, cut = _edge_fractions(F, axes, axis, crossings[axis])
+        others = [d for d in range(3) if d != axis]
+        f4 = 0.0
+        c4 = 0
+        for a0 in (slice(None, -1), slice(1, None)):
+            for a1 in (slice(None, -1), slice(1, None)):
+                sl = [slice(None)] * 3
+                sl[others[0]] = a0
+                sl[others[1]] = a1
+                f4 = f4 + frac[tuple(sl)]
+                c4 = c4 + cut[tuple(sl)].astype(np.int8)
+        w = c4.astype(float) ** 2
+        num = num + w * (0.25 * f4)
+        den = den + w
+        if axis == 0:
+            plain = 0.25 * f4               # cells without cuts: every edge fraction is 0 or 1
+    fc = np.where(den > 0, num / np.where(den > 0, den, 1.0), plain)
+    cell = np.multiply.outer(np.multiply.outer(np.diff(axes[0]), np.diff(axes[1])),
+                             np.diff(axes[2]))
+    return float(np.sum(fc * cell))
+
+
+# --- largest cube -----------------------------------------------------------------------------
+def _face_grid(m: int) -> tuple[np.ndarray, np.ndarray]:
+    """Unit face points and outward normals of the cube [-1/2, 1/2]^3: (6 m^2, 3) each."""
+    u = np.linspace(-0.5, 0.5, m)
+    U, V = (x.ravel() for x in np.meshgrid(u, u, indexing="ij"))
+    pts, nrm = [], []
+    for d in range(3):
+        o = [e for e in range(3) if e != d]
+        for sgn in (-1.0, 1.0):
+            f = np.empty((len(U), 3))
+            f[:, d] = 0.5 * sgn
+            f[:, o[0]] = U
+            f[:, o[1]] = V
+            n = np.zeros((len(U), 3))
+            n[:, d] = sgn
+            pts.append(f)
+            nrm.append(n)
+    return np.concatenate(pts), np.concatenate(nrm)
+
+
+def largest_cube(good: np.ndarray, axes, predicate=None, refine: bool = True,
+                 boundary: np.ndarray | None = None, m: int = 41, steps: int = 14,
+                 iterations: int = 4):
+    """Largest axis-aligned cube inside the set where ``good`` holds (and inside the grid box).
+
+    The cube of centre ``c`` is limited by the nearest bad point in the Chebyshev (L-inf)
+    metric: ``side(c) = 2 min_b |b - c|_inf``. With boundary points of the good set (refined
+    cuts of the grid lines, from :func:`line_crossings`) in a KD-tree (``p = inf``), the side of
+    any centre is a cheap query, and the centre is optimised by a shrinking lattice search.
+    The samples are then densified where the cube is: along the normals of an ``m x m`` grid on
+    each face the boundary is found by bisection on ``predicate``; this repeats until the cube
+    no longer changes, so the result does not depend on the grid to first order.
+
+    Parameters
+    ----------
+    good : ndarray of bool, shape (nx, ny, nz)
+        The criterion on the grid nodes (uniform steps per axis).
+    axes : list of 3 ndarray
+    predicate : callable, optional
+        ``f(P (M, 3)) -> bool (M,)``, the same criterion at arbitrary points.
+    refine : bool
+    boundary : ndarray, shape (K, 3), optional
+        Boundary points of the good set (computed when not given).
+
+    Returns
+    -------
+    side : float
+        m (0 when no node is good).
+    centre : ndarray, shape (3,)
+        m (NaN when no node is good).
+    side_grid : float
+        Side of the best node-centred cube whose nodes are all good.
+    """
+    from scipy import ndimage
+    from scipy.spatial import cKDTree
+
+    h = np.array([ax[1] - ax[0] if len(ax) > 1 else np.inf for ax in axes])
+    hmin = float(np.min(h))
+    if not good.any():
+        return 0.0, np.full(3, np.nan), 0.0
+    padded = np.pad(good, 1, constant_values=False)
+    dist = ndimage.distance_transform_cdt(padded, metric="chessboard")[1:-1, 1:-1, 1:-1]
+    r = dist.max() - 1
+    cands = np.argwhere(dist == dist.max())
+    centres = np.stack([[axes[d][c[d]] for d in range(3)] for c in cands]).astype(float)
+    side_grid = 2.0 * r * hmin
+    centre = centres[np.argmin(np.linalg.norm(centres - centres.mean(0), axis=1))]
+    if not refine or predicate is None:
+        return side_grid, centre, side_grid
+
+    lo_box = np.array([ax[0] for ax in axes])
+    hi_box = np.array([ax[-1] for ax in axes])
+    if boundary is None:
+        boundary = np.concatenate([line_crossings(good, axes, a, predicate, steps)[2]
+                                   for a in range(3)])
+    # bad nodes next to good ones are valid (conservative) samples too
+    bad_near = ~good & (ndimage.binary_dilation(good, iterations=1))
+    Pbad = np.stack([axes[d][i] for d, i in enumerate(np.nonzero(bad_near))], -1)
+    samples = np.concatenate([boundary.reshape(-1, 3), Pbad])
+    unit, _ = _face_grid(m)
+    off = np.stack(np.meshgrid(*([np.arange(-2, 3)] * 3), indexing="ij"), -1).reshape(-1, 3)
+
+    def side_of(C, tree):
+        d = tree.query(C, p=np.inf)[0] if tree is not None else np.full(len(C), np.inf)
+        dbox = np.minimum(C - lo_box, hi_box - C).min(axis=1)
+        return 2.0 * np.maximum(np.minimum(d, dbox), 0.0)
+
+    best_c = centre
+    best_a = 0.0
+    def near_tree(c, a):
+        """KD-tree of the samples that can limit cubes near (c, a): a shell of 8 steps."""
+        if not len(samples):
+            return None
+        d = np.max(np.abs(samples - c), axis=1)
+        keep = d <= 0.5 * a + 8.0 * hmin
+        return cKDTree(samples[keep]) if keep.any() else None
+
+    for _ in range(iterations):
+        full = cKDTree(samples) if len(samples) else None
+        best_a = float(side_of(best_c[None], full)[0]) * float(predicate(best_c[None])[0])
+        tree_c = best_c
+        tree = near_tree(best_c, best_a)
+        delta = 2.0 * hmin
+        while delta > hmin / 128:
+            if np.max(np.abs(best_c - tree_c)) > 2.0 * hmin:
+                tree_c = best_c
+                tree = near_tree(best_c, best_a)
+            C = best_c + delta * off
+            a = side_of(C, tree) * predicate(C)
+            k = int(np.argmax(a))
+            if a[k] > best_a * (1 + 1e-12):
+                best_a, best_c = float(a[k]), C[k]
+            else:
+                delta *= 0.5
+        # densify: boundary along radial lines from the centre through an m x m grid on each
+        # face, from 2 steps inside to 2 steps outside (radial, so that a cut found near an
+        # edge or a corner lies strictly inside the cube in the Chebyshev metric)
+        half = max(0.5 * best_a, hmin)
+        lam_in = max(0.5, 1.0 - 2.0 * hmin / half)
+        lam_out = 1.0 + 2.0 * hmin / half
+        ray = best_a * unit if best_a > 0 else 2 * hmin * unit
+        inner = best_c + lam_in * ray
+        outer = best_c + lam_out * ray
+        gi, go = predicate(inner), predicate(outer)
+        new = [inner[~gi]]                     # bad points inside the cube: the cube must shrink
+        cutm = gi & ~go
+        lo_p, hi_p = inner[cutm], outer[cutm]
+        for _ in range(steps):
+            mid = 0.5 * (lo_p + hi_p)
+            g = predicate(mid)
+            lo_p = np.where(g[:, None], mid, lo_p)
+            hi_p = np.where(g[:, None], hi_p, mid)
+        new.append(hi_p)
+        # grid nodes inside the cube must all be good
+        inside_nodes = [(ax >= best_c[d] - 0.5 * best_a) & (ax <= best_c[d] + 0.5 * best_a)
+                        for d, ax in enumerate(axes)]
+        sub = ~good[np.ix_(*inside_nodes)]
+        if sub.any():
+            idx = np.nonzero(sub)
+            new.append(np.stack([axes[d][np.nonzero(inside_nodes[d])[0][idx[d]]]
+                                 for d in range(3)], -1))
+        new = np.concatenate(new)
+        if not len(new):
+            break
+        samples = np.concatenate([samples, new])
+        prev = best_a
+        tree = cKDTree(samples)
+        if abs(float(side_of(best_c[None], tree)[0]) - prev) <= 1e-9 * max(prev, 1e-12) \
+                and not (~gi).any():
+            break
+    # verified stage: for a centre, the side is found by bisection on the check of an
+    # m_v x m_v sample of every face (edges and corners included), and the centre is moved by
+    # a pattern search over the 6 axis and 8 diagonal directions (a ridge of the side along a
+    # diagonal does not stall it); every cube it returns passed the check
+    m_v = 15
+    unit_v, _ = _face_grid(m_v)
+    g14 = np.stack(np.meshgrid([-1, 1], [-1, 1], [-1, 1], indexing="ij"), -1).reshape(-1, 3)
+    dirs = np.concatenate([np.eye(3), -np.eye(3), g14 / np.sqrt(3.0)])
+
+    def faces_good(C, a):
+        pts = C[:, None, :] + a[:, None, None] * unit_v[None]
+        inside = np.all((pts >= lo_box - 1e-12) & (pts <= hi_box + 1e-12), axis=-1)
+        g = predicate(pts.reshape(-1, 3)).reshape(inside.shape) & inside
+        return g.all(axis=1)
+
+    def verified(C, a_lo, a_hi, n):
+        lo = np.full(len(C), a_lo)
+        hi = np.full(len(C), a_hi)
+        ok_lo = faces_good(C, lo)
+        lo = np.where(ok_lo, lo, 0.0)
+        for _ in range(n):
+            mid = 0.5 * (lo + hi)
+            g = faces_good(C, mid)
+            lo = np.where(g, mid, lo)
+            hi = np.where(g, hi, mid)
+        return lo
+
+    a_kd = best_a
+    best_a = float(verified(best_c[None], 0.0, a_kd * 1.02 + hmin, 20)[0])
+    delta = 0.125 * hmin
+    while delta > hmin / 64:
+        C = best_c + delta * dirs
+        a = verified(C, max(best_a - 2 * delta, 0.0), best_a + 2 * delta, 7)
+        k = int(np.argmax(a))
+        if a[k] > best_a * (1 + 1e-9):
+            best_a, best_c = float(a[k]), C[k]
+        else:
+            delta *= 0.5
+    return float(best_a), np.asarray(best_c, float), side_grid
+
+
+# --- result -----------------------------------------------------------------------------------
+@dataclass
+class WorkspaceResult:
+    """Workspace of one robot.
+
+    Attributes
+    ----------
+    axes : list of 3 ndarray
+        Grid node coordinates (m).
+    reachable : ndarray of bool, shape (nx, ny, nz)
+    psi_ok : ndarray of bool, shape (nx, ny, nz)
+        Reachable and all velocity transmission factors within ``[psi_min, psi_max]``.
+    boundary_points : ndarray, shape (M, 3)
+        Refined boundary points (cuts of the grid lines), m.
+    volume : float
+        m^3 (refined; equals ``volume_voxels`` when ``refine`` is off).
+    volume_voxels : float
+        Node count times the cell volume, m^3.
+    volume_spread : float
+        Largest difference between the x, y and z line estimates, m^3 (an error estimate).
+    volume_psi : float
+        Voxel volume of the nodes meeting the psi bounds, m^3.
+    bbox : ndarray, shape (3, 2)
+        Bounding box of the reachable set (nodes and refined boundary points), m.
+    cube_side, cube_centre, cube_side_grid :
+        Largest cube within the psi bounds (m), its centre (3,), the grid estimate.
+    settings : dict
+    """
+
+    axes: list
+    reachable: np.ndarray
+    psi_ok: np.ndarray
+    boundary_points: np.ndarray
+    volume: float
+    volume_voxels: float
+    volume_spread: float
+    volume_psi: float
+    bbox: np.ndarray
+    cube_side: float
+    cube_centre: np.ndarray
+    cube_side_grid: float
+    settings: dict = field(default_factory=dict)
+    timing: dict = field(default_factory=dict)
+
+    @property
+    def box(self) -> np.ndarray:
+        return np.array([[ax[0], ax[-1]] for ax in self.axes])
+
+    def scalars(self) -> dict:
+        n = int(np.prod(self.reachable.shape))
+        return {
+            "volume": float(self.volume),
+            "volume_voxels": float(self.volume_voxels),
+            "volume_spread": float(self.volume_spread),
+            "volume_psi": float(self.volume_psi),
+            "bounding_box": {"min": [float(v) for v in self.bbox[:, 0]],
+                             "max": [float(v) for v in self.bbox[:, 1]]},
+            "cube": {"side": float(self.cube_side),
+                     "centre": [float(v) for v in self.cube_centre],
+                     "side_grid": float(self.cube_side_grid)},
+            "grid": {"box": [[float(a), float(b)] for a, b in self.box],
+                     "shape": [int(s) for s in self.reachable.shape],
+                     "points": n,
+                     "reachable_points": int(self.reachable.sum())},
+            "settings": _plain(self.settings),
+            "timing": {k: float(v) for k, v in self.timing.items()},
+        }
+
+    def arrays(self) -> dict:
+        return {"x": self.axes[0], "y": self.axes[1], "z": self.axes[2],
+                "reachable": self.reachable, "psi_ok": self.psi_ok,
+                "boundary_points": self.boundary_points}
+
+    @classmethod
+    def from_saved(cls, scalars: dict, arrays: dict) -> "WorkspaceResult":
+        bb = scalars["bounding_box"]
+        return cls(axes=[np.asarray(arrays[k], float) for k in ("x", "y", "z")],
+                   reachable=np.asarray(arrays["reachable"], bool),
+                   psi_ok=np.asarray(arrays["psi_ok"], bool),
+                   boundary_points=np.asarray(arrays["boundary_points"], float).reshape(-1, 3),
+                   volume=scalars["volume"], volume_voxels=scalars["volume_voxels"],
+                   volume_spread=scalars.get("volume_spread", 0.0),
+                   volume_psi=scalars.get("volume_psi", 0.0),
+                   bbox=np.stack([bb["min"], bb["max"]], -1),
+                   cube_side=scalars["cube"]["side"],
+                   cube_centre=np.asarray(scalars["cube"]["centre"], float),
+                   cube_side_grid=scalars["cube"].get("side_grid", scalars["cube"]["side"]),
+                   settings=dict(scalars.get("settings", {})),
+                   timing=dict(scalars.get("timing", {})))
+
+
+def _plain(v):
+    if isinstance(v, dict):
+        return {k: _plain(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return [_plain(x) for x in v]
+    if isinstance(v, (np.floating, float)):
+        return float(v)
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    return v
+
+
+# --- the analysis -------------------------------------------------------------------------------
+def run_workspace(robot, settings: WorkspaceSettings | None = None, progress=None,
+                  cancel=None) -> WorkspaceResult:
+    """Reachable workspace, volume, bounding box and largest cube within the psi bounds.
+
+    Parameters
+    ----------
+    robot : ParallelRobot
+    settings : WorkspaceSettings, optional
+    progress : callable(fraction, message), optional
+        Called after every chunk of the grid and every refinement stage.
+    cancel : callable() -> bool, optional
+        Checked between chunks; raises :class:`workbench.errors.Cancelled`.
+
+    Returns
+    -------
+    WorkspaceResult
+    """
+    import time
+
+    s = _settings_obj(WorkspaceSettings, settings)
+    t0 = time.perf_counter()
+    check_cancel(cancel)
+    box = np.asarray(s.box, float) if s.box is not None else default_box(robot)
+    axes = grid_axes(box, s.step)
+    shape = tuple(len(a) for a in axes)
+    P = _grid_points(axes)
+    n = len(P)
+    reach = np.empty(n, bool)
+    psi_ok = np.empty(n, bool)
+    psi = (s.psi_min, s.psi_max)
+    chunk = max(CHUNK * 8, shape[1] * shape[2])
+    for k in range(0, n, chunk):
+        check_cancel(cancel)
+        reach[k:k + chunk], psi_ok[k:k + chunk] = evaluate_reachable(
+            robot, P[k:k + chunk], s.min_inverse_condition, psi)
+        _report(progress, 0.6 * min(k + chunk, n) / n, f"workspace grid {min(k + chunk, n)}/{n}")
+    t_grid = time.perf_counter()
+    F = reach.reshape(shape)
+    G = psi_ok.reshape(shape)
+    cell = float(np.prod([a[1] - a[0] for a in axes]))
+    volume_voxels = float(F.sum()) * cell
+    volume_psi = float(G.sum()) * cell
+    pts_in = P[reach]
+    bbox = (np.stack([pts_in.min(0), pts_in.max(0)], -1) if len(pts_in)
+            else np.full((3, 2), np.nan))
+    boundary = np.zeros((0, 3))
+    volume, spread = volume_voxels, 0.0
+    if s.refine and F.any():
+        pred = reachable_predicate(robot, s)
+        vols, pts_all, crs = [], [], []
+        for axis in range(3):
+            check_cancel(cancel)
+            cr = line_crossings(F, axes, axis, pred, s.bisection_steps)
+            crs.append(cr)
+            vols.append(_line_volume(F, axes, axis, cr))
+            pts_all.append(cr[2])
+            _report(progress, 0.6 + 0.1 * (axis + 1), f"boundary refinement along {'xyz'[axis]}")
+        volume = _cell_volume(F, axes, crs)
+        spread = float(np.max(vols) - np.min(vols))
+        boundary = np.concatenate(pts_all)
+        if len(boundary):
+            allp = np.concatenate([pts_in, boundary])
+            bbox = np.stack([allp.min(0), allp.max(0)], -1)
+    t_vol = time.perf_counter()
+    check_cancel(cancel)
+    side, centre, side_grid = largest_cube(G, axes, reachable_predicate(robot, s, "psi"),
+                                           refine=s.refine, steps=s.bisection_steps)
+    t_cube = time.perf_counter()
+    _report(progress, 1.0, "workspace done")
+    sd = asdict(s)
+    sd["box"] = box.tolist()
+    return WorkspaceResult(axes=axes, reachable=F, psi_ok=G, boundary_points=boundary,
+                           volume=volume, volume_voxels=volume_voxels, volume_spread=spread,
+                           volume_psi=volume_psi, bbox=bbox, cube_side=side,
+                           cube_centre=np.asarray(centre, float), cube_side_grid=side_grid,
+                           settings=sd,
+                           timing={"grid": t_grid - t0, "refine": t_vol - t_grid,
+                                   "cube": t_cube - t_vol, "total": t_cube - t0})
