@@ -260,6 +260,20 @@ def test_pdf_pages_and_text(rendered):
     dests = PdfReader(str(pdf)).named_destinations
     assert {"summary", "dynamics", "provenance"} <= {k.lstrip("/") for k in dests}
     assert not list(d.glob("*.part"))
+    # the contents list the page each section starts on
+    from workbench.reporting.pdf import anchor_pages
+
+    pages_of = anchor_pages(pdf)
+    first = subprocess.run(["pdftotext", "-f", "1", "-l", "2", "-layout", str(pdf), "-"],
+                           capture_output=True, text=True, check=True).stdout
+    for i, (sid, title) in enumerate(SECTIONS.items(), start=1):
+        m = re.search(rf"{i}\. {re.escape(title)}\s+(\d+)", first)
+        assert m, title
+        assert int(m.group(1)) == pages_of[sid], (title, m.group(1), pages_of[sid])
+        page_text = subprocess.run(["pdftotext", "-f", str(pages_of[sid]), "-l",
+                                    str(pages_of[sid]), str(pdf), "-"], capture_output=True,
+                                   text=True, check=True).stdout
+        assert f"{i}. {title}" in page_text
 
 
 def test_pdf_missing_engine_still_writes_html(rendered, tmp_path, monkeypatch):

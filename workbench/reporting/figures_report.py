@@ -231,6 +231,9 @@ def workspace_figures(robots, arrays):
             ax.set_zlabel("z (m)", labelpad=-3)
             ax.tick_params(labelsize=6, pad=0)
             ax.set_box_aspect((1, 1, 1))
+            from matplotlib.ticker import MaxNLocator
+            for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+                axis.set_major_locator(MaxNLocator(4))
             ax.set_title(r["name"], color=r["colour"])
             ax.view_init(elev=24, azim=-55)
         out.append({"id": "ws-3d", "caption": "Reachable workspace (grid points within the "

@@ -155,8 +155,35 @@ def stamp_page_numbers(pdf_file: str | os.PathLike, *, font_size: float = 8.0,
     return n
 
 
+def anchor_pages(pdf_file: str | os.PathLike) -> dict[str, int]:
+    """``{anchor id: 1-based page}`` of the PDF's named destinations (HTML ids). Needs pypdf."""
+    from pypdf import PdfReader
+
+    reader = PdfReader(str(pdf_file))
+    out = {}
+    for name, dest in reader.named_destinations.items():
+        try:
+            out[str(name).lstrip("/")] = reader.get_destination_page_number(dest) + 1
+        except Exception:  # pragma: no cover - malformed destination
+            continue
+    return out
+
+
+#: fills ``<span class="toc-page" data-for="ID">`` with the page of ``#ID`` (second print)
+_TOC_JS = """
+(function (pages) {
+  var n = 0;
+  document.querySelectorAll('span.toc-page[data-for]').forEach(function (el) {
+    var p = pages[el.getAttribute('data-for')];
+    if (p) { el.textContent = String(p); n += 1; }
+  });
+  return n;
+})(%s)
+"""
+
+
 def _child(html_file: str, pdf_file: str, timeout_ms: int = 90_000) -> int:
-    """Run in the child process: load, print, stamp page numbers."""
+    """Run in the child process: load, print, number the contents, print again, stamp pages."""
     from PySide6.QtCore import QMarginsF, QTimer, QUrl
     from PySide6.QtGui import QPageLayout, QPageSize
     from PySide6.QtWidgets import QApplication
@@ -166,8 +193,30 @@ def _child(html_file: str, pdf_file: str, timeout_ms: int = 90_000) -> int:
     page = QWebEnginePage()
     state = {"rc": 3, "msg": "timed out"}
 
+    state["pass"] = 1
+
     def on_printed(path, ok):
         state["rc"], state["msg"] = (0, "ok") if ok else (1, "printToPdf returned failure")
+        if ok and state["pass"] == 1:
+            state["pass"] = 2
+            try:  # second pass: page numbers in the table of contents
+                import json
+
+                pages = anchor_pages(pdf_file)
+            except Exception as exc:  # pypdf missing: contents without page numbers
+                print(f"pdf: contents without page numbers ({type(exc).__name__})",
+                      file=sys.stderr)
+                app.quit()
+                return
+
+            def reprint(n):
+                if n:
+                    page.printToPdf(pdf_file, state["layout"])
+                else:
+                    app.quit()
+
+            page.runJavaScript(_TOC_JS % json.dumps(pages), 0, reprint)
+            return
         app.quit()
 
     def on_loaded(ok):
@@ -177,6 +226,7 @@ def _child(html_file: str, pdf_file: str, timeout_ms: int = 90_000) -> int:
             return
         layout = QPageLayout(QPageSize(QPageSize.A4), QPageLayout.Portrait,
                              QMarginsF(15, 14, 15, 16), QPageLayout.Millimeter)
+        state["layout"] = layout
         # give images and fonts one event-loop turn to settle
         QTimer.singleShot(200, lambda: page.printToPdf(pdf_file, layout))
 

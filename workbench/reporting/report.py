@@ -122,11 +122,12 @@ _UNIT_SUFFIX = [
     ("_m3", "m³"), ("_m2", "m²"), ("_mm", "mm"), ("_m_s2", "m/s²"), ("_m_s", "m/s"), ("_m", "m"),
     ("_kg", "kg"), ("_n", "N"), ("_w", "W"), ("_j", "J"), ("_s", "s"), ("_deg", "°"),
     ("_rad", "rad"), ("_pct", "%"), ("_percent", "%"), ("_hz", "Hz"), ("_nm", "N m"),
+    ("_qdd", "m/s²"), ("_qd", "m/s"),  # prismatic actuators
 ]
 _UNIT_WORDS = [
     (r"volume", "m³"), (r"energy", "J"), (r"power", "W"), (r"force|^f_?q|_f$|^f\d", "N"),
-    (r"mass", "kg"), (r"cube|side|length|radius|stroke|distance|displacement|residual_m",
-     "m"), (r"duration|time|^t_", "s"), (r"velocity|speed", "m/s"),
+    (r"mass", "kg"), (r"cube|side|length|radius|stroke|distance|displacement|residual_m|"
+                      r"centre|center|bounding_box|^box$|range|travel|^min$|^max$|^net$", "m"), (r"duration|time|^t_", "s"), (r"velocity|speed", "m/s"),
     (r"acceleration|accel", "m/s²"),
 ]
 
@@ -137,8 +138,8 @@ def guess_unit(key: str) -> str:
     for suf, u in _UNIT_SUFFIX:
         if k.endswith(suf):
             return u
-    if any(w in k for w in ("kappa", "condition", "ratio", "fraction", "count", "number",
-                             "passed", "rel", "index", "n_", "samples")):
+    if re.search(r"(^|_)(kappa|condition|ratio|fraction|count|number|passed|rel|index|n|"
+                 r"samples|points|shape|monotonic|coupled)(_|$)", k):
         return ""
     for pat, u in _UNIT_WORDS:
         if re.search(pat, k):
@@ -236,7 +237,7 @@ def _robot_views(results: dict) -> list[dict]:
 
 #: Scalars that describe the run rather than the robot: left out of the comparison tables.
 _SKIP_KEY = re.compile(r"(^|\.)(settings|timing|robot|law|chunk|nq|build_seconds)(\.|$)|"
-                       r"seconds|per_second|samples_ok")
+                       r"seconds|per_second|samples_ok|wall")
 
 
 def _unit_of_path(key: str) -> str:
@@ -579,14 +580,14 @@ def build_context(results: dict, arrays: dict) -> dict:
         for row in _headline(tables[a], _SUMMARY_PATTERNS.get(a, ())):
             summary.append(dict(row, analysis=_ANALYSIS_TITLES.get(a, a)))
     # who is better at what
-    wins: dict[int, list[str]] = {r["index"]: [] for r in robots}
+    wins: dict[int, dict[str, list[str]]] = {r["index"]: {} for r in robots}
     for row in summary:
         if row["best"] is not None:
             lab = re.sub(r" \(.*\)$", "", row["label"])
-            wins[row["best"]].append(f"{row['analysis'].lower()}: {lab}")
+            wins[row["best"]].setdefault(row["analysis"].lower(), []).append(lab)
     for r in robots:
         r["view"] = _robot_description(r)
-        r["wins"] = wins.get(r["index"], [])
+        r["wins"] = [f"{a} ({', '.join(labs)})" for a, labs in wins.get(r["index"], {}).items()]
 
     fig: dict[str, list] = {}
     warnings: list[str] = []
