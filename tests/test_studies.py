@@ -299,7 +299,7 @@ def fast(study):
     if study.enabled("workspace"):
         study = study.replace_settings("workspace", step=0.02, bisection_steps=6)
     if study.enabled("maps") and "resolution" in {f.name for f in dataclasses.fields(study.settings("maps"))}:
-        study = study.replace_settings("maps", resolution=21)
+        study = study.replace_settings("maps", resolution=21, grid_resolution=11)
     if study.enabled("pinocchio"):
         study = study.replace_settings("pinocchio", stride=10)
     return study
@@ -339,14 +339,18 @@ def test_real_example_files_run_through_the_cli(tmp_path, monkeypatch):
     """The committed files as they are (paper comparison timed), through `workbench run`."""
     monkeypatch.chdir(tmp_path)
     for path in EXAMPLES:
+        # the paper comparison with its HTML report; the others without (the report's own
+        # tests cover rendering)
+        with_report = path.stem == "paper-comparison"
         out = io.StringIO()
         t0 = time.perf_counter()
         with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
-            rc = main(["run", str(path), "--format", "html"])
+            rc = main(["run", str(path), "--format", "html" if with_report else "none"])
         elapsed = time.perf_counter() - t0
         assert rc == 0, path
         last = out.getvalue().strip().splitlines()[-1]
-        assert Path(last) == tmp_path / "results" / path.stem / "report.html"
+        name = "report.html" if with_report else "results.json"
+        assert Path(last) == tmp_path / "results" / path.stem / name
         assert Path(last).is_file()
         if path.stem == "paper-comparison":
             print(f"paper-comparison: {elapsed:.1f} s")

@@ -153,7 +153,7 @@ def _run(args) -> int:
     n = len(result.verification.get("checks", []))
     print(f"workbench run: {study.source}: {len(study.robots)} robot(s), "
           f"{len(study.enabled_kinds())} analyses, {n - len(failed)}/{n} checks passed, "
-          f"{elapsed:.1f} s", file=sys.stderr)
+          f"{elapsed:.1f} s (report {result.timings.get('report', 0.0):.1f} s)", file=sys.stderr)
     print(result.results_json)
     reports = [result.reports[f] for f in ("pdf", "html") if f in result.reports]
     # last line on stdout: the report written (html preferred: it is always complete)

@@ -520,7 +520,8 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
                "provenance": prov,
                "robots": robots_json,
                "comparison": comparison,
-               "verification": verification}
+               "verification": verification,
+               "timings": {k: round(v, 6) for k, v in timings.items()}}
         save_arrays(tmp / "arrays.npz", arrays)
         (tmp / "results.json").write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n",
                                           encoding="utf-8")
