@@ -166,6 +166,7 @@ def test_path_leaving_workspace_names_time():
 
 def test_invalid_settings_are_input_errors():
     for bad in (dict(law="cubic"), dict(waypoints=((0, 0, 0),)), dict(duration=-1.0),
+                dict(waypoints=((0, 0, 0), (0.01, 0, 0), (0.02, 0, 0))),
                 dict(max_actuator_velocity=-1.0), dict(time_scaling="fast"),
                 dict(law="waypoints", waypoints=((0, 0, 0), (0, 0, 0)))):
         with pytest.raises(InputError):

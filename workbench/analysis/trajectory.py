@@ -25,7 +25,7 @@ duration ``T0``, the smallest duration meeting ``|qdot| <= vmax`` and ``|qddot| 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
@@ -71,6 +71,10 @@ class TrajectorySettings:
         if W is None or W.ndim != 2 or W.shape[1] != 3 or len(W) < 2 or not np.all(np.isfinite(W)):
             raise InputError(f"expected at least two [x, y, z] points in m, got {self.waypoints!r}",
                              source, "waypoints")
+        if self.law == "quintic" and len(W) != 2:
+            raise InputError(f"law 'quintic' goes from one point to another: expected 2 points, got "
+                             f"{len(W)} (use law = 'waypoints' to pass through more)",
+                             source, "waypoints")
         if self.law == "waypoints" and np.any(np.linalg.norm(np.diff(W, axis=0), axis=1) == 0):
             raise InputError("two consecutive waypoints coincide", source, "waypoints")
         for name in ("duration", "time_step"):
@@ -78,7 +82,8 @@ class TrajectorySettings:
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise InputError(f"expected a positive number in s, got {v!r}", source, name)
         if not (isinstance(self.samples, int) and (self.samples == 0 or self.samples >= 2)):
-            raise InputError(f"expected 0 or an integer >= 2, got {self.samples!r}", source, "samples")
+            raise InputError(f"expected 0 or an integer >= 2, got {self.samples!r}", source,
+                             "samples")
         for name in ("max_actuator_velocity", "max_actuator_acceleration"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
@@ -479,7 +484,3 @@ def run_trajectory(robot, settings: TrajectorySettings | None = None, progress=N
 __all__ = ["TrajectorySettings", "Trajectory", "TrajectoryResult", "plan", "run_trajectory",
            "minimum_duration", "quintic_profile", "quintic_hermite", "DEFAULT_WAYPOINTS"]
 
-
-def settings_fields() -> list:
-    """The dataclass fields of :class:`TrajectorySettings` (for schema generation)."""
-    return list(fields(TrajectorySettings))
