@@ -73,6 +73,7 @@ class _ProgressPrinter:
                 cols = os.get_terminal_size(self.stream.fileno()).columns
             except OSError:
                 cols = 100
+            cols = cols or 100
             line = f"[{bar}] {pct:3d}% {message}"[:max(20, cols - 1)]
             self.stream.write("\r\x1b[K" + line)
             if fraction >= 1.0:
@@ -90,6 +91,20 @@ class _ProgressPrinter:
         if self.tty:
             self.stream.write("\n")
             self.stream.flush()
+
+
+def _terminate_as_interrupt() -> None:
+    """SIGTERM (a CI job stopped, `kill PID`) unwinds like Ctrl-C, so the temporary results
+    folder is removed; SIGKILL cannot be caught, the next run removes what it left."""
+    import signal
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    try:
+        signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread (tests, GUI): leave signals alone
+        pass
 
 
 @contextlib.contextmanager
@@ -126,6 +141,7 @@ def _run(args) -> int:
     study = load_study(args.study)
     out = Path(args.output) if args.output else Path.cwd() / "results" / Path(args.study).stem
     printer = None if args.quiet else _ProgressPrinter()
+    _terminate_as_interrupt()
     t0 = time.perf_counter()
     try:
         with _c_stdout_to_stderr():

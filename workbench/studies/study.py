@@ -491,7 +491,7 @@ def check_trajectory_reachable(robots: list[RobotEntry], settings, source: str) 
         robot = build_robot(r.description)
         bad_point = False
         for name, P in _point_fields(settings):
-            ok = robot.within_limits(P)["all"]
+            ok = ~np.ma.getmaskarray(robot.inverse_kinematics(P)).any(axis=1)
             if np.all(ok):
                 continue
             bad_point = True
@@ -509,7 +509,7 @@ def check_trajectory_reachable(robots: list[RobotEntry], settings, source: str) 
             tr = plan(settings, None)
         except Exception:  # noqa: BLE001 - a planner that needs more than settings: skip
             continue
-        ok = robot.within_limits(tr.x)["all"]
+        ok = ~np.ma.getmaskarray(robot.inverse_kinematics(tr.x)).any(axis=1)
         if not np.all(ok):
             k = int(np.flatnonzero(~ok)[0])
             pt = ", ".join(f"{c:.4g}" for c in tr.x[k])
