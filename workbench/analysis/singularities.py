@@ -302,7 +302,7 @@ def _ray_hits(robot, P, D, R, samples, steps):
 
 
 def distance_to_singularity(robot, P, max_distance: float = 0.5, directions: int = 256,
-                            samples: int = 48, polish: int = 3, steps: int = 40):
+                            samples: int = 48, polish: int = 6, steps: int = 40):
     """Distance from a few platform positions to the nearest singularity (any kind).
 
     Rays in ``directions`` directions (a Fibonacci sphere) are marched to ``max_distance``

@@ -492,7 +492,7 @@ def largest_cube(good: np.ndarray, axes, predicate=None, refine: bool = True,
     a_kd = best_a
     best_a = float(verified(best_c[None], 0.0, a_kd * 1.02 + hmin, 20)[0])
     delta = 0.125 * hmin
-    while delta > hmin / 64:
+    while delta > hmin / 256:
         C = best_c + delta * dirs
         a = verified(C, max(best_a - 2 * delta, 0.0), best_a + 2 * delta, 7)
         k = int(np.argmax(a))
