@@ -558,12 +558,21 @@ def _comments(study_dict: dict) -> dict[str, list[str]]:
             continue
         c[f"analyses.{kind}"] = [f"--- {kind}: {ak.title}"] if ak.title else []
         c[f"analyses.{kind}.enabled"] = ["run this analysis (a missing table means false)"]
-        for name, doc, unit, default in settings_docs(ak.settings_class()):
-            c[f"analyses.{kind}.{name}"] = _doc_lines(doc, unit, default)
+        _class_comments(c, f"analyses.{kind}", ak.settings_class())
     c["report"] = ["--- report"]
     for name, doc, unit, default in settings_docs(ReportSettings):
         c[f"report.{name}"] = _doc_lines(doc, unit, default)
     return c
+
+
+def _class_comments(c: dict, path: str, cls) -> None:
+    """Doc comments of every field of a settings class, nested tables included."""
+    for (name, doc, unit, default), (f, spec) in zip(settings_docs(cls), field_specs(cls)):
+        nested = spec.cls if spec.kind == "dataclass" else (
+            spec.args[0].cls if spec.kind == "seq" and spec.args[0].kind == "dataclass" else None)
+        c[f"{path}.{name}"] = _doc_lines(doc, unit, None if nested else default)
+        if nested is not None:
+            _class_comments(c, f"{path}.{name}", nested)
 
 
 def _doc_lines(doc: str, unit: str, default) -> list[str]:

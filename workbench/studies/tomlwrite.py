@@ -63,15 +63,17 @@ def dumps(data: Mapping, comments: Mapping[str, list[str]] | None = None,
     comments = comments or {}
     out: list[str] = [f"# {h}" if h else "#" for h in (header or [])]
 
-    def com(path: str, indent=""):
+    def com(path: str, indent="", quiet=False):
+        if quiet:
+            return
         for line in comments.get(path, ()):
             out.append(f"{indent}# {line}" if line else f"{indent}#")
 
-    def table(d: Mapping, parts: tuple):
+    def table(d: Mapping, parts: tuple, quiet=False):
         for k, v in d.items():
             if isinstance(v, Mapping) or _is_table_list(v):
                 continue
-            com(".".join(parts + (k,)))
+            com(".".join(parts + (k,)), quiet=quiet)
             out.append(f"{key(k)} = {value(v)}")
         for k, v in d.items():
             p = ".".join(parts + (k,))
@@ -80,15 +82,15 @@ def dumps(data: Mapping, comments: Mapping[str, list[str]] | None = None,
                 scalars = any(not isinstance(x, Mapping) and not _is_table_list(x) for x in v.values())
                 if scalars or not v or p in comments:
                     out.append("")
-                    com(p)
+                    com(p, quiet=quiet)
                     out.append(f"[{hdr}]")
-                table(v, parts + (k,))
+                table(v, parts + (k,), quiet)
             elif _is_table_list(v):
-                for item in v:
+                for i, item in enumerate(v):
                     out.append("")
-                    com(p)
+                    com(p, quiet=quiet or i > 0)
                     out.append(f"[[{hdr}]]")
-                    table(item, parts + (k,))
+                    table(item, parts + (k,), quiet or i > 0)
 
     table(data, ())
     text = "\n".join(out).strip("\n") + "\n"
