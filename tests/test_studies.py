@@ -368,7 +368,10 @@ def _small_study(tmp_path) -> Path:
 
 
 def test_two_runs_identical_arrays(tmp_path):
-    study = load_study(_small_study(tmp_path))
+    """Every analysis (simulators included): the same study gives bit-identical arrays."""
+    study = fast(load_study(ROOT / "studies" / "paper-comparison.toml"))
+    study = study.replace_settings("pinocchio", stride=30)
+    study = study.replace_settings("trajectory", duration=0.2)
     run_study(study, tmp_path / "a", formats=())
     run_study(study, tmp_path / "b", formats=())
     A, B = load_arrays(tmp_path / "a"), load_arrays(tmp_path / "b")
