@@ -135,3 +135,20 @@ def test_new_study_refuses_to_overwrite(monkeypatch, tmp_path):
     rc, out, err = run_cli(["new-study", str(p)])
     assert rc == 2 and "exists; use --force" in err
     assert p.read_text() == "keep"
+
+
+def test_analysis_input_errors_name_the_study(monkeypatch, tmp_path):
+    """Problems an analysis finds while running (validation skipped) are addressed to the study
+    file and the analysis table, and leave nothing behind."""
+    from workbench.errors import InputErrors
+    from workbench.studies import load_study, run_study
+
+    monkeypatch.chdir(ROOT)
+    rel = "tests/data/malformed_studies/unreachable_path.toml"
+    study = load_study(rel, check_reachability=False)
+    with pytest.raises(InputErrors) as info:
+        run_study(study, tmp_path / "out", formats=())
+    lines = [e.one_line() for e in info.value.errors]
+    assert lines and all(line.startswith(f"{rel}: analyses.trajectory") for line in lines), lines
+    assert "'og'" in lines[0]
+    assert list(tmp_path.iterdir()) == []

@@ -411,6 +411,17 @@ def _render(results_dir: Path, formats) -> tuple[dict, list[str]]:
     return paths, messages
 
 
+def _in_study(exc, study: Study, kind: str, robot_key: str) -> InputErrors:
+    """An analysis' input errors re-addressed to the study file and the analysis table."""
+    out = []
+    for e in (exc.errors if isinstance(exc, InputErrors) else [exc]):
+        key = e.key or ""
+        if not key.startswith("analyses."):
+            key = f"analyses.{kind}.{key}" if key else f"analyses.{kind}"
+        out.append(InputError(f"{e.message} (robot {robot_key!r})", study.source, key))
+    return InputErrors(out)
+
+
 # --- the runner ------------------------------------------------------------------------------
 def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress | None = None,
               cancel: Callable[[], bool] | None = None, formats=None) -> StudyResult:
@@ -490,8 +501,11 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
                 report(state["step"] / n_steps, label)
                 fn = ANALYSES[kind].run_function()
                 t0 = time.perf_counter()
-                run.results[kind] = _call_analysis(fn, robot, study.settings(kind), run.results,
-                                                   sub_progress(label), cancel)
+                try:
+                    run.results[kind] = _call_analysis(fn, robot, study.settings(kind),
+                                                       run.results, sub_progress(label), cancel)
+                except (InputError, InputErrors) as exc:
+                    raise _in_study(exc, study, kind, entry.key) from None
                 run.timings[kind] = time.perf_counter() - t0
                 timings[f"{entry.key}/{kind}"] = run.timings[kind]
                 state["step"] += 1
