@@ -365,3 +365,20 @@ def test_run_study_report_rerenders_byte_identical(small_study_run, tmp_path):
     # no Pinocchio/PyBullet ran: the verification section is left out unless checks exist
     if not results["verification"].get("checks"):
         assert 'id="verification"' not in page
+
+
+def test_report_command_never_loads_qt(rendered):
+    """The PDF is printed in a child process: the CLI process itself stays Qt-free."""
+    import sys
+
+    d, _ = rendered
+    code = ("import sys; from workbench.cli import main; rc = main(['report', sys.argv[1]]); "
+            "bad = [m for m in sys.modules if m.startswith(('PySide6', 'pyqtgraph'))]; "
+            "print('QT', bad); sys.exit(rc)")
+    proc = subprocess.run([sys.executable, "-c", code, str(d)], capture_output=True, text=True,
+                          timeout=180, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.strip().splitlines()
+    assert lines[-1] == "QT []"
+    # the command's own last line is the report path
+    assert lines[-2] == str(d / ("report.pdf" if pdf_engine_problem() is None else "report.html"))

@@ -299,7 +299,92 @@ def _map_axes(arrays, rk, shape):
     return xs, ys
 
 
+def _slice_ids(arrays, robots):
+    ids = set()
+    for r in robots:
+        for k in ((arrays.get(r["key"]) or {}).get("maps") or {}):
+            m = re.fullmatch(r"s(\d+)_u", k)
+            if m:
+                ids.add(int(m.group(1)))
+    return sorted(ids)
+
+
+def _slice_meta(r, i):
+    for sl in (r["analyses"].get("maps") or {}).get("slices") or []:
+        if sl.get("key") == f"s{i}":
+            return sl
+    return {}
+
+
 def conditioning_figures(robots, arrays):
+    """Conditioning maps: one figure per slice, both robots on the same colour scale.
+
+    Uses the maps analysis layout (``s{i}_u``, ``s{i}_v``, ``s{i}_inverse_condition``,
+    ``s{i}_psi_ok``, ``s{i}_loci``); falls back to any 2D float map otherwise.
+    """
+    ids = _slice_ids(arrays, robots)
+    if not ids:
+        return _conditioning_figures_generic(robots, arrays)
+    from matplotlib.colors import Normalize
+
+    out = []
+    norm = Normalize(vmin=0.0, vmax=1.0)  # 1/kappa lies in [0, 1] for every robot
+    with style():
+        for i in ids:
+            have = []
+            for r in robots:
+                g = (arrays.get(r["key"]) or {}).get("maps") or {}
+                if f"s{i}_inverse_condition" in g and f"s{i}_u" in g and f"s{i}_v" in g:
+                    have.append((r, g))
+            if not have:
+                continue
+            meta = _slice_meta(have[0][0], i)
+            ua, va = meta.get("u_axis", "u"), meta.get("v_axis", "v")
+            fig = new_figure(7.0, 3.3)
+            axs = fig.subplots(1, len(have), squeeze=False)[0]
+            im = None
+            for ax, (r, g) in zip(axs, have):
+                u, v = g[f"s{i}_u"], g[f"s{i}_v"]
+                ic = np.asarray(g[f"s{i}_inverse_condition"], float)
+                extent = (u[0], u[-1], v[0], v[-1])
+                im = ax.imshow(np.ma.masked_invalid(ic.T), origin="lower", extent=extent,
+                               norm=norm, cmap="viridis", aspect="equal",
+                               interpolation="nearest")
+                psi = g.get(f"s{i}_psi_ok")
+                if psi is not None and psi.any() and not psi.all():
+                    ax.contour(u, v, psi.astype(float).T, levels=[0.5], colors="white",
+                               linewidths=1.0)
+                loci = g.get(f"s{i}_loci")
+                if loci is not None and len(loci) and "xyz".find(ua) >= 0 \
+                        and "xyz".find(va) >= 0:
+                    ax.plot(loci[:, "xyz".index(ua)], loci[:, "xyz".index(va)], ls="none",
+                            marker="x", ms=3, mew=0.8, color="#d62728" if r["colour"] !=
+                            "#d62728" else "k", label="singular points")
+                    _legend(ax, loc="upper right", fontsize=6.5)
+                ax.set_xlim(u[0], u[-1])
+                ax.set_ylim(v[0], v[-1])
+                ax.set_title(r["name"], color=r["colour"])
+                ax.set_xlabel(f"{ua} (m)")
+                ax.set_ylabel(f"{va} (m)")
+                ax.grid(False)
+            cb = fig.colorbar(im, ax=list(axs), shrink=0.85)
+            cb.set_label("1/κ(J_h) (–)")
+            where = (f"{meta.get('axis')} = {fmt_m(meta.get('value'))}" if meta else f"slice {i}")
+            out.append(_finish(fig, f"map-s{i}", f"Inverse condition number 1/κ(J_h) on the slice "
+                               f"{where} (0: singular, 1: isotropic), same colour scale for both "
+                               "robots; white line: limit of the ψ bounds; crosses: singular "
+                               "points; blank: unreachable."))
+    return out
+
+
+def fmt_m(v):
+    try:
+        return f"{float(v):.3g} m"
+    except (TypeError, ValueError):
+        return str(v)
+
+
+def _conditioning_figures_generic(robots, arrays):
     """Each saved map (condition number, ...) side by side, one colour scale for both robots."""
     from matplotlib.colors import LogNorm, Normalize
 

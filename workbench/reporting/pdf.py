@@ -35,13 +35,17 @@ def pdf_engine_problem() -> str | None:
     """
     import importlib.util
 
-    for mod in ("PySide6", "PySide6.QtWebEngineCore"):
-        try:
-            if importlib.util.find_spec(mod) is None:
-                return f"{mod} is not installed (pip install pyside6)"
-        except (ImportError, ValueError):
-            return f"{mod} is not installed (pip install pyside6)"
-    return None
+    # find_spec of a submodule would import PySide6 itself: look for the file instead
+    try:
+        spec = importlib.util.find_spec("PySide6")
+    except (ImportError, ValueError):
+        spec = None
+    if spec is None or not spec.submodule_search_locations:
+        return "PySide6 is not installed (pip install pyside6)"
+    for folder in spec.submodule_search_locations:
+        if any(Path(folder).glob("QtWebEngineCore.*")):
+            return None
+    return "PySide6.QtWebEngineCore is not installed (pip install pyside6-addons)"
 
 
 def html_to_pdf(html_path: str | os.PathLike, pdf_path: str | os.PathLike, *,

@@ -155,8 +155,8 @@ def better_direction(key: str) -> int:
         if re.search(r"min_?sv|isotrop|dexter|manipulab|inverse_condition|1_over", k):
             return +1
         return -1
-    if re.search(r"volume|cube|side|reach|isotrop|dexter|manipulab|coverage|fraction_reach",
-                 k):
+    if re.search(r"volume|cube|side|reach|isotrop|dexter|manipulab|coverage|fraction_reach|"
+                 r"gci|fraction_psi|distance_min", k):
         return +1
     return 0
 
@@ -301,7 +301,8 @@ def _headline(rows: list[dict], patterns: Iterable[str], limit: int = 9) -> list
 #: Which scalars make the summary, per analysis (regular expressions on the flattened key).
 _SUMMARY_PATTERNS = {
     "workspace": (r"^volume(_m3)?$", r"^volume_psi$", r"cube(\.side|_side)"),
-    "maps": (r"kappa.*(max|mean)|condition.*(max|mean|median)", r"singular"),
+    "maps": (r"^gci_mean$", r"^gci_min$", r"^fraction_psi$", r"^distance_min",
+             r"kappa.*(max|mean)"),
     "trajectory": (r"^actuator_displacement", r"max_abs_qd\b"),
     "dynamics": (r"^peak_force", r"^rms_force", r"^energy_abs|^energy_j$"),
     "pinocchio": (),

@@ -1,0 +1,331 @@
+"""Figures of the workspace, conditioning and singularity analyses (matplotlib, Agg; SVG + PNG).
+
+Every function takes result objects keyed by robot name (in study order: the first robot gets
+the first colour of :data:`ROBOT_COLOURS`) and returns a :class:`matplotlib.figure.Figure`;
+:func:`save_figure` writes SVG and PNG, :func:`workspace_figure_set` writes the whole set.
+
+* :func:`fig_workspace_3d`: the workspace surface (marching tetrahedra) and the largest cube
+  within the psi bounds, robots side by side;
+* :func:`fig_workspace_sections`: three orthogonal sections through the cube centre;
+* :func:`fig_conditioning_maps`: heat maps of 1/kappa (or any map field) on every slice, robots
+  side by side on one colour scale (one shared colour bar), singular loci drawn over them;
+* :func:`fig_transmission_maps`: per-actuator transmission (coupling) on one slice.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.colors import Normalize  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
+
+try:
+    from workbench.reporting.figures_dynamics import ROBOT_COLOURS  # noqa: F401
+except Exception:  # pragma: no cover - the dynamics figures are another module
+    ROBOT_COLOURS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f")
+
+__all__ = ["ROBOT_COLOURS", "save_figure", "fig_workspace_3d", "fig_workspace_sections",
+           "fig_conditioning_maps", "fig_transmission_maps", "workspace_figure_set"]
+
+_RC = {
+    "svg.fonttype": "none",
+    "svg.hashsalt": "workbench",
+    "font.size": 9,
+    "axes.titlesize": 9.5,
+}
+
+#: colours of the singularity kinds (code 0 parallel, 1 + i leg i)
+KIND_COLOURS = ("#ff00ff", "#ff7f0e", "#17becf", "#bcbd22")
+FIELD_LABELS = {
+    "inverse_condition": ("1/κ(J_h)", (0.0, 1.0)),
+    "psi_min": ("smallest transmission factor ψ_min", None),
+    "psi_max": ("largest transmission factor ψ_max", None),
+    "manipulability": ("manipulability |det J_h|", None),
+    "distance": ("distance to the nearest singularity (mm)", None),
+}
+_AX = "xyz"
+
+
+def save_figure(fig: Figure, path_without_ext, dpi: int = 150) -> dict:
+    """Write ``<path>.svg`` and ``<path>.png``; returns ``{"svg": Path, "png": Path}``."""
+    base = Path(path_without_ext)
+    base.parent.mkdir(parents=True, exist_ok=True)
+    out = {"svg": base.with_suffix(".svg"), "png": base.with_suffix(".png")}
+    with plt.rc_context(_RC):
+        fig.savefig(out["svg"], format="svg", metadata={"Date": None})
+        fig.savefig(out["png"], format="png", dpi=dpi)
+    return out
+
+
+def _figure(size):
+    with plt.rc_context(_RC):
+        return Figure(figsize=size, layout="constrained")
+
+
+def _colour(i: int) -> str:
+    return ROBOT_COLOURS[i % len(ROBOT_COLOURS)]
+
+
+def _cube_edges(centre, side):
+    c = np.asarray(centre)
+    h = 0.5 * side
+    corners = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)]) * h + c
+    edges = []
+    for a in range(8):
+        for b in range(a + 1, 8):
+            if np.sum(np.abs(corners[a] - corners[b]) > 1e-12) == 1:
+                edges.append((corners[a], corners[b]))
+    return edges
+
+
+def fig_workspace_3d(workspaces: dict, max_triangles: int = 20000) -> Figure:
+    """The workspace surfaces (mm) with the largest cube within the psi bounds.
+
+    Parameters
+    ----------
+    workspaces : dict of str to WorkspaceResult
+    max_triangles : int
+        The grid is coarsened (every other node) until the mesh has at most this many triangles.
+    """
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    from workbench.analysis.geometry3d import marching_tetrahedra
+
+    n = len(workspaces)
+    fig = _figure((4.2 * n, 4.4))
+    light = np.array([0.35, -0.5, 0.8])
+    light /= np.linalg.norm(light)
+    lims = []
+    axs = []
+    for i, (name, ws) in enumerate(workspaces.items()):
+        ax = fig.add_subplot(1, n, i + 1, projection="3d")
+        axs.append(ax)
+        F, axes = ws.reachable, ws.axes
+        V, T = marching_tetrahedra(F, axes)
+        while len(T) > max_triangles and min(F.shape) > 8:
+            F = F[::2, ::2, ::2]
+            axes = [a[::2] for a in axes]
+            V, T = marching_tetrahedra(F, axes)
+        V = V * 1000.0
+        tri = V[T]
+        nrm = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        nrm /= np.maximum(np.linalg.norm(nrm, axis=1), 1e-300)[:, None]
+        shade = 0.35 + 0.65 * np.clip(nrm @ light, 0, 1)
+        base = np.array(matplotlib.colors.to_rgb(_colour(i)))
+        fc = np.clip(base[None] * shade[:, None] + 0.25 * (1 - shade[:, None]), 0, 1)
+        coll = Poly3DCollection(tri, facecolors=np.c_[fc, np.full(len(fc), 0.55)],
+                                edgecolors="none", rasterized=True)
+        ax.add_collection3d(coll)
+        if ws.cube_side > 0:
+            for a, b in _cube_edges(ws.cube_centre * 1000, ws.cube_side * 1000):
+                ax.plot(*np.stack([a, b], 1), color="k", lw=1.2)
+        ax.set_title(f"{name}\nV = {ws.volume * 1e6:.0f} cm³, cube {ws.cube_side * 1000:.1f} mm",
+                     fontsize=9)
+        ax.set_xlabel("x (mm)")
+        ax.set_ylabel("y (mm)")
+        ax.set_zlabel("z (mm)")
+        lims.append(np.stack([V.min(0), V.max(0)], -1) if len(V) else np.zeros((3, 2)))
+    if lims:
+        lo = np.min([l[:, 0] for l in lims], axis=0)
+        hi = np.max([l[:, 1] for l in lims], axis=0)
+        c, r = 0.5 * (lo + hi), 0.5 * np.max(hi - lo)
+        for ax in axs:            # same scale on every axis and every robot
+            ax.set_xlim(c[0] - r, c[0] + r)
+            ax.set_ylim(c[1] - r, c[1] + r)
+            ax.set_zlim(c[2] - r, c[2] + r)
+            ax.set_box_aspect((1, 1, 1))
+            ax.view_init(elev=22, azim=-55)
+    fig.legend(handles=[Line2D([], [], color="k", lw=1.2,
+                               label="largest cube within [ψ_min, ψ_max]")],
+               loc="lower center", frameon=False)
+    return fig
+
+
+def fig_workspace_sections(workspaces: dict, through=None) -> Figure:
+    """Sections x = c, y = c, z = c of the workspace (rows: robots), through the cube centre.
+
+    Light: reachable; dark: also within the psi bounds; black square: the cube's section.
+    """
+    n = len(workspaces)
+    fig = _figure((10.0, 3.3 * n))
+    axs = fig.subplots(n, 3, squeeze=False)
+    for i, (name, ws) in enumerate(workspaces.items()):
+        c = np.asarray(through if through is not None else ws.cube_centre, float)
+        if not np.all(np.isfinite(c)):
+            c = np.array([0.5 * (a[0] + a[-1]) for a in ws.axes])
+        base = np.array(matplotlib.colors.to_rgb(_colour(i)))
+        for j, normal in enumerate((2, 0, 1)):          # z = c, x = c, y = c (cyclic axes)
+            u, v = [(0, 1), (1, 2), (2, 0)][j]
+            k = int(np.argmin(np.abs(ws.axes[normal] - c[normal])))
+            R = np.take(ws.reachable, k, axis=normal)
+            G = np.take(ws.psi_ok, k, axis=normal)
+            if u > v:
+                R, G = R.T, G.T
+            img = np.ones(R.shape + (3,))
+            img[R] = 1 - 0.35 * (1 - base)
+            img[G] = base
+            au, av = ws.axes[u] * 1000, ws.axes[v] * 1000
+            ax = axs[i, j]
+            ax.imshow(np.swapaxes(img, 0, 1), origin="lower", interpolation="nearest",
+                      extent=(au[0], au[-1], av[0], av[-1]))
+            if ws.cube_side > 0:
+                h = ws.cube_side * 500
+                cu, cv = ws.cube_centre[u] * 1000, ws.cube_centre[v] * 1000
+                ax.add_patch(matplotlib.patches.Rectangle((cu - h, cv - h), 2 * h, 2 * h,
+                                                          fill=False, ec="k", lw=1.0))
+            ax.set_xlabel(f"{_AX[u]} (mm)")
+            ax.set_ylabel(f"{_AX[v]} (mm)")
+            ax.set_aspect("equal")
+            ax.set_title(f"{name}: {_AX[normal]} = {ws.axes[normal][k] * 1000:.1f} mm")
+    handles = [matplotlib.patches.Patch(color=(0.8, 0.8, 0.8), label="reachable (lighter)"),
+               matplotlib.patches.Patch(color=(0.4, 0.4, 0.4), label="within [ψ_min, ψ_max] (darker)"),
+               Line2D([], [], color="k", lw=1, label="largest cube")]
+    fig.legend(handles=handles, loc="outside lower center", ncol=3, frameon=False)
+    return fig
+
+
+def _draw_loci(ax, sm, kind_names, seen):
+    if not len(sm.loci):
+        return
+    u, v = sm.uv
+    for k in np.unique(sm.loci_kind):
+        p = sm.loci[sm.loci_kind == k] * 1000
+        label = kind_names[k] if k < len(kind_names) else f"kind {k}"
+        ax.scatter(p[:, u], p[:, v], s=1.5, color=KIND_COLOURS[k % len(KIND_COLOURS)],
+                   label=None if label in seen else label, zorder=3, linewidths=0)
+        seen.add(label)
+
+
+def fig_conditioning_maps(maps: dict, field: str = "inverse_condition", slices=None) -> Figure:
+    """Heat maps of a map field on every slice; columns are robots, one colour scale and one
+    colour bar for all panels; singular loci drawn over them; the reachable outline in the
+    robot's colour.
+
+    Parameters
+    ----------
+    maps : dict of str to MapsResult
+    field : str
+        ``inverse_condition`` (default), ``psi_min``, ``psi_max``, ``manipulability``,
+        ``distance``.
+    slices : list of int, optional
+        Slice indices (default: all).
+    """
+    names = list(maps)
+    first = maps[names[0]]
+    idx = list(range(len(first.slices))) if slices is None else list(slices)
+    label, rng = FIELD_LABELS.get(field, (field, None))
+    scale = 1000.0 if field == "distance" else 1.0
+    if rng is None:
+        vals = [m.slices[s].fields[field] * scale for m in maps.values() for s in idx
+                if s < len(m.slices)]
+        vals = np.concatenate([v[np.isfinite(v) & ~np.isnan(v)].ravel() for v in vals]) \
+            if vals else np.zeros(1)
+        rng = (float(np.nanmin(vals)), float(np.nanpercentile(vals, 99))) if vals.size else (0, 1)
+    norm = Normalize(*rng)
+    fig = _figure((3.6 * len(names) + 1.0, 3.3 * len(idx)))
+    axs = fig.subplots(len(idx), len(names), squeeze=False)
+    seen = set()
+    mesh = None
+    for j, name in enumerate(names):
+        m = maps[name]
+        for r, s in enumerate(idx):
+            ax = axs[r, j]
+            if s >= len(m.slices):
+                ax.set_visible(False)
+                continue
+            sm = m.slices[s]
+            f = sm.fields[field] * scale
+            U, V = sm.u * 1000, sm.v * 1000
+            mesh = ax.pcolormesh(U, V, np.ma.masked_invalid(f).T, norm=norm, cmap="viridis",
+                                 shading="nearest", rasterized=True)
+            reach = sm.fields["reachable"].astype(float)
+            if reach.any() and not reach.all():
+                ax.contour(U, V, reach.T, levels=[0.5], colors=[_colour(j)], linewidths=1.2)
+            _draw_loci(ax, sm, m.kind_names, seen)
+            ax.set_xlim(U[0], U[-1])
+            ax.set_ylim(V[0], V[-1])
+            ax.set_aspect("equal")
+            ax.set_xlabel(f"{_AX[sm.uv[0]]} (mm)")
+            ax.set_ylabel(f"{_AX[sm.uv[1]]} (mm)")
+            ax.set_title(f"{name}: {sm.axis} = {sm.value * 1000:g} mm", color=_colour(j))
+    if mesh is not None:
+        cb = fig.colorbar(mesh, ax=axs, shrink=0.8, location="right")
+        cb.set_label(label)
+    handles = [Line2D([], [], color=_colour(j), lw=1.2, label=f"{n}: workspace boundary")
+               for j, n in enumerate(names)]
+    for lab in sorted(seen):
+        k = next((i for m in maps.values() for i, nm in enumerate(m.kind_names) if nm == lab), 0)
+        handles.append(Line2D([], [], ls="none", marker="o", ms=3,
+                              color=KIND_COLOURS[k % len(KIND_COLOURS)], label=lab))
+    fig.legend(handles=handles, loc="outside lower center", ncol=2, frameon=False, fontsize=8)
+    return fig
+
+
+def fig_transmission_maps(maps: dict, slice_index: int = 0) -> Figure:
+    """Per-actuator transmission |row i of J_h^-1| (actuator speed per unit platform speed) on
+    one slice; rows are robots, columns actuators q1, q2, q3, one colour scale."""
+    names = list(maps)
+    vals = []
+    for m in maps.values():
+        t = m.slices[slice_index].fields["transmission"]
+        vals.append(t[np.isfinite(t)])
+    allv = np.concatenate(vals) if vals else np.ones(1)
+    norm = Normalize(1.0, float(np.percentile(allv, 99)) if allv.size else 2.0)
+    fig = _figure((10.0, 3.2 * len(names) + 0.6))
+    axs = fig.subplots(len(names), 3, squeeze=False)
+    mesh = None
+    for i, name in enumerate(names):
+        sm = maps[name].slices[slice_index]
+        U, V = sm.u * 1000, sm.v * 1000
+        for a in range(3):
+            ax = axs[i, a]
+            mesh = ax.pcolormesh(U, V, np.ma.masked_invalid(sm.fields["transmission"][..., a]).T,
+                                 norm=norm, cmap="magma_r", shading="nearest", rasterized=True)
+            ax.set_aspect("equal")
+            ax.set_xlabel(f"{_AX[sm.uv[0]]} (mm)")
+            ax.set_ylabel(f"{_AX[sm.uv[1]]} (mm)")
+            ax.set_title(f"{name}: q{a + 1}, {sm.axis} = {sm.value * 1000:g} mm",
+                         color=_colour(i))
+    if mesh is not None:
+        cb = fig.colorbar(mesh, ax=axs, shrink=0.8)
+        cb.set_label("|∂q_i/∂P| (actuator speed per unit platform speed)")
+    return fig
+
+
+def workspace_figure_set(results, out_dir) -> dict:
+    """Write every workspace/maps figure for several robots.
+
+    Parameters
+    ----------
+    results : dict of str to (WorkspaceResult or None, MapsResult or None)
+        In study order.
+    out_dir : path
+
+    Returns
+    -------
+    dict of str to {"svg": Path, "png": Path}
+    """
+    out_dir = Path(out_dir)
+    ws = {k: v[0] for k, v in results.items() if v[0] is not None}
+    mp = {k: v[1] for k, v in results.items() if v[1] is not None}
+    files = {}
+    if ws:
+        files["workspace_3d"] = save_figure(fig_workspace_3d(ws), out_dir / "workspace_3d")
+        files["workspace_sections"] = save_figure(fig_workspace_sections(ws),
+                                                  out_dir / "workspace_sections")
+    if mp:
+        files["conditioning_maps"] = save_figure(fig_conditioning_maps(mp),
+                                                 out_dir / "conditioning_maps")
+        files["psi_max_maps"] = save_figure(fig_conditioning_maps(mp, "psi_max"),
+                                            out_dir / "psi_max_maps")
+        files["distance_maps"] = save_figure(fig_conditioning_maps(mp, "distance", slices=[0]),
+                                             out_dir / "distance_maps")
+        files["transmission_maps"] = save_figure(fig_transmission_maps(mp),
+                                                 out_dir / "transmission_maps")
+    return files
