@@ -382,7 +382,7 @@ def _replace_dir(tmp: Path, out_dir: Path) -> None:
 
 def save_arrays(path: Path, arrays: dict[str, np.ndarray]) -> None:
     with open(path, "wb") as fh:
-        np.savez(fh, **{k: np.asarray(v) for k, v in sorted(arrays.items())})
+        np.savez_compressed(fh, **{k: np.asarray(v) for k, v in sorted(arrays.items())})
 
 
 def _render(results_dir: Path, formats) -> tuple[dict, list[str]]:
