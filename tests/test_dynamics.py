@@ -350,3 +350,21 @@ def test_constraint_equations_as_written_in_the_docstring(robot):
         Pa_y - g["l4c"] * c(p3c) * s(p2c),
         Pa_z - q3 + g["l7c"] + g["l4c"] * c(p3c) * c(p2c)], -1)
     np.testing.assert_allclose(robot.constraint_residual(th), gamma, rtol=0, atol=1e-15)
+
+
+def test_block_elimination_matches_dense_solve(robot, paper):
+    """solve_multipliers (block elimination, F = J_h^T sum J_i^-T tau_i) against a dense 9 x 9
+    solve of [S Gamma_theta^T] built from robot.constraint_jacobian, for random right-hand sides;
+    and the multipliers reproduce every one of the 9 equations."""
+    from workbench.analysis.dynamics import actuator_selector, solve_multipliers, solve_multipliers_dense
+
+    tr, _ = paper
+    rng = np.random.default_rng(2)
+    tau = rng.normal(size=(len(tr.t), 9))
+    F, lam = solve_multipliers(robot, tr.theta, tau)
+    Fd, lamd = solve_multipliers_dense(robot, tr.theta, tau)
+    np.testing.assert_allclose(F, Fd, rtol=0, atol=1e-11 * np.abs(Fd).max())
+    np.testing.assert_allclose(lam, lamd, rtol=0, atol=1e-11 * np.abs(lamd).max())
+    G = robot.constraint_jacobian(tr.theta)
+    lhs = F @ actuator_selector(robot).T + np.einsum("nji,nj->ni", G, lam)
+    np.testing.assert_allclose(lhs, tau, rtol=0, atol=1e-12 * np.abs(tau).max())

@@ -72,7 +72,8 @@ The two agree to rounding (tested with random full inertia tensors). Then, per s
 
 ``[S  Gamma_theta^T] [F; lambda] = tau``,  ``S = dtheta/dq^T`` selector (9 x 3, ones at q_a, q_b, q_c),
 
-a 9 x 9 linear system (batched). ``F = [F_q1, F_q2, F_q3]`` are the actuator forces (N) and
+a 9 x 9 linear system, solved by block elimination (:func:`solve_multipliers`: it reduces to
+``F = J_h^T sum_i J_i^-T tau_i``). ``F = [F_q1, F_q2, F_q3]`` are the actuator forces (N) and
 ``lambda`` (6, N) the multipliers: ``lambda[0:3]`` is the force (world axes) that the platform joint
 of leg a transmits to close the loop with leg b, ``lambda[3:6]`` with leg c (the sign convention of
 eq. 7 with ``Q = S F`` moved to the right-hand side).
@@ -443,18 +444,75 @@ def actuator_selector(robot) -> np.ndarray:
 DEFAULT_CHUNK = 8192
 
 
+def _inv3(M):
+    """Inverses of (N, 3, 3) matrices by the adjugate (explicit cofactors)."""
+    a, b, c = M[:, 0, 0], M[:, 0, 1], M[:, 0, 2]
+    d, e, f = M[:, 1, 0], M[:, 1, 1], M[:, 1, 2]
+    g, h, i = M[:, 2, 0], M[:, 2, 1], M[:, 2, 2]
+    A, B, C = e * i - f * h, f * g - d * i, d * h - e * g
+    det = a * A + b * B + c * C
+    out = np.empty_like(M)
+    out[:, 0, 0], out[:, 1, 0], out[:, 2, 0] = A, B, C
+    out[:, 0, 1], out[:, 1, 1], out[:, 2, 1] = c * h - b * i, a * i - c * g, b * g - a * h
+    out[:, 0, 2], out[:, 1, 2], out[:, 2, 2] = b * f - c * e, c * d - a * f, a * e - b * d
+    return out / det[:, None, None]
+
+
+def solve_multipliers(robot, theta, tau):
+    """Solve ``[S  Gamma_theta^T] [F; lambda] = tau`` by block elimination.
+
+    With ``Gamma_theta = [[J_a, -J_b, 0], [J_a, 0, -J_c]]`` the 9 equations read, leg by leg
+    (``e1`` = the leg's actuator coordinate),
+
+    ``F1 e1 + J_a^T (lambda_ab + lambda_ac) = tau_a``, ``F2 e1 - J_b^T lambda_ab = tau_b``,
+    ``F3 e1 - J_c^T lambda_ac = tau_c``.
+
+    With ``u_i = J_i^-T e1`` (the row of J_h^-1 of actuator i: ``qdot_i = u_i . v``) and
+    ``w_i = J_i^-T tau_i`` (the platform force equivalent to leg i's terms), eliminating the
+    multipliers leaves ``[u_a u_b u_c] F = w_a + w_b + w_c``, i.e. ``F = J_h^T sum_i w_i``
+    (virtual work), then ``lambda_ab = u_b F2 - w_b`` and ``lambda_ac = u_c F3 - w_c``. Three
+    3 x 3 inverses and one 3 x 3 solve per sample instead of a 9 x 9 solve (same result, tested).
+
+    Parameters
+    ----------
+    robot : ParallelRobot
+    theta : ndarray, shape (N, 9)
+    tau : ndarray, shape (N, 9)
+
+    Returns
+    -------
+    F : ndarray, shape (N, 3)
+    lam : ndarray, shape (N, 6)
+    """
+    u, w = [], []
+    for i, leg in enumerate(robot.legs):
+        sl = slice(3 * i, 3 * i + 3)
+        JiT_inv = _inv3(np.swapaxes(leg.jacobian(theta[:, sl]), 1, 2))
+        u.append(JiT_inv[:, :, 0])
+        w.append(np.einsum("nij,nj->ni", JiT_inv, tau[:, sl]))
+    U = np.stack(u, -1)
+    F = np.einsum("nij,nj->ni", _inv3(U), w[0] + w[1] + w[2])
+    lam = np.concatenate([u[1] * F[:, 1:2] - w[1], u[2] * F[:, 2:3] - w[2]], -1)
+    return F, lam
+
+
+def solve_multipliers_dense(robot, theta, tau):
+    """The same system by a batched 9 x 9 ``numpy.linalg.solve`` on ``[S  Gamma_theta^T]`` built
+    from ``robot.constraint_jacobian`` (reference for :func:`solve_multipliers`)."""
+    G = robot.constraint_jacobian(theta)
+    M = np.empty((len(theta), 9, 9))
+    M[:, :, 0:3] = actuator_selector(robot)
+    M[:, :, 3:9] = np.swapaxes(G, 1, 2)
+    sol = np.linalg.solve(M, tau[..., None])[..., 0]
+    return sol[:, 0:3], sol[:, 3:9]
+
+
 def _inverse_dynamics_block(robot, theta, dtheta, ddtheta, gravity, method="lagrange"):
     if method == "lagrange":
         tau = generalized_forces_lagrange(robot, theta, dtheta, ddtheta, gravity)
     else:
         tau = generalized_forces(robot, theta, dtheta, ddtheta, gravity)
-    G = robot.constraint_jacobian(theta)
-    n = len(theta)
-    M = np.empty((n, 9, 9))
-    M[:, :, 0:3] = actuator_selector(robot)
-    M[:, :, 3:9] = np.swapaxes(G, 1, 2)
-    sol = np.linalg.solve(M, tau[..., None])[..., 0]
-    return sol[:, 0:3], sol[:, 3:9]
+    return solve_multipliers(robot, theta, tau)
 
 
 def inverse_dynamics(robot, theta, dtheta, ddtheta, gravity: float = GRAVITY,
@@ -635,6 +693,6 @@ def run_dynamics(robot, trajectory_result, settings: DynamicsSettings | None = N
 
 
 __all__ = ["DynamicsSettings", "DynamicsResult", "run_dynamics", "inverse_dynamics",
-           "generalized_forces_lagrange",
+           "generalized_forces_lagrange", "solve_multipliers", "solve_multipliers_dense",
            "inverse_dynamics_cartesian", "generalized_forces", "body_motions", "actuator_selector",
            "LEG_KERNELS", "GRAVITY"]

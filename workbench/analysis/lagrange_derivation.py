@@ -18,7 +18,9 @@ and the Euler-Lagrange expression of the leg's three coordinates ``theta_i = (q,
         = sum_k (d2L/dthetadot_j dtheta_k) thetadot_k + (d2L/dthetadot_j dthetadot_k) thetaddot_k
           - dL/dtheta_j``,
 
-is differentiated symbolically, common subexpressions are eliminated and numpy code is written
+is differentiated symbolically, the expanded terms are grouped by their state-dependent factor
+(the parameter combinations become scalar coefficients), common subexpressions are eliminated and
+numpy code is written
 to :mod:`workbench.analysis.lagrange_generated` (committed; ``tests/test_dynamics.py`` checks
 that regenerating gives the same file). The loop closures (eq. 9, 10) and the multipliers are
 handled numerically in :mod:`workbench.analysis.dynamics` (``[S Gamma_theta^T][F; lambda] = tau``).
@@ -160,7 +162,29 @@ def _function_source(leg_type: str) -> str:
     from sympy.printing.numpy import NumPyPrinter
 
     tau, inp = derive(leg_type)
-    repl, reduced = sp.cse(tau, symbols=sp.numbered_symbols("x"), optimizations="basic")
+    # group the expanded terms by their state-dependent factor: tau_j = sum_k K_jk(params) *
+    # m_jk(theta, thetadot, thetaddot). The coefficients K_jk (combinations of the inertial and
+    # geometric parameters, like the base parameters of a regressor form) are scalars computed
+    # once per call; only the monomials m_jk cost array operations (about 3x fewer than the
+    # expanded sum).
+    state = set(inp["coords"] + inp["rates"] + inp["accels"])
+    coefficients = []
+    grouped = []
+    for j, expr in enumerate(tau):
+        by_state: dict = {}
+        for term in sp.Add.make_args(expr):
+            s_part, p_part = [], []
+            for factor in sp.Mul.make_args(term):
+                (s_part if factor.free_symbols & state else p_part).append(factor)
+            key = sp.Mul(*s_part)
+            by_state[key] = by_state.get(key, 0) + sp.Mul(*p_part)
+        terms = []
+        for k, (mono, coef) in enumerate(by_state.items()):
+            c = sp.Symbol(f"K{j}_{k}")
+            coefficients.append((c, coef))
+            terms.append(c * mono)
+        grouped.append(sp.Add(*terms))
+    repl, reduced = sp.cse(grouped, symbols=sp.numbered_symbols("x"), optimizations="basic")
     printer = NumPyPrinter({"fully_qualified_modules": True})
     name = f"tau_{leg_type}"
     roles = LEG_BODIES[leg_type]
@@ -195,6 +219,10 @@ def _function_source(leg_type: str) -> str:
         names = [f"{role}_{k}" for k in INERTIA_PARAMS]
         lines.append(f"    {', '.join(names)} = (")
         lines.append(f"        bodies[{role!r}][k] for k in {INERTIA_PARAMS!r})")
+    lines.append("    # parameter combinations (scalars)")
+    for sym, expr in coefficients:
+        lines.append(f"    {sym} = {printer.doprint(expr)}")
+    lines.append("    # state-dependent terms")
     for sym, expr in repl:
         lines.append(f"    {sym} = {printer.doprint(expr)}")
     outs = []
