@@ -360,8 +360,16 @@ def _clean_stale(out_dir: Path) -> None:
 
 def _normalise_permissions(folder: Path) -> None:
     """Files written through mkstemp are private (0600): give them the usual umask mode."""
-    umask = os.umask(0)
-    os.umask(umask)
+    umask = None
+    try:  # Linux: read it without changing it (os.umask is process-wide, the GUI has threads)
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                umask = int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    if umask is None:
+        umask = os.umask(0o022)
+        os.umask(umask)
     for p in folder.iterdir():
         if p.is_file():
             os.chmod(p, 0o666 & ~umask)
