@@ -519,7 +519,8 @@ def inverse_dynamics(robot, theta, dtheta, ddtheta, gravity: float = GRAVITY,
                      chunk: int = DEFAULT_CHUNK, method: str = "lagrange"):
     """Actuator forces and multipliers for a joint-space motion.
 
-    Solves ``[S  Gamma_theta^T] [F; lambda] = tau`` (a batch of 9 x 9 systems) with ``tau`` from
+    Solves ``[S  Gamma_theta^T] [F; lambda] = tau`` (9 equations per sample, by block
+    elimination: :func:`solve_multipliers`) with ``tau`` from
     :func:`generalized_forces_lagrange` (``method="lagrange"``) or :func:`generalized_forces`
     (``method="body-jacobians"``).
 
