@@ -190,6 +190,7 @@ def test_every_section_and_the_numbers(rendered):
     # self-contained: no external resource
     assert not re.search(r'(src|href)="(https?:)?//', page)
     assert "<script" not in page
+    assert not re.search(r"#x[0-9A-Fa-f]+;", text)  # no half-escaped entity in the equations
     # figures: inline SVG with axis units, both robots' colours
     assert page.count("<svg") >= 8
     assert "time t (s)" in page and "F_q1 (N)" in page

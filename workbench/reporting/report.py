@@ -680,11 +680,23 @@ def render_html(results: dict, arrays: dict) -> str:
     return _environment().get_template("report.html.j2").render(**ctx)
 
 
+def _file_mode() -> int:
+    """0666 minus the umask, read without changing it (os.umask is process-wide)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return 0o666 & ~int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    return 0o644
+
+
 def _write_atomic(path: Path, data: bytes) -> None:
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}-", suffix=".part", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
+        os.chmod(tmp, _file_mode())
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -733,6 +745,7 @@ def render_report(results_dir: str | os.PathLike, formats: Iterable[str] = ("htm
         t1 = time.perf_counter()
         try:
             out["pdf"] = html_to_pdf(html_path, d / "report.pdf", timeout=pdf_timeout)
+            os.chmod(out["pdf"], _file_mode())
             out.timings["pdf"] = time.perf_counter() - t1
         except PdfUnavailable as exc:
             out.messages.append(f"PDF not written: {exc}; the HTML report is {html_path}")
