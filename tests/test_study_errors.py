@@ -152,3 +152,12 @@ def test_analysis_input_errors_name_the_study(monkeypatch, tmp_path):
     assert lines and all(line.startswith(f"{rel}: analyses.trajectory") for line in lines), lines
     assert "'og'" in lines[0]
     assert list(tmp_path.iterdir()) == []
+
+
+def test_missing_study_file(monkeypatch, tmp_path):
+    monkeypatch.chdir(tmp_path)
+    for cmd in (["validate", "nope.toml"], ["run", "nope.toml"]):
+        rc, out, err = run_cli(cmd)
+        assert rc == 2
+        assert err.strip() == "nope.toml: cannot read study file: No such file or directory"
+    assert list(tmp_path.iterdir()) == []
