@@ -471,6 +471,17 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
     for f in formats:
         if f not in ("html", "pdf"):
             raise InputError(f"unknown report format {f!r} (expected html or pdf)", "--format")
+    missing = [e for e in study.robots if e.description is None]
+    if missing:  # a study parsed without check_robots: validate the robots now
+        from workbench.studies.study import _load_robot
+
+        errors: list[InputError] = []
+        for i, entry in enumerate(study.robots):
+            if entry.description is None:
+                entry.description = _load_robot(entry, f"robots[{i}]", study.base_dir,
+                                                study.source, errors)
+        if errors:
+            raise InputErrors(errors)
     _check_out_dir(out_dir)
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     _clean_stale(out_dir)
