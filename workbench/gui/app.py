@@ -159,17 +159,17 @@ class MainWindow(QtWidgets.QMainWindow):
         r.addAction("Compute &trajectory", self.trajectory.compute)
 
     def _shortcuts(self):
+        """Alt + arrows / PageUp / PageDown jog anywhere in the window; plain keys in the 3D
+        view (handled there)."""
         keys = {QtCore.Qt.Key.Key_Left: (0, -1), QtCore.Qt.Key.Key_Right: (0, 1),
                 QtCore.Qt.Key.Key_Down: (1, -1), QtCore.Qt.Key.Key_Up: (1, 1),
                 QtCore.Qt.Key.Key_PageDown: (2, -1), QtCore.Qt.Key.Key_PageUp: (2, 1)}
         for key, (axis, sign) in keys.items():
-            for target, ctx in ((self.view3d, QtCore.Qt.ShortcutContext.WidgetWithChildrenShortcut),
-                                (self, QtCore.Qt.ShortcutContext.WindowShortcut)):
-                seq = QtGui.QKeySequence(key) if target is self.view3d else \
-                    QtGui.QKeySequence(QtCore.Qt.KeyboardModifier.AltModifier | key)
-                sc = QtGui.QShortcut(seq, target)
-                sc.setContext(ctx)
-                sc.activated.connect(lambda a=axis, s=sign: self.jog.jog(a, s))
+            sc = QtGui.QShortcut(QtGui.QKeySequence(QtCore.Qt.KeyboardModifier.AltModifier | key), self)
+            sc.setContext(QtCore.Qt.ShortcutContext.WindowShortcut)
+            sc.activated.connect(lambda a=axis, s=sign: self.jog.jog(a, s))
+        self.jog.step.valueChanged.connect(lambda v: setattr(self.view3d, "jog_step", v * 1e-3))
+        self.view3d.jog_step = self.jog.step.value() * 1e-3
 
     # --- model events ----------------------------------------------------------------------
     def _robots_changed(self, robots):
@@ -420,13 +420,11 @@ class MainWindow(QtWidgets.QMainWindow):
         img = self.grab().toImage()
         if self.view3d.gl_view is not None:
             gl_img = self.view3d.gl_view.grabFramebuffer()
-            top_left = self.view3d.gl_view.mapTo(self, QtCore.QPoint(0, 0))
+            box = self.view3d.gl_container
+            top_left = box.mapTo(self, QtCore.QPoint(0, 0))
             p = QtGui.QPainter(img)
-            dpr = img.devicePixelRatio() or 1.0
-            p.drawImage(QtCore.QRectF(top_left.x(), top_left.y(), self.view3d.gl_view.width(),
-                                      self.view3d.gl_view.height()), gl_img)
+            p.drawImage(QtCore.QRectF(top_left.x(), top_left.y(), box.width(), box.height()), gl_img)
             p.end()
-            del dpr
         img.save(str(path))
         return Path(path)
 

@@ -79,6 +79,18 @@ class StatusPanel(QtWidgets.QWidget):
         lay.addStretch(1)
         self.boxes: list[RobotStatusBox] = []
         self.last_warning = ""
+        # the exact distance to singularity (a ray search) once the pose has settled
+        self.settle = QtCore.QTimer(self, singleShot=True, interval=250)
+        self.settle.timeout.connect(self.refine_distances)
+
+    def refine_distances(self):
+        """Replace the fast distance estimates by the exact distances (pose at rest)."""
+        m = self.manipulator
+        if m is None or not m.robots:
+            return
+        m.exact_distances()
+        for b, st in zip(self.boxes, m.status):
+            b.show_status(st)
 
     def set_manipulator(self, m):
         if self.manipulator is not None:
@@ -100,6 +112,7 @@ class StatusPanel(QtWidgets.QWidget):
         self.pose.setText(f"P = ({P[0]:.2f}, {P[1]:.2f}, {P[2]:.2f}) mm")
         for b, st in zip(self.boxes, m.status):
             b.show_status(st)
+        self.settle.start()
         mv = m.last_move
         if mv is not None and mv.clamped:
             self.last_warning = "Move clamped at the workspace boundary: " + (

@@ -108,24 +108,35 @@ def singularity_distance_estimate(robot, P: np.ndarray, h: float = 1e-4) -> np.n
     return np.where(ok.reshape(n, 7).all(axis=1), d, np.nan)
 
 
-def distance_to_singularity(robot, P: np.ndarray) -> tuple[np.ndarray, str]:
+def distance_to_singularity(robot, P: np.ndarray, exact: bool = True) -> tuple[np.ndarray, str]:
     """Distance (m) of each pose to the nearest singularity and the method used.
+
+    Parameters
+    ----------
+    P : ndarray, shape (N, 3)
+    exact : bool
+        Use :func:`workbench.analysis.singularities.distance_to_singularity` (a ray search,
+        accurate to about 1e-5 relative, tens of ms per pose) when it is installed; otherwise,
+        or with ``exact=False``, the local estimate :func:`singularity_distance_estimate`
+        (a fraction of a millisecond: what a drag shows while the mouse moves).
 
     Returns
     -------
     d : ndarray, shape (N,)
     method : str
-        ``"analysis"`` (the analysis package) or ``"first-order"`` (local estimate).
+        ``"exact"`` or ``"estimate"``.
     """
-    ext = _external_distance()
+    P = np.atleast_2d(P)
+    ext = _external_distance() if exact else None
     if ext is not None:
         try:
-            d = np.asarray(ext(robot, np.atleast_2d(P)), dtype=float).reshape(-1)
-            if d.shape == (len(np.atleast_2d(P)),):
-                return d, "analysis"
+            out = ext(robot, P)
+            d = np.asarray(out[0] if isinstance(out, tuple) else out, dtype=float).reshape(-1)
+            if d.shape == (len(P),):
+                return d, "exact"
         except Exception:
             pass
-    return singularity_distance_estimate(robot, P), "first-order"
+    return singularity_distance_estimate(robot, P), "estimate"
 
 
 # --- status of one pose -----------------------------------------------------------------------
@@ -227,8 +238,13 @@ def feasible(robot, P: np.ndarray, min_inv_cond: float = DEFAULT_MIN_INV_COND) -
 
 def pose_status(robot, P, min_inv_cond: float = DEFAULT_MIN_INV_COND,
                 warn_inv_cond: float = DEFAULT_WARN_INV_COND,
-                warn_stroke: float = DEFAULT_WARN_STROKE_FRACTION) -> PoseStatus:
-    """Compute the :class:`PoseStatus` of one robot at one platform position ``P`` (3,)."""
+                warn_stroke: float = DEFAULT_WARN_STROKE_FRACTION,
+                exact_distance: bool = False) -> PoseStatus:
+    """Compute the :class:`PoseStatus` of one robot at one platform position ``P`` (3,).
+
+    ``exact_distance`` selects the distance to singularity method (see
+    :func:`distance_to_singularity`); the default is the fast local estimate.
+    """
     P = np.asarray(P, dtype=float).reshape(1, 3)
     q, Jinv, ok = robot.solve_ik(P)
     theta, _ = robot.joint_coordinates(P)
@@ -242,7 +258,7 @@ def pose_status(robot, P, min_inv_cond: float = DEFAULT_MIN_INV_COND,
     else:
         cond, psi, J = np.inf, np.full(3, np.nan), np.full((3, 3), np.nan)
     dA, dB, _ = normalized_determinants(robot, P)
-    dist, method = distance_to_singularity(robot, P)
+    dist, method = distance_to_singularity(robot, P, exact=exact_distance)
     span = robot.strokes[:, 1] - robot.strokes[:, 0]
     margin = np.minimum(q[0] - robot.strokes[:, 0], robot.strokes[:, 1] - q[0]) / span
     reachable = bool(feasible(robot, P, min_inv_cond)[0])
@@ -353,6 +369,18 @@ class Manipulator:
             self._status = [pose_status(r, self.P, self.min_inv_cond, self.warn_inv_cond)
                             for r in self.robots]
         return self._status
+
+    def exact_distances(self) -> list[float]:
+        """Distance of the current pose to the nearest singularity of each robot by the
+        analysis package's ray search (slow: call it when the pose has settled); stored in
+        :attr:`status` (``dist_method = "exact"``)."""
+        out = []
+        for r, st in zip(self.robots, self.status):
+            if st.dist_method != "exact":
+                d, method = distance_to_singularity(r, self.P[None], exact=True)
+                st.dist_sing, st.dist_method = float(d[0]), method
+            out.append(st.dist_sing)
+        return out
 
     def theta(self, i: int = 0) -> np.ndarray:
         """Leg coordinates of robot ``i`` at the current pose, shape (9,)."""

@@ -189,82 +189,112 @@ class _RobotItems:
         self.guide.setData(pos=np.array(g))
 
 
-def _make_gl_view_class():
+class _DragMixin:
+    """Left-button drag of the platform handle, shared by the GL widget and the GL window."""
+
+    def _init_drag(self, owner):
+        self.owner = owner
+        self._drag = None
+        self.pick_radius = 18.0
+
+    def matrices(self):
+        w, h = max(1, self.width()), max(1, self.height())
+        view = _qmat_to_np(self.viewMatrix())
+        proj = _qmat_to_np(self.projectionMatrix((0, 0, w, h), (0, 0, w, h)))
+        return view, proj, w, h
+
+    def ray_at(self, x, y):
+        view, proj, w, h = self.matrices()
+        return screen_ray(view, proj, w, h, x, y)
+
+    def handle_pixel(self, i=0):
+        """Pixel (x, y) of robot ``i``'s platform handle."""
+        view, proj, w, h = self.matrices()
+        return project_point(view, proj, w, h, self.owner.handle_position(i))
+
+    def mousePressEvent(self, ev):
+        pos = ev.position()
+        if ev.button() == QtCore.Qt.MouseButton.LeftButton and self.owner.manipulator is not None:
+            for i in range(len(self.owner.manipulator.robots)):
+                px = self.handle_pixel(i)
+                if np.hypot(px[0] - pos.x(), px[1] - pos.y()) <= self.pick_radius:
+                    self.start_drag(pos.x(), pos.y(), i)
+                    ev.accept()
+                    return
+        super().mousePressEvent(ev)
+
+    def start_drag(self, x, y, i=0):
+        off = self.owner.offsets[i]
+        o, d = self.ray_at(x, y)
+        m = self.owner.manipulator
+        self._drag = (Drag(self.owner.drag_mode, m.P + off, (o, d)), off)
+
+    def drag_to(self, x, y):
+        """Move the platform for the mouse at (x, y); returns the MoveResult or None."""
+        if self._drag is None:
+            return None
+        drag, off = self._drag
+        tgt = drag.target(*self.ray_at(x, y))
+        if tgt is None:
+            return None
+        return self.owner.manipulator.move_to(tgt - off)
+
+    def end_drag(self):
+        self._drag = None
+
+    def mouseMoveEvent(self, ev):
+        if self._drag is not None:
+            pos = ev.position()
+            self.drag_to(pos.x(), pos.y())
+            ev.accept()
+            return
+        super().mouseMoveEvent(ev)
+
+    def mouseReleaseEvent(self, ev):
+        if self._drag is not None:
+            self.end_drag()
+            ev.accept()
+            return
+        super().mouseReleaseEvent(ev)
+
+    def keyPressEvent(self, ev):
+        if self.owner.key_jog(ev.key()):
+            ev.accept()
+            return
+        super().keyPressEvent(ev)
+
+
+def _make_gl_view_class(window: bool):
+    """The GL view class: a QOpenGLWindow (embedded with createWindowContainer: its frames are
+    not composited with the rest of the main window, several times faster on software GL) or
+    a QOpenGLWidget (``window=False``)."""
     import pyqtgraph.opengl as gl
+    from pyqtgraph.opengl.GLViewWidget import GLViewMixin
 
-    class DragGLView(gl.GLViewWidget):
-        """GLViewWidget whose left button drags the platform when pressed on its handle."""
+    if not window:
+        class DragGLView(_DragMixin, gl.GLViewWidget):
+            def __init__(self, owner):
+                super().__init__()
+                self._init_drag(owner)
+        return DragGLView
 
-        dragged = QtCore.Signal()
+    from PySide6.QtOpenGL import QOpenGLWindow
 
+    class DragGLWindow(_DragMixin, GLViewMixin, QOpenGLWindow):
         def __init__(self, owner):
             super().__init__()
-            self.owner = owner
-            self._drag = None
-            self.pick_radius = 18.0
+            self._init_drag(owner)
 
-        def matrices(self):
-            w, h = max(1, self.width()), max(1, self.height())
-            view = _qmat_to_np(self.viewMatrix())
-            proj = _qmat_to_np(self.projectionMatrix((0, 0, w, h), (0, 0, w, h)))
-            return view, proj, w, h
+        def devicePixelRatioF(self):
+            return float(self.devicePixelRatio())
 
-        def ray_at(self, x, y):
-            view, proj, w, h = self.matrices()
-            return screen_ray(view, proj, w, h, x, y)
+        def repaint(self):
+            self.update()
 
-        def handle_pixel(self, i=0):
-            view, proj, w, h = self.matrices()
-            return project_point(view, proj, w, h, self.owner.handle_position(i))
+        def rect(self):          # GLTextItem asks its view for its rectangle
+            return QtCore.QRect(0, 0, self.width(), self.height())
 
-        def mousePressEvent(self, ev):
-            pos = ev.position()
-            if ev.button() == QtCore.Qt.MouseButton.LeftButton and self.owner.manipulator is not None:
-                for i in range(len(self.owner.manipulator.robots)):
-                    px = self.handle_pixel(i)
-                    if np.hypot(px[0] - pos.x(), px[1] - pos.y()) <= self.pick_radius:
-                        self.start_drag(pos.x(), pos.y(), i)
-                        ev.accept()
-                        return
-            super().mousePressEvent(ev)
-
-        def start_drag(self, x, y, i=0):
-            off = self.owner.offsets[i]
-            o, d = self.ray_at(x, y)
-            m = self.owner.manipulator
-            self._drag = (Drag(self.owner.drag_mode, m.P + off, (o, d)), off)
-
-        def drag_to(self, x, y):
-            """Move the platform for the mouse at (x, y); returns the MoveResult or None."""
-            if self._drag is None:
-                return None
-            drag, off = self._drag
-            tgt = drag.target(*self.ray_at(x, y))
-            if tgt is None:
-                return None
-            res = self.owner.manipulator.move_to(tgt - off)
-            self.dragged.emit()
-            return res
-
-        def end_drag(self):
-            self._drag = None
-
-        def mouseMoveEvent(self, ev):
-            if self._drag is not None:
-                pos = ev.position()
-                self.drag_to(pos.x(), pos.y())
-                ev.accept()
-                return
-            super().mouseMoveEvent(ev)
-
-        def mouseReleaseEvent(self, ev):
-            if self._drag is not None:
-                self.end_drag()
-                ev.accept()
-                return
-            super().mouseReleaseEvent(ev)
-
-    return DragGLView
+    return DragGLWindow
 
 
 class RobotView3D(QtWidgets.QWidget):
@@ -289,11 +319,14 @@ class RobotView3D(QtWidgets.QWidget):
         lay.setContentsMargins(0, 0, 0, 0)
         self.reason = gl_unavailable_reason()
         self.gl_view = None
+        self.gl_container = None
+        self.jog_step = 0.005
         if self.reason is None:
             try:
                 import pyqtgraph.opengl as gl
                 self._gl = gl
-                self.gl_view = _make_gl_view_class()(self)
+                as_window = not os.environ.get("WORKBENCH_GL_WIDGET")
+                self.gl_view = _make_gl_view_class(as_window)(self)
                 self.gl_view.setBackgroundColor((250, 250, 252))
                 self.gl_view.setCameraPosition(distance=1.9, elevation=22, azimuth=-35)
                 grid = gl.GLGridItem()
@@ -303,7 +336,14 @@ class RobotView3D(QtWidgets.QWidget):
                 grid.translate(0, -0.45, -0.25)
                 self.gl_view.addItem(grid)
                 self._add_frame(gl)
-                lay.addWidget(self.gl_view)
+                if as_window:
+                    self.gl_container = QtWidgets.QWidget.createWindowContainer(self.gl_view, self)
+                    self.gl_container.setMinimumSize(200, 150)
+                    self.gl_container.setFocusPolicy(QtCore.Qt.FocusPolicy.StrongFocus)
+                    lay.addWidget(self.gl_container)
+                else:
+                    self.gl_container = self.gl_view
+                    lay.addWidget(self.gl_view)
             except Exception as exc:  # pragma: no cover - GL failures are machine specific
                 self.reason = f"3D view off: {exc}"
                 self.gl_view = None
@@ -320,6 +360,17 @@ class RobotView3D(QtWidgets.QWidget):
             e = np.zeros((2, 3))
             e[1, k] = L
             self.gl_view.addItem(gl.GLLinePlotItem(pos=e, color=c, width=3, antialias=True))
+
+    def key_jog(self, key) -> bool:
+        """Arrows jog x / y, PageUp / PageDown jog z by :attr:`jog_step`; True when handled."""
+        K = QtCore.Qt.Key
+        table = {K.Key_Left: (0, -1), K.Key_Right: (0, 1), K.Key_Down: (1, -1), K.Key_Up: (1, 1),
+                 K.Key_PageDown: (2, -1), K.Key_PageUp: (2, 1)}
+        if self.manipulator is None or key not in table:
+            return False
+        axis, sign = table[key]
+        self.manipulator.jog(axis, sign * self.jog_step)
+        return True
 
     @property
     def available(self) -> bool:
