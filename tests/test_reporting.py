@@ -235,6 +235,19 @@ def test_report_command(rendered, capsys):
     assert out[-1] == str(d / "report.html")
     assert (d / "report.html").read_bytes() == before
     assert main(["report", str(d / "nope")]) == 2
+    assert main(["report", str(d), "--format", "docx"]) == 2
+
+
+def test_bad_results_are_one_line_errors(tmp_path, capsys):
+    from workbench.cli import main
+
+    (tmp_path / "results.json").write_text("{not json", encoding="utf-8")
+    assert main(["report", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "results.json" in err[0] and "not valid JSON" in err[0]
+    (tmp_path / "results.json").write_text('{"schema_version": 99}', encoding="utf-8")
+    assert main(["report", str(tmp_path)]) == 2
+    assert "schema_version" in capsys.readouterr().err
 
 
 @pytest.mark.skipif(pdf_engine_problem() is not None, reason="QtWebEngine missing")

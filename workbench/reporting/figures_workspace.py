@@ -47,7 +47,7 @@ FIELD_LABELS = {
     "psi_min": ("smallest transmission factor ψ_min", None),
     "psi_max": ("largest transmission factor ψ_max", None),
     "manipulability": ("manipulability |det J_h|", None),
-    "distance": ("distance to the nearest singularity (mm)", None),
+    "distance": ("distance to singularity (mm)", None),
 }
 _AX = "xyz"
 
@@ -94,11 +94,12 @@ def fig_workspace_3d(workspaces: dict, max_triangles: int = 20000) -> Figure:
         The grid is coarsened (every other node) until the mesh has at most this many triangles.
     """
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+    from scipy import ndimage
 
     from workbench.analysis.geometry3d import marching_tetrahedra
 
     n = len(workspaces)
-    fig = _figure((4.2 * n, 4.4))
+    fig = _figure((4.8 * n, 4.8))
     light = np.array([0.35, -0.5, 0.8])
     light /= np.linalg.norm(light)
     lims = []
@@ -107,11 +108,15 @@ def fig_workspace_3d(workspaces: dict, max_triangles: int = 20000) -> Figure:
         ax = fig.add_subplot(1, n, i + 1, projection="3d")
         axs.append(ax)
         F, axes = ws.reachable, ws.axes
-        V, T = marching_tetrahedra(F, axes)
-        while len(T) > max_triangles and min(F.shape) > 8:
+        while True:
+            # a lightly smoothed indicator, cut at 1/2 with linear interpolation on the edges,
+            # draws the surface without the staircase of the voxels
+            vals = ndimage.gaussian_filter(F.astype(float), 0.7, mode="constant")
+            V, T = marching_tetrahedra(vals > 0.5, axes, values=vals)
+            if len(T) <= max_triangles or min(F.shape) <= 8:
+                break
             F = F[::2, ::2, ::2]
             axes = [a[::2] for a in axes]
-            V, T = marching_tetrahedra(F, axes)
         V = V * 1000.0
         tri = V[T]
         nrm = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
@@ -125,8 +130,8 @@ def fig_workspace_3d(workspaces: dict, max_triangles: int = 20000) -> Figure:
         if ws.cube_side > 0:
             for a, b in _cube_edges(ws.cube_centre * 1000, ws.cube_side * 1000):
                 ax.plot(*np.stack([a, b], 1), color="k", lw=1.2)
-        ax.set_title(f"{name}\nV = {ws.volume * 1e6:.0f} cm³, cube {ws.cube_side * 1000:.1f} mm",
-                     fontsize=9)
+        ax.set_title(f"{name}\nV = {ws.volume * 1e3:.2f} dm³, cube side {ws.cube_side * 1000:.1f} mm",
+                     fontsize=9, color=_colour(i))
         ax.set_xlabel("x (mm)")
         ax.set_ylabel("y (mm)")
         ax.set_zlabel("z (mm)")
@@ -143,7 +148,7 @@ def fig_workspace_3d(workspaces: dict, max_triangles: int = 20000) -> Figure:
             ax.view_init(elev=22, azim=-55)
     fig.legend(handles=[Line2D([], [], color="k", lw=1.2,
                                label="largest cube within [ψ_min, ψ_max]")],
-               loc="lower center", frameon=False)
+               loc="outside lower center", frameon=False)
     return fig
 
 
@@ -242,6 +247,10 @@ def fig_conditioning_maps(maps: dict, field: str = "inverse_condition", slices=N
             sm = m.slices[s]
             f = sm.fields[field] * scale
             U, V = sm.u * 1000, sm.v * 1000
+            ctx = sm.fields.get(field + "_igm")
+            if ctx is not None:       # the field beyond the limits (IGM real), faded, for context
+                ax.pcolormesh(U, V, np.ma.masked_invalid(ctx * scale).T, norm=norm,
+                              cmap="viridis", shading="nearest", rasterized=True, alpha=0.35)
             mesh = ax.pcolormesh(U, V, np.ma.masked_invalid(f).T, norm=norm, cmap="viridis",
                                  shading="nearest", rasterized=True)
             reach = sm.fields["reachable"].astype(float)

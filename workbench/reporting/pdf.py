@@ -49,7 +49,7 @@ def pdf_engine_problem() -> str | None:
 
 
 def html_to_pdf(html_path: str | os.PathLike, pdf_path: str | os.PathLike, *,
-                timeout: float = DEFAULT_TIMEOUT) -> Path:
+                timeout: float = DEFAULT_TIMEOUT, notes: list | None = None) -> Path:
     """Print an HTML file to PDF in a headless QtWebEngine child process.
 
     Parameters
@@ -60,6 +60,8 @@ def html_to_pdf(html_path: str | os.PathLike, pdf_path: str | os.PathLike, *,
         Where to write the PDF (atomically: temporary file in the same folder, then rename).
     timeout : float
         Seconds before the child is killed.
+    notes : list, optional
+        Receives what the PDF lacks and why (e.g. no page numbers without pypdf).
 
     Returns
     -------
@@ -98,6 +100,9 @@ def html_to_pdf(html_path: str | os.PathLike, pdf_path: str | os.PathLike, *,
                                  + (" | ".join(lines) or f"exit code {proc.returncode}"))
         os.replace(tmp, pdf_path)
         tmp = None
+        if notes is not None:
+            notes.extend(ln[5:] for ln in (proc.stderr or "").splitlines()
+                         if ln.startswith("pdf:") and "without" in ln)
     finally:
         if tmp is not None and os.path.exists(tmp):
             os.unlink(tmp)

@@ -51,6 +51,10 @@ SECTION_ANALYSES = {
 }
 
 
+#: The newest results.json schema the report reads.
+RESULTS_SCHEMA_VERSION = 1
+
+
 class ReportPaths(dict):
     """``{format: Path}`` of what was written, plus ``messages`` (what was skipped and why)."""
 
@@ -72,8 +76,24 @@ def load_results(results_dir: str | os.PathLike) -> tuple[dict, dict]:
         ``arrays[robot_key][analysis][name] -> ndarray`` from the ``"{robot}/{analysis}/{name}"``
         keys of arrays.npz (empty when the file is absent).
     """
+    from workbench.errors import InputError
+
     d = Path(results_dir)
-    results = json.loads((d / "results.json").read_text(encoding="utf-8"))
+    src = str(d / "results.json")
+    try:
+        results = json.loads((d / "results.json").read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError("no results.json here (expected a study results folder)",
+                         source=str(d)) from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"not valid JSON ({exc})", source=src) from None
+    if not isinstance(results, dict):
+        raise InputError("expected a JSON object", source=src)
+    version = results.get("schema_version")
+    if not isinstance(version, int) or version > RESULTS_SCHEMA_VERSION:
+        raise InputError(f"schema_version {version!r} is not one this version reads (<= "
+                         f"{RESULTS_SCHEMA_VERSION}): written by a newer workbench?",
+                         source=src, key="schema_version")
     arrays: dict = {}
     npz = d / "arrays.npz"
     if npz.exists():
@@ -190,7 +210,17 @@ def flatten(d: Any, prefix: str = "") -> dict[str, Any]:
             out.update(flatten(v, f"{prefix}.{k}" if prefix else str(k)))
     elif isinstance(d, (list, tuple)) and d and all(isinstance(x, Mapping) for x in d):
         for i, v in enumerate(d):
-            out.update(flatten(v, f"{prefix}[{i}]"))
+            if "axis" in v and "value" in v and _is_number(v["value"]):
+                # a slice of a map: name it by its plane, e.g. "slice z = 0 m"
+                # (U+2024 looks like a full stop but does not split the key path)
+                lab = f"slice {v['axis']} = {fmt(v['value']).replace('.', chr(0x2024))} m"
+                v = {k: x for k, x in v.items()
+                     if k not in ("axis", "value", "key", "u_axis", "v_axis")}
+                parent = prefix.rsplit(".", 1)[0] if prefix.split(".")[-1] == "slices" else prefix
+                out.update(flatten(v, f"{parent}.{lab}" if parent and parent != "slices"
+                                   else lab))
+            else:
+                out.update(flatten(v, f"{prefix}[{i}]"))
     else:
         out[prefix] = d
     return out
@@ -744,7 +774,8 @@ def render_report(results_dir: str | os.PathLike, formats: Iterable[str] = ("htm
 
         t1 = time.perf_counter()
         try:
-            out["pdf"] = html_to_pdf(html_path, d / "report.pdf", timeout=pdf_timeout)
+            out["pdf"] = html_to_pdf(html_path, d / "report.pdf", timeout=pdf_timeout,
+                                     notes=out.messages)
             os.chmod(out["pdf"], _file_mode())
             out.timings["pdf"] = time.perf_counter() - t1
         except PdfUnavailable as exc:
