@@ -44,19 +44,20 @@ class TrajectorySettings:
                "last waypoint, zero velocity and acceleration at both ends) or 'waypoints' (quintic "
                "segments through every waypoint, continuous velocity and acceleration)",
         "unit": "", "choices": ("quintic", "waypoints")})
-    waypoints: tuple = field(default=DEFAULT_WAYPOINTS, metadata={
+    waypoints: tuple[tuple[float, float, float], ...] = field(default=DEFAULT_WAYPOINTS, metadata={
+        "min_items": 2,
         "doc": "platform positions [x, y, z] the path goes through (2 for point-to-point)",
         "unit": "m"})
-    duration: float = field(default=0.6, metadata={
+    duration: float = field(default=0.6, metadata={"positive": True,
         "doc": "duration of the motion (the reference for time scaling)", "unit": "s"})
-    time_step: float = field(default=1e-3, metadata={
+    time_step: float = field(default=1e-3, metadata={"positive": True,
         "doc": "sampling step (adjusted so that the duration is a whole number of steps)",
         "unit": "s"})
-    samples: int = field(default=0, metadata={
+    samples: int = field(default=0, metadata={"nonneg": True,
         "doc": "number of samples including both ends; 0 = from the time step", "unit": ""})
-    max_actuator_velocity: float = field(default=0.0, metadata={
+    max_actuator_velocity: float = field(default=0.0, metadata={"nonneg": True,
         "doc": "largest allowed |qdot| of every actuator; 0 = no limit", "unit": "m/s"})
-    max_actuator_acceleration: float = field(default=0.0, metadata={
+    max_actuator_acceleration: float = field(default=0.0, metadata={"nonneg": True,
         "doc": "largest allowed |qddot| of every actuator; 0 = no limit", "unit": "m/s^2"})
     time_scaling: str = field(default="extend", metadata={
         "doc": "with actuator limits: 'extend' keeps the duration unless the limits need longer, "

@@ -197,7 +197,7 @@ class _Checker:
         if v is None:
             return None
         if not v[0] < v[1]:
-            self.err(f"{path}.{key}", f"expected [min, max] with min < max in {unit}, got {list(v)}")
+            self.err(f"{path}.{key}", f"expected [min, max] with min < max in {unit}, got {[float(x) for x in v]}")
             return None
         return float(v[0]), float(v[1])
 

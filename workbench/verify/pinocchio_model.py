@@ -573,29 +573,29 @@ class PinocchioModel:
 class PinocchioSettings:
     """Settings of the Pinocchio cross-check along a trajectory."""
 
-    gravity: float = field(default=0.0, metadata={
+    gravity: float = field(default=0.0, metadata={"nonneg": True,
         "doc": "gravity along -z used by the Pinocchio model; 0 = the dynamics analysis' gravity "
                "(9.81 without one)", "unit": "m/s^2"})
-    mu: float = field(default=1e-8, metadata={
+    mu: float = field(default=1e-8, metadata={"nonneg": True,
         "doc": "proximal regularisation of constraintDynamics (over-constrained loops need > 0)",
         "unit": ""})
-    max_iter: int = field(default=20, metadata={
+    max_iter: int = field(default=20, metadata={"positive": True,
         "doc": "proximal iterations of constraintDynamics", "unit": ""})
-    stride: int = field(default=1, metadata={
+    stride: int = field(default=1, metadata={"positive": True,
         "doc": "use every stride-th trajectory sample (Pinocchio runs one sample at a time)",
         "unit": ""})
     round_trip: bool = field(default=True, metadata={
         "doc": "feed the forces back into constrained forward dynamics and compare accelerations",
         "unit": ""})
-    chunk: int = field(default=50, metadata={
+    chunk: int = field(default=50, metadata={"positive": True,
         "doc": "samples between progress reports and cancel checks", "unit": ""})
-    force_tolerance: float = field(default=1e-6, metadata={
+    force_tolerance: float = field(default=1e-6, metadata={"positive": True,
         "doc": "largest allowed max |F_pin - F_cf| / peak |F_cf| per actuator (verification check)",
         "unit": ""})
-    round_trip_tolerance: float = field(default=1e-6, metadata={
+    round_trip_tolerance: float = field(default=1e-6, metadata={"positive": True,
         "doc": "largest allowed forward-dynamics acceleration error relative to the peak planned "
                "acceleration (verification check)", "unit": ""})
-    assembly_tolerance: float = field(default=1e-9, metadata={
+    assembly_tolerance: float = field(default=1e-9, metadata={"positive": True,
         "doc": "largest allowed loop-closure residual of the assembled configurations "
                "(verification check)", "unit": "m"})
 

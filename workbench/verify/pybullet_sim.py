@@ -47,49 +47,49 @@ GRAVITY = 9.81
 class PyBulletSettings:
     """Settings of the PyBullet verification (study file table ``[analyses.pybullet]``)."""
 
-    time_step: float = field(default=1e-3, metadata={
+    time_step: float = field(default=1e-3, metadata={"positive": True,
         "doc": "fixed simulator time step; the trajectory is resampled to it", "unit": "s"})
-    solver_iterations: int = field(default=100, metadata={
+    solver_iterations: int = field(default=100, metadata={"positive": True,
         "doc": "constraint solver iterations per step (numSolverIterations)", "unit": ""})
-    solver_residual_threshold: float = field(default=1e-10, metadata={
+    solver_residual_threshold: float = field(default=1e-10, metadata={"positive": True,
         "doc": "the solver stops iterating below this residual (solverResidualThreshold; "
                "PyBullet's 1e-7 leaves 10 times more PD force and 30 times more platform rotation)",
         "unit": "m/s"})
-    erp: float = field(default=0.8, metadata={
+    erp: float = field(default=0.8, metadata={"min": 0.0, "max": 1.0,
         "doc": "error reduction parameter of the loop-closure constraints (0..1)", "unit": ""})
-    kp: float = field(default=2.0e4, metadata={
+    kp: float = field(default=2.0e4, metadata={"nonneg": True,
         "doc": "feed-forward run: proportional gain of the light PD on each actuator", "unit": "N/m"})
-    kd: float = field(default=3.0e2, metadata={
+    kd: float = field(default=3.0e2, metadata={"nonneg": True,
         "doc": "feed-forward run: derivative gain of the light PD on each actuator", "unit": "N s/m"})
-    position_gain: float = field(default=1.0, metadata={
+    position_gain: float = field(default=1.0, metadata={"nonneg": True,
         "doc": "tracking run: POSITION_CONTROL positionGain (Bullet's motor asks for the joint "
                "velocity kp (q* - q)/h + v + kd (v* - v); kp = kd = 1 with v* = 0 lands on q* "
                "each step)", "unit": ""})
-    velocity_gain: float = field(default=1.0, metadata={
+    velocity_gain: float = field(default=1.0, metadata={"nonneg": True,
         "doc": "tracking run: POSITION_CONTROL velocityGain (see position_gain)", "unit": ""})
-    max_force: float = field(default=1.0e4, metadata={
+    max_force: float = field(default=1.0e4, metadata={"positive": True,
         "doc": "largest actuator force in the tracking run and largest loop-closure force",
         "unit": "N"})
     gravity: float = field(default=GRAVITY, metadata={
         "doc": "gravity acceleration along -z", "unit": "m/s^2"})
-    startup_skip: float = field(default=0.005, metadata={
+    startup_skip: float = field(default=0.005, metadata={"nonneg": True,
         "doc": "start-up window excluded from the tracking-run force error (reported apart)",
         "unit": "s"})
     render: bool = field(default=True, metadata={
         "doc": "also render a TinyRenderer picture of the simulated robot at the home pose",
         "unit": ""})
-    image_width: int = field(default=640, metadata={"doc": "picture width", "unit": "px"})
-    image_height: int = field(default=480, metadata={"doc": "picture height", "unit": "px"})
-    pd_share: float = field(default=0.02, metadata={
+    image_width: int = field(default=640, metadata={"positive": True, "doc": "picture width", "unit": "px"})
+    image_height: int = field(default=480, metadata={"positive": True, "doc": "picture height", "unit": "px"})
+    pd_share: float = field(default=0.02, metadata={"positive": True,
         "doc": "tolerance: max |PD force| / peak |closed-form force| in the feed-forward run",
         "unit": ""})
-    tracking_error: float = field(default=1e-4, metadata={
+    tracking_error: float = field(default=1e-4, metadata={"positive": True,
         "doc": "tolerance: largest platform position error in the feed-forward run", "unit": "m"})
-    orientation_drift: float = field(default=1e-3, metadata={
+    orientation_drift: float = field(default=1e-3, metadata={"positive": True,
         "doc": "tolerance: largest platform rotation angle in the feed-forward run", "unit": "rad"})
-    loop_residual: float = field(default=1e-5, metadata={
+    loop_residual: float = field(default=1e-5, metadata={"positive": True,
         "doc": "tolerance: largest gap in any loop-closure constraint", "unit": "m"})
-    force_rms: float = field(default=0.02, metadata={
+    force_rms: float = field(default=0.02, metadata={"positive": True,
         "doc": "tolerance: RMS motor force error / peak force in the tracking run, after start-up",
         "unit": ""})
 
