@@ -206,12 +206,14 @@ def test_section_selection(tmp_path):
 
 def test_user_strings_are_escaped(tmp_path):
     evil = "<script>alert(1)</script>"
-    d = make_results_dir(tmp_path / "evil", names={"prrr": evil})
+    d = make_results_dir(tmp_path / "evil", names={"prrr": evil, "orthoglide": "Cost $5 & $_6"})
     page = render_report(d, formats=("html",))["html"].read_text(encoding="utf-8")
     assert evil not in page
     assert "&lt;script&gt;alert(1)&lt;/script&gt;" in page
     assert "Test &lt;author&gt; &amp; co" in page
     assert "<script" not in page  # not in figures (SVG text is escaped) either
+    assert 'class="warning"' not in page  # "$" in a name did not break a figure (mathtext)
+    assert "Cost $5 &amp; $_6" in page
 
 
 def test_rerender_is_byte_identical(rendered, tmp_path):

@@ -153,7 +153,7 @@ def robot_pictures(robots, arrays):
             ax.set_zlabel("z (m)", labelpad=-4)
             ax.tick_params(labelsize=6, pad=0)
             ax.view_init(elev=22, azim=-58)
-            ax.set_title(r["name"], color=r["colour"])
+            ax.set_title(r["plot_name"], color=r["colour"])
             out.append(dict(_finish(fig, ident, f"{r['name']} at the home pose P = (0, 0, 0) m: "
                                     "grey actuator rails, legs in the robot's colour."),
                             robot=r["index"]))
@@ -234,7 +234,7 @@ def workspace_figures(robots, arrays):
             from matplotlib.ticker import MaxNLocator
             for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
                 axis.set_major_locator(MaxNLocator(4))
-            ax.set_title(r["name"], color=r["colour"])
+            ax.set_title(r["plot_name"], color=r["colour"])
             ax.view_init(elev=24, azim=-55)
         out.append({"id": "ws-3d", "caption": "Reachable workspace (grid points within the "
                     "strokes and joint limits), 3D view; black: the largest cube within the "
@@ -246,7 +246,7 @@ def workspace_figures(robots, arrays):
         for i, (a, b, c) in enumerate(((0, 1, 2), (0, 2, 1), (1, 2, 0))):
             ax = fig.add_subplot(1, 3, i + 1)
             for r, p, psi in clouds:
-                for pts, alpha, lab in ((p, 0.22, r["name"]), (psi, 0.75, None)):
+                for pts, alpha, lab in ((p, 0.22, r["plot_name"]), (psi, 0.75, None)):
                     if pts is None or not len(pts):
                         continue
                     vals = np.unique(np.round(pts[:, c], 9))
@@ -363,7 +363,7 @@ def conditioning_figures(robots, arrays):
                     _legend(ax, loc="upper right", fontsize=6.5)
                 ax.set_xlim(u[0], u[-1])
                 ax.set_ylim(v[0], v[-1])
-                ax.set_title(r["name"], color=r["colour"])
+                ax.set_title(r["plot_name"], color=r["colour"])
                 ax.set_xlabel(f"{ua} (m)")
                 ax.set_ylabel(f"{va} (m)")
                 ax.grid(False)
@@ -424,7 +424,7 @@ def _conditioning_figures_generic(robots, arrays):
                 masked = np.ma.masked_invalid(a)
                 im = ax.imshow(masked, origin="lower", extent=extent, norm=norm,
                                cmap="viridis", aspect="equal", interpolation="nearest")
-                ax.set_title(r["name"], color=r["colour"])
+                ax.set_title(r["plot_name"], color=r["colour"])
                 ax.set_xlabel("x (m)" if extent else "grid index")
                 ax.set_ylabel("y (m)" if extent else "grid index")
                 ax.grid(False)
@@ -455,7 +455,7 @@ def _results_like(robots, arrays, analysis, names):
         group = (arrays.get(r["key"]) or {}).get(analysis) or {}
         if not all(n in group for n in ("t",) + tuple(names)):
             return None
-        out[r["key"]] = SimpleNamespace(robot_name=r["name"],
+        out[r["key"]] = SimpleNamespace(robot_name=r["plot_name"],
                                         **{n: group[n] for n in ("t",) + tuple(names)})
     return out or None
 
@@ -501,7 +501,7 @@ def _trajectory_figures_fallback(robots, arrays):
                     label=f"platform {'xyz'[i]}_h − {'xyz'[i]}_h(0)")
             for r, t, P, q in data:
                 ax.plot(t, (q[:, i] - q[0, i]) * 1e3, color=r["colour"], ls="--",
-                        label=f"q{i + 1} − q{i + 1}(0), {r['name']}")
+                        label=f"q{i + 1} − q{i + 1}(0), {r['plot_name']}")
             ax.set_xlabel("time t (s)")
             ax.set_ylabel("displacement (mm)")
             ax.set_title(f"Motion along {AXES[i]}: platform and actuator q{i + 1} "
@@ -576,7 +576,7 @@ def _force_figures_fallback(robots, arrays):
             fig = new_figure(7.0, 2.5)
             ax = fig.add_subplot()
             for r, t, F in data:
-                ax.plot(t, F[:, i], color=r["colour"], label=r["name"])
+                ax.plot(t, F[:, i], color=r["colour"], label=r["plot_name"])
             ax.set_xlabel("time t (s)")
             ax.set_ylabel(f"F_q{i + 1} (N)")
             ax.set_title(f"Driving force F_q{i + 1} (paper Fig. {13 + i})")
@@ -598,7 +598,7 @@ def _force_figures_fallback(robots, arrays):
             ax = fig.add_subplot()
             for r, t, pw in power:
                 if len(pw) == len(t):
-                    ax.plot(t, pw, color=r["colour"], label=r["name"])
+                    ax.plot(t, pw, color=r["colour"], label=r["plot_name"])
             ax.axhline(0.0, color="0.4", lw=0.6)
             ax.set_xlabel("time t (s)")
             ax.set_ylabel("total power Σ F_qi q̇_i (W)")
@@ -673,7 +673,7 @@ def verification_figures(robots, arrays):
                 if i == 0:
                     _legend(ax, fontsize=6.5)
                     _legend(axd, fontsize=6.5)
-            fig.suptitle(r["name"], color=r["colour"], fontsize=9.5)
+            fig.suptitle(r["plot_name"], color=r["colour"], fontsize=9.5)
             fig.tight_layout()
             out.append(_finish(fig, f"verif-{r['index']}",
                                f"{r['name']}: driving forces from the closed-form model and from "

@@ -258,6 +258,8 @@ def _robot_views(results: dict) -> list[dict]:
         desc = r.get("description") or {}
         views.append({
             "index": i, "key": key, "name": str(r.get("name") or desc.get("name") or key),
+            # the same name for matplotlib: "$" would start mathtext
+            "plot_name": str(r.get("name") or desc.get("name") or key).replace("$", r"\$"),
             "kind": str(r.get("kind") or desc.get("kind") or ""),
             "colour": robot_colour(key, i, r.get("kind")),
             "description": desc, "analyses": r.get("analyses") or {},
