@@ -242,9 +242,11 @@ def _label(key: str) -> str:
     """Readable label of a flattened key: underscores to spaces, unit suffix dropped."""
     last = key
     for suf, _u in _UNIT_SUFFIX:
-        if last.lower().endswith(suf):
+        if last.lower().endswith(suf) and suf not in ("_qd", "_qdd"):
             last = last[: -len(suf)]
             break
+    last = re.sub(r"(?<![A-Za-z])qdd(?![A-Za-z])", "q̈", last)
+    last = re.sub(r"(?<![A-Za-z])qd(?![A-Za-z])", "q̇", last)
     return last.replace("_", " ").replace(".", " · ")
 
 
@@ -332,10 +334,9 @@ def _headline(rows: list[dict], patterns: Iterable[str], limit: int = 9) -> list
 
 #: Which scalars make the summary, per analysis (regular expressions on the flattened key).
 _SUMMARY_PATTERNS = {
-    "workspace": (r"^volume(_m3)?$", r"^volume_psi$", r"cube(\.side|_side)"),
-    "maps": (r"^gci_mean$", r"^gci_min$", r"^fraction_psi$", r"^distance_min",
-             r"kappa.*(max|mean)"),
-    "trajectory": (r"^actuator_displacement", r"max_abs_qd\b"),
+    "workspace": (r"^volume(_m3)?$", r"cube(\.side|_side)(_m)?$"),
+    "maps": (r"^gci_mean$", r"^fraction_psi$", r"^distance_min", r"kappa.*(max|mean)"),
+    "trajectory": (r"max_abs_qd$",),
     "dynamics": (r"^peak_force", r"^rms_force", r"^energy_abs|^energy_j$"),
     "pinocchio": (),
     "pybullet": (),
