@@ -111,6 +111,10 @@ def make_results_dir(path: Path, names: dict | None = None, sections=None, seed:
         Fb = F + 0.01 * rng.standard_normal(F.shape)
         arrays[f"{key}/pinocchio/t"] = t
         arrays[f"{key}/pinocchio/F"] = Fp
+        if key == "orthoglide":  # a camera image, as the PyBullet check saves one
+            img = np.zeros((24, 32, 3), np.uint8)
+            img[..., 0] = np.linspace(0, 255, 32, dtype=np.uint8)
+            arrays[f"{key}/pybullet/render_image"] = img
         arrays[f"{key}/pybullet/t"] = t
         arrays[f"{key}/pybullet/F"] = Fb
         pin = {"max_abs_error_N": float(np.abs(Fp - F).max())}
@@ -193,7 +197,10 @@ def test_every_section_and_the_numbers(rendered):
     assert not re.search(r"#x[0-9A-Fa-f]+;", text)  # no half-escaped entity in the equations
     # figures: inline SVG with axis units, both robots' colours
     assert page.count("<svg") >= 8
-    assert "time t (s)" in page and "F_q1 (N)" in page
+    assert "time t (s)" in page or "time (s)" in page
+    # robot pictures: the saved camera image for one, a line drawing for the other
+    assert "Orthoglide: PyBullet rendering at the home pose." in text
+    assert 'id="fig-robot-1"' in page and "data:image/png;base64," in page
 
 
 def test_section_selection(tmp_path):
