@@ -59,7 +59,8 @@ def _open3d():
         return None
 
 
-def marching_tetrahedra(inside: np.ndarray, axes, predicate=None, steps: int = 10):
+def marching_tetrahedra(inside: np.ndarray, axes, predicate=None, steps: int = 10,
+                        values: np.ndarray | None = None, level: float = 0.5):
     """Closed triangle mesh of the boundary of ``{inside}`` on a grid.
 
     Parameters
@@ -71,6 +72,10 @@ def marching_tetrahedra(inside: np.ndarray, axes, predicate=None, steps: int = 1
         ``f(P (M, 3)) -> bool (M,)``; when given, vertices are refined by bisection.
     steps : int
         Bisection steps.
+    values : ndarray, shape (nx, ny, nz), optional
+        A scalar field with ``inside = values > level``: vertices by linear interpolation
+        (used for drawing a smoothed surface), when no predicate is given.
+    level : float
 
     Returns
     -------
@@ -147,6 +152,12 @@ def marching_tetrahedra(inside: np.ndarray, axes, predicate=None, steps: int = 1
             lo = np.where(g[:, None], mid, lo)
             hi = np.where(g[:, None], hi, mid)
         V = 0.5 * (lo + hi)
+    elif values is not None:
+        Fv = np.pad(values, 1, constant_values=-np.inf).ravel()
+        fa, fb = Fv[a_id], Fv[b_id]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            t = np.clip(np.where(np.isfinite(fb), (fa - level) / (fa - fb), 1.0), 0.0, 1.0)
+        V = Pa + t[:, None] * (Pb - Pa)
     else:
         V = 0.5 * (Pa + Pb)
     # the grid box closes a clipped workspace: vertices towards the padding stay on its faces

@@ -52,7 +52,7 @@ SLICE_AXES = {"x": (1, 2), "y": (2, 0), "z": (0, 1)}
 AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
 
 #: float fields of a map (transmission has a trailing axis of 3)
-FIELDS = ("inverse_condition", "psi_min", "psi_max", "manipulability", "transmission",
+FIELDS = ("inverse_condition", "inverse_condition_igm", "psi_min", "psi_max", "manipulability", "transmission",
           "detA", "detB", "distance")
 
 
@@ -71,8 +71,11 @@ class MapsSettings:
     """Settings of the performance maps (study file table ``[analyses.maps]``)."""
 
     slices: tuple[SliceSpec, ...] = field(
-        default=(SliceSpec("z", 0.0), SliceSpec("x", 0.0), SliceSpec("y", 0.0)),
-        metadata={"doc": "planar slices [{axis = 'x' | 'y' | 'z', value = m}, ...]", "unit": ""})
+        default=(SliceSpec("z", 0.0), SliceSpec("x", 0.0), SliceSpec("y", 0.0),
+                 SliceSpec("z", 0.1)),
+        metadata={"doc": "planar slices [{axis = 'x' | 'y' | 'z', value = m}, ...] (the default "
+                         "z = 0.1 m crosses the Orthoglide's parallel singularity near "
+                         "(L/sqrt(6))(1, 1, 1))", "unit": ""})
     box: tuple[tuple[float, float], tuple[float, float], tuple[float, float]] | None = field(
         default=None, metadata={
             "doc": "region of the maps [[xmin, xmax], [ymin, ymax], [zmin, zmax]]; 'none' = the "
@@ -124,12 +127,13 @@ def point_measures(robot, P: np.ndarray, psi=(0.5, 2.0)) -> dict:
     dict of ndarray
         ``reachable``, ``igm``, ``psi_ok`` (bool, (N,)); ``inverse_condition``, ``psi_min``,
         ``psi_max``, ``manipulability``, ``detA``, ``detB`` ((N,), NaN where unreachable except
-        detA/detB which are NaN only where the IGM is not real); ``transmission`` (N, 3);
-        ``leg_ok`` (bool, (N, 3)).
+        ``detA``, ``detB`` and ``inverse_condition_igm`` (1/kappa beyond the limits too, for
+        context in figures), which are NaN only where the IGM is not real); ``transmission``
+        (N, 3); ``leg_ok`` (bool, (N, 3)).
     """
     n = len(P)
-    out = {k: np.empty(n) for k in ("inverse_condition", "psi_min", "psi_max", "manipulability",
-                                    "detA", "detB")}
+    out = {k: np.empty(n) for k in ("inverse_condition", "inverse_condition_igm", "psi_min",
+                                    "psi_max", "manipulability", "detA", "detB")}
     out["transmission"] = np.empty((n, 3))
     for k in ("reachable", "igm", "psi_ok"):
         out[k] = np.empty(n, bool)
@@ -149,6 +153,7 @@ def point_measures(robot, P: np.ndarray, psi=(0.5, 2.0)) -> dict:
             man = 1.0 / np.abs(dJ)
         nan = np.nan
         out["inverse_condition"][sl] = np.where(reach, ic, nan)
+        out["inverse_condition_igm"][sl] = np.where(igm, ic, nan)
         out["psi_min"][sl] = np.where(reach, pmin, nan)
         out["psi_max"][sl] = np.where(reach, pmax, nan)
         out["manipulability"][sl] = np.where(reach, man, nan)
@@ -397,15 +402,22 @@ def run_maps(robot, settings: MapsSettings | None = None, progress=None,
     if s.singularities:
         allp = np.concatenate(sing_pts)
         allk = np.concatenate(sing_kind)
-        for sm in slices:
-            Pq = _slice_points(sm)
-            d, _ = distance_map(Pq, allp, allk)
-            dd = d.reshape(len(sm.u), len(sm.v))
-            sm.fields["distance"] = dd
+        # one query for every slice and grid point; the loci come from grids of this spacing
+        spacing = float(np.max(box[:, 1] - box[:, 0])) / max(s.grid_resolution - 1, 1) \
+            if s.grid_resolution else None
+        queries = [_slice_points(sm) for sm in slices]
         if grid:
-            Pg = np.stack(np.meshgrid(*gaxes, indexing="ij"), -1).reshape(-1, 3)
-            d, _ = distance_map(Pg, allp, allk)
-            grid["distance"] = d.reshape(grid["reachable"].shape)
+            queries.append(np.stack(np.meshgrid(*gaxes, indexing="ij"), -1).reshape(-1, 3))
+        check_cancel(cancel)
+        d_all, _ = distance_map(np.concatenate(queries) if queries else np.zeros((0, 3)),
+                                allp, allk, spacing)
+        start = 0
+        for sm in slices:
+            nq = len(sm.u) * len(sm.v)
+            sm.fields["distance"] = d_all[start:start + nq].reshape(len(sm.u), len(sm.v))
+            start += nq
+        if grid:
+            grid["distance"] = d_all[start:].reshape(grid["reachable"].shape)
             r = grid["reachable"]
             if r.any():
                 extra["distance_min_in_workspace"] = float(np.min(grid["distance"][r]))

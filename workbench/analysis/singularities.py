@@ -231,7 +231,8 @@ def roots_on_segment(robot, P0, P1, n: int = 401, steps: int = 60, touch_tol: fl
     return np.asarray(out)[order], np.asarray(dbl, bool)[order]
 
 
-def distance_map(points: np.ndarray, loci: np.ndarray, kinds: np.ndarray | None = None):
+def distance_map(points: np.ndarray, loci: np.ndarray, kinds: np.ndarray | None = None,
+                 spacing: float | None = None):
     """Distance of points to the nearest refined singular point (KD-tree).
 
     Parameters
@@ -239,6 +240,11 @@ def distance_map(points: np.ndarray, loci: np.ndarray, kinds: np.ndarray | None 
     points : ndarray, shape (N, 3)
     loci : ndarray, shape (M, 3)
     kinds : ndarray of int, shape (M,), optional
+    spacing : float, optional
+        Typical spacing of the locus points (the grid step they come from). When given, points
+        farther than ``4 spacing`` from every locus point are answered from the loci thinned to
+        one point per cube of side ``2 spacing`` (a KD-tree query far from a dense surface
+        sample is slow); the error there is below ``spacing / 2`` and falls as 1/distance.
 
     Returns
     -------
@@ -249,11 +255,34 @@ def distance_map(points: np.ndarray, loci: np.ndarray, kinds: np.ndarray | None 
     """
     from scipy.spatial import cKDTree
 
+    points = np.asarray(points, float)
     if not len(loci):
         return np.full(len(points), np.inf), np.full(len(points), -1)
+    kinds = np.zeros(len(loci), int) if kinds is None else np.asarray(kinds)
     tree = cKDTree(loci)
-    d, i = tree.query(points)
-    k = kinds[i] if kinds is not None else np.zeros(len(points), int)
+    if spacing is None:
+        d, i = tree.query(points)
+        return d, kinds[i]
+    # cascade: exact within 4 spacings, then loci thinned to one point per cube of side
+    # 2, 4, 8 spacings for the farther points (the thinning error s^2 / (2 d) stays below
+    # spacing / 2 in each band)
+    d = np.full(len(points), np.inf)
+    k = np.full(len(points), -1)
+    todo = np.arange(len(points))
+    for thin, upper in ((1, 4.0), (2, 16.0), (4, 64.0), (8, np.inf)):
+        if not len(todo):
+            break
+        if thin == 1:
+            sub, sub_k = loci, kinds
+        else:
+            cell = np.floor(loci / (thin * spacing)).astype(np.int64)
+            _, first = np.unique(cell, axis=0, return_index=True)
+            sub, sub_k = loci[first], kinds[first]
+        dd, ii = cKDTree(sub).query(points[todo], distance_upper_bound=upper * spacing)
+        hit = np.isfinite(dd)
+        d[todo[hit]] = dd[hit]
+        k[todo[hit]] = sub_k[ii[hit]]
+        todo = todo[~hit]
     return d, k
 
 

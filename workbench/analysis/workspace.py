@@ -333,8 +333,8 @@ def _face_grid(m: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def largest_cube(good: np.ndarray, axes, predicate=None, refine: bool = True,
-                 boundary: np.ndarray | None = None, m: int = 41, steps: int = 14,
-                 iterations: int = 4):
+                 boundary: np.ndarray | None = None, m: int = 31, steps: int = 12,
+                 iterations: int = 2):
     """Largest axis-aligned cube inside the set where ``good`` holds (and inside the grid box).
 
     The cube of centre ``c`` is limited by the nearest bad point in the Chebyshev (L-inf)
@@ -391,7 +391,7 @@ def largest_cube(good: np.ndarray, axes, predicate=None, refine: bool = True,
     bad_near = ~good & (ndimage.binary_dilation(good, iterations=1))
     Pbad = np.stack([axes[d][i] for d, i in enumerate(np.nonzero(bad_near))], -1)
     samples = np.concatenate([boundary.reshape(-1, 3), Pbad])
-    unit, _ = _face_grid(m)
+    unit = np.unique(np.round(_face_grid(m)[0], 12), axis=0)
     off = np.stack(np.meshgrid(*([np.arange(-2, 3)] * 3), indexing="ij"), -1).reshape(-1, 3)
 
     def side_of(C, tree):
@@ -466,8 +466,8 @@ def largest_cube(good: np.ndarray, axes, predicate=None, refine: bool = True,
     # m_v x m_v sample of every face (edges and corners included), and the centre is moved by
     # a pattern search over the 6 axis and 8 diagonal directions (a ridge of the side along a
     # diagonal does not stall it); every cube it returns passed the check
-    m_v = 15
-    unit_v, _ = _face_grid(m_v)
+    m_v = 13
+    unit_v = np.unique(np.round(_face_grid(m_v)[0], 12), axis=0)   # edges and corners once
     g14 = np.stack(np.meshgrid([-1, 1], [-1, 1], [-1, 1], indexing="ij"), -1).reshape(-1, 3)
     dirs = np.concatenate([np.eye(3), -np.eye(3), g14 / np.sqrt(3.0)])
 
@@ -494,7 +494,7 @@ def largest_cube(good: np.ndarray, axes, predicate=None, refine: bool = True,
     delta = 0.125 * hmin
     while delta > hmin / 256:
         C = best_c + delta * dirs
-        a = verified(C, max(best_a - 2 * delta, 0.0), best_a + 2 * delta, 7)
+        a = verified(C, max(best_a - 2 * delta, 0.0), best_a + 2 * delta, 6)
         k = int(np.argmax(a))
         if a[k] > best_a * (1 + 1e-9):
             best_a, best_c = float(a[k]), C[k]

@@ -233,7 +233,7 @@ def fig_conditioning_maps(maps: dict, field: str = "inverse_condition", slices=N
             if vals else np.zeros(1)
         rng = (float(np.nanmin(vals)), float(np.nanpercentile(vals, 99))) if vals.size else (0, 1)
     norm = Normalize(*rng)
-    fig = _figure((3.6 * len(names) + 1.0, 3.3 * len(idx)))
+    fig = _figure((4.0 * len(names) + 1.4, 3.3 * len(idx) + 0.6))
     axs = fig.subplots(len(idx), len(names), squeeze=False)
     seen = set()
     mesh = None
