@@ -95,3 +95,17 @@ def test_global_figures_and_round_trip(ortho, tmp_path):
     np.testing.assert_array_equal(back.slices[1].fields["inverse_condition"],
                                   m.slices[1].fields["inverse_condition"])
     np.testing.assert_array_equal(back.grid["reachable"], r)
+
+
+def test_figures_are_written(ortho, tmp_path):
+    from workbench.analysis.workspace import WorkspaceSettings, run_workspace
+    from workbench.reporting.figures_workspace import workspace_figure_set
+
+    robot, m = ortho
+    ws = run_workspace(robot, WorkspaceSettings(step=0.025, refine=False))
+    files = workspace_figure_set({"Orthoglide": (ws, m), "copy": (ws, m)}, tmp_path)
+    assert set(files) >= {"workspace_3d", "workspace_sections", "conditioning_maps",
+                          "transmission_maps"}
+    for f in files.values():
+        assert f["png"].stat().st_size > 10000
+        assert f["svg"].read_text().lstrip().startswith("<?xml")
