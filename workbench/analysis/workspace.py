@@ -334,7 +334,7 @@ def _face_grid(m: int) -> tuple[np.ndarray, np.ndarray]:
 
 def largest_cube(good: np.ndarray, axes, predicate=None, refine: bool = True,
                  boundary: np.ndarray | None = None, m: int = 31, steps: int = 12,
-                 iterations: int = 2):
+                 iterations: int = 2, verify_delta: float = 0.125):
     """Largest axis-aligned cube inside the set where ``good`` holds (and inside the grid box).
 
     The cube of centre ``c`` is limited by the nearest bad point in the Chebyshev (L-inf)
@@ -464,42 +464,60 @@ def largest_cube(good: np.ndarray, axes, predicate=None, refine: bool = True,
             break
     # verified stage: for a centre, the side is found by bisection on the check of an
     # m_v x m_v sample of every face (edges and corners included), and the centre is moved by
-    # a pattern search over the 6 axis and 8 diagonal directions (a ridge of the side along a
-    # diagonal does not stall it); every cube it returns passed the check
-    m_v = 13
-    unit_v = np.unique(np.round(_face_grid(m_v)[0], 12), axis=0)   # edges and corners once
-    g14 = np.stack(np.meshgrid([-1, 1], [-1, 1], [-1, 1], indexing="ij"), -1).reshape(-1, 3)
-    dirs = np.concatenate([np.eye(3), -np.eye(3), g14 / np.sqrt(3.0)])
+    # a pattern search over the 26 neighbour directions (the side has sharp ridges: along the
+    # Orthoglide's diagonal it falls with slope 2, across it with slope 0.2, and the edge
+    # directions (1, -1, 0) are needed to climb across); every cube it returns passed the check
+    # The search samples 9 x 9 points per face; the result is checked with 21 x 21 at the end.
+    unit_s = np.unique(np.round(_face_grid(9)[0], 12), axis=0)     # edges and corners once
+    unit_f = np.unique(np.round(_face_grid(21)[0], 12), axis=0)
+    g26 = np.stack(np.meshgrid([-1, 0, 1], [-1, 0, 1], [-1, 0, 1], indexing="ij"), -1)
+    g26 = g26.reshape(-1, 3)
+    g26 = g26[np.any(g26 != 0, axis=1)].astype(float)
+    dirs = g26 / np.linalg.norm(g26, axis=1)[:, None]
 
-    def faces_good(C, a):
+    def faces_good(C, a, unit_v):
         pts = C[:, None, :] + a[:, None, None] * unit_v[None]
         inside = np.all((pts >= lo_box - 1e-12) & (pts <= hi_box + 1e-12), axis=-1)
         g = predicate(pts.reshape(-1, 3)).reshape(inside.shape) & inside
         return g.all(axis=1)
 
-    def verified(C, a_lo, a_hi, n):
+    def verified(C, a_lo, a_hi, n, unit_v=unit_s):
         lo = np.full(len(C), a_lo)
         hi = np.full(len(C), a_hi)
-        ok_lo = faces_good(C, lo)
+        ok_lo = faces_good(C, lo, unit_v)
         lo = np.where(ok_lo, lo, 0.0)
         for _ in range(n):
             mid = 0.5 * (lo + hi)
-            g = faces_good(C, mid)
+            g = faces_good(C, mid, unit_v)
             lo = np.where(g, mid, lo)
             hi = np.where(g, hi, mid)
         return lo
 
-    a_kd = best_a
-    best_a = float(verified(best_c[None], 0.0, a_kd * 1.02 + hmin, 20)[0])
-    delta = 0.125 * hmin
-    while delta > hmin / 256:
-        C = best_c + delta * dirs
-        a = verified(C, max(best_a - 2 * delta, 0.0), best_a + 2 * delta, 6)
-        k = int(np.argmax(a))
-        if a[k] > best_a * (1 + 1e-9):
-            best_a, best_c = float(a[k]), C[k]
-        else:
-            delta *= 0.5
+    def search(c, a_best, delta, delta_end):
+        while delta > delta_end:
+            C = c + delta * dirs
+            a = verified(C, max(a_best - 2 * delta, 0.0), a_best + 2 * delta, 5)
+            k = int(np.argmax(a))
+            if a[k] > a_best * (1 + 1e-9):
+                a_best, c = float(a[k]), C[k]
+            else:
+                delta *= 0.5
+        return a_best, c, delta
+
+    # several starts (the side has local maxima off the ridge): the KD-tree optimum, the
+    # distance-transform centre and the centre of the tied distance-transform maxima, each
+    # searched down to h/16; the best one is then refined to h/128
+    results = []
+    for c in (best_c, centre, centres.mean(0)):
+        c = np.asarray(c, float)
+        if any(np.max(np.abs(c - r[1])) < hmin / 8 for r in results):
+            continue
+        a0 = float(verified(c[None], 0.0, max(best_a, side_grid) * 1.02 + hmin, 20)[0])
+        results.append(search(c, a0, verify_delta * hmin, hmin / 16))
+    best_a, best_c, delta = max(results, key=lambda r: r[0])
+    best_a, best_c, _ = search(best_c, best_a, delta, hmin / 128)
+    # final check of the chosen cube with the denser face sample
+    best_a = float(verified(best_c[None], 0.97 * best_a, best_a, 12, unit_f)[0])
     return float(best_a), np.asarray(best_c, float), side_grid
 
 
