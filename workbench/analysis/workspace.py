@@ -385,7 +385,9 @@ def largest_cube(good: np.ndarray, axes, predicate=None, refine: bool = True,
     lo_box = np.array([ax[0] for ax in axes])
     hi_box = np.array([ax[-1] for ax in axes])
     if boundary is None:
-        boundary = np.concatenate([line_crossings(good, axes, a, predicate, steps)[2]
+        # a seed for the KD-tree only (the samples near the cube are densified below): cuts to
+        # h/64 are plenty
+        boundary = np.concatenate([line_crossings(good, axes, a, predicate, 6)[2]
                                    for a in range(3)])
     # bad nodes next to good ones are valid (conservative) samples too
     bad_near = ~good & (ndimage.binary_dilation(good, iterations=1))
@@ -406,7 +408,7 @@ def largest_cube(good: np.ndarray, axes, predicate=None, refine: bool = True,
         if not len(samples):
             return None
         d = np.max(np.abs(samples - c), axis=1)
-        keep = d <= 0.5 * a + 8.0 * hmin
+        keep = (d <= 0.5 * a + 8.0 * hmin) & (d >= 0.5 * a - 8.0 * hmin)
         return cKDTree(samples[keep]) if keep.any() else None
 
     for _ in range(iterations):
