@@ -15,13 +15,21 @@ and meets that criterion.
 Accuracy
 --------
 * Volume: every grid line (along x, y and z) is cut where reachability changes between two
-  nodes; each cut is refined by bisection on the reachability predicate, so the reachable
-  length of each line is exact (to ``step / 2^bisection_steps``). The volume is the trapezoid
-  quadrature of these lengths over the two other axes, averaged over the three directions (the
-  spread of the three is reported as an error estimate). Plain voxel counting is reported too.
-* Cube: a chessboard distance transform of the grid gives the best node-centred cube; its centre
-  is then moved continuously (pattern search) and, for each centre, the side found by bisection
-  on a sampled check of the cube's faces (the interior is covered by the grid nodes).
+  nodes; each cut is refined by bisection on the reachability predicate, so every cell edge
+  knows its inside fraction exactly (to ``step / 2^bisection_steps``). Per cell, the mean inside
+  fraction of its 4 edges along one axis is the exact volume fraction for a planar boundary
+  crossing those edges; the three axes are weighted by the square of how many of their edges are
+  cut, which picks the axis most normal to the boundary (a stroke limit x = const is then exact
+  from the x edges, where a one-axis line integral would see it only to one cell). Plain voxel
+  counting and the three one-axis line integrals (their spread) are reported too.
+* Cube: a chessboard distance transform of the grid gives the best node-centred cube. The side
+  of a cube of centre c is twice the Chebyshev distance to the nearest bad point: with refined
+  boundary points in a KD-tree (p = inf), densified along radial lines through the faces of the
+  current cube, a lattice search moves the centre. Then, from several starts, a pattern search
+  over 26 directions with the side found by bisection on a sampled check of the faces (9 x 9
+  per face, edges and corners included) polishes it, and the final side is checked with 21 x 21
+  samples per face (the interior is covered by the grid nodes). The result is a cube that passed
+  the check, not an upper bound.
 
 Both change by far less than 0.5 % when the step is halved (tests/test_workspace.py).
 """
@@ -337,13 +345,9 @@ def largest_cube(good: np.ndarray, axes, predicate=None, refine: bool = True,
                  iterations: int = 2, verify_delta: float = 0.125):
     """Largest axis-aligned cube inside the set where ``good`` holds (and inside the grid box).
 
-    The cube of centre ``c`` is limited by the nearest bad point in the Chebyshev (L-inf)
-    metric: ``side(c) = 2 min_b |b - c|_inf``. With boundary points of the good set (refined
-    cuts of the grid lines, from :func:`line_crossings`) in a KD-tree (``p = inf``), the side of
-    any centre is a cheap query, and the centre is optimised by a shrinking lattice search.
-    The samples are then densified where the cube is: along the normals of an ``m x m`` grid on
-    each face the boundary is found by bisection on ``predicate``; this repeats until the cube
-    no longer changes, so the result does not depend on the grid to first order.
+    See the module docstring: distance-transform start, Chebyshev KD-tree lattice search with
+    densified boundary samples, then a verified multi-start pattern search and a final denser
+    check. Every returned cube passed the face check with ``predicate``.
 
     Parameters
     ----------
