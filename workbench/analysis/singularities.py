@@ -259,9 +259,8 @@ def distance_map(points: np.ndarray, loci: np.ndarray, kinds: np.ndarray | None 
     if not len(loci):
         return np.full(len(points), np.inf), np.full(len(points), -1)
     kinds = np.zeros(len(loci), int) if kinds is None else np.asarray(kinds)
-    tree = cKDTree(loci)
     if spacing is None:
-        d, i = tree.query(points)
+        d, i = cKDTree(loci).query(points)
         return d, kinds[i]
     # cascade: exact within 4 spacings, then loci thinned to one point per cube of side
     # 2, 4, 8 spacings for the farther points (the thinning error s^2 / (2 d) stays below
@@ -278,7 +277,9 @@ def distance_map(points: np.ndarray, loci: np.ndarray, kinds: np.ndarray | None 
             cell = np.floor(loci / (thin * spacing)).astype(np.int64)
             _, first = np.unique(cell, axis=0, return_index=True)
             sub, sub_k = loci[first], kinds[first]
-        dd, ii = cKDTree(sub).query(points[todo], distance_upper_bound=upper * spacing)
+        # unbalanced, non-compact: faster to build and, on these surface samples, to query
+        tree = cKDTree(sub, balanced_tree=False, compact_nodes=False)
+        dd, ii = tree.query(points[todo], distance_upper_bound=upper * spacing)
         hit = np.isfinite(dd)
         d[todo[hit]] = dd[hit]
         k[todo[hit]] = sub_k[ii[hit]]
