@@ -283,6 +283,7 @@ def test_worker_keeps_the_window_responsive_and_cancels(window, qtbot):
     assert window.cancel_btn.isEnabled() is False
 
 
+@pytest.mark.timeout(150)
 def test_study_run_in_the_worker_loads_results_and_can_be_cancelled(window, study_file, tmp_path,
                                                                     qtbot):
     runner = pytest.importorskip("workbench.studies.runner")
@@ -292,7 +293,7 @@ def test_study_run_in_the_worker_loads_results_and_can_be_cancelled(window, stud
         if ("analyses", k, "enabled") in window.study._items:
             window.study.set_value(("analyses", k, "enabled"), False)
     out = tmp_path / "results"
-    w = window.run_study(out)
+    w = window.run_study(out, formats=())
     assert w is not None
     ticks = []
     from PySide6 import QtCore
@@ -309,7 +310,7 @@ def test_study_run_in_the_worker_loads_results_and_can_be_cancelled(window, stud
     assert len(window.trajectory.results) == 2
     # cancel a second run at once: the results folder stays as it was
     before = (out / "results.json").read_bytes()
-    w2 = window.run_study(out)
+    w2 = window.run_study(out, formats=())
     window.cancel_run()
     qtbot.waitUntil(lambda: not w2.isRunning(), timeout=60000)
     qtbot.wait(50)

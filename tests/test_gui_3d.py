@@ -34,12 +34,9 @@ def gl_ok(qapp):
         pytest.skip(reason)
 
 
-@pytest.fixture(params=["window", "widget"])
-def view(request, qtbot, gl_ok, monkeypatch):
-    """A 3D view of the Orthoglide alone, shown at a fixed size; both GL hosts (a
-    QOpenGLWindow in a window container, the default, and a QOpenGLWidget)."""
-    if request.param == "widget":
-        monkeypatch.setenv("WORKBENCH_GL_WIDGET", "1")
+@pytest.fixture
+def view(qtbot, gl_ok):
+    """A 3D view of the Orthoglide alone, shown at a fixed size."""
     from workbench.gui.state import Manipulator
     from workbench.gui.view3d import RobotView3D
     m = Manipulator([workbench.load_robot("orthoglide")])

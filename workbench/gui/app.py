@@ -247,8 +247,11 @@ class MainWindow(QtWidgets.QMainWindow):
             self.save_study(p)
 
     # --- runs ------------------------------------------------------------------------------
-    def run_study(self, out_dir=None):
-        """Run the study in a worker thread; progress in the status bar; results loaded at the end."""
+    def run_study(self, out_dir=None, formats=None):
+        """Run the study in a worker thread; progress in the status bar; results loaded at the end.
+
+        ``formats``: report formats to write (default: the study's); ``()`` writes none.
+        """
         if self.worker is not None and self.worker.isRunning():
             self.log("a run is already in progress", "warning")
             return None
@@ -269,7 +272,9 @@ class MainWindow(QtWidgets.QMainWindow):
             stem = self.study_path.stem if self.study_path else "study"
             out_dir = base / f"{stem}-results"
         out_dir = Path(out_dir)
-        return self.start_worker(run, study, out_dir, on_done=lambda _: self.load_results(out_dir))
+        kw = {} if formats is None else {"formats": tuple(formats)}
+        return self.start_worker(run, study, out_dir, on_done=lambda _: self.load_results(out_dir),
+                                 **kw)
 
     def start_worker(self, fn, *args, on_done=None, **kwargs) -> Worker:
         """Run ``fn(*args, progress=, cancel=)`` in a :class:`Worker` wired to the status bar."""
