@@ -40,7 +40,8 @@ import numpy as np
 
 from workbench.analysis.singularities import (distance_map, grid_loci, kind_names,
                                               singularity_functions)
-from workbench.analysis.workspace import _plain, _report, _settings_obj, check_cancel, default_box
+from workbench.analysis.workspace import (_f, _plain, _report, _settings_obj, check_cancel,
+                                          default_box)
 from workbench.linalg3 import CHUNK, det3, singular_values3
 
 __all__ = ["SliceSpec", "MapsSettings", "MapsResult", "SliceMap", "run_maps", "point_measures",
@@ -248,12 +249,12 @@ class MapsResult:
                        "inverse_condition_min": float(ic.min()) if ic.size else float("nan"),
                        "singular_points": {name: int(np.sum(s.loci_kind == k))
                                            for k, name in enumerate(self.kind_names)}})
-        return {"gci_mean": float(self.gci_mean), "gci_min": float(self.gci_min),
+        return _plain({"gci_mean": float(self.gci_mean), "gci_min": float(self.gci_min),
                 "fraction_psi": float(self.fraction_psi),
                 "kind_names": list(self.kind_names), "slices": sl,
                 **{k: _plain(v) for k, v in self.extra.items()},
                 "settings": _plain(self.settings),
-                "timing": {k: float(v) for k, v in self.timing.items()}}
+                "timing": {k: float(v) for k, v in self.timing.items()}})
 
     def arrays(self) -> dict:
         out = {}
@@ -292,8 +293,8 @@ class MapsResult:
         else:
             gaxes, grid = None, {}
         known = {"gci_mean", "gci_min", "fraction_psi", "kind_names", "slices", "settings", "timing"}
-        return cls(slices=slices, grid_axes=gaxes, grid=grid, gci_mean=scalars["gci_mean"],
-                   gci_min=scalars["gci_min"], fraction_psi=scalars["fraction_psi"],
+        return cls(slices=slices, grid_axes=gaxes, grid=grid, gci_mean=_f(scalars["gci_mean"]),
+                   gci_min=_f(scalars["gci_min"]), fraction_psi=_f(scalars["fraction_psi"]),
                    kind_names=list(scalars.get("kind_names", [])),
                    extra={k: v for k, v in scalars.items() if k not in known},
                    settings=dict(scalars.get("settings", {})),

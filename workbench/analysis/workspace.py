@@ -577,7 +577,7 @@ class WorkspaceResult:
 
     def scalars(self) -> dict:
         n = int(np.prod(self.reachable.shape))
-        return {
+        return _plain({
             "volume": float(self.volume),
             "volume_voxels": float(self.volume_voxels),
             "volume_spread": float(self.volume_spread),
@@ -593,7 +593,7 @@ class WorkspaceResult:
                      "reachable_points": int(self.reachable.sum())},
             "settings": _plain(self.settings),
             "timing": {k: float(v) for k, v in self.timing.items()},
-        }
+        })
 
     def arrays(self) -> dict:
         return {"x": self.axes[0], "y": self.axes[1], "z": self.axes[2],
@@ -607,27 +607,35 @@ class WorkspaceResult:
                    reachable=np.asarray(arrays["reachable"], bool),
                    psi_ok=np.asarray(arrays["psi_ok"], bool),
                    boundary_points=np.asarray(arrays["boundary_points"], float).reshape(-1, 3),
-                   volume=scalars["volume"], volume_voxels=scalars["volume_voxels"],
-                   volume_spread=scalars.get("volume_spread", 0.0),
-                   volume_psi=scalars.get("volume_psi", 0.0),
-                   bbox=np.stack([bb["min"], bb["max"]], -1),
-                   cube_side=scalars["cube"]["side"],
-                   cube_centre=np.asarray(scalars["cube"]["centre"], float),
-                   cube_side_grid=scalars["cube"].get("side_grid", scalars["cube"]["side"]),
+                   volume=_f(scalars["volume"]), volume_voxels=_f(scalars["volume_voxels"]),
+                   volume_spread=_f(scalars.get("volume_spread"), 0.0),
+                   volume_psi=_f(scalars.get("volume_psi"), 0.0),
+                   bbox=np.array(np.stack([bb["min"], bb["max"]], -1), dtype=float),
+                   cube_side=_f(scalars["cube"]["side"]),
+                   cube_centre=np.array(scalars["cube"]["centre"], dtype=float),
+                   cube_side_grid=_f(scalars["cube"].get("side_grid", scalars["cube"]["side"])),
                    settings=dict(scalars.get("settings", {})),
                    timing=dict(scalars.get("timing", {})))
 
 
 def _plain(v):
+    """JSON-ready copy: numpy scalars to Python, arrays to lists, NaN and inf to None."""
     if isinstance(v, dict):
         return {k: _plain(x) for k, x in v.items()}
     if isinstance(v, (list, tuple, np.ndarray)):
         return [_plain(x) for x in v]
+    if isinstance(v, (bool, np.bool_)):
+        return bool(v)
     if isinstance(v, (np.floating, float)):
-        return float(v)
-    if isinstance(v, (np.integer,)):
+        return float(v) if math.isfinite(v) else None
+    if isinstance(v, (np.integer, int)):
         return int(v)
     return v
+
+
+def _f(v, default=float("nan")) -> float:
+    """A saved float back (None stands for NaN)."""
+    return default if v is None else float(v)
 
 
 # --- the analysis -------------------------------------------------------------------------------
