@@ -339,11 +339,13 @@ class WorkspaceGeometry:
     def scalars(self) -> dict:
         rel = (self.mesh_volume / self.refined_volume - 1.0) if self.refined_volume else float("nan")
         relv = (self.mesh_volume / self.voxel_volume - 1.0) if self.voxel_volume else float("nan")
-        return {"mesh_volume": float(self.mesh_volume), "voxel_volume": float(self.voxel_volume),
+        from workbench.analysis.workspace import _plain
+
+        return _plain({"mesh_volume": float(self.mesh_volume), "voxel_volume": float(self.voxel_volume),
                 "refined_volume": float(self.refined_volume),
                 "mesh_vs_refined": float(rel), "mesh_vs_voxels": float(relv),
                 "vertices": int(len(self.vertices)), "triangles": int(len(self.triangles)),
-                "watertight": self.watertight, "files": {k: str(v) for k, v in self.files.items()}}
+                "watertight": self.watertight, "files": {k: str(v) for k, v in self.files.items()}})
 
     def arrays(self) -> dict:
         return {"vertices": self.vertices, "triangles": self.triangles, "points": self.points}
