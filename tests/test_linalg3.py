@@ -78,3 +78,18 @@ def test_batch_shapes():
     assert singular_values3(M).shape == (4, 5, 3)
     assert det3(M).shape == (4, 5)
     assert inv3(M).shape == (4, 5, 3, 3)
+
+
+def test_robot_condition_number_matches_lapack():
+    import workbench
+
+    rng = np.random.default_rng(6)
+    for name in ("orthoglide", "1prrr-2prpar"):
+        robot = workbench.load_robot(name)
+        P = rng.uniform(-0.15, 0.15, (40000, 3))      # more than one chunk
+        c = robot.condition_number(P)
+        _, Jinv, ok = robot.solve_ik(P)
+        np.testing.assert_array_equal(c.mask, ~ok)
+        np.testing.assert_allclose(c.compressed(), np.linalg.cond(Jinv[ok]), rtol=1e-9)
+        assert robot.condition_number([0.0, 0.0, 0.0]) == pytest.approx(
+            np.linalg.cond(robot.solve_ik(np.zeros((1, 3)))[1][0]), rel=1e-9)
