@@ -63,6 +63,7 @@ class MainWindow(QtWidgets.QMainWindow):
         centre.addWidget(top)
         centre.addWidget(self.tabs)
         centre.setSizes([560, 400])
+        self.centre = centre
         self.setCentralWidget(centre)
 
         # docks
@@ -422,6 +423,9 @@ class MainWindow(QtWidgets.QMainWindow):
     # --- screenshots -----------------------------------------------------------------------
     def screenshot(self, path) -> Path:
         """Save the whole window, with the GL frame composited in (grab() leaves it blank)."""
+        if self.view3d.gl_view is not None:
+            self.view3d.gl_view.update()
+            QtWidgets.QApplication.processEvents()
         img = self.grab().toImage()
         if self.view3d.gl_view is not None:
             gl_img = self.view3d.gl_view.grabFramebuffer()

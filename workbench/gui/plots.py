@@ -211,13 +211,19 @@ class TrajectoryTab(QtWidgets.QWidget):
         split.addLayout(right, 1)
         self.glw = pg.GraphicsLayoutWidget()
         right.addWidget(self.glw, 1)
+        self.key_label = QtWidgets.QLabel("")
+        self.key_label.setWordWrap(True)
+        right.addWidget(self.key_label)
         self.p_q = self.glw.addPlot(row=0, col=0, title="actuator displacement q(t) - q(0)")
         self.p_q.setLabel("left", "mm")
-        self.p_q.addLegend(offset=(5, 5), labelTextSize="8pt")
         self.p_f = self.glw.addPlot(row=1, col=0, title="driving forces F(t)")
         self.p_f.setLabel("left", "N")
         self.p_f.setLabel("bottom", "t (s)")
         self.p_f.setXLink(self.p_q)
+        for p in (self.p_q, self.p_f):
+            p.showGrid(x=True, y=True, alpha=0.25)
+            for ax in ("bottom", "left"):
+                p.getAxis(ax).enableAutoSIPrefix(False)
         self.cursors = [pg.InfiniteLine(angle=90, pen=pg.mkPen((120, 120, 120), width=1))
                         for _ in range(2)]
         self.p_q.addItem(self.cursors[0])
@@ -331,8 +337,6 @@ class TrajectoryTab(QtWidgets.QWidget):
         self.results = results
         self.p_q.clear()
         self.p_f.clear()
-        if self.p_q.legend is not None:
-            self.p_q.legend.clear()
         self.p_q.addItem(self.cursors[0])
         self.p_f.addItem(self.cursors[1])
         styles = [QtCore.Qt.PenStyle.SolidLine, QtCore.Qt.PenStyle.DashLine,
@@ -346,6 +350,13 @@ class TrajectoryTab(QtWidgets.QWidget):
                               name=f"q{i + 1} {name}")
                 if dyn is not None:
                     self.p_f.plot(dyn.t, dyn.F[:, i], pen=pen, name=f"F_q{i + 1} {name}")
+        names = [r if isinstance(r, str) else r.name for r, _, _ in results]
+        dash = ["solid", "dashed", "dotted"]
+        self.key_label.setText(
+            "colour = actuator: <span style='color:#d62728'>&#9632; q1</span> "
+            "<span style='color:#2ca02c'>&#9632; q2</span> "
+            "<span style='color:#1f77b4'>&#9632; q3</span>; line = robot: "
+            + ", ".join(f"{dash[k % 3]} {n}" for k, n in enumerate(names)))
         self.time.setValue(0)
         self._time_changed(0)
 

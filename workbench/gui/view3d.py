@@ -106,13 +106,16 @@ class _RobotItems:
         self.axes = gl.GLLinePlotItem(pos=axes.reshape(-1, 3), mode="lines", width=2,
                                       color=(0.55, 0.55, 0.55, 0.8 * alpha), antialias=True)
         self.lines = gl.GLLinePlotItem(pos=np.zeros((2, 3)), mode="lines", width=4, antialias=True)
+        self.box_edges = gl.GLLinePlotItem(pos=np.zeros((2, 3)), mode="lines", width=1.5,
+                                           color=tuple(self.color[:3] * 0.55) + (alpha,),
+                                           antialias=True)
+        self.box_edges.setDepthValue(1)
         self.joints = gl.GLScatterPlotItem(pos=np.zeros((1, 3)), size=7, color=(0.2, 0.2, 0.2, alpha))
         v, f = _box_mesh((0.09, 0.07, 0.07))
         self.sliders = []
         for _ in robot.legs:
             light = 0.55 + 0.45 * self.color[:3]
-            m = gl.GLMeshItem(vertexes=v, faces=f, smooth=False, drawEdges=True,
-                              edgeColor=tuple(self.color[:3] * 0.6) + (1.0,),
+            m = gl.GLMeshItem(vertexes=v, faces=f, smooth=False, drawEdges=False,
                               color=tuple(light) + (self.color[3],), glOptions="opaque")
             self.sliders.append(m)
         self.platform = gl.GLMeshItem(vertexes=np.zeros((3, 3)), faces=np.array([[0, 1, 2]]),
@@ -128,7 +131,7 @@ class _RobotItems:
         self.guide.setGLOptions(on_top)
         self.handle.setDepthValue(10)
         self.guide.setDepthValue(9)
-        self.cloud = gl.GLScatterPlotItem(pos=np.zeros((1, 3)), size=3, pxMode=True)
+        self.cloud = gl.GLScatterPlotItem(pos=np.zeros((1, 3)), size=2.5, pxMode=True)
         self.cloud.setGLOptions("translucent")
         self.cloud.setVisible(False)
         self._cloud_done = False
@@ -136,7 +139,12 @@ class _RobotItems:
         if hasattr(gl, "GLTextItem"):
             self.label = gl.GLTextItem(pos=self.offset + np.array([0.0, 0.0, 0.32]),
                                        text=robot.name, color=QtGui.QColor.fromRgbF(*color))
-        for it in [self.axes, self.lines, self.joints, *self.sliders, self.platform, self.guide,
+            self.label.setData(pos=self.offset + np.array([-0.25, 0.0, 0.42]))
+        bv, _ = _box_mesh((0.09, 0.07, 0.07))
+        self._box_corners = bv
+        self._box_edge_index = np.array([(a, b) for a in range(8) for b in range(a + 1, 8)
+                                         if np.count_nonzero(bv[a] != bv[b]) == 1])
+        for it in [self.axes, self.lines, self.box_edges, self.joints, *self.sliders, self.platform, self.guide,
                    self.handle, self.cloud] + ([self.label] if self.label else []):
             view.addItem(it)
             self.items.append(it)
@@ -149,8 +157,12 @@ class _RobotItems:
     def set_cloud_visible(self, on: bool):
         if on and not self._cloud_done:
             P, c = workspace_cloud(self.robot)
-            cols = np.array([color_for_inv_cond(x) for x in c]) if len(c) else np.zeros((0, 4))
-            cols[:, 3] = 0.35
+            # the same colour scale as the maps (viridis over 1/kappa in [0, 1])
+            import pyqtgraph as pg
+            cols = pg.colormap.get("viridis").map(np.clip(c, 0, 1), mode="float") if len(c) \
+                else np.zeros((0, 4))
+            cols = np.array(cols, dtype=float)
+            cols[:, 3] = 0.25
             self.cloud.setData(pos=P + self.offset, color=cols)
             self._cloud_done = True
         self.cloud.setVisible(on)
@@ -168,6 +180,11 @@ class _RobotItems:
         cols[d.segment_leg == -1] = (0.25, 0.25, 0.25, self.color[3])
         self.lines.setData(pos=seg.reshape(-1, 3), color=np.repeat(cols, 2, 0))
         self.joints.setData(pos=d.joints + off)
+        edges = []
+        for R, B in d.sliders:
+            c = self._box_corners @ R.T + B + off
+            edges.append(c[self._box_edge_index])
+        self.box_edges.setData(pos=np.concatenate(edges).reshape(-1, 3))
         for m, (R, B) in zip(self.sliders, d.sliders):
             T = np.eye(4)
             T[:3, :3] = R

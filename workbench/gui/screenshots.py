@@ -1,0 +1,70 @@
+"""Regenerate the README screenshots of the workbench (needs a display with OpenGL)::
+
+    QT_QPA_PLATFORM=xcb xvfb-run -a -s "-screen 0 1600x1000x24" \\
+        .venv/bin/python -m workbench.gui.screenshots reports/examples
+
+Writes ``gui-compare.png`` (both robots side by side at an off-centre pose, the workspace
+clouds coloured by 1/kappa, the conditioning maps of the slice through the platform) and
+``gui-trajectory.png`` (the paper comparison's trajectory with q(t) and F(t) of both robots,
+the animation half-way).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+from PySide6 import QtWidgets
+
+from workbench.gui.view3d import prepare_application
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _settle(app, seconds=0.6):
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        app.processEvents()
+        time.sleep(0.02)
+
+
+def take(out_dir) -> list[Path]:
+    from workbench.gui.app import MainWindow
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    prepare_application()
+    app = QtWidgets.QApplication.instance() or QtWidgets.QApplication(sys.argv[:1])
+    w = MainWindow(ROOT / "studies" / "paper-comparison.toml")
+    w.resize(1560, 960)
+    w.show()
+    _settle(app)
+    paths = []
+    # 1. both robots, an off-centre pose near the workspace edge, clouds and maps
+    w.cloud_box.setChecked(True)
+    w.maps.follow.setChecked(True)
+    w.manipulator.move_to([0.06, -0.07, 0.05])
+    w.maps.slider.setValue(50)
+    w.maps.recompute()
+    w.tabs.setCurrentWidget(w.maps)
+    w.status_panel.refine_distances()
+    _settle(app)
+    paths.append(w.screenshot(out_dir / "gui-compare.png"))
+    # 2. the trajectory of the study, q(t) and F(t), half-way through the animation
+    w.cloud_box.setChecked(False)
+    w.tabs.setCurrentWidget(w.trajectory)
+    w.centre.setSizes([430, 530])
+    _settle(app)
+    w.trajectory.compute()
+    w.trajectory.time.setValue(450)
+    _settle(app)
+    paths.append(w.screenshot(out_dir / "gui-trajectory.png"))
+    w.close()
+    return paths
+
+
+if __name__ == "__main__":
+    for p in take(sys.argv[1] if len(sys.argv) > 1 else "reports/examples"):
+        print(p)
+    sys.stdout.flush()
