@@ -215,6 +215,23 @@ def test_clamped_move_is_warned_in_the_status_panel(window):
         np.testing.assert_allclose(st.q, ik(r, window.manipulator.P), atol=1e-12)
 
 
+def test_map_shows_the_singularity_curve(window):
+    """On the Orthoglide's slice z = 110 mm the parallel singularity det A = 0 crosses the
+    workspace near the main diagonal: the map draws it, and det A changes sign across it."""
+    pytest.importorskip("workbench.analysis.maps")
+    maps = window.maps
+    maps.quantity.setCurrentText("det A")
+    maps.slider.setValue(110)
+    maps.recompute()
+    curve = maps.curves[0][0]
+    curve.generatePath()
+    assert curve.path is not None and curve.path.elementCount() > 2
+    r = window.manipulator.robots[0]
+    A1, _, _ = r.velocity_matrices(np.array([[0.10, 0.10, 0.11]]))
+    A2, _, _ = r.velocity_matrices(np.array([[0.16, 0.16, 0.11]]))
+    assert np.linalg.det(A1)[0] > 0 > np.linalg.det(A2)[0]
+
+
 def test_map_click_moves_the_robot(window):
     maps = window.maps
     maps.slider.setValue(20)
@@ -308,6 +325,11 @@ def test_study_run_in_the_worker_loads_results_and_can_be_cancelled(window, stud
     assert window.results_dir == out
     assert window.results_tree.topLevelItemCount() > 0
     assert len(window.trajectory.results) == 2
+    # the report of the loaded results, from the menu action's method
+    from workbench.gui import study_model
+    if study_model.render_report_function() is not None:
+        assert window.export_report(("html",)) is not None, window.log_panel.toPlainText()
+        assert (out / "report.html").is_file()
     # cancel a second run at once: the results folder stays as it was
     before = (out / "results.json").read_bytes()
     w2 = window.run_study(out, formats=())

@@ -162,4 +162,6 @@ def main():
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    rc = main()
+    sys.stdout.flush()
+    os._exit(rc)      # skip interpreter teardown of GL objects (nothing left to save)

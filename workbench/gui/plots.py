@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pyqtgraph as pg
-from PySide6 import QtCore, QtWidgets
+from PySide6 import QtCore, QtGui, QtWidgets
 
 from workbench.gui.state import inverse_condition_slice
 from workbench.gui.view3d import ROBOT_COLORS
@@ -12,6 +12,52 @@ from workbench.gui.view3d import ROBOT_COLORS
 pg.setConfigOptions(antialias=True, background="w", foreground="k")
 
 AXES = "xyz"
+
+#: map quantities: label -> (field of workbench.analysis.maps.point_measures, colour levels)
+QUANTITIES = {
+    "1/kappa": ("inverse_condition", (0.0, 1.0)),
+    "psi_min": ("psi_min", (0.0, 2.0)),
+    "psi_max": ("psi_max", (0.0, 3.0)),
+    "det A": ("detA", (-1.0, 1.0)),
+    "det B": ("detB", (-1.0, 1.0)),
+}
+QUANTITY_TIPS = {
+    "1/kappa": "inverse condition number of J_h: 1 isotropic, 0 singular",
+    "psi_min": "smallest velocity transmission factor (singular value of J_h)",
+    "psi_max": "largest velocity transmission factor",
+    "det A": "det A of A v = B qdot: 0 at a parallel (type 2) singularity",
+    "det B": "det B: 0 at a serial (type 1) singularity",
+}
+
+
+def slice_fields(robot, axis: int, value: float, half: float, n: int):
+    """Map fields on the slice ``P[axis] = value`` of the square ``[-half, half]^2``.
+
+    Uses :func:`workbench.analysis.maps.point_measures` (the analysis package's map pipeline)
+    when installed, else 1/kappa only from :func:`workbench.gui.state.inverse_condition_slice`.
+
+    Returns
+    -------
+    u, v : ndarray, shape (n,)
+    fields : dict of ndarray, shape (n, n)
+    """
+    try:
+        from workbench.analysis.maps import point_measures
+    except ImportError:
+        u, v, im = inverse_condition_slice(robot, axis, value, half, n)
+        return u, v, {"inverse_condition": im}
+    u = np.linspace(-half, half, n)
+    v = np.linspace(-half, half, n)
+    U, V = np.meshgrid(u, v, indexing="ij")
+    others = [k for k in range(3) if k != axis]
+    P = np.empty((n * n, 3))
+    P[:, axis] = value
+    P[:, others[0]] = U.ravel()
+    P[:, others[1]] = V.ravel()
+    f = point_measures(robot, P)
+    out = {k: np.asarray(x, float).reshape(n, n) for k, x in f.items()
+           if np.ndim(x) == 1}
+    return u, v, out
 
 
 def _qcolor(c, alpha=255):
@@ -44,19 +90,28 @@ class MapsTab(QtWidgets.QWidget):
         self.value_label = QtWidgets.QLabel("0")
         self.value_label.setMinimumWidth(40)
         bar.addWidget(self.value_label)
+        bar.addWidget(QtWidgets.QLabel("show"))
+        self.quantity = QtWidgets.QComboBox()
+        self.quantity.addItems(list(QUANTITIES))
+        for i, k in enumerate(QUANTITIES):
+            self.quantity.setItemData(i, QUANTITY_TIPS[k], QtCore.Qt.ItemDataRole.ToolTipRole)
+        bar.addWidget(self.quantity)
         self.follow = QtWidgets.QCheckBox("follow platform")
         bar.addWidget(self.follow)
         lay.addLayout(bar)
         self.glw = pg.GraphicsLayoutWidget()
         lay.addWidget(self.glw, 1)
         self.info = QtWidgets.QLabel("1/kappa(J_h): 1 = isotropic, 0 = singular; white = outside "
-                                     "the workspace. Click a map to move the platform there.")
+                                     "the workspace; red curve det A = 0, magenta det B = 0 "
+                                     "(beyond the limits too). Click a map to move the platform there.")
         self.info.setStyleSheet("color:#555;")
+        self.info.setWordWrap(True)
         lay.addWidget(self.info)
-        self.plots, self.images, self.markers = [], [], []
+        self.plots, self.images, self.markers, self.curves = [], [], [], []
         self.cmap = pg.colormap.get("viridis")
         self.colorbar = None
         self.axis.currentTextChanged.connect(self.recompute)
+        self.quantity.currentTextChanged.connect(self.recompute)
         self.slider.valueChanged.connect(self._slider)
         self._timer = QtCore.QTimer(self, singleShot=True, interval=60)
         self._timer.timeout.connect(self.recompute)
@@ -94,7 +149,7 @@ class MapsTab(QtWidgets.QWidget):
 
     def _build_plots(self):
         self.glw.clear()
-        self.plots, self.images, self.markers = [], [], []
+        self.plots, self.images, self.markers, self.curves = [], [], [], []
         for k, r in enumerate(self._robots):
             p = self.glw.addPlot(row=0, col=k, title=r.name)
             p.setAspectLocked(True)
@@ -103,33 +158,57 @@ class MapsTab(QtWidgets.QWidget):
             p.addItem(img)
             mk = pg.ScatterPlotItem(size=12, symbol="+", pen=pg.mkPen("r", width=2), brush=None)
             p.addItem(mk)
+            cs = [pg.IsocurveItem(level=0.0, pen=pg.mkPen((220, 30, 30), width=2)),
+                  pg.IsocurveItem(level=0.0, pen=pg.mkPen((200, 0, 200), width=2))]
+            for c in cs:
+                p.addItem(c)
+            self.curves.append(cs)
             img.mouseClickEvent = (lambda ev, kk=k: self._clicked(ev, kk))
             self.plots.append(p)
             self.images.append(img)
             self.markers.append(mk)
         if self.images:
-            self.colorbar = pg.ColorBarItem(values=(0, 1), colorMap=self.cmap, label="1/kappa",
-                                            interactive=False)
+            self.colorbar = pg.ColorBarItem(values=(0, 1), colorMap=self.cmap, interactive=False)
             self.colorbar.setImageItem(self.images, insert_in=self.plots[-1])
 
     def recompute(self):
-        """Compute and show the maps of the current slice."""
+        """Compute and show the maps of the current slice (same colour scale for every robot),
+        with the singularity curves det A = 0 (red) and det B = 0 (magenta) drawn over them."""
         if not self._robots:
             return
         ax = self.axis_index
         others = [AXES[k] for k in range(3) if k != ax]
         val = self.slider.value() * 1e-3
+        key, levels = QUANTITIES[self.quantity.currentText()]
         self._last = []
-        for p, img, r in zip(self.plots, self.images, self._robots):
-            u, v, im = inverse_condition_slice(r, ax, val, self.half, self.n)
-            self._last.append((u, v, im))
-            img.setImage(np.nan_to_num(im, nan=np.nan), levels=(0, 1), autoLevels=False)
+        for p, img, r, curves in zip(self.plots, self.images, self._robots, self.curves):
+            u, v, fields = slice_fields(r, ax, val, self.half, self.n)
+            im = fields.get(key, fields["inverse_condition"])
+            if key in ("detA", "detB") and "reachable" in fields:
+                im = np.where(fields["reachable"] > 0, im, np.nan)
+            self._last.append((u, v, fields.get("inverse_condition", im)))
+            img.setImage(im, levels=levels, autoLevels=False)
             du = (u[-1] - u[0]) / (len(u) - 1)
             dv = (v[-1] - v[0]) / (len(v) - 1)
-            img.setRect(QtCore.QRectF((u[0] - du / 2) * 1e3, (v[0] - dv / 2) * 1e3,
-                                      (u[-1] - u[0] + du) * 1e3, (v[-1] - v[0] + dv) * 1e3))
+            rect = QtCore.QRectF((u[0] - du / 2) * 1e3, (v[0] - dv / 2) * 1e3,
+                                 (u[-1] - u[0] + du) * 1e3, (v[-1] - v[0] + dv) * 1e3)
+            img.setRect(rect)
+            for c, name in zip(curves, ("detA", "detB")):
+                d = fields.get(name)
+                if d is None or not np.any(np.isfinite(d)):
+                    c.setData(None)
+                    continue
+                c.setData(np.nan_to_num(d, nan=1.0))
+                c.setLevel(0.0)
+                tr = QtGui.QTransform()
+                tr.translate(u[0] * 1e3, v[0] * 1e3)
+                tr.scale(du * 1e3, dv * 1e3)
+                c.setTransform(tr)
             p.setLabel("bottom", f"{others[0]} (mm)")
             p.setLabel("left", f"{others[1]} (mm)")
+        if self.colorbar is not None:
+            self.colorbar.setLevels(levels)
+            self.colorbar.axis.setLabel(self.quantity.currentText())
         self._update_markers()
 
     def map_to_pose(self, u_mm: float, v_mm: float) -> np.ndarray:
