@@ -358,6 +358,8 @@ def parse_study(data: Mapping, source: str = "<memory>", base_dir: Path | None =
         settings, problems = parse_settings(cls, t, source, p, ignore=("enabled",))
         if not problems and hasattr(settings, "validate"):
             problems = _own_validate(settings, source, p)
+        if not problems:
+            problems = _cross_field(settings, source, p)
         if problems:
             errors.extend(problems)
             continue
@@ -391,6 +393,22 @@ def parse_study(data: Mapping, source: str = "<memory>", base_dir: Path | None =
 
 def _tuples_table(t):
     return {k: _tuples(v) for k, v in t.items()} if isinstance(t, Mapping) else t
+
+
+#: Settings pairs that must satisfy ``low < high`` (a bound pair given as two fields).
+_ORDERED_PAIRS = (("psi_min", "psi_max", "velocity transmission factor bounds"),)
+
+
+def _cross_field(settings, source, path) -> list[InputError]:
+    """Checks across fields of one settings table (each field alone was already valid):
+    ``psi_min < psi_max``. One error per broken pair, on the lower field's key."""
+    out = []
+    for lo, hi, what in _ORDERED_PAIRS:
+        a, b = getattr(settings, lo, None), getattr(settings, hi, None)
+        if isinstance(a, (int, float)) and isinstance(b, (int, float)) and not a < b:
+            out.append(InputError(f"expected less than {hi} = {b!r} ({what} [{lo}, {hi}]), "
+                                  f"got {a!r}", source, f"{path}.{lo}"))
+    return out
 
 
 def _own_validate(settings, source, path) -> list[InputError]:
