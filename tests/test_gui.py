@@ -155,6 +155,25 @@ def test_window_without_gl_says_why(window):
     assert len(window.maps.images) == 2
 
 
+def test_offscreen_platform_is_detected(qapp, monkeypatch):
+    from PySide6 import QtGui
+    from workbench.gui import view3d
+    if QtGui.QGuiApplication.platformName() != "offscreen":
+        pytest.skip("not running on the offscreen platform")
+    monkeypatch.delenv("WORKBENCH_NO_GL", raising=False)
+    monkeypatch.setattr(view3d, "_GL_REASON_CACHE", [])
+    reason = view3d.gl_unavailable_reason()
+    assert reason and "offscreen" in reason
+
+
+def test_cli_does_not_load_qt():
+    code = ("import sys, workbench.cli as c; c.build_parser(); "
+            "print(any(m.startswith(('PySide6', 'pyqtgraph')) for m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
+                         timeout=120)
+    assert out.stdout.strip() == "False", out.stderr
+
+
 def test_loading_a_study_fills_the_panels(window, study_file):
     assert window.open_study(study_file)
     sp = window.study

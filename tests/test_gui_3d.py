@@ -127,9 +127,10 @@ def test_drag_outside_is_clamped_and_warned(view, qtbot):
     assert np.all(np.isfinite(st.q))
     it = view._items[0]
     assert np.all(np.isfinite(it.lines.pos))
-    # the handle turns red on a refused move (the status itself is a valid pose)
-    assert st.level >= 1 or m.last_move.clamped
-    del LIMIT
+    # the handle turns red on a refused move (the pose itself is a valid one)
+    from workbench.gui.view3d import LIMIT_COLOR
+    np.testing.assert_allclose(it.handle.color, LIMIT_COLOR)
+    assert st.level < LIMIT
 
 
 def test_two_robots_side_by_side_and_overlaid(qtbot, gl_ok):

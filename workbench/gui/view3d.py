@@ -167,7 +167,7 @@ class _RobotItems:
             self._cloud_done = True
         self.cloud.setVisible(on)
 
-    def update(self, theta, status, drag_mode):
+    def update(self, theta, status, drag_mode, clamped=False):
         d = robot_drawing(self.robot, theta)
         off = self.offset
         seg = d.segments + off
@@ -193,7 +193,8 @@ class _RobotItems:
         self.platform.setMeshData(vertexes=d.platform + off, faces=np.array([[0, 1, 2]]),
                                   color=pc)
         P = status.P + off
-        hc = (1.0, 0.9, 0.0, 1.0) if status.level < LIMIT else LIMIT_COLOR
+        hc = LIMIT_COLOR if (clamped or status.level >= LIMIT) else (
+            WARN_COLOR if status.level >= WARN else (1.0, 0.9, 0.0, 1.0))
         self.handle.setData(pos=P[None], color=hc)
         kind, vec = DRAG_MODES[drag_mode]
         vec = np.asarray(vec)
@@ -460,8 +461,10 @@ class RobotView3D(QtWidgets.QWidget):
         if self.gl_view is None or self.manipulator is None:
             return
         st = self.manipulator.status
+        mv = self.manipulator.last_move
+        clamped = bool(mv is not None and mv.clamped)
         for k, it in enumerate(self._items):
-            it.update(st[k].theta, st[k], self.drag_mode)
+            it.update(st[k].theta, st[k], self.drag_mode, clamped)
         self._redraw()
 
     def _redraw(self):
