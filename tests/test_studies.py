@@ -381,6 +381,44 @@ def test_two_runs_identical_arrays(tmp_path):
     ja = json.loads((tmp_path / "a" / "results.json").read_text())
     jb = json.loads((tmp_path / "b" / "results.json").read_text())
     assert ja["study"] == jb["study"] and ja["verification"] == jb["verification"]
+    for r in ja["robots"]:     # the workspace meshes too, byte for byte
+        for name in r["analyses"]["geometry"]["files"].values():
+            assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
+
+
+#: What a run of the small study without report leaves in its folder.
+SMALL_FILES = ["arrays.npz", "og-workspace.ply", "og-workspace.stl", "pr-workspace.ply",
+               "pr-workspace.stl", "results.json"]
+
+
+def test_workspace_mesh_files_and_volume_cross_check(tmp_path):
+    """The runner meshes each workspace: PLY/STL files in the results folder, and the mesh
+    volume (divergence theorem) agrees with the voxel count and the refined volume."""
+    study = load_study(_small_study(tmp_path))
+    out = tmp_path / "out"
+    run_study(study, out, formats=())
+    doc = json.loads((out / "results.json").read_text())
+    for r in doc["robots"]:
+        g, ws = r["analyses"]["geometry"], r["analyses"]["workspace"]
+        assert g["files"] == {"mesh_ply": f"{r['key']}-workspace.ply",
+                              "mesh_stl": f"{r['key']}-workspace.stl"}
+        assert g["watertight"] is True
+        assert g["voxel_volume"] == ws["volume_voxels"] and g["refined_volume"] == ws["volume"]
+        # 2 cm grid: the refined mesh is within 1 % of the refined volume, 5 % of the voxels
+        assert abs(g["mesh_vs_refined"]) < 0.01, g
+        assert abs(g["mesh_vs_voxels"]) < 0.05, g
+        assert g["mesh_volume"] == pytest.approx(g["refined_volume"] * (1 + g["mesh_vs_refined"]),
+                                                 rel=1e-12)
+        # the STL is independent of the PLY writer: its triangles hold the same volume
+        stl = (out / g["files"]["mesh_stl"]).read_bytes()
+        n = int(np.frombuffer(stl[80:84], "<u4")[0])
+        assert n == g["triangles"]
+        rec = np.frombuffer(stl[84:84 + 50 * n], dtype=[("n", "<f4", 3), ("v", "<f4", (3, 3)),
+                                                        ("a", "<u2")])
+        a, b, c = (rec["v"][:, k].astype(float) for k in range(3))
+        vol = float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
+        assert vol == pytest.approx(g["mesh_volume"], rel=1e-4)
+        assert (out / g["files"]["mesh_ply"]).read_bytes().startswith(b"ply\n")
 
 
 def _snapshot(folder: Path) -> dict:
@@ -394,7 +432,7 @@ def test_rerun_replaces_results(tmp_path):
     (out / "results.json").write_text("{}")
     (out / "stale.txt").write_text("old")
     run_study(study, out, formats=())
-    assert sorted(p.name for p in out.iterdir()) == ["arrays.npz", "results.json"]
+    assert sorted(p.name for p in out.iterdir()) == SMALL_FILES
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "small.toml"]
 
 
@@ -453,7 +491,7 @@ def test_killed_run_leaves_the_output_directory_as_it_was(tmp_path):
     # the next run removes what the killed one left and writes normally
     run_study(load_study(study_path), out, formats=())
     assert not list(tmp_path.glob(".out.partial-*"))
-    assert sorted(p.name for p in out.iterdir()) == ["arrays.npz", "results.json"]
+    assert sorted(p.name for p in out.iterdir()) == SMALL_FILES
 
 
 def test_cli_exit_1_when_a_tolerance_fails(tmp_path):

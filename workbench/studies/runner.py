@@ -6,6 +6,10 @@
     results.json   {"schema_version", "study", "provenance", "robots": [...], "comparison",
                     "verification": {"passed", "checks": [...]}}
     arrays.npz     "{robot_key}/{analysis}/{array_name}" -> array
+    {robot_key}-workspace.ply, .stl
+                   surface mesh of each workspace (marching tetrahedra, vertices refined onto
+                   the boundary); its volume against the voxel count and the refined volume is
+                   ``robots[i].analyses.geometry`` in results.json
     report.html    (and report.pdf) when workbench.reporting is available
 
 The directory is built in a temporary sibling folder and renamed into place at the very end, so
@@ -56,6 +60,9 @@ class RobotRun:
     robot: Any
     results: dict[str, Any] = dataclasses.field(default_factory=dict)
     timings: dict[str, float] = dataclasses.field(default_factory=dict)
+    #: :class:`workbench.analysis.geometry3d.WorkspaceGeometry` (mesh, volume cross-check)
+    #: when the workspace analysis ran; its files sit in the results folder.
+    geometry: Any = None
 
 
 @dataclasses.dataclass
@@ -430,6 +437,46 @@ def _in_study(exc, study: Study, kind: str, robot_key: str) -> InputErrors:
     return InputErrors(out)
 
 
+# --- workspace geometry ----------------------------------------------------------------------
+def workspace_geometry(ws, robot, folder: Path, robot_key: str):
+    """Surface mesh of a workspace result, written as ``{robot_key}-workspace.ply`` and ``.stl``.
+
+    The vertices are refined onto the boundary with the robot's reachability predicate
+    (deterministic bisection), so the mesh volume is an independent estimate to set against
+    the voxel count and the refined volume of the workspace analysis.
+
+    Parameters
+    ----------
+    ws : WorkspaceResult
+    robot : ParallelRobot
+    folder : Path
+        The (temporary) results folder; the files move with it when the run completes.
+    robot_key : str
+
+    Returns
+    -------
+    WorkspaceGeometry
+    """
+    from workbench.analysis.geometry3d import export_mesh, run_geometry
+
+    geo = run_geometry(ws, robot, out_dir=None)
+    files = {}
+    for key, suffix in (("mesh_ply", "ply"), ("mesh_stl", "stl")):
+        path = folder / f"{robot_key}-workspace.{suffix}"
+        export_mesh(path, geo.vertices, geo.triangles)
+        files[key] = path.name          # relative to the results folder
+    geo.files = files
+    return geo
+
+
+def geometry_scalars(geo) -> dict:
+    """``results.json`` entry of a workspace mesh: volumes (m^3), relative differences, counts,
+    file names relative to the results folder."""
+    d = jsonable(geo.scalars())
+    d["files"] = {k: Path(str(v)).name for k, v in (geo.files or {}).items()}
+    return d
+
+
 # --- the runner ------------------------------------------------------------------------------
 def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress | None = None,
               cancel: Callable[[], bool] | None = None, formats=None) -> StudyResult:
@@ -527,6 +574,13 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
                     raise _in_study(exc, study, kind, entry.key) from None
                 run.timings[kind] = time.perf_counter() - t0
                 timings[f"{entry.key}/{kind}"] = run.timings[kind]
+                if kind == "workspace":
+                    check_cancel()
+                    report((state["step"] + 0.99) / n_steps, f"{label}: surface mesh")
+                    t0 = time.perf_counter()
+                    run.geometry = workspace_geometry(run.results[kind], robot, tmp, entry.key)
+                    run.timings["geometry"] = time.perf_counter() - t0
+                    timings[f"{entry.key}/geometry"] = run.timings["geometry"]
                 state["step"] += 1
         check_cancel()
         report(state["step"] / n_steps, "comparison and verification summary")
@@ -542,6 +596,9 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
                 analyses[kind] = jsonable(res.scalars())
                 for name, a in res.arrays().items():
                     arrays[f"{run.key}/{kind}/{name}"] = np.asarray(a)
+                if kind == "workspace" and run.geometry is not None:
+                    # the mesh itself is in the PLY/STL files; the scalars hold the cross-check
+                    analyses["geometry"] = geometry_scalars(run.geometry)
             d = run.robot.description
             robots_json.append({"key": run.key, "name": d.name, "kind": d.kind,
                                 "source": d.source, "description": jsonable(d.to_dict()),
