@@ -349,6 +349,10 @@ def test_study_run_in_the_worker_loads_results_and_can_be_cancelled(window, stud
     if study_model.render_report_function() is not None:
         assert window.export_report(("html",)) is not None, window.log_panel.toPlainText()
         assert (out / "report.html").is_file()
+        (out / "report.html").unlink()
+        wr = window.export_report(("html",), background=True)      # as the menu does
+        qtbot.waitUntil(lambda: not wr.isRunning(), timeout=60000)
+        assert wr.outcome == "ok" and (out / "report.html").is_file()
     # cancel a second run at once: the results folder stays as it was
     before = (out / "results.json").read_bytes()
     w2 = window.run_study(out, formats=())

@@ -149,8 +149,9 @@ class MainWindow(QtWidgets.QMainWindow):
         m.addAction("Save study &as...", self._save_as_dialog)
         m.addSeparator()
         m.addAction("Load &results...", self._results_dialog)
-        m.addAction("Export report (HTML)", lambda: self.export_report(("html",)))
-        m.addAction("Export report (HTML + PDF)", lambda: self.export_report(("html", "pdf")))
+        m.addAction("Export report (HTML)", lambda: self.export_report(("html",), background=True))
+        m.addAction("Export report (HTML + PDF)",
+                    lambda: self.export_report(("html", "pdf"), background=True))
         m.addSeparator()
         m.addAction("Save &screenshot...", self._screenshot_dialog)
         m.addAction("&Quit", self.close, QtGui.QKeySequence.StandardKey.Quit)
@@ -402,8 +403,13 @@ class MainWindow(QtWidgets.QMainWindow):
         if d:
             self.load_results(d)
 
-    def export_report(self, formats=("html",), results_dir=None):
-        """Render the report of the loaded results (HTML, PDF) with workbench.reporting."""
+    def export_report(self, formats=("html",), results_dir=None, background=False):
+        """Render the report of the loaded results (HTML, PDF) with workbench.reporting.
+
+        With ``background`` (the menu actions) it runs in the worker thread (the PDF is
+        printed by a QtWebEngine child process, a second or two) and returns the Worker;
+        otherwise it returns the written paths.
+        """
         results_dir = Path(results_dir) if results_dir else self.results_dir
         if results_dir is None:
             self.log("no results loaded: run the study or load results first", "warning")
@@ -412,13 +418,28 @@ class MainWindow(QtWidgets.QMainWindow):
         if render is None:
             self.log("reports unavailable: workbench.reporting.render_report is missing", "error")
             return None
+        if background:
+            if self.worker is not None and self.worker.isRunning():
+                self.log("a run is in progress: export the report when it is done", "warning")
+                return None
+
+            def job(progress=None, cancel=None):
+                progress(0.1, "writing the report")
+                return render(results_dir, tuple(formats))
+            return self.start_worker(job, on_done=self._report_done)
         try:
-            out = render(results_dir, formats)
+            out = render(results_dir, tuple(formats))
         except Exception as exc:
             self.log(f"report failed: {exc}", "error")
             return None
-        self.log(f"report written: {out}")
+        self._report_done(out)
         return out
+
+    def _report_done(self, out):
+        paths = {k: str(v) for k, v in dict(out).items()} if hasattr(out, "keys") else out
+        self.log(f"report written: {paths}")
+        for m in getattr(out, "messages", []) or []:
+            self.log(str(m), "warning")
 
     # --- screenshots -----------------------------------------------------------------------
     def screenshot(self, path) -> Path:
