@@ -266,6 +266,26 @@ def test_map_click_moves_the_robot(window):
                                       rel=1e-9)
 
 
+def test_real_mouse_click_on_a_map(window, qtbot):
+    """A left click on the map image (through Qt's event delivery and pyqtgraph's scene)
+    moves the platform to the clicked point of the slice."""
+    from PySide6 import QtCore
+    window.show()
+    qtbot.waitExposed(window)
+    window.tabs.setCurrentWidget(window.maps)
+    qtbot.wait(50)
+    maps = window.maps
+    maps.slider.setValue(0)
+    maps.recompute()
+    plot = maps.plots[0]
+    scene_pt = plot.vb.mapViewToScene(QtCore.QPointF(30.0, -20.0))
+    px = maps.glw.mapFromScene(scene_pt)
+    qtbot.mouseClick(maps.glw.viewport(), QtCore.Qt.MouseButton.LeftButton, pos=px)
+    qtbot.wait(50)
+    np.testing.assert_allclose(window.manipulator.P[:2], [0.030, -0.020], atol=3e-3)
+    assert window.manipulator.P[2] == pytest.approx(0.0, abs=1e-12)
+
+
 def test_trajectory_tab_plots_and_animates(window, study_file):
     pytest.importorskip("workbench.analysis.trajectory")
     window.open_study(study_file)

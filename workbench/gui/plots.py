@@ -100,6 +100,7 @@ class MapsTab(QtWidgets.QWidget):
         bar.addWidget(self.follow)
         lay.addLayout(bar)
         self.glw = pg.GraphicsLayoutWidget()
+        self.glw.scene().sigMouseClicked.connect(self._scene_clicked)
         lay.addWidget(self.glw, 1)
         self.info = QtWidgets.QLabel("1/kappa(J_h): 1 = isotropic, 0 = singular; white = outside "
                                      "the workspace; red curve det A = 0, magenta det B = 0 "
@@ -163,7 +164,6 @@ class MapsTab(QtWidgets.QWidget):
             for c in cs:
                 p.addItem(c)
             self.curves.append(cs)
-            img.mouseClickEvent = (lambda ev, kk=k: self._clicked(ev, kk))
             self.plots.append(p)
             self.images.append(img)
             self.markers.append(mk)
@@ -227,10 +227,16 @@ class MapsTab(QtWidgets.QWidget):
             return None
         return self.manipulator.move_to(self.map_to_pose(u_mm, v_mm))
 
-    def _clicked(self, ev, k):
-        pos = self.images[k].mapToView(ev.pos()) if hasattr(self.images[k], "mapToView") else ev.pos()
-        ev.accept()
-        self.click_at(pos.x(), pos.y())
+    def _scene_clicked(self, ev):
+        if ev.button() != QtCore.Qt.MouseButton.LeftButton:
+            return
+        sp = ev.scenePos()
+        for p in self.plots:
+            if p.vb.sceneBoundingRect().contains(sp):
+                pos = p.vb.mapSceneToView(sp)
+                ev.accept()
+                self.click_at(pos.x(), pos.y())
+                return
 
     def _update_markers(self):
         if self.manipulator is None:
