@@ -117,6 +117,19 @@ def test_axis_drag_changes_one_coordinate(view, qtbot):
     np.testing.assert_allclose(m.P[:2], P0[:2], atol=1e-12)
 
 
+def test_keyboard_jogging_in_the_view(view, qtbot):
+    from PySide6 import QtCore, QtGui, QtWidgets
+    m = view.manipulator
+    view.jog_step = 0.004
+    P0 = m.P.copy()
+    for key in (QtCore.Qt.Key.Key_Right, QtCore.Qt.Key.Key_Right, QtCore.Qt.Key.Key_PageUp):
+        ev = QtGui.QKeyEvent(QtCore.QEvent.Type.KeyPress, key, QtCore.Qt.KeyboardModifier.NoModifier)
+        QtWidgets.QApplication.sendEvent(view.gl_view, ev)
+    np.testing.assert_allclose(m.P - P0, [0.008, 0.0, 0.004], atol=1e-12)
+    np.testing.assert_allclose(m.status[0].q, np.asarray(m.robots[0].inverse_kinematics(m.P[None]))[0],
+                               atol=1e-12)
+
+
 def test_drag_outside_is_clamped_and_warned(view, qtbot):
     from workbench.gui.state import LIMIT, feasible
     m = view.manipulator
