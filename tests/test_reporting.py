@@ -50,6 +50,9 @@ def make_results_dir(path: Path, names: dict | None = None, sections=None, seed:
         ``study.report.sections``.
     """
     from workbench import load_robot
+    from workbench.analysis.maps import MapsSettings, run_maps
+    from workbench.analysis.workspace import WorkspaceSettings, run_workspace
+    from workbench.studies.runner import jsonable
 
     rng = np.random.default_rng(seed)
     path.mkdir(parents=True, exist_ok=True)
@@ -71,25 +74,19 @@ def make_results_dir(path: Path, names: dict | None = None, sections=None, seed:
     for key, file in (("orthoglide", "orthoglide"), ("prrr", "1prrr-2prpar")):
         robot = load_robot(file)
         name = (names or {}).get(key, robot.name)
-        # workspace: grid points within all limits
-        h = np.linspace(-0.2, 0.2, 21)
-        X, Y, Z = np.meshgrid(h, h, h, indexing="ij")
-        pts = np.stack([X.ravel(), Y.ravel(), Z.ravel()], -1)
-        ok = robot.within_limits(pts)["all"]
-        dv = (h[1] - h[0]) ** 3
-        ws = {"volume_m3": float(ok.sum() * dv), "n_points": int(ok.sum()),
-              "largest_cube_side_m": float(0.2 if key == "orthoglide" else 0.18)}
-        arrays[f"{key}/workspace/points"] = pts[ok]
-        # conditioning map at z = 0
-        xs = np.linspace(-0.15, 0.15, 41)
-        XX, YY = np.meshgrid(xs, xs)
-        P2 = np.stack([XX.ravel(), YY.ravel(), np.zeros(XX.size)], -1)
-        kappa = np.ma.filled(robot.condition_number(P2).astype(float), np.nan).reshape(XX.shape)
-        arrays[f"{key}/maps/kappa"] = kappa
-        arrays[f"{key}/maps/x"] = xs
-        arrays[f"{key}/maps/y"] = xs
-        maps = {"kappa_min": float(np.nanmin(kappa)), "kappa_max": float(np.nanmax(kappa)),
-                "kappa_mean": float(np.nanmean(kappa))}
+        # workspace and maps: the real analyses on coarse grids, saved as the runner saves them
+        ws_res = run_workspace(robot, WorkspaceSettings(step=0.04, bisection_steps=6))
+        ws = jsonable(ws_res.scalars())
+        arrays.update({f"{key}/workspace/{k}": v for k, v in ws_res.arrays().items()})
+        maps_res = run_maps(robot, MapsSettings(resolution=21, grid_resolution=11))
+        maps = jsonable(maps_res.scalars())
+        arrays.update({f"{key}/maps/{k}": v for k, v in maps_res.arrays().items()})
+        geometry = {"mesh_volume": ws["volume"] * 1.001, "voxel_volume": ws["volume_voxels"],
+                    "refined_volume": ws["volume"], "mesh_vs_refined": 0.001,
+                    "mesh_vs_voxels": ws["volume"] * 1.001 / ws["volume_voxels"] - 1,
+                    "vertices": 100, "triangles": 196, "watertight": True,
+                    "files": {"mesh_ply": f"{key}-workspace.ply",
+                              "mesh_stl": f"{key}-workspace.stl"}}
         # trajectory
         t, P, v, a = _quintic([-0.05, -0.04, -0.03], [0.06, 0.05, 0.04], 1.0, 101)
         q, Jinv, okq = robot.solve_ik(P)
@@ -118,7 +115,17 @@ def make_results_dir(path: Path, names: dict | None = None, sections=None, seed:
         arrays[f"{key}/pybullet/t"] = t
         arrays[f"{key}/pybullet/F"] = Fb
         pin = {"max_abs_error_N": float(np.abs(Fp - F).max())}
-        pyb = {"max_abs_error_N": float(np.abs(Fb - F).max())}
+        pyb = {"max_abs_error_N": float(np.abs(Fb - F).max()),
+               "simulated_time": 1.0,
+               "tracking": {"startup_window": 0.005, "startup_steps": 5,
+                            "inside_startup": {"rms": [0.0123, 0.0234, 0.0345],
+                                               "max": [0.0456, 0.0567, 0.0678],
+                                               "rms_fraction": 0.00135, "max_fraction": 0.00246},
+                            "after_startup": {"rms": [1.23e-4, 2.34e-4, 3.45e-4],
+                                              "max": [4.56e-4, 5.67e-4, 6.78e-4],
+                                              "rms_fraction": 1.35e-5, "max_fraction": 2.46e-5}},
+               "checks": [{"check": "a check already in the checks table", "value": 1.0,
+                           "tolerance": 2.0, "passed": True}]}
         checks += [{"robot": name, "check": "closed form vs Pinocchio, max |ΔF| (N)",
                     "value": pin["max_abs_error_N"], "tolerance": 1e-6,
                     "passed": pin["max_abs_error_N"] < 1e-6},
@@ -127,7 +134,8 @@ def make_results_dir(path: Path, names: dict | None = None, sections=None, seed:
                     "passed": pyb["max_abs_error_N"] < 0.1}]
         robots.append({"key": key, "name": name, "kind": robot.kind,
                        "description": robot.description.to_dict() | {"name": name},
-                       "analyses": {"workspace": ws, "maps": maps, "trajectory": traj,
+                       "analyses": {"workspace": ws, "geometry": geometry, "maps": maps,
+                                    "trajectory": traj,
                                     "dynamics": dyn, "pinocchio": pin, "pybullet": pyb}})
     peak = {r["key"]: max(r["analyses"]["dynamics"]["peak_force_N"]) for r in robots}
     results = {
@@ -181,12 +189,24 @@ def test_every_section_and_the_numbers(rendered):
     for r in results["robots"]:
         assert r["name"] in text
         a = r["analyses"]
-        for v in (a["workspace"]["volume_m3"], a["workspace"]["largest_cube_side_m"],
-                  a["maps"]["kappa_max"], a["pinocchio"]["max_abs_error_N"],
-                  *a["dynamics"]["peak_force_N"]):
+        for v in (a["workspace"]["volume"], a["workspace"]["cube"]["side"],
+                  a["maps"]["gci_mean"], a["maps"]["fraction_psi"],
+                  a["geometry"]["mesh_volume"], a["geometry"]["mesh_vs_voxels"],
+                  a["pinocchio"]["max_abs_error_N"], *a["dynamics"]["peak_force_N"]):
             assert fmt(v) in text, (r["key"], v)
+        for f in a["geometry"]["files"].values():
+            assert f in text
+        # the PyBullet start-up window is shown next to the numbers after it
+        for part in ("inside_startup", "after_startup"):
+            e = a["pybullet"]["tracking"][part]
+            for v in (*e["rms"], *e["max"], e["rms_fraction"], e["max_fraction"]):
+                assert fmt(v) in text, (r["key"], part, v)
         total = sum(b["mass"] for b in r["description"]["bodies"].values())
         assert fmt(total) in text
+    assert "start-up window, 0–5 ms" in text and "after start-up, 5–1000 ms" in text
+    # long tables trimmed: per-slice map statistics and PyBullet checks stay in results.json
+    assert "reachable fraction" not in text and "checks[0]" not in text
+    assert "slices" in results["robots"][0]["analyses"]["maps"]
     for c in results["verification"]["checks"]:
         assert fmt(c["value"]) in text
     assert results["provenance"]["study_sha256"] in text
@@ -197,6 +217,11 @@ def test_every_section_and_the_numbers(rendered):
     assert not re.search(r"#x[0-9A-Fa-f]+;", text)  # no half-escaped entity in the equations
     # figures: inline SVG with axis units, both robots' colours
     assert page.count("<svg") >= 8
+    # the workspace in 3D and sections; maps with singular loci; psi, distance, transmission
+    for fid in ("ws-3d", "ws-sections", "map-ic-0", "map-ic-2", "map-psi-min", "map-psi-max",
+                "map-distance", "map-transmission"):
+        assert f'id="fig-{fid}"' in page, fid
+    assert "1/κ(J_h)" in page and "z (mm)" in page
     assert "time t (s)" in page or "time (s)" in page
     # robot pictures: the saved camera image for one, a line drawing for the other
     assert "Orthoglide: PyBullet rendering at the home pose." in text
@@ -273,7 +298,7 @@ def test_pdf_pages_and_text(rendered):
         assert title in text, title
     results, _ = load_results(d)
     for r in results["robots"]:
-        assert fmt(r["analyses"]["workspace"]["volume_m3"]) in text
+        assert fmt(r["analyses"]["workspace"]["volume"]) in text
         for v in r["analyses"]["dynamics"]["peak_force_N"]:
             assert fmt(v) in text
     assert f"page 1 of {pages}" in text and f"page {pages} of {pages}" in text

@@ -7,7 +7,9 @@ case-insensitively among the usual spellings (``t``/``time``, ``P``/``position``
 ``F``/``forces``); a figure whose arrays are absent is left out.
 
 Robots keep one colour in every figure (:func:`figures_common.robot_colour`); each axis has a
-label with its unit; line figures are SVG (text kept as text), dense 3D scatters PNG.
+label with its unit; figures are SVG (text kept as text; dense surfaces and heat maps
+rasterised inside the SVG). The workspace and conditioning figures are drawn by
+:mod:`figures_workspace` from the result objects rebuilt with ``from_saved``.
 """
 
 from __future__ import annotations
@@ -16,8 +18,7 @@ import re
 
 import numpy as np
 
-from workbench.reporting.figures_common import (figure_png_base64, figure_svg,
-                                                image_png_base64, new_figure, style)
+from workbench.reporting.figures_common import figure_svg, image_png_base64, new_figure, style
 
 AXES = ("X", "Y", "Z")
 
@@ -160,280 +161,107 @@ def robot_pictures(robots, arrays):
     return out
 
 
-# --- workspace -------------------------------------------------------------------------------
-def _voxels(arrays, rk, name):
-    """Points of a boolean voxel grid ``workspace/<name>`` on the saved x, y, z axes, or None."""
-    a = find(arrays, rk, "workspace", (name,), ndim=3)
-    if a is None or a.dtype != bool:
-        return None
-    axes = [find(arrays, rk, "workspace", (n, f"{n}_axis", f"{n}s"), ndim=1) for n in "xyz"]
-    if any(ax is None for ax in axes) or tuple(len(x) for x in axes) != a.shape:
-        return None
-    X, Y, Z = np.meshgrid(*axes, indexing="ij")
-    return np.stack([X[a], Y[a], Z[a]], -1)
+# --- workspace and conditioning (figures_workspace draws them) ------------------------------
+def _saved_results(robots, arrays, analysis):
+    """``{robot plot name: result object}`` rebuilt from the saved scalars and arrays
+    (``WorkspaceResult`` / ``MapsResult.from_saved``), in study order; robots whose analysis
+    is absent or saved in another layout are left out."""
+    if analysis == "workspace":
+        from workbench.analysis.workspace import WorkspaceResult as cls
+    else:
+        from workbench.analysis.maps import MapsResult as cls
+    out, colours = {}, {}
+    for r in robots:
+        sc = r["analyses"].get(analysis)
+        arr = (arrays.get(r["key"]) or {}).get(analysis)
+        if not sc or not arr:
+            continue
+        try:
+            res = cls.from_saved(sc, arr)
+        except (KeyError, ValueError, TypeError, IndexError):
+            continue
+        name = r["plot_name"] if r["plot_name"] not in out else f"{r['plot_name']} ({r['key']})"
+        out[name] = res
+        colours[name] = r["colour"]
+    return out, colours
 
 
-def _workspace_points(arrays, rk):
-    """Reachable points (M, 3) and, when saved, those within the psi bounds (K, 3)."""
-    pts = _voxels(arrays, rk, "reachable")
-    psi = _voxels(arrays, rk, "psi_ok")
-    if pts is None:
-        pts = find(arrays, rk, "workspace", ("points", "reachable_points", "inside", "P",
-                                              "samples", "grid_points", "boundary_points"),
-                   ndim=2, last=3)
-        if pts is not None:
-            for n in ("mask", "ok", "reachable_mask", "inside_mask", "valid", "all"):
-                m = find(arrays, rk, "workspace", (n,), ndim=1)
-                if m is not None and len(m) == len(pts):
-                    pts = pts[m.astype(bool)]
-                    break
-    return pts, psi
-
-
-def _cube(r):
-    c = (r["analyses"].get("workspace") or {}).get("cube")
-    if isinstance(c, dict) and "side" in c and "centre" in c:
-        return float(c["side"]), np.asarray(c["centre"], float)
-    return None
+def _psi_text(settings) -> str:
+    lo, hi = (settings or {}).get("psi_min"), (settings or {}).get("psi_max")
+    if lo is None or hi is None:
+        return "[ψ_min, ψ_max]"
+    return f"[ψ_min, ψ_max] = [{lo:g}, {hi:g}]"
 
 
 def workspace_figures(robots, arrays):
-    """3D view of the reachable points, and sections through the largest cube's centre."""
-    from matplotlib.patches import Rectangle
+    """The workspace surface of each robot in 3D (same scale) with the largest cube within the
+    psi bounds, and three orthogonal sections through each cube's centre."""
+    from workbench.reporting import figures_workspace as fw
 
-    clouds = []
-    for r in robots:
-        p, psi = _workspace_points(arrays, r["key"])
-        if p is not None and len(p):
-            clouds.append((r, p, psi))
-    if not clouds:
+    ws, colours = _saved_results(robots, arrays, "workspace")
+    if not ws:
         return []
-    out = []
-    with style():
-        fig = new_figure(7.0, 3.3)
-        for j, (r, p, _) in enumerate(clouds):
-            ax = fig.add_subplot(1, len(clouds), j + 1, projection="3d")
-            step = max(1, len(p) // 5000)
-            s = p[::step]
-            ax.scatter(s[:, 0], s[:, 1], s[:, 2], s=1.0, color=r["colour"], alpha=0.25,
-                       depthshade=False, rasterized=True)
-            cube = _cube(r)
-            if cube is not None:
-                a, c = cube
-                corners = c + 0.5 * a * np.array([[i, j_, k] for i in (-1, 1) for j_ in (-1, 1)
-                                                   for k in (-1, 1)])
-                for u in range(8):
-                    for v in range(u + 1, 8):
-                        if np.sum(corners[u] != corners[v]) == 1:
-                            ax.plot(*corners[[u, v]].T, color="k", lw=0.9)
-            ax.set_xlabel("x (m)", labelpad=-3)
-            ax.set_ylabel("y (m)", labelpad=-3)
-            ax.set_zlabel("z (m)", labelpad=-3)
-            ax.tick_params(labelsize=6, pad=0)
-            ax.set_box_aspect((1, 1, 1))
-            from matplotlib.ticker import MaxNLocator
-            for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
-                axis.set_major_locator(MaxNLocator(4))
-            ax.set_title(r["plot_name"], color=r["colour"])
-            ax.view_init(elev=24, azim=-55)
-        out.append({"id": "ws-3d", "caption": "Reachable workspace (grid points within the "
-                    "strokes and joint limits), 3D view; black: the largest cube within the "
-                    "ψ bounds.", "svg": None, "png": figure_png_base64(fig, dpi=130)})
-        # sections through the first robot's cube centre (else the median point)
-        cube0 = _cube(clouds[0][0])
-        mid = cube0[1] if cube0 is not None else np.median(clouds[0][1], axis=0)
-        fig = new_figure(7.0, 2.8)
-        for i, (a, b, c) in enumerate(((0, 1, 2), (0, 2, 1), (1, 2, 0))):
-            ax = fig.add_subplot(1, 3, i + 1)
-            for r, p, psi in clouds:
-                for pts, alpha, lab in ((p, 0.22, r["plot_name"]), (psi, 0.75, None)):
-                    if pts is None or not len(pts):
-                        continue
-                    vals = np.unique(np.round(pts[:, c], 9))
-                    near = vals[np.argmin(np.abs(vals - mid[c]))]
-                    tol = 0.5 * (np.min(np.diff(vals)) if len(vals) > 1 else 1e-3)
-                    sel = np.abs(pts[:, c] - near) <= tol
-                    ax.scatter(pts[sel, a], pts[sel, b], s=3.0, color=r["colour"],
-                               alpha=alpha, label=lab, rasterized=True, linewidths=0,
-                               marker="s")
-                cube = _cube(r)
-                if cube is not None:
-                    side, cc = cube
-                    ax.add_patch(Rectangle((cc[a] - side / 2, cc[b] - side / 2), side, side,
-                                           fill=False, ec=r["colour"], lw=1.2))
-            ax.set_xlabel(f"{'xyz'[a]} (m)")
-            ax.set_ylabel(f"{'xyz'[b]} (m)")
-            ax.set_title(f"section {'xyz'[c]} ≈ {mid[c]:.3g} m")
-            ax.set_aspect("equal", adjustable="datalim")
-            if i == 0:
-                _legend(ax, markerscale=3, loc="lower left", fontsize=6.5)
-        fig.tight_layout()
-        out.append(_finish(fig, "ws-sections", "Workspace sections through the centre of the "
-                           "largest cube: light, reachable; dark, within the ψ bounds "
-                           "(velocity transmission factors); squares, the largest cube of "
-                           "each robot."))
+    psi = _psi_text(next(iter(ws.values())).settings)
+    out = [_finish(fw.fig_workspace_3d(ws, colours=colours), "ws-3d",
+                   "Reachable workspace of each robot (surface of the grid nodes within the "
+                   "strokes and joint limits, lightly smoothed for drawing; the exported mesh "
+                   "is refined onto the boundary), on the same scale; black: the largest cube "
+                   f"whose every point has its velocity transmission factors within {psi}."),
+           _finish(fw.fig_workspace_sections(ws, colours=colours), "ws-sections",
+                   "Sections z, x and y through the centre of each robot's largest cube: "
+                   f"light, reachable; dark, also within {psi}; black square: the cube.")]
     return out
-
-
-# --- conditioning ----------------------------------------------------------------------------
-def _maps(arrays, rk):
-    g = (arrays.get(rk) or {}).get("maps") or {}
-    res = {}
-    for k, a in g.items():
-        if a.dtype.kind == "f" and a.ndim in (2, 3) and min(a.shape[-2:]) > 2:
-            res[k] = a
-    return res
-
-
-def _map_axes(arrays, rk, shape):
-    ny, nx = shape[-2:]
-    xs = ys = None
-    for names, n, which in ((("x", "u", "x_axis", "xs", "h"), nx, "x"),
-                            (("y", "v", "y_axis", "ys", "w"), ny, "y")):
-        a = find(arrays, rk, "maps", names, ndim=1)
-        if a is not None and len(a) == n:
-            if which == "x":
-                xs = a
-            else:
-                ys = a
-    return xs, ys
-
-
-def _slice_ids(arrays, robots):
-    ids = set()
-    for r in robots:
-        for k in ((arrays.get(r["key"]) or {}).get("maps") or {}):
-            m = re.fullmatch(r"s(\d+)_u", k)
-            if m:
-                ids.add(int(m.group(1)))
-    return sorted(ids)
-
-
-def _slice_meta(r, i):
-    for sl in (r["analyses"].get("maps") or {}).get("slices") or []:
-        if sl.get("key") == f"s{i}":
-            return sl
-    return {}
 
 
 def conditioning_figures(robots, arrays):
-    """Conditioning maps: one figure per slice, both robots on the same colour scale.
+    """Maps on the study's slices, robots side by side on one colour scale, singular loci over
+    them: 1/kappa on every slice (two slices per figure); on the first slice, the smallest and
+    largest transmission factors (the psi bounds), the distance to the nearest singularity and
+    the per-actuator transmission, when the maps hold them."""
+    from workbench.reporting import figures_workspace as fw
 
-    Uses the maps analysis layout (``s{i}_u``, ``s{i}_v``, ``s{i}_inverse_condition``,
-    ``s{i}_psi_ok``, ``s{i}_loci``); falls back to any 2D float map otherwise.
-    """
-    ids = _slice_ids(arrays, robots)
-    if not ids:
-        return _conditioning_figures_generic(robots, arrays)
-    from matplotlib.colors import Normalize
-
+    maps, colours = _saved_results(robots, arrays, "maps")
+    maps = {k: m for k, m in maps.items() if m.slices}
+    if not maps:
+        return []
+    first = next(iter(maps.values()))
+    n = min(len(m.slices) for m in maps.values())
+    psi = _psi_text(first.settings)
+    common = ("same colour scale for both robots; the workspace boundary in each robot's "
+              f"colour; white dashed: limit of {psi}; dots: singular points found on the "
+              "slice (sign changes of det A, det B, refined)")
     out = []
-    norm = Normalize(vmin=0.0, vmax=1.0)  # 1/kappa lies in [0, 1] for every robot
-    with style():
-        for i in ids:
-            have = []
-            for r in robots:
-                g = (arrays.get(r["key"]) or {}).get("maps") or {}
-                if f"s{i}_inverse_condition" in g and f"s{i}_u" in g and f"s{i}_v" in g:
-                    have.append((r, g))
-            if not have:
-                continue
-            meta = _slice_meta(have[0][0], i)
-            ua, va = meta.get("u_axis", "u"), meta.get("v_axis", "v")
-            fig = new_figure(7.0, 3.3)
-            axs = fig.subplots(1, len(have), squeeze=False)[0]
-            im = None
-            for ax, (r, g) in zip(axs, have):
-                u, v = g[f"s{i}_u"], g[f"s{i}_v"]
-                ic = np.asarray(g[f"s{i}_inverse_condition"], float)
-                extent = (u[0], u[-1], v[0], v[-1])
-                im = ax.imshow(np.ma.masked_invalid(ic.T), origin="lower", extent=extent,
-                               norm=norm, cmap="viridis", aspect="equal",
-                               interpolation="nearest")
-                psi = g.get(f"s{i}_psi_ok")
-                if psi is not None and psi.any() and not psi.all():
-                    ax.contour(u, v, psi.astype(float).T, levels=[0.5], colors="white",
-                               linewidths=1.0)
-                loci = g.get(f"s{i}_loci")
-                if loci is not None and len(loci) and "xyz".find(ua) >= 0 \
-                        and "xyz".find(va) >= 0:
-                    ax.plot(loci[:, "xyz".index(ua)], loci[:, "xyz".index(va)], ls="none",
-                            marker="x", ms=3, mew=0.8, color="#d62728" if r["colour"] !=
-                            "#d62728" else "k", label="singular points")
-                    _legend(ax, loc="upper right", fontsize=6.5)
-                ax.set_xlim(u[0], u[-1])
-                ax.set_ylim(v[0], v[-1])
-                ax.set_title(r["plot_name"], color=r["colour"])
-                ax.set_xlabel(f"{ua} (m)")
-                ax.set_ylabel(f"{va} (m)")
-                ax.grid(False)
-            cb = fig.colorbar(im, ax=list(axs), shrink=0.85)
-            cb.set_label("1/κ(J_h) (–)")
-            where = (f"{meta.get('axis')} = {fmt_m(meta.get('value'))}" if meta else f"slice {i}")
-            out.append(_finish(fig, f"map-s{i}", f"Inverse condition number 1/κ(J_h) on the slice "
-                               f"{where} (0: singular, 1: isotropic), same colour scale for both "
-                               "robots; white line: limit of the ψ bounds; crosses: singular "
-                               "points; blank: unreachable."))
-    return out
+    for start in range(0, n, 2):
+        idx = list(range(start, min(start + 2, n)))
+        where = " and ".join(first.slices[i].label for i in idx)
+        out.append(_finish(fw.fig_conditioning_maps(maps, "inverse_condition", slices=idx,
+                                                    colours=colours),
+                           f"map-ic-{start}",
+                           f"Inverse condition number 1/κ(J_h) on the slices {where} (0: "
+                           f"singular, 1: isotropic); {common}; faded: where the IGM is "
+                           "real but a stroke or joint limit is exceeded."))
 
+    def has(field):
+        return all(field in m.slices[0].fields for m in maps.values())
 
-def fmt_m(v):
-    try:
-        return f"{float(v):.3g} m"
-    except (TypeError, ValueError):
-        return str(v)
-
-
-def _conditioning_figures_generic(robots, arrays):
-    """Each saved map (condition number, ...) side by side, one colour scale for both robots."""
-    from matplotlib.colors import LogNorm, Normalize
-
-    per = [(r, _maps(arrays, r["key"])) for r in robots]
-    names = []
-    for _, m in per:
-        for k in m:
-            if k not in names:
-                names.append(k)
-    out = []
-    for name in names:
-        have = [(r, m[name]) for r, m in per if name in m]
-        slices = []
-        for r, a in have:
-            if a.ndim == 3:
-                a = a[a.shape[0] // 2]
-            slices.append((r, a))
-        finite = np.concatenate([a[np.isfinite(a)].ravel() for _, a in slices])
-        if finite.size == 0:
-            continue
-        lo, hi = float(np.min(finite)), float(np.max(finite))
-        is_kappa = bool(re.search(r"kappa|cond", name.lower()))
-        if is_kappa and lo >= 1.0:
-            hi = min(hi, 100.0 * lo) if hi > 100.0 * lo else hi
-            norm = LogNorm(vmin=lo, vmax=max(hi, lo * 1.01))
-        else:
-            norm = Normalize(vmin=lo, vmax=hi if hi > lo else lo + 1.0)
-        with style():
-            fig = new_figure(7.0, 3.1)
-            axs = fig.subplots(1, len(slices), squeeze=False)[0]
-            im = None
-            for ax, (r, a) in zip(axs, slices):
-                xs, ys = _map_axes(arrays, r["key"], a.shape)
-                extent = None
-                if xs is not None and ys is not None:
-                    extent = (xs[0], xs[-1], ys[0], ys[-1])
-                masked = np.ma.masked_invalid(a)
-                im = ax.imshow(masked, origin="lower", extent=extent, norm=norm,
-                               cmap="viridis", aspect="equal", interpolation="nearest")
-                ax.set_title(r["plot_name"], color=r["colour"])
-                ax.set_xlabel("x (m)" if extent else "grid index")
-                ax.set_ylabel("y (m)" if extent else "grid index")
-                ax.grid(False)
-            cb = fig.colorbar(im, ax=list(axs), shrink=0.9)
-            label = "condition number κ(J_h) (–)" if is_kappa else name.replace("_", " ")
-            cb.set_label(label)
-            out.append(_finish(fig, f"map-{re.sub(r'[^a-z0-9]+', '-', name.lower())}",
-                               f"{label}: same colour scale for both robots; white: "
-                               "unreachable or singular."))
+    where0 = first.slices[0].label
+    for field, what in (("psi_min", "Smallest velocity transmission factor ψ_min (smallest "
+                                    "singular value of J_h)"),
+                        ("psi_max", "Largest velocity transmission factor ψ_max (largest "
+                                    "singular value of J_h)"),
+                        ("distance", "Distance from each pose to the nearest singular "
+                                     "point (mm)")):
+        if has(field):
+            out.append(_finish(fw.fig_conditioning_maps(maps, field, slices=[0],
+                                                        colours=colours),
+                               f"map-{field.replace('_', '-')}",
+                               f"{what} on the slice {where0}; {common}."))
+    if has("transmission"):
+        out.append(_finish(fw.fig_transmission_maps(maps, 0, colours=colours), "map-transmission",
+                           f"Per-actuator transmission |∂q_i/∂P| on the slice {where0}: how "
+                           "far actuator i moves per unit platform motion (1: the actuator "
+                           "follows the platform; above 1: the coupling of the paper). One "
+                           "colour scale for both robots."))
     return out
 
 

@@ -20,6 +20,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.ticker  # noqa: E402,F401
 import numpy as np  # noqa: E402
 from matplotlib.colors import Normalize  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
@@ -68,7 +69,11 @@ def _figure(size):
         return Figure(figsize=size, layout="constrained")
 
 
-def _colour(i: int) -> str:
+def _colour(i: int, colours=None, name=None) -> str:
+    """Colour of the i-th robot: ``colours[name]`` when given (the report's robot colours),
+    else the i-th of :data:`ROBOT_COLOURS`."""
+    if colours and name in colours:
+        return colours[name]
     return ROBOT_COLOURS[i % len(ROBOT_COLOURS)]
 
 
@@ -84,7 +89,7 @@ def _cube_edges(centre, side):
     return edges
 
 
-def fig_workspace_3d(workspaces: dict, max_triangles: int = 20000) -> Figure:
+def fig_workspace_3d(workspaces: dict, max_triangles: int = 20000, colours=None) -> Figure:
     """The workspace surfaces (mm) with the largest cube within the psi bounds.
 
     Parameters
@@ -92,6 +97,8 @@ def fig_workspace_3d(workspaces: dict, max_triangles: int = 20000) -> Figure:
     workspaces : dict of str to WorkspaceResult
     max_triangles : int
         The grid is coarsened (every other node) until the mesh has at most this many triangles.
+    colours : dict of str to colour, optional
+        Per robot name (default: :data:`ROBOT_COLOURS` in order).
     """
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
     from scipy import ndimage
@@ -122,7 +129,7 @@ def fig_workspace_3d(workspaces: dict, max_triangles: int = 20000) -> Figure:
         nrm = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
         nrm /= np.maximum(np.linalg.norm(nrm, axis=1), 1e-300)[:, None]
         shade = 0.35 + 0.65 * np.clip(nrm @ light, 0, 1)
-        base = np.array(matplotlib.colors.to_rgb(_colour(i)))
+        base = np.array(matplotlib.colors.to_rgb(_colour(i, colours, name)))
         fc = np.clip(base[None] * shade[:, None] + 0.25 * (1 - shade[:, None]), 0, 1)
         coll = Poly3DCollection(tri, facecolors=np.c_[fc, np.full(len(fc), 0.55)],
                                 edgecolors="none", rasterized=True)
@@ -131,7 +138,7 @@ def fig_workspace_3d(workspaces: dict, max_triangles: int = 20000) -> Figure:
             for a, b in _cube_edges(ws.cube_centre * 1000, ws.cube_side * 1000):
                 ax.plot(*np.stack([a, b], 1), color="k", lw=1.2)
         ax.set_title(f"{name}\nV = {ws.volume * 1e3:.2f} dm³, cube side {ws.cube_side * 1000:.1f} mm",
-                     fontsize=9, color=_colour(i))
+                     fontsize=9, color=_colour(i, colours, name))
         ax.set_xlabel("x (mm)")
         ax.set_ylabel("y (mm)")
         ax.set_zlabel("z (mm)")
@@ -146,13 +153,15 @@ def fig_workspace_3d(workspaces: dict, max_triangles: int = 20000) -> Figure:
             ax.set_zlim(c[2] - r, c[2] + r)
             ax.set_box_aspect((1, 1, 1))
             ax.view_init(elev=22, azim=-55)
+            for axis in (ax.xaxis, ax.yaxis, ax.zaxis):     # tick labels that do not overlap
+                axis.set_major_locator(matplotlib.ticker.MaxNLocator(4))
     fig.legend(handles=[Line2D([], [], color="k", lw=1.2,
                                label="largest cube within [ψ_min, ψ_max]")],
                loc="outside lower center", frameon=False)
     return fig
 
 
-def fig_workspace_sections(workspaces: dict, through=None) -> Figure:
+def fig_workspace_sections(workspaces: dict, through=None, colours=None) -> Figure:
     """Sections x = c, y = c, z = c of the workspace (rows: robots), through the cube centre.
 
     Light: reachable; dark: also within the psi bounds; black square: the cube's section.
@@ -164,7 +173,7 @@ def fig_workspace_sections(workspaces: dict, through=None) -> Figure:
         c = np.asarray(through if through is not None else ws.cube_centre, float)
         if not np.all(np.isfinite(c)):
             c = np.array([0.5 * (a[0] + a[-1]) for a in ws.axes])
-        base = np.array(matplotlib.colors.to_rgb(_colour(i)))
+        base = np.array(matplotlib.colors.to_rgb(_colour(i, colours, name)))
         for j, normal in enumerate((2, 0, 1)):          # z = c, x = c, y = c (cyclic axes)
             u, v = [(0, 1), (1, 2), (2, 0)][j]
             k = int(np.argmin(np.abs(ws.axes[normal] - c[normal])))
@@ -207,7 +216,8 @@ def _draw_loci(ax, sm, kind_names, seen):
         seen.add(label)
 
 
-def fig_conditioning_maps(maps: dict, field: str = "inverse_condition", slices=None) -> Figure:
+def fig_conditioning_maps(maps: dict, field: str = "inverse_condition", slices=None,
+                          colours=None, psi_outline: bool = True) -> Figure:
     """Heat maps of a map field on every slice; columns are robots, one colour scale and one
     colour bar for all panels; singular loci drawn over them; the reachable outline in the
     robot's colour.
@@ -220,6 +230,11 @@ def fig_conditioning_maps(maps: dict, field: str = "inverse_condition", slices=N
         ``distance``.
     slices : list of int, optional
         Slice indices (default: all).
+    colours : dict of str to colour, optional
+        Per robot name (default: :data:`ROBOT_COLOURS` in order).
+    psi_outline : bool
+        Draw the limit of the psi bounds (white dashed; inside: all velocity transmission
+        factors within ``[psi_min, psi_max]``).
     """
     names = list(maps)
     first = maps[names[0]]
@@ -237,6 +252,7 @@ def fig_conditioning_maps(maps: dict, field: str = "inverse_condition", slices=N
     axs = fig.subplots(len(idx), len(names), squeeze=False)
     seen = set()
     mesh = None
+    has_psi = False
     for j, name in enumerate(names):
         m = maps[name]
         for r, s in enumerate(idx):
@@ -255,19 +271,31 @@ def fig_conditioning_maps(maps: dict, field: str = "inverse_condition", slices=N
                                  shading="nearest", rasterized=True)
             reach = sm.fields["reachable"].astype(float)
             if reach.any() and not reach.all():
-                ax.contour(U, V, reach.T, levels=[0.5], colors=[_colour(j)], linewidths=1.2)
+                ax.contour(U, V, reach.T, levels=[0.5], colors=[_colour(j, colours, name)],
+                           linewidths=1.2)
+            psi_ok = sm.fields.get("psi_ok")
+            if psi_outline and psi_ok is not None:
+                g = (psi_ok & sm.fields["reachable"]).astype(float)
+                if g.any() and (g != reach).any():
+                    ax.contour(U, V, g.T, levels=[0.5], colors=["white"], linewidths=1.0,
+                               linestyles="--")
+                    has_psi = True
             _draw_loci(ax, sm, m.kind_names, seen)
             ax.set_xlim(U[0], U[-1])
             ax.set_ylim(V[0], V[-1])
             ax.set_aspect("equal")
             ax.set_xlabel(f"{_AX[sm.uv[0]]} (mm)")
             ax.set_ylabel(f"{_AX[sm.uv[1]]} (mm)")
-            ax.set_title(f"{name}: {sm.axis} = {sm.value * 1000:g} mm", color=_colour(j))
+            ax.set_title(f"{name}: {sm.axis} = {sm.value * 1000:g} mm",
+                         color=_colour(j, colours, name))
     if mesh is not None:
         cb = fig.colorbar(mesh, ax=axs, shrink=0.8, location="right")
         cb.set_label(label)
-    handles = [Line2D([], [], color=_colour(j), lw=1.2, label=f"{n}: workspace boundary")
-               for j, n in enumerate(names)]
+    handles = [Line2D([], [], color=_colour(j, colours, n), lw=1.2,
+                      label=f"{n}: workspace boundary") for j, n in enumerate(names)]
+    if has_psi:
+        handles.append(Line2D([], [], color="0.55", lw=1.0, ls="--",
+                              label="limit of [ψ_min, ψ_max] (white dashed)"))
     for lab in sorted(seen):
         k = next((i for m in maps.values() for i, nm in enumerate(m.kind_names) if nm == lab), 0)
         handles.append(Line2D([], [], ls="none", marker="o", ms=3,
@@ -276,7 +304,7 @@ def fig_conditioning_maps(maps: dict, field: str = "inverse_condition", slices=N
     return fig
 
 
-def fig_transmission_maps(maps: dict, slice_index: int = 0) -> Figure:
+def fig_transmission_maps(maps: dict, slice_index: int = 0, colours=None) -> Figure:
     """Per-actuator transmission |row i of J_h^-1| (actuator speed per unit platform speed) on
     one slice; rows are robots, columns actuators q1, q2, q3, one colour scale."""
     names = list(maps)
@@ -300,7 +328,7 @@ def fig_transmission_maps(maps: dict, slice_index: int = 0) -> Figure:
             ax.set_xlabel(f"{_AX[sm.uv[0]]} (mm)")
             ax.set_ylabel(f"{_AX[sm.uv[1]]} (mm)")
             ax.set_title(f"{name}: q{a + 1}, {sm.axis} = {sm.value * 1000:g} mm",
-                         color=_colour(i))
+                         color=_colour(i, colours, name))
     if mesh is not None:
         cb = fig.colorbar(mesh, ax=axs, shrink=0.8)
         cb.set_label("|∂q_i/∂P| (actuator speed per unit platform speed)")

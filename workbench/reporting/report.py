@@ -322,6 +322,107 @@ def comparison_rows(robots: list[dict], analysis: str) -> list[dict]:
     return rows
 
 
+#: Section tables show the numbers that matter; results.json keeps every value.
+#: analysis -> (regular expression of the flattened keys to keep, or None: all, of those to drop)
+_TABLE_FILTER = {
+    # per-slice statistics are in the figures; the global figures stay
+    "maps": (None, r"^slice "),
+    # the start-up window has its own table; checks are in the checks table
+    "pybullet": (r"^(peak_force_per_actuator|feedforward\.(pd_share|tracking_error|"
+                 r"orientation_drift|loop_residual)|tracking\.(tracking_error|loop_residual))$",
+                 r"^checks\["),
+    "pinocchio": (None, r"^checks\[|^(samples|gravity)$"),
+}
+
+#: Readable labels and units of scalars whose key alone says too little: key -> (label, unit).
+_LABELS = {
+    "pybullet": {
+        "peak_force_per_actuator": ("peak closed-form force (q1, q2, q3)", "N"),
+        "feedforward.pd_share": ("feed-forward run: PD correction / peak force", "–"),
+        "feedforward.tracking_error": ("feed-forward run: max platform position error", "m"),
+        "feedforward.orientation_drift": ("feed-forward run: max platform orientation drift",
+                                          "rad"),
+        "feedforward.loop_residual": ("feed-forward run: max loop-closure residual", "m"),
+        "tracking.tracking_error": ("tracking run: max platform position error", "m"),
+        "tracking.loop_residual": ("tracking run: max loop-closure residual", "m"),
+    },
+    "geometry": {
+        "mesh_volume": ("volume of the surface mesh (divergence theorem)", "m³"),
+        "voxel_volume": ("volume from the voxel count", "m³"),
+        "refined_volume": ("refined volume (workspace analysis)", "m³"),
+        "mesh_vs_voxels": ("mesh / voxel volume − 1", "–"),
+        "mesh_vs_refined": ("mesh / refined volume − 1", "–"),
+        "vertices": ("mesh vertices", ""),
+        "triangles": ("mesh triangles", ""),
+    },
+}
+
+
+def section_rows(robots: list[dict], analysis: str) -> list[dict]:
+    """:func:`comparison_rows` trimmed and relabelled for a section table."""
+    rows = comparison_rows(robots, analysis)
+    keep, drop = _TABLE_FILTER.get(analysis, (None, None))
+    if drop:
+        rows = [r for r in rows if not re.search(drop, r["key"])]
+    if keep and any(re.search(keep, r["key"]) for r in rows):
+        rows = [r for r in rows if re.search(keep, r["key"])]
+    labels = _LABELS.get(analysis, {})
+    for r in rows:
+        if r["key"] in labels:
+            r["label"], r["unit"] = labels[r["key"]]
+    no_rank = _NO_RANK.get(analysis)
+    for r in rows:
+        if no_rank is not None and re.search(no_rank, r["key"]):
+            r["best"] = None    # a cross-check or a description, not a ranking
+    return rows
+
+
+#: Rows of a section table that rank nothing (no ◀ mark): analysis -> key pattern.
+_NO_RANK = {
+    "geometry": r".",
+    "workspace": r"spread|centre|bounding_box|^grid\.|side_grid",
+    "pinocchio": r"peak_force|constraint_rows",
+    "pybullet": r"peak_force",
+}
+
+
+def startup_rows(robots: list[dict]) -> list[dict]:
+    """PyBullet tracking run: force error against the closed form inside the start-up window
+    and after it (``pybullet.tracking.inside_startup`` / ``after_startup``), one row each."""
+    rows = []
+    for r in robots:
+        tr = (r["analyses"].get("pybullet") or {}).get("tracking") or {}
+        win = tr.get("startup_window")
+        for part, label in (("inside_startup", "start-up window"),
+                            ("after_startup", "after start-up")):
+            e = tr.get(part)
+            if not isinstance(e, Mapping):
+                continue
+            when = label
+            end = (r["analyses"].get("pybullet") or {}).get("simulated_time")
+            if win is not None:
+                w = float(win) * 1e3
+                when = (f"{label}, 0–{w:g} ms" if part == "inside_startup" else
+                        f"{label}, {w:g}–{float(end) * 1e3:g} ms" if end is not None else
+                        f"{label}, from {w:g} ms")
+            rows.append({"robot": r["name"], "colour": r["colour"], "window": when,
+                         "rms": fmt(e.get("rms")), "max": fmt(e.get("max")),
+                         "rms_fraction": fmt(e.get("rms_fraction")),
+                         "max_fraction": fmt(e.get("max_fraction"))})
+    return rows
+
+
+def geometry_files(robots: list[dict]) -> list[dict]:
+    """Mesh files written next to results.json, per robot."""
+    out = []
+    for r in robots:
+        files = (r["analyses"].get("geometry") or {}).get("files") or {}
+        if files:
+            out.append({"robot": r["name"], "colour": r["colour"],
+                        "files": [str(v) for _k, v in sorted(files.items())]})
+    return out
+
+
 def _headline(rows: list[dict], patterns: Iterable[str], limit: int = 9) -> list[dict]:
     """Rows matching the patterns (every match, in pattern order), at most ``limit``."""
     out = []
@@ -608,10 +709,12 @@ def build_context(results: dict, arrays: dict) -> dict:
     sections = _requested_sections(results, robots)
     analyses = [a for a in ("workspace", "maps", "trajectory", "dynamics", "pinocchio",
                             "pybullet") if any(r["analyses"].get(a) for r in robots)]
-    tables = {a: comparison_rows(robots, a) for a in analyses}
+    full = {a: comparison_rows(robots, a) for a in analyses}
+    tables = {a: section_rows(robots, a) for a in analyses}
+    tables["geometry"] = section_rows(robots, "geometry")
     summary = []
     for a in analyses:
-        for row in _headline(tables[a], _SUMMARY_PATTERNS.get(a, ())):
+        for row in _headline(full[a], _SUMMARY_PATTERNS.get(a, ())):
             summary.append(dict(row, analysis=_ANALYSIS_TITLES.get(a, a)))
     # who is better at what
     wins: dict[int, dict[str, list[str]]] = {r["index"]: {} for r in robots}
@@ -664,6 +767,7 @@ def build_context(results: dict, arrays: dict) -> dict:
         "number": {s: i + 1 for i, s in enumerate(sections)},
         "tables": tables, "analysis_titles": _ANALYSIS_TITLES, "summary": summary,
         "figures": fig, "force_stats": force_stats,
+        "startup": startup_rows(robots), "mesh_files": geometry_files(robots),
         "verification": _verification(results), "claims": _claims(results, robots),
         "provenance": _json_table(prov),
         "study_lines": study_lines(study),
