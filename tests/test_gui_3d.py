@@ -26,6 +26,14 @@ from workbench.gui.view3d import prepare_application  # noqa: E402
 prepare_application()     # before pytest-qt creates the QApplication
 
 
+@pytest.fixture(autouse=True)
+def free_gl_after_each_test():
+    """GL buffers must be freed while their context exists, not at interpreter exit."""
+    yield
+    from workbench.gui.view3d import release_all_gl
+    release_all_gl()
+
+
 @pytest.fixture
 def gl_ok(qapp):
     from workbench.gui.view3d import gl_unavailable_reason

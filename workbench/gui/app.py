@@ -488,6 +488,8 @@ def launch(args) -> int:
     prepare_application()
     app = QtWidgets.QApplication.instance() or QtWidgets.QApplication(sys.argv[:1])
     app.setApplicationName("workbench")
+    from workbench.gui.view3d import release_all_gl
+    app.aboutToQuit.connect(release_all_gl)
     if args.study is not None and not Path(args.study).is_file():
         print(f"workbench gui: {args.study}: no such study file", file=sys.stderr)
         return 2

@@ -9,7 +9,9 @@ says why and :class:`RobotView3D` shows that reason in a label instead of a ``GL
 
 from __future__ import annotations
 
+import gc
 import os
+import weakref
 
 import numpy as np
 from PySide6 import QtCore, QtGui, QtWidgets
@@ -26,6 +28,19 @@ LIMIT_COLOR = (0.9, 0.1, 0.1, 1.0)
 SIDE_OFFSET = np.array([0.0, -0.9, 0.0])
 
 _GL_REASON_CACHE: list = []
+_LIVE_VIEWS: "weakref.WeakSet" = weakref.WeakSet()
+
+
+def release_all_gl() -> None:
+    """Free the GL resources of every live 3D view while their contexts still exist.
+
+    Call before the QApplication goes away (the launcher does it on ``aboutToQuit``; tests do
+    it after each test): GL buffers destroyed at interpreter exit, after their context, can
+    crash the process.
+    """
+    for v in list(_LIVE_VIEWS):
+        v.release_gl()
+    gc.collect()
 
 
 def prepare_application() -> None:
@@ -362,6 +377,7 @@ class RobotView3D(QtWidgets.QWidget):
                 else:
                     self.gl_container = self.gl_view
                     lay.addWidget(self.gl_view)
+                _LIVE_VIEWS.add(self)
             except Exception as exc:  # pragma: no cover - GL failures are machine specific
                 self.reason = f"3D view off: {exc}"
                 self.gl_view = None
@@ -378,6 +394,31 @@ class RobotView3D(QtWidgets.QWidget):
             e = np.zeros((2, 3))
             e[1, k] = L
             self.gl_view.addItem(gl.GLLinePlotItem(pos=e, color=c, width=3, antialias=True))
+
+    def release_gl(self) -> None:
+        """Remove every GL item with the context current, so their buffers are freed now."""
+        glv = self.gl_view
+        if glv is None:
+            return
+        try:
+            glv.makeCurrent()
+        except RuntimeError:          # the C++ object is already gone
+            return
+        self._items = []
+        for item in list(glv.items):
+            glv.removeItem(item)
+        gc.collect()
+        glv.doneCurrent()
+        _LIVE_VIEWS.discard(self)
+        # delete the GL host now, in C++ order (the container owns its QOpenGLWindow): left to
+        # the garbage collector, the window can go first and the container then crashes when
+        # the QApplication is destroyed
+        import shiboken6
+        box = self.gl_container
+        self.gl_view = None
+        self.gl_container = None
+        if box is not None and shiboken6.isValid(box):
+            shiboken6.delete(box)
 
     def key_jog(self, key) -> bool:
         """Arrows jog x / y, PageUp / PageDown jog z by :attr:`jog_step`; True when handled."""
