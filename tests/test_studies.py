@@ -317,7 +317,9 @@ def test_examples_validate_and_run_fast(path, tmp_path):
     assert doc["study"] == json.loads(json.dumps(study.to_dict()))
     assert [r["key"] for r in doc["robots"]] == [r.key for r in study.robots]
     for r in doc["robots"]:
-        assert set(r["analyses"]) == set(study.enabled_kinds())
+        # the workspace mesh cross-check rides along with the workspace analysis
+        mesh = {"geometry"} if "workspace" in study.enabled_kinds() else set()
+        assert set(r["analyses"]) == set(study.enabled_kinds()) | mesh
         assert r["description"]["kind"] == r["kind"]
     arrays = load_arrays(tmp_path / "out")
     assert arrays and all(k.split("/")[0] in {r.key for r in study.robots} and

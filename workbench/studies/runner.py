@@ -576,7 +576,7 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
                 timings[f"{entry.key}/{kind}"] = run.timings[kind]
                 if kind == "workspace":
                     check_cancel()
-                    report((state["step"] + 0.99) / n_steps, f"{label}: surface mesh")
+                    report((state["step"] + 1) / n_steps, f"{label}: surface mesh")
                     t0 = time.perf_counter()
                     run.geometry = workspace_geometry(run.results[kind], robot, tmp, entry.key)
                     run.timings["geometry"] = time.perf_counter() - t0
