@@ -211,6 +211,21 @@ def test_editing_a_leg_length_updates_the_robot(window, study_file):
     assert "positive" in window.study.item_for(("analyses", "trajectory", "duration")).text(2)
 
 
+def test_adding_and_removing_robots(window, study_file):
+    window.open_study(study_file)
+    sp = window.study
+    sp.add_robot("orthoglide")
+    assert [k for k, _ in sp.robots] == ["og", "prrr", "orthoglide"]
+    assert len(window.manipulator.robots) == 3 and len(window.status_panel.boxes) == 3
+    assert len(window.maps.images) == 3
+    sp.remove_robot(0)
+    assert [k for k, _ in sp.robots] == ["prrr", "orthoglide"]
+    assert [r.name for r in window.manipulator.robots] == ["1PRRR+2PRPaR", "Orthoglide"]
+    sp.add_robot("no-such-robot")
+    assert any("no-such-robot" in e.one_line() for e in sp.errors)
+    assert len(window.manipulator.robots) == 2
+
+
 def test_jog_and_spin_boxes_solve_the_ik(window, qtbot):
     m = window.manipulator
     window.jog.step.setValue(10.0)

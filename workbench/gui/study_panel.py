@@ -85,6 +85,23 @@ class StudyPanel(QtWidgets.QWidget):
         self.tree.setAlternatingRowColors(True)
         self.tree.itemChanged.connect(self._item_changed)
         lay.addWidget(self.tree, 1)
+        row = QtWidgets.QHBoxLayout()
+        self.add_combo = QtWidgets.QComboBox()
+        self.add_combo.setEditable(True)
+        self.add_combo.setToolTip("bundled robot name or robot file path")
+        try:
+            from workbench.robots import bundled_names
+            self.add_combo.addItems(bundled_names())
+        except Exception:
+            pass
+        add = QtWidgets.QPushButton("Add robot")
+        add.clicked.connect(lambda: self.add_robot(self.add_combo.currentText()))
+        rem = QtWidgets.QPushButton("Remove selected")
+        rem.clicked.connect(self._remove_selected)
+        row.addWidget(self.add_combo, 1)
+        row.addWidget(add)
+        row.addWidget(rem)
+        lay.addLayout(row)
         self.messages = QtWidgets.QListWidget()
         self.messages.setMaximumHeight(110)
         lay.addWidget(QtWidgets.QLabel("Validation"))
@@ -175,6 +192,43 @@ class StudyPanel(QtWidgets.QWidget):
     def item_for(self, path: tuple):
         """The tree item of a key path, e.g. ``("robots", 0, "overrides", "geometry", "l4a")``."""
         return self._items.get(tuple(path))
+
+    # --- robots ----------------------------------------------------------------------------
+    def add_robot(self, robot: str, key: str | None = None):
+        """Add a robot (bundled name or path) to the study, with a unique key."""
+        robot = robot.strip()
+        if not robot:
+            return
+        robots = self.table.setdefault("robots", [])
+        keys = {r.get("key") for r in robots}
+        base = key or robot.replace("\\", "/").split("/")[-1].removesuffix(".toml")
+        k, n = base, 2
+        while k in keys:
+            k, n = f"{base}-{n}", n + 1
+        robots.append({"key": k, "robot": robot, "overrides": {}})
+        self._rebuild_robots(force=True)
+        self.fill()
+        self.validate()
+        self.study_edited.emit()
+
+    def remove_robot(self, index: int):
+        """Remove the robot at ``index`` of the study's robot list."""
+        robots = self.table.get("robots", [])
+        if 0 <= index < len(robots):
+            del robots[index]
+            self._rebuild_robots(force=True)
+            self.fill()
+            self.validate()
+            self.study_edited.emit()
+
+    def _remove_selected(self):
+        it = self.tree.currentItem()
+        while it is not None:
+            for path, item in self._items.items():
+                if item is it and len(path) == 2 and path[0] == "robots":
+                    self.remove_robot(path[1])
+                    return
+            it = it.parent()
 
     # --- editing ---------------------------------------------------------------------------
     def set_value(self, path: tuple, value):
