@@ -130,6 +130,17 @@ def test_manipulator_clamps_to_last_reachable_pose():
     np.testing.assert_allclose(m.status[0].q, ik(r, m.P), atol=1e-12)
 
 
+def test_set_actuator_moves_to_the_forward_kinematics():
+    r = workbench.load_robot("orthoglide")
+    m = Manipulator([r])
+    res = m.set_actuator(0, 1, 0.33)
+    assert not res.clamped
+    np.testing.assert_allclose(m.status[0].q, [0.36, 0.33, 0.36], atol=1e-12)
+    np.testing.assert_allclose(ik(r, m.P), [0.36, 0.33, 0.36], atol=1e-12)
+    res = m.set_actuator(0, 1, 2.0)      # no assembly: refused, the pose stays
+    assert res.clamped and m.status[0].q[1] == pytest.approx(0.33)
+
+
 def test_manipulator_refuses_parallel_singularity():
     """Along the Orthoglide's main diagonal det A changes sign (a parallel singularity): the
     move stops before it, with the conditioning warning, and nothing is NaN."""

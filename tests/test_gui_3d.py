@@ -125,6 +125,28 @@ def test_axis_drag_changes_one_coordinate(view, qtbot):
     np.testing.assert_allclose(m.P[:2], P0[:2], atol=1e-12)
 
 
+def test_dragging_a_slider_drives_its_actuator(view, qtbot):
+    """Pick a slider (not the platform) and drag it: q of that actuator follows the mouse
+    along its axis, the others stay, and the platform is at the forward kinematics."""
+    m = view.manipulator
+    r = m.robots[0]
+    glv = view.gl_view
+    q0 = m.status[0].q.copy()
+    x0, y0 = glv.slider_pixel(0, 0)
+    # the pixel direction of the actuator axis x, from the projection of a point 50 mm along it
+    view_m, proj, w, h = glv.matrices()
+    from workbench.gui.state import project_point
+    x1, y1 = project_point(view_m, proj, w, h, view.slider_position(0, 0) - [0.05, 0, 0])
+    _mouse(glv, "press", x0, y0)
+    for k in range(1, 6):
+        _mouse(glv, "move", x0 + (x1 - x0) * k / 5, y0 + (y1 - y0) * k / 5)
+    _mouse(glv, "release", x1, y1)
+    q = m.status[0].q
+    assert q[0] == pytest.approx(q0[0] - 0.05, abs=2e-3)
+    np.testing.assert_allclose(q[1:], q0[1:], atol=1e-9)
+    np.testing.assert_allclose(np.asarray(r.forward_kinematics(q[None]))[0], m.P, atol=1e-9)
+
+
 def test_keyboard_jogging_in_the_view(view, qtbot):
     from PySide6 import QtCore, QtGui, QtWidgets
     m = view.manipulator

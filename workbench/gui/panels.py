@@ -164,8 +164,9 @@ class JogPanel(QtWidgets.QGroupBox):
         self.home = QtWidgets.QPushButton("Home")
         self.home.clicked.connect(self._home)
         grid.addWidget(self.home, 5, 1)
-        hint = QtWidgets.QLabel("Drag the yellow handle in the 3D view; arrows / PgUp / PgDn "
-                                "jog x, y, z.")
+        hint = QtWidgets.QLabel("3D view: drag the yellow handle (platform, on the chosen plane "
+                                "or axis) or a slider (its actuator); arrows / PgUp / PgDn jog "
+                                "x, y, z (Alt + keys anywhere).")
         hint.setWordWrap(True)
         hint.setStyleSheet("color:#666;")
         grid.addWidget(hint, 6, 0, 1, 4)

@@ -469,6 +469,23 @@ class Manipulator:
             return P
         return P + d * min(1.0, 1e-4 / n)
 
+    def set_actuator(self, robot: int, actuator: int, q: float) -> MoveResult:
+        """Drive one actuator of robot ``robot`` to ``q`` (m), the others held: the platform
+        goes to the forward kinematics of the new actuator values (reference assembly mode),
+        clamped like any move. A value with no assembly is refused (the pose stays).
+        """
+        r = self.robots[robot]
+        qv = self.status[robot].q.copy()
+        qv[actuator] = q
+        P, ok = r.forward_arrays(qv[None])
+        if not ok[0]:
+            res = MoveResult(self.P.copy(), self.P.copy(), True,
+                             [f"{r.name}: no assembly with q{actuator + 1} = {q * 1e3:.1f} mm"])
+            self.last_move = res
+            self._changed()
+            return res
+        return self.move_to(P[0])
+
     def jog(self, axis: int, step: float) -> MoveResult:
         """Move by ``step`` metres along world axis ``axis`` (0, 1, 2)."""
         P = self.P.copy()
@@ -543,6 +560,37 @@ DRAG_MODES = {
     "Y axis": ("axis", (0.0, 1.0, 0.0)),
     "Z axis": ("axis", (0.0, 0.0, 1.0)),
 }
+
+
+class ActuatorDrag:
+    """A drag of one slider along its actuator axis: the mouse sets q, the forward kinematics
+    the platform.
+
+    Parameters
+    ----------
+    robot, actuator : int
+    q0 : float
+        Actuator value when the drag started.
+    B0 : array-like, shape (3,)
+        Slider position (drawn, offsets included) when the drag started.
+    axis : array-like, shape (3,)
+        Actuator axis e (unit).
+    ray0 : (origin, direction)
+    """
+
+    def __init__(self, robot: int, actuator: int, q0: float, B0, axis, ray0):
+        self.robot, self.actuator, self.q0 = robot, actuator, float(q0)
+        self.B0 = np.asarray(B0, float)
+        self.e = np.asarray(axis, float) / np.linalg.norm(axis)
+        h = drag_on_axis(*ray0, self.B0, self.e)
+        self.hit0 = self.B0 if h is None else h
+
+    def target_q(self, origin, direction):
+        """Requested actuator value for the current ray (None when undefined)."""
+        h = drag_on_axis(origin, direction, self.B0, self.e)
+        if h is None:
+            return None
+        return self.q0 + float((h - self.hit0) @ self.e)
 
 
 class Drag:

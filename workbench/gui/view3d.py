@@ -16,7 +16,8 @@ import weakref
 import numpy as np
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from workbench.gui.state import (DRAG_MODES, LIMIT, WARN, Drag, actuator_axes, color_for_inv_cond,
+from workbench.gui.state import (DRAG_MODES, LIMIT, WARN, ActuatorDrag, Drag, actuator_axes,
+                                 color_for_inv_cond,
                                  project_point, robot_drawing, screen_ray, workspace_cloud)
 
 #: robot colours, the same in every view (and in the plots)
@@ -254,7 +255,37 @@ class _DragMixin:
                     self.start_drag(pos.x(), pos.y(), i)
                     ev.accept()
                     return
+            hit = self.slider_at(pos.x(), pos.y())
+            if hit is not None:
+                self.start_slider_drag(pos.x(), pos.y(), *hit)
+                ev.accept()
+                return
         super().mousePressEvent(ev)
+
+    def slider_pixel(self, i, leg):
+        """Pixel (x, y) of the slider of actuator ``leg`` of robot ``i``."""
+        view, proj, w, h = self.matrices()
+        return project_point(view, proj, w, h, self.owner.slider_position(i, leg))
+
+    def slider_at(self, x, y):
+        """(robot, actuator) of the slider under the pixel (within 2 pick radii), or None."""
+        m = self.owner.manipulator
+        best, where = 2.0 * self.pick_radius, None
+        for i, r in enumerate(m.robots):
+            for k in range(len(r.legs)):
+                px = self.slider_pixel(i, k)
+                d = np.hypot(px[0] - x, px[1] - y)
+                if d < best:
+                    best, where = d, (i, k)
+        return where
+
+    def start_slider_drag(self, x, y, i, k):
+        """Start dragging the slider of actuator ``k`` of robot ``i`` along its axis."""
+        m = self.owner.manipulator
+        leg = m.robots[i].legs[k]
+        o, d = self.ray_at(x, y)
+        self._drag = (ActuatorDrag(i, k, m.status[i].q[k], self.owner.slider_position(i, k),
+                                   leg.e, (o, d)), None)
 
     def start_drag(self, x, y, i=0):
         off = self.owner.offsets[i]
@@ -267,6 +298,11 @@ class _DragMixin:
         if self._drag is None:
             return None
         drag, off = self._drag
+        if isinstance(drag, ActuatorDrag):
+            q = drag.target_q(*self.ray_at(x, y))
+            if q is None:
+                return None
+            return self.owner.manipulator.set_actuator(drag.robot, drag.actuator, q)
         tgt = drag.target(*self.ray_at(x, y))
         if tgt is None:
             return None
@@ -451,6 +487,12 @@ class RobotView3D(QtWidgets.QWidget):
 
     def handle_position(self, i=0) -> np.ndarray:
         return self.manipulator.P + self.offsets[i]
+
+    def slider_position(self, i, k) -> np.ndarray:
+        """Drawn position of the slider of actuator ``k`` of robot ``i`` (offset included)."""
+        r = self.manipulator.robots[i]
+        q = self.manipulator.status[i].q[k]
+        return r.legs[k].slider_position(np.array([q]))[0] + self.offsets[i]
 
     def set_layout_mode(self, mode: str):
         """``"side by side"`` or ``"overlay"``."""
