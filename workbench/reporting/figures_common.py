@@ -118,14 +118,6 @@ def figure_svg(fig, prefix: str) -> str:
     return svg
 
 
-def figure_png_base64(fig, dpi: int = 150) -> str:
-    """PNG data URI of a figure (for raster content such as dense 3D scatters)."""
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None})
-    plt.close(fig)
-    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
-
-
 def image_png_base64(img) -> str:
     """PNG data URI of an image array (H, W, 3|4), uint8 or float in [0, 1]."""
     import numpy as np

@@ -196,7 +196,8 @@ def fig_workspace_sections(workspaces: dict, through=None, colours=None) -> Figu
             ax.set_xlabel(f"{_AX[u]} (mm)")
             ax.set_ylabel(f"{_AX[v]} (mm)")
             ax.set_aspect("equal")
-            ax.set_title(f"{name}: {_AX[normal]} = {ws.axes[normal][k] * 1000:.1f} mm")
+            ax.set_title(f"{name}: {_AX[normal]} = {ws.axes[normal][k] * 1000:.1f} mm",
+                         color=_colour(i, colours, name))
     handles = [matplotlib.patches.Patch(color=(0.8, 0.8, 0.8), label="reachable (lighter)"),
                matplotlib.patches.Patch(color=(0.4, 0.4, 0.4), label="within [ψ_min, ψ_max] (darker)"),
                Line2D([], [], color="k", lw=1, label="largest cube")]
