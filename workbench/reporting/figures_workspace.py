@@ -42,7 +42,7 @@ _RC = {
 }
 
 #: colours of the singularity kinds (code 0 parallel, 1 + i leg i)
-KIND_COLOURS = ("#ff00ff", "#ff7f0e", "#17becf", "#bcbd22")
+KIND_COLOURS = ("#ff00ff", "#ff7f0e", "#17becf", "#bcbd22", "#8c564b", "#000000")
 FIELD_LABELS = {
     "inverse_condition": ("1/κ(J_h)", (0.0, 1.0)),
     "psi_min": ("smallest transmission factor ψ_min", None),
@@ -205,14 +205,25 @@ def fig_workspace_sections(workspaces: dict, through=None, colours=None) -> Figu
     return fig
 
 
-def _draw_loci(ax, sm, kind_names, seen):
+def _kind_colours(maps: dict) -> dict:
+    """One colour per singularity name over all robots (the codes differ between
+    architectures: the same code may name different loci), in order of first appearance."""
+    out = {}
+    for m in maps.values():
+        for name in m.kind_names:
+            if name not in out:
+                out[name] = KIND_COLOURS[len(out) % len(KIND_COLOURS)]
+    return out
+
+
+def _draw_loci(ax, sm, kind_names, seen, kind_colours):
     if not len(sm.loci):
         return
     u, v = sm.uv
     for k in np.unique(sm.loci_kind):
         p = sm.loci[sm.loci_kind == k] * 1000
         label = kind_names[k] if k < len(kind_names) else f"kind {k}"
-        ax.scatter(p[:, u], p[:, v], s=1.5, color=KIND_COLOURS[k % len(KIND_COLOURS)],
+        ax.scatter(p[:, u], p[:, v], s=1.5, color=kind_colours.get(label, "k"),
                    label=None if label in seen else label, zorder=3, linewidths=0)
         seen.add(label)
 
@@ -252,6 +263,7 @@ def fig_conditioning_maps(maps: dict, field: str = "inverse_condition", slices=N
     fig = _figure((4.0 * len(names) + 1.4, 3.3 * len(idx) + 0.6))
     axs = fig.subplots(len(idx), len(names), squeeze=False)
     seen = set()
+    kind_colours = _kind_colours(maps)
     mesh = None
     has_psi = False
     for j, name in enumerate(names):
@@ -281,7 +293,7 @@ def fig_conditioning_maps(maps: dict, field: str = "inverse_condition", slices=N
                     ax.contour(U, V, g.T, levels=[0.5], colors=["white"], linewidths=1.0,
                                linestyles="--")
                     has_psi = True
-            _draw_loci(ax, sm, m.kind_names, seen)
+            _draw_loci(ax, sm, m.kind_names, seen, kind_colours)
             ax.set_xlim(U[0], U[-1])
             ax.set_ylim(V[0], V[-1])
             ax.set_aspect("equal")
@@ -298,9 +310,8 @@ def fig_conditioning_maps(maps: dict, field: str = "inverse_condition", slices=N
         handles.append(Line2D([], [], color="0.55", lw=1.0, ls="--",
                               label="limit of [ψ_min, ψ_max] (white dashed)"))
     for lab in sorted(seen):
-        k = next((i for m in maps.values() for i, nm in enumerate(m.kind_names) if nm == lab), 0)
         handles.append(Line2D([], [], ls="none", marker="o", ms=3,
-                              color=KIND_COLOURS[k % len(KIND_COLOURS)], label=lab))
+                              color=kind_colours.get(lab, "k"), label=lab))
     fig.legend(handles=handles, loc="outside lower center", ncol=2, frameon=False, fontsize=8)
     return fig
 

@@ -336,6 +336,16 @@ _TABLE_FILTER = {
 
 #: Readable labels and units of scalars whose key alone says too little: key -> (label, unit).
 _LABELS = {
+    "maps": {
+        "gci_mean": ("GCI (mean 1/κ over the workspace)", "–"),
+        "gci_min": ("min 1/κ over the workspace", "–"),
+        "fraction_psi": ("fraction of the workspace within the ψ bounds", "–"),
+        "distance_min_in_workspace": ("min distance to a singularity in the workspace", "m"),
+        "singular_points": ("singular points found on the 3D grid", ""),
+        "transmission_max": ("max per-actuator transmission |∂q_i/∂P| (q1, q2, q3)", "–"),
+        "transmission_mean": ("mean per-actuator transmission |∂q_i/∂P| (q1, q2, q3)", "–"),
+        "psi_range": ("range of the transmission factors ψ (min ψ_min, max ψ_max)", "–"),
+    },
     "pybullet": {
         "peak_force_per_actuator": ("peak closed-form force (q1, q2, q3)", "N"),
         "feedforward.pd_share": ("feed-forward run: PD correction / peak force", "–"),
@@ -715,7 +725,9 @@ def build_context(results: dict, arrays: dict) -> dict:
     summary = []
     for a in analyses:
         for row in _headline(full[a], _SUMMARY_PATTERNS.get(a, ())):
-            summary.append(dict(row, analysis=_ANALYSIS_TITLES.get(a, a)))
+            label, unit = _LABELS.get(a, {}).get(row["key"], (row["label"], row["unit"]))
+            summary.append(dict(row, analysis=_ANALYSIS_TITLES.get(a, a), label=label,
+                                unit=unit))
     # who is better at what
     wins: dict[int, dict[str, list[str]]] = {r["index"]: {} for r in robots}
     for row in summary:
