@@ -21,6 +21,9 @@ import numpy as np
 import pytest
 
 from workbench.reporting import SECTIONS, fmt, load_results, render_report
+# imported here, not first inside a capsys test: its progress printer binds sys.stderr as a
+# default argument at import time, and capsys' stream is closed after that test
+import workbench.studies.commands  # noqa: E402,F401  isort: skip
 from workbench.reporting.pdf import pdf_engine_problem
 
 ROOT = Path(__file__).resolve().parents[1]
