@@ -461,6 +461,9 @@ def workspace_geometry(ws, robot, folder: Path, robot_key: str):
 
     geo = run_geometry(ws, robot, out_dir=None)
     files = {}
+    if not len(geo.triangles):          # empty workspace: nothing to mesh, no files
+        geo.files = files
+        return geo
     for key, suffix in (("mesh_ply", "ply"), ("mesh_stl", "stl")):
         path = folder / f"{robot_key}-workspace.{suffix}"
         export_mesh(path, geo.vertices, geo.triangles)
