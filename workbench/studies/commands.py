@@ -53,8 +53,9 @@ def _formats(text: str | None):
 class _ProgressPrinter:
     """A bar on a terminal (redrawn in place), plain lines when stderr is not a terminal."""
 
-    def __init__(self, stream=sys.stderr):
-        self.stream = stream
+    def __init__(self, stream=None):
+        # resolved at call time: sys.stderr may have been replaced since import
+        self.stream = stream = sys.stderr if stream is None else stream
         self.tty = hasattr(stream, "isatty") and stream.isatty()
         self.last_msg = None
         self.last_t = 0.0
