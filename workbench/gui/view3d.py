@@ -21,7 +21,9 @@ from workbench.gui.state import (DRAG_MODES, LIMIT, WARN, ActuatorDrag, Drag, ac
                                  project_point, robot_drawing, screen_ray, workspace_cloud)
 
 #: robot colours, the same in every view (and in the plots)
-ROBOT_COLORS = [(0.12, 0.47, 0.71, 1.0), (1.0, 0.50, 0.05, 1.0), (0.17, 0.63, 0.17, 1.0)]
+ROBOT_COLORS = [(0x1f / 255, 0x77 / 255, 0xb4 / 255, 1.0),   # #1f77b4, as in the report figures
+                (0xff / 255, 0x7f / 255, 0x0e / 255, 1.0),   # #ff7f0e
+                (0x2c / 255, 0xa0 / 255, 0x2c / 255, 1.0)]   # #2ca02c
 WARN_COLOR = (1.0, 0.65, 0.0, 1.0)
 LIMIT_COLOR = (0.9, 0.1, 0.1, 1.0)
 

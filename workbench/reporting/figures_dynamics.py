@@ -17,9 +17,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-#: one colour per robot, in study order (first robot blue, second red, then the tab10 cycle);
+#: one colour per robot, in study order (first robot blue, second orange, then the tab10 cycle);
+#: red stays free for warnings and failed checks (the GUI uses it for limits);
 #: other figure modules import this so that a robot has the same colour in every figure
-ROBOT_COLOURS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f")
+ROBOT_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f")
 PLATFORM_COLOUR = "#222222"
 AXES = ("x", "y", "z")
 ACTUATORS = ("q1", "q2", "q3")

@@ -26,10 +26,7 @@ from matplotlib.colors import Normalize  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 
-try:
-    from workbench.reporting.figures_dynamics import ROBOT_COLOURS  # noqa: F401
-except Exception:  # pragma: no cover - the dynamics figures are another module
-    ROBOT_COLOURS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f")
+from workbench.reporting.figures_dynamics import ROBOT_COLOURS  # noqa: E402  one palette
 
 __all__ = ["ROBOT_COLOURS", "save_figure", "fig_workspace_3d", "fig_workspace_sections",
            "fig_conditioning_maps", "fig_transmission_maps", "workspace_figure_set"]
