@@ -103,6 +103,28 @@ class Leg:
         """Slider joint centre B, shape (N, 3), for actuator coordinates q, shape (N,)."""
         return (q - self.l7 + self.r)[:, None] * self.e + self.axis_offset
 
+    def passive_in_limits(self, theta, limits):
+        """Whether the passive joints ``phi2``, ``phi3`` of this leg are within their limits.
+
+        Parameters
+        ----------
+        theta : ndarray, shape (N, 3)
+            Leg coordinates ``[q, phi2, phi3]``.
+        limits : dict
+            ``{"phi2a": (lo, hi), ...}`` in rad; a joint without an entry is limited to
+            ``[-pi, pi]``.
+
+        Returns
+        -------
+        ndarray of bool, shape (N,)
+        """
+        L = self.label
+        ok = np.ones(len(theta), bool)
+        for j, key in ((1, f"phi2{L}"), (2, f"phi3{L}")):
+            lo, hi = limits.get(key, (-np.pi, np.pi))
+            ok &= (theta[:, j] >= lo) & (theta[:, j] <= hi)
+        return ok
+
     axis_offset = np.zeros(3)
 
 
@@ -231,14 +253,6 @@ class PRPaRLeg(Leg):
             f"distal_{L}": (Ry, C),
         }
 
-    def passive_in_limits(self, theta, limits):
-        L = self.label
-        ok = np.ones(len(theta), bool)
-        for j, key in ((1, f"phi2{L}"), (2, f"phi3{L}")):
-            lo, hi = limits.get(key, (-np.pi, np.pi))
-            ok &= (theta[:, j] >= lo) & (theta[:, j] <= hi)
-        return ok
-
 
 class PRRRLeg(Leg):
     """Prismatic - revolute - revolute - revolute leg with revolute axes along the actuator.
@@ -330,11 +344,3 @@ class PRRRLeg(Leg):
         K = B + self.l3 * (np.cos(phi2)[:, None] * self.f + np.sin(phi2)[:, None] * self.g)
         L = self.label
         return {f"slider_{L}": (E, B), f"link3_{L}": (R3, B), f"link4_{L}": (R4, K)}
-
-    def passive_in_limits(self, theta, limits):
-        L = self.label
-        ok = np.ones(len(theta), bool)
-        for j, key in ((1, f"phi2{L}"), (2, f"phi3{L}")):
-            lo, hi = limits.get(key, (-np.pi, np.pi))
-            ok &= (theta[:, j] >= lo) & (theta[:, j] <= hi)
-        return ok
