@@ -18,17 +18,7 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt  # noqa: E402
 
-_SHARED_COLOURS = None
-for _mod in ("figures_dynamics", "figures_workspace"):  # the colours the figure modules agreed on
-    try:
-        _SHARED_COLOURS = __import__(f"workbench.reporting.{_mod}",
-                                     fromlist=["ROBOT_COLOURS"]).ROBOT_COLOURS
-        break
-    except Exception:  # pragma: no cover - module absent in this installation
-        continue
-
-#: fallback palette (colour-blind safe, prints distinguishably in grey)
-_PALETTE = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9")
+from workbench.reporting import figures_dynamics  # noqa: E402  ROBOT_COLOURS: one palette
 
 RC = {
     "svg.hashsalt": "workbench-report",
@@ -51,19 +41,12 @@ RC = {
 
 
 def robot_colour(key: str, index: int, kind: str | None = None) -> str:
-    """Colour of a robot, the same in every figure of the report.
+    """Colour of a robot, the same in every figure of the report: the ``index``-th (place of
+    the robot in the study) of ``figures_dynamics.ROBOT_COLOURS``.
 
-    Looks the robot key (then its kind) up in ``figures_workspace.ROBOT_COLOURS`` when that
-    module provides one, otherwise picks from a fixed palette by the robot's index in the study.
+    ``key`` and ``kind`` do not change the colour (two robots of one kind stay distinguishable).
     """
-    shared = _SHARED_COLOURS
-    if isinstance(shared, dict):
-        for k in (key, kind):
-            if k is not None and k in shared:
-                return shared[k]
-    elif isinstance(shared, (list, tuple)) and shared:
-        return shared[index % len(shared)]
-    return _PALETTE[index % len(_PALETTE)]
+    return figures_dynamics.robot_colour(index)
 
 
 def new_figure(width_in: float = 7.0, height_in: float = 3.0, **kw):

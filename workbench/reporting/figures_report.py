@@ -9,7 +9,8 @@ case-insensitively among the usual spellings (``t``/``time``, ``P``/``position``
 Robots keep one colour in every figure (:func:`figures_common.robot_colour`); each axis has a
 label with its unit; figures are SVG (text kept as text; dense surfaces and heat maps
 rasterised inside the SVG). The workspace and conditioning figures are drawn by
-:mod:`figures_workspace` from the result objects rebuilt with ``from_saved``.
+:mod:`figures_workspace` from the result objects rebuilt with ``from_saved``, the trajectory
+and force figures (paper Fig. 10-15) by :mod:`figures_dynamics` from the saved arrays.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import re
 
 import numpy as np
 
+from workbench.reporting import figures_dynamics as fd
 from workbench.reporting.figures_common import figure_svg, image_png_base64, new_figure, style
 
 AXES = ("X", "Y", "Z")
@@ -29,6 +31,8 @@ Q_NAMES = ("q", "q_a", "actuators", "actuator_positions", "joints")
 QD_NAMES = ("qdot", "q_dot", "dq", "actuator_velocities", "qd")
 F_NAMES = ("F", "F_q", "Fq", "forces", "force", "driving_forces", "tau", "tau_a", "F_a")
 POW_NAMES = ("power", "powers", "P_w", "power_w")
+ENERGY_NAMES = ("energy", "work", "E_J")
+LAM_NAMES = ("lam", "lambda", "multipliers")
 
 
 def find(arrays: dict, robot_key: str, analysis: str, names, ndim=None, last=None):
@@ -266,90 +270,45 @@ def conditioning_figures(robots, arrays):
 
 
 # --- trajectory (paper Fig. 10-12) -----------------------------------------------------------
-def _figures_dynamics():
-    try:
-        from workbench.reporting import figures_dynamics
-        return figures_dynamics
-    except Exception:  # pragma: no cover - module absent
-        return None
+def _saved_series(robots, arrays, get):
+    """``{key: namespace(robot_name, **get(key))}`` for :mod:`figures_dynamics`, or None.
 
-
-def _results_like(robots, arrays, analysis, names):
-    """``{key: namespace(t, <names>..., robot_name)}`` when every robot has those arrays."""
+    ``get(robot_key)`` returns the robot's arrays as a dict, or None when they are absent; the
+    figures are drawn only when every robot has them (each robot keeps its colour, the one of
+    its place in the study)."""
     from types import SimpleNamespace
 
     out = {}
     for r in robots:
-        group = (arrays.get(r["key"]) or {}).get(analysis) or {}
-        if not all(n in group for n in ("t",) + tuple(names)):
+        series = get(r["key"])
+        if series is None:
             return None
-        out[r["key"]] = SimpleNamespace(robot_name=r["plot_name"],
-                                        **{n: group[n] for n in ("t",) + tuple(names)})
+        out[r["key"]] = SimpleNamespace(robot_name=r["plot_name"], **series)
     return out or None
 
 
+def _trajectory_series(arrays, rk):
+    """``t``, ``x`` (platform) and ``q`` (actuators) of the saved trajectory, or None."""
+    x = find(arrays, rk, "trajectory", P_NAMES, ndim=2, last=3)
+    q = find(arrays, rk, "trajectory", Q_NAMES, ndim=2, last=3)
+    if x is None or q is None or len(q) != len(x):
+        return None
+    t = _time(arrays, rk, "trajectory", len(x))
+    return {"t": t if t is not None else np.arange(len(x), dtype=float), "x": x, "q": q}
+
+
 def trajectory_figures(robots, arrays):
-    """Paper Fig. 10-12 (figures_dynamics.fig_displacement when available) and the path."""
-    fd = _figures_dynamics()
-    trs = _results_like(robots, arrays, "trajectory", ("x", "q"))
-    if fd is not None and trs is not None:
-        out = []
-        for i in range(3):
-            fig = fd.fig_displacement(trs, i)
-            out.append(_finish(fig, f"traj-{AXES[i].lower()}",
-                               f"Paper Fig. {10 + i}: displacement along {AXES[i]} of the platform "
-                               f"(solid) and of actuator q{i + 1} (dashed, one colour per robot); "
-                               f"below, the part of the actuator motion due to the coupling."))
-        return out
-    return _trajectory_figures_fallback(robots, arrays)
-
-
-def _trajectory_figures_fallback(robots, arrays):
-    """Per axis: platform displacement and actuator displacement q_i of each robot."""
-    data = []
-    for r in robots:
-        P = find(arrays, r["key"], "trajectory", P_NAMES, ndim=2, last=3)
-        q = find(arrays, r["key"], "trajectory", Q_NAMES, ndim=2, last=3)
-        if P is None or q is None:
-            continue
-        t = _time(arrays, r["key"], "trajectory", len(P))
-        if t is None:
-            t = np.arange(len(P), dtype=float)
-        data.append((r, t, P, q))
-    if not data:
+    """Paper Fig. 10-12 (:func:`figures_dynamics.fig_displacement`)."""
+    trs = _saved_series(robots, arrays, lambda rk: _trajectory_series(arrays, rk))
+    if trs is None:
         return []
     out = []
-    fig_no = {0: 10, 1: 11, 2: 12}
-    with style():
-        for i in range(3):
-            fig = new_figure(7.0, 2.5)
-            ax = fig.add_subplot()
-            r0, t0, P0, _ = data[0]
-            ax.plot(t0, (P0[:, i] - P0[0, i]) * 1e3, color="0.1", lw=1.8,
-                    label=f"platform {'xyz'[i]}_h − {'xyz'[i]}_h(0)")
-            for r, t, P, q in data:
-                ax.plot(t, (q[:, i] - q[0, i]) * 1e3, color=r["colour"], ls="--",
-                        label=f"q{i + 1} − q{i + 1}(0), {r['plot_name']}")
-            ax.set_xlabel("time t (s)")
-            ax.set_ylabel("displacement (mm)")
-            ax.set_title(f"Motion along {AXES[i]}: platform and actuator q{i + 1} "
-                         f"(paper Fig. {fig_no[i]})")
-            _legend(ax, fontsize=7)
-            out.append(_finish(fig, f"traj-{AXES[i].lower()}",
-                               f"Displacement along {AXES[i]} of the platform (solid) and of "
-                               f"actuator q{i + 1} (dashed, one colour per robot); equivalent "
-                               f"of the paper's Fig. {fig_no[i]}."))
-        # the 3D path itself, once
-        fig = new_figure(7.0, 2.4)
-        axs = fig.subplots(1, 3)
-        r0, t0, P0, _ = data[0]
-        for i, ax in enumerate(axs):
-            ax.plot(t0, P0[:, i] * 1e3, color="0.1")
-            ax.set_xlabel("time t (s)")
-            ax.set_ylabel(f"{'xyz'[i]}_h (mm)")
-        fig.tight_layout()
-        out.append(_finish(fig, "traj-path", "Platform path x_h(t), y_h(t), z_h(t) (the same "
-                           "for both robots)."))
+    for i in range(3):
+        fig = fd.fig_displacement(trs, i)
+        out.append(_finish(fig, f"traj-{AXES[i].lower()}",
+                           f"Paper Fig. {10 + i}: displacement along {AXES[i]} of the platform "
+                           f"(solid) and of actuator q{i + 1} (dashed, one colour per robot); "
+                           f"below, the part of the actuator motion due to the coupling."))
     return out
 
 
@@ -373,67 +332,46 @@ def _actuator_velocity(arrays, rk, t, n):
     return qd if qd is not None and len(qd) == n else None
 
 
+def _dynamics_series(arrays, rk):
+    """``t``, ``F`` and, when saved (or, for the power, derivable as ``F_qi q̇_i``),
+    ``power`` (N, 3), ``energy`` (N, 3) and ``lam`` (N, 6) of the saved dynamics, or None."""
+    t, F = _forces(arrays, rk)
+    if F is None:
+        return None
+    n = len(F)
+    power = find(arrays, rk, "dynamics", POW_NAMES, ndim=2, last=3)
+    if power is None:
+        qd = _actuator_velocity(arrays, rk, t, n)
+        power = F * qd if qd is not None else None
+    series = {"t": t, "F": F, "power": power,
+              "energy": find(arrays, rk, "dynamics", ENERGY_NAMES, ndim=2, last=3),
+              "lam": find(arrays, rk, "dynamics", LAM_NAMES, ndim=2, last=6)}
+    return {k: (v if v is None or len(v) == n else None) for k, v in series.items()}
+
+
 def force_figures(robots, arrays):
-    """Paper Fig. 13-15, power, work and loop-closure forces (figures_dynamics when available)."""
-    fd = _figures_dynamics()
-    dys = _results_like(robots, arrays, "dynamics", ("F", "power", "energy", "lam"))
-    if fd is not None and dys is not None:
-        out = []
-        for i in range(3):
-            out.append(_finish(fd.fig_force(dys, i), f"force-{i + 1}",
-                               f"Paper Fig. {13 + i}: driving force F_q{i + 1} of both robots "
-                               "along the same platform trajectory."))
-        out.append(_finish(fd.fig_power(dys), "power", "Actuator power F_qi q̇_i; negative: the "
-                           "actuator brakes the motion."))
-        out.append(_finish(fd.fig_energy(dys), "energy", "Cumulative actuator work ∫ F_qi q̇_i dt."))
-        out.append(_finish(fd.fig_multipliers(dys), "multipliers", "Magnitude of the Lagrange "
-                           "multipliers λ (loop-closure forces between the legs)."))
-        return out
-    return _force_figures_fallback(robots, arrays)
-
-
-def _force_figures_fallback(robots, arrays):
-    """F_q1, F_q2, F_q3 of both robots (one figure per actuator) and the actuator power."""
-    data = [(r,) + _forces(arrays, r["key"]) for r in robots]
-    data = [d for d in data if d[2] is not None]
-    if not data:
+    """Paper Fig. 13-15, power, work and loop-closure forces (:mod:`figures_dynamics`); the
+    power, work and multiplier figures only when every robot has those arrays."""
+    dys = _saved_series(robots, arrays, lambda rk: _dynamics_series(arrays, rk))
+    if dys is None:
         return []
     out = []
-    with style():
-        for i in range(3):
-            fig = new_figure(7.0, 2.5)
-            ax = fig.add_subplot()
-            for r, t, F in data:
-                ax.plot(t, F[:, i], color=r["colour"], label=r["plot_name"])
-            ax.set_xlabel("time t (s)")
-            ax.set_ylabel(f"F_q{i + 1} (N)")
-            ax.set_title(f"Driving force F_q{i + 1} (paper Fig. {13 + i})")
-            _legend(ax)
-            out.append(_finish(fig, f"force-{i + 1}", f"Driving force of actuator {i + 1} for "
-                               f"both robots; equivalent of the paper's Fig. {13 + i}."))
-        power = []
-        for r, t, F in data:
-            pw = find(arrays, r["key"], "dynamics", POW_NAMES)
-            if pw is None:
-                qd = _actuator_velocity(arrays, r["key"], t, len(F))
-                if qd is None:
-                    continue
-                pw = F * qd
-            pw = np.asarray(pw)
-            power.append((r, t, pw.sum(-1) if pw.ndim == 2 else pw))
-        if power:
-            fig = new_figure(7.0, 2.5)
-            ax = fig.add_subplot()
-            for r, t, pw in power:
-                if len(pw) == len(t):
-                    ax.plot(t, pw, color=r["colour"], label=r["plot_name"])
-            ax.axhline(0.0, color="0.4", lw=0.6)
-            ax.set_xlabel("time t (s)")
-            ax.set_ylabel("total power Σ F_qi q̇_i (W)")
-            ax.set_title("Mechanical power of the actuators")
-            _legend(ax)
-            out.append(_finish(fig, "power", "Total actuator power Σ F_qi q̇_i; negative: "
-                               "the actuators brake the motion."))
+    for i in range(3):
+        out.append(_finish(fd.fig_force(dys, i), f"force-{i + 1}",
+                           f"Paper Fig. {13 + i}: driving force F_q{i + 1} of both robots "
+                           "along the same platform trajectory."))
+
+    def every(name):
+        return all(getattr(d, name) is not None for d in dys.values())
+
+    if every("power"):
+        out.append(_finish(fd.fig_power(dys), "power", "Actuator power F_qi q̇_i; negative: the "
+                           "actuator brakes the motion."))
+    if every("energy"):
+        out.append(_finish(fd.fig_energy(dys), "energy", "Cumulative actuator work ∫ F_qi q̇_i dt."))
+    if every("lam"):
+        out.append(_finish(fd.fig_multipliers(dys), "multipliers", "Magnitude of the Lagrange "
+                           "multipliers λ (loop-closure forces between the legs)."))
     return out
 
 
