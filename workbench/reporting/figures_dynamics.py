@@ -25,9 +25,13 @@ PLATFORM_COLOUR = "#222222"
 AXES = ("x", "y", "z")
 ACTUATORS = ("q1", "q2", "q3")
 
-_RC = {
+#: deterministic SVG files (applied by :func:`save_figure` to every figure module's files)
+_SVG_RC = {
     "svg.fonttype": "none",          # text stays text in the SVG
     "svg.hashsalt": "workbench",     # stable element ids: same figure, same file
+}
+_RC = {
+    **_SVG_RC,
     "font.size": 9,
     "axes.grid": True,
     "grid.alpha": 0.3,
@@ -62,8 +66,21 @@ def _figure(nrows=1, ncols=1, size=(6.4, 3.6), **kw):
     return fig, axs
 
 
-def save_figure(fig: Figure, path_without_ext, dpi: int = 150) -> dict:
+def save_figure(fig: Figure, path_without_ext, dpi: int = 150, rc: dict | None = None) -> dict:
     """Write ``fig`` as ``<path>.svg`` and ``<path>.png``.
+
+    The SVG is deterministic (fixed ``svg.hashsalt``, no date), so the same figure gives the
+    same file on every run. Every figure module writes its files through this function.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    path_without_ext : path
+    dpi : int
+        Of the PNG.
+    rc : dict, optional
+        matplotlib rc in effect while saving: the style the figure was built with (default:
+        this module's); the deterministic-SVG settings of :data:`_SVG_RC` always apply.
 
     Returns
     -------
@@ -73,7 +90,7 @@ def save_figure(fig: Figure, path_without_ext, dpi: int = 150) -> dict:
     base = Path(path_without_ext)
     base.parent.mkdir(parents=True, exist_ok=True)
     out = {"svg": base.with_suffix(".svg"), "png": base.with_suffix(".png")}
-    with plt.rc_context(_RC):
+    with plt.rc_context({**(_RC if rc is None else rc), **_SVG_RC}):
         fig.savefig(out["svg"], format="svg", metadata={"Date": None})
         fig.savefig(out["png"], format="png", dpi=dpi)
     return out

@@ -27,6 +27,7 @@ from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 
 from workbench.reporting.figures_dynamics import ROBOT_COLOURS  # noqa: E402  one palette
+from workbench.reporting.figures_dynamics import save_figure as _save_figure  # noqa: E402
 
 __all__ = ["ROBOT_COLOURS", "save_figure", "fig_workspace_3d", "fig_workspace_sections",
            "fig_conditioning_maps", "fig_transmission_maps", "workspace_figure_set"]
@@ -51,14 +52,9 @@ _AX = "xyz"
 
 
 def save_figure(fig: Figure, path_without_ext, dpi: int = 150) -> dict:
-    """Write ``<path>.svg`` and ``<path>.png``; returns ``{"svg": Path, "png": Path}``."""
-    base = Path(path_without_ext)
-    base.parent.mkdir(parents=True, exist_ok=True)
-    out = {"svg": base.with_suffix(".svg"), "png": base.with_suffix(".png")}
-    with plt.rc_context(_RC):
-        fig.savefig(out["svg"], format="svg", metadata={"Date": None})
-        fig.savefig(out["png"], format="png", dpi=dpi)
-    return out
+    """Write ``<path>.svg`` and ``<path>.png`` (:func:`figures_dynamics.save_figure` with this
+    module's style); returns ``{"svg": Path, "png": Path}``."""
+    return _save_figure(fig, path_without_ext, dpi, rc=_RC)
 
 
 def _figure(size):
