@@ -45,7 +45,7 @@ from workbench.analysis.workspace import (_f, _plain, _report, _settings_obj, ch
 from workbench.linalg3 import CHUNK, det3, singular_values3
 
 __all__ = ["SliceSpec", "MapsSettings", "MapsResult", "SliceMap", "run_maps", "point_measures",
-           "slice_axes", "FIELDS"]
+           "slice_axes", "slice_points", "FIELDS"]
 
 #: the in-plane axes of a slice normal to x, y, z (cyclic: a map is the same function of (u, v)
 #: on every slice for a robot symmetric under cyclic permutation of x, y, z)
@@ -406,7 +406,8 @@ def run_maps(robot, settings: MapsSettings | None = None, progress=None,
         # one query for every slice and grid point; the loci come from grids of this spacing
         spacing = float(np.max(box[:, 1] - box[:, 0])) / max(s.grid_resolution - 1, 1) \
             if s.grid_resolution else None
-        queries = [_slice_points(sm) for sm in slices]
+        queries = [slice_points(AXIS_INDEX[sm.axis], sm.value, sm.uv, sm.u, sm.v)
+                   for sm in slices]
         if grid:
             queries.append(np.stack(np.meshgrid(*gaxes, indexing="ij"), -1).reshape(-1, 3))
         check_cancel(cancel)
@@ -442,10 +443,27 @@ def run_maps(robot, settings: MapsSettings | None = None, progress=None,
                       settings=sd, timing={"total": time.perf_counter() - t0})
 
 
-def _slice_points(sm: SliceMap) -> np.ndarray:
-    U, V = np.meshgrid(sm.u, sm.v, indexing="ij")
+def slice_points(axis: int, value: float, uv, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Nodes of the slice ``P[axis] = value`` on the grid ``u`` x ``v``.
+
+    Parameters
+    ----------
+    axis : int
+        Index of the normal axis.
+    value : float
+        m.
+    uv : (int, int)
+        Indices of the in-plane axes along which ``u`` and ``v`` run.
+    u, v : ndarray, shape (nu,), (nv,)
+
+    Returns
+    -------
+    ndarray, shape (nu * nv, 3)
+        Row ``i * nv + j`` at ``(u[i], v[j])``.
+    """
+    U, V = np.meshgrid(u, v, indexing="ij")
     P = np.empty(U.shape + (3,))
-    P[..., sm.uv[0]] = U
-    P[..., sm.uv[1]] = V
-    P[..., AXIS_INDEX[sm.axis]] = sm.value
+    P[..., uv[0]] = U
+    P[..., uv[1]] = V
+    P[..., axis] = value
     return P.reshape(-1, 3)

@@ -6,7 +6,7 @@ import numpy as np
 import pyqtgraph as pg
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from workbench.gui.state import inverse_condition_slice
+from workbench.analysis.maps import point_measures, slice_points
 from workbench.gui.view3d import ROBOT_COLORS
 
 pg.setConfigOptions(antialias=True, background="w", foreground="k")
@@ -33,28 +33,20 @@ QUANTITY_TIPS = {
 def slice_fields(robot, axis: int, value: float, half: float, n: int):
     """Map fields on the slice ``P[axis] = value`` of the square ``[-half, half]^2``.
 
-    Uses :func:`workbench.analysis.maps.point_measures` (the analysis package's map pipeline)
-    when installed, else 1/kappa only from :func:`workbench.gui.state.inverse_condition_slice`.
+    The points and quantities of the analysis package's map pipeline
+    (:func:`workbench.analysis.maps.slice_points`, :func:`workbench.analysis.maps.point_measures`).
 
     Returns
     -------
     u, v : ndarray, shape (n,)
+        Coordinates along the two other axes (in increasing axis order).
     fields : dict of ndarray, shape (n, n)
+        ``fields[k][i, j]`` at ``(u[i], v[j])``.
     """
-    try:
-        from workbench.analysis.maps import point_measures
-    except ImportError:
-        u, v, im = inverse_condition_slice(robot, axis, value, half, n)
-        return u, v, {"inverse_condition": im}
     u = np.linspace(-half, half, n)
     v = np.linspace(-half, half, n)
-    U, V = np.meshgrid(u, v, indexing="ij")
-    others = [k for k in range(3) if k != axis]
-    P = np.empty((n * n, 3))
-    P[:, axis] = value
-    P[:, others[0]] = U.ravel()
-    P[:, others[1]] = V.ravel()
-    f = point_measures(robot, P)
+    uv = tuple(k for k in range(3) if k != axis)
+    f = point_measures(robot, slice_points(axis, value, uv, u, v))
     out = {k: np.asarray(x, float).reshape(n, n) for k, x in f.items()
            if np.ndim(x) == 1}
     return u, v, out

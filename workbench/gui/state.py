@@ -22,6 +22,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from workbench.analysis.singularities import distance_to_singularity as ray_distance
+
 #: warning levels of a pose
 OK, WARN, LIMIT = 0, 1, 2
 
@@ -34,15 +36,6 @@ DEFAULT_WARN_STROKE_FRACTION = 0.05
 
 
 # --- distance to singularity ------------------------------------------------------------------
-def _external_distance():
-    """``workbench.analysis.singularities.distance_to_singularity`` when it is installed."""
-    try:
-        from workbench.analysis.singularities import distance_to_singularity
-    except Exception:  # not written yet, or broken: the local estimate is used
-        return None
-    return distance_to_singularity
-
-
 def normalized_determinants(robot, P: np.ndarray):
     """Scale-free singularity indices of the velocity equation ``A v = B qdot``.
 
@@ -77,8 +70,8 @@ def singularity_distance_estimate(robot, P: np.ndarray, h: float = 1e-4) -> np.n
     which the quadratic model ``|f| - |grad f| d - |H| d^2 / 2`` reaches zero (``|H|`` the
     largest diagonal second derivative, central differences with step ``h``); the smaller of
     the two. Exact for a linear ``f``; still finite where ``grad f = 0`` (the Orthoglide's
-    isotropic point). Used until :func:`workbench.analysis.singularities.distance_to_singularity`
-    is available.
+    isotropic point). A fraction of a millisecond: what the status shows while a drag moves
+    the pose, before the exact distance of :func:`distance_to_singularity` replaces it.
 
     Parameters
     ----------
@@ -116,9 +109,9 @@ def distance_to_singularity(robot, P: np.ndarray, exact: bool = True) -> tuple[n
     P : ndarray, shape (N, 3)
     exact : bool
         Use :func:`workbench.analysis.singularities.distance_to_singularity` (a ray search,
-        accurate to about 1e-5 relative, tens of ms per pose) when it is installed; otherwise,
-        or with ``exact=False``, the local estimate :func:`singularity_distance_estimate`
-        (a fraction of a millisecond: what a drag shows while the mouse moves).
+        accurate to about 1e-5 relative, tens of ms per pose); with ``exact=False``, the local
+        estimate :func:`singularity_distance_estimate` (a fraction of a millisecond: what a
+        drag shows while the mouse moves).
 
     Returns
     -------
@@ -127,15 +120,8 @@ def distance_to_singularity(robot, P: np.ndarray, exact: bool = True) -> tuple[n
         ``"exact"`` or ``"estimate"``.
     """
     P = np.atleast_2d(P)
-    ext = _external_distance() if exact else None
-    if ext is not None:
-        try:
-            out = ext(robot, P)
-            d = np.asarray(out[0] if isinstance(out, tuple) else out, dtype=float).reshape(-1)
-            if d.shape == (len(P),):
-                return d, "exact"
-        except Exception:
-            pass
+    if exact:
+        return np.asarray(ray_distance(robot, P)[0], dtype=float).reshape(-1), "exact"
     return singularity_distance_estimate(robot, P), "estimate"
 
 
@@ -732,34 +718,6 @@ def workspace_cloud(robot, half: float = 0.2, n: int = 24, min_inv_cond: float =
     _, Jinv, _ = robot.solve_ik(P)
     s = np.linalg.svd(Jinv, compute_uv=False)
     return P, s[:, -1] / s[:, 0]
-
-
-def inverse_condition_slice(robot, axis: int, value: float, half: float = 0.2, n: int = 81):
-    """1/kappa(J_h) on the plane ``P[axis] = value`` (NaN outside the workspace).
-
-    Used by the map tab when no saved map result covers the slice.
-
-    Returns
-    -------
-    u, v : ndarray, shape (n,)
-        Coordinates along the two other axes (in increasing axis order).
-    image : ndarray, shape (n, n)
-        ``image[i, j]`` at ``(u[i], v[j])``.
-    """
-    u = np.linspace(-half, half, n)
-    v = np.linspace(-half, half, n)
-    U, V = np.meshgrid(u, v, indexing="ij")
-    others = [k for k in range(3) if k != axis]
-    P = np.empty((n * n, 3))
-    P[:, axis] = value
-    P[:, others[0]] = U.ravel()
-    P[:, others[1]] = V.ravel()
-    lim = robot.within_limits(P)["all"]
-    _, Jinv, ok = robot.solve_ik(P)
-    good = lim & ok
-    s = np.linalg.svd(np.where(good[:, None, None], Jinv, np.eye(3)), compute_uv=False)
-    img = np.where(good, s[:, -1] / s[:, 0], np.nan).reshape(n, n)
-    return u, v, img
 
 
 def color_for_inv_cond(c: float, warn: float = DEFAULT_WARN_INV_COND,
