@@ -18,6 +18,7 @@ import numpy as np
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from workbench.gui import study_model
+from workbench.gui.commands import add_arguments  # the gui subcommand's arguments
 from workbench.gui.panels import JogPanel, LogPanel, StatusPanel
 from workbench.gui.plots import MapsTab, TrajectoryTab
 from workbench.gui.state import Manipulator
@@ -471,14 +472,6 @@ class MainWindow(QtWidgets.QMainWindow):
 
 
 # --- launcher ------------------------------------------------------------------------------------
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("study", nargs="?", help="study file to open (a new comparison otherwise)")
-    parser.add_argument("--no-gl", action="store_true",
-                        help="do not use OpenGL (the 3D view is replaced by a note)")
-    parser.add_argument("--screenshot", metavar="PNG",
-                        help="open, save a screenshot of the window to PNG and quit")
-
-
 def launch(args) -> int:
     """Create the application and the window from parsed arguments; run the event loop."""
     import os
