@@ -7,7 +7,7 @@ import time
 import numpy as np
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from workbench.gui.state import DRAG_MODES, LIMIT, OK, WARN
+from workbench.gui.state import DRAG_MODES, LIMIT, OK, WARN, ManipulatorView
 
 LEVEL_STYLE = {OK: "background:#e6f4ea; color:#1e5631;",
                WARN: "background:#fff4d6; color:#7a4f00;",
@@ -60,7 +60,7 @@ class RobotStatusBox(QtWidgets.QGroupBox):
         f["state"].setStyleSheet(LEVEL_STYLE[st.level] + "padding:2px;")
 
 
-class StatusPanel(QtWidgets.QWidget):
+class StatusPanel(QtWidgets.QWidget, ManipulatorView):
     """Platform pose, per-robot status boxes and the last clamp warning."""
 
     def __init__(self, parent=None):
@@ -92,13 +92,6 @@ class StatusPanel(QtWidgets.QWidget):
         for b, st in zip(self.boxes, m.status):
             b.show_status(st)
 
-    def set_manipulator(self, m):
-        if self.manipulator is not None:
-            self.manipulator.unsubscribe(self._on_changed)
-        self.manipulator = m
-        m.subscribe(self._on_changed)
-        self._on_changed(m)
-
     def _on_changed(self, m):
         if len(self.boxes) != len(m.robots) or any(
                 b.title() != r.name for b, r in zip(self.boxes, m.robots)):
@@ -125,7 +118,7 @@ class StatusPanel(QtWidgets.QWidget):
             self.warning.setStyleSheet("")
 
 
-class JogPanel(QtWidgets.QGroupBox):
+class JogPanel(QtWidgets.QGroupBox, ManipulatorView):
     """Spin boxes for P (mm), jog buttons and the drag constraint."""
 
     drag_mode_changed = QtCore.Signal(str)
@@ -171,13 +164,6 @@ class JogPanel(QtWidgets.QGroupBox):
         hint.setStyleSheet("color:#666;")
         grid.addWidget(hint, 6, 0, 1, 4)
         self._updating = False
-
-    def set_manipulator(self, m):
-        if self.manipulator is not None:
-            self.manipulator.unsubscribe(self._on_changed)
-        self.manipulator = m
-        m.subscribe(self._on_changed)
-        self._on_changed(m)
 
     def _on_changed(self, m):
         self._updating = True

@@ -7,6 +7,7 @@ import pyqtgraph as pg
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from workbench.analysis.maps import point_measures, slice_points
+from workbench.gui.state import ManipulatorView
 from workbench.gui.view3d import ROBOT_COLORS
 
 pg.setConfigOptions(antialias=True, background="w", foreground="k")
@@ -56,7 +57,7 @@ def _qcolor(c, alpha=255):
     return (int(c[0] * 255), int(c[1] * 255), int(c[2] * 255), alpha)
 
 
-class MapsTab(QtWidgets.QWidget):
+class MapsTab(QtWidgets.QWidget, ManipulatorView):
     """Heat maps of 1/kappa(J_h) on a slice ``P[axis] = value``, one per robot, same scale.
 
     Clicking a map moves the platform there (through the manipulator, so it is clamped).
@@ -109,12 +110,8 @@ class MapsTab(QtWidgets.QWidget):
         self._timer = QtCore.QTimer(self, singleShot=True, interval=60)
         self._timer.timeout.connect(self.recompute)
 
-    def set_manipulator(self, m):
-        if self.manipulator is not None:
-            self.manipulator.unsubscribe(self._on_changed)
-        self.manipulator = m
-        m.subscribe(self._on_changed)
-        self._robots = None
+    def _attached(self, m):
+        self._robots = None          # rebuild the plots for the new manipulator's robots
         self._on_changed(m)
 
     @property

@@ -479,6 +479,28 @@ class Manipulator:
         return self.move_to(P)
 
 
+class ManipulatorView:
+    """Mixin of the views and panels that show one :class:`Manipulator` (Qt-free).
+
+    :meth:`set_manipulator` moves the subscription of ``self._on_changed(manipulator)`` (which
+    the class defines) from the previous manipulator to the new one, then shows the new one
+    with :meth:`_attached`. The class sets ``self.manipulator = None`` in its ``__init__``.
+    """
+
+    manipulator = None
+
+    def set_manipulator(self, m) -> None:
+        if self.manipulator is not None:
+            self.manipulator.unsubscribe(self._on_changed)
+        self.manipulator = m
+        m.subscribe(self._on_changed)
+        self._attached(m)
+
+    def _attached(self, m) -> None:
+        """Show a newly set manipulator; by default as after any change of it."""
+        self._on_changed(m)
+
+
 # --- picking: mouse to constrained platform motion ----------------------------------------------
 def screen_ray(view: np.ndarray, proj: np.ndarray, width: float, height: float,
                x: float, y: float) -> tuple[np.ndarray, np.ndarray]:

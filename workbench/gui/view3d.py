@@ -17,7 +17,7 @@ import numpy as np
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from workbench.gui.state import (DRAG_MODES, LIMIT, WARN, ActuatorDrag, Drag, actuator_axes,
-                                 color_for_inv_cond,
+                                 ManipulatorView, color_for_inv_cond,
                                  project_point, robot_drawing, screen_ray, workspace_cloud)
 
 #: robot colours, the same in every view (and in the plots)
@@ -368,7 +368,7 @@ def _make_gl_view_class(window: bool):
     return DragGLWindow
 
 
-class RobotView3D(QtWidgets.QWidget):
+class RobotView3D(QtWidgets.QWidget, ManipulatorView):
     """3D view of the manipulator's robots, or a label saying why 3D is off.
 
     Attributes
@@ -474,11 +474,7 @@ class RobotView3D(QtWidgets.QWidget):
         return self.gl_view is not None
 
     # model binding
-    def set_manipulator(self, manipulator):
-        if self.manipulator is not None:
-            self.manipulator.unsubscribe(self._on_changed)
-        self.manipulator = manipulator
-        manipulator.subscribe(self._on_changed)
+    def _attached(self, m):
         self.rebuild()
 
     def _on_changed(self, m):
