@@ -139,7 +139,8 @@ class StudyPanel(QtWidgets.QWidget):
             r = built.get(key)
             if r is not None:
                 it.setText(1, r.name)
-                geo = QtWidgets.QTreeWidgetItem(it, ["geometry", "", "m (elbow: +1/-1)"])
+                hint = "m (elbow: +1/-1)" if "elbow" in r.description.geometry else "m"
+                geo = QtWidgets.QTreeWidgetItem(it, ["geometry", "", hint])
                 ov = (entry.get("overrides") or {}).get("geometry", {})
                 for g, val in r.description.geometry.items():
                     self._add(geo, ("robots", i, "overrides", "geometry", g), g, ov.get(g, val),
