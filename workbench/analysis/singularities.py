@@ -36,11 +36,7 @@ KIND_NAMES = ("parallel",)
 def kind_names(robot) -> list[str]:
     """Names of the singularity codes for this robot: ``parallel``, then one per leg."""
     out = ["parallel (type 2, det A = 0)"]
-    for leg in robot.legs:
-        if leg.type_name == "PRRR":
-            out.append(f"elbow of leg {leg.label} (sin phi3{leg.label} = 0)")
-        else:
-            out.append(f"serial, leg {leg.label} (type 1, det B = 0)")
+    out += [leg.serial_singularity.format(L=leg.label) for leg in robot.legs]
     return out
 
 

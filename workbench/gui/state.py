@@ -666,11 +666,10 @@ class RobotDrawing:
 
 
 def robot_drawing(robot, theta: np.ndarray) -> RobotDrawing:
-    """Drawing geometry from ``robot.body_frames(theta)``.
+    """Drawing geometry from each leg's skeleton (:meth:`workbench.robots.legs.Leg.skeleton`).
 
-    PRPaR legs: both parallelogram bars (body x axis, length l4), the proximal and distal
-    cross links (width w). PRRR legs: link l3 and link l4 (body y axis). The platform
-    triangle joins the three legs' platform-side joints.
+    PRPaR legs: both parallelogram bars and the proximal and distal cross links; PRRR legs:
+    link l3 and link l4. The platform triangle joins the three legs' platform-side joints.
 
     Parameters
     ----------
@@ -678,33 +677,17 @@ def robot_drawing(robot, theta: np.ndarray) -> RobotDrawing:
     """
     th = np.asarray(theta, float).reshape(1, 9)
     frames = robot.body_frames(th)
-    segs, legs, sliders, joints, plat = [], [], [], [], []
     P = frames["platform"][1][0]
+    segs, legs, sliders, joints, plat = [], [], [], [], []
     for i, leg in enumerate(robot.legs):
-        L = leg.label
-        R, B = frames[f"slider_{L}"]
+        R, B = frames[f"slider_{leg.label}"]
         sliders.append((R[0], B[0]))
-        if leg.type_name == "PRPaR":
-            hw = 0.5 * leg.w * leg.f
-            for bar in ("bar1", "bar2"):
-                Rb, o = frames[f"{bar}_{L}"]
-                a = o[0]
-                segs.append((a, a + leg.l4 * Rb[0][:, 0]))
-                legs.append(i)
-            C = frames[f"distal_{L}"][1][0]
-            segs += [(C - hw, C + hw), (B[0] - hw, B[0] + hw)]
-            legs += [i, i]
-            joints += [C - hw, C + hw, B[0] - hw, B[0] + hw]
-        else:
-            R3, o3 = frames[f"link3_{L}"]
-            R4, o4 = frames[f"link4_{L}"]
-            K = o4[0]
-            C = K + leg.l4 * R4[0][:, 1]
-            segs += [(o3[0], K), (K, C)]
-            legs += [i, i]
-            joints += [o3[0], K, C]
-        plat.append(C)
-        segs.append((P, C))
+        s, j, C = leg.skeleton(th[:, 3 * i:3 * i + 3])
+        segs += list(s[0])
+        legs += [i] * len(s[0])
+        joints += list(j[0])
+        plat.append(C[0])
+        segs.append((P, C[0]))
         legs.append(-1)
     plat = np.array(plat)
     for k in range(3):

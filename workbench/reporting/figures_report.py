@@ -88,25 +88,15 @@ def _robot_segments(description: dict):
     theta, ok = robot.joint_coordinates(P)
     frames = robot.body_frames(theta)
     segs = []  # (p0, p1, style)
-    for leg in robot.legs:
+    for i, leg in enumerate(robot.legs):
         B = frames[leg.body_names[0]][1][0]
-        lo, hi = robot.strokes[robot.legs.index(leg)]
+        lo, hi = robot.strokes[i]
         rail0 = leg.slider_position(np.array([lo]))[0]
         rail1 = leg.slider_position(np.array([hi]))[0]
         segs.append((rail0, rail1, "rail"))
-        C = P[0] + leg.r * leg.e
-        for name in leg.body_names[1:]:
-            R, o = frames[name][0][0], frames[name][1][0]
-            if name.startswith("bar"):
-                segs.append((o, o + leg.l4 * (R @ np.array([1.0, 0, 0])), "bar"))
-            elif name.startswith("link3"):
-                segs.append((o, o + leg.l3 * (R @ np.array([0, 1.0, 0])), "bar"))
-            elif name.startswith("link4"):
-                segs.append((o, o + leg.l4 * (R @ np.array([0, 1.0, 0])), "bar"))
-            elif name.startswith("proximal") or name.startswith("distal"):
-                half = 0.5 * getattr(leg, "w", 0.0) * leg.f
-                segs.append((o - half, o + half, "joint"))
-        segs.append((C, P[0], "platform"))
+        s, _, C = leg.skeleton(theta[:, 3 * i:3 * i + 3])
+        segs += [(a, b, "bar") for a, b in s[0]]
+        segs.append((C[0], P[0], "platform"))
         segs.append((B, B, "slider"))
     return segs, bool(ok[0])
 

@@ -134,19 +134,12 @@ class ParallelRobot:
         ok : ndarray of bool, shape (N,)
         """
         n = len(P)
-        A = np.zeros((n, 3, 3))
+        A = np.empty((n, 3, 3))
         B = np.zeros((n, 3, 3))
         ok = np.ones(n, bool)
         with np.errstate(divide="ignore", invalid="ignore"):
             for i, leg in enumerate(self.legs):
-                _, row, S, oki = leg.ik_row(P)
-                if leg.type_name == "PRPaR":
-                    # row = u / (u.e) with u.e = S / l4
-                    A[:, i, :] = row * (S / leg.l4)[:, None]
-                    B[:, i, i] = S / leg.l4
-                else:
-                    A[:, i, :] = row
-                    B[:, i, i] = 1.0
+                A[:, i, :], B[:, i, i], oki = leg.velocity_row(P)
                 ok &= oki
         return A, B, ok
 

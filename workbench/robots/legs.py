@@ -80,6 +80,8 @@ class Leg:
     """
 
     type_name = "leg"
+    #: name of this leg's own singularity (``{L}``: the leg label), for maps and reports
+    serial_singularity = "leg {L}"
     body_names: tuple[str, ...] = ()
 
     def __init__(self, label: str, frame, geometry: dict):
@@ -127,11 +129,30 @@ class Leg:
 
     axis_offset = np.zeros(3)
 
+    def skeleton(self, theta):
+        """Line drawing of the leg, for views and report pictures.
+
+        Parameters
+        ----------
+        theta : ndarray, shape (N, 3)
+
+        Returns
+        -------
+        segments : ndarray, shape (N, S, 2, 3)
+            Every link as a segment (bars, short sides, links), slider to platform.
+        joints : ndarray, shape (N, J, 3)
+            Joint centres.
+        C : ndarray, shape (N, 3)
+            The leg's joint centre on the platform.
+        """
+        raise NotImplementedError
+
 
 class PRPaRLeg(Leg):
     """Prismatic - revolute - parallelogram - revolute leg (Orthoglide leg, eq. 3 rows)."""
 
     type_name = "PRPaR"
+    serial_singularity = "serial, leg {L} (type 1, det B = 0)"
 
     def __init__(self, label, frame, geometry):
         super().__init__(label, frame, geometry)
@@ -198,6 +219,21 @@ class PRPaRLeg(Leg):
         pv = pf * vf + pg * vg
         return -(vf * vf + vg * vg) / S - pv * pv / S ** 3
 
+    def velocity_row(self, P):
+        """Row of ``A v = B qdot``: ``u . v = (u . e) qdot`` with u the unit bar direction.
+
+        Returns
+        -------
+        a : ndarray, shape (N, 3)
+            ``u``.
+        b : ndarray, shape (N,)
+            ``u . e = S / l4`` (zero at the leg's serial singularity).
+        ok : ndarray of bool, shape (N,)
+        """
+        _, row, S, ok = self.ik_row(P)
+        b = S / self.l4
+        return row * b[:, None], b, ok
+
     def bar_direction(self, phi2, phi3):
         """Unit vector u from platform to slider along the bars, shape (N, 3)."""
         c2, s2, c3, s3 = np.cos(phi2), np.sin(phi2), np.cos(phi3), np.sin(phi3)
@@ -253,6 +289,15 @@ class PRPaRLeg(Leg):
             f"distal_{L}": (Ry, C),
         }
 
+    def skeleton(self, theta):
+        B = self.slider_position(theta[:, 0])
+        C = self.point(theta) + self.r * self.e
+        hw = 0.5 * self.w * self.f
+        segs = np.stack([np.stack([C + hw, B + hw], 1), np.stack([C - hw, B - hw], 1),
+                         np.stack([C - hw, C + hw], 1), np.stack([B - hw, B + hw], 1)], 1)
+        joints = np.stack([C - hw, C + hw, B - hw, B + hw], 1)
+        return segs, joints, C
+
 
 class PRRRLeg(Leg):
     """Prismatic - revolute - revolute - revolute leg with revolute axes along the actuator.
@@ -261,6 +306,7 @@ class PRRRLeg(Leg):
     """
 
     type_name = "PRRR"
+    serial_singularity = "elbow of leg {L} (sin phi3{L} = 0)"
 
     def __init__(self, label, frame, geometry):
         super().__init__(label, frame, geometry)
@@ -308,6 +354,11 @@ class PRRRLeg(Leg):
     def ik_row_dot(self, P, v):
         return np.zeros(len(P))
 
+    def velocity_row(self, P):
+        """Row of ``A v = B qdot`` for the decoupled leg: ``e . v = qdot`` (b = 1)."""
+        _, row, _, ok = self.ik_row(P)
+        return row, np.ones(len(P)), ok
+
     def point(self, theta):
         q, phi2, phi3 = theta[:, 0], theta[:, 1], theta[:, 2]
         p12 = phi2 + phi3
@@ -344,3 +395,10 @@ class PRRRLeg(Leg):
         K = B + self.l3 * (np.cos(phi2)[:, None] * self.f + np.sin(phi2)[:, None] * self.g)
         L = self.label
         return {f"slider_{L}": (E, B), f"link3_{L}": (R3, B), f"link4_{L}": (R4, K)}
+
+    def skeleton(self, theta):
+        q, phi2, phi3 = theta[:, 0], theta[:, 1], theta[:, 2]
+        B = self.slider_position(q)
+        K = B + self.l3 * (np.cos(phi2)[:, None] * self.f + np.sin(phi2)[:, None] * self.g)
+        C = self.point(theta) + self.r * self.e
+        return np.stack([np.stack([B, K], 1), np.stack([K, C], 1)], 1), np.stack([B, K, C], 1), C
