@@ -421,3 +421,39 @@ def test_unreachable_poses_are_masked_not_nan(robot):
     assert np.ma.is_masked(Pm) and np.all(np.isfinite(Pm.data))
     lim = robot.within_limits(P)
     assert lim["all"].tolist() == [True, False, True]
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_leg_skeletons_have_the_link_lengths_and_meet_the_platform(name):
+    """Every drawn segment has its link's length; each leg ends at C = P + r e on the platform."""
+    robot = workbench.load_robot(name)
+    P = reachable_poses(robot, 200, seed=11)
+    theta, ok = robot.joint_coordinates(P)
+    assert ok.all()
+    for i, leg in enumerate(robot.legs):
+        th = theta[:, 3 * i:3 * i + 3]
+        segs, joints, C = leg.skeleton(th)
+        np.testing.assert_allclose(C, P + leg.r * leg.e, atol=1e-12)
+        lengths = np.linalg.norm(segs[:, :, 1] - segs[:, :, 0], axis=-1)
+        expected = ([leg.l4, leg.l4, leg.w, leg.w] if leg.type_name == "PRPaR"
+                    else [leg.l3, leg.l4])
+        np.testing.assert_allclose(lengths, np.broadcast_to(expected, lengths.shape), atol=1e-12)
+        # the slider end of the drawing sits on the actuator axis at s = q - l7 + r
+        B = leg.slider_position(th[:, 0])
+        half_width = 0.5 * getattr(leg, "w", 0.0)
+        d = np.min(np.linalg.norm(joints - B[:, None], axis=-1), axis=1)
+        np.testing.assert_allclose(d, half_width, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_velocity_rows_against_finite_differences(name):
+    """A v = B qdot holds for qdot from central differences of the IGM along v."""
+    robot = workbench.load_robot(name)
+    P = reachable_poses(robot, 100, seed=12)
+    v = np.random.default_rng(13).normal(size=P.shape)
+    h = 1e-6
+    qdot = (robot.solve_ik(P + h * v)[0] - robot.solve_ik(P - h * v)[0]) / (2 * h)
+    A, B, ok = robot.velocity_matrices(P)
+    assert ok.all()
+    np.testing.assert_allclose((A @ v[..., None])[..., 0], (B @ qdot[..., None])[..., 0],
+                               atol=1e-8)
