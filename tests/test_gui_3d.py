@@ -213,3 +213,77 @@ def test_main_window_with_gl(qtbot, gl_ok, tmp_path):
                                    atol=1e-12)
     out = w.screenshot(tmp_path / "win.png")
     assert out.stat().st_size > 10000
+
+
+def _wait_surfaces(view, qtbot, timeout=60000):
+    qtbot.waitUntil(lambda: not view.surfaces_pending(), timeout=timeout)
+    qtbot.wait(20)
+
+
+def test_workspace_mesh_toggle_adds_and_hides_gl_meshes(qtbot, gl_ok):
+    """Two robots side by side: the workspace mesh toggle adds one GLMeshItem per robot (in the
+    worker thread), placed at the robot's offset, enclosing the workspace's voxel volume; off
+    hides them."""
+    from workbench.analysis.geometry3d import mesh_volume
+    from workbench.analysis.workspace import WorkspaceSettings, run_workspace
+    from workbench.gui.state import Manipulator
+    from workbench.gui.view3d import RobotView3D
+    m = Manipulator([workbench.load_robot("orthoglide"), workbench.load_robot("1prrr-2prpar")])
+    v = RobotView3D()
+    v.set_manipulator(m)
+    v.resize(800, 500)
+    qtbot.addWidget(v)
+    v.show()
+    qtbot.waitExposed(v)
+    n_items = len(v.gl_view.items)
+    assert all(not it.surfaces for it in v._items)           # off by default, nothing built
+    v.set_mesh_visible(True)
+    assert v.surfaces_pending()                              # computed off the GUI thread
+    _wait_surfaces(v, qtbot)
+    assert len(v.gl_view.items) == n_items + 2
+    for k, (it, r) in enumerate(zip(v._items, m.robots)):
+        mesh = it.surfaces["workspace"]
+        assert mesh.visible()
+        Vd = mesh.opts["meshdata"].vertexes()
+        F = mesh.opts["meshdata"].faces()
+        assert 1000 < len(Vd) < 50000
+        # placed like the robot, and enclosing the workspace (independent voxel count)
+        V = Vd - v.offsets[k]
+        ws = run_workspace(r, WorkspaceSettings(step=0.01, refine=False))
+        assert mesh_volume(V, F) == pytest.approx(ws.volume_voxels, rel=0.08)
+        lo, hi = ws.bbox[:, 0], ws.bbox[:, 1]
+        assert np.all(V.min(0) > lo - 0.025) and np.all(V.max(0) < hi + 0.025)
+    qtbot.wait(50)
+    v.set_mesh_visible(False)
+    assert all(not it.surfaces["workspace"].visible() for it in v._items)
+    # on again: the cached meshes are shown at once, no new computation
+    v.set_mesh_visible(True)
+    assert not v.surfaces_pending()
+    assert all(it.surfaces["workspace"].visible() for it in v._items)
+    # overlay: rebuilt at the common origin
+    v.set_layout_mode("overlay")
+    Vd = v._items[1].surfaces["workspace"].opts["meshdata"].vertexes()
+    np.testing.assert_allclose(Vd, v.surface_mesh(m.robots[1], "workspace")[0], atol=1e-6)
+
+
+def test_singularity_surface_passes_through_the_diagonal_root(view, qtbot):
+    """The Orthoglide's det A = 0 surface passes by the closed-form root (L/sqrt 6)(1, 1, 1)
+    on the main diagonal (L = 0.31), and lies where det A vanishes and the IGM is real."""
+    from workbench.analysis.singularities import singularity_functions
+    view.set_singularity_visible(True)
+    _wait_surfaces(view, qtbot)
+    mesh = view._items[0].surfaces["singularity"]
+    assert mesh.visible()
+    V = mesh.opts["meshdata"].vertexes() - view.offsets[0]
+    assert len(V) > 100
+    p = 0.31 / np.sqrt(6.0) * np.ones(3)
+    assert np.min(np.linalg.norm(V - p, axis=1)) < 0.01
+    dA, _, _ = singularity_functions(view.manipulator.robots[0], V.astype(float))
+    assert np.all(np.isfinite(dA))
+    assert np.max(np.abs(dA)) < 0.02
+    # the colour is the warning red, semi-transparent
+    c = mesh.opts["color"]
+    assert c[0] > 0.8 and c[1] < 0.2 and c[3] < 1.0
+    view.set_singularity_visible(False)
+    assert not mesh.visible()
+    qtbot.wait(30)

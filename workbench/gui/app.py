@@ -138,6 +138,19 @@ class MainWindow(QtWidgets.QMainWindow):
         self.cloud_box = QtWidgets.QCheckBox("workspace cloud (colour: 1/kappa)")
         self.cloud_box.toggled.connect(self.view3d.set_cloud_visible)
         bar.addWidget(self.cloud_box)
+        self.mesh_box = QtWidgets.QCheckBox("workspace mesh")
+        self.mesh_box.setToolTip("the boundary of the reachable workspace (coarse grid, marching "
+                                 "tetrahedra), computed in the background the first time")
+        self.mesh_box.toggled.connect(self.view3d.set_mesh_visible)
+        bar.addWidget(self.mesh_box)
+        self.singular_box = QtWidgets.QCheckBox("singularity surface (det A = 0)")
+        self.singular_box.setToolTip("the parallel (type 2) singularity over the search box, "
+                                     "where the IGM is real (red)")
+        self.singular_box.toggled.connect(self.view3d.set_singularity_visible)
+        bar.addWidget(self.singular_box)
+        for b in (self.mesh_box, self.singular_box):
+            b.setEnabled(self.view3d.available)
+        self.view3d.surface_message.connect(self._surface_message)
         bar.addStretch(1)
         self.clamp_label = QtWidgets.QLabel("")
         bar.addWidget(self.clamp_label)
@@ -188,6 +201,11 @@ class MainWindow(QtWidgets.QMainWindow):
             worst = max((s.level for s in m.status), default=0)
             self.clamp_label.setText("near a singularity or a limit" if worst else "")
             self.clamp_label.setStyleSheet("color:#7a4f00;" if worst else "")
+
+    def _surface_message(self, msg: str):
+        self.statusBar().showMessage(msg, 8000)
+        if not msg.endswith("%)"):
+            self.log(msg, "error" if "failed" in msg else "info")
 
     def log(self, message: str, level: str = "info"):
         self.log_panel.log(message, level)

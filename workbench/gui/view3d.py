@@ -26,6 +26,12 @@ ROBOT_COLORS = [(0x1f / 255, 0x77 / 255, 0xb4 / 255, 1.0),   # #1f77b4, as in th
                 (0x2c / 255, 0xa0 / 255, 0x2c / 255, 1.0)]   # #2ca02c
 WARN_COLOR = (1.0, 0.65, 0.0, 1.0)
 LIMIT_COLOR = (0.9, 0.1, 0.1, 1.0)
+#: the parallel singularity surface (det A = 0): the warning red, semi-transparent
+SINGULAR_SURFACE_COLOR = (0.9, 0.1, 0.1, 0.45)
+#: alpha of the workspace surface (in the robot colour)
+WORKSPACE_SURFACE_ALPHA = 0.22
+#: the surfaces the view can show (computed lazily in a worker thread, see workbench.gui.surfaces)
+SURFACES = ("workspace", "singularity")
 
 #: side-by-side offset between robots (m)
 SIDE_OFFSET = np.array([0.0, -0.9, 0.0])
@@ -101,6 +107,44 @@ def _qmat_to_np(m) -> np.ndarray:
     return np.array(m.data(), dtype=float).reshape(4, 4).T
 
 
+def _clean_mesh(vertices, triangles, min_area: float = 1e-9):
+    """Drop zero-area triangles and unused vertices (pyqtgraph's vertex normals would be NaN).
+
+    Returns
+    -------
+    vertices : ndarray, shape (V', 3)
+    triangles : ndarray of int, shape (T', 3)
+    """
+    V = np.asarray(vertices, float).reshape(-1, 3)
+    T = np.asarray(triangles, np.int64).reshape(-1, 3)
+    if not len(T):
+        return np.zeros((0, 3)), np.zeros((0, 3), np.int64)
+    n = np.cross(V[T[:, 1]] - V[T[:, 0]], V[T[:, 2]] - V[T[:, 0]])
+    T = T[0.5 * np.linalg.norm(n, axis=1) > min_area]
+    used = np.unique(T)
+    remap = np.full(len(V), -1, np.int64)
+    remap[used] = np.arange(len(used))
+    return V[used], remap[T]
+
+
+def _mesh_data(gl, vertices, triangles):
+    """A pyqtgraph MeshData with vertex normals computed here, vectorised: pyqtgraph's own
+    loop (per vertex, in the paint) is slow for big meshes and gives NaN where the face
+    normals around a vertex cancel (a fold where a clipped surface meets the box)."""
+    md = gl.MeshData(vertexes=vertices, faces=triangles)
+    V = np.asarray(vertices, float)
+    T = np.asarray(triangles, np.int64)
+    fn = np.cross(V[T[:, 1]] - V[T[:, 0]], V[T[:, 2]] - V[T[:, 0]])
+    fn /= np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-300)
+    vn = np.zeros_like(V)
+    for k in range(3):
+        np.add.at(vn, T[:, k], fn)
+    norm = np.linalg.norm(vn, axis=1, keepdims=True)
+    vn = np.where(norm > 1e-9, vn / np.maximum(norm, 1e-300), [0.0, 0.0, 1.0])
+    md._vertexNormals = vn.astype(np.float32)
+    return md
+
+
 def _box_mesh(size):
     """Vertices (8, 3) and faces (12, 3) of a box centred at 0 with edge lengths ``size``."""
     sx, sy, sz = 0.5 * np.asarray(size)
@@ -153,6 +197,8 @@ class _RobotItems:
         self.cloud.setGLOptions("translucent")
         self.cloud.setVisible(False)
         self._cloud_done = False
+        self.surfaces = {}            # name -> GLMeshItem (made when the mesh arrives)
+        self._view = view
         self.label = None
         if hasattr(gl, "GLTextItem"):
             self.label = gl.GLTextItem(pos=self.offset + np.array([0.0, 0.0, 0.32]),
@@ -171,6 +217,33 @@ class _RobotItems:
         for it in self.items:
             view.removeItem(it)
         self.items = []
+        self.surfaces = {}
+
+    def set_surface(self, name, vertices, triangles, visible=True):
+        """Show a surface mesh (robot frame vertices (V, 3), triangles (T, 3)) at the robot's
+        offset: the workspace in the robot colour, the singularity surface in red."""
+        m = self.surfaces.get(name)
+        if m is None:
+            if name == "singularity":
+                color = SINGULAR_SURFACE_COLOR
+            else:
+                color = tuple(self.color[:3]) + (WORKSPACE_SURFACE_ALPHA,)
+            m = self.gl.GLMeshItem(vertexes=np.zeros((3, 3)), faces=np.array([[0, 1, 2]]),
+                                   smooth=True, drawEdges=False, shader="shaded", color=color,
+                                   glOptions="translucent")
+            m.setDepthValue(2 if name == "workspace" else 3)   # after the opaque robot
+            self._view.addItem(m)
+            self.items.append(m)
+            self.surfaces[name] = m
+        vertices, triangles = _clean_mesh(vertices, triangles)
+        if len(triangles):
+            m.setMeshData(meshdata=_mesh_data(self.gl, vertices + self.offset, triangles))
+        m.setVisible(bool(visible and len(triangles)))
+
+    def set_surface_visible(self, name, on):
+        m = self.surfaces.get(name)
+        if m is not None:
+            m.setVisible(bool(on))
 
     def set_cloud_visible(self, on: bool):
         if on and not self._cloud_done:
@@ -376,7 +449,14 @@ class RobotView3D(QtWidgets.QWidget, ManipulatorView):
     gl_view : GLViewWidget subclass or None
     reason : str or None
         Why the 3D view is off.
+
+    Signals
+    -------
+    surface_message(str)
+        Progress and completion of the surface computations (worker thread).
     """
+
+    surface_message = QtCore.Signal(str)
 
     def __init__(self, parent=None):
         super().__init__(parent)
@@ -384,6 +464,9 @@ class RobotView3D(QtWidgets.QWidget, ManipulatorView):
         self.drag_mode = "XY plane"
         self.layout_mode = "side by side"
         self.show_cloud = False
+        self.show_surface = {name: False for name in SURFACES}
+        self._surface_cache = {}      # id(robot) -> (robot, {name: (V, T)})
+        self._surface_workers = []    # (worker, robot, names)
         self.offsets = [np.zeros(3)]
         self._items: list[_RobotItems] = []
         lay = QtWidgets.QVBoxLayout(self)
@@ -435,6 +518,7 @@ class RobotView3D(QtWidgets.QWidget, ManipulatorView):
 
     def release_gl(self) -> None:
         """Remove every GL item with the context current, so their buffers are freed now."""
+        self.stop_surface_workers()
         glv = self.gl_view
         if glv is None:
             return
@@ -507,6 +591,117 @@ class RobotView3D(QtWidgets.QWidget, ManipulatorView):
             it.set_cloud_visible(self.show_cloud)
         self._redraw()
 
+    # --- surfaces (workspace mesh, singularity surface) ---------------------------------------
+    def set_surface_visible(self, name: str, on: bool):
+        """Show or hide a surface of every robot: ``"workspace"`` (the workspace boundary mesh)
+        or ``"singularity"`` (det A = 0). Missing meshes are computed in a worker thread
+        (:meth:`surfaces_pending` says whether some are still on their way)."""
+        if name not in SURFACES:
+            raise ValueError(f"unknown surface {name!r}; one of {SURFACES}")
+        self.show_surface[name] = bool(on)
+        for it in self._items:
+            self._apply_surface(it, name)
+        if on:
+            self._request_surfaces()
+        self._redraw()
+
+    def set_mesh_visible(self, on: bool):
+        self.set_surface_visible("workspace", on)
+
+    def set_singularity_visible(self, on: bool):
+        self.set_surface_visible("singularity", on)
+
+    def surfaces_pending(self) -> bool:
+        """Whether a surface computation is still running."""
+        return bool(self._surface_workers)     # a worker leaves the list in its end slot
+
+    def surface_mesh(self, robot, name):
+        """The computed (vertices, triangles) of a robot's surface (robot frame), or None."""
+        entry = self._surface_cache.get(id(robot))
+        if entry is None or entry[0] is not robot:
+            return None
+        return entry[1].get(name)
+
+    def _apply_surface(self, it, name):
+        on = self.show_surface[name]
+        mesh = self.surface_mesh(it.robot, name)
+        if mesh is not None and (on or name in it.surfaces):
+            it.set_surface(name, *mesh, visible=on)
+        else:
+            it.set_surface_visible(name, False)
+
+    def _request_surfaces(self):
+        if self.gl_view is None or self.manipulator is None:
+            return
+        from workbench.gui.surfaces import surfaces
+        from workbench.gui.worker import Worker
+        for r in self.manipulator.robots:
+            busy = {n for w, rr, names in self._surface_workers if rr is r for n in names}
+            names = tuple(n for n in SURFACES if self.show_surface[n]
+                          and self.surface_mesh(r, n) is None and n not in busy)
+            if not names:
+                continue
+            w = Worker(surfaces, r, names, parent=self)
+            self._surface_workers.append((w, r, names))
+            w.progressed.connect(self._surface_progress)
+            w.succeeded.connect(self._surface_done)
+            w.failed.connect(self._surface_failed)
+            w.was_cancelled.connect(self._prune_workers)
+            self.surface_message.emit(f"computing the {' and '.join(names)} surface of {r.name}...")
+            w.start()
+
+    def _surface_progress(self, f, msg):
+        self.surface_message.emit(f"{msg} ({100 * f:.0f} %)")
+
+    def _surface_failed(self, msg):
+        w = self.sender()
+        if w is not None:
+            w.handled = True
+        lines = msg.strip().splitlines() or ["?"]
+        self.surface_message.emit(f"surface computation failed: {lines[-1]}")
+        self._prune_workers()
+
+    def _surface_done(self, out):
+        for w, r, names in list(self._surface_workers):
+            if w.result is out:
+                w.handled = True
+                entry = self._surface_cache.get(id(r))
+                if entry is None or entry[0] is not r:
+                    entry = (r, {})
+                    self._surface_cache[id(r)] = entry
+                entry[1].update(out)
+                counts = ", ".join(f"{n} {len(out[n][1])} triangles" for n in names)
+                self.surface_message.emit(f"{r.name}: {counts}")
+        self._prune_workers()
+        if self.gl_view is None:
+            return
+        for it in self._items:
+            for name in SURFACES:
+                self._apply_surface(it, name)
+        self._redraw()
+
+    def _prune_workers(self):
+        live = []
+        for w, r, names in self._surface_workers:
+            if w.outcome is None or (w.outcome == "ok" and not getattr(w, "handled", False)):
+                live.append((w, r, names))
+            else:
+                w.wait(100)
+                w.deleteLater()
+        self._surface_workers = live
+        # forget the meshes of robots that are no longer shown
+        if self.manipulator is not None:
+            keep = {id(r) for r in self.manipulator.robots}
+            self._surface_cache = {k: v for k, v in self._surface_cache.items() if k in keep}
+
+    def stop_surface_workers(self, timeout_ms: int = 10000):
+        """Cancel the surface computations and wait for their threads."""
+        for w, _, _ in self._surface_workers:
+            w.cancel()
+        for w, _, _ in self._surface_workers:
+            w.wait(timeout_ms)
+        self._surface_workers = []
+
     def rebuild(self):
         m = self.manipulator
         n = len(m.robots) if m is not None else 0
@@ -524,7 +719,11 @@ class RobotView3D(QtWidgets.QWidget, ManipulatorView):
             it = _RobotItems(self._gl, self.gl_view, r, ROBOT_COLORS[k % len(ROBOT_COLORS)],
                              self.offsets[k], alpha)
             it.set_cloud_visible(self.show_cloud)
+            for name in SURFACES:
+                self._apply_surface(it, name)
             self._items.append(it)
+        if any(self.show_surface.values()):
+            self._request_surfaces()
         self.reset_camera()
         self.refresh()
 
