@@ -427,3 +427,77 @@ def test_save_then_validate_accepts_the_file(window, study_file, tmp_path):
     assert errors == []
     assert table["robots"][1]["overrides"]["geometry"]["l4b"] == 0.33
     assert table["analyses"]["trajectory"]["duration"] == 0.8
+
+
+@pytest.mark.timeout(150)
+def test_saved_map_slices_of_loaded_results(window, tmp_path, qtbot):
+    """A small workspace-and-maps study run in the worker: its saved map slices appear in the
+    Maps tab's slice control ("saved: z = 0 mm", ...), choosing one shows exactly the saved
+    array instead of the live map, and moving the slider goes back to the live map."""
+    pytest.importorskip("workbench.studies.runner")
+    pytest.importorskip("workbench.analysis.maps")
+    import re
+    from pathlib import Path
+    text = Path(ROOT, "studies", "workspace-only.toml").read_text()
+    text = re.sub(r"(?m)^step = .*$", "step = 0.04", text)
+    text = re.sub(r"(?m)^resolution = .*$", "resolution = 15", text)
+    text = re.sub(r"(?m)^grid_resolution = .*$", "grid_resolution = 0", text)
+    text = re.sub(r"(?m)^singularities = .*$", "singularities = false", text)
+    text = text.replace("[report]", '[[analyses.maps.slices]]\naxis = "y"\nvalue = 0.02\n\n[report]')
+    study = tmp_path / "tiny.toml"
+    study.write_text(text)
+    assert window.open_study(study), window.log_panel.toPlainText()
+    maps = window.maps
+    assert maps.saved_labels() == []
+    out = tmp_path / "tiny-results"
+    w = window.run_study(out, formats=())
+    assert w is not None, window.log_panel.toPlainText()
+    qtbot.waitUntil(lambda: not w.isRunning(), timeout=120000)
+    qtbot.waitUntil(lambda: window.results_dir == out, timeout=5000)
+    assert w.outcome == "ok", window.log_panel.toPlainText()
+    assert maps.saved_labels() == ["saved: z = 0 mm", "saved: z = 50 mm", "saved: x = 0 mm",
+                                   "saved: y = 20 mm"]
+    assert maps.source.currentText() == "live"              # live stays the default
+    with np.load(out / "arrays.npz") as z:
+        saved = {k: z[k] for k in z.files}
+    key = "orthoglide/maps/"
+    img = maps.images[0]
+    # z = 50 mm: the image is the saved 1/kappa array, on the saved grid
+    assert maps.select_saved("saved: z = 50 mm")
+    assert maps.axis.currentText() == "z" and maps.slider.value() == 50
+    np.testing.assert_array_equal(img.image, saved[key + "s1_inverse_condition"])
+    u, v, _ = maps._last[0]
+    np.testing.assert_array_equal(u, saved[key + "s1_u"])
+    np.testing.assert_array_equal(v, saved[key + "s1_v"])
+    assert len(u) == 15
+    # det A, masked to the reachable nodes as the live map is
+    maps.quantity.setCurrentText("det A")
+    reach = saved[key + "s1_reachable"]
+    np.testing.assert_array_equal(img.image, np.where(reach, saved[key + "s1_detA"], np.nan))
+    maps.quantity.setCurrentText("1/kappa")
+    # x = 0 (in-plane y, z as the live map): also the saved array
+    assert maps.select_saved("saved: x = 0 mm")
+    assert maps.axis.currentText() == "x"
+    np.testing.assert_array_equal(img.image, saved[key + "s2_inverse_condition"])
+    clicked = "saved: x = 0 mm"
+    # y = 20 mm is saved as (z, x): shown transposed, x horizontal and z vertical as live,
+    # and each pixel is 1/kappa of the robot at its (x, 0.02, z)
+    assert maps.select_saved("saved: y = 20 mm")
+    np.testing.assert_array_equal(img.image, saved[key + "s3_inverse_condition"].T)
+    u, v, ic = maps._last[0]
+    np.testing.assert_array_equal(u, saved[key + "s3_v"])        # x
+    r = window.manipulator.robots[0]
+    i, j = np.nonzero(np.isfinite(ic))
+    i, j = i[::7], j[::7]
+    assert len(i) > 3
+    kappa = np.asarray(r.condition_number(np.stack([u[i], np.full(len(i), 0.02), v[j]], -1)))
+    np.testing.assert_allclose(ic[i, j], 1.0 / kappa, rtol=1e-9)
+    # a click on the saved map moves the platform into the saved slice
+    assert maps.select_saved(clicked)
+    maps.click_at(20.0, -10.0)
+    np.testing.assert_allclose(window.manipulator.P, [0.0, 0.02, -0.01], atol=1e-12)
+    # moving the slider returns to the live computation (the default resolution)
+    maps.slider.setValue(10)
+    assert maps.source.currentText() == "live"
+    maps.recompute()
+    assert img.image.shape == (maps.n, maps.n)

@@ -367,6 +367,7 @@ class MainWindow(QtWidgets.QMainWindow):
                 self._tree_add(self.results_tree.invisibleRootItem(), k, res[k])
         self.results_tree.resizeColumnToContents(0)
         self._plot_saved_trajectories(res, arrays)
+        self._offer_saved_maps(res, arrays)
         ver = res.get("verification", {})
         if "passed" in ver:
             self.log(f"verification {'passed' if ver['passed'] else 'FAILED'}",
@@ -416,6 +417,29 @@ class MainWindow(QtWidgets.QMainWindow):
             triples.append((r.get("name", key), tr, dyn))
         if triples:
             self.trajectory.show_results(triples)
+
+    def _offer_saved_maps(self, res, arrays):
+        """Give the map tab the saved map slices ("{key}/maps/s{i}_...") of every robot."""
+        try:
+            from workbench.analysis.maps import MapsResult
+        except ImportError:
+            return
+        saved = []
+        for r in res.get("robots", []):
+            key, an = r.get("key"), r.get("analyses", {})
+            pre = f"{key}/maps/"
+            ma = {k[len(pre):]: v for k, v in arrays.items() if k.startswith(pre)}
+            mr = None
+            if isinstance(an.get("maps"), dict) and ma:
+                try:
+                    mr = MapsResult.from_saved(an["maps"], ma)
+                except Exception as exc:     # an older or partial result: keep the rest
+                    self.log(f"saved maps of {key} not readable: {exc}", "warning")
+            saved.append((r.get("name", key), mr))
+        self.maps.set_saved_maps(saved)
+        n = sum(len(mr.slices) for _, mr in saved if mr is not None)
+        if n:
+            self.log(f"{n} saved map slices offered in the Maps tab")
 
     def _results_dialog(self):
         d = QtWidgets.QFileDialog.getExistingDirectory(self, "Results directory")

@@ -91,7 +91,14 @@ class MapsTab(QtWidgets.QWidget, ManipulatorView):
         bar.addWidget(self.quantity)
         self.follow = QtWidgets.QCheckBox("follow platform")
         bar.addWidget(self.follow)
+        bar.addWidget(QtWidgets.QLabel("slice"))
+        self.source = QtWidgets.QComboBox()
+        self.source.addItem("live", None)
+        self.source.setToolTip("live: computed for the slider's slice; saved: a map slice of the "
+                               "loaded study results")
+        bar.addWidget(self.source)
         lay.addLayout(bar)
+        self.saved = []               # per result robot: (name, MapsResult)
         self.glw = pg.GraphicsLayoutWidget()
         self.glw.scene().sigMouseClicked.connect(self._scene_clicked)
         lay.addWidget(self.glw, 1)
@@ -104,8 +111,9 @@ class MapsTab(QtWidgets.QWidget, ManipulatorView):
         self.plots, self.images, self.markers, self.curves = [], [], [], []
         self.cmap = pg.colormap.get("viridis")
         self.colorbar = None
-        self.axis.currentTextChanged.connect(self.recompute)
+        self.axis.currentTextChanged.connect(self._axis_changed)
         self.quantity.currentTextChanged.connect(self.recompute)
+        self.source.currentIndexChanged.connect(self._source_changed)
         self.slider.valueChanged.connect(self._slider)
         self._timer = QtCore.QTimer(self, singleShot=True, interval=60)
         self._timer.timeout.connect(self.recompute)
@@ -120,7 +128,95 @@ class MapsTab(QtWidgets.QWidget, ManipulatorView):
 
     def _slider(self, v):
         self.value_label.setText(str(v))
+        self._go_live()
         self._timer.start()
+
+    def _axis_changed(self, _text):
+        self._go_live()
+        self.recompute()
+
+    def _go_live(self):
+        """Back to the live map (the user moved the slice away from a saved one)."""
+        if self.source.currentIndex() > 0:
+            self.source.blockSignals(True)
+            self.source.setCurrentIndex(0)
+            self.source.blockSignals(False)
+
+    # --- saved maps of a study run -----------------------------------------------------------
+    def set_saved_maps(self, saved):
+        """Offer the map slices of loaded study results in the slice control.
+
+        Parameters
+        ----------
+        saved : list of (str, MapsResult)
+            Robot name and its saved maps, in the order of the results' robots (matched to
+            the shown robots by position, or by name when the counts differ).
+        """
+        self.saved = [(n, mr) for n, mr in saved if mr is not None]
+        self.source.blockSignals(True)
+        self.source.clear()
+        self.source.addItem("live", None)
+        seen = []
+        for _, mr in self.saved:
+            for sm in mr.slices:
+                key = (sm.axis, round(float(sm.value), 9))
+                if key not in seen:
+                    seen.append(key)
+        for axis, value in seen:
+            self.source.addItem(f"saved: {axis} = {value * 1e3:g} mm", (axis, value))
+        self.source.setCurrentIndex(0)
+        self.source.blockSignals(False)
+        self.recompute()
+
+    def saved_labels(self) -> list[str]:
+        return [self.source.itemText(i) for i in range(1, self.source.count())]
+
+    def select_saved(self, label: str) -> bool:
+        """Show the saved slice with this label (as choosing it in the control does)."""
+        i = self.source.findText(label)
+        if i < 0:
+            return False
+        self.source.setCurrentIndex(i)
+        return True
+
+    def _source_changed(self, i):
+        spec = self.source.itemData(i)
+        if spec is not None:
+            axis, value = spec
+            for w, setter in ((self.axis, lambda: self.axis.setCurrentText(axis)),
+                              (self.slider, lambda: self.slider.setValue(int(round(value * 1e3))))):
+                w.blockSignals(True)
+                setter()
+                w.blockSignals(False)
+            self.value_label.setText(str(self.slider.value()))
+        self.recompute()
+
+    def _saved_for(self, k, robot, spec):
+        """The saved SliceMap of shown robot ``k`` for (axis, value), or None."""
+        if not self.saved:
+            return None
+        mr = None
+        if len(self.saved) == len(self._robots):
+            mr = self.saved[k][1]
+        else:
+            named = [m for n, m in self.saved if n == robot.name]
+            mr = named[0] if len(named) == 1 else None
+        if mr is None:
+            return None
+        for sm in mr.slices:
+            if sm.axis == spec[0] and abs(float(sm.value) - spec[1]) < 1e-9:
+                return sm
+        return None
+
+    @staticmethod
+    def _saved_fields(sm):
+        """u, v, fields of a saved slice with u, v along the in-plane axes in increasing order
+        (the live maps' orientation: a y slice is saved as (z, x))."""
+        u, v, fields = np.asarray(sm.u), np.asarray(sm.v), dict(sm.fields)
+        if sm.uv[0] > sm.uv[1]:
+            u, v = v, u
+            fields = {k: np.swapaxes(a, 0, 1) for k, a in fields.items()}
+        return u, v, fields
 
     def _on_changed(self, m):
         if getattr(self, "_robots", None) != list(m.robots):
@@ -130,6 +226,7 @@ class MapsTab(QtWidgets.QWidget, ManipulatorView):
         elif self.follow.isChecked():
             v = int(round(m.P[self.axis_index] * 1e3))
             if v != self.slider.value():
+                self._go_live()
                 self.slider.blockSignals(True)
                 self.slider.setValue(v)
                 self.value_label.setText(str(v))
@@ -169,9 +266,24 @@ class MapsTab(QtWidgets.QWidget, ManipulatorView):
         others = [AXES[k] for k in range(3) if k != ax]
         val = self.slider.value() * 1e-3
         key, levels = QUANTITIES[self.quantity.currentText()]
+        spec = self.source.itemData(self.source.currentIndex())
         self._last = []
-        for p, img, r, curves in zip(self.plots, self.images, self._robots, self.curves):
-            u, v, fields = slice_fields(r, ax, val, self.half, self.n)
+        for k, (p, img, r, curves) in enumerate(zip(self.plots, self.images, self._robots,
+                                                    self.curves)):
+            if spec is None:
+                u, v, fields = slice_fields(r, ax, val, self.half, self.n)
+                p.setTitle(r.name)
+            else:
+                sm = self._saved_for(k, r, spec)
+                if sm is None:
+                    img.clear()
+                    for c in curves:
+                        c.setData(None)
+                    p.setTitle(f"{r.name}: no saved map {self.source.currentText()[7:]}")
+                    self._last.append(None)
+                    continue
+                u, v, fields = self._saved_fields(sm)
+                p.setTitle(f"{r.name} ({self.source.currentText()})")
             im = fields.get(key, fields["inverse_condition"])
             if key in ("detA", "detB") and "reachable" in fields:
                 im = np.where(fields["reachable"] > 0, im, np.nan)
@@ -205,7 +317,8 @@ class MapsTab(QtWidgets.QWidget, ManipulatorView):
         ax = self.axis_index
         others = [k for k in range(3) if k != ax]
         P = np.zeros(3)
-        P[ax] = self.slider.value() * 1e-3
+        spec = self.source.itemData(self.source.currentIndex())
+        P[ax] = spec[1] if spec is not None else self.slider.value() * 1e-3
         P[others[0]] = u_mm * 1e-3
         P[others[1]] = v_mm * 1e-3
         return P
