@@ -17,12 +17,13 @@ import math
 import os
 import re
 import sys
-import tempfile
 import time
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
 import numpy as np
+
+from workbench.fileio import file_mode, write_atomic
 
 #: Folder of the jinja2 templates.
 TEMPLATE_DIR = Path(__file__).resolve().parents[2] / "reports" / "templates"
@@ -829,30 +830,6 @@ def render_html(results: dict, arrays: dict) -> str:
     return _environment().get_template("report.html.j2").render(**ctx)
 
 
-def _file_mode() -> int:
-    """0666 minus the umask, read without changing it (os.umask is process-wide)."""
-    try:
-        for line in Path("/proc/self/status").read_text().splitlines():
-            if line.startswith("Umask:"):
-                return 0o666 & ~int(line.split()[1], 8)
-    except (OSError, ValueError):
-        pass
-    return 0o644
-
-
-def _write_atomic(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}-", suffix=".part", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.chmod(tmp, _file_mode())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def render_report(results_dir: str | os.PathLike, formats: Iterable[str] = ("html", "pdf"),
                   *, pdf_timeout: float = 120.0) -> ReportPaths:
     """Write ``report.html`` (and ``report.pdf``) into a results directory.
@@ -885,7 +862,7 @@ def render_report(results_dir: str | os.PathLike, formats: Iterable[str] = ("htm
     results, arrays = load_results(d)
     html = render_html(results, arrays)
     html_path = d / "report.html"
-    _write_atomic(html_path, html.encode("utf-8"))
+    write_atomic(html_path, html)
     out["html"] = html_path
     out.timings["html"] = time.perf_counter() - t0
     if "pdf" in formats:
@@ -895,7 +872,7 @@ def render_report(results_dir: str | os.PathLike, formats: Iterable[str] = ("htm
         try:
             out["pdf"] = html_to_pdf(html_path, d / "report.pdf", timeout=pdf_timeout,
                                      notes=out.messages)
-            os.chmod(out["pdf"], _file_mode())
+            os.chmod(out["pdf"], file_mode())
             out.timings["pdf"] = time.perf_counter() - t1
         except PdfUnavailable as exc:
             out.messages.append(f"PDF not written: {exc}; the HTML report is {html_path}")

@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 
 from workbench.errors import Cancelled, InputError, InputErrors
+from workbench.fileio import write_atomic
 
 
 def add_arguments(parser: argparse.ArgumentParser, name: str) -> None:
@@ -212,7 +213,7 @@ def _new_study(args) -> int:
         raise InputError("exists; use --force to overwrite it", source=str(path))
     if path.parent and not path.parent.exists():
         raise InputError(f"folder {str(path.parent)!r} does not exist", source=str(path))
-    path.write_text(text, encoding="utf-8")
+    write_atomic(path, text)
     print(path)
     return 0
 

@@ -39,6 +39,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from workbench.errors import InputError, InputErrors
+from workbench.fileio import write_atomic
 from workbench.studies import tomlwrite
 from workbench.studies.migrations import STUDY_SCHEMA_VERSION, migrate
 from workbench.studies.registry import ANALYSES
@@ -620,10 +621,7 @@ def save_study(study: Study, path: str | Path, comments: bool = True) -> Path:
     """Write a study file (atomically: a temporary file renamed into place)."""
     path = Path(path)
     text = dumps_study(study, comments)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(path)
-    return path
+    return write_atomic(path, text)
 
 
 def template_text(name: str = "my-study") -> str:

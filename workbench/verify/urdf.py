@@ -44,6 +44,8 @@ from xml.sax.saxutils import escape
 
 import numpy as np
 
+from workbench.fileio import write_atomic
+
 #: mass given to a massless body in the simulator, kg
 MIN_MASS = 1e-3
 #: smallest principal inertia given to a body in the simulator, kg m^2
@@ -433,7 +435,6 @@ def write_urdf(robot, out_dir, P_ref=None):
     slug = _slug(robot.name)
     urdf_path = out / f"{slug}.urdf"
     closures_path = out / f"{slug}.closures.json"
-    urdf_path.write_text(urdf_string(robot, P_ref), encoding="utf-8")
-    closures_path.write_text(json.dumps(closures_dict(robot, P_ref), indent=2) + "\n",
-                             encoding="utf-8")
+    write_atomic(urdf_path, urdf_string(robot, P_ref))
+    write_atomic(closures_path, json.dumps(closures_dict(robot, P_ref), indent=2) + "\n")
     return urdf_path, closures_path
