@@ -6,7 +6,8 @@
 Writes ``gui-compare.png`` (both robots side by side at an off-centre pose, the workspace
 clouds coloured by 1/kappa, the conditioning maps of the slice through the platform) and
 ``gui-trajectory.png`` (the paper comparison's trajectory with q(t) and F(t) of both robots,
-the animation half-way).
+the animation half-way) and ``gui-surfaces.png`` (the workspace meshes in the robot colours and
+the parallel singularity surfaces det A = 0 in red, the det A map of the slice z = 110 mm).
 """
 
 from __future__ import annotations
@@ -60,6 +61,23 @@ def take(out_dir) -> list[Path]:
     w.trajectory.time.setValue(450)
     _settle(app)
     paths.append(w.screenshot(out_dir / "gui-trajectory.png"))
+    # 3. the workspace meshes and the parallel singularity surfaces (computed in the background)
+    w.trajectory.play_btn.setChecked(False)
+    w.centre.setSizes([560, 400])
+    w.manipulator.move_to([0.0, 0.0, 0.0])
+    w.mesh_box.setChecked(True)
+    w.singular_box.setChecked(True)
+    t0 = time.perf_counter()
+    while w.view3d.surfaces_pending() and time.perf_counter() - t0 < 120:
+        _settle(app, 0.1)
+    w.maps.follow.setChecked(False)
+    w.maps.quantity.setCurrentText("det A")
+    w.maps.axis.setCurrentText("z")
+    w.maps.slider.setValue(110)
+    w.maps.recompute()
+    w.tabs.setCurrentWidget(w.maps)
+    _settle(app)
+    paths.append(w.screenshot(out_dir / "gui-surfaces.png"))
     w.close()
     return paths
 

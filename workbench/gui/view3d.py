@@ -27,9 +27,9 @@ ROBOT_COLORS = [(0x1f / 255, 0x77 / 255, 0xb4 / 255, 1.0),   # #1f77b4, as in th
 WARN_COLOR = (1.0, 0.65, 0.0, 1.0)
 LIMIT_COLOR = (0.9, 0.1, 0.1, 1.0)
 #: the parallel singularity surface (det A = 0): the warning red, semi-transparent
-SINGULAR_SURFACE_COLOR = (0.9, 0.1, 0.1, 0.45)
-#: alpha of the workspace surface (in the robot colour)
-WORKSPACE_SURFACE_ALPHA = 0.22
+SINGULAR_SURFACE_COLOR = (1.0, 0.12, 0.08, 0.5)
+#: alpha of the workspace surface (in the robot colour, lightened: the shading darkens it)
+WORKSPACE_SURFACE_ALPHA = 0.28
 #: the surfaces the view can show (computed lazily in a worker thread, see workbench.gui.surfaces)
 SURFACES = ("workspace", "singularity")
 
@@ -125,6 +125,43 @@ def _clean_mesh(vertices, triangles, min_area: float = 1e-9):
     remap = np.full(len(V), -1, np.int64)
     remap[used] = np.arange(len(used))
     return V[used], remap[T]
+
+
+_TWO_SIDED: list = []
+
+
+def _two_sided_shader():
+    """A shader lit on both sides (pyqtgraph's 'shaded' leaves back faces nearly black, which
+    turns a translucent surface grey): ``rgb * (0.6 + 0.4 |n . l|)``."""
+    if not _TWO_SIDED:
+        from pyqtgraph.opengl import shaders
+        _TWO_SIDED.append(shaders.ShaderProgram("workbench_two_sided", [
+            shaders.VertexShader("""
+                uniform mat4 u_mvp;
+                uniform mat3 u_normal;
+                attribute vec4 a_position;
+                attribute vec3 a_normal;
+                attribute vec4 a_color;
+                varying vec4 v_color;
+                varying vec3 v_normal;
+                void main() {
+                    v_normal = normalize(u_normal * a_normal);
+                    v_color = a_color;
+                    gl_Position = u_mvp * a_position;
+                }
+            """),
+            shaders.FragmentShader("""
+                #ifdef GL_ES
+                precision mediump float;
+                #endif
+                varying vec4 v_color;
+                varying vec3 v_normal;
+                void main() {
+                    float p = abs(dot(normalize(v_normal), normalize(vec3(0.3, -0.5, 0.8))));
+                    gl_FragColor = vec4(v_color.rgb * (0.6 + 0.4 * p), v_color.a);
+                }
+            """)]))
+    return _TWO_SIDED[0]
 
 
 def _mesh_data(gl, vertices, triangles):
@@ -227,9 +264,10 @@ class _RobotItems:
             if name == "singularity":
                 color = SINGULAR_SURFACE_COLOR
             else:
-                color = tuple(self.color[:3]) + (WORKSPACE_SURFACE_ALPHA,)
+                color = tuple(0.3 + 0.7 * self.color[:3]) + (WORKSPACE_SURFACE_ALPHA,)
             m = self.gl.GLMeshItem(vertexes=np.zeros((3, 3)), faces=np.array([[0, 1, 2]]),
-                                   smooth=True, drawEdges=False, shader="shaded", color=color,
+                                   smooth=True, drawEdges=False, shader=_two_sided_shader(),
+                                   color=color,
                                    glOptions="translucent")
             m.setDepthValue(2 if name == "workspace" else 3)   # after the opaque robot
             self._view.addItem(m)
