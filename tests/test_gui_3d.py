@@ -287,3 +287,17 @@ def test_singularity_surface_passes_through_the_diagonal_root(view, qtbot):
     view.set_singularity_visible(False)
     assert not mesh.visible()
     qtbot.wait(30)
+
+
+def test_closing_the_view_during_a_surface_computation(view, qtbot):
+    """Releasing the view while its surfaces are being computed cancels the worker and waits
+    for it (no thread left running, no crash)."""
+    view.set_mesh_visible(True)
+    view.set_singularity_visible(True)
+    workers = [w for w, _, _ in view._surface_workers]
+    assert workers
+    view.release_gl()
+    assert not view.surfaces_pending()
+    assert all(w.isFinished() for w in workers)
+    assert all(w.outcome in ("cancelled", "ok") for w in workers)
+    qtbot.wait(30)

@@ -37,6 +37,9 @@ SURFACES = ("workspace", "singularity")
 SIDE_OFFSET = np.array([0.0, -0.9, 0.0])
 
 _GL_REASON_CACHE: list = []
+#: surface workers kept referenced until their thread has finished, independently of the view
+#: that started them (a QThread destroyed while running aborts the process)
+_SURFACE_THREADS: set = set()
 _LIVE_VIEWS: "weakref.WeakSet" = weakref.WeakSet()
 
 
@@ -679,7 +682,10 @@ class RobotView3D(QtWidgets.QWidget, ManipulatorView):
                           and self.surface_mesh(r, n) is None and n not in busy)
             if not names:
                 continue
-            w = Worker(surfaces, r, names, parent=self)
+            for old in [t for t in _SURFACE_THREADS if t.isFinished()]:
+                _SURFACE_THREADS.discard(old)
+            w = Worker(surfaces, r, names)
+            _SURFACE_THREADS.add(w)
             self._surface_workers.append((w, r, names))
             w.progressed.connect(self._surface_progress)
             w.succeeded.connect(self._surface_done)
@@ -723,9 +729,6 @@ class RobotView3D(QtWidgets.QWidget, ManipulatorView):
         for w, r, names in self._surface_workers:
             if w.outcome is None or (w.outcome == "ok" and not getattr(w, "handled", False)):
                 live.append((w, r, names))
-            else:
-                w.wait(100)
-                w.deleteLater()
         self._surface_workers = live
         # forget the meshes of robots that are no longer shown
         if self.manipulator is not None:
