@@ -6,6 +6,8 @@ Modules, model first:
   bisection to the last reachable pose, pose status, picking math, drawing geometry);
 * :mod:`workbench.gui.study_model`: Qt-free glue to :mod:`workbench.studies` (load, validate,
   save, build the robots);
+* :mod:`workbench.gui.surfaces`: Qt-free meshes for the 3D view (workspace boundary, the
+  parallel singularity surface det A = 0), computed in a worker thread;
 * :mod:`workbench.gui.view3d`: the pyqtgraph.opengl view (or a label saying why 3D is off);
 * :mod:`workbench.gui.panels`, :mod:`workbench.gui.study_panel`, :mod:`workbench.gui.plots`:
   status, jogging, log, the editable study tree, maps and trajectory tabs;
