@@ -102,9 +102,7 @@ class MapsTab(QtWidgets.QWidget, ManipulatorView):
         self.glw = pg.GraphicsLayoutWidget()
         self.glw.scene().sigMouseClicked.connect(self._scene_clicked)
         lay.addWidget(self.glw, 1)
-        self.info = QtWidgets.QLabel("1/kappa(J_h): 1 = isotropic, 0 = singular; white = outside "
-                                     "the workspace; red curve det A = 0, magenta det B = 0 "
-                                     "(beyond the limits too). Click a map to move the platform there.")
+        self.info = QtWidgets.QLabel(self._caption("1/kappa"))
         self.info.setStyleSheet("color:#555;")
         self.info.setWordWrap(True)
         lay.addWidget(self.info)
@@ -257,6 +255,12 @@ class MapsTab(QtWidgets.QWidget, ManipulatorView):
             self.colorbar = pg.ColorBarItem(values=(0, 1), colorMap=self.cmap, interactive=False)
             self.colorbar.setImageItem(self.images, insert_in=self.plots[-1])
 
+    @staticmethod
+    def _caption(quantity: str) -> str:
+        """What the maps show: the chosen quantity, the mask and the curves."""
+        return (f"{QUANTITY_TIPS[quantity]}; white = outside the workspace; red curve det A = 0, "
+                "magenta det B = 0 (beyond the limits too). Click a map to move the platform there.")
+
     def recompute(self):
         """Compute and show the maps of the current slice (same colour scale for every robot),
         with the singularity curves det A = 0 (red) and det B = 0 (magenta) drawn over them."""
@@ -266,6 +270,7 @@ class MapsTab(QtWidgets.QWidget, ManipulatorView):
         others = [AXES[k] for k in range(3) if k != ax]
         val = self.slider.value() * 1e-3
         key, levels = QUANTITIES[self.quantity.currentText()]
+        self.info.setText(self._caption(self.quantity.currentText()))
         spec = self.source.itemData(self.source.currentIndex())
         self._last = []
         for k, (p, img, r, curves) in enumerate(zip(self.plots, self.images, self._robots,
