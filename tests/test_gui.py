@@ -365,49 +365,84 @@ def test_worker_keeps_the_window_responsive_and_cancels(window, qtbot):
     assert window.cancel_btn.isEnabled() is False
 
 
-@pytest.mark.timeout(150)
-def test_study_run_in_the_worker_loads_results_and_can_be_cancelled(window, study_file, tmp_path,
-                                                                    qtbot):
-    runner = pytest.importorskip("workbench.studies.runner")
-    assert runner.run_study
+def _short_study(window, study_file):
     window.open_study(study_file)
     for k in ("workspace", "pinocchio", "pybullet"):     # keep the run short
         if ("analyses", k, "enabled") in window.study._items:
             window.study.set_value(("analyses", k, "enabled"), False)
+
+
+def _gap_timer(while_=lambda: True):
+    """A 20 ms timer recording its ticks (while ``while_()``): the largest gap between them
+    says whether the event loop stalled."""
+    from PySide6 import QtCore
+    ticks = []
+    timer = QtCore.QTimer(interval=20)
+    timer.timeout.connect(lambda: ticks.append(time.perf_counter()) if while_() else None)
+    timer.start()
+    return timer, ticks
+
+
+@pytest.mark.timeout(200)
+def test_study_run_in_a_child_process_loads_results_and_can_be_cancelled(window, study_file,
+                                                                         tmp_path, qtbot):
+    """The run is a ``workbench run`` child: the window's event loop never stalls (largest gap
+    between 20 ms ticks under 100 ms), the results are loaded at the end, the report is
+    written by a second child, and a cancelled run leaves the results folder as it was."""
+    from workbench.gui.worker import ChildJob
+    _short_study(window, study_file)
     out = tmp_path / "results"
     w = window.run_study(out, formats=())
-    assert w is not None
-    ticks = []
-    from PySide6 import QtCore
-    timer = QtCore.QTimer(interval=20)
-    timer.timeout.connect(lambda: ticks.append(1))
-    timer.start()
-    qtbot.waitUntil(lambda: not w.isRunning(), timeout=60000)
-    qtbot.wait(50)
+    assert isinstance(w, ChildJob)
+    timer, ticks = _gap_timer(w.isRunning)     # the run, not the loading of its results
+    qtbot.waitUntil(lambda: not w.isRunning(), timeout=120000)
+    qtbot.waitUntil(lambda: w.outcome is not None, timeout=5000)
     timer.stop()
     assert w.outcome == "ok", window.log_panel.toPlainText()
+    gaps = np.diff(ticks)
+    assert len(gaps) > 20 and gaps.max() < 0.100, f"largest gap {gaps.max() * 1e3:.0f} ms"
     assert (out / "results.json").is_file()
-    assert window.results_dir == out
+    assert window.results_dir == out.resolve()
     assert window.results_tree.topLevelItemCount() > 0
     assert len(window.trajectory.results) == 2
-    # the report of the loaded results, from the menu action's method
-    from workbench.gui import study_model
-    if study_model.render_report_function() is not None:
-        assert window.export_report(("html",)) is not None, window.log_panel.toPlainText()
-        assert (out / "report.html").is_file()
-        (out / "report.html").unlink()
-        wr = window.export_report(("html",), background=True)      # as the menu does
-        qtbot.waitUntil(lambda: not wr.isRunning(), timeout=60000)
-        assert wr.outcome == "ok" and (out / "report.html").is_file()
-    # cancel a second run at once: the results folder stays as it was
-    before = (out / "results.json").read_bytes()
+    # the report of the loaded results, as the menu writes it (a child process too)
+    wr = window.export_report(("html",))
+    assert wr is not None, window.log_panel.toPlainText()
+    qtbot.waitUntil(lambda: wr.outcome is not None, timeout=120000)
+    assert wr.outcome == "ok", window.log_panel.toPlainText()
+    assert (out / "report.html").is_file() and str(out / "report.html") in wr.result[-1]
+    # cancel a second run once it is under way: the results folder stays as it was
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
     w2 = window.run_study(out, formats=())
+    qtbot.waitUntil(lambda: window.progress.value() > 0, timeout=60000)
     window.cancel_run()
-    qtbot.waitUntil(lambda: not w2.isRunning(), timeout=60000)
-    qtbot.wait(50)
-    assert w2.outcome in ("cancelled", "ok")
-    if w2.outcome == "cancelled":
-        assert (out / "results.json").read_bytes() == before
+    qtbot.waitUntil(lambda: w2.outcome is not None, timeout=10000)
+    assert w2.outcome == "cancelled"
+    assert window.progress_label.text() == "cancelled"
+    assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()} == before
+
+
+@pytest.mark.timeout(120)
+def test_closing_the_window_mid_run_ends_the_child_within_two_seconds(qtbot, monkeypatch,
+                                                                       study_file, tmp_path):
+    monkeypatch.setenv("WORKBENCH_NO_GL", "1")
+    from workbench.gui.app import MainWindow
+    w = MainWindow()
+    qtbot.addWidget(w)
+    _short_study(w, study_file)
+    out = tmp_path / "results"
+    job = w.run_study(out, formats=())
+    qtbot.waitUntil(lambda: w.progress.value() > 0, timeout=60000)
+    pid = job.proc.processId()
+    assert pid > 0
+    t0 = time.perf_counter()
+    w.close()
+    elapsed = time.perf_counter() - t0
+    assert elapsed < 2.0, f"closing took {elapsed:.2f} s"
+    assert not job.isRunning()
+    with pytest.raises(ProcessLookupError):       # the child is gone (reaped by QProcess)
+        os.kill(pid, 0)
+    assert not out.exists()                       # nothing half-written
 
 
 def test_save_then_validate_accepts_the_file(window, study_file, tmp_path):

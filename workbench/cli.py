@@ -112,7 +112,27 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _die_with_parent() -> None:
+    """In a child started by the desktop window (``WORKBENCH_DIE_WITH_PARENT=1``): ask Linux
+    to send SIGTERM when the parent dies (``prctl(PR_SET_PDEATHSIG)``), so that no run
+    outlives a killed window. Elsewhere a no-op."""
+    import os
+    import signal
+    if not os.environ.get("WORKBENCH_DIE_WITH_PARENT") or not sys.platform.startswith("linux"):
+        return
+    try:
+        import ctypes
+        libc = ctypes.CDLL(None, use_errno=True)
+        parent = os.getppid()
+        libc.prctl(1, signal.SIGTERM, 0, 0, 0)      # 1 = PR_SET_PDEATHSIG
+        if os.getppid() != parent:                  # the parent died before the call
+            os.kill(os.getpid(), signal.SIGTERM)
+    except (OSError, AttributeError):
+        pass
+
+
 def main(argv: list[str] | None = None) -> int:
+    _die_with_parent()
     parser = build_parser()
     args = parser.parse_args(argv)
     if getattr(args, "_missing", None):

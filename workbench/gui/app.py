@@ -24,7 +24,7 @@ from workbench.gui.plots import MapsTab, TrajectoryTab
 from workbench.gui.state import Manipulator
 from workbench.gui.study_panel import StudyPanel
 from workbench.gui.view3d import RobotView3D
-from workbench.gui.worker import Worker
+from workbench.gui.worker import ChildJob, Worker
 
 
 class MainWindow(QtWidgets.QMainWindow):
@@ -269,53 +269,67 @@ class MainWindow(QtWidgets.QMainWindow):
 
     # --- runs ------------------------------------------------------------------------------
     def run_study(self, out_dir=None, formats=None):
-        """Run the study in a worker thread; progress in the status bar; results loaded at the end.
+        """Run the study in a child process (``workbench run --progress json``): progress in
+        the status bar, Cancel ends the child, results loaded at the end.
 
         ``formats``: report formats to write (default: the study's); ``()`` writes none.
+        Returns the :class:`workbench.gui.worker.ChildJob` (None while another job runs).
         """
-        if self.worker is not None and self.worker.isRunning():
+        if self.job_running():
             self.log("a run is already in progress", "warning")
             return None
-        run = study_model.run_study_function()
-        if run is None:
-            self.log("study runs unavailable: workbench.studies.runner.run_study is missing", "error")
-            return None
-        from workbench.errors import InputError, InputErrors
-        try:
-            study = study_model.parse_study(self.current_table(), str(self.study_path or "<gui>"),
-                                            self.study_path.parent if self.study_path else None)
-        except (InputError, InputErrors) as exc:
-            self.study.validate()
-            self.log(f"the study has problems, not running: {exc}", "error")
-            return None
+        # the child validates the study (as `workbench run` does) and its one-line problems
+        # come back in the log; the study panel shows them next to the values
+        table = self.current_table()
+        base = self.study_path.parent if self.study_path else None
         if out_dir is None:
-            base = self.study_path.parent if self.study_path else Path(tempfile.gettempdir())
+            base_out = self.study_path.parent if self.study_path else Path(tempfile.gettempdir())
             stem = self.study_path.stem if self.study_path else "study"
-            out_dir = base / f"{stem}-results"
-        out_dir = Path(out_dir)
-        kw = {} if formats is None else {"formats": tuple(formats)}
-        return self.start_worker(run, study, out_dir, on_done=lambda _: self.load_results(out_dir),
-                                 **kw)
+            out_dir = base_out / f"{stem}-results"
+        out_dir = Path(out_dir).resolve()
+        path = study_model.write_child_study(table, self._scratch_dir(), base,
+                                             (self.study_path.stem if self.study_path
+                                              else "study"))
+        args = ["run", str(path), "-o", str(out_dir), "--progress", "json"]
+        if formats is not None:
+            args += ["--format", ",".join(formats) or "none"]
+        return self.start_job(ChildJob(args, parent=self, ok_codes=(0, 1)),
+                              on_done=lambda _: self.load_results(out_dir))
+
+    def _scratch_dir(self) -> Path:
+        """A folder of this window for the study files handed to child runs."""
+        if getattr(self, "_scratch", None) is None:
+            self._scratch = tempfile.TemporaryDirectory(prefix="workbench-gui-")
+        return Path(self._scratch.name)
+
+    def job_running(self) -> bool:
+        return self.worker is not None and self.worker.isRunning()
 
     def start_worker(self, fn, *args, on_done=None, **kwargs) -> Worker:
-        """Run ``fn(*args, progress=, cancel=)`` in a :class:`Worker` wired to the status bar."""
-        w = Worker(fn, *args, parent=self, **kwargs)
-        self.worker = w
-        w.progressed.connect(self._progress)
-        w.succeeded.connect(lambda out: self._run_done(out, on_done))
-        w.failed.connect(self._run_failed)
-        w.was_cancelled.connect(self._run_cancelled)
+        """Run ``fn(*args, progress=, cancel=)`` in a :class:`Worker` thread wired to the
+        status bar (short work only: study runs and reports go to a child process)."""
+        return self.start_job(Worker(fn, *args, parent=self, **kwargs), on_done=on_done)
+
+    def start_job(self, job, on_done=None):
+        """Wire a job (thread or child process) to the status bar and start it."""
+        self.worker = job
+        job.progressed.connect(self._progress)
+        job.succeeded.connect(lambda out: self._run_done(out, on_done))
+        job.failed.connect(self._run_failed)
+        job.was_cancelled.connect(self._run_cancelled)
+        if isinstance(job, ChildJob):
+            job.line.connect(lambda text: self.log(text, "info"))
         self.cancel_btn.setEnabled(True)
         self.act_run.setEnabled(False)
         self.progress.setValue(0)
         self.progress_label.setText("running...")
         self.log("run started")
-        w.start()
-        return w
+        job.start()
+        return job
 
     def _progress(self, f, msg):
         self.progress.setValue(int(1000 * max(0.0, min(1.0, f))))
-        self.progress_label.setText(msg)
+        self.progress_label.setText(_elide(msg, 60))
 
     def _finish(self):
         self.cancel_btn.setEnabled(False)
@@ -331,6 +345,9 @@ class MainWindow(QtWidgets.QMainWindow):
 
     def _run_failed(self, msg):
         self._finish()
+        job = self.worker
+        if isinstance(job, ChildJob) and job.exit_code == 2 and job.args[0] == "run":
+            self.study.validate()              # invalid input: show it next to the values
         self.progress_label.setText("failed")
         self.log(f"run failed: {msg}", "error")
 
@@ -340,7 +357,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.log("run cancelled", "warning")
 
     def cancel_run(self):
-        if self.worker is not None and self.worker.isRunning():
+        if self.job_running():
             self.worker.cancel()
             self.progress_label.setText("cancelling...")
 
@@ -446,43 +463,31 @@ class MainWindow(QtWidgets.QMainWindow):
         if d:
             self.load_results(d)
 
-    def export_report(self, formats=("html",), results_dir=None, background=False):
-        """Render the report of the loaded results (HTML, PDF) with workbench.reporting.
+    def export_report(self, formats=("html",), results_dir=None, background=True):
+        """Render the report of the loaded results (HTML, PDF) in a child process
+        (``workbench report``); returns the :class:`ChildJob` (its result: the paths written).
 
-        With ``background`` (the menu actions) it runs in the worker thread (the PDF is
-        printed by a QtWebEngine child process, a second or two) and returns the Worker;
-        otherwise it returns the written paths.
+        With ``background=False`` it waits for the child (at most two minutes) and returns the
+        written paths, or None.
         """
         results_dir = Path(results_dir) if results_dir else self.results_dir
         if results_dir is None:
             self.log("no results loaded: run the study or load results first", "warning")
             return None
-        render = study_model.render_report_function()
-        if render is None:
-            self.log("reports unavailable: workbench.reporting.render_report is missing", "error")
+        if self.job_running():
+            self.log("a run is in progress: export the report when it is done", "warning")
             return None
+        args = ["report", str(Path(results_dir).resolve()), "--format", ",".join(formats)]
+        job = ChildJob(args, parent=self,
+                       result=lambda out: [ln for ln in out.splitlines() if ln.strip()])
+        self.start_job(job, on_done=self._report_done)
         if background:
-            if self.worker is not None and self.worker.isRunning():
-                self.log("a run is in progress: export the report when it is done", "warning")
-                return None
-
-            def job(progress=None, cancel=None):
-                progress(0.1, "writing the report")
-                return render(results_dir, tuple(formats))
-            return self.start_worker(job, on_done=self._report_done)
-        try:
-            out = render(results_dir, tuple(formats))
-        except Exception as exc:
-            self.log(f"report failed: {exc}", "error")
-            return None
-        self._report_done(out)
-        return out
+            return job
+        job.wait(120000)
+        return job.result if job.outcome == "ok" else None
 
     def _report_done(self, out):
-        paths = {k: str(v) for k, v in dict(out).items()} if hasattr(out, "keys") else out
-        self.log(f"report written: {paths}")
-        for m in getattr(out, "messages", []) or []:
-            self.log(str(m), "warning")
+        self.log(f"report written: {', '.join(map(str, out))}")
 
     # --- screenshots -----------------------------------------------------------------------
     def screenshot(self, path) -> Path:
@@ -507,10 +512,24 @@ class MainWindow(QtWidgets.QMainWindow):
             self.screenshot(p)
 
     def closeEvent(self, ev):
-        if self.worker is not None and self.worker.isRunning():
-            self.worker.cancel()
-            self.worker.wait(5000)
+        """Closing the window ends a running job: a child run is stopped (SIGTERM, SIGKILL
+        after 0.8 s; its results folder stays as it was), a thread is told to cancel."""
+        job = self.worker
+        if job is not None and job.isRunning():
+            if isinstance(job, ChildJob):
+                job.stop_now(800)
+            else:
+                job.cancel()
+                job.wait(1000)
+        if getattr(self, "_scratch", None) is not None:
+            self._scratch.cleanup()
+            self._scratch = None
         super().closeEvent(ev)
+
+
+def _elide(text: str, n: int) -> str:
+    text = " ".join(str(text).split())
+    return text if len(text) <= n else text[:n - 1] + "\u2026"
 
 
 # --- launcher ------------------------------------------------------------------------------------

@@ -231,22 +231,25 @@ def _mini_toml(table: dict) -> str:  # last resort writer, no comments
     return "\n".join(lines) + "\n"
 
 
-def run_study_function():
-    """``workbench.studies.runner.run_study`` or None."""
-    try:
-        from workbench.studies.runner import run_study
-    except Exception:
-        return None
-    return run_study
+def write_child_study(table: dict, folder, base_dir=None, stem: str = "study") -> Path:
+    """Write a study table for a child ``workbench run``: robot files named by a path
+    relative to the study's folder are made absolute (the child reads the file from
+    ``folder``), bundled names stay as they are. Returns the file written."""
+    from workbench.robots.description import resolve_robot_path
 
-
-def render_report_function():
-    """``workbench.reporting.render_report`` or None."""
-    try:
-        from workbench.reporting import render_report
-    except Exception:
+    table = copy.deepcopy(table)
+    for entry in table.get("robots", []) or []:
+        if not isinstance(entry, dict) or not isinstance(entry.get("robot"), str):
+            continue
+        ref = entry["robot"]
         try:
-            from workbench.reporting.report import render_report
-        except Exception:
-            return None
-    return render_report
+            p = resolve_robot_path(ref, Path(base_dir) if base_dir is not None else None)
+        except InputError:
+            continue                           # the child reports it, as the CLI would
+        if ("/" in ref or ref.endswith(".toml")) or not Path(ref).name == ref:
+            entry["robot"] = str(p.resolve())
+        elif base_dir is not None and (Path(base_dir) / ref).is_file():
+            entry["robot"] = str(p.resolve())
+    path = Path(folder) / f"{stem}.toml"
+    path.write_text(dumps_table(table), encoding="utf-8")
+    return path

@@ -31,6 +31,10 @@ def add_arguments(parser: argparse.ArgumentParser, name: str) -> None:
                             help="report formats, comma separated: html, pdf, or none "
                                  "(default: the study's [report] formats)")
         parser.add_argument("--quiet", "-q", action="store_true", help="no progress output")
+        parser.add_argument("--progress", choices=("text", "json"), default="text",
+                            help="progress on stderr: a bar or lines (text, the default), or "
+                                 "one machine-readable line per update, '@progress {\"fraction\": "
+                                 "F, \"message\": M}' (json; the desktop window reads these)")
     elif name == "validate":
         parser.add_argument("studies", nargs="+", metavar="STUDY", help="study files")
     elif name == "new-study":
@@ -95,6 +99,30 @@ class _ProgressPrinter:
             self.stream.flush()
 
 
+class _JsonProgress:
+    """One ``@progress {...}`` line on stderr per update, at most every 50 ms (and always the
+    last), for a program that shows the progress itself."""
+
+    tty = False
+
+    def __init__(self, stream=None):
+        self.stream = sys.stderr if stream is None else stream
+        self.last_t = 0.0
+
+    def __call__(self, fraction: float, message: str) -> None:
+        import json
+        now = time.monotonic()
+        if now - self.last_t < 0.05 and fraction < 1.0:
+            return
+        self.last_t = now
+        self.stream.write("@progress " + json.dumps({"fraction": round(float(fraction), 4),
+                                                     "message": str(message)[:200]}) + "\n")
+        self.stream.flush()
+
+    def finish(self):
+        pass
+
+
 def _terminate_as_interrupt() -> None:
     """SIGTERM (a CI job stopped, `kill PID`) unwinds like Ctrl-C, so the temporary results
     folder is removed; SIGKILL cannot be caught, the next run removes what it left."""
@@ -142,7 +170,8 @@ def _run(args) -> int:
     formats = _formats(args.format)
     study = load_study(args.study)
     out = Path(args.output) if args.output else Path.cwd() / "results" / Path(args.study).stem
-    printer = None if args.quiet else _ProgressPrinter()
+    printer = (None if args.quiet else
+               _JsonProgress() if getattr(args, "progress", "text") == "json" else _ProgressPrinter())
     _terminate_as_interrupt()
     t0 = time.perf_counter()
     try:
