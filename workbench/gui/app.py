@@ -536,6 +536,11 @@ def _elide(text: str, n: int) -> str:
 def launch(args) -> int:
     """Create the application and the window from parsed arguments; run the event loop."""
     import os
+    from workbench.gui.commands import startup_problem
+    problem = startup_problem(args)
+    if problem:
+        print(f"workbench gui: {problem}", file=sys.stderr)
+        return 2
     if args.no_gl:
         os.environ["WORKBENCH_NO_GL"] = "1"
     from workbench.gui.view3d import prepare_application
@@ -544,9 +549,6 @@ def launch(args) -> int:
     app.setApplicationName("workbench")
     from workbench.gui.view3d import release_all_gl
     app.aboutToQuit.connect(release_all_gl)
-    if args.study is not None and not Path(args.study).is_file():
-        print(f"workbench gui: {args.study}: no such study file", file=sys.stderr)
-        return 2
     win = MainWindow(args.study)
     win.show()
     if args.screenshot:
@@ -558,10 +560,12 @@ def launch(args) -> int:
 
 
 def main(argv=None) -> int:
-    """Entry point of the ``workbench-gui`` console script."""
+    """Entry point of the ``workbench-gui`` console script (the checks of ``workbench gui``
+    first: no display or a missing study file is one line and exit 2, never a Qt abort)."""
+    from workbench.gui.commands import run
     parser = argparse.ArgumentParser(prog="workbench-gui", description="The desktop workbench.")
     add_arguments(parser)
-    return launch(parser.parse_args(argv))
+    return run(parser.parse_args(argv))
 
 
 if __name__ == "__main__":
