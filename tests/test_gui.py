@@ -536,3 +536,22 @@ def test_saved_map_slices_of_loaded_results(window, tmp_path, qtbot):
     assert maps.source.currentText() == "live"
     maps.recompute()
     assert img.image.shape == (maps.n, maps.n)
+
+
+def test_window_fits_a_1366_by_768_screen_and_a_clamp_does_not_widen_it(window, qtbot):
+    """Minimum width under 1300 px; a long clamp message is elided (whole in its tooltip),
+    never widening the window; the robots are named in the view bar in their colours."""
+    window.show()
+    qtbot.waitExposed(window)
+    window.resize(1366, 768)
+    assert window.minimumSizeHint().width() < 1300
+    window.manipulator.move_to([0.3, 0.3, 0.3])          # far outside: clamped, long message
+    qtbot.wait(20)
+    assert window.manipulator.last_move.clamped
+    assert window.clamp_label.text().startswith("clamped: ")
+    assert window.clamp_label.toolTip() == window.clamp_label.text()
+    assert window.minimumSizeHint().width() < 1300 and window.width() <= 1366
+    from workbench.gui.view3d import LIMIT_COLOR, ROBOT_COLORS, WARN_COLOR
+    assert all(np.abs(np.subtract(WARN_COLOR, c)[:3]).max() > 0.4
+               for c in [*ROBOT_COLORS, LIMIT_COLOR])
+    assert "Orthoglide" in window.legend.text() and "1PRRR+2PRPaR" in window.legend.text()

@@ -9,6 +9,7 @@ cancel button. All model logic lives in :mod:`workbench.gui.state`,
 from __future__ import annotations
 
 import argparse
+import html
 import json
 import sys
 import tempfile
@@ -80,7 +81,7 @@ class MainWindow(QtWidgets.QMainWindow):
         scroll.setWidgetResizable(True)
         scroll.setWidget(self.status_panel)
         rl.addWidget(scroll, 1)
-        right.setMinimumWidth(400)
+        right.setMinimumWidth(330)
         rdock = self._dock("Pose and status", right, QtCore.Qt.DockWidgetArea.RightDockWidgetArea)
         self.log_panel = LogPanel()
         ldock = self._dock("Log", self.log_panel, QtCore.Qt.DockWidgetArea.BottomDockWidgetArea)
@@ -135,15 +136,16 @@ class MainWindow(QtWidgets.QMainWindow):
         self.layout_combo.addItems(["side by side", "overlay"])
         self.layout_combo.currentTextChanged.connect(self.view3d.set_layout_mode)
         bar.addWidget(self.layout_combo)
-        self.cloud_box = QtWidgets.QCheckBox("workspace cloud (colour: 1/kappa)")
+        self.cloud_box = QtWidgets.QCheckBox("cloud")
+        self.cloud_box.setToolTip("the reachable workspace as a point cloud, coloured by 1/kappa")
         self.cloud_box.toggled.connect(self.view3d.set_cloud_visible)
         bar.addWidget(self.cloud_box)
-        self.mesh_box = QtWidgets.QCheckBox("workspace mesh")
+        self.mesh_box = QtWidgets.QCheckBox("mesh")
         self.mesh_box.setToolTip("the boundary of the reachable workspace (coarse grid, marching "
                                  "tetrahedra), computed in the background the first time")
         self.mesh_box.toggled.connect(self.view3d.set_mesh_visible)
         bar.addWidget(self.mesh_box)
-        self.singular_box = QtWidgets.QCheckBox("singularity surface (det A = 0)")
+        self.singular_box = QtWidgets.QCheckBox("det A = 0")
         self.singular_box.setToolTip("the parallel (type 2) singularity over the search box, "
                                      "where the IGM is real (red)")
         self.singular_box.toggled.connect(self.view3d.set_singularity_visible)
@@ -151,9 +153,12 @@ class MainWindow(QtWidgets.QMainWindow):
         for b in (self.mesh_box, self.singular_box):
             b.setEnabled(self.view3d.available)
         self.view3d.surface_message.connect(self._surface_message)
-        bar.addStretch(1)
-        self.clamp_label = QtWidgets.QLabel("")
-        bar.addWidget(self.clamp_label)
+        self.legend = QtWidgets.QLabel("")
+        bar.addWidget(self.legend)
+        # the clamp message takes the room that is left and never widens the window: it is
+        # elided to the room it has, the whole text in its tooltip and in the status panel
+        self.clamp_label = _ElidedLabel()
+        bar.addWidget(self.clamp_label, 1)
         return bar
 
     def _menus(self):
@@ -190,6 +195,10 @@ class MainWindow(QtWidgets.QMainWindow):
     # --- model events ----------------------------------------------------------------------
     def _robots_changed(self, robots):
         self.manipulator.set_robots([r for _, r in robots])
+        from workbench.gui.view3d import ROBOT_COLORS
+        self.legend.setText("  ".join(
+            f'<span style="color:{QtGui.QColor.fromRgbF(*ROBOT_COLORS[k % len(ROBOT_COLORS)]).name()};'
+            f' font-weight:bold">&#9632; {html.escape(r.name)}</span>' for k, (_, r) in enumerate(robots)))
         self.log("robots: " + ", ".join(f"{r.name} ({k})" for k, r in robots))
 
     def _pose_changed(self, m):
@@ -525,6 +534,35 @@ class MainWindow(QtWidgets.QMainWindow):
             self._scratch.cleanup()
             self._scratch = None
         super().closeEvent(ev)
+
+
+class _ElidedLabel(QtWidgets.QLabel):
+    """A one-line label that elides its text to its width (full text in the tooltip)."""
+
+    def __init__(self, text=""):
+        super().__init__()
+        self._full = ""
+        self.setSizePolicy(QtWidgets.QSizePolicy.Policy.Ignored,
+                           QtWidgets.QSizePolicy.Policy.Preferred)
+        self.setMinimumWidth(0)
+        self.setText(text)
+
+    def setText(self, text):
+        self._full = str(text)
+        self.setToolTip(self._full)
+        self._elide()
+
+    def text(self):
+        return self._full
+
+    def resizeEvent(self, ev):
+        super().resizeEvent(ev)
+        self._elide()
+
+    def _elide(self):
+        fm = self.fontMetrics()
+        super().setText(fm.elidedText(self._full, QtCore.Qt.TextElideMode.ElideRight,
+                                      max(10, self.width())))
 
 
 def _elide(text: str, n: int) -> str:

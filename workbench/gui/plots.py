@@ -57,6 +57,20 @@ def _qcolor(c, alpha=255):
     return (int(c[0] * 255), int(c[1] * 255), int(c[2] * 255), alpha)
 
 
+def _finite_rect(im, u, v, du, dv):
+    """The rectangle (mm) around the finite pixels of a map ``im[i, j]`` at ``(u[i], v[j])``
+    (the reachable part of the slice), or None when none is finite: the map's axes are fitted
+    to the workspace, not to the search box."""
+    ok = np.isfinite(np.asarray(im, dtype=float))
+    if not ok.any():
+        return None
+    i = np.flatnonzero(ok.any(axis=1))
+    j = np.flatnonzero(ok.any(axis=0))
+    u0, u1 = u[i[0]] - du / 2, u[i[-1]] + du / 2
+    v0, v1 = v[j[0]] - dv / 2, v[j[-1]] + dv / 2
+    return QtCore.QRectF(u0 * 1e3, v0 * 1e3, (u1 - u0) * 1e3, (v1 - v0) * 1e3)
+
+
 class MapsTab(QtWidgets.QWidget, ManipulatorView):
     """Heat maps of 1/kappa(J_h) on a slice ``P[axis] = value``, one per robot, same scale.
 
@@ -299,6 +313,7 @@ class MapsTab(QtWidgets.QWidget, ManipulatorView):
             rect = QtCore.QRectF((u[0] - du / 2) * 1e3, (v[0] - dv / 2) * 1e3,
                                  (u[-1] - u[0] + du) * 1e3, (v[-1] - v[0] + dv) * 1e3)
             img.setRect(rect)
+            p.vb.setRange(_finite_rect(im, u, v, du, dv) or rect, padding=0.04)
             for c, name in zip(curves, ("detA", "detB")):
                 d = fields.get(name)
                 if d is None or not np.any(np.isfinite(d)):

@@ -78,6 +78,7 @@ class StudyPanel(QtWidgets.QWidget):
         lay.setContentsMargins(2, 2, 2, 2)
         self.title = QtWidgets.QLabel()
         self.title.setStyleSheet("font-weight:bold;")
+        self.title.setWordWrap(True)
         lay.addWidget(self.title)
         self.tree = QtWidgets.QTreeWidget()
         self.tree.setColumnCount(3)
@@ -88,6 +89,9 @@ class StudyPanel(QtWidgets.QWidget):
         row = QtWidgets.QHBoxLayout()
         self.add_combo = QtWidgets.QComboBox()
         self.add_combo.setEditable(True)
+        self.add_combo.setMinimumContentsLength(8)
+        self.add_combo.setSizeAdjustPolicy(
+            QtWidgets.QComboBox.SizeAdjustPolicy.AdjustToMinimumContentsLengthWithIcon)
         self.add_combo.setToolTip("bundled robot name or robot file path")
         try:
             from workbench.robots import bundled_names
@@ -96,7 +100,8 @@ class StudyPanel(QtWidgets.QWidget):
             pass
         add = QtWidgets.QPushButton("Add robot")
         add.clicked.connect(lambda: self.add_robot(self.add_combo.currentText()))
-        rem = QtWidgets.QPushButton("Remove selected")
+        rem = QtWidgets.QPushButton("Remove")
+        rem.setToolTip("remove the selected robot from the study")
         rem.clicked.connect(self._remove_selected)
         row.addWidget(self.add_combo, 1)
         row.addWidget(add)

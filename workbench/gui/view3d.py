@@ -24,7 +24,8 @@ from workbench.gui.state import (DRAG_MODES, LIMIT, WARN, ActuatorDrag, Drag, ac
 ROBOT_COLORS = [(0x1f / 255, 0x77 / 255, 0xb4 / 255, 1.0),   # #1f77b4, as in the report figures
                 (0xff / 255, 0x7f / 255, 0x0e / 255, 1.0),   # #ff7f0e
                 (0x2c / 255, 0xa0 / 255, 0x2c / 255, 1.0)]   # #2ca02c
-WARN_COLOR = (1.0, 0.65, 0.0, 1.0)
+#: near a singularity or a stroke end: magenta, unlike every robot colour and the limit red
+WARN_COLOR = (0.85, 0.0, 0.85, 1.0)
 LIMIT_COLOR = (0.9, 0.1, 0.1, 1.0)
 #: the parallel singularity surface (det A = 0): the warning red, semi-transparent
 SINGULAR_SURFACE_COLOR = (1.0, 0.12, 0.08, 0.5)
@@ -241,9 +242,9 @@ class _RobotItems:
         self._view = view
         self.label = None
         if hasattr(gl, "GLTextItem"):
-            self.label = gl.GLTextItem(pos=self.offset + np.array([0.0, 0.0, 0.32]),
+            # over the middle of the robot's workspace, where the camera always looks
+            self.label = gl.GLTextItem(pos=self.offset + np.array([0.0, 0.0, 0.21]),
                                        text=robot.name, color=QtGui.QColor.fromRgbF(*color))
-            self.label.setData(pos=self.offset + np.array([-0.25, 0.0, 0.42]))
         bv, _ = _box_mesh((0.09, 0.07, 0.07))
         self._box_corners = bv
         self._box_edge_index = np.array([(a, b) for a in range(8) for b in range(a + 1, 8)
