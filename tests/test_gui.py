@@ -555,3 +555,49 @@ def test_window_fits_a_1366_by_768_screen_and_a_clamp_does_not_widen_it(window, 
     assert all(np.abs(np.subtract(WARN_COLOR, c)[:3]).max() > 0.4
                for c in [*ROBOT_COLORS, LIMIT_COLOR])
     assert "Orthoglide" in window.legend.text() and "1PRRR+2PRPaR" in window.legend.text()
+
+
+def _reach(robot, d, t=np.linspace(0.0, 0.4, 4001)):
+    """How far from the origin robot's accepted poses go along direction ``d`` (m)."""
+    from workbench.gui.state import feasible
+    ok = feasible(robot, t[:, None] * d)
+    return t[np.argmin(ok) - 1] if not ok.all() else t[-1]
+
+
+def test_each_robot_its_own_pose_goes_past_the_other_robots_limits(window):
+    """Shared pose: a walk that the first robot could go on with is stopped by the second
+    robot's limits. Own poses: the first robot goes on, the second stays where it was, and each
+    status is computed at its own pose."""
+    m = window.manipulator
+    og, pr = m.robots
+    dirs = np.vstack([np.eye(3), -np.eye(3), [[1, 1, 1], [-1, -1, -1]] / np.sqrt(3)])
+    reach = np.array([[_reach(r, d) for r in (og, pr)] for d in dirs])
+    k = int(np.argmax(reach[:, 0] - reach[:, 1]))
+    assert reach[k, 0] - reach[k, 1] > 0.01, reach
+    d = dirs[k]
+    target = 0.5 * (reach[k, 0] + reach[k, 1]) * d
+    m.move_to(target)
+    shared_stop = m.P.copy()
+    assert m.last_move.clamped and all(r.startswith(pr.name) for r in m.last_move.reasons)
+    assert abs(np.dot(shared_stop, d) - reach[k, 1]) < 2e-4
+    window.own_pose_box.setChecked(True)
+    assert m.independent and window.active_combo.isEnabled()
+    window.active_combo.setCurrentIndex(0)
+    m.move_to(target)
+    assert not m.last_move.clamped
+    np.testing.assert_allclose(m.pose(0), target, atol=1e-15)
+    np.testing.assert_allclose(m.pose(1), shared_stop, atol=1e-15)
+    st_og, st_pr = m.status
+    np.testing.assert_allclose(st_og.q, ik(og, target), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(st_pr.q, ik(pr, shared_stop), rtol=0, atol=1e-12)
+    assert og.name in window.status_panel.pose.text() and pr.name in window.status_panel.pose.text()
+    # the second robot moves alone
+    window.active_combo.setCurrentIndex(1)
+    back = shared_stop - 0.01 * d
+    m.move_to(back)
+    np.testing.assert_allclose(m.pose(1), back, atol=1e-12)
+    np.testing.assert_allclose(m.pose(0), target, atol=1e-15)
+    # back to one shared pose: the active robot's, since both accept it
+    window.own_pose_box.setChecked(False)
+    assert not m.independent
+    np.testing.assert_allclose(m.P, back, atol=1e-12)

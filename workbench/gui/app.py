@@ -153,6 +153,16 @@ class MainWindow(QtWidgets.QMainWindow):
         for b in (self.mesh_box, self.singular_box):
             b.setEnabled(self.view3d.available)
         self.view3d.surface_message.connect(self._surface_message)
+        self.own_pose_box = QtWidgets.QCheckBox("own poses")
+        self.own_pose_box.setToolTip("each robot has its own platform position (explore one robot "
+                                     "to its own limits); the robot chosen on the right moves")
+        self.own_pose_box.toggled.connect(self._set_independent)
+        bar.addWidget(self.own_pose_box)
+        self.active_combo = QtWidgets.QComboBox()
+        self.active_combo.setToolTip("the robot that the handle, the arrows and the spin boxes move")
+        self.active_combo.setEnabled(False)
+        self.active_combo.currentIndexChanged.connect(self._set_active)
+        bar.addWidget(self.active_combo)
         self.legend = QtWidgets.QLabel("")
         bar.addWidget(self.legend)
         # the clamp message takes the room that is left and never widens the window: it is
@@ -195,13 +205,30 @@ class MainWindow(QtWidgets.QMainWindow):
     # --- model events ----------------------------------------------------------------------
     def _robots_changed(self, robots):
         self.manipulator.set_robots([r for _, r in robots])
+        self.active_combo.blockSignals(True)
+        self.active_combo.clear()
+        self.active_combo.addItems([r.name for _, r in robots])
+        self.active_combo.setCurrentIndex(self.manipulator.active)
+        self.active_combo.blockSignals(False)
         from workbench.gui.view3d import ROBOT_COLORS
         self.legend.setText("  ".join(
             f'<span style="color:{QtGui.QColor.fromRgbF(*ROBOT_COLORS[k % len(ROBOT_COLORS)]).name()};'
             f' font-weight:bold">&#9632; {html.escape(r.name)}</span>' for k, (_, r) in enumerate(robots)))
         self.log("robots: " + ", ".join(f"{r.name} ({k})" for k, r in robots))
 
+    def _set_independent(self, on):
+        self.manipulator.set_independent(on)
+        self.active_combo.setEnabled(bool(on))
+
+    def _set_active(self, i):
+        if i >= 0 and i != self.manipulator.active and self.manipulator.robots:
+            self.manipulator.set_active(i)
+
     def _pose_changed(self, m):
+        if self.active_combo.currentIndex() != m.active and m.active < self.active_combo.count():
+            self.active_combo.blockSignals(True)
+            self.active_combo.setCurrentIndex(m.active)
+            self.active_combo.blockSignals(False)
         mv = m.last_move
         if mv is not None and mv.clamped:
             self.clamp_label.setText("clamped: " + ("; ".join(mv.reasons[:2]) or "limit"))

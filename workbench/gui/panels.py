@@ -69,6 +69,7 @@ class StatusPanel(QtWidgets.QWidget, ManipulatorView):
         lay = QtWidgets.QVBoxLayout(self)
         lay.setContentsMargins(4, 4, 4, 4)
         self.pose = QtWidgets.QLabel("P = -")
+        self.pose.setWordWrap(True)
         self.pose.setStyleSheet("font-weight:bold;")
         lay.addWidget(self.pose)
         self.warning = QtWidgets.QLabel("")
@@ -101,8 +102,14 @@ class StatusPanel(QtWidgets.QWidget, ManipulatorView):
             self.boxes = [RobotStatusBox(r.name) for r in m.robots]
             for b in self.boxes:
                 self.boxes_layout.addWidget(b)
-        P = m.P * 1e3
-        self.pose.setText(f"P = ({P[0]:.2f}, {P[1]:.2f}, {P[2]:.2f}) mm")
+        if m.independent:
+            self.pose.setText("; ".join(
+                f"{'▶ ' if i == m.active else ''}{r.name}: P = ("
+                + ", ".join(f"{v:.2f}" for v in m.pose(i) * 1e3) + ") mm"
+                for i, r in enumerate(m.robots)))
+        else:
+            P = m.P * 1e3
+            self.pose.setText(f"P = ({P[0]:.2f}, {P[1]:.2f}, {P[2]:.2f}) mm")
         for b, st in zip(self.boxes, m.status):
             b.show_status(st)
         self.settle.start()

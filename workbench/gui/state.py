@@ -304,6 +304,11 @@ class Manipulator:
     -----
     Listeners registered with :meth:`subscribe` are called as ``fn(manipulator)`` after every
     change (move, robot replaced); the Qt views subscribe to it.
+
+    With :meth:`set_independent` each robot has its own platform position instead (explore
+    one robot up to its own limits, e.g. the Orthoglide toward its parallel singularity, which
+    a shared pose stops at the other robot's stroke): :attr:`P` and every move are then those
+    of the :attr:`active` robot, and only that robot decides what is accepted.
     """
 
     def __init__(self, robots, P=None, min_inv_cond: float = DEFAULT_MIN_INV_COND,
@@ -311,12 +316,65 @@ class Manipulator:
         self.robots = list(robots)
         self.min_inv_cond = float(min_inv_cond)
         self.warn_inv_cond = float(warn_inv_cond)
-        self.P = np.zeros(3) if P is None else np.asarray(P, dtype=float).copy()
+        self.independent = False
+        self.active = 0
+        self._poses: list[np.ndarray] = []
+        self._P = np.zeros(3) if P is None else np.asarray(P, dtype=float).copy()
         self.last_move: MoveResult | None = None
         self._listeners = []
         self._status: list[PoseStatus] | None = None
         if self.robots and not self.accepts(self.P[None])[0]:
             self.P = self.home()
+
+    # the pose(s)
+    @property
+    def P(self) -> np.ndarray:
+        """The platform position (3,), m: the shared one, or the active robot's."""
+        return self._poses[self.active] if self.independent else self._P
+
+    @P.setter
+    def P(self, value):
+        value = np.asarray(value, dtype=float).reshape(3).copy()
+        if self.independent:
+            self._poses[self.active] = value
+        else:
+            self._P = value
+
+    def pose(self, i: int) -> np.ndarray:
+        """The platform position of robot ``i`` (3,), m."""
+        return self._poses[i] if self.independent else self._P
+
+    def _deciders(self) -> list:
+        """The robots whose limits a move must respect."""
+        if self.independent:
+            return self.robots[self.active:self.active + 1]
+        return self.robots
+
+    def set_independent(self, on: bool) -> None:
+        """Each robot its own pose (``on``), or one shared pose again: the active robot's when
+        every robot accepts it, else the home pose."""
+        on = bool(on)
+        if on == self.independent:
+            return
+        if on:
+            self._poses = [self._P.copy() for _ in self.robots]
+            self.active = min(self.active, max(0, len(self.robots) - 1))
+            self.independent = True
+        else:
+            P = self.P.copy()
+            self.independent = False
+            self._P = P if (not self.robots or self.accepts(P[None])[0]) else self.home()
+        self.last_move = None
+        self._changed()
+
+    def set_active(self, i: int) -> None:
+        """The robot that moves and whose pose :attr:`P` is (independent poses)."""
+        i = int(i)
+        if not 0 <= i < max(1, len(self.robots)):
+            raise IndexError(f"no robot {i}")
+        if i != self.active:
+            self.active = i
+            self._changed()
 
     # events
     def subscribe(self, fn) -> None:
@@ -336,14 +394,14 @@ class Manipulator:
         """Poses (N, 3) accepted by every robot, shape (N,) bool."""
         P = np.atleast_2d(P)
         ok = np.ones(len(P), bool)
-        for r in self.robots:
+        for r in self._deciders():
             ok &= feasible(r, P, self.min_inv_cond)
         return ok
 
     def reasons(self, P) -> list[str]:
         """Why each robot refuses pose ``P`` (3,): ``"name: reason"`` lines."""
         out = []
-        for r in self.robots:
+        for r in self._deciders():
             if not feasible(r, np.atleast_2d(P), self.min_inv_cond)[0]:
                 out += [f"{r.name}: {m}" for m in why_unreachable(r, np.atleast_2d(P), self.min_inv_cond)]
         return out
@@ -352,8 +410,8 @@ class Manipulator:
     def status(self) -> list[PoseStatus]:
         """One :class:`PoseStatus` per robot at the current pose (cached until the next move)."""
         if self._status is None:
-            self._status = [pose_status(r, self.P, self.min_inv_cond, self.warn_inv_cond)
-                            for r in self.robots]
+            self._status = [pose_status(r, self.pose(i), self.min_inv_cond, self.warn_inv_cond)
+                            for i, r in enumerate(self.robots)]
         return self._status
 
     def exact_distances(self) -> list[float]:
@@ -361,16 +419,16 @@ class Manipulator:
         analysis package's ray search (slow: call it when the pose has settled); stored in
         :attr:`status` (``dist_method = "exact"``)."""
         out = []
-        for r, st in zip(self.robots, self.status):
+        for i, (r, st) in enumerate(zip(self.robots, self.status)):
             if st.dist_method != "exact":
-                d, method = distance_to_singularity(r, self.P[None], exact=True)
+                d, method = distance_to_singularity(r, self.pose(i)[None], exact=True)
                 st.dist_sing, st.dist_method = float(d[0]), method
             out.append(st.dist_sing)
         return out
 
     def theta(self, i: int = 0) -> np.ndarray:
         """Leg coordinates of robot ``i`` at the current pose, shape (9,)."""
-        return self.robots[i].joint_coordinates(self.P[None])[0][0]
+        return self.robots[i].joint_coordinates(self.pose(i)[None])[0][0]
 
     def home(self) -> np.ndarray:
         """A pose every robot accepts: the origin, else the best point of a coarse grid."""
@@ -388,7 +446,19 @@ class Manipulator:
     def set_robots(self, robots) -> None:
         """Replace the robots (after an edit); keep the pose when it is still accepted."""
         self.robots = list(robots)
-        if self.robots and not self.accepts(self.P[None])[0]:
+        if self.independent:
+            keep = self._poses
+            self.active = min(self.active, max(0, len(self.robots) - 1))
+            active = self.active
+            self._poses = []
+            for i, r in enumerate(self.robots):
+                P = keep[i] if i < len(keep) else (keep[-1] if keep else np.zeros(3))
+                self._poses.append(P)
+                self.active = i
+                if not self.accepts(P[None])[0]:
+                    self._poses[i] = self.home()
+            self.active = active
+        elif self.robots and not self.accepts(self.P[None])[0]:
             self.P = self.home()
         self._changed()
 
@@ -460,6 +530,8 @@ class Manipulator:
         goes to the forward kinematics of the new actuator values (reference assembly mode),
         clamped like any move. A value with no assembly is refused (the pose stays).
         """
+        if self.independent and robot != self.active:
+            self.active = int(robot)
         r = self.robots[robot]
         qv = self.status[robot].q.copy()
         qv[actuator] = q

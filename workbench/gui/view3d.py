@@ -408,7 +408,9 @@ class _DragMixin:
         off = self.owner.offsets[i]
         o, d = self.ray_at(x, y)
         m = self.owner.manipulator
-        self._drag = (Drag(self.owner.drag_mode, m.P + off, (o, d)), off)
+        if m.independent:
+            m.set_active(i)                 # the handle picked is the robot that moves
+        self._drag = (Drag(self.owner.drag_mode, m.pose(i) + off, (o, d)), off)
 
     def drag_to(self, x, y):
         """Move the platform for the mouse at (x, y); returns the MoveResult or None."""
@@ -610,7 +612,7 @@ class RobotView3D(QtWidgets.QWidget, ManipulatorView):
             self.refresh()
 
     def handle_position(self, i=0) -> np.ndarray:
-        return self.manipulator.P + self.offsets[i]
+        return self.manipulator.pose(i) + self.offsets[i]
 
     def slider_position(self, i, k) -> np.ndarray:
         """Drawn position of the slider of actuator ``k`` of robot ``i`` (offset included)."""
