@@ -163,13 +163,23 @@ class MainWindow(QtWidgets.QMainWindow):
         self.active_combo.setEnabled(False)
         self.active_combo.currentIndexChanged.connect(self._set_active)
         bar.addWidget(self.active_combo)
+        bar.addStretch(1)
+        # second row: the robots in their colours, the clamp message. Neither widens the
+        # window: the legend is clipped, the message elided to the room it has (the whole
+        # text in its tooltip and in the status panel)
+        row2 = QtWidgets.QHBoxLayout()
+        row2.setContentsMargins(4, 0, 4, 2)
         self.legend = QtWidgets.QLabel("")
-        bar.addWidget(self.legend)
-        # the clamp message takes the room that is left and never widens the window: it is
-        # elided to the room it has, the whole text in its tooltip and in the status panel
+        self.legend.setSizePolicy(QtWidgets.QSizePolicy.Policy.Ignored,
+                                  QtWidgets.QSizePolicy.Policy.Preferred)
+        row2.addWidget(self.legend, 1)
         self.clamp_label = _ElidedLabel()
-        bar.addWidget(self.clamp_label, 1)
-        return bar
+        row2.addWidget(self.clamp_label, 1)
+        both = QtWidgets.QVBoxLayout()
+        both.setSpacing(0)
+        both.addLayout(bar)
+        both.addLayout(row2)
+        return both
 
     def _menus(self):
         m = self.menuBar().addMenu("&File")
