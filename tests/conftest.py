@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pytest
+
 
 def pytest_sessionstart(session):
     """Import open3d once, in the main thread, before any test starts a worker thread.
@@ -14,3 +16,10 @@ def pytest_sessionstart(session):
         import open3d  # noqa: F401
     except Exception:  # geometry3d reports a missing open3d itself
         pass
+
+
+@pytest.fixture(autouse=True)
+def _workbench_config_dir(tmp_path_factory, monkeypatch):
+    """The desktop window's settings (recent files) go to a folder of the test run, never to
+    the user's configuration."""
+    monkeypatch.setenv("WORKBENCH_CONFIG_DIR", str(tmp_path_factory.mktemp("config")))

@@ -601,3 +601,39 @@ def test_each_robot_its_own_pose_goes_past_the_other_robots_limits(window):
     window.own_pose_box.setChecked(False)
     assert not m.independent
     np.testing.assert_allclose(m.P, back, atol=1e-12)
+
+
+def test_undo_redo_of_study_edits_and_the_modified_marker(window, study_file, tmp_path):
+    """Ctrl+Z takes an edit back (the robot is rebuilt as it was), Ctrl+Shift+Z applies it
+    again; the title carries the modified marker until the study is saved; saved and opened
+    files are listed under File > Open recent."""
+    from workbench.gui.app import recent_files
+    assert window.open_study(study_file)
+    assert not window.isWindowModified() and not window.act_undo.isEnabled()
+    assert recent_files() == [str(study_file.resolve())]
+    og = window.manipulator.robots[0]
+    P = np.array([[0.02, -0.03, 0.01]])
+    q_before = ik(og, P)
+    l0 = og.description.geometry["l4a"]
+    window.study.set_value(("robots", 0, "overrides", "geometry", "l4a"), l0 + 0.02)
+    assert window.isWindowModified() and window.act_undo.isEnabled()
+    q_long = ik(window.manipulator.robots[0], P)
+    assert np.abs(q_long - q_before).max() > 1e-3
+    assert window.undo()
+    np.testing.assert_allclose(ik(window.manipulator.robots[0], P), q_before, rtol=0, atol=1e-15)
+    assert window.manipulator.robots[0].description.geometry["l4a"] == l0
+    assert window.act_redo.isEnabled()
+    assert window.redo()
+    np.testing.assert_allclose(ik(window.manipulator.robots[0], P), q_long, rtol=0, atol=1e-15)
+    assert not window.redo()                      # nothing left to redo
+    # the same value again is no edit
+    n = len(window.study._undo)
+    window.study.set_value(("robots", 0, "overrides", "geometry", "l4a"), l0 + 0.02)
+    assert len(window.study._undo) == n
+    saved = tmp_path / "saved.toml"
+    window.save_study(saved)
+    assert not window.isWindowModified()
+    assert window.windowTitle().startswith("Parallel robot workbench - saved.toml")
+    assert recent_files() == [str(saved.resolve()), str(study_file.resolve())]
+    window._fill_recent()
+    assert [a.text() for a in window.recent_menu.actions()] == recent_files()

@@ -39,7 +39,7 @@ class MainWindow(QtWidgets.QMainWindow):
 
     def __init__(self, study=None, parent=None):
         super().__init__(parent)
-        self.setWindowTitle("Parallel robot workbench")
+        self.setWindowTitle("Parallel robot workbench[*]")
         self.resize(1560, 960)
         self.study_path: Path | None = None
         self.results_dir: Path | None = None
@@ -111,6 +111,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.jog.drag_mode_changed.connect(self.view3d.set_drag_mode)
         self.study.robots_changed.connect(self._robots_changed)
         self.study.message.connect(self.log)
+        self.study.study_edited.connect(self._edited)
         self.trajectory.log.connect(self.log)
         self.manipulator.subscribe(self._pose_changed)
         if self.view3d.reason:
@@ -184,6 +185,9 @@ class MainWindow(QtWidgets.QMainWindow):
     def _menus(self):
         m = self.menuBar().addMenu("&File")
         self.act_open = m.addAction("&Open study...", self._open_dialog, QtGui.QKeySequence.StandardKey.Open)
+        self.recent_menu = m.addMenu("Open &recent")
+        self.recent_menu.aboutToShow.connect(self._fill_recent)
+        self._fill_recent()
         self.act_save = m.addAction("&Save study", self._save, QtGui.QKeySequence.StandardKey.Save)
         m.addAction("Save study &as...", self._save_as_dialog)
         m.addSeparator()
@@ -194,6 +198,10 @@ class MainWindow(QtWidgets.QMainWindow):
         m.addSeparator()
         m.addAction("Save &screenshot...", self._screenshot_dialog)
         m.addAction("&Quit", self.close, QtGui.QKeySequence.StandardKey.Quit)
+        e = self.menuBar().addMenu("&Edit")
+        self.act_undo = e.addAction("&Undo", self.undo, QtGui.QKeySequence.StandardKey.Undo)
+        self.act_redo = e.addAction("&Redo", self.redo, QtGui.QKeySequence.StandardKey.Redo)
+        self._update_undo_actions()
         r = self.menuBar().addMenu("&Run")
         self.act_run = r.addAction("&Run study", self.run_study, QtGui.QKeySequence("F5"))
         r.addAction("&Cancel run", self.cancel_run, QtGui.QKeySequence("Esc"))
@@ -274,9 +282,41 @@ class MainWindow(QtWidgets.QMainWindow):
         traj = (table.get("analyses") or {}).get("trajectory")
         if isinstance(traj, dict):
             self.trajectory.load_settings(traj)
-        self.setWindowTitle(f"Parallel robot workbench - {path.name}")
+        self.setWindowTitle(f"Parallel robot workbench - {path.name}[*]")
+        self.setWindowModified(False)
+        self._update_undo_actions()
+        recent_files_add(path)
         self.log(f"opened {path}")
         return True
+
+    # --- edits: undo / redo, the modified marker, recent files ------------------------------
+    def _edited(self):
+        self.setWindowModified(True)
+        self._update_undo_actions()
+
+    def _update_undo_actions(self):
+        self.act_undo.setEnabled(self.study.can_undo())
+        self.act_redo.setEnabled(self.study.can_redo())
+
+    def undo(self) -> bool:
+        """Take back the last study edit (Ctrl+Z)."""
+        done = self.study.undo()
+        self._update_undo_actions()
+        return done
+
+    def redo(self) -> bool:
+        """Apply again the edit taken back (Ctrl+Shift+Z)."""
+        done = self.study.redo()
+        self._update_undo_actions()
+        return done
+
+    def _fill_recent(self):
+        self.recent_menu.clear()
+        files = recent_files()
+        for f in files:
+            self.recent_menu.addAction(f, lambda f=f: self.open_study(f))
+        if not files:
+            self.recent_menu.addAction("(none)").setEnabled(False)
 
     def current_table(self) -> dict:
         """The study table with the trajectory tab's waypoints, law and duration merged in."""
@@ -294,6 +334,9 @@ class MainWindow(QtWidgets.QMainWindow):
         table = self.current_table()
         study_model.save_study_table(table, path)
         self.study_path = path
+        self.setWindowTitle(f"Parallel robot workbench - {path.name}[*]")
+        self.setWindowModified(False)
+        recent_files_add(path)
         self.log(f"saved {path}")
         return path
 
@@ -571,6 +614,36 @@ class MainWindow(QtWidgets.QMainWindow):
             self._scratch.cleanup()
             self._scratch = None
         super().closeEvent(ev)
+
+
+#: how many recent study files File > Open recent lists
+RECENT_MAX = 10
+
+
+def _settings() -> QtCore.QSettings:
+    """The workbench's own settings file (``$WORKBENCH_CONFIG_DIR/workbench.ini`` when that is
+    set, as the tests do; else Qt's per-user location)."""
+    import os
+    d = os.environ.get("WORKBENCH_CONFIG_DIR")
+    if d:
+        return QtCore.QSettings(str(Path(d) / "workbench.ini"), QtCore.QSettings.Format.IniFormat)
+    return QtCore.QSettings(QtCore.QSettings.Format.IniFormat, QtCore.QSettings.Scope.UserScope,
+                            "workbench", "workbench")
+
+
+def recent_files() -> list[str]:
+    """Recently opened or saved study files that still exist, newest first."""
+    v = _settings().value("recent_files", [])
+    v = [v] if isinstance(v, str) else list(v or [])
+    return [f for f in v if isinstance(f, str) and Path(f).is_file()][:RECENT_MAX]
+
+
+def recent_files_add(path) -> None:
+    p = str(Path(path).resolve())
+    files = [p] + [f for f in recent_files() if f != p]
+    s = _settings()
+    s.setValue("recent_files", files[:RECENT_MAX])
+    s.sync()
 
 
 class _ElidedLabel(QtWidgets.QLabel):

@@ -17,6 +17,7 @@ from PySide6 import QtCore, QtGui, QtWidgets
 from workbench.gui import study_model
 
 PATH_ROLE = QtCore.Qt.ItemDataRole.UserRole + 1
+_MISSING = object()
 RED = QtGui.QBrush(QtGui.QColor(170, 20, 20))
 
 
@@ -113,6 +114,8 @@ class StudyPanel(QtWidgets.QWidget):
         lay.addWidget(self.messages)
         self._items: dict[tuple, QtWidgets.QTreeWidgetItem] = {}
         self._filling = False
+        self._undo: list[dict] = []           # study tables before each edit
+        self._redo: list[dict] = []
 
     # --- filling ---------------------------------------------------------------------------
     def set_study(self, table: dict, source: str = "<new study>", base_dir=None):
@@ -120,6 +123,7 @@ class StudyPanel(QtWidgets.QWidget):
         self.table = copy.deepcopy(table)
         self.source = source
         self.base_dir = base_dir
+        self._undo, self._redo = [], []
         self._rebuild_robots(force=True)
         self.fill()
         self.validate()
@@ -211,6 +215,7 @@ class StudyPanel(QtWidgets.QWidget):
         k, n = base, 2
         while k in keys:
             k, n = f"{base}-{n}", n + 1
+        self._remember()
         robots.append({"key": k, "robot": robot, "overrides": {}})
         self._rebuild_robots(force=True)
         self.fill()
@@ -221,6 +226,7 @@ class StudyPanel(QtWidgets.QWidget):
         """Remove the robot at ``index`` of the study's robot list."""
         robots = self.table.get("robots", [])
         if 0 <= index < len(robots):
+            self._remember()
             del robots[index]
             self._rebuild_robots(force=True)
             self.fill()
@@ -253,7 +259,42 @@ class StudyPanel(QtWidgets.QWidget):
             return
         self._apply(tuple(path), parse_value(item.text(1)))
 
+    # --- undo / redo -----------------------------------------------------------------------
+    def _remember(self):
+        self._undo.append(copy.deepcopy(self.table))
+        del self._undo[:-200]
+        self._redo.clear()
+
+    def can_undo(self) -> bool:
+        return bool(self._undo)
+
+    def can_redo(self) -> bool:
+        return bool(self._redo)
+
+    def undo(self) -> bool:
+        """Go back to the study as it was before the last edit; False when there is none."""
+        return self._restore(self._undo, self._redo)
+
+    def redo(self) -> bool:
+        """Apply again the edit that :meth:`undo` took back; False when there is none."""
+        return self._restore(self._redo, self._undo)
+
+    def _restore(self, source: list, sink: list) -> bool:
+        if not source:
+            return False
+        sink.append(copy.deepcopy(self.table))
+        self.table = source.pop()
+        self._rebuild_robots(force=True)
+        self.fill()
+        self.validate()
+        self.study_edited.emit()
+        return True
+
     def _apply(self, path, value):
+        old = self._get(path)
+        if old is not _MISSING and old == value and type(old) is type(value):
+            return
+        self._remember()
         d = self.table
         for p in path[:-1]:
             if isinstance(p, int):
@@ -273,6 +314,15 @@ class StudyPanel(QtWidgets.QWidget):
                 self.fill()
         self.validate()
         self.study_edited.emit()
+
+    def _get(self, path):
+        d = self.table
+        try:
+            for p in path:
+                d = d[p]
+        except (KeyError, IndexError, TypeError):
+            return _MISSING
+        return d
 
     def _rebuild_robots(self, force=False, changed=None):
         robots, errors = study_model.build_robots(self.table, self.base_dir)
