@@ -637,3 +637,23 @@ def test_undo_redo_of_study_edits_and_the_modified_marker(window, study_file, tm
     assert recent_files() == [str(saved.resolve()), str(study_file.resolve())]
     window._fill_recent()
     assert [a.text() for a in window.recent_menu.actions()] == recent_files()
+
+
+def test_animation_export_writes_a_gif_of_the_playback(window, study_file, tmp_path):
+    from PIL import Image, ImageChops
+    window.open_study(study_file)
+    assert window.export_animation(tmp_path / "none.gif") is None      # nothing computed yet
+    assert not (tmp_path / "none.gif").exists()
+    tab = window.trajectory
+    assert tab.compute(), tab.error.text()
+    out = window.export_animation(tmp_path / "traj.gif", frames=12, width=320)
+    assert out == tmp_path / "traj.gif" and not list(tmp_path.glob(".*partial"))
+    T = float(tab.results[0][1].t[-1])
+    with Image.open(out) as im:
+        assert im.n_frames == 12 and im.width == 320
+        assert im.info["duration"] == max(20, 10 * round(100 * T / 11))
+        im.seek(0)
+        first = im.convert("RGB")
+        im.seek(11)
+        last = im.convert("RGB")
+    assert ImageChops.difference(first, last).getbbox() is not None    # the cursor moved

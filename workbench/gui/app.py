@@ -197,6 +197,7 @@ class MainWindow(QtWidgets.QMainWindow):
                     lambda: self.export_report(("html", "pdf"), background=True))
         m.addSeparator()
         m.addAction("Save &screenshot...", self._screenshot_dialog)
+        m.addAction("Export &animation (GIF)...", self._animation_dialog)
         m.addAction("&Quit", self.close, QtGui.QKeySequence.StandardKey.Quit)
         e = self.menuBar().addMenu("&Edit")
         self.act_undo = e.addAction("&Undo", self.undo, QtGui.QKeySequence.StandardKey.Undo)
@@ -595,6 +596,42 @@ class MainWindow(QtWidgets.QMainWindow):
         img.save(str(path))
         return Path(path)
 
+    def export_animation(self, path, frames: int = 40, width: int = 640) -> Path | None:
+        """Write the trajectory playback as an animated GIF: ``frames`` instants evenly spaced
+        over the trajectory, each the 3D view (or, without OpenGL, the trajectory plots) at
+        that instant, at real-time speed. Returns the path, or None without a trajectory."""
+        from PIL import Image
+
+        tab = self.trajectory
+        if not tab.results:
+            self.log("no trajectory to animate: compute it in the Trajectory tab first", "warning")
+            return None
+        frames = int(min(max(frames, 2), 400))
+        T = float(tab.results[0][1].t[-1])
+        was = tab.time.value()
+        images = []
+        for v in np.linspace(tab.time.minimum(), tab.time.maximum(), frames):
+            tab.time.setValue(int(round(v)))
+            QtWidgets.QApplication.processEvents()
+            img = (self.view3d.grab_image() if self.view3d.gl_view is not None
+                   else tab.grab().toImage())
+            images.append(_qimage_to_pil(img, width))
+        tab.time.setValue(was)
+        # GIF frame times are whole centiseconds
+        ms = max(20, 10 * int(round(100 * T / (frames - 1))))
+        path = Path(path)
+        tmp = path.with_name(f".{path.name}.partial")
+        images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:], duration=ms,
+                       loop=0, optimize=False)
+        tmp.replace(path)
+        self.log(f"animation written: {path} ({frames} frames, {ms} ms each)")
+        return path
+
+    def _animation_dialog(self):
+        p, _ = QtWidgets.QFileDialog.getSaveFileName(self, "Animation", "trajectory.gif", "GIF (*.gif)")
+        if p:
+            self.export_animation(p)
+
     def _screenshot_dialog(self):
         p, _ = QtWidgets.QFileDialog.getSaveFileName(self, "Screenshot", "workbench.png", "PNG (*.png)")
         if p:
@@ -614,6 +651,17 @@ class MainWindow(QtWidgets.QMainWindow):
             self._scratch.cleanup()
             self._scratch = None
         super().closeEvent(ev)
+
+
+def _qimage_to_pil(img: QtGui.QImage, width: int):
+    """A Pillow RGB image of a QImage, scaled to ``width`` pixels (aspect kept)."""
+    from PIL import Image
+    img = img.convertToFormat(QtGui.QImage.Format.Format_RGB888)
+    if width and img.width() > width:
+        img = img.scaledToWidth(width, QtCore.Qt.TransformationMode.SmoothTransformation)
+    w, h, bpl = img.width(), img.height(), img.bytesPerLine()
+    buf = np.frombuffer(img.constBits(), dtype=np.uint8, count=bpl * h).reshape(h, bpl)
+    return Image.fromarray(np.ascontiguousarray(buf[:, :3 * w].reshape(h, w, 3)), "RGB")
 
 
 #: how many recent study files File > Open recent lists
