@@ -657,3 +657,30 @@ def test_animation_export_writes_a_gif_of_the_playback(window, study_file, tmp_p
         im.seek(11)
         last = im.convert("RGB")
     assert ImageChops.difference(first, last).getbbox() is not None    # the cursor moved
+
+
+def test_going_around_a_singularity_slides_along_the_conditioning_level():
+    """A move into the Orthoglide's parallel singularity: "stop" clamps it at the last accepted
+    pose, "go around" keeps its sideways part and ends farther, still accepted."""
+    from workbench.gui.state import escape_direction, inverse_condition
+    r = workbench.load_robot("orthoglide")
+    diag = np.ones(3) / np.sqrt(3)
+    side = np.array([1.0, -1.0, 0.0]) / np.sqrt(2)
+    stops = []
+    for policy in ("stop", "around"):
+        m = Manipulator([r])
+        m.singularity_policy = policy
+        m.move_to(0.19 * diag)
+        assert not m.last_move.clamped
+        res = m.move_to(0.19 * diag + 0.04 * diag + 0.01 * side)
+        assert res.clamped and m.accepts(m.P[None])[0]
+        stops.append(m.P.copy())
+    s_stop, s_around = (np.dot(p, side) for p in stops)
+    assert s_around > s_stop + 4e-3, (s_stop, s_around)
+    assert s_around == pytest.approx(0.01, abs=5e-4)      # the whole sideways part
+    g, rate = escape_direction(r, stops[1])
+    assert rate > 0 and inverse_condition(r, stops[1][None])[0] >= Manipulator([r]).min_inv_cond
+    # the escape direction is the gradient of 1/kappa: compare a finite difference along it
+    h = 1e-4
+    f = inverse_condition(r, np.array([stops[1] + h * g, stops[1] - h * g]))
+    assert (f[0] - f[1]) / (2 * h) == pytest.approx(rate, rel=1e-3)

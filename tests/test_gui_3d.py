@@ -301,3 +301,54 @@ def test_closing_the_view_during_a_surface_computation(view, qtbot):
     assert all(w.isFinished() for w in workers)
     assert all(w.outcome in ("cancelled", "ok") for w in workers)
     qtbot.wait(30)
+
+
+def test_dragging_a_leg_link_moves_the_platform_through_the_kinematics(view, qtbot):
+    """Pick the middle of a parallelogram bar (no handle, no slider there) and drag it: the
+    platform moves so that the grabbed point of that bar follows the mouse in the plane facing
+    the camera, and every leg is at the IGM of the new platform position."""
+    from workbench.gui.state import BodyDrag, project_point, robot_drawing
+    m = view.manipulator
+    r = m.robots[0]
+    glv = view.gl_view
+    d = robot_drawing(r, m.theta(0))
+    k = int(np.flatnonzero(d.segment_leg == 1)[0])          # a bar of leg b
+    a, b = d.segments[k]
+    X0 = a + 0.6 * (b - a)
+    view_m, proj, w, h = glv.matrices()
+    x0, y0 = project_point(view_m, proj, w, h, X0 + view.offsets[0])
+    assert glv.body_at(x0, y0)[:2] == (0, k)
+    P0 = m.P.copy()
+    _mouse(glv, "press", x0, y0)
+    drag = glv._drag[0]
+    assert isinstance(drag, BodyDrag) and drag.segment == k
+    for j in range(1, 6):
+        _mouse(glv, "move", x0 + 4 * j, y0 - 3 * j)
+    o, dirn = glv.ray_at(x0 + 20, y0 - 15)
+    target = drag.target(o - view.offsets[0], dirn)
+    X = drag.points(r, m.P[None])[0]
+    _mouse(glv, "release", x0 + 20, y0 - 15)
+    assert np.linalg.norm(m.P - P0) > 2e-3, "the platform did not follow the link"
+    assert not m.last_move.clamped
+    np.testing.assert_allclose(X, target, atol=1e-8)            # the point is under the mouse
+    np.testing.assert_allclose(m.status[0].q, np.asarray(r.inverse_kinematics(m.P[None]))[0],
+                               atol=1e-12)
+
+
+def test_escape_arrow_near_the_parallel_singularity(view, qtbot):
+    """Near the Orthoglide's parallel singularity on the diagonal the view draws the way out,
+    which points back down the diagonal, and Step away raises 1/kappa."""
+    from workbench.gui.state import inverse_condition
+    m = view.manipulator
+    r = m.robots[0]
+    m.move_to([0.0, 0.0, 0.0])
+    m.move_to(np.full(3, 0.118))
+    it = view._items[0]
+    assert m.status[0].level >= 1 and it.escape.visible()
+    arrow = it.escape.pos[1] - it.escape.pos[0]
+    np.testing.assert_allclose(arrow / np.linalg.norm(arrow), -np.ones(3) / np.sqrt(3), atol=1e-4)
+    before = inverse_condition(r, m.P[None])[0]
+    m.escape(0.005)
+    assert inverse_condition(r, m.P[None])[0] > before
+    m.move_to([0.0, 0.0, 0.0])
+    assert not it.escape.visible()

@@ -164,12 +164,25 @@ class JogPanel(QtWidgets.QGroupBox, ManipulatorView):
         self.home = QtWidgets.QPushButton("Home")
         self.home.clicked.connect(self._home)
         grid.addWidget(self.home, 5, 1)
+        self.escape_btn = QtWidgets.QPushButton("Step away")
+        self.escape_btn.setToolTip("one step along the way out of the nearest singularity (the "
+                                   "direction in which 1/kappa grows fastest, the cyan arrow)")
+        self.escape_btn.clicked.connect(self.step_away)
+        grid.addWidget(self.escape_btn, 5, 2, 1, 2)
+        grid.addWidget(QtWidgets.QLabel("at a singularity"), 6, 0)
+        self.policy = QtWidgets.QComboBox()
+        self.policy.addItem("stop", "stop")
+        self.policy.addItem("go around", "around")
+        self.policy.setToolTip("a move toward a refused pose near a singularity stops at the last "
+                               "accepted pose, or slides along the level surface of 1/kappa")
+        self.policy.currentIndexChanged.connect(self._policy_changed)
+        grid.addWidget(self.policy, 6, 1, 1, 3)
         hint = QtWidgets.QLabel("3D view: drag the yellow handle (platform, on the chosen plane "
-                                "or axis) or a slider (its actuator); arrows / PgUp / PgDn jog "
-                                "x, y, z (Alt + keys anywhere).")
+                                "or axis), a slider (its actuator) or any link (the platform "
+                                "follows); arrows / PgUp / PgDn jog x, y, z (Alt + keys anywhere).")
         hint.setWordWrap(True)
         hint.setStyleSheet("color:#666;")
-        grid.addWidget(hint, 6, 0, 1, 4)
+        grid.addWidget(hint, 7, 0, 1, 4)
         self._updating = False
 
     def _on_changed(self, m):
@@ -187,6 +200,14 @@ class JogPanel(QtWidgets.QGroupBox, ManipulatorView):
     def jog(self, axis, sign):
         if self.manipulator is not None:
             self.manipulator.jog(axis, sign * self.step.value() * 1e-3)
+
+    def step_away(self):
+        if self.manipulator is not None:
+            self.manipulator.escape(self.step.value() * 1e-3)
+
+    def _policy_changed(self, _):
+        if self.manipulator is not None:
+            self.manipulator.singularity_policy = self.policy.currentData()
 
     def _home(self):
         if self.manipulator is not None:

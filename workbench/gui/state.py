@@ -264,6 +264,31 @@ def pose_status(robot, P, min_inv_cond: float = DEFAULT_MIN_INV_COND,
                       reachable=reachable, level=level, messages=messages)
 
 
+def inverse_condition(robot, P: np.ndarray) -> np.ndarray:
+    """1/kappa(J_h) at poses ``P`` (N, 3); 0 where the IGM has no solution."""
+    with np.errstate(all="ignore"):
+        c = np.asarray(np.ma.filled(robot.condition_number(np.atleast_2d(P)), np.inf), float)
+    out = np.zeros_like(c)
+    np.divide(1.0, c, out=out, where=np.isfinite(c) & (c > 0))
+    return out
+
+
+def escape_direction(robot, P, h: float = 1e-5) -> tuple[np.ndarray, float]:
+    """The way out of a singularity: the unit direction in which 1/kappa(J_h) grows fastest
+    at ``P`` (3,) (central differences, step ``h`` m), and that rate (1/m).
+
+    Returns a zero vector and 0 where the gradient is not defined (unreachable neighbours).
+    """
+    P = np.asarray(P, dtype=float).reshape(3)
+    E = np.vstack([np.eye(3), -np.eye(3)]) * h
+    f = inverse_condition(robot, P + E)
+    if np.any(f == 0.0):
+        return np.zeros(3), 0.0
+    g = (f[:3] - f[3:]) / (2 * h)
+    n = float(np.linalg.norm(g))
+    return (g / n if n > 0 else np.zeros(3)), n
+
+
 # --- the manipulator --------------------------------------------------------------------------
 @dataclass
 class MoveResult:
@@ -318,6 +343,9 @@ class Manipulator:
         self.warn_inv_cond = float(warn_inv_cond)
         self.independent = False
         self.active = 0
+        #: a move into a refused pose: "stop" (clamp at the last accepted pose) or "around"
+        #: (near a singularity, slide along the level surface of 1/kappa instead)
+        self.singularity_policy = "stop"
         self._poses: list[np.ndarray] = []
         self._P = np.zeros(3) if P is None else np.asarray(P, dtype=float).copy()
         self.last_move: MoveResult | None = None
@@ -504,12 +532,75 @@ class Manipulator:
             newP, clamped = P.copy(), False
         else:
             newP, clamped = self.clamp(self.P, P)
+            if clamped and self.singularity_policy == "around":
+                slide = self._around(newP, P)
+                if np.linalg.norm(slide - newP) > 1e-9:
+                    newP = self.clamp(newP, slide)[0]     # the target itself stays refused
         reasons = self.reasons(self._beyond(newP, P)) if clamped else []
         self.P = newP
         res = MoveResult(newP.copy(), P, clamped, reasons)
         self.last_move = res
         self._changed()
         return res
+
+    def escape_directions(self) -> list[tuple[np.ndarray, float]]:
+        """:func:`escape_direction` of every robot at its pose."""
+        return [escape_direction(r, self.pose(i)) for i, r in enumerate(self.robots)]
+
+    def _around(self, P, target) -> np.ndarray:
+        """Where a move stopped at ``P`` on its way to ``target`` goes on to when it slides
+        around the singularity: the rest of the move without its component toward lower
+        1/kappa, for each robot near a singularity at ``P`` (1/kappa under twice the warning
+        level) whose escape direction the move goes against."""
+        d = np.asarray(target, float) - P
+        for r in self._deciders():
+            if inverse_condition(r, P[None])[0] > 2.0 * self.warn_inv_cond:
+                continue
+            g, _ = escape_direction(r, P)
+            if d @ g < 0:
+                d = d - (d @ g) * g
+        return P + d
+
+    def escape(self, step: float) -> MoveResult | None:
+        """Move ``step`` m along the escape direction of the robot nearest to a singularity
+        (the active one with independent poses); None when no direction is defined."""
+        idx = [self.active] if self.independent else range(len(self.robots))
+        best = min(idx, key=lambda i: self.status[i].inv_cond, default=None)
+        if best is None:
+            return None
+        g, rate = escape_direction(self.robots[best], self.pose(best))
+        if rate == 0.0:
+            return None
+        return self.move_to(self.P + step * g)
+
+    def drag_body(self, drag: "BodyDrag", origin, direction, iterations: int = 8) -> MoveResult | None:
+        """Move the platform so that the grabbed body point goes to the mouse ray's point in
+        the drag plane (damped Gauss-Newton over the platform position, the point from the
+        kinematics of every body); the move is clamped like any other."""
+        T = drag.target(origin, direction)
+        if T is None:
+            return None
+        P = self.P.copy()
+        for _ in range(iterations):
+            X = drag.points(self.robots[drag.robot], P[None] + np.vstack(
+                [np.zeros(3), 1e-6 * np.eye(3)]))
+            if X is None:
+                break
+            r = X[0] - T
+            if np.linalg.norm(r) < 1e-10:
+                break
+            J = (X[1:] - X[0]).T / 1e-6             # dX/dP, (3, 3)
+            lam = 1e-6 + 1e-3 * float(np.trace(J.T @ J))
+            dP = -np.linalg.solve(J.T @ J + lam * np.eye(3), J.T @ r)
+            n = np.linalg.norm(dP)
+            if n > 0.02:                            # at most 20 mm per step
+                dP *= 0.02 / n
+            cand = P + dP
+            if not self.accepts(cand[None])[0]:
+                P = self.clamp(P, cand)[0]
+                break
+            P = cand
+        return self.move_to(P)
 
     def _straight_ok(self, P) -> bool:
         # a long jump may cross a hole of the workspace: check a few points on the way
@@ -710,6 +801,51 @@ class Drag:
         else:
             d = (d @ self.vec) * self.vec
         return self.P0 + d
+
+
+class BodyDrag:
+    """Dragging a point of any body of a robot (a leg link, a rail bar, the platform).
+
+    The point grabbed is ``segment`` of :func:`robot_drawing` at fraction ``s`` from its
+    first end; it is dragged in the plane through it facing the camera (normal: the ray at
+    the press). :meth:`Manipulator.drag_body` moves the platform so that the point follows.
+    """
+
+    def __init__(self, robot: int, segment: int, s: float, X0, ray0):
+        self.robot, self.segment, self.s = int(robot), int(segment), float(s)
+        self.X0 = np.asarray(X0, float).reshape(3)
+        o, d = ray0
+        self.normal = np.asarray(d, float) / np.linalg.norm(d)
+
+    def target(self, origin, direction):
+        """The drag-plane point under the ray, or None (ray parallel to the plane)."""
+        return drag_on_plane(origin, direction, self.X0, self.normal)
+
+    def points(self, robot, P: np.ndarray):
+        """World position of the grabbed point at platform positions ``P`` (N, 3), or None
+        when one of them has no IGM solution."""
+        theta, ok = robot.joint_coordinates(np.atleast_2d(P))
+        if not np.all(ok):
+            return None
+        out = []
+        for th in theta:
+            a, b = robot_drawing(robot, th).segments[self.segment]
+            out.append(a + self.s * (b - a))
+        return np.array(out)
+
+
+def nearest_segment(pixels: np.ndarray, x: float, y: float):
+    """The segment nearest to pixel (x, y): ``(index, fraction along it, distance in px)``.
+
+    ``pixels`` : shape (M, 2, 2), both ends of every segment in pixels.
+    """
+    a, b = pixels[:, 0], pixels[:, 1]
+    ab = b - a
+    L2 = np.einsum("ij,ij->i", ab, ab)
+    t = np.clip(np.einsum("ij,ij->i", np.array([x, y]) - a, ab) / np.where(L2 > 0, L2, 1), 0, 1)
+    d = np.hypot(*(a + t[:, None] * ab - [x, y]).T)
+    k = int(np.argmin(d))
+    return k, float(t[k]), float(d[k])
 
 
 # --- drawing geometry ---------------------------------------------------------------------------

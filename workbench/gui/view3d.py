@@ -16,7 +16,8 @@ import weakref
 import numpy as np
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from workbench.gui.state import (DRAG_MODES, LIMIT, WARN, ActuatorDrag, Drag, actuator_axes,
+from workbench.gui.state import (DRAG_MODES, LIMIT, WARN, ActuatorDrag, BodyDrag, Drag,
+                                 actuator_axes, escape_direction, nearest_segment,
                                  ManipulatorView, color_for_inv_cond,
                                  project_point, robot_drawing, screen_ray, workspace_cloud)
 
@@ -27,6 +28,8 @@ ROBOT_COLORS = [(0x1f / 255, 0x77 / 255, 0xb4 / 255, 1.0),   # #1f77b4, as in th
 #: near a singularity or a stroke end: magenta, unlike every robot colour and the limit red
 WARN_COLOR = (0.85, 0.0, 0.85, 1.0)
 LIMIT_COLOR = (0.9, 0.1, 0.1, 1.0)
+#: the way out of a singularity (arrow at the platform)
+ESCAPE_COLOR = (0.0, 0.65, 0.7, 1.0)
 #: the parallel singularity surface (det A = 0): the warning red, semi-transparent
 SINGULAR_SURFACE_COLOR = (1.0, 0.12, 0.08, 0.5)
 #: alpha of the workspace surface (in the robot colour, lightened: the shading darkens it)
@@ -234,6 +237,9 @@ class _RobotItems:
         self.guide.setGLOptions(on_top)
         self.handle.setDepthValue(10)
         self.guide.setDepthValue(9)
+        self.escape = gl.GLLinePlotItem(pos=np.zeros((2, 3)), color=ESCAPE_COLOR, width=4,
+                                        mode="lines", antialias=True)
+        self.escape.setVisible(False)
         self.cloud = gl.GLScatterPlotItem(pos=np.zeros((1, 3)), size=2.5, pxMode=True)
         self.cloud.setGLOptions("translucent")
         self.cloud.setVisible(False)
@@ -250,7 +256,7 @@ class _RobotItems:
         self._box_edge_index = np.array([(a, b) for a in range(8) for b in range(a + 1, 8)
                                          if np.count_nonzero(bv[a] != bv[b]) == 1])
         for it in [self.axes, self.lines, self.box_edges, self.joints, *self.sliders, self.platform, self.guide,
-                   self.handle, self.cloud] + ([self.label] if self.label else []):
+                   self.handle, self.escape, self.cloud] + ([self.label] if self.label else []):
             view.addItem(it)
             self.items.append(it)
 
@@ -329,6 +335,16 @@ class _RobotItems:
         hc = LIMIT_COLOR if (clamped or status.level >= LIMIT) else (
             WARN_COLOR if status.level >= WARN else (1.0, 0.9, 0.0, 1.0))
         self.handle.setData(pos=P[None], color=hc)
+        # near a singularity: the way out, an arrow along which 1/kappa grows fastest
+        g = np.zeros(3)
+        if status.reachable and status.level >= WARN and status.inv_cond < 0.2:
+            g, _ = escape_direction(self.robot, status.P)
+        tip = P + 0.07 * g
+        side = np.cross(g, [0.0, 0.0, 1.0]) if abs(g[2]) < 0.9 else np.cross(g, [1.0, 0.0, 0.0])
+        side = 0.015 * side / (np.linalg.norm(side) or 1.0)
+        self.escape.setData(pos=np.array([P, tip, tip, tip - 0.02 * g + side,
+                                          tip, tip - 0.02 * g - side]))
+        self.escape.setVisible(bool(np.any(g)))
         kind, vec = DRAG_MODES[drag_mode]
         vec = np.asarray(vec)
         L = 0.12
@@ -377,7 +393,36 @@ class _DragMixin:
                 self.start_slider_drag(pos.x(), pos.y(), *hit)
                 ev.accept()
                 return
+            body = self.body_at(pos.x(), pos.y())
+            if body is not None:
+                self.start_body_drag(pos.x(), pos.y(), *body)
+                ev.accept()
+                return
         super().mousePressEvent(ev)
+
+    def body_at(self, x, y):
+        """(robot, segment, fraction) of the body segment under the pixel (within the pick
+        radius), or None."""
+        m = self.owner.manipulator
+        view, proj, w, h = self.matrices()
+        best, where = self.pick_radius, None
+        for i, r in enumerate(m.robots):
+            segs = robot_drawing(r, m.theta(i)).segments + self.owner.offsets[i]
+            px = np.array([[project_point(view, proj, w, h, X)[:2] for X in seg] for seg in segs])
+            k, t, d = nearest_segment(px, x, y)
+            if d <= best:
+                best, where = d, (i, k, t)
+        return where
+
+    def start_body_drag(self, x, y, i, k, t):
+        """Start dragging point ``t`` of segment ``k`` of robot ``i``; the platform follows."""
+        m = self.owner.manipulator
+        if m.independent:
+            m.set_active(i)
+        a, b = robot_drawing(m.robots[i], m.theta(i)).segments[k]
+        o, d = self.ray_at(x, y)
+        off = self.owner.offsets[i]
+        self._drag = (BodyDrag(i, k, t, a + t * (b - a), (o - off, d)), off)
 
     def slider_pixel(self, i, leg):
         """Pixel (x, y) of the slider of actuator ``leg`` of robot ``i``."""
@@ -422,6 +467,9 @@ class _DragMixin:
             if q is None:
                 return None
             return self.owner.manipulator.set_actuator(drag.robot, drag.actuator, q)
+        if isinstance(drag, BodyDrag):
+            o, d = self.ray_at(x, y)
+            return self.owner.manipulator.drag_body(drag, o - off, d)
         tgt = drag.target(*self.ray_at(x, y))
         if tgt is None:
             return None
