@@ -179,3 +179,45 @@ def test_result_round_trip(robot):
     for k in Trajectory.ARRAYS:
         np.testing.assert_array_equal(getattr(back, k), getattr(res, k))
     assert back.scalars() == res.scalars()
+
+
+def test_waypoint_times_put_each_waypoint_at_its_time():
+    """With ``waypoint_times`` the path passes waypoint k at t_k (not at the chord-length
+    time), at rest at both ends, and its velocity is continuous through the interior
+    waypoints (one-sided differences agree)."""
+    from workbench.analysis.trajectory import TrajectorySettings, plan
+    W = ((-0.05, -0.04, -0.03), (0.0, 0.02, 0.0), (0.04, 0.0, 0.03), (0.05, 0.04, 0.03))
+    times = (0.0, 0.1, 0.45, 0.6)
+    s = TrajectorySettings(law="waypoints", waypoints=W, duration=0.6, waypoint_times=times,
+                           samples=6001)
+    s.validate()
+    tr = plan(s)
+    for tk, wk in zip(times, W):
+        k = int(np.argmin(np.abs(tr.t - tk)))
+        assert tr.t[k] == pytest.approx(tk, abs=1e-12)
+        np.testing.assert_allclose(tr.x[k], wk, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(tr.v[[0, -1]], 0.0, atol=1e-12)
+    dt = tr.t[1] - tr.t[0]
+    for tk in times[1:-1]:
+        k = int(np.argmin(np.abs(tr.t - tk)))
+        left = (tr.x[k] - tr.x[k - 1]) / dt
+        right = (tr.x[k + 1] - tr.x[k]) / dt
+        np.testing.assert_allclose(left, right, atol=2e-3 * np.abs(tr.v).max())
+    # the chord-length default passes the second waypoint at another time
+    auto = plan(TrajectorySettings(law="waypoints", waypoints=W, duration=0.6, samples=6001))
+    k = int(np.argmin(np.abs(auto.t - 0.1)))
+    assert np.linalg.norm(auto.x[k] - np.array(W[1])) > 1e-3
+
+
+@pytest.mark.parametrize("times, why", [((0.0, 0.3, 0.5), "to the duration"),
+                                        ((0.0, 0.7, 0.6, 0.6)[:3], "increasing"),
+                                        ((0.1, 0.3, 0.6), "from 0"),
+                                        ((0.0, 0.6), "one per waypoint")])
+def test_waypoint_times_are_checked(times, why):
+    from workbench.analysis.trajectory import TrajectorySettings
+    from workbench.errors import InputError
+    s = TrajectorySettings(law="waypoints", waypoints=((0, 0, 0), (0.01, 0, 0), (0.02, 0.01, 0)),
+                           duration=0.6, waypoint_times=times)
+    with pytest.raises(InputError) as e:
+        s.validate()
+    assert e.value.key == "waypoint_times"

@@ -50,6 +50,11 @@ class TrajectorySettings:
         "unit": "m"})
     duration: float = field(default=0.6, metadata={"positive": True,
         "doc": "duration of the motion (the reference for time scaling)", "unit": "s"})
+    waypoint_times: tuple[float, ...] = field(default=(), metadata={
+        "doc": "law 'waypoints': the time at which the path passes each waypoint, from 0 to the "
+               "duration, increasing; empty = segment durations proportional to their lengths "
+               "(time scaling stretches these times in proportion)",
+        "unit": "s"})
     time_step: float = field(default=1e-3, metadata={"positive": True,
         "doc": "sampling step (adjusted so that the duration is a whole number of steps)",
         "unit": "s"})
@@ -78,6 +83,17 @@ class TrajectorySettings:
                              source, "waypoints")
         if self.law == "waypoints" and np.any(np.linalg.norm(np.diff(W, axis=0), axis=1) == 0):
             raise InputError("two consecutive waypoints coincide", source, "waypoints")
+        if self.waypoint_times:
+            tt = np.asarray(self.waypoint_times, dtype=float)
+            T = float(self.duration) if isinstance(self.duration, (int, float)) else float("nan")
+            if (tt.ndim != 1 or len(tt) != len(W) or not np.all(np.isfinite(tt))
+                    or tt[0] != 0.0 or not math.isclose(tt[-1], T, rel_tol=1e-9, abs_tol=1e-12)
+                    or np.any(np.diff(tt) <= 0)):
+                raise InputError(f"expected {len(W)} increasing times in s from 0 to the duration "
+                                 f"{T!r} (one per waypoint), or [], got {list(self.waypoint_times)!r}",
+                                 source, "waypoint_times")
+            if self.law != "waypoints":
+                raise InputError("waypoint times need law = 'waypoints'", source, "waypoint_times")
         for name in ("duration", "time_step"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
@@ -96,6 +112,7 @@ class TrajectorySettings:
     def to_dict(self) -> dict:
         d = asdict(self)
         d["waypoints"] = [[float(c) for c in p] for p in self.waypoints]
+        d["waypoint_times"] = [float(t) for t in self.waypoint_times]
         return d
 
 
@@ -215,8 +232,12 @@ def plan_normalised(settings: TrajectorySettings, tau: np.ndarray):
         return x, ds[:, None] * d, dds[:, None] * d
     from scipy.interpolate import CubicSpline
 
-    chord = np.linalg.norm(np.diff(W, axis=0), axis=1)
-    knots = np.concatenate([[0.0], np.cumsum(chord)]) / chord.sum()
+    if settings.waypoint_times:
+        tt = np.asarray(settings.waypoint_times, dtype=float)
+        knots = tt / tt[-1]
+    else:
+        chord = np.linalg.norm(np.diff(W, axis=0), axis=1)
+        knots = np.concatenate([[0.0], np.cumsum(chord)]) / chord.sum()
     spline = CubicSpline(knots, W, axis=0, bc_type=((1, np.zeros(3)), (1, np.zeros(3))))
     V = spline(knots, 1)
     A = spline(knots, 2)
