@@ -684,3 +684,36 @@ def test_going_around_a_singularity_slides_along_the_conditioning_level():
     h = 1e-4
     f = inverse_condition(r, np.array([stops[1] + h * g, stops[1] - h * g]))
     assert (f[0] - f[1]) / (2 * h) == pytest.approx(rate, rel=1e-3)
+
+
+def test_waypoints_reordered_and_timed_are_stored_in_the_study(window, study_file, tmp_path):
+    """Up/Down reorder the waypoints, the times column goes into ``waypoint_times``, the saved
+    study validates and reads back the same, and the computed path passes each waypoint at its
+    time."""
+    window.open_study(study_file)
+    tab = window.trajectory
+    W0 = tab.waypoints().copy()
+    assert len(W0) == 3
+    tab.table.setCurrentCell(2, 0)
+    assert tab.move_selected(-1)
+    np.testing.assert_allclose(tab.waypoints(), W0[[0, 2, 1]], atol=1e-12)
+    assert tab.table.currentRow() == 1 and not tab.move_selected(-2)
+    np.testing.assert_allclose(window.view3d.waypoints, tab.waypoints(), atol=0)
+    assert window.isWindowModified()
+    for r, t in enumerate(("0", "0.35", "0.5")):
+        tab.table.item(r, 3).setText(t)
+    assert tab.waypoint_times() == (0.0, 0.35, 0.5)
+    out = tmp_path / "timed.toml"
+    window.save_study(out)
+    proc = subprocess.run([sys.executable, "-m", "workbench", "validate", str(out)],
+                          capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    from workbench.gui import study_model
+    table, errors = study_model.load_study_table(out)
+    assert errors == [] and table["analyses"]["trajectory"]["waypoint_times"] == [0.0, 0.35, 0.5]
+    np.testing.assert_allclose(table["analyses"]["trajectory"]["waypoints"], W0[[0, 2, 1]],
+                               atol=1e-12)
+    assert tab.compute(), tab.error.text()
+    tr = tab.results[0][1]
+    k = int(np.argmin(np.abs(tr.t - 0.35)))
+    np.testing.assert_allclose(tr.x[k], W0[2], atol=1e-9)

@@ -352,3 +352,32 @@ def test_escape_arrow_near_the_parallel_singularity(view, qtbot):
     assert inverse_condition(r, m.P[None])[0] > before
     m.move_to([0.0, 0.0, 0.0])
     assert not it.escape.visible()
+
+
+def test_dragging_a_waypoint_in_the_view_moves_it_in_the_table(qtbot, gl_ok, tmp_path):
+    from workbench.gui.app import MainWindow
+    w = MainWindow()
+    qtbot.addWidget(w)
+    w.resize(1366, 768)
+    w.show()
+    qtbot.waitExposed(w)
+    tab = w.trajectory
+    # the middle waypoint away from the platform handle (at the origin)
+    tab.set_waypoints([(-0.05, -0.04, -0.03), (0.03, -0.02, 0.0), (0.05, 0.04, 0.03)])
+    glv = w.view3d.gl_view
+    np.testing.assert_allclose(w.view3d.waypoints, tab.waypoints(), atol=0)
+    qtbot.wait(50)
+    x0, y0 = glv.waypoint_pixel(0, 1)
+    assert glv.waypoint_at(x0, y0) == (0, 1)
+    _mouse(glv, "press", x0, y0)
+    assert glv._drag is not None and len(glv._drag) == 3, glv._drag
+    for k in range(1, 6):
+        _mouse(glv, "move", x0 + 6 * k, y0 + 2 * k)
+    _mouse(glv, "release", x0 + 30, y0 + 10)
+    W = tab.waypoints()
+    assert np.linalg.norm(W[1] - [0.03, -0.02, 0.0]) > 3e-3, "the waypoint did not follow"
+    np.testing.assert_allclose(w.manipulator.P, 0.0, atol=0)       # the platform stayed
+    assert W[1][2] == pytest.approx(0.0, abs=1e-9)                 # on the XY drag plane
+    np.testing.assert_allclose(W[[0, 2]], [(-0.05, -0.04, -0.03), (0.05, 0.04, 0.03)], atol=1e-12)
+    np.testing.assert_allclose(w.view3d.waypoints[1], W[1], atol=1e-5)   # table shows 0.01 mm
+    w.close()

@@ -113,6 +113,12 @@ class MainWindow(QtWidgets.QMainWindow):
         self.study.message.connect(self.log)
         self.study.study_edited.connect(self._edited)
         self.trajectory.log.connect(self.log)
+        # waypoints: the table and the 3D view show the same points, either can move them
+        self.trajectory.waypoints_changed.connect(
+            lambda: self.view3d.set_waypoints(self.trajectory.waypoints()))
+        self.trajectory.waypoints_changed.connect(self._edited)
+        self.view3d.waypoint_moved.connect(self.trajectory.set_waypoint)
+        self.view3d.set_waypoints(self.trajectory.waypoints())
         self.manipulator.subscribe(self._pose_changed)
         if self.view3d.reason:
             self.log(self.view3d.reason, "warning")
@@ -154,6 +160,11 @@ class MainWindow(QtWidgets.QMainWindow):
         for b in (self.mesh_box, self.singular_box):
             b.setEnabled(self.view3d.available)
         self.view3d.surface_message.connect(self._surface_message)
+        self.waypoints_box = QtWidgets.QCheckBox("waypoints")
+        self.waypoints_box.setChecked(True)
+        self.waypoints_box.setToolTip("the trajectory's waypoints (purple): drag one to move it")
+        self.waypoints_box.toggled.connect(self.view3d.set_waypoints_visible)
+        bar.addWidget(self.waypoints_box)
         self.own_pose_box = QtWidgets.QCheckBox("own poses")
         self.own_pose_box.setToolTip("each robot has its own platform position (explore one robot "
                                      "to its own limits); the robot chosen on the right moves")

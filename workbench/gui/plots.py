@@ -382,8 +382,12 @@ class TrajectoryTab(QtWidgets.QWidget):
         split = QtWidgets.QHBoxLayout(self)
         left = QtWidgets.QVBoxLayout()
         split.addLayout(left, 0)
-        self.table = QtWidgets.QTableWidget(0, 3)
-        self.table.setHorizontalHeaderLabels(["x (mm)", "y (mm)", "z (mm)"])
+        self.table = QtWidgets.QTableWidget(0, 4)
+        self.table.setHorizontalHeaderLabels(["x (mm)", "y (mm)", "z (mm)", "t (s)"])
+        self.table.horizontalHeaderItem(3).setToolTip(
+            "time at the waypoint (law 'waypoints'); leave the column empty for timing by "
+            "segment length")
+        self.table.itemChanged.connect(self._table_edited)
         self.table.setMinimumWidth(240)
         self.table.horizontalHeader().setSectionResizeMode(QtWidgets.QHeaderView.ResizeMode.Stretch)
         left.addWidget(self.table, 1)
@@ -392,8 +396,16 @@ class TrajectoryTab(QtWidgets.QWidget):
         self.add_pose.clicked.connect(self.add_current_pose)
         self.remove = QtWidgets.QPushButton("Remove")
         self.remove.clicked.connect(self._remove)
+        self.up = QtWidgets.QPushButton("Up")
+        self.up.setToolTip("move the selected waypoint earlier in the path")
+        self.up.clicked.connect(lambda: self.move_selected(-1))
+        self.down = QtWidgets.QPushButton("Down")
+        self.down.setToolTip("move the selected waypoint later in the path")
+        self.down.clicked.connect(lambda: self.move_selected(+1))
         row.addWidget(self.add_pose)
         row.addWidget(self.remove)
+        row.addWidget(self.up)
+        row.addWidget(self.down)
         left.addLayout(row)
         form = QtWidgets.QFormLayout()
         self.law = QtWidgets.QComboBox()
@@ -455,6 +467,8 @@ class TrajectoryTab(QtWidgets.QWidget):
         self.manipulator = m
 
     # waypoints
+    waypoints_changed = QtCore.Signal()
+
     def waypoints(self) -> np.ndarray:
         """Waypoints (K, 3) in m from the table (rows that do not parse are skipped)."""
         pts = []
@@ -465,36 +479,82 @@ class TrajectoryTab(QtWidgets.QWidget):
                 continue
         return np.array(pts).reshape(-1, 3)
 
-    def set_waypoints(self, pts):
-        self.table.setRowCount(0)
-        for p in np.asarray(pts, float).reshape(-1, 3):
-            self._append(p)
+    def waypoint_times(self) -> tuple:
+        """The times column (s), or () when any is empty or does not parse."""
+        out = []
+        for r in range(self.table.rowCount()):
+            it = self.table.item(r, 3)
+            try:
+                out.append(float(it.text()))
+            except (AttributeError, ValueError):
+                return ()
+        return tuple(out)
 
-    def _append(self, p):
+    def set_waypoints(self, pts, times=()):
+        self.table.blockSignals(True)
+        self.table.setRowCount(0)
+        for k, p in enumerate(np.asarray(pts, float).reshape(-1, 3)):
+            self._append(p, times[k] if k < len(times) else None)
+        self.table.blockSignals(False)
+        self.waypoints_changed.emit()
+
+    def set_waypoint(self, k: int, p):
+        """Move waypoint ``k`` to ``p`` (3,), m (the 3D view's waypoint drag)."""
+        self.table.blockSignals(True)
+        for c in range(3):
+            self.table.item(k, c).setText(f"{p[c] * 1e3:.2f}")
+        self.table.blockSignals(False)
+        self.waypoints_changed.emit()
+
+    def move_selected(self, step: int) -> bool:
+        """Swap the selected waypoint with its neighbour ``step`` rows away (times stay with
+        their rows: the order of passage changes, not the timing)."""
+        r = self.table.currentRow()
+        k = r + step
+        if r < 0 or not 0 <= k < self.table.rowCount():
+            return False
+        self.table.blockSignals(True)
+        for c in range(3):
+            a, b = self.table.item(r, c).text(), self.table.item(k, c).text()
+            self.table.item(r, c).setText(b)
+            self.table.item(k, c).setText(a)
+        self.table.blockSignals(False)
+        self.table.setCurrentCell(k, 0)
+        self.waypoints_changed.emit()
+        return True
+
+    def _table_edited(self, _item):
+        self.waypoints_changed.emit()
+
+    def _append(self, p, t=None):
         r = self.table.rowCount()
         self.table.insertRow(r)
         for c in range(3):
             self.table.setItem(r, c, QtWidgets.QTableWidgetItem(f"{p[c] * 1e3:.2f}"))
+        self.table.setItem(r, 3, QtWidgets.QTableWidgetItem("" if t is None else f"{t:g}"))
 
     def add_current_pose(self):
         if self.manipulator is not None:
             self._append(self.manipulator.P)
+            self.waypoints_changed.emit()
 
     def _remove(self):
         rows = sorted({i.row() for i in self.table.selectedIndexes()}, reverse=True)
         for r in rows or [self.table.rowCount() - 1]:
             if r >= 0:
                 self.table.removeRow(r)
+        self.waypoints_changed.emit()
 
     def settings_table(self) -> dict:
+        times = self.waypoint_times() if self.law.currentText() == "waypoints" else ()
         return {"law": self.law.currentText(), "duration": float(self.duration.value()),
-                "waypoints": self.waypoints().tolist()}
+                "waypoints": self.waypoints().tolist(), "waypoint_times": list(times)}
 
     def load_settings(self, table: dict):
         if not table:
             return
         if "waypoints" in table:
-            self.set_waypoints(table["waypoints"])
+            self.set_waypoints(table["waypoints"], tuple(table.get("waypoint_times") or ()))
         if table.get("law") in ("quintic", "waypoints"):
             self.law.setCurrentText(table["law"])
         if "duration" in table:
@@ -516,8 +576,11 @@ class TrajectoryTab(QtWidgets.QWidget):
         except ImportError:
             run_dynamics = None
         W = self.waypoints()
-        settings = TrajectorySettings(law=self.law.currentText(), duration=float(self.duration.value()),
-                                      waypoints=tuple(map(tuple, W)))
+        law = self.law.currentText()
+        settings = TrajectorySettings(law=law, duration=float(self.duration.value()),
+                                      waypoints=tuple(map(tuple, W)),
+                                      waypoint_times=self.waypoint_times() if law == "waypoints"
+                                      else ())
         results = []
         from workbench.errors import InputError, InputErrors
         for r in self.manipulator.robots:

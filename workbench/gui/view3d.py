@@ -17,7 +17,7 @@ import numpy as np
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from workbench.gui.state import (DRAG_MODES, LIMIT, WARN, ActuatorDrag, BodyDrag, Drag,
-                                 actuator_axes, escape_direction, nearest_segment,
+                                 actuator_axes, escape_direction, feasible, nearest_segment,
                                  ManipulatorView, color_for_inv_cond,
                                  project_point, robot_drawing, screen_ray, workspace_cloud)
 
@@ -30,6 +30,8 @@ WARN_COLOR = (0.85, 0.0, 0.85, 1.0)
 LIMIT_COLOR = (0.9, 0.1, 0.1, 1.0)
 #: the way out of a singularity (arrow at the platform)
 ESCAPE_COLOR = (0.0, 0.65, 0.7, 1.0)
+#: trajectory waypoints and the polyline through them
+WAYPOINT_COLOR = (0.35, 0.2, 0.6, 0.9)
 #: the parallel singularity surface (det A = 0): the warning red, semi-transparent
 SINGULAR_SURFACE_COLOR = (1.0, 0.12, 0.08, 0.5)
 #: alpha of the workspace surface (in the robot colour, lightened: the shading darkens it)
@@ -237,6 +239,13 @@ class _RobotItems:
         self.guide.setGLOptions(on_top)
         self.handle.setDepthValue(10)
         self.guide.setDepthValue(9)
+        self.waypoints = gl.GLScatterPlotItem(pos=np.zeros((1, 3)), size=11, pxMode=True,
+                                              color=WAYPOINT_COLOR)
+        self.waypoints.setGLOptions("translucent")
+        self.path = gl.GLLinePlotItem(pos=np.zeros((2, 3)), color=WAYPOINT_COLOR, width=1.5,
+                                      antialias=True)
+        for it in (self.waypoints, self.path):
+            it.setVisible(False)
         self.escape = gl.GLLinePlotItem(pos=np.zeros((2, 3)), color=ESCAPE_COLOR, width=4,
                                         mode="lines", antialias=True)
         self.escape.setVisible(False)
@@ -256,7 +265,7 @@ class _RobotItems:
         self._box_edge_index = np.array([(a, b) for a in range(8) for b in range(a + 1, 8)
                                          if np.count_nonzero(bv[a] != bv[b]) == 1])
         for it in [self.axes, self.lines, self.box_edges, self.joints, *self.sliders, self.platform, self.guide,
-                   self.handle, self.escape, self.cloud] + ([self.label] if self.label else []):
+                   self.handle, self.escape, self.waypoints, self.path, self.cloud] + ([self.label] if self.label else []):
             view.addItem(it)
             self.items.append(it)
 
@@ -287,6 +296,17 @@ class _RobotItems:
         if len(triangles):
             m.setMeshData(meshdata=_mesh_data(self.gl, vertices + self.offset, triangles))
         m.setVisible(bool(visible and len(triangles)))
+
+    def set_waypoints(self, W, on=True):
+        """Show the trajectory's waypoints (K, 3) and the polyline through them."""
+        W = np.asarray(W, float).reshape(-1, 3)
+        show = bool(on) and len(W) > 0
+        if show:
+            self.waypoints.setData(pos=W + self.offset)
+            if len(W) > 1:
+                self.path.setData(pos=W + self.offset)
+        self.waypoints.setVisible(show)
+        self.path.setVisible(show and len(W) > 1)
 
     def set_surface_visible(self, name, on):
         m = self.surfaces.get(name)
@@ -382,12 +402,21 @@ class _DragMixin:
     def mousePressEvent(self, ev):
         pos = ev.position()
         if ev.button() == QtCore.Qt.MouseButton.LeftButton and self.owner.manipulator is not None:
+            # the platform handles and the waypoints: the nearest one within the pick radius
+            near = []
             for i in range(len(self.owner.manipulator.robots)):
                 px = self.handle_pixel(i)
-                if np.hypot(px[0] - pos.x(), px[1] - pos.y()) <= self.pick_radius:
-                    self.start_drag(pos.x(), pos.y(), i)
-                    ev.accept()
-                    return
+                near.append((np.hypot(px[0] - pos.x(), px[1] - pos.y()), "handle", (i,)))
+            wp = self.waypoint_at(pos.x(), pos.y())
+            if wp is not None:
+                px = self.waypoint_pixel(*wp)
+                near.append((np.hypot(px[0] - pos.x(), px[1] - pos.y()), "waypoint", wp))
+            d, what, where = min(near, key=lambda n: n[0], default=(np.inf, None, ()))
+            if d <= self.pick_radius:
+                (self.start_drag if what == "handle" else self.start_waypoint_drag)(
+                    pos.x(), pos.y(), *where)
+                ev.accept()
+                return
             hit = self.slider_at(pos.x(), pos.y())
             if hit is not None:
                 self.start_slider_drag(pos.x(), pos.y(), *hit)
@@ -399,6 +428,31 @@ class _DragMixin:
                 ev.accept()
                 return
         super().mousePressEvent(ev)
+
+    def waypoint_pixel(self, i, k):
+        """Pixel (x, y) of waypoint ``k`` drawn with robot ``i``."""
+        view, proj, w, h = self.matrices()
+        return project_point(view, proj, w, h, self.owner.waypoints[k] + self.owner.offsets[i])
+
+    def waypoint_at(self, x, y):
+        """(robot, waypoint) under the pixel (within the pick radius), or None."""
+        if not self.owner.show_waypoints or not len(self.owner.waypoints):
+            return None
+        best, where = self.pick_radius, None
+        for i in range(len(self.owner.offsets)):
+            for k in range(len(self.owner.waypoints)):
+                px = self.waypoint_pixel(i, k)
+                d = np.hypot(px[0] - x, px[1] - y)
+                if d <= best:
+                    best, where = d, (i, k)
+        return where
+
+    def start_waypoint_drag(self, x, y, i, k):
+        """Start dragging waypoint ``k`` on the drag plane or axis."""
+        off = self.owner.offsets[i]
+        o, d = self.ray_at(x, y)
+        self._drag = (Drag(self.owner.drag_mode, self.owner.waypoints[k] + off, (o, d)),
+                      off, k)
 
     def body_at(self, x, y):
         """(robot, segment, fraction) of the body segment under the pixel (within the pick
@@ -461,7 +515,18 @@ class _DragMixin:
         """Move the platform for the mouse at (x, y); returns the MoveResult or None."""
         if self._drag is None:
             return None
-        drag, off = self._drag
+        drag, off, *wp = self._drag
+        if wp:                                   # a waypoint: it moves where every robot goes
+            tgt = drag.target(*self.ray_at(x, y))
+            if tgt is None:
+                return None
+            P = tgt - off
+            m = self.owner.manipulator
+            if m is not None and m.robots and not all(
+                    feasible(r, P[None], m.min_inv_cond)[0] for r in m.robots):
+                return None                      # not a pose every robot accepts: stay
+            self.owner.move_waypoint(wp[0], P)
+            return P
         if isinstance(drag, ActuatorDrag):
             q = drag.target_q(*self.ray_at(x, y))
             if q is None:
@@ -546,9 +611,12 @@ class RobotView3D(QtWidgets.QWidget, ManipulatorView):
     -------
     surface_message(str)
         Progress and completion of the surface computations (worker thread).
+    waypoint_moved(int, object)
+        A trajectory waypoint dragged in the view: its index and new position (3,), m.
     """
 
     surface_message = QtCore.Signal(str)
+    waypoint_moved = QtCore.Signal(int, object)
 
     def __init__(self, parent=None):
         super().__init__(parent)
@@ -556,6 +624,8 @@ class RobotView3D(QtWidgets.QWidget, ManipulatorView):
         self.drag_mode = "XY plane"
         self.layout_mode = "side by side"
         self.show_cloud = False
+        self.show_waypoints = True
+        self.waypoints = np.zeros((0, 3))
         self.show_surface = {name: False for name in SURFACES}
         self._surface_cache = {}      # id(robot) -> (robot, {name: (V, T)})
         self._surface_workers = []    # (worker, robot, names)
@@ -684,6 +754,23 @@ class RobotView3D(QtWidgets.QWidget, ManipulatorView):
         self._redraw()
 
     # --- surfaces (workspace mesh, singularity surface) ---------------------------------------
+    def set_waypoints(self, W):
+        """The trajectory's waypoints (K, 3), m, drawn with every robot and draggable."""
+        self.waypoints = np.asarray(W, float).reshape(-1, 3).copy()
+        for it in self._items:
+            it.set_waypoints(self.waypoints, self.show_waypoints)
+        self._redraw()
+
+    def set_waypoints_visible(self, on: bool):
+        self.show_waypoints = bool(on)
+        self.set_waypoints(self.waypoints)
+
+    def move_waypoint(self, k: int, P):
+        """Move waypoint ``k`` to ``P`` (3,) and say so (:attr:`waypoint_moved`)."""
+        self.waypoints[k] = np.asarray(P, float)
+        self.set_waypoints(self.waypoints)
+        self.waypoint_moved.emit(int(k), self.waypoints[k].copy())
+
     def set_surface_visible(self, name: str, on: bool):
         """Show or hide a surface of every robot: ``"workspace"`` (the workspace boundary mesh)
         or ``"singularity"`` (det A = 0). Missing meshes are computed in a worker thread
@@ -811,6 +898,7 @@ class RobotView3D(QtWidgets.QWidget, ManipulatorView):
             it = _RobotItems(self._gl, self.gl_view, r, ROBOT_COLORS[k % len(ROBOT_COLORS)],
                              self.offsets[k], alpha)
             it.set_cloud_visible(self.show_cloud)
+            it.set_waypoints(self.waypoints, self.show_waypoints)
             for name in SURFACES:
                 self._apply_surface(it, name)
             self._items.append(it)
