@@ -717,3 +717,16 @@ def test_waypoints_reordered_and_timed_are_stored_in_the_study(window, study_fil
     tr = tab.results[0][1]
     k = int(np.argmin(np.abs(tr.t - 0.35)))
     np.testing.assert_allclose(tr.x[k], W0[2], atol=1e-9)
+
+
+def test_study_panel_speaks_in_words_with_units(window, study_file):
+    from workbench.analysis.trajectory import TrajectorySettings
+    import dataclasses
+    window.open_study(study_file)
+    it = window.study.item_for(("analyses", "trajectory", "duration"))
+    assert it.text(0) == "duration (s)"
+    doc = {f.name: f.metadata["doc"] for f in dataclasses.fields(TrajectorySettings)}["duration"]
+    assert doc in it.toolTip(0) and "key: duration" in it.toolTip(0)
+    assert window.study.item_for(("analyses", "trajectory", "max_actuator_velocity")).text(0) \
+        == "max actuator velocity (m/s)"
+    assert window.study.item_for(("schema_version",)).text(0) == "file format version"

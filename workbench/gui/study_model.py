@@ -231,6 +231,32 @@ def _mini_toml(table: dict) -> str:  # last resort writer, no comments
     return "\n".join(lines) + "\n"
 
 
+#: what the study panel calls the top-level keys and the analyses
+WORDS = {"schema_version": "file format version", "kind": "file kind", "name": "study name",
+         "description": "description", "report": "report", "robots": "robots",
+         "analyses": "analyses", "workspace": "workspace", "maps": "conditioning maps",
+         "trajectory": "trajectory", "dynamics": "dynamics (closed form)",
+         "pinocchio": "check with Pinocchio", "pybullet": "check with PyBullet",
+         "enabled": "enabled", "formats": "report formats"}
+
+
+def setting_words(kind: str) -> dict:
+    """``{setting: (label in words with its unit, the setting's one-sentence doc)}`` of an
+    analysis kind, from its settings dataclass (the same metadata as the templates and the
+    schema)."""
+    from workbench.studies.registry import ANALYSES
+    from workbench.studies.settings import settings_docs
+
+    a = ANALYSES.get(kind)
+    if a is None:
+        return {}
+    out = {}
+    for name, doc, unit, _ in settings_docs(a.settings_class()):
+        words = name.replace("_", " ")
+        out[name] = (f"{words} ({unit})" if unit not in ("", "1") else words, doc)
+    return out
+
+
 def write_child_study(table: dict, folder, base_dir=None, stem: str = "study") -> Path:
     """Write a study table for a child ``workbench run``: robot files named by a path
     relative to the study's folder are made absolute (the child reads the file from

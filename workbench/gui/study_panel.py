@@ -136,7 +136,7 @@ class StudyPanel(QtWidgets.QWidget):
         for k, v in self.table.items():
             if k in ("robots", "analyses"):
                 continue
-            self._add(None, (k,), k, v)
+            self._add(None, (k,), study_model.WORDS.get(k, k), v)
         rob = QtWidgets.QTreeWidgetItem(self.tree, ["robots", "", ""])
         self._items[("robots",)] = rob
         built = dict(self.robots)
@@ -149,18 +149,20 @@ class StudyPanel(QtWidgets.QWidget):
             if r is not None:
                 it.setText(1, r.name)
                 hint = "m (elbow: +1/-1)" if "elbow" in r.description.geometry else "m"
-                geo = QtWidgets.QTreeWidgetItem(it, ["geometry", "", hint])
+                geo = QtWidgets.QTreeWidgetItem(it, ["geometry (m)", "", hint])
+                geo.setToolTip(0, "lengths named as in the paper (l4a, l7b, ...), in metres")
                 ov = (entry.get("overrides") or {}).get("geometry", {})
                 for g, val in r.description.geometry.items():
                     self._add(geo, ("robots", i, "overrides", "geometry", g), g, ov.get(g, val),
                               overridden=g in ov)
-                bod = QtWidgets.QTreeWidgetItem(it, ["bodies (mass)", "", "kg"])
+                bod = QtWidgets.QTreeWidgetItem(it, ["body masses (kg)", "", "kg"])
                 bov = (entry.get("overrides") or {}).get("bodies", {})
                 for b, inert in r.bodies.items():
                     val = bov.get(b, {}).get("mass", inert.mass)
                     self._add(bod, ("robots", i, "overrides", "bodies", b, "mass"), b, val,
                               overridden="mass" in bov.get(b, {}))
-                st = QtWidgets.QTreeWidgetItem(it, ["actuators", "", "m [min, max]"])
+                st = QtWidgets.QTreeWidgetItem(it, ["actuator strokes (m, [min, max])", "",
+                                                    "m [min, max]"])
                 aov = (entry.get("overrides") or {}).get("actuators", {})
                 for q, (lo, hi) in r.description.strokes.items():
                     self._add(st, ("robots", i, "overrides", "actuators", q), q,
@@ -170,11 +172,15 @@ class StudyPanel(QtWidgets.QWidget):
         an = QtWidgets.QTreeWidgetItem(self.tree, ["analyses", "", ""])
         self._items[("analyses",)] = an
         for name, settings in (self.table.get("analyses") or {}).items():
-            a = QtWidgets.QTreeWidgetItem(an, [name, "", ""])
+            a = QtWidgets.QTreeWidgetItem(an, [study_model.WORDS.get(name, name), "", ""])
+            a.setToolTip(0, f"[analyses.{name}]")
             self._items[("analyses", name)] = a
+            words = study_model.setting_words(name)
             if isinstance(settings, dict):
                 for k, v in settings.items():
-                    self._add(a, ("analyses", name, k), k, v)
+                    label, doc = words.get(k, (study_model.WORDS.get(k, k), ""))
+                    it = self._add(a, ("analyses", name, k), label, v)
+                    it.setToolTip(0, f"{doc} (key: {k})" if doc else f"key: {k}")
         an.setExpanded(True)
         for k, v in self.table.items():
             pass
