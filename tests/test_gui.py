@@ -411,6 +411,17 @@ def test_study_run_in_a_child_process_loads_results_and_can_be_cancelled(window,
     qtbot.waitUntil(lambda: wr.outcome is not None, timeout=120000)
     assert wr.outcome == "ok", window.log_panel.toPlainText()
     assert (out / "report.html").is_file() and str(out / "report.html") in wr.result[-1]
+    # ... shown in the workbench's own web view, offline
+    rw = window.view_report()
+    with qtbot.waitSignal(rw.loaded, timeout=60000) as blocker:
+        pass
+    assert blocker.args == [True]
+    import html as _html
+    import re as _re
+    title = _html.unescape(_re.search(r"<title>(.*?)</title>",
+                                      (out / "report.html").read_text(), _re.S).group(1))
+    qtbot.waitUntil(lambda: rw.view.title() == title, timeout=10000)
+    rw.close()
     # cancel a second run once it is under way: the results folder stays as it was
     before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
     w2 = window.run_study(out, formats=())

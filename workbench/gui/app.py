@@ -203,6 +203,7 @@ class MainWindow(QtWidgets.QMainWindow):
         m.addAction("Save study &as...", self._save_as_dialog)
         m.addSeparator()
         m.addAction("Load &results...", self._results_dialog)
+        m.addAction("&View report", self.view_report)
         m.addAction("Export report (HTML)", lambda: self.export_report(("html",), background=True))
         m.addAction("Export report (HTML + PDF)",
                     lambda: self.export_report(("html", "pdf"), background=True))
@@ -590,6 +591,19 @@ class MainWindow(QtWidgets.QMainWindow):
     def _report_done(self, out):
         self.log(f"report written: {', '.join(map(str, out))}")
 
+    def view_report(self, results_dir=None):
+        """Open the HTML report of a results folder (the loaded one by default) in the
+        workbench's own web view; returns the window, or None when there is no report."""
+        d = Path(results_dir) if results_dir else self.results_dir
+        if d is None or not (d / "report.html").is_file():
+            self.log("no report.html in the results: export the report first", "warning")
+            return None
+        from workbench.gui.report_view import ReportWindow
+        if getattr(self, "report_window", None) is None:
+            self.report_window = ReportWindow(self)
+        self.report_window.open(d / "report.html")
+        return self.report_window
+
     # --- screenshots -----------------------------------------------------------------------
     def screenshot(self, path) -> Path:
         """Save the whole window, with the GL frame composited in (grab() leaves it blank)."""
@@ -661,6 +675,10 @@ class MainWindow(QtWidgets.QMainWindow):
         if getattr(self, "_scratch", None) is not None:
             self._scratch.cleanup()
             self._scratch = None
+        rw = getattr(self, "report_window", None)
+        if rw is not None:          # its web page must go before the web engine profile
+            rw.release()
+            self.report_window = None
         super().closeEvent(ev)
 
 
