@@ -11,8 +11,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-pytest.importorskip("pybullet")
-
 import workbench  # noqa: E402
 from workbench.analysis.dynamics import run_dynamics  # noqa: E402
 from workbench.analysis.trajectory import TrajectorySettings, run_trajectory  # noqa: E402
@@ -179,13 +177,13 @@ def test_render_images_show_three_coloured_legs(tmp_path):
 def test_coarser_trajectory_is_resampled_exactly():
     """A 2 ms trajectory is resampled to the 1 ms simulator step (quintic Hermite, exact for the
     quintic law) and verifies as well as the native grid."""
-    from workbench.verify.pybullet_sim import quintic_hermite
+    from workbench.analysis.trajectory import resample_quintic
 
     robot = workbench.load_robot("1prrr-2prpar")
     coarse = run_trajectory(robot, TrajectorySettings(
         law="quintic", waypoints=PAPER.waypoints, duration=0.6, time_step=2e-3))
     fine = run_trajectory(robot, PAPER)
-    x, v, a = quintic_hermite(coarse.t, coarse.x, coarse.v, coarse.a, fine.t)
+    x, v, a = resample_quintic(coarse.t, coarse.x, coarse.v, coarse.a, fine.t)
     np.testing.assert_allclose(x, fine.x, rtol=0, atol=1e-14)
     np.testing.assert_allclose(v, fine.v, rtol=0, atol=1e-12)
     np.testing.assert_allclose(a, fine.a, rtol=0, atol=1e-10)

@@ -32,6 +32,7 @@ from workbench.studies import settings as S
 from workbench.studies import tomlwrite
 from workbench.studies.migrations import STUDY_SCHEMA_VERSION, migrate
 from workbench.studies.registry import ANALYSES
+from workbench.studies.results import RESULTS_SCHEMA_VERSION, StudyResult
 from workbench.studies.runner import load_arrays, run_study
 from workbench.studies.study import (ReportSettings, dumps_study, load_study, parse_study,
                                      save_study, template_text)
@@ -165,10 +166,7 @@ def test_toml_writer_round_trip_random():
 # --- every analysis' settings are documented and defaulted -----------------------------
 @pytest.mark.parametrize("kind", list(ANALYSES))
 def test_analysis_settings_documented(kind):
-    ak = ANALYSES[kind]
-    if ak.available() is not None:
-        pytest.skip(f"{kind} not in this installation: {ak.available()}")
-    cls = ak.settings_class()
+    cls = ANALYSES[kind].settings_class()
     assert S.undocumented_fields(cls) == []
     for f in dataclasses.fields(cls):
         assert S.field_default(f) is not dataclasses.MISSING, f.name
@@ -286,7 +284,8 @@ def test_json_schema_is_current():
 
 @pytest.mark.parametrize("path", EXAMPLES, ids=[p.stem for p in EXAMPLES])
 def test_examples_satisfy_the_json_schema(path):
-    jsonschema = pytest.importorskip("jsonschema")
+    import jsonschema
+
     schema = json.loads((ROOT / "studies" / "schema" / "study.schema.json").read_text())
     jsonschema.Draft202012Validator.check_schema(schema)
     jsonschema.validate(tomllib.loads(path.read_text()), schema)
@@ -313,7 +312,7 @@ def test_examples_validate_and_run_fast(path, tmp_path):
     assert fractions[-1] == 1.0 and all(0 <= f <= 1 for f in fractions)
     assert all(b >= a - 1e-12 for a, b in zip(fractions, fractions[1:]))
     doc = json.loads((tmp_path / "out" / "results.json").read_text())
-    assert doc["schema_version"] == 1
+    assert doc["schema_version"] == RESULTS_SCHEMA_VERSION
     assert doc["study"] == json.loads(json.dumps(study.to_dict()))
     assert [r["key"] for r in doc["robots"]] == [r.key for r in study.robots]
     for r in doc["robots"]:
@@ -498,11 +497,8 @@ def test_killed_run_leaves_the_output_directory_as_it_was(tmp_path):
 
 def test_cli_exit_1_when_a_tolerance_fails(tmp_path):
     ak = ANALYSES["pinocchio"]
-    if ak.available() is not None:
-        pytest.skip("no Pinocchio cross-check in this installation")
     names = [f.name for f in dataclasses.fields(ak.settings_class()) if "tolerance" in f.name]
-    if not names:
-        pytest.skip("the Pinocchio settings have no tolerance")
+    assert names
     text = ('schema_version = 1\n[[robots]]\nkey = "og"\nrobot = "orthoglide"\n'
             '\n[analyses.trajectory]\ntime_step = 0.01\n\n[analyses.dynamics]\n'
             '\n[analyses.pinocchio]\nstride = 5\n')
@@ -537,3 +533,73 @@ def test_parse_study_from_memory():
     assert st.enabled_kinds() == ["trajectory"] and len(st.sha256) == 64
     with pytest.raises(InputErrors):
         parse_study({"schema_version": 1, "robots": []})
+
+
+def test_a_declared_check_without_its_scalar_fails_the_run(tmp_path, monkeypatch):
+    """Removing a scalar that a declared check needs: exit 1, the check named, never skipped."""
+    from workbench.verify.pinocchio_model import PinocchioResult
+
+    text = ('schema_version = 1\n[[robots]]\nkey = "og"\nrobot = "orthoglide"\n'
+            '\n[analyses.trajectory]\ntime_step = 0.02\n\n[analyses.dynamics]\n'
+            '\n[analyses.pinocchio]\nstride = 5\n')
+    path = tmp_path / "s.toml"
+    path.write_text(text)
+    original = PinocchioResult.scalars
+
+    def without(self):
+        d = original(self)
+        del d["round_trip_error_closed_form"]
+        return d
+
+    monkeypatch.setattr(PinocchioResult, "scalars", without)
+    err = io.StringIO()
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
+        rc = main(["run", str(path), "-o", str(tmp_path / "out"), "--format", "none"])
+    assert rc == 1
+    named = [line for line in err.getvalue().splitlines() if line.startswith("verification failed")]
+    assert len(named) == 1 and "Pinocchio forward dynamics fed with the closed-form forces" in named[0]
+    assert "no value" in named[0]
+    res = StudyResult.load(tmp_path / "out")
+    bad = res.failed_checks
+    assert [c["scalar"] for c in bad] == ["round_trip_error_closed_form"]
+    assert bad[0]["value"] is None and bad[0]["passed"] is False and "missing" in bad[0]["reason"]
+    assert not res.passed
+
+
+def test_every_analysis_follows_the_protocol():
+    from workbench.analysis import contract
+
+    for kind, ak in ANALYSES.items():
+        a = ak.protocol()
+        assert isinstance(a, contract.Analysis) and a.kind == kind
+        assert all(list(ANALYSES).index(n) < list(ANALYSES).index(kind) for n in a.needs)
+        assert dataclasses.is_dataclass(a.settings) and hasattr(a.result, "from_saved")
+
+
+def test_study_result_load_matches_the_run(tmp_path):
+    study = load_study(_small_study(tmp_path))
+    res = run_study(study, tmp_path / "out", formats=())
+    again = StudyResult.load(tmp_path / "out")
+    assert [r.name for r in again.robots] == ["Orthoglide", "1PRRR+2PRPaR"]
+    dyn = again.robot("og").analyses["dynamics"]
+    live = res.runs[0].results["dynamics"]
+    assert dyn.scalars["peak_force"].value == [live.scalars()["peak_force"][q]
+                                               for q in ("q1", "q2", "q3")]
+    assert dyn.scalars["peak_force"].unit == "N" and dyn.scalars["peak_force"].better == "lower"
+    assert np.array_equal(dyn.array("F"), live.F) and dyn.arrays["F"].unit == "N"
+    tr = again.robot("pr").analyses["trajectory"].rebuild()
+    np.testing.assert_array_equal(tr.q, res.runs[1].results["trajectory"].q)
+    with pytest.raises(KeyError, match="no array 'nope'"):
+        dyn.array("nope")
+
+
+def test_duplicate_robot_names_are_an_error_suggesting_a_name(tmp_path):
+    p = tmp_path / "dup.toml"
+    p.write_text('schema_version = 1\n[[robots]]\nkey = "a"\nrobot = "orthoglide"\n'
+                 '[[robots]]\nkey = "b"\nrobot = "orthoglide"\n'
+                 '[robots.overrides.geometry]\nl4a = 0.32\n')
+    with pytest.raises(InputErrors) as exc:
+        load_study(p)
+    (e,) = exc.value.errors
+    assert e.key == "robots[1].overrides.name" and "duplicate robot name 'Orthoglide'" in e.message
+    assert 'overrides = {name = "Orthoglide (b)"}' in e.message

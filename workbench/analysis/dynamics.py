@@ -697,3 +697,48 @@ __all__ = ["DynamicsSettings", "DynamicsResult", "run_dynamics", "inverse_dynami
            "generalized_forces_lagrange", "solve_multipliers", "solve_multipliers_dense",
            "inverse_dynamics_cartesian", "generalized_forces", "body_motions", "actuator_selector",
            "LEG_KERNELS", "GRAVITY"]
+
+
+# --- analysis protocol (workbench.analysis.contract) ----------------------------------------
+def declare_dynamics(result: DynamicsResult, settings=None):
+    """Scalars and arrays of a :class:`DynamicsResult` (see :mod:`workbench.analysis.contract`).
+
+    One name per energy quantity, everywhere: *net work* ``W_i = ∫ F_i q̇_i dt`` (signed) and
+    *energy* ``E_i = ∫ |F_i q̇_i| dt``."""
+    from workbench.analysis.contract import ACTUATORS, Array, Declared, Scalar
+
+    lam = tuple(f"lambda{k + 1}" for k in range(np.shape(result.lam)[1]))
+    return Declared(
+        scalars=(
+            Scalar("peak_force", "N", "peak driving force |F|", "lower", ACTUATORS, summary=True),
+            Scalar("rms_force", "N", "RMS driving force", "lower", ACTUATORS, summary=True),
+            Scalar("peak_power", "W", "peak actuator power |F q̇|", "lower", ACTUATORS),
+            Scalar("energy_abs", "J", "energy ∫|F q̇| dt", "lower", ACTUATORS, summary=True),
+            Scalar("energy", "J", "net work ∫F q̇ dt", components=ACTUATORS),
+            Scalar("total_energy", "J", "net work ∫F q̇ dt, total over the actuators"),
+            Scalar("max_peak_force", "N", "largest peak |F| over the actuators", "lower"),
+            Scalar("peak_multiplier", "N", "peak Lagrange multiplier |λ|", components=lam),
+            Scalar("total_moving_mass", "kg", "total moving mass"),
+        ),
+        arrays=(
+            Array("t", ("N",), "s", "time"),
+            Array("F", ("N", 3), "N", "driving force", ("F_q1", "F_q2", "F_q3")),
+            Array("lam", ("N", len(lam)), "N", "Lagrange multipliers (loop-closure forces)", lam),
+            Array("power", ("N", 3), "W", "actuator power F q̇", ACTUATORS),
+            Array("energy", ("N", 3), "J", "cumulative net work ∫F q̇ dt", ACTUATORS),
+        ))
+
+
+def _run_protocol(robot, settings, inputs, progress=None, cancel=None) -> DynamicsResult:
+    return run_dynamics(robot, inputs["trajectory"], settings, progress, cancel)
+
+
+def _analysis():
+    from workbench.analysis.contract import Analysis
+
+    return Analysis("dynamics", DynamicsSettings, ("trajectory",), _run_protocol,
+                    declare_dynamics, DynamicsResult,
+                    "closed-form inverse dynamics (Lagrange multipliers) along the trajectory")
+
+
+ANALYSIS = _analysis()

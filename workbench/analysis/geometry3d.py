@@ -391,3 +391,19 @@ def run_geometry(ws, robot=None, out_dir=None, name: str = "workspace",
     return WorkspaceGeometry(vertices=V, triangles=T, points=pts, mesh_volume=mesh_volume(V, T),
                              voxel_volume=ws.volume_voxels, refined_volume=ws.volume,
                              watertight=watertight, files=files)
+
+
+# --- declarations (workbench.analysis.contract) -------------------------------------------
+def declare_geometry(result: WorkspaceGeometry, settings=None):
+    """Scalars of a :class:`WorkspaceGeometry` (its mesh goes to PLY/STL files, not arrays)."""
+    from workbench.analysis.contract import Declared, Scalar
+
+    return Declared(scalars=(
+        Scalar("mesh_volume", "m^3", "volume of the surface mesh (divergence theorem)"),
+        Scalar("voxel_volume", "m^3", "volume from the voxel count"),
+        Scalar("refined_volume", "m^3", "refined volume (workspace analysis)"),
+        Scalar("mesh_vs_voxels", "1", "mesh / voxel volume − 1"),
+        Scalar("mesh_vs_refined", "1", "mesh / refined volume − 1"),
+        Scalar("vertices", "1", "mesh vertices"),
+        Scalar("triangles", "1", "mesh triangles"),
+    ))

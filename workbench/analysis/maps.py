@@ -467,3 +467,87 @@ def slice_points(axis: int, value: float, uv, u: np.ndarray, v: np.ndarray) -> n
     P[..., uv[1]] = V
     P[..., axis] = value
     return P.reshape(-1, 3)
+
+
+# --- analysis protocol (workbench.analysis.contract) ----------------------------------------
+#: Unit and label of each map field (slice and 3D grid arrays).
+MAP_FIELDS = {
+    "reachable": ("bool", "reachable (IGM, strokes and joint limits)"),
+    "igm": ("bool", "the inverse geometric model is real"),
+    "psi_ok": ("bool", "reachable and within the ψ bounds"),
+    "inverse_condition": ("1", "inverse condition number 1/κ(J_h)"),
+    "inverse_condition_igm": ("1", "1/κ(J_h) wherever the IGM is real"),
+    "psi_min": ("1", "smallest velocity transmission factor ψ_min"),
+    "psi_max": ("1", "largest velocity transmission factor ψ_max"),
+    "manipulability": ("1", "1 / |det J_h^-1|"),
+    "detA": ("1", "det A (velocity matrix of the platform side)"),
+    "detB": ("1", "det B (velocity matrix of the actuator side)"),
+    "transmission": ("1", "per-actuator transmission |∂q_i/∂P|"),
+    "distance": ("m", "distance to the nearest singular point"),
+}
+
+
+def declare_maps(result: MapsResult, settings=None):
+    """Scalars and arrays of a :class:`MapsResult` (see :mod:`workbench.analysis.contract`);
+    the arrays follow the result's slices and fields."""
+    from workbench.analysis.contract import ACTUATORS, AXES, Array, ContractError, Declared, Scalar
+
+    arrays = []
+
+    def field_arrays(prefix, shape, where):
+        for name, a in result.arrays().items():
+            if not name.startswith(prefix):
+                continue
+            fld = name[len(prefix):]
+            if fld in ("u", "v", "x", "y", "z", "loci", "loci_kind"):
+                continue
+            if fld not in MAP_FIELDS:
+                raise ContractError(f"maps: field {fld!r} has no unit in maps.MAP_FIELDS")
+            unit, label = MAP_FIELDS[fld]
+            extra = tuple(np.shape(a)[len(shape):])
+            arrays.append(Array(name, shape + extra, unit, f"{label}, {where}",
+                                columns=ACTUATORS if fld == "transmission" else ()))
+
+    for i, s in enumerate(result.slices):
+        p, where = f"s{i}_", f"slice {s.label}"
+        arrays += [Array(p + "u", ("nu",), "m", f"{'xyz'[s.uv[0]]} of the {where}"),
+                   Array(p + "v", ("nv",), "m", f"{'xyz'[s.uv[1]]} of the {where}")]
+        field_arrays(p, ("nu", "nv"), where)
+        arrays += [Array(p + "loci", ("M", 3), "m", f"singular points on the {where}", AXES),
+                   Array(p + "loci_kind", ("M",), "index", f"kind of each singular point "
+                         f"({', '.join(result.kind_names)})")]
+    if result.grid_axes is not None:
+        arrays += [Array("grid_" + c, ("n" + c,), "m", f"3D grid node {c}") for c in "xyz"]
+        field_arrays("grid_", ("nx", "ny", "nz"), "3D grid")
+    return Declared(
+        scalars=(
+            Scalar("gci_mean", "1", "GCI: mean 1/κ over the reachable 3D grid", "higher",
+                   summary=True),
+            Scalar("gci_min", "1", "min 1/κ over the reachable 3D grid", "higher"),
+            Scalar("fraction_psi", "1", "fraction of the reachable 3D grid within the ψ bounds",
+                   "higher", summary=True),
+            Scalar("distance_min_in_workspace", "m",
+                   "min distance to a singularity in the workspace", "higher", summary=True),
+            Scalar("singular_points", "1", "singular points found on the 3D grid"),
+            Scalar("transmission_max", "1", "max per-actuator transmission |∂q_i/∂P|",
+                   components=ACTUATORS),
+            Scalar("transmission_mean", "1", "mean per-actuator transmission |∂q_i/∂P|",
+                   components=ACTUATORS),
+            Scalar("psi_range", "1", "range of the transmission factors (min ψ_min, max ψ_max)",
+                   components=("min", "max")),
+        ),
+        arrays=tuple(arrays))
+
+
+def _run_protocol(robot, settings, inputs, progress=None, cancel=None) -> MapsResult:
+    return run_maps(robot, settings, progress, cancel)
+
+
+def _analysis():
+    from workbench.analysis.contract import Analysis
+
+    return Analysis("maps", MapsSettings, (), _run_protocol, declare_maps, MapsResult,
+                    "conditioning, transmission and singularity maps over planar slices")
+
+
+ANALYSIS = _analysis()

@@ -169,8 +169,9 @@ def quintic_hermite(p0, v0, a0, p1, v1, a1, h, t):
 
     Parameters
     ----------
-    p0, v0, a0, p1, v1, a1 : ndarray, shape (3,)
-    h : float
+    p0, v0, a0, p1, v1, a1 : ndarray, shape (3,) or (M, 3)
+        Boundary values of one segment, or of the segment of each of the M samples.
+    h : float or ndarray, shape (M,)
         Segment duration, s.
     t : ndarray, shape (M,)
         Local time in [0, h].
@@ -180,8 +181,10 @@ def quintic_hermite(p0, v0, a0, p1, v1, a1, h, t):
     x, v, a : ndarray, shape (M, 3)
     """
     # x(t) = c0 + c1 t + ... + c5 t^5 in s = t/h with the boundary values scaled by h
-    P0, V0, A0 = p0, v0 * h, a0 * h * h
-    P1, V1, A1 = p1, v1 * h, a1 * h * h
+    h = np.asarray(h, dtype=float)
+    hc = h[:, None] if h.ndim else h          # one duration per sample: broadcast over axes
+    P0, V0, A0 = p0, v0 * hc, a0 * hc * hc
+    P1, V1, A1 = p1, v1 * hc, a1 * hc * hc
     c0, c1, c2 = P0, V0, 0.5 * A0
     c3 = 10 * (P1 - P0) - 6 * V0 - 4 * V1 - 1.5 * A0 + 0.5 * A1
     c4 = -15 * (P1 - P0) + 8 * V0 + 7 * V1 + 1.5 * A0 - A1
@@ -190,7 +193,33 @@ def quintic_hermite(p0, v0, a0, p1, v1, a1, h, t):
     x = c0 + s * (c1 + s * (c2 + s * (c3 + s * (c4 + s * c5))))
     dx = c1 + s * (2 * c2 + s * (3 * c3 + s * (4 * c4 + s * 5 * c5)))
     ddx = 2 * c2 + s * (6 * c3 + s * (12 * c4 + s * 20 * c5))
-    return x, dx / h, ddx / (h * h)
+    return x, dx / hc, ddx / (hc * hc)
+
+
+def resample_quintic(t_src, x, v, a, t_new):
+    """Resample a motion known by position, velocity and acceleration at samples.
+
+    A :func:`quintic_hermite` segment on each interval: exact for fifth-order polynomial
+    segments (the paper's point-to-point law, quintic waypoint segments whose knots are
+    samples), and twice continuously differentiable, so the resampled motion has no
+    acceleration spikes.
+
+    Parameters
+    ----------
+    t_src : ndarray, shape (N,)
+    x, v, a : ndarray, shape (N, k)
+    t_new : ndarray, shape (M,)
+        Within ``[t_src[0], t_src[-1]]``.
+
+    Returns
+    -------
+    x, v, a : ndarray, shape (M, k)
+    """
+    t_src, t_new = np.asarray(t_src, float), np.asarray(t_new, float)
+    x, v, a = (np.asarray(z, float) for z in (x, v, a))
+    i = np.clip(np.searchsorted(t_src, t_new, side="right") - 1, 0, len(t_src) - 2)
+    return quintic_hermite(x[i], v[i], a[i], x[i + 1], v[i + 1], a[i + 1],
+                           t_src[i + 1] - t_src[i], t_new - t_src[i])
 
 
 def _time_grid(settings: TrajectorySettings, T: float) -> np.ndarray:
@@ -483,5 +512,61 @@ def run_trajectory(robot, settings: TrajectorySettings | None = None, progress=N
 
 
 __all__ = ["TrajectorySettings", "Trajectory", "TrajectoryResult", "plan", "run_trajectory",
-           "minimum_duration", "quintic_profile", "quintic_hermite", "DEFAULT_WAYPOINTS"]
+           "minimum_duration", "quintic_profile", "quintic_hermite", "resample_quintic",
+           "DEFAULT_WAYPOINTS"]
 
+
+
+# --- analysis protocol (workbench.analysis.contract) ----------------------------------------
+def declare_trajectory(result: TrajectoryResult, settings=None):
+    """Scalars and arrays of a :class:`TrajectoryResult` (see :mod:`workbench.analysis.contract`)."""
+    from workbench.analysis.contract import ACTUATORS, AXES, Array, Declared, Scalar
+
+    joints = tuple(result.joint_names)
+    return Declared(
+        scalars=(
+            Scalar("duration", "s", "duration"),
+            Scalar("samples", "1", "samples"),
+            Scalar("time_step", "s", "time step"),
+            Scalar("platform_displacement", "m", "platform displacement (max − min)",
+                   components=AXES),
+            Scalar("platform_travel", "m", "platform travel ∫|v_i| dt", components=AXES),
+            Scalar("actuator_displacement", "m", "actuator displacement (max − min)",
+                   components=ACTUATORS),
+            Scalar("actuator_net_displacement", "m", "actuator net displacement (end − start)",
+                   components=ACTUATORS),
+            Scalar("actuator_travel", "m", "actuator travel ∫|q̇_i| dt", components=ACTUATORS),
+            Scalar("max_abs_qd", "m/s", "peak actuator speed |q̇|", "lower", ACTUATORS,
+                   summary=True),
+            Scalar("max_abs_qdd", "m/s^2", "peak actuator acceleration |q̈|", "lower", ACTUATORS),
+            Scalar("max_speed", "m/s", "peak platform speed"),
+            Scalar("max_acceleration", "m/s^2", "peak platform acceleration"),
+        ),
+        arrays=(
+            Array("t", ("N",), "s", "time"),
+            Array("x", ("N", 3), "m", "platform position", AXES),
+            Array("v", ("N", 3), "m/s", "platform velocity", AXES),
+            Array("a", ("N", 3), "m/s^2", "platform acceleration", AXES),
+            Array("q", ("N", 3), "m", "actuator position", ACTUATORS),
+            Array("qd", ("N", 3), "m/s", "actuator velocity q̇", ACTUATORS),
+            Array("qdd", ("N", 3), "m/s^2", "actuator acceleration q̈", ACTUATORS),
+            Array("theta", ("N", len(joints)), "m or rad", "leg coordinates (actuators in m, "
+                  "passive joints in rad)", joints),
+            Array("dtheta", ("N", len(joints)), "m/s or rad/s", "leg coordinate rates", joints),
+            Array("ddtheta", ("N", len(joints)), "m/s^2 or rad/s^2",
+                  "leg coordinate accelerations", joints),
+        ))
+
+
+def _run_protocol(robot, settings, inputs, progress=None, cancel=None) -> TrajectoryResult:
+    return run_trajectory(robot, settings, progress, cancel)
+
+
+def _analysis():
+    from workbench.analysis.contract import Analysis
+
+    return Analysis("trajectory", TrajectorySettings, (), _run_protocol, declare_trajectory,
+                    TrajectoryResult, "platform trajectory and the joint motion it needs")
+
+
+ANALYSIS = _analysis()

@@ -717,3 +717,52 @@ def run_workspace(robot, settings: WorkspaceSettings | None = None, progress=Non
                            settings=sd,
                            timing={"grid": t_grid - t0, "refine": t_vol - t_grid,
                                    "cube": t_cube - t_vol, "total": t_cube - t0})
+
+
+# --- analysis protocol (workbench.analysis.contract) ----------------------------------------
+def declare_workspace(result: WorkspaceResult, settings=None):
+    """Scalars and arrays of a :class:`WorkspaceResult` (see :mod:`workbench.analysis.contract`)."""
+    from workbench.analysis.contract import AXES, Array, Declared, Scalar
+
+    return Declared(
+        scalars=(
+            Scalar("volume", "m^3", "reachable workspace volume (boundary refined)", "higher",
+                   summary=True),
+            Scalar("volume_voxels", "m^3", "reachable volume from the voxel count"),
+            Scalar("volume_spread", "m^3", "spread of the x, y and z line estimates of the volume"),
+            Scalar("volume_psi", "m^3", "voxel volume within the ψ bounds", "higher"),
+            Scalar("cube.side", "m", "side of the largest cube within the ψ bounds", "higher",
+                   summary=True),
+            Scalar("cube.side_grid", "m", "side of that cube on the grid (before refinement)"),
+            Scalar("cube.centre", "m", "centre of the largest cube", components=AXES),
+            Scalar("bounding_box.min", "m", "bounding box of the workspace, lower corner",
+                   components=AXES),
+            Scalar("bounding_box.max", "m", "bounding box of the workspace, upper corner",
+                   components=AXES),
+            Scalar("grid.points", "1", "grid nodes"),
+            Scalar("grid.reachable_points", "1", "reachable grid nodes"),
+        ),
+        arrays=(
+            Array("x", ("nx",), "m", "grid node x"),
+            Array("y", ("ny",), "m", "grid node y"),
+            Array("z", ("nz",), "m", "grid node z"),
+            Array("reachable", ("nx", "ny", "nz"), "bool", "node reachable"),
+            Array("psi_ok", ("nx", "ny", "nz"), "bool", "node reachable and within the ψ bounds"),
+            Array("boundary_points", ("M", 3), "m", "boundary points refined by bisection",
+                  columns=AXES),
+        ))
+
+
+def _run_protocol(robot, settings, inputs, progress=None, cancel=None) -> WorkspaceResult:
+    return run_workspace(robot, settings, progress, cancel)
+
+
+def _analysis():
+    from workbench.analysis.contract import Analysis
+
+    return Analysis("workspace", WorkspaceSettings, (), _run_protocol, declare_workspace,
+                    WorkspaceResult, "reachable workspace on a 3D grid, volume, largest cube "
+                    "within the psi bounds")
+
+
+ANALYSIS = _analysis()

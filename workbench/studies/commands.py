@@ -167,7 +167,8 @@ def _run(args) -> int:
     failed = [c for c in result.verification.get("checks", []) if not c.get("passed", True)]
     for c in failed:
         print(f"verification failed: {c['robot']}: {c['check']} = {c['value']!r} "
-              f"(tolerance {c['tolerance']!r})", file=sys.stderr)
+              f"(tolerance {c['tolerance']!r}{'; ' + c['reason'] if c.get('reason') else ''})",
+              file=sys.stderr)
     n = len(result.verification.get("checks", []))
     print(f"workbench run: {study.source}: {len(study.robots)} robot(s), "
           f"{len(study.enabled_kinds())} analyses, {n - len(failed)}/{n} checks passed, "

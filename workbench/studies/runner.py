@@ -1,19 +1,22 @@
 """Run a study: every enabled analysis for every robot, comparison, verification, saved results.
 
-:func:`run_study` is the one entry point used by the GUI, the CLI and the tests. Results go to
-``out_dir``::
+:func:`run_study` is the one entry point used by the GUI, the CLI and the tests. Each analysis
+is called through its protocol (:class:`workbench.analysis.contract.Analysis`): with its
+settings and exactly the results it declares it needs. Its declarations (scalars, arrays,
+checks) go into results.json beside the values; a declared check whose value is missing fails.
+Results go to ``out_dir``::
 
-    results.json   {"schema_version", "study", "provenance", "robots": [...], "comparison",
-                    "verification": {"passed", "checks": [...]}}
+    results.json   layout in workbench.studies.results (StudyResult.load reads it)
     arrays.npz     "{robot_key}/{analysis}/{array_name}" -> array
     {robot_key}-workspace.ply, .stl
                    surface mesh of each workspace (marching tetrahedra, vertices refined onto
                    the boundary); its volume against the voxel count and the refined volume is
                    ``robots[i].analyses.geometry`` in results.json
-    report.html    (and report.pdf) when workbench.reporting is available
+    report.html    (and report.pdf) as asked
 
 The directory is built in a temporary sibling folder and renamed into place at the very end, so
-a run that fails, is cancelled or is killed leaves ``out_dir`` exactly as it was.
+a run that fails, is cancelled or is killed leaves ``out_dir`` exactly as it was; the report is
+rendered into ``out_dir`` once the results are in place.
 """
 
 from __future__ import annotations
@@ -21,29 +24,25 @@ from __future__ import annotations
 import dataclasses
 import datetime as _dt
 import hashlib
-import importlib
 import importlib.metadata
-import inspect
 import json
 import math
 import os
 import platform
 import shutil
 import subprocess
-import sys
 import time
 from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 
+from workbench.analysis import contract
 from workbench.errors import Cancelled, InputError, InputErrors
 from workbench.studies.migrations import STUDY_SCHEMA_VERSION
 from workbench.studies.registry import ANALYSES
+from workbench.studies.results import RESULTS_SCHEMA_VERSION, StudyResult
 from workbench.studies.study import Study, load_study
-
-#: Version of the results.json layout.
-RESULTS_SCHEMA_VERSION = 1
 
 #: Packages whose versions go into the provenance.
 PROVENANCE_PACKAGES = ("numpy", "scipy", "pin", "pybullet", "PySide6", "pyqtgraph", "open3d",
@@ -54,61 +53,18 @@ Progress = Callable[[float, str], None]
 
 @dataclasses.dataclass
 class RobotRun:
-    """The results of one robot: the robot model and one result object per analysis kind."""
+    """The live results of one robot: the robot model, one result object per analysis kind and
+    its declarations."""
 
     key: str
+    name: str
     robot: Any
     results: dict[str, Any] = dataclasses.field(default_factory=dict)
+    declared: dict[str, contract.Declared] = dataclasses.field(default_factory=dict)
     timings: dict[str, float] = dataclasses.field(default_factory=dict)
     #: :class:`workbench.analysis.geometry3d.WorkspaceGeometry` (mesh, volume cross-check)
     #: when the workspace analysis ran; its files sit in the results folder.
     geometry: Any = None
-
-
-@dataclasses.dataclass
-class StudyResult:
-    """What :func:`run_study` returns.
-
-    Attributes
-    ----------
-    study : Study
-    out_dir : Path
-        Where results.json, arrays.npz and the reports now are.
-    robots : list of RobotRun
-    comparison : dict
-    verification : dict
-        ``{"passed": bool, "checks": [{"robot", "check", "value", "tolerance", "passed"}]}``.
-    provenance : dict
-    reports : dict of str to Path
-        Report files written, by format (paths inside ``out_dir``).
-    messages : list of str
-        Things a person should know (report formats skipped and why, ...).
-    timings : dict of str to float
-        Wall time per step, s.
-    """
-
-    study: Study
-    out_dir: Path
-    robots: list[RobotRun]
-    comparison: dict
-    verification: dict
-    provenance: dict
-    reports: dict = dataclasses.field(default_factory=dict)
-    messages: list = dataclasses.field(default_factory=list)
-    timings: dict = dataclasses.field(default_factory=dict)
-
-    @property
-    def passed(self) -> bool:
-        """True when every verification check passed (or there was none)."""
-        return bool(self.verification.get("passed", True))
-
-    @property
-    def results_json(self) -> Path:
-        return self.out_dir / "results.json"
-
-    @property
-    def arrays_npz(self) -> Path:
-        return self.out_dir / "arrays.npz"
 
 
 # --- small helpers ------------------------------------------------------------------------------
@@ -175,167 +131,51 @@ def provenance(study: Study) -> dict:
     }
 
 
-def _call_analysis(fn: Callable, robot, settings, done: dict, progress, cancel):
-    """Call a ``run_*`` function, passing earlier results by parameter name.
-
-    Parameters named like an earlier analysis kind (``trajectory_result``, ``dynamics``, ...)
-    receive that result; ``settings``, ``progress`` and ``cancel`` are passed by name.
-    """
-    sig = inspect.signature(fn)
-    args, kwargs = [], {}
-    params = list(sig.parameters.values())
-    for i, p in enumerate(params):
-        name = p.name
-        if i == 0 and name in ("robot", "model", "r"):
-            args.append(robot)
-            continue
-        if name == "settings":
-            value = settings
-        elif name == "progress":
-            value = progress
-        elif name == "cancel":
-            value = cancel
-        elif name == "robot":
-            value = robot
-        else:
-            match = [k for k in done if k in name or (k == "trajectory" and name.startswith("traj"))
-                     or (k == "dynamics" and name in ("closed_form", "dyn"))]
-            if "dynamics" in done and "force" in name:
-                value = np.asarray(done["dynamics"].F)  # closed-form F_q1..3, (N, 3)
-            elif match:
-                value = done[match[0]]
-            elif p.default is not inspect.Parameter.empty:
-                continue
-            else:
-                raise TypeError(f"{fn.__module__}.{fn.__name__}: no value for parameter {name!r}")
-        if p.kind is inspect.Parameter.POSITIONAL_ONLY:
-            args.append(value)
-        else:
-            kwargs[name] = value
-    return fn(*args, **kwargs)
+# --- declarations, checks, comparison ----------------------------------------------------------
+def declared_values(declared: contract.Declared, scalars: dict) -> dict:
+    """``{key: value}`` of every declared scalar found in ``result.scalars()``."""
+    return {d.key: contract.scalar_value(d, scalars) for d in declared.scalars}
 
 
-# --- verification summary --------------------------------------------------------------------
-def _checks_of(kind: str, robot_key: str, result, settings) -> list[dict]:
-    """Verification checks a result reports: ``result.checks(settings)`` or ``result.checks()``."""
-    fn = getattr(result, "checks", None)
-    if fn is None:
-        fn = getattr(result, "verification_checks", None)
-    if fn is None:
-        return []
-    if callable(fn):
-        try:
-            items = fn(settings)
-        except TypeError:
-            items = fn()
-    else:
-        items = fn
-    out = []
-    for c in items or []:
-        if dataclasses.is_dataclass(c):
-            c = dataclasses.asdict(c)
-        c = dict(c)
-        value, tol = c.get("value"), c.get("tolerance")
-        passed = c.get("passed")
-        if passed is None and value is not None and tol is not None:
-            passed = abs(float(value)) <= float(tol)
-        out.append({"robot": robot_key, "analysis": kind, "check": str(c.get("check", c.get("name"))),
-                    "value": jsonable(value), "tolerance": jsonable(tol),
-                    "passed": bool(passed) if passed is not None else True,
-                    **({"unit": c["unit"]} if "unit" in c else {}),
-                    **({"note": c["note"]} if "note" in c else {})})
-    return out
+def declared_json(declared: contract.Declared, scalars: dict, arrays: dict) -> dict:
+    """``robots[i].declared[kind]`` of results.json: declarations with values and shapes."""
+    values = declared_values(declared, scalars)
+    out = contract.to_json(declared)
+    sc = {}
+    for d in out["scalars"]:
+        key = d.pop("key")
+        sc[key] = {"value": jsonable(values[key]), **d}
+    ar = {}
+    for d in out["arrays"]:
+        name = d.pop("name")
+        if name in arrays:
+            ar[name] = dict(d, shape=[int(x) for x in np.shape(arrays[name])])
+    return {"scalars": sc, "arrays": ar}
 
 
-#: Checks used when a settings class has no tolerance field for them:
-#: kind -> [(check name, scalar key, default tolerance)]
-DEFAULT_CHECKS = {
-    "pinocchio": [("closed form vs Pinocchio: max |F_cf - F_pin| / peak |F_cf|", "max_rel_diff_per_actuator", 1e-6),
-                  ("Pinocchio forward dynamics fed with the closed-form forces: relative "
-                   "acceleration error", "round_trip_error_closed_form", 1e-6)],
-}
+def verification_summary(runs: list[RobotRun]) -> dict:
+    """Every declared check of every robot and analysis, with pass/fail.
 
-
-def _find_scalar(d, key):
-    """The value of ``key`` anywhere in nested scalars (breadth first), or None."""
-    queue = [d]
-    while queue:
-        cur = queue.pop(0)
-        if isinstance(cur, dict):
-            if key in cur and not isinstance(cur[key], dict):
-                return cur[key]
-            queue.extend(v for v in cur.values() if isinstance(v, dict))
-    return None
-
-
-def _tolerance_checks(kind: str, robot_key: str, scalars: dict, settings) -> list[dict]:
-    """Checks from tolerance fields: a settings field whose doc starts with "tolerance" is
-    compared with the scalar of the same name (``value <= tolerance``); a list value gives one
-    check per actuator."""
-    out = []
-    fields_ = dataclasses.fields(settings) if dataclasses.is_dataclass(settings) else ()
-    tol_fields = {f.name: f for f in fields_
-                  if str(f.metadata.get("doc", "")).lower().startswith("tolerance")}
-    items = [(f.metadata["doc"].split(":", 1)[-1].strip(), name, getattr(settings, name),
-              f.metadata.get("unit", "")) for name, f in tol_fields.items()]
-    for name, key, tol in DEFAULT_CHECKS.get(kind, []):
-        if not any(k == key for _, k, _, _ in items):
-            items.append((name, key, tol, ""))
-    for label, key, tol, unit in items:
-        value = _find_scalar(scalars, key)
-        if value is None:
-            continue
-        values = value if isinstance(value, list) else [value]
-        for i, v in enumerate(values):
-            if v is None or isinstance(v, (dict, list, str)):
-                continue
-            name = f"{label} (F_q{i + 1})" if isinstance(value, list) else label
-            out.append({"robot": robot_key, "analysis": kind, "check": name, "key": key,
-                        "value": float(v), "tolerance": float(tol),
-                        "passed": bool(abs(float(v)) <= float(tol)),
-                        **({"unit": unit} if unit else {})})
-    return out
-
-
-def verification_summary(runs: list[RobotRun], study: Study) -> dict:
-    """Every verification check of every robot, pass/fail against the study's tolerances.
-
-    A result object may list its own checks (``result.checks(settings)``); otherwise the
-    tolerance fields of the settings are compared with the result's scalars.
-    """
+    A check whose scalar has no value fails (``reason`` says so)."""
     checks = []
     for run in runs:
-        for kind in ("dynamics", "pinocchio", "pybullet"):
-            if kind not in run.results:
-                continue
-            res, settings = run.results[kind], study.settings(kind)
-            own = _checks_of(kind, run.key, res, settings)
-            checks.extend(own if own else
-                          _tolerance_checks(kind, run.key, jsonable(res.scalars()), settings))
+        for kind, decl in run.declared.items():
+            values = declared_values(decl, jsonable(run.results[kind].scalars()))
+            for c in contract.evaluate_checks(decl, values):
+                checks.append({"robot": run.key, "analysis": kind, **jsonable(c)})
     return {"passed": all(c["passed"] for c in checks), "checks": checks}
 
 
-def _comparison(runs: list[RobotRun], study: Study) -> dict:
-    """``workbench.analysis.comparison.compare`` over the robots' results, when available."""
-    try:
-        mod = importlib.import_module("workbench.analysis.comparison")
-        compare = mod.compare
-    except (ImportError, AttributeError):
-        return {}
+def _comparison(runs: list[RobotRun]) -> dict:
+    """:func:`workbench.analysis.comparison.compare` over the robots along the common
+    trajectory; {} unless every robot has a trajectory and a dynamics result."""
+    from workbench.analysis.comparison import compare
+
     if not runs or not all("trajectory" in r.results and "dynamics" in r.results for r in runs):
-        return {}  # the comparison is about driving forces along a common trajectory
-    by_robot = {r.key: dict(r.results) for r in runs}
-    robots = {r.key: r.robot for r in runs}
-    sig = inspect.signature(compare)
-    kwargs = {}
-    if "robots" in sig.parameters:
-        kwargs["robots"] = robots
-    if "study" in sig.parameters:
-        kwargs["study"] = study
-    out = compare(by_robot, **kwargs)
-    if hasattr(out, "scalars"):
-        out = out.scalars()
-    return jsonable(out)
+        return {}
+    return jsonable(compare({r.key: r.results for r in runs},
+                            robots={r.key: r.robot for r in runs},
+                            names={r.key: r.name for r in runs}))
 
 
 # --- output directory ------------------------------------------------------------------------
@@ -401,29 +241,10 @@ def save_arrays(path: Path, arrays: dict[str, np.ndarray]) -> None:
 
 
 def _render(results_dir: Path, formats) -> tuple[dict, list[str]]:
-    try:
-        from workbench.reporting import render_report  # type: ignore[attr-defined]
-    except ImportError:
-        try:
-            from workbench.reporting.report import render_report  # type: ignore
-        except ImportError as exc:
-            return {}, [f"report not written: workbench.reporting.render_report is not available "
-                        f"in this installation ({exc})"]
-    try:
-        out = render_report(results_dir, list(formats))
-    except Exception as exc:  # noqa: BLE001 - the results stay valid without a report
-        return {}, [f"report not written: the report renderer failed "
-                    f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}); "
-                    f"re-render later with `workbench report DIR`"]
-    messages = list(getattr(out, "messages", []) or [])
-    if isinstance(out, dict):
-        paths = {k: Path(v) for k, v in out.items() if v}
-    elif isinstance(out, (list, tuple)):
-        paths = {Path(p).suffix.lstrip("."): Path(p) for p in out}
-    else:
-        paths = {f: results_dir / f"report.{f}" for f in formats
-                 if (results_dir / f"report.{f}").exists()}
-    return paths, messages
+    from workbench.reporting.report import render_report
+
+    out = render_report(results_dir, list(formats))
+    return dict(out), list(out.messages)
 
 
 def _in_study(exc, study: Study, kind: str, robot_key: str) -> InputErrors:
@@ -562,50 +383,60 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
         runs: list[RobotRun] = []
         for entry in study.robots:
             robot = build_robot(entry.description)
-            run = RobotRun(entry.key, robot)
+            run = RobotRun(entry.key, entry.description.name, robot)
             runs.append(run)
             for kind in kinds:
                 check_cancel()
                 label = f"{entry.key} {kind}"
                 report(state["step"] / n_steps, label)
-                fn = ANALYSES[kind].run_function()
+                ak = ANALYSES[kind].protocol()
+                settings = study.settings(kind)
+                inputs = {k: run.results[k] for k in ak.needs}
                 t0 = time.perf_counter()
                 try:
-                    run.results[kind] = _call_analysis(fn, robot, study.settings(kind),
-                                                       run.results, sub_progress(label), cancel)
+                    res = ak.run(robot, settings, inputs, sub_progress(label), cancel)
                 except (InputError, InputErrors) as exc:
                     raise _in_study(exc, study, kind, entry.key) from None
+                run.results[kind] = res
+                run.declared[kind] = ak.declare(res, settings)
+                contract.check_arrays(kind, run.declared[kind], res.arrays())
                 run.timings[kind] = time.perf_counter() - t0
                 timings[f"{entry.key}/{kind}"] = run.timings[kind]
                 if kind == "workspace":
+                    from workbench.analysis.geometry3d import declare_geometry
+
                     check_cancel()
                     report((state["step"] + 1) / n_steps, f"{label}: surface mesh")
                     t0 = time.perf_counter()
-                    run.geometry = workspace_geometry(run.results[kind], robot, tmp, entry.key)
+                    run.geometry = workspace_geometry(res, robot, tmp, entry.key)
                     run.timings["geometry"] = time.perf_counter() - t0
                     timings[f"{entry.key}/geometry"] = run.timings["geometry"]
+                    geo_decl = declare_geometry(run.geometry)
                 state["step"] += 1
         check_cancel()
         report(state["step"] / n_steps, "comparison and verification summary")
         t0 = time.perf_counter()
-        comparison = _comparison(runs, study)
-        verification = verification_summary(runs, study)
+        comparison = _comparison(runs)
+        verification = verification_summary(runs)
         prov = provenance(study)
         arrays: dict[str, np.ndarray] = {}
         robots_json = []
         for run in runs:
-            analyses = {}
+            analyses, declared = {}, {}
             for kind, res in run.results.items():
                 analyses[kind] = jsonable(res.scalars())
-                for name, a in res.arrays().items():
-                    arrays[f"{run.key}/{kind}/{name}"] = np.asarray(a)
+                res_arrays = {n: np.asarray(a) for n, a in res.arrays().items()}
+                declared[kind] = declared_json(run.declared[kind], analyses[kind], res_arrays)
+                for name, a in res_arrays.items():
+                    arrays[f"{run.key}/{kind}/{name}"] = a
                 if kind == "workspace" and run.geometry is not None:
                     # the mesh itself is in the PLY/STL files; the scalars hold the cross-check
                     analyses["geometry"] = geometry_scalars(run.geometry)
+                    declared["geometry"] = declared_json(geo_decl, analyses["geometry"], {})
             d = run.robot.description
-            robots_json.append({"key": run.key, "name": d.name, "kind": d.kind,
+            robots_json.append({"key": run.key, "name": run.name, "kind": d.kind,
                                 "source": d.source, "description": jsonable(d.to_dict()),
-                                "analyses": analyses,
+                                "analyses": analyses, "declared": declared,
                                 "timings": {k: round(v, 6) for k, v in run.timings.items()}})
         doc = {"schema_version": RESULTS_SCHEMA_VERSION,
                "study_schema_version": STUDY_SCHEMA_VERSION,
@@ -616,29 +447,32 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
                "verification": verification,
                "timings": {k: round(v, 6) for k, v in timings.items()}}
         save_arrays(tmp / "arrays.npz", arrays)
-        (tmp / "results.json").write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n",
+        (tmp / "results.json").write_text(json.dumps(doc, indent=1, allow_nan=False,
+                                                     ensure_ascii=False) + "\n",
                                           encoding="utf-8")
         timings["save"] = time.perf_counter() - t0
         state["step"] += 1
-        reports, messages = {}, []
-        if formats:
-            check_cancel()
-            report(state["step"] / n_steps, f"report ({', '.join(formats)})")
-            t0 = time.perf_counter()
-            reports, messages = _render(tmp, formats)
-            timings["report"] = time.perf_counter() - t0
         check_cancel()
         _normalise_permissions(tmp)
         _replace_dir(tmp, out_dir)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    reports = {k: out_dir / Path(v).name for k, v in reports.items()}
+    # the results are in place: a report that fails leaves them for `workbench report DIR`
+    reports, messages = {}, []
+    if formats:
+        report(state["step"] / n_steps, f"report ({', '.join(formats)})")
+        t0 = time.perf_counter()
+        reports, messages = _render(out_dir, formats)
+        timings["report"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - t_start
     report(1.0, "done")
-    return StudyResult(study=study, out_dir=out_dir, robots=runs, comparison=comparison,
-                       verification=verification, provenance=prov, reports=reports,
-                       messages=messages, timings=timings)
+    out = StudyResult.load(out_dir)
+    out.reports = {k: out_dir / Path(v).name for k, v in reports.items()}
+    out.messages = messages
+    out.runs = runs
+    out.timings = dict(out.timings, **{k: v for k, v in timings.items() if k not in out.timings})
+    return out
 
 
 def load_arrays(results_dir: str | Path) -> dict[str, np.ndarray]:

@@ -326,6 +326,17 @@ def parse_study(data: Mapping, source: str = "<memory>", base_dir: Path | None =
         robots.append(entry)
         if check_robots and rname:
             entry.description = _load_robot(entry, p, base_dir, source, errors)
+    named: dict[str, int] = {}
+    for i, entry in enumerate(robots):  # results and reports label robots by name
+        if entry.description is None:
+            continue
+        if entry.description.name in named:
+            err(f"robots[{i}].overrides.name", f"duplicate robot name "
+                f"{entry.description.name!r} (robots[{named[entry.description.name]}] has it "
+                f"too); give this robot its own, e.g. overrides = {{name = "
+                f"\"{entry.description.name} ({entry.key})\"}}")
+        else:
+            named[entry.description.name] = i
 
     # analyses
     analyses: dict[str, AnalysisEntry] = {}

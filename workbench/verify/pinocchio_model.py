@@ -833,6 +833,7 @@ def run_pinocchio(robot, settings: PinocchioSettings | None = None, traj=None, c
         "settings": settings.to_dict(),
         "samples": int(n),
         "samples_ok": int(ok.sum()),
+        "samples_failed": int(n - ok.sum()),
         "nq": int(pm.nq),
         "constraint_rows": int(pm.nc),
         "max_assembly_residual": float(np.nanmax(res)) if ok.any() else None,
@@ -863,3 +864,71 @@ def run_pinocchio(robot, settings: PinocchioSettings | None = None, traj=None, c
     return PinocchioResult(t=t, F=F, a_planned=a, a_round_trip=a_rt, assembly_residual=res,
                            lam_norm=lam_norm, F_closed_form=Fcf, a_round_trip_closed_form=a_rt_cf,
                            info=info)
+
+
+# --- analysis protocol (workbench.analysis.contract) ----------------------------------------
+def declare_pinocchio(result: PinocchioResult, settings: PinocchioSettings | None = None):
+    """Scalars, arrays and checks of a :class:`PinocchioResult` (see
+    :mod:`workbench.analysis.contract`); the tolerances are the settings' ``*_tolerance``."""
+    from workbench.analysis.contract import ACTUATORS, Array, Check, Declared, Scalar
+
+    st = settings or PinocchioSettings()
+    checks = [Check("closed form vs Pinocchio: max |F_cf − F_pin| / peak |F_cf|",
+                    "max_rel_diff_per_actuator", st.force_tolerance),
+              Check("Pinocchio assembly: max loop-closure residual", "max_assembly_residual",
+                    st.assembly_tolerance, "m"),
+              Check("trajectory samples Pinocchio could not assemble", "samples_failed", 0.0)]
+    if st.round_trip:
+        checks += [Check("Pinocchio forward dynamics fed with the closed-form forces: max "
+                         "acceleration error / peak acceleration", "round_trip_error_closed_form",
+                         st.round_trip_tolerance),
+                   Check("Pinocchio inverse then forward dynamics: max acceleration error / peak "
+                         "acceleration", "round_trip_error", st.round_trip_tolerance)]
+    return Declared(
+        scalars=(
+            Scalar("max_rel_diff_per_actuator", "1",
+                   "max |F_cf − F_pin| / peak |F_cf|", components=ACTUATORS),
+            Scalar("max_abs_diff", "N", "max |F_cf − F_pin| over the actuators"),
+            Scalar("peak_force", "N", "peak Pinocchio force |F|", components=ACTUATORS),
+            Scalar("round_trip_error_closed_form", "1", "forward dynamics fed with the "
+                   "closed-form forces: max acceleration error / peak acceleration"),
+            Scalar("round_trip_error", "1", "inverse then forward dynamics: max acceleration "
+                   "error / peak acceleration"),
+            Scalar("max_assembly_residual", "m", "max loop-closure residual of the assembly"),
+            Scalar("max_constraint_velocity_residual", "m/s",
+                   "max constraint velocity residual |J_c q̇|"),
+            Scalar("samples", "1", "trajectory samples used"),
+            Scalar("samples_failed", "1", "samples Pinocchio could not assemble"),
+            Scalar("gravity", "m/s^2", "gravity of the Pinocchio model"),
+        ),
+        arrays=(
+            Array("t", ("M",), "s", "time of the samples used"),
+            Array("F", ("M", 3), "N", "Pinocchio driving force", ("F_q1", "F_q2", "F_q3")),
+            Array("a_planned", ("M", 3), "m/s^2", "planned platform acceleration", ("x", "y", "z")),
+            Array("a_round_trip", ("M", 3), "m/s^2",
+                  "forward-dynamics acceleration fed with the Pinocchio forces", ("x", "y", "z")),
+            Array("assembly_residual", ("M",), "m", "loop-closure residual of the assembly"),
+            Array("lam_norm", ("M",), "N", "norm of the constraint multipliers"),
+            Array("F_closed_form", ("M", 3), "N", "closed-form driving force at the samples used",
+                  ("F_q1", "F_q2", "F_q3"), optional=True),
+            Array("a_round_trip_closed_form", ("M", 3), "m/s^2",
+                  "forward-dynamics acceleration fed with the closed-form forces",
+                  ("x", "y", "z"), optional=True),
+        ),
+        checks=tuple(checks))
+
+
+def _run_protocol(robot, settings, inputs, progress=None, cancel=None) -> PinocchioResult:
+    return run_pinocchio(robot, settings, inputs["trajectory"], inputs["dynamics"].F,
+                         progress, cancel)
+
+
+def _analysis():
+    from workbench.analysis.contract import Analysis
+
+    return Analysis("pinocchio", PinocchioSettings, ("trajectory", "dynamics"), _run_protocol,
+                    declare_pinocchio, PinocchioResult,
+                    "cross-check of the driving forces with Pinocchio constrained dynamics")
+
+
+ANALYSIS = _analysis()

@@ -272,31 +272,7 @@ def connect(settings):
     return p, client
 
 
-# --- trajectory and reference forces (used until / besides the analysis modules) -----------------
-def quintic_trajectory(robot, x0, x1, duration, time_step):
-    """Point-to-point quintic (paper: fifth-order polynomial, rest to rest) sampled at time_step.
-
-    Returns
-    -------
-    dict
-        ``t`` (N,), ``x, v, a`` (N, 3), ``q, qd, qdd`` (N, 3), ``theta`` (N, 9).
-    """
-    n = int(round(duration / time_step)) + 1
-    t = np.linspace(0.0, duration, n)
-    tau = t / duration
-    s = 10 * tau ** 3 - 15 * tau ** 4 + 6 * tau ** 5
-    sd = (30 * tau ** 2 - 60 * tau ** 3 + 30 * tau ** 4) / duration
-    sdd = (60 * tau - 180 * tau ** 2 + 120 * tau ** 3) / duration ** 2
-    D = np.asarray(x1, float) - np.asarray(x0, float)
-    x = np.asarray(x0, float) + s[:, None] * D
-    v, a = sd[:, None] * D, sdd[:, None] * D
-    q, Jinv, ok = robot.solve_ik(x)
-    qd = (Jinv @ v[..., None])[..., 0]
-    qdd = (Jinv @ a[..., None])[..., 0] + robot.inverse_jacobian_dot_v(x, v)
-    theta, _ = robot.joint_coordinates(x)
-    return {"t": t, "x": x, "v": v, "a": a, "q": q, "qd": qd, "qdd": qdd, "theta": theta}
-
-
+# --- trajectory --------------------------------------------------------------------------------
 def _traj(traj):
     """Plain arrays from a dict or an object with attributes t, x, v, a, q, qd, qdd, theta."""
     keys = ("t", "x", "v", "a", "q", "qd", "qdd", "theta")
@@ -313,116 +289,7 @@ def _skew_vec(S):
                            S[..., 1, 0] - S[..., 0, 1]], -1)
 
 
-def virtual_work_forces(robot, x, v, a, gravity=GRAVITY, h=1e-5):
-    """Actuator forces by virtual work on every body, kinematics by finite differences.
-
-    An independent numerical inverse dynamics (no Lagrangian algebra, no simulator): body
-    centre-of-mass positions and rotations come from ``robot.body_frames``; their Jacobians with
-    respect to the 9 leg coordinates and the velocity-product terms by central differences; then
-    ``F = G^T sum_b [Jc_b^T m_b (cdd_b + g e_z) + Jw_b^T (I_b wd_b + w_b x I_b w_b)]`` with
-    ``G = dtheta/dq``. Accurate to about 1e-7 relative.
-
-    Parameters
-    ----------
-    x, v, a : ndarray, shape (N, 3)
-        Platform position, velocity, acceleration.
-
-    Returns
-    -------
-    F : ndarray, shape (N, 3)
-        Driving forces along the actuator axes, N.
-    """
-    theta, dth, ddth, ok = robot.motion(x, v, a)
-    n = len(x)
-    _, Jinv, _ = robot.solve_ik(x)
-    Jh = np.linalg.inv(Jinv)
-    G = np.stack([robot.joint_rates(theta, Jh[:, :, k]) for k in range(3)], -1)   # (N, 9, 3)
-    names = [b for b in robot.bodies if robot.bodies[b].mass > 0]
-
-    def poses(th):
-        fr = robot.body_frames(th)
-        return {b: (fr[b][0], fr[b][1] + fr[b][0] @ robot.bodies[b].com) for b in names}
-
-    def jac(th):
-        """Jc (N,3,9), Jw (N,3,9) per body at th."""
-        base = poses(th)
-        Jc = {b: np.zeros((n, 3, 9)) for b in names}
-        Jw = {b: np.zeros((n, 3, 9)) for b in names}
-        for j in range(9):
-            d = np.zeros(9)
-            d[j] = h
-            pp, pm = poses(th + d), poses(th - d)
-            for b in names:
-                Jc[b][:, :, j] = (pp[b][1] - pm[b][1]) / (2 * h)
-                dR = (pp[b][0] - pm[b][0]) / (2 * h)
-                Jw[b][:, :, j] = _skew_vec(dR @ np.swapaxes(base[b][0], 1, 2))
-        return base, Jc, Jw
-
-    base, Jc, Jw = jac(theta)
-    hs = 1e-4   # step along the motion for the velocity-product terms
-    _, Jcp, Jwp = jac(theta + hs * dth)
-    _, Jcm, Jwm = jac(theta - hs * dth)
-    Q = np.zeros((n, 9))
-    gvec = np.array([0.0, 0.0, gravity])
-    for b in names:
-        bi = robot.bodies[b]
-        R = base[b][0]
-        Iw = R @ bi.inertia @ np.swapaxes(R, 1, 2)
-        cd_dot = ((Jcp[b] - Jcm[b]) @ dth[..., None])[..., 0] / (2 * hs)
-        w_dot = ((Jwp[b] - Jwm[b]) @ dth[..., None])[..., 0] / (2 * hs)
-        cdd = (Jc[b] @ ddth[..., None])[..., 0] + cd_dot
-        w = (Jw[b] @ dth[..., None])[..., 0]
-        wd = (Jw[b] @ ddth[..., None])[..., 0] + w_dot
-        fc = bi.mass * (cdd + gvec)
-        tw = (Iw @ wd[..., None])[..., 0] + np.cross(w, (Iw @ w[..., None])[..., 0])
-        Q += (np.swapaxes(Jc[b], 1, 2) @ fc[..., None])[..., 0]
-        Q += (np.swapaxes(Jw[b], 1, 2) @ tw[..., None])[..., 0]
-    return (np.swapaxes(G, 1, 2) @ Q[..., None])[..., 0]
-
-
 # --- the two runs ---------------------------------------------------------------------------------
-def quintic_hermite(t_src, x, v, a, t_new):
-    """Resample a motion known by position, velocity and acceleration at samples.
-
-    Quintic Hermite interpolation on each interval: exact for fifth-order polynomial segments
-    (the paper's point-to-point law, quintic waypoint segments whose knots are samples), and
-    twice continuously differentiable, so the resampled motion has no acceleration spikes
-    (linear interpolation of positions would put them at every source sample, which a
-    position-controlled simulation turns into force noise).
-
-    Parameters
-    ----------
-    t_src : ndarray, shape (N,)
-    x, v, a : ndarray, shape (N, k)
-    t_new : ndarray, shape (M,)
-        Within ``[t_src[0], t_src[-1]]``.
-
-    Returns
-    -------
-    x, v, a : ndarray, shape (M, k)
-    """
-    t_src = np.asarray(t_src, float)
-    i = np.clip(np.searchsorted(t_src, t_new, side="right") - 1, 0, len(t_src) - 2)
-    T = (t_src[i + 1] - t_src[i])[:, None]
-    s = ((t_new - t_src[i])[:, None]) / T
-    s2, s3, s4, s5 = s ** 2, s ** 3, s ** 4, s ** 5
-    H = [1 - 10 * s3 + 15 * s4 - 6 * s5, s - 6 * s3 + 8 * s4 - 3 * s5,
-         0.5 * (s2 - 3 * s3 + 3 * s4 - s5), 10 * s3 - 15 * s4 + 6 * s5,
-         -4 * s3 + 7 * s4 - 3 * s5, 0.5 * (s3 - 2 * s4 + s5)]
-    dH = [-30 * s2 + 60 * s3 - 30 * s4, 1 - 18 * s2 + 32 * s3 - 15 * s4,
-          0.5 * (2 * s - 9 * s2 + 12 * s3 - 5 * s4), 30 * s2 - 60 * s3 + 30 * s4,
-          -12 * s2 + 28 * s3 - 15 * s4, 0.5 * (3 * s2 - 8 * s3 + 5 * s4)]
-    ddH = [-60 * s + 180 * s2 - 120 * s3, -36 * s + 96 * s2 - 60 * s3,
-           0.5 * (2 - 18 * s + 36 * s2 - 20 * s3), 60 * s - 180 * s2 + 120 * s3,
-           -24 * s + 84 * s2 - 60 * s3, 0.5 * (6 * s - 24 * s2 + 20 * s3)]
-    x, v, a = (np.asarray(z, float) for z in (x, v, a))
-    terms = [x[i], T * v[i], T * T * a[i], x[i + 1], T * v[i + 1], T * T * a[i + 1]]
-    X = sum(h * c for h, c in zip(H, terms))
-    V = sum(h * c for h, c in zip(dH, terms)) / T
-    A = sum(h * c for h, c in zip(ddH, terms)) / (T * T)
-    return X, V, A
-
-
 def _rotation_angle(R):
     """Rotation angle of R (3, 3), accurate for small angles too."""
     s = np.linalg.norm(_skew_vec(R))
@@ -507,15 +374,17 @@ class PyBulletResult:
     ----------
     t : ndarray, shape (N,)
         Simulation time, s.
-    F : ndarray, shape (N, 3)
-        Tracking run: the simulator's motor forces of each step (N; the last row repeats the
-        one before: no step follows the last sample).
+    F : ndarray, shape (N - 1, 3)
+        Tracking run: the simulator's motor force over each step ``[t_k, t_k+1)``, N (no step
+        follows the last sample, so there is one row fewer than samples).
     F_closed_form : ndarray, shape (N, 3)
         The closed-form forces fed forward / compared against, N.
     x_ref : ndarray, shape (N, 3)
         Planned platform positions, m.
-    ff_x, ff_F_pd : ndarray, shape (N, 3)
-        Feed-forward run: simulated platform positions (m), PD forces (N).
+    ff_x : ndarray, shape (N, 3)
+        Feed-forward run: simulated platform positions, m.
+    ff_F_pd : ndarray, shape (N - 1, 3)
+        Feed-forward run: PD force over each step, N.
     ff_rotation, ff_loop_residual : ndarray, shape (N,)
         Feed-forward run: platform rotation angle (rad), largest loop-closure gap (m).
     tr_x : ndarray, shape (N, 3)
@@ -651,7 +520,7 @@ def _figures(settings, t, F, x_ref, ff, tr, wall):
 
 
 def run_pybullet(robot, settings: PyBulletSettings, traj, closed_form_forces=None, progress=None,
-                 cancel=None, sim_robot=None, dynamics=None) -> PyBulletResult:
+                 cancel=None, sim_robot=None) -> PyBulletResult:
     """Simulate the robot along a trajectory in PyBullet (DIRECT) and compare with the model.
 
     Parameters
@@ -663,7 +532,7 @@ def run_pybullet(robot, settings: PyBulletSettings, traj, closed_form_forces=Non
         ``t`` (N,), ``x, v, a`` (N, 3), ``q, qd, qdd`` (N, 3), ``theta`` (N, 9) (e.g. a
         :class:`workbench.analysis.trajectory.Trajectory`). Resampled to ``settings.time_step``
         when its grid differs: platform motion by quintic Hermite interpolation
-        (:func:`quintic_hermite`, exact for quintic segments), joints recomputed from it, forces
+        (:func:`workbench.analysis.trajectory.resample_quintic`, exact for quintic segments), joints recomputed from it, forces
         by a cubic spline.
     closed_form_forces : ndarray, shape (N, 3), or DynamicsResult
         Driving forces ``F_q1..3`` on the same samples, N.
@@ -672,9 +541,6 @@ def run_pybullet(robot, settings: PyBulletSettings, traj, closed_form_forces=Non
     sim_robot : ParallelRobot, optional
         Build the simulator from this robot instead (same geometry, other inertias): the
         non-circularity test gives it a heavier platform.
-    dynamics : DynamicsResult, optional
-        Used when ``closed_form_forces`` is not given (the study runner passes earlier results
-        by parameter name).
 
     Returns
     -------
@@ -684,16 +550,16 @@ def run_pybullet(robot, settings: PyBulletSettings, traj, closed_form_forces=Non
     settings.validate()
     tr = _traj(traj)
     if closed_form_forces is None:
-        if dynamics is None:
-            raise ValueError("run_pybullet needs the closed-form forces (or a dynamics result)")
-        closed_form_forces = dynamics
+        raise ValueError("run_pybullet needs the closed-form forces")
     F = _forces_array(closed_form_forces)
     h = float(settings.time_step)
     t_src = tr["t"]
     n = int(round((t_src[-1] - t_src[0]) / h)) + 1
     t = t_src[0] + h * np.arange(n)
     if not (len(t) == len(t_src) and np.allclose(t, t_src, rtol=0, atol=1e-9)):
-        x, v, a = quintic_hermite(t_src, tr["x"], tr["v"], tr["a"], t)
+        from workbench.analysis.trajectory import resample_quintic
+
+        x, v, a = resample_quintic(t_src, tr["x"], tr["v"], tr["a"], t)
         q, Jinv, _ = robot.solve_ik(x)
         tr = {"t": t, "x": x, "v": v, "a": a, "q": q, "qd": (Jinv @ v[..., None])[..., 0],
               "theta": robot.joint_coordinates(x)[0]}
@@ -706,8 +572,6 @@ def run_pybullet(robot, settings: PyBulletSettings, traj, closed_form_forces=Non
     wall["feedforward"] = ff["wall_time"]
     trk = _simulate(robot, settings, tr, F, "tracking", progress, cancel, (0.5, 1.0), sim_robot)
     wall["tracking"] = trk["wall_time"]
-    trk["F_motor"][-1] = trk["F_motor"][-2]
-    ff["F_pd"][-1] = ff["F_pd"][-2]
     summary = _figures(settings, t, F, tr["x"], ff, trk, wall)
     image = None
     if settings.render:
@@ -718,8 +582,9 @@ def run_pybullet(robot, settings: PyBulletSettings, traj, closed_form_forces=Non
                                                          settings.image_height))[0]
     if progress is not None:
         progress(1.0, "PyBullet verification done")
-    return PyBulletResult(t=t, F=trk["F_motor"], F_closed_form=F, x_ref=tr["x"], ff_x=ff["x_sim"],
-                          ff_F_pd=ff["F_pd"], ff_rotation=ff["rot_angle"],
+    # a force acts over a step: no step follows the last sample, so no force row for it
+    return PyBulletResult(t=t, F=trk["F_motor"][:-1], F_closed_form=F, x_ref=tr["x"],
+                          ff_x=ff["x_sim"], ff_F_pd=ff["F_pd"][:-1], ff_rotation=ff["rot_angle"],
                           ff_loop_residual=ff["loop_residual"], tr_x=trk["x_sim"],
                           tr_loop_residual=trk["loop_residual"], summary=summary, image=image)
 
@@ -803,3 +668,83 @@ def render_images(robot, poses, size=(640, 480), camera=None):
         return images
     finally:
         p.disconnect(physicsClientId=client)
+
+
+# --- analysis protocol (workbench.analysis.contract) ----------------------------------------
+def declare_pybullet(result: PyBulletResult, settings: PyBulletSettings | None = None):
+    """Scalars, arrays and checks of a :class:`PyBulletResult` (see
+    :mod:`workbench.analysis.contract`); tolerances are the settings fields of the same name."""
+    from workbench.analysis.contract import ACTUATORS, AXES, Array, Check, Declared, Scalar
+
+    st = settings or PyBulletSettings()
+    F3 = ("F_q1", "F_q2", "F_q3")
+    scalars = [
+        Scalar("peak_force_per_actuator", "N", "peak closed-form force |F|", components=ACTUATORS),
+        Scalar("simulated_time", "s", "simulated time"),
+        Scalar("feedforward.pd_share", "1", "feed-forward run: max |PD force| / peak force"),
+        Scalar("feedforward.pd_share_per_actuator", "1",
+               "feed-forward run: max |PD force| / peak force", components=ACTUATORS),
+        Scalar("feedforward.tracking_error", "m", "feed-forward run: max platform position error"),
+        Scalar("feedforward.tracking_error_rms", "m",
+               "feed-forward run: RMS platform position error"),
+        Scalar("feedforward.orientation_drift", "rad",
+               "feed-forward run: max platform rotation"),
+        Scalar("feedforward.loop_residual", "m", "feed-forward run: max loop-closure gap"),
+        Scalar("tracking.tracking_error", "m", "tracking run: max platform position error"),
+        Scalar("tracking.loop_residual", "m", "tracking run: max loop-closure gap"),
+        Scalar("tracking.startup_window", "s", "tracking run: start-up window"),
+    ]
+    for part, what in (("inside_startup", "inside the start-up window"),
+                       ("after_startup", "after the start-up window")):
+        p = f"tracking.{part}."
+        scalars += [
+            Scalar(p + "rms", "N", f"tracking run, {what}: RMS force error", components=ACTUATORS),
+            Scalar(p + "max", "N", f"tracking run, {what}: max force error", components=ACTUATORS),
+            Scalar(p + "rms_fraction", "1", f"tracking run, {what}: RMS force error / peak force"),
+            Scalar(p + "max_fraction", "1", f"tracking run, {what}: max force error / peak force"),
+        ]
+    checks = (
+        Check("feed-forward PD share of peak force", "feedforward.pd_share", st.pd_share),
+        Check("feed-forward platform tracking error", "feedforward.tracking_error",
+              st.tracking_error, "m"),
+        Check("feed-forward platform orientation drift", "feedforward.orientation_drift",
+              st.orientation_drift, "rad"),
+        Check("feed-forward loop-closure residual", "feedforward.loop_residual",
+              st.loop_residual, "m"),
+        Check("tracking loop-closure residual", "tracking.loop_residual", st.loop_residual, "m"),
+        Check("tracking RMS force error / peak force after start-up",
+              "tracking.after_startup.rms_fraction", st.force_rms),
+    )
+    return Declared(
+        scalars=tuple(scalars),
+        arrays=(
+            Array("t", ("N",), "s", "simulation time"),
+            Array("F", ("N-1", 3), "N", "tracking run: motor force over each step", F3),
+            Array("F_closed_form", ("N", 3), "N", "closed-form force fed forward", F3),
+            Array("x_ref", ("N", 3), "m", "planned platform position", AXES),
+            Array("ff_x", ("N", 3), "m", "feed-forward run: platform position", AXES),
+            Array("ff_F_pd", ("N-1", 3), "N", "feed-forward run: PD force over each step", F3),
+            Array("ff_rotation", ("N",), "rad", "feed-forward run: platform rotation angle"),
+            Array("ff_loop_residual", ("N",), "m", "feed-forward run: largest loop-closure gap"),
+            Array("tr_x", ("N", 3), "m", "tracking run: platform position", AXES),
+            Array("tr_loop_residual", ("N",), "m", "tracking run: largest loop-closure gap"),
+            Array("render_image", ("H", "W", 3), "RGB", "TinyRenderer picture at the home pose",
+                  optional=True),
+        ),
+        checks=checks)
+
+
+def _run_protocol(robot, settings, inputs, progress=None, cancel=None) -> PyBulletResult:
+    return run_pybullet(robot, settings, inputs["trajectory"], inputs["dynamics"].F,
+                        progress, cancel)
+
+
+def _analysis():
+    from workbench.analysis.contract import Analysis
+
+    return Analysis("pybullet", PyBulletSettings, ("trajectory", "dynamics"), _run_protocol,
+                    declare_pybullet, PyBulletResult,
+                    "PyBullet simulation of the trajectory (feed-forward and tracking)")
+
+
+ANALYSIS = _analysis()
