@@ -238,43 +238,49 @@ def both():
 def test_comparison_claims_on_paper_trajectory(both):
     from workbench.analysis.comparison import compare
 
-    c = compare(both)
+    robots = {k: workbench.load_robot(k) for k in ROBOTS}
+    c = compare(both, robots, {k: robots[k].name for k in ROBOTS})
     json.dumps(c)
-    a, b = c["claims"]["a"], c["claims"]["b"]
-    for claim in (a, b):
-        assert set(claim) >= {"claim", "holds", "evidence", "explanation", "figures"}
-        assert claim["explanation"]
-    # (a): the decoupled actuator q1 of the 1PRRR+2PRPaR robot moves exactly as the platform
-    ev = a["evidence"]["1prrr-2prpar"]
-    assert not ev["x"]["coupled"] and ev["y"]["coupled"] and ev["z"]["coupled"]
-    assert ev["x"]["range_ratio"] == pytest.approx(1.0, rel=1e-12)
-    assert all(a["evidence"]["orthoglide"][ax]["coupled"] for ax in "xyz")
-    # on this symmetric path every coupled actuator travels exactly as far as the platform
-    # (IGM eq. 3: same coupling term at both ends, q monotonic), so (a) does not hold as stated
-    assert a["holds"] is False
+    claims = c["claims"]
+    for claim in claims.values():
+        assert set(claim) >= {"claim", "verdict", "reason", "evidence", "explanation", "figures"}
+        assert claim["verdict"] in ("agrees", "disagrees", "not evaluated") and claim["reason"]
+    # coupling read off J_h^-1: q1 of the 1PRRR+2PRPaR robot depends on x alone (eq. 2)
+    st = c["structure"]["1prrr-2prpar"]
+    assert st["q1"] == {"coupled": False, "axes": ["x"], "axis": "x"}
+    assert st["q2"]["coupled"] and st["q3"]["coupled"]
+    assert all(s["coupled"] for s in c["structure"]["orthoglide"].values())
+    assert c["classes"] == {"orthoglide": "coupled", "1prrr-2prpar": "decoupled"}
+    # (a) on travel: on this symmetric path every actuator travels exactly as far as the
+    # platform (IGM eq. 3: same coupling term at both ends, q monotonic)
+    assert claims["a_travel"]["verdict"] == "disagrees"
     for k in ROBOTS:
         for ax in "xyz":
-            assert a["evidence"][k][ax]["range_ratio"] == pytest.approx(1.0, rel=1e-9)
-            if a["evidence"][k][ax]["coupled"]:
-                assert a["evidence"][k][ax]["speed_ratio"] > 1.01
+            m = c["motion"][k][ax]
+            assert m["travel_ratio"] == pytest.approx(1.0, rel=1e-6)
+            assert m["range_ratio"] == pytest.approx(1.0, rel=1e-9)
+            if c["structure"][k][m["actuator"]]["coupled"]:
+                assert m["speed_ratio"] > 1.01
+    # (a) as the paper plots it: q_i with its offset lies above x_i for every coupled actuator
+    assert claims["a"]["verdict"] == "agrees"
     # (b): equal total mass; the decoupled robot needs larger peak forces on every actuator
-    assert b["evidence"]["total_moving_mass"]["orthoglide"] == pytest.approx(
-        b["evidence"]["total_moving_mass"]["1prrr-2prpar"], rel=1e-12)
-    assert b["holds"] is True
-    peak = b["evidence"]["peak_force"]
+    ev = claims["b"]["evidence"]
+    assert ev["total_moving_mass"]["orthoglide"] == pytest.approx(
+        ev["total_moving_mass"]["1prrr-2prpar"], rel=1e-12)
+    assert claims["b"]["verdict"] == "agrees"
+    peak = ev["peak_force"]
     assert all(peak["1prrr-2prpar"][q] > peak["orthoglide"][q] for q in ("q1", "q2", "q3"))
-    # where leg a's link weight goes (with the robots given): the PRRR links load q3 more
-    c2 = compare(both, {k: workbench.load_robot(k) for k in ROBOTS})
-    sh = c2["claims"]["b"]["evidence"]["leg_weight_share_at_start"]
+    # where leg a's link weight goes: the PRRR links load q3 more
+    sh = ev["leg_weight_share_at_start"]
     assert sh["1prrr-2prpar"]["a"]["on_actuators"][2] > sh["orthoglide"]["a"]["on_actuators"][2]
     # a leg's links weigh 0.4 kg; at P = 0 an Orthoglide parallelogram leg a puts exactly half
     # of it on q3 by symmetry (checked here through leg_weight_share at the isotropic point)
     from workbench.analysis.comparison import leg_weight_share
     half = leg_weight_share(workbench.load_robot("orthoglide"), [0.0, 0.0, 0.0])["a"]
     np.testing.assert_allclose(half["on_actuators"], [0.0, 0.0, 0.2], atol=1e-12)
-    # table rows agree with the result scalars
-    row = next(r for r in c["table"] if r["quantity"] == "peak_force" and r["actuator"] == "q3")
-    assert row["larger"] == "1prrr-2prpar"
+    # per-actuator rows agree with the result scalars and mark the lower peak force
+    row = next(r for r in c["rows"] if r["quantity"] == "peak_force" and r["actuator"] == "q3")
+    assert row["best"] == "orthoglide"
     assert row["values"]["orthoglide"] == both["orthoglide"]["dynamics"].scalars()["peak_force"]["q3"]
 
 

@@ -12,8 +12,6 @@ import pytest
 
 import workbench
 
-pytest.importorskip("pinocchio")
-
 from workbench.analysis.dynamics import (GRAVITY, DynamicsSettings,  # noqa: E402
                                          inverse_dynamics_cartesian, run_dynamics)
 from workbench.analysis.trajectory import TrajectorySettings, run_trajectory  # noqa: E402

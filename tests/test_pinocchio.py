@@ -13,7 +13,7 @@ import pytest
 import workbench
 from workbench.errors import Cancelled
 
-pin = pytest.importorskip("pinocchio")
+import pinocchio as pin  # noqa: E402
 
 from workbench.verify.pinocchio_model import (PinocchioModel, PinocchioResult,  # noqa: E402
                                               PinocchioSettings, run_pinocchio)

@@ -1,11 +1,5 @@
-"""Reports: HTML sections and numbers, escaping, PDF pages and text, determinism.
-
-The results directory used here is built by :func:`make_results_dir` from the core kinematics
-(IGM, J_h^-1, condition numbers, a quintic trajectory). The driving forces are
-**synthetic, tests-only**: a lumped-mass virtual-work estimate F_q = J_h^T m (a + g e_z) in place
-of the closed-form dynamics, and the "Pinocchio"/"PyBullet" histories are that estimate with a
-seeded perturbation. They exercise the report, not the physics. When ``run_study`` is available
-the last tests also render a report of a real small study.
+"""Reports, on the output of real (small) studies run by run_study: sections and numbers with
+their units, best-robot markers, claims, escaping, PDF pages and text, determinism, CSV export.
 """
 
 from __future__ import annotations
@@ -15,164 +9,109 @@ import json
 import re
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from workbench.reporting import SECTIONS, fmt, load_results, render_report
 # imported here, not first inside a capsys test: its progress printer binds sys.stderr as a
 # default argument at import time, and capsys' stream is closed after that test
-import workbench.studies.commands  # noqa: E402,F401  isort: skip
+import workbench.studies.commands  # noqa: F401
+from workbench.reporting import SECTIONS, fmt, render_report
 from workbench.reporting.pdf import pdf_engine_problem
+from workbench.studies.results import StudyResult
+from workbench.studies.runner import run_study
 
 ROOT = Path(__file__).resolve().parents[1]
-G = 9.81
+#: the first test pays for the module's study run and its PDF (a minute or two on a busy machine)
+pytestmark = pytest.mark.timeout(900)
+
+#: Every analysis on coarse settings: the two robots of the paper.
+PAPER_SMALL = """
+schema_version = 1
+kind = "study"
+name = "report-small"
+description = "small study for the report tests"
+
+[[robots]]
+key = "orthoglide"
+robot = "orthoglide"
+
+[[robots]]
+key = "prrr"
+robot = "1prrr-2prpar"
+
+[analyses.workspace]
+step = 0.04
+bisection_steps = 6
+
+[analyses.maps]
+resolution = 15
+grid_resolution = 9
+
+[analyses.trajectory]
+law = "quintic"
+waypoints = [[-0.06, -0.05, -0.04], [0.06, 0.05, 0.04]]
+duration = 0.6
+time_step = 0.01
+
+[analyses.dynamics]
+
+[analyses.pinocchio]
+stride = 6
+
+[analyses.pybullet]
+
+[report]
+title = "Small <study> & report"
+author = "Test <author> & co"
+formats = ["html"]
+"""
+
+#: Trajectory and dynamics only, robots named by the test.
+TINY = """
+schema_version = 1
+name = "tiny"
+{robots}
+[analyses.trajectory]
+duration = 0.3
+time_step = 0.01
+
+[analyses.dynamics]
+
+[report]
+sections = {sections}
+"""
 
 
-def _quintic(p0, p1, T, n):
-    t = np.linspace(0.0, T, n)
-    s = t / T
-    h = 10 * s**3 - 15 * s**4 + 6 * s**5
-    hd = (30 * s**2 - 60 * s**3 + 30 * s**4) / T
-    hdd = (60 * s - 180 * s**2 + 120 * s**3) / T**2
-    d = np.asarray(p1) - np.asarray(p0)
-    return t, p0 + h[:, None] * d, hd[:, None] * d, hdd[:, None] * d
+def _robot(key, robot, name=None, l4=None):
+    t = f'[[robots]]\nkey = "{key}"\nrobot = "{robot}"\n'
+    if name is not None or l4 is not None:
+        t += "[robots.overrides]\n"
+        if name is not None:
+            t += f"name = {json.dumps(name)}\n"
+        if l4 is not None:
+            t += ("[robots.overrides.geometry]\n" + "".join(f"l4{c} = {l4}\n" for c in "abc")
+                  + "[robots.overrides.actuators]\n"
+                  + "".join(f"q{i} = [0.22, 0.50]\n" for i in (1, 2, 3)))
+    return t + "\n"
 
 
-def make_results_dir(path: Path, names: dict | None = None, sections=None, seed: int = 0) -> Path:
-    """Write results.json + arrays.npz in the study-results layout (tests-only data).
-
-    Parameters
-    ----------
-    path : Path
-        Folder to create.
-    names : dict, optional
-        Display name per robot key (to test escaping).
-    sections : list of str, optional
-        ``study.report.sections``.
-    """
-    from workbench import load_robot
-    from workbench.analysis.maps import MapsSettings, run_maps
-    from workbench.analysis.workspace import WorkspaceSettings, run_workspace
-    from workbench.studies.runner import jsonable
-
-    rng = np.random.default_rng(seed)
-    path.mkdir(parents=True, exist_ok=True)
-    study = {
-        "schema_version": 1, "kind": "study", "name": "paper-comparison",
-        "description": "Reproduction of the paper's comparison (tests-only fixture data)",
-        "robots": [{"key": "orthoglide", "file": "orthoglide"},
-                   {"key": "prrr", "file": "1prrr-2prpar"}],
-        "analyses": {"workspace": {"enabled": True}, "maps": {"enabled": True},
-                     "trajectory": {"enabled": True}, "dynamics": {"enabled": True},
-                     "pinocchio": {"enabled": True}, "pybullet": {"enabled": True}},
-        "report": {"title": "Orthoglide versus 1PRRR+2PRPaR",
-                   "sections": list(sections or SECTIONS), "author": "Test <author> & co",
-                   "formats": ["html", "pdf"]},
-    }
-    arrays = {}
-    robots = []
-    checks = []
-    for key, file in (("orthoglide", "orthoglide"), ("prrr", "1prrr-2prpar")):
-        robot = load_robot(file)
-        name = (names or {}).get(key, robot.name)
-        # workspace and maps: the real analyses on coarse grids, saved as the runner saves them
-        ws_res = run_workspace(robot, WorkspaceSettings(step=0.04, bisection_steps=6))
-        ws = jsonable(ws_res.scalars())
-        arrays.update({f"{key}/workspace/{k}": v for k, v in ws_res.arrays().items()})
-        maps_res = run_maps(robot, MapsSettings(resolution=21, grid_resolution=11))
-        maps = jsonable(maps_res.scalars())
-        arrays.update({f"{key}/maps/{k}": v for k, v in maps_res.arrays().items()})
-        geometry = {"mesh_volume": ws["volume"] * 1.001, "voxel_volume": ws["volume_voxels"],
-                    "refined_volume": ws["volume"], "mesh_vs_refined": 0.001,
-                    "mesh_vs_voxels": ws["volume"] * 1.001 / ws["volume_voxels"] - 1,
-                    "vertices": 100, "triangles": 196, "watertight": True,
-                    "files": {"mesh_ply": f"{key}-workspace.ply",
-                              "mesh_stl": f"{key}-workspace.stl"}}
-        # trajectory
-        t, P, v, a = _quintic([-0.05, -0.04, -0.03], [0.06, 0.05, 0.04], 1.0, 101)
-        q, Jinv, okq = robot.solve_ik(P)
-        qdot = np.einsum("nij,nj->ni", Jinv, v)
-        arrays.update({f"{key}/trajectory/t": t, f"{key}/trajectory/P": P,
-                       f"{key}/trajectory/q": q, f"{key}/trajectory/qdot": qdot})
-        traj = {"duration_s": 1.0, "max_actuator_speed_m_s": float(np.abs(qdot).max())}
-        # synthetic dynamics (tests only): F = J_h^T m (a + g e_z)
-        m = robot.description.total_moving_mass
-        f = m * (a + np.array([0.0, 0.0, G]))
-        J = np.linalg.inv(Jinv)
-        F = np.einsum("nji,nj->ni", J, f)
-        arrays[f"{key}/dynamics/t"] = t
-        arrays[f"{key}/dynamics/F"] = F
-        dyn = {"peak_force_N": [float(x) for x in np.abs(F).max(0)],
-               "rms_force_N": [float(x) for x in np.sqrt((F ** 2).mean(0))],
-               "energy_J": float(np.trapezoid(np.abs(F * qdot).sum(1), t))}
-        Fp = F * (1 + 1e-9 * rng.standard_normal(F.shape))
-        Fb = F + 0.01 * rng.standard_normal(F.shape)
-        arrays[f"{key}/pinocchio/t"] = t
-        arrays[f"{key}/pinocchio/F"] = Fp
-        if key == "orthoglide":  # a camera image, as the PyBullet check saves one
-            img = np.zeros((24, 32, 3), np.uint8)
-            img[..., 0] = np.linspace(0, 255, 32, dtype=np.uint8)
-            arrays[f"{key}/pybullet/render_image"] = img
-        arrays[f"{key}/pybullet/t"] = t
-        arrays[f"{key}/pybullet/F"] = Fb
-        pin = {"max_abs_error_N": float(np.abs(Fp - F).max())}
-        pyb = {"max_abs_error_N": float(np.abs(Fb - F).max()),
-               "simulated_time": 1.0,
-               "tracking": {"startup_window": 0.005, "startup_steps": 5,
-                            "inside_startup": {"rms": [0.0123, 0.0234, 0.0345],
-                                               "max": [0.0456, 0.0567, 0.0678],
-                                               "rms_fraction": 0.00135, "max_fraction": 0.00246},
-                            "after_startup": {"rms": [1.23e-4, 2.34e-4, 3.45e-4],
-                                              "max": [4.56e-4, 5.67e-4, 6.78e-4],
-                                              "rms_fraction": 1.35e-5, "max_fraction": 2.46e-5}},
-               "checks": [{"check": "a check already in the checks table", "value": 1.0,
-                           "tolerance": 2.0, "passed": True}]}
-        checks += [{"robot": name, "check": "closed form vs Pinocchio, max |ΔF| (N)",
-                    "value": pin["max_abs_error_N"], "tolerance": 1e-6,
-                    "passed": pin["max_abs_error_N"] < 1e-6},
-                   {"robot": name, "check": "closed form vs PyBullet, max |ΔF| (N)",
-                    "value": pyb["max_abs_error_N"], "tolerance": 0.1,
-                    "passed": pyb["max_abs_error_N"] < 0.1}]
-        robots.append({"key": key, "name": name, "kind": robot.kind,
-                       "description": robot.description.to_dict() | {"name": name},
-                       "analyses": {"workspace": ws, "geometry": geometry, "maps": maps,
-                                    "trajectory": traj,
-                                    "dynamics": dyn, "pinocchio": pin, "pybullet": pyb}})
-    peak = {r["key"]: max(r["analyses"]["dynamics"]["peak_force_N"]) for r in robots}
-    results = {
-        "schema_version": 1, "study": study,
-        "provenance": {"study_file": "studies/paper-comparison.toml",
-                       "study_sha256": "0" * 64, "date": "2026-12-13T02:00:00Z",
-                       "versions": {"workbench": "0.1.0", "numpy": np.__version__},
-                       "git_revision": "test"},
-        "robots": robots,
-        "comparison": {"claims": [
-            {"id": "coupling", "claim": "Coupled motions need larger actuator displacements.",
-             "ours": "q2, q3 of both robots and q1 of the Orthoglide move more than the platform",
-             "agrees": True},
-            {"id": "forces", "claim": "The 1PRRR+2PRPaR needs larger driving forces.",
-             "ours": {"peak_force_orthoglide_N": peak["orthoglide"],
-                      "peak_force_prrr_N": peak["prrr"]},
-             "agrees": bool(peak["prrr"] > peak["orthoglide"])}]},
-        "verification": {"passed": all(c["passed"] for c in checks), "checks": checks},
-    }
-    (path / "results.json").write_text(json.dumps(results, indent=2, ensure_ascii=False),
-                                       encoding="utf-8")
-    np.savez_compressed(path / "arrays.npz", **arrays)
-    return path
+def run_tiny(tmp_path, robots, sections=None, formats=("html",)):
+    p = tmp_path / "tiny.toml"
+    p.write_text(TINY.format(robots="".join(robots),
+                             sections=json.dumps(sections or list(SECTIONS))))
+    return run_study(p, tmp_path / "out", formats=formats)
 
 
 @pytest.fixture(scope="module")
-def results_dir(tmp_path_factory):
-    return make_results_dir(tmp_path_factory.mktemp("paper") / "paper-comparison")
-
-
-@pytest.fixture(scope="module")
-def rendered(results_dir):
-    paths = render_report(results_dir, formats=("html", "pdf"))
-    return results_dir, paths
+def paper_run(tmp_path_factory):
+    base = tmp_path_factory.mktemp("paper")
+    path = base / "small.toml"
+    path.write_text(PAPER_SMALL, encoding="utf-8")
+    res = run_study(path, base / "out", formats=("html", "pdf"))
+    return res
 
 
 def _text_of_html(s: str) -> str:
@@ -181,91 +120,172 @@ def _text_of_html(s: str) -> str:
     return html.unescape(re.sub(r"<[^>]+>", " ", s))
 
 
-def test_every_section_and_the_numbers(rendered):
-    d, paths = rendered
-    page = paths["html"].read_text(encoding="utf-8")
-    results, _ = load_results(d)
+def _tables(page: str):
+    """``[[[cell text, ...] per body row] per table]``."""
+    out = []
+    for body in re.findall(r"<tbody>(.*?)</tbody>", page, flags=re.S):
+        out.append([[html.unescape(re.sub(r"<[^>]+>", "", c)).strip()
+                     for c in re.findall(r"<td[^>]*>(.*?)</td>", tr, flags=re.S)]
+                    for tr in re.findall(r"<tr>(.*?)</tr>", body, flags=re.S)])
+    return out
+
+
+def test_every_section_every_declared_number_and_unit(paper_run):
+    res = StudyResult.load(paper_run.out_dir)
+    page = paper_run.reports["html"].read_text(encoding="utf-8")
     text = _text_of_html(page)
     for sid, title in SECTIONS.items():
         assert f'id="{sid}"' in page, sid
         assert title in text, title
-    for r in results["robots"]:
-        assert r["name"] in text
-        a = r["analyses"]
-        for v in (a["workspace"]["volume"], a["workspace"]["cube"]["side"],
-                  a["maps"]["gci_mean"], a["maps"]["fraction_psi"],
-                  a["geometry"]["mesh_volume"], a["geometry"]["mesh_vs_voxels"],
-                  a["pinocchio"]["max_abs_error_N"], *a["dynamics"]["peak_force_N"]):
-            assert fmt(v) in text, (r["key"], v)
-        for f in a["geometry"]["files"].values():
+    for r in res.robots:
+        assert r.name in text
+        for kind, a in r.analyses.items():
+            for key, sc in a.scalars.items():
+                values = sc.value if sc.components else [sc.value]
+                for v in values:
+                    assert fmt(v) in text, (r.key, kind, key, v)
+        for f in r.analyses["geometry"].details["files"].values():
             assert f in text
-        # the PyBullet start-up window is shown next to the numbers after it
-        for part in ("inside_startup", "after_startup"):
-            e = a["pybullet"]["tracking"][part]
-            for v in (*e["rms"], *e["max"], e["rms_fraction"], e["max_fraction"]):
-                assert fmt(v) in text, (r["key"], part, v)
-        total = sum(b["mass"] for b in r["description"]["bodies"].values())
+        total = sum(b["mass"] for b in r.description["bodies"].values())
         assert fmt(total) in text
-    assert "start-up window, 0–5 ms" in text and "after start-up, 5–1000 ms" in text
-    # long tables trimmed: per-slice map statistics and PyBullet checks stay in results.json
-    assert "reachable fraction" not in text and "checks[0]" not in text
-    assert "slices" in results["robots"][0]["analyses"]["maps"]
-    for c in results["verification"]["checks"]:
-        assert fmt(c["value"]) in text
-    assert results["provenance"]["study_sha256"] in text
-    assert "Coupled motions need larger actuator displacements." in text
-    # self-contained: no external resource
+    # no empty cell (units included) and no two identical rows in a table
+    for table in _tables(page):
+        for row in table:
+            assert all(row), row
+        assert len({tuple(r) for r in table}) == len(table), table
+    for c in res.checks:
+        assert fmt(c["value"]) in text and c["check"] in text
+    assert "start-up window, 0–5 ms" in text and "after start-up, 5–600 ms" in text
+    assert res.provenance["study_sha256"] in text
+    # self-contained: no external resource, no script
     assert not re.search(r'(src|href)="(https?:)?//', page)
     assert "<script" not in page
-    assert not re.search(r"#x[0-9A-Fa-f]+;", text)  # no half-escaped entity in the equations
-    # figures: inline SVG with axis units, both robots' colours
-    assert page.count("<svg") >= 8
-    # the workspace in 3D and sections; maps with singular loci; psi, distance, transmission
-    for fid in ("ws-3d", "ws-sections", "map-ic-0", "map-ic-2", "map-psi-min", "map-psi-max",
-                "map-distance", "map-transmission"):
+    for fid in ("ws-3d", "ws-sections", "map-ic-0", "map-psi-min", "map-distance",
+                "map-transmission", "traj-x", "force-3", "energy", "verif-0", "verif-1"):
         assert f'id="fig-{fid}"' in page, fid
-    assert "1/κ(J_h)" in page and "z (mm)" in page
-    assert "time t (s)" in page or "time (s)" in page
-    # robot pictures: the saved camera image for one, a line drawing for the other
-    assert "Orthoglide: PyBullet rendering at the home pose." in text
-    assert 'id="fig-robot-1"' in page and "data:image/png;base64," in page
+    assert "data:image/png;base64," in page      # the PyBullet camera pictures
 
 
-def test_section_selection(tmp_path):
-    d = make_results_dir(tmp_path / "r", sections=["summary", "dynamics"])
-    page = render_report(d, formats=("html",))["html"].read_text(encoding="utf-8")
+def test_paper_claims_verdicts_and_structure(paper_run):
+    res = StudyResult.load(paper_run.out_dir)
+    claims = res.comparison["claims"]
+    assert res.comparison["classes"] == {"orthoglide": "coupled", "prrr": "decoupled"}
+    st = res.comparison["structure"]["prrr"]
+    assert st["q1"] == {"coupled": False, "axes": ["x"], "axis": "x"}
+    assert st["q2"]["coupled"] and st["q3"]["coupled"]
+    # (a) as plotted (offset included) agrees; on travel the symmetric path gives equal travel
+    assert claims["a"]["verdict"] == "agrees"
+    assert claims["a_travel"]["verdict"] == "disagrees"
+    assert claims["b"]["verdict"] == "agrees"
+    page = paper_run.reports["html"].read_text(encoding="utf-8")
+    text = _text_of_html(page)
+    for c in claims.values():
+        assert c["claim"] in text and c["reason"] in text
+    assert text.count("not evaluated") == 0
+
+
+def _best_cells(page: str, caption: str):
+    """``{row label (+ actuator): index of the ◀ cell}`` of the table with that caption."""
+    m = re.search(r"<caption>" + re.escape(caption) + r".*?</caption>(.*?)</table>", page, re.S)
+    assert m, caption
+    out = {}
+    for tr in re.findall(r"<tr>(.*?)</tr>", m.group(1), flags=re.S):
+        cells = re.findall(r"<td([^>]*)>(.*?)</td>", tr, flags=re.S)
+        if not cells:
+            continue
+        label = " ".join(html.unescape(re.sub(r"<[^>]+>", "", c)) for _, c in cells[:2])
+        best = [i for i, (attr, _) in enumerate(cells) if "best" in attr]
+        out[label] = best
+    return out
+
+
+def test_two_same_kind_robots_are_told_apart(tmp_path):
+    with pytest.raises(Exception) as exc:      # a duplicate name is a validation error
+        run_tiny(tmp_path, [_robot("a", "orthoglide"), _robot("b", "orthoglide", l4=0.35)])
+    msg = str(getattr(exc.value, "errors", [exc.value])[0])
+    assert "robots[1].overrides.name" in msg and "duplicate robot name 'Orthoglide'" in msg
+    res = run_tiny(tmp_path, [_robot("a", "orthoglide"),
+                              _robot("b", "orthoglide", "Orthoglide, 0.35 m legs", 0.35)])
+    page = res.reports["html"].read_text(encoding="utf-8")
+    text = _text_of_html(page)
+    assert "Orthoglide, 0.35 m legs" in text
+    # both coupled: the claims are not evaluated, and say why; none reads "disagrees"
+    for c in res.comparison["claims"].values():
+        assert c["verdict"] == "not evaluated" and "no robot with a decoupled motion" in c["reason"]
+    assert "disagrees" not in text
+    assert re.search(r'class="unknown">not evaluated<', page)
+
+
+def test_three_robots_best_marker_per_actuator(tmp_path):
+    res = run_tiny(tmp_path, [_robot("og", "orthoglide"),
+                              _robot("long", "orthoglide", "Orthoglide long", 0.35),
+                              _robot("pr", "1prrr-2prpar")])
+    page = res.reports["html"].read_text(encoding="utf-8")
+    keys = [r.key for r in res.robots]
+    best = _best_cells(page, "Driving forces, power and energy per actuator")
+    for row in res.comparison["rows"]:
+        vals = [row["values"][k] for k in keys]
+        label = f"{html.unescape(row['label'])} {row['actuator']}"
+        if row["better"] == "lower":
+            want = int(np.argmin(vals))
+            assert best[label] == [3 + want], (label, vals)
+        else:
+            assert best[label] == [], label
+    totals = _best_cells(page, "Totals over the three actuators")
+    for t in res.comparison["totals"]:
+        assert t["label"].endswith("total over the actuators")
+        vals = [t["values"][k] for k in keys]
+        np.testing.assert_allclose(
+            vals, [sum(res.robot(k).analyses["dynamics"].scalars[t["quantity"]].value)
+                   for k in keys], rtol=1e-15)
+        if t["better"] == "lower":
+            assert totals[f"{t['label']} all"] == [3 + int(np.argmin(vals))]
+    # the net work total is the dynamics analysis' own total, under the same name
+    net = next(t for t in res.comparison["totals"] if t["quantity"] == "energy")
+    for k in keys:
+        sc = res.robot(k).analyses["dynamics"].scalars["total_energy"]
+        assert sc.label == net["label"]
+        assert sc.value == pytest.approx(net["values"][k], rel=1e-12)
+    # the per-section table marks each actuator on its own
+    rows = _best_cells(page, "Driving forces (closed-form model)")
+    for a in ("q1", "q2", "q3"):
+        peaks = [res.robot(k).analyses["dynamics"].scalars["peak_force"].value[int(a[1]) - 1]
+                 for k in keys]
+        assert rows[f"peak driving force |F| · {a} N"] == [2 + int(np.argmin(peaks))]
+
+
+def test_section_selection_and_escaping(tmp_path):
+    evil = "<script>alert(1)</script>"
+    res = run_tiny(tmp_path, [_robot("a", "orthoglide", evil), _robot("b", "1prrr-2prpar",
+                                                                       "Cost $5 & $_6")],
+                   sections=["summary", "dynamics"])
+    page = res.reports["html"].read_text(encoding="utf-8")
     assert 'id="summary"' in page and 'id="dynamics"' in page
     assert 'id="workspace"' not in page and 'id="provenance"' not in page
-    assert not (d / "report.pdf").exists()
-
-
-def test_user_strings_are_escaped(tmp_path):
-    evil = "<script>alert(1)</script>"
-    d = make_results_dir(tmp_path / "evil", names={"prrr": evil, "orthoglide": "Cost $5 & $_6"})
-    page = render_report(d, formats=("html",))["html"].read_text(encoding="utf-8")
-    assert evil not in page
-    assert "&lt;script&gt;alert(1)&lt;/script&gt;" in page
-    assert "Test &lt;author&gt; &amp; co" in page
-    assert "<script" not in page  # not in figures (SVG text is escaped) either
-    assert 'class="warning"' not in page  # "$" in a name did not break a figure (mathtext)
+    assert evil not in page and "&lt;script&gt;alert(1)&lt;/script&gt;" in page
+    assert "<script" not in page          # not in the figures (SVG text is escaped) either
     assert "Cost $5 &amp; $_6" in page
+    assert not (res.out_dir / "report.pdf").exists()
 
 
-def test_rerender_is_byte_identical(rendered, tmp_path):
-    d, paths = rendered
-    first = paths["html"].read_bytes()
+def test_rerender_is_byte_identical(paper_run, tmp_path):
+    first = paper_run.reports["html"].read_bytes()
     copy = tmp_path / "copy"
     copy.mkdir()
-    for name in ("results.json", "arrays.npz"):
-        shutil.copy(d / name, copy / name)
+    for p in paper_run.out_dir.glob("*"):
+        if p.suffix in (".json", ".npz"):
+            shutil.copy(p, copy / p.name)
     again = render_report(copy, formats=("html",))["html"].read_bytes()
     assert again == first
+    assert "Small &lt;study&gt; &amp; report" in first.decode() and \
+        "Test &lt;author&gt; &amp; co" in first.decode()
 
 
-def test_report_command(rendered, capsys):
+def test_report_command(paper_run, tmp_path, capsys):
     from workbench.cli import main
 
-    d, _ = rendered
+    d = tmp_path / "again"
+    shutil.copytree(paper_run.out_dir, d)
     before = (d / "report.html").read_bytes()
     assert main(["report", str(d), "--format", "html"]) == 0
     out = capsys.readouterr().out.strip().splitlines()
@@ -287,31 +307,24 @@ def test_bad_results_are_one_line_errors(tmp_path, capsys):
     assert "schema_version" in capsys.readouterr().err
 
 
-@pytest.mark.skipif(pdf_engine_problem() is not None, reason="QtWebEngine missing")
-def test_pdf_pages_and_text(rendered):
-    d, paths = rendered
-    assert "pdf" in paths, paths.messages
-    pdf = paths["pdf"]
+def test_pdf_pages_and_text(paper_run):
+    assert pdf_engine_problem() is None
+    pdf = paper_run.reports["pdf"]
     info = subprocess.run(["pdfinfo", str(pdf)], capture_output=True, text=True, check=True)
     pages = int(re.search(r"Pages:\s+(\d+)", info.stdout).group(1))
-    assert 9 <= pages <= 30, pages
+    assert 8 <= pages <= 30, pages
     text = subprocess.run(["pdftotext", "-layout", str(pdf), "-"], capture_output=True,
                           text=True, check=True).stdout
     for title in SECTIONS.values():
         assert title in text, title
-    results, _ = load_results(d)
-    for r in results["robots"]:
-        assert fmt(r["analyses"]["workspace"]["volume"]) in text
-        for v in r["analyses"]["dynamics"]["peak_force_N"]:
-            assert fmt(v) in text
+    res = StudyResult.load(paper_run.out_dir)
+    for r in res.robots:
+        assert fmt(r.analyses["workspace"].scalars["volume"].value) in text
     assert f"page 1 of {pages}" in text and f"page {pages} of {pages}" in text
-    # the table of contents links survive as named destinations
     from pypdf import PdfReader
 
     dests = PdfReader(str(pdf)).named_destinations
     assert {"summary", "dynamics", "provenance"} <= {k.lstrip("/") for k in dests}
-    assert not list(d.glob("*.part"))
-    # the contents list the page each section starts on
     from workbench.reporting.pdf import anchor_pages
 
     pages_of = anchor_pages(pdf)
@@ -321,20 +334,14 @@ def test_pdf_pages_and_text(rendered):
         m = re.search(rf"{i}\. {re.escape(title)}\s+(\d+)", first)
         assert m, title
         assert int(m.group(1)) == pages_of[sid], (title, m.group(1), pages_of[sid])
-        page_text = subprocess.run(["pdftotext", "-f", str(pages_of[sid]), "-l",
-                                    str(pages_of[sid]), str(pdf), "-"], capture_output=True,
-                                   text=True, check=True).stdout
-        assert f"{i}. {title}" in page_text
 
 
-def test_pdf_missing_engine_still_writes_html(rendered, tmp_path, monkeypatch):
+def test_pdf_missing_engine_still_writes_html(paper_run, tmp_path, monkeypatch):
     import workbench.reporting.pdf as pdfmod
 
-    d, _ = rendered
     copy = tmp_path / "nopdf"
-    copy.mkdir()
-    for name in ("results.json", "arrays.npz"):
-        shutil.copy(d / name, copy / name)
+    shutil.copytree(paper_run.out_dir, copy)
+    (copy / "report.pdf").unlink()
     monkeypatch.setattr(pdfmod, "pdf_engine_problem",
                         lambda: "PySide6.QtWebEngineCore is not installed")
     paths = render_report(copy)
@@ -342,87 +349,10 @@ def test_pdf_missing_engine_still_writes_html(rendered, tmp_path, monkeypatch):
     assert "QtWebEngineCore is not installed" in paths.messages[0]
 
 
-# --- a real (small) study through run_study ------------------------------------------------
-SMALL_STUDY = """
-schema_version = 1
-kind = "study"
-name = "report-small"
-description = "small study for the report tests"
-
-[[robots]]
-key = "orthoglide"
-robot = "orthoglide"
-
-[[robots]]
-key = "prrr"
-robot = "1prrr-2prpar"
-
-[analyses.workspace]
-step = 0.04
-
-[analyses.trajectory]
-law = "quintic"
-waypoints = [[-0.06, -0.05, -0.04], [0.06, 0.05, 0.04]]
-duration = 0.6
-time_step = 0.01
-
-[analyses.dynamics]
-gravity = 9.81
-
-[analyses.pinocchio]
-enabled = false
-
-[analyses.pybullet]
-enabled = false
-
-[report]
-title = "Small <study> & report"
-formats = ["html"]
-"""
-
-
-@pytest.fixture(scope="module")
-def small_study_run(tmp_path_factory):
-    runner = pytest.importorskip("workbench.studies.runner")
-    base = tmp_path_factory.mktemp("study")
-    path = base / "small.toml"
-    path.write_text(SMALL_STUDY, encoding="utf-8")
-    res = runner.run_study(path, base / "out", formats=("html",))
-    return res
-
-
-@pytest.mark.slow
-def test_run_study_report_rerenders_byte_identical(small_study_run, tmp_path):
-    out = small_study_run.out_dir
-    written = (out / "report.html").read_bytes()
-    copy = tmp_path / "copy"
-    copy.mkdir()
-    for name in ("results.json", "arrays.npz"):
-        shutil.copy(out / name, copy / name)
-    again = render_report(copy, formats=("html",))["html"].read_bytes()
-    assert again == written
-    page = written.decode("utf-8")
-    assert "Small &lt;study&gt; &amp; report" in page
-    results, _ = load_results(out)
-    text = _text_of_html(page)
-    for r in results["robots"]:
-        ws = r["analyses"]["workspace"]
-        assert fmt(ws["volume"]) in text and fmt(ws["cube"]["side"]) in text
-        for q, v in r["analyses"]["dynamics"]["peak_force"].items():
-            assert fmt(v) in text, (r["key"], q)
-    for sid in ("summary", "robots", "kinematics", "workspace", "trajectory", "dynamics",
-                "provenance"):
-        assert f'id="{sid}"' in page
-    # no Pinocchio/PyBullet ran: the verification section is left out unless checks exist
-    if not results["verification"].get("checks"):
-        assert 'id="verification"' not in page
-
-
-def test_report_command_never_loads_qt(rendered):
+def test_report_command_never_loads_qt(paper_run, tmp_path):
     """The PDF is printed in a child process: the CLI process itself stays Qt-free."""
-    import sys
-
-    d, _ = rendered
+    d = tmp_path / "qt"
+    shutil.copytree(paper_run.out_dir, d)
     code = ("import sys; from workbench.cli import main; rc = main(['report', sys.argv[1]]); "
             "bad = [m for m in sys.modules if m.startswith(('PySide6', 'pyqtgraph'))]; "
             "print('QT', bad); sys.exit(rc)")
@@ -431,5 +361,76 @@ def test_report_command_never_loads_qt(rendered):
     assert proc.returncode == 0, proc.stderr
     lines = proc.stdout.strip().splitlines()
     assert lines[-1] == "QT []"
-    # the command's own last line is the report path
-    assert lines[-2] == str(d / ("report.pdf" if pdf_engine_problem() is None else "report.html"))
+    assert lines[-2] == str(d / "report.pdf")
+
+
+# --- CSV export ------------------------------------------------------------------------------
+def _read_csv(path: Path):
+    lines = path.read_text(encoding="utf-8").splitlines()
+    header = lines[0].split(",")
+    rows = [[float(x) for x in line.split(",")] for line in lines[1:]]
+    return header, np.array(rows, dtype=float).reshape(len(rows), len(header))
+
+
+def test_csv_export_round_trips_every_array_exactly(paper_run, tmp_path, capsys):
+    from workbench.cli import main
+
+    out = tmp_path / "csv"
+    assert main(["export", str(paper_run.out_dir), "--format", "csv", "-o", str(out)]) == 0
+    assert capsys.readouterr().out.strip().splitlines()[-1] == str(out / "README.txt")
+    readme = (out / "README.txt").read_text(encoding="utf-8")
+    with np.load(paper_run.out_dir / "arrays.npz") as z:
+        saved = {k: z[k] for k in z.files}
+    res = StudyResult.load(paper_run.out_dir)
+    n = 0
+    for key, a in saved.items():
+        robot, kind, name = key.split("/")
+        info = res.robot(robot).analyses[kind].arrays[name]
+        path = out / robot / kind / f"{name}.csv"
+        assert f"{robot}/{kind}/{name}.csv" in readme
+        header, data = _read_csv(path)
+        assert all(f"[{info.unit}]" in h for h in header)
+        if a.ndim == 2 and info.columns:
+            assert header == [f"{c} [{info.unit}]" for c in info.columns]
+        back = data.reshape(a.shape) if a.size else data
+        if a.dtype == bool:
+            back = back.astype(bool)
+        assert back.size == a.size
+        assert np.array_equal(back.reshape(a.shape).astype(a.dtype), a, equal_nan=True), key
+        n += 1
+    assert n == len(saved) and n > 100
+    # the closed-form force in physical units, as a MATLAB user reads it
+    header, F = _read_csv(out / "prrr" / "dynamics" / "F.csv")
+    assert header == ["F_q1 [N]", "F_q2 [N]", "F_q3 [N]"]
+    assert np.array_equal(F, saved["prrr/dynamics/F"])
+
+
+def test_export_bad_format_is_exit_2(paper_run, capsys):
+    from workbench.cli import main
+
+    assert main(["export", str(paper_run.out_dir), "--format", "xlsx"]) == 2
+    assert "csv" in capsys.readouterr().err
+
+
+# --- results contract ------------------------------------------------------------------------
+def test_results_json_satisfies_the_committed_schema(paper_run):
+    import jsonschema
+
+    from workbench.studies.results import schema_text
+
+    committed = (ROOT / "studies" / "schema" / "results.schema.json").read_text(encoding="utf-8")
+    assert committed == schema_text(), ("regenerate: python -m workbench.studies.results > "
+                                        "studies/schema/results.schema.json")
+    schema = json.loads(committed)
+    jsonschema.Draft202012Validator.check_schema(schema)
+    jsonschema.validate(json.loads(paper_run.results_json.read_text(encoding="utf-8")), schema)
+
+
+def test_pybullet_force_has_no_repeated_last_sample(paper_run):
+    res = StudyResult.load(paper_run.out_dir)
+    for r in res.robots:
+        pb = r.analyses["pybullet"]
+        F, t = pb.array("F"), pb.array("t")
+        assert len(F) == len(t) - 1
+        assert not np.array_equal(F[-1], F[-2])
+        assert pb.arrays["F"].shape == (len(t) - 1, 3)

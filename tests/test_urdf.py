@@ -19,7 +19,6 @@ ROBOTS = ["orthoglide", "1prrr-2prpar"]
 def test_pybullet_tree_matches_body_frames_and_closes_loops(name):
     """Joints at M (theta - theta0): every PyBullet link frame equals the closed-form body frame
     (times the constant link offset) and every closure gap is zero, at random poses."""
-    pytest.importorskip("pybullet")
     from workbench.verify.pybullet_sim import PyBulletSettings, SimRobot, connect
 
     robot = workbench.load_robot(name)

@@ -118,7 +118,8 @@ def test_mesh_volume_and_export(steinmetz, tmp_path):
     # the mesh (piecewise-linear boundary) cross-checks the voxel count and the refined volume
     assert geo.mesh_volume == pytest.approx(exact, rel=2e-2)
     assert geo.mesh_volume == pytest.approx(res.volume, rel=2e-2)
-    o3d = pytest.importorskip("open3d")
+    import open3d as o3d
+
     m = o3d.io.read_triangle_mesh(str(tmp_path / "workspace.ply"))
     assert len(m.triangles) == len(geo.triangles)
     assert len(o3d.io.read_triangle_mesh(str(tmp_path / "workspace.stl")).triangles) == len(geo.triangles)

@@ -25,6 +25,7 @@ COMMANDS = {
     "validate": ("workbench.studies.commands", "check study files and report every problem"),
     "new-study": ("workbench.studies.commands", "write a commented study template"),
     "report": ("workbench.reporting.commands", "re-render the report of saved results"),
+    "export": ("workbench.reporting.export", "write every saved array as CSV with names and units"),
     "export-urdf": ("workbench.verify.commands", "write a robot's URDF and its loop-closure side file"),
     "gui": ("workbench.gui.commands", "open the desktop workbench"),
 }
@@ -101,24 +102,13 @@ def build_parser() -> argparse.ArgumentParser:
     for name, (module, help_) in COMMANDS.items():
         p = sub.add_parser(name, help=help_, description=help_)
         p.set_defaults(_module=module)
-        try:
-            mod = importlib.import_module(module)
-        except ModuleNotFoundError as exc:
-            if not exc.name or not exc.name.startswith("workbench"):
-                raise
-            p.set_defaults(_missing=str(exc))
-            continue
-        mod.add_arguments(p, name)
+        importlib.import_module(module).add_arguments(p, name)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if getattr(args, "_missing", None):
-        print(f"workbench {args.command}: not available in this installation ({args._missing})",
-              file=sys.stderr)
-        return 2
     mod = importlib.import_module(args._module)
     try:
         return int(mod.run(args) or 0)

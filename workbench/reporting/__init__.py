@@ -5,7 +5,6 @@
 ``report.pdf`` (QtWebEngine in a child process; this package never imports Qt itself).
 """
 
-from workbench.reporting.report import (SECTIONS, ReportPaths, fmt, load_results, render_html,
-                                        render_report)
+from workbench.reporting.report import SECTIONS, ReportPaths, fmt, render_html, render_report
 
-__all__ = ["SECTIONS", "ReportPaths", "fmt", "load_results", "render_html", "render_report"]
+__all__ = ["SECTIONS", "ReportPaths", "fmt", "render_html", "render_report"]

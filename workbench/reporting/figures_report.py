@@ -2,9 +2,8 @@
 
 Each ``*_figures(robots, arrays)`` returns a list of ``{"id", "caption", "svg"}`` (or ``"png"``
 data URI) dicts. ``robots`` are the report's robot views (``key``, ``name``, ``colour``, ...),
-``arrays[robot_key][analysis][name]`` the contents of arrays.npz. Array names are looked up
-case-insensitively among the usual spellings (``t``/``time``, ``P``/``position``, ``q``,
-``F``/``forces``); a figure whose arrays are absent is left out.
+``arrays[robot_key][analysis][name]`` the contents of arrays.npz under the names the analyses
+declare (``t``, ``x``, ``q``, ``F``, ...); a figure whose analysis did not run is left out.
 
 Robots keep one colour in every figure (:func:`figures_common.robot_colour`); each axis has a
 label with its unit; figures are SVG (text kept as text; dense surfaces and heat maps
@@ -15,8 +14,6 @@ and force figures (paper Fig. 10-15) by :mod:`figures_dynamics` from the saved a
 
 from __future__ import annotations
 
-import re
-
 import numpy as np
 
 from workbench.reporting import figures_dynamics as fd
@@ -24,48 +21,9 @@ from workbench.reporting.figures_common import figure_svg, image_png_base64, new
 
 AXES = ("X", "Y", "Z")
 
-T_NAMES = ("t", "time", "times", "t_s")
-P_NAMES = ("x", "P", "position", "positions", "p", "xyz", "P_h", "x_h", "platform")
-V_NAMES = ("v", "velocity", "velocities", "P_dot", "pdot")
-Q_NAMES = ("q", "q_a", "actuators", "actuator_positions", "joints")
-QD_NAMES = ("qdot", "q_dot", "dq", "actuator_velocities", "qd")
-F_NAMES = ("F", "F_q", "Fq", "forces", "force", "driving_forces", "tau", "tau_a", "F_a")
-POW_NAMES = ("power", "powers", "P_w", "power_w")
-ENERGY_NAMES = ("energy", "work", "E_J")
-LAM_NAMES = ("lam", "lambda", "multipliers")
-
-
-def find(arrays: dict, robot_key: str, analysis: str, names, ndim=None, last=None):
-    """The first array of ``arrays[robot_key][analysis]`` named one of ``names`` (any case).
-
-    ``ndim`` and ``last`` (size of the last axis) filter the candidates. None if absent.
-    """
-    group = (arrays.get(robot_key) or {}).get(analysis) or {}
-    lower = {k.lower(): k for k in group}
-    for n in names:
-        k = n if n in group else lower.get(n.lower())
-        if k is None:
-            continue
-        a = np.asarray(group[k])
-        if ndim is not None and a.ndim != ndim:
-            continue
-        if last is not None and (a.ndim == 0 or a.shape[-1] != last):
-            continue
-        if a.dtype.kind not in "fiub":
-            continue
-        return a
-    return None
-
-
-def _time(arrays, rk, analysis, n):
-    t = find(arrays, rk, analysis, T_NAMES, ndim=1)
-    if t is None or len(t) != n:
-        for other in ("trajectory", "dynamics"):
-            t = find(arrays, rk, other, T_NAMES, ndim=1)
-            if t is not None and len(t) == n:
-                return t
-        return None
-    return t
+def get(arrays: dict, robot_key: str, analysis: str, name: str):
+    """``arrays[robot_key][analysis][name]``, or None when that analysis did not run."""
+    return ((arrays.get(robot_key) or {}).get(analysis) or {}).get(name)
 
 
 def _finish(fig, ident, caption):
@@ -105,16 +63,7 @@ def robot_pictures(robots, arrays):
     """A picture of each robot: the PyBullet camera image when saved, else a 3D line drawing."""
     out = []
     for r in robots:
-        img = None
-        for an in ("pybullet", "render", "robot"):
-            group = (arrays.get(r["key"]) or {}).get(an) or {}
-            for k, a in group.items():
-                if re.search(r"image|render|rgb|camera", k.lower()) and a.ndim == 3 \
-                        and a.shape[-1] in (3, 4):
-                    img = a
-                    break
-            if img is not None:
-                break
+        img = get(arrays, r["key"], "pybullet", "render_image")
         ident = f"robot-{r['index']}"
         if img is not None:
             out.append({"id": ident, "caption": f"{r['name']}: PyBullet rendering at the home "
@@ -221,7 +170,7 @@ def conditioning_figures(robots, arrays):
     first = next(iter(maps.values()))
     n = min(len(m.slices) for m in maps.values())
     psi = _psi_text(first.settings)
-    common = ("same colour scale for both robots; the workspace boundary in each robot's "
+    common = ("one colour scale for every robot; the workspace boundary in each robot's "
               f"colour; white dashed: limit of {psi}; dots: singular points found on the "
               "slice (sign changes of det A, det B, refined)")
     out = []
@@ -255,7 +204,7 @@ def conditioning_figures(robots, arrays):
                            f"Per-actuator transmission |∂q_i/∂P| on the slice {where0}: how "
                            "far actuator i moves per unit platform motion (1: the actuator "
                            "follows the platform; above 1: the coupling of the paper). One "
-                           "colour scale for both robots."))
+                           "colour scale for every robot."))
     return out
 
 
@@ -279,12 +228,9 @@ def _saved_series(robots, arrays, get):
 
 def _trajectory_series(arrays, rk):
     """``t``, ``x`` (platform) and ``q`` (actuators) of the saved trajectory, or None."""
-    x = find(arrays, rk, "trajectory", P_NAMES, ndim=2, last=3)
-    q = find(arrays, rk, "trajectory", Q_NAMES, ndim=2, last=3)
-    if x is None or q is None or len(q) != len(x):
+    if get(arrays, rk, "trajectory", "t") is None:
         return None
-    t = _time(arrays, rk, "trajectory", len(x))
-    return {"t": t if t is not None else np.arange(len(x), dtype=float), "x": x, "q": q}
+    return {k: get(arrays, rk, "trajectory", k) for k in ("t", "x", "q")}
 
 
 def trajectory_figures(robots, arrays):
@@ -303,40 +249,11 @@ def trajectory_figures(robots, arrays):
 
 
 # --- driving forces (paper Fig. 13-15) -------------------------------------------------------
-def _forces(arrays, rk, analysis="dynamics"):
-    F = find(arrays, rk, analysis, F_NAMES, ndim=2, last=3)
-    if F is None:
-        return None, None
-    t = _time(arrays, rk, analysis, len(F))
-    return (t if t is not None else np.arange(len(F), dtype=float)), F
-
-
-def _actuator_velocity(arrays, rk, t, n):
-    qd = find(arrays, rk, "dynamics", QD_NAMES, ndim=2, last=3)
-    if qd is None:
-        qd = find(arrays, rk, "trajectory", QD_NAMES, ndim=2, last=3)
-    if qd is None:
-        q = find(arrays, rk, "trajectory", Q_NAMES, ndim=2, last=3)
-        if q is not None and len(q) == n and n > 2:
-            qd = np.gradient(q, t, axis=0)
-    return qd if qd is not None and len(qd) == n else None
-
-
 def _dynamics_series(arrays, rk):
-    """``t``, ``F`` and, when saved (or, for the power, derivable as ``F_qi q̇_i``),
-    ``power`` (N, 3), ``energy`` (N, 3) and ``lam`` (N, 6) of the saved dynamics, or None."""
-    t, F = _forces(arrays, rk)
-    if F is None:
+    """``t``, ``F``, ``power``, ``energy`` and ``lam`` of the saved dynamics, or None."""
+    if get(arrays, rk, "dynamics", "t") is None:
         return None
-    n = len(F)
-    power = find(arrays, rk, "dynamics", POW_NAMES, ndim=2, last=3)
-    if power is None:
-        qd = _actuator_velocity(arrays, rk, t, n)
-        power = F * qd if qd is not None else None
-    series = {"t": t, "F": F, "power": power,
-              "energy": find(arrays, rk, "dynamics", ENERGY_NAMES, ndim=2, last=3),
-              "lam": find(arrays, rk, "dynamics", LAM_NAMES, ndim=2, last=6)}
-    return {k: (v if v is None or len(v) == n else None) for k, v in series.items()}
+    return {k: get(arrays, rk, "dynamics", k) for k in ("t", "F", "power", "energy", "lam")}
 
 
 def force_figures(robots, arrays):
@@ -348,80 +265,57 @@ def force_figures(robots, arrays):
     out = []
     for i in range(3):
         out.append(_finish(fd.fig_force(dys, i), f"force-{i + 1}",
-                           f"Paper Fig. {13 + i}: driving force F_q{i + 1} of both robots "
+                           f"Paper Fig. {13 + i}: driving force F_q{i + 1} of every robot "
                            "along the same platform trajectory."))
 
-    def every(name):
-        return all(getattr(d, name) is not None for d in dys.values())
-
-    if every("power"):
-        out.append(_finish(fd.fig_power(dys), "power", "Actuator power F_qi q̇_i; negative: the "
-                           "actuator brakes the motion."))
-    if every("energy"):
-        out.append(_finish(fd.fig_energy(dys), "energy", "Cumulative actuator work ∫ F_qi q̇_i dt."))
-    if every("lam"):
-        out.append(_finish(fd.fig_multipliers(dys), "multipliers", "Magnitude of the Lagrange "
-                           "multipliers λ (loop-closure forces between the legs)."))
+    out.append(_finish(fd.fig_power(dys), "power", "Actuator power F_qi q̇_i; negative: the "
+                       "actuator brakes the motion."))
+    out.append(_finish(fd.fig_energy(dys), "energy", "Cumulative net work ∫ F_qi q̇_i dt of "
+                       "each actuator."))
+    out.append(_finish(fd.fig_multipliers(dys), "multipliers", "Magnitude of the Lagrange "
+                       "multipliers λ (loop-closure forces between the legs)."))
     return out
 
 
-def force_statistics(robots, arrays) -> list[dict]:
-    """Peak |F|, RMS F per actuator, peak power and energy, computed from the saved arrays.
-
-    Returns one row per (robot, actuator) with formatted strings and raw values.
-    """
-    from workbench.reporting.report import fmt
-
-    rows = []
-    for r in robots:
-        t, F = _forces(arrays, r["key"])
-        if F is None:
-            continue
-        qd = _actuator_velocity(arrays, r["key"], t, len(F))
-        for i in range(3):
-            f = F[:, i]
-            peak = float(np.max(np.abs(f)))
-            rms = float(np.sqrt(np.mean(f ** 2)))
-            pw_peak = energy = None
-            if qd is not None:
-                p = f * qd[:, i]
-                pw_peak = float(np.max(np.abs(p)))
-                energy = float(np.trapezoid(np.abs(p), t)) if len(t) > 1 else 0.0
-            rows.append({"robot": r["name"], "colour": r["colour"], "actuator": f"q{i + 1}",
-                         "peak": fmt(peak), "rms": fmt(rms), "power": fmt(pw_peak),
-                         "energy": fmt(energy),
-                         "raw": {"peak": peak, "rms": rms, "power": pw_peak,
-                                 "energy": energy}})
-    return rows
-
-
 # --- verification ----------------------------------------------------------------------------
-def verification_figures(robots, arrays):
-    """Per robot and actuator: closed form vs Pinocchio vs PyBullet forces, and their differences."""
+def _engine_series(arrays, rk):
+    """``[(label, line style, width, t, F, F_ref)]``: the closed form (``F_ref`` None), then
+    Pinocchio and PyBullet, each with the closed-form forces on its own samples."""
     out = []
-    engines = (("dynamics", "closed form", "-", 1.8), ("pinocchio", "Pinocchio", "--", 1.2),
-               ("pybullet", "PyBullet", ":", 1.4))
+    if get(arrays, rk, "dynamics", "F") is not None:
+        out.append(("closed form", "-", 1.8, get(arrays, rk, "dynamics", "t"),
+                    get(arrays, rk, "dynamics", "F"), None))
+    if get(arrays, rk, "pinocchio", "F") is not None:
+        out.append(("Pinocchio", "--", 1.2, get(arrays, rk, "pinocchio", "t"),
+                    get(arrays, rk, "pinocchio", "F"), get(arrays, rk, "pinocchio",
+                                                           "F_closed_form")))
+    if get(arrays, rk, "pybullet", "F") is not None:
+        F = get(arrays, rk, "pybullet", "F")       # one row per simulator step
+        n = len(F)
+        out.append(("PyBullet", ":", 1.4, get(arrays, rk, "pybullet", "t")[:n], F,
+                    get(arrays, rk, "pybullet", "F_closed_form")[:n]))
+    return out
+
+
+def verification_figures(robots, arrays):
+    """Per robot and actuator: closed form vs Pinocchio vs PyBullet forces, and their
+    differences from the closed form on each engine's own samples."""
+    out = []
     with style():
         for r in robots:
-            series = []
-            for an, label, ls, lw in engines:
-                t, F = _forces(arrays, r["key"], an)
-                if F is not None:
-                    series.append((label, ls, lw, t, F))
+            series = _engine_series(arrays, r["key"])
             if len(series) < 2:
                 continue
             fig = new_figure(7.0, 3.6)
             axs = fig.subplots(2, 3, sharex=True, gridspec_kw={"height_ratios": [2, 1]})
-            ref_label, _, _, t_ref, F_ref = series[0]
             for i in range(3):
                 ax, axd = axs[0, i], axs[1, i]
-                for label, ls, lw, t, F in series:
-                    ax.plot(t, F[:, i], ls=ls, lw=lw, color=r["colour"] if ls == "-" else
-                            ("0.15" if ls == "--" else "#E69F00"), label=label)
-                    if label != ref_label and len(t) == len(t_ref):
-                        axd.plot(t, F[:, i] - F_ref[:, i], ls=ls, lw=1.0,
-                                 color="0.15" if ls == "--" else "#E69F00",
-                                 label=f"{label} − {ref_label}")
+                for label, ls, lw, t, F, ref in series:
+                    colour = r["colour"] if ls == "-" else ("0.15" if ls == "--" else "#E69F00")
+                    ax.plot(t, F[:, i], ls=ls, lw=lw, color=colour, label=label)
+                    if ref is not None:
+                        axd.plot(t, F[:, i] - ref[:, i], ls=ls, lw=1.0, color=colour,
+                                 label=f"{label} − closed form")
                 ax.set_title(f"F_q{i + 1}")
                 ax.set_ylabel("force (N)" if i == 0 else "")
                 axd.set_xlabel("time t (s)")
@@ -433,5 +327,7 @@ def verification_figures(robots, arrays):
             fig.tight_layout()
             out.append(_finish(fig, f"verif-{r['index']}",
                                f"{r['name']}: driving forces from the closed-form model and from "
-                               "the independent engines (top) and their differences (bottom)."))
+                               "the independent engines (top) and their differences from the "
+                               "closed form (bottom). PyBullet's force is the motor force over "
+                               "each 1-step interval."))
     return out

@@ -247,11 +247,8 @@ def _child(html_file: str, pdf_file: str, timeout_ms: int = 90_000) -> int:
     if state["rc"] != 0:
         print(f"pdf: {state['msg']}", file=sys.stderr)
         return state["rc"]
-    try:
-        n = stamp_page_numbers(pdf_file)
-        print(f"pdf: {n} pages, page numbers stamped", file=sys.stderr)
-    except ImportError:
-        print("pdf: pypdf is not installed: PDF written without page numbers", file=sys.stderr)
+    n = stamp_page_numbers(pdf_file)
+    print(f"pdf: {n} pages, page numbers stamped", file=sys.stderr)
     return 0
 
 
