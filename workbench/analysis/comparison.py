@@ -224,6 +224,9 @@ def _claim_a(keys, names, structure, motion, classes, measure: str) -> dict:
     if verdict == "agrees":
         reason = (f"every coupled actuator's value exceeds the platform's along its axis "
                   f"(ratios {min(rr):.4f} to {max(rr):.4f})")
+    elif all(abs(r - 1.0) <= 1e-6 for r in rr):
+        reason = (f"every coupled actuator's value equals the platform's (ratios {min(rr):.6f} "
+                  f"to {max(rr):.6f}): not bigger for {', '.join(smaller)}")
     else:
         reason = (f"not bigger for {', '.join(smaller)} (ratios of the coupled actuators "
                   f"{min(rr):.6f} to {max(rr):.6f})")
