@@ -403,7 +403,23 @@ def test_study_run_in_a_child_process_loads_results_and_can_be_cancelled(window,
     assert len(gaps) > 20 and gaps.max() < 0.100, f"largest gap {gaps.max() * 1e3:.0f} ms"
     assert (out / "results.json").is_file()
     assert window.results_dir == out.resolve()
-    assert window.results_tree.topLevelItemCount() > 0
+    # the Results tab: declared scalars as tables, one column per robot, values as saved
+    tables = window.results_tables
+    from workbench.studies.results import StudyResult
+    saved = StudyResult.load(out)
+    assert tables.kind.findText("dynamics") >= 0
+    assert (tables.kind.findText("verification") >= 0) == bool(saved.checks)
+    tables.kind.setCurrentText("dynamics")
+    peak = [r.analyses["dynamics"].scalars["peak_force"] for r in saved.robots]
+    t = tables.table
+    assert [t.horizontalHeaderItem(j).text() for j in range(2, t.columnCount())] == \
+        [r.name for r in saved.robots]
+    row = next(i for i in range(t.rowCount()) if t.item(i, 0).text() == peak[0].label + " (q3)")
+    assert t.item(row, 1).text() == "N"
+    assert [float(t.item(row, 2 + j).text()) for j in range(2)] == \
+        pytest.approx([p.value[2] for p in peak], rel=1e-5)
+    best = int(np.argmin([p.value[2] for p in peak]))
+    assert t.item(row, 2 + best).font().bold() and not t.item(row, 3 - best).font().bold()
     assert len(window.trajectory.results) == 2
     # the report of the loaded results, as the menu writes it (a child process too)
     wr = window.export_report(("html",))
@@ -422,6 +438,14 @@ def test_study_run_in_a_child_process_loads_results_and_can_be_cancelled(window,
                                       (out / "report.html").read_text(), _re.S).group(1))
     qtbot.waitUntil(lambda: rw.view.title() == title, timeout=10000)
     rw.close()
+    # every array as CSV, from the menu's method (a child process)
+    wc = window.export_csv(tmp_path / "csv")
+    qtbot.waitUntil(lambda: wc.outcome is not None, timeout=60000)
+    assert wc.outcome == "ok", window.log_panel.toPlainText()
+    with np.load(out / "arrays.npz") as z:
+        F = z["og/dynamics/F"]
+    csv = np.loadtxt(tmp_path / "csv" / "og" / "dynamics" / "F.csv", delimiter=",", skiprows=1)
+    np.testing.assert_array_equal(csv.reshape(F.shape), F)
     # cancel a second run once it is under way: the results folder stays as it was
     before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
     w2 = window.run_study(out, formats=())

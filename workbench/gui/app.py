@@ -20,7 +20,7 @@ from PySide6 import QtCore, QtGui, QtWidgets
 
 from workbench.gui import study_model
 from workbench.gui.commands import add_arguments  # the gui subcommand's arguments
-from workbench.gui.panels import JogPanel, LogPanel, StatusPanel
+from workbench.gui.panels import JogPanel, LogPanel, ResultsTables, StatusPanel
 from workbench.gui.plots import MapsTab, TrajectoryTab
 from workbench.gui.state import Manipulator
 from workbench.gui.study_panel import StudyPanel
@@ -51,11 +51,10 @@ class MainWindow(QtWidgets.QMainWindow):
         self.tabs = QtWidgets.QTabWidget()
         self.maps = MapsTab()
         self.trajectory = TrajectoryTab()
-        self.results_tree = QtWidgets.QTreeWidget()
-        self.results_tree.setHeaderLabels(["result", "value"])
+        self.results_tables = ResultsTables()
         self.tabs.addTab(self.maps, "Maps")
         self.tabs.addTab(self.trajectory, "Trajectory")
-        self.tabs.addTab(self.results_tree, "Results")
+        self.tabs.addTab(self.results_tables, "Results")
         centre = QtWidgets.QSplitter(QtCore.Qt.Orientation.Vertical)
         top = QtWidgets.QWidget()
         tl = QtWidgets.QVBoxLayout(top)
@@ -204,6 +203,7 @@ class MainWindow(QtWidgets.QMainWindow):
         m.addSeparator()
         m.addAction("Load &results...", self._results_dialog)
         m.addAction("&View report", self.view_report)
+        m.addAction("Export arrays as &CSV...", self._csv_dialog)
         m.addAction("Export report (HTML)", lambda: self.export_report(("html",), background=True))
         m.addAction("Export report (HTML + PDF)",
                     lambda: self.export_report(("html", "pdf"), background=True))
@@ -465,100 +465,69 @@ class MainWindow(QtWidgets.QMainWindow):
 
     # --- results ---------------------------------------------------------------------------
     def load_results(self, out_dir) -> bool:
-        """Load ``results.json`` and ``arrays.npz`` of a study run into the views."""
+        """Load a results folder (:meth:`workbench.studies.results.StudyResult.load`, the one
+        reader the report and the CLI use too) into the views: the Results tab's tables, the
+        saved trajectories and the saved map slices."""
+        from workbench.errors import InputError
+        from workbench.studies.results import StudyResult
         out_dir = Path(out_dir)
         try:
-            res = json.loads((out_dir / "results.json").read_text())
-        except (OSError, ValueError) as exc:
-            self.log(f"cannot read results in {out_dir}: {exc}", "error")
+            res = StudyResult.load(out_dir)
+        except InputError as exc:
+            self.log(f"cannot read results: {exc.one_line()}", "error")
             return False
-        arrays = {}
-        if (out_dir / "arrays.npz").is_file():
-            with np.load(out_dir / "arrays.npz") as z:
-                arrays = {k: z[k] for k in z.files}
         self.results_dir = out_dir
         self.results = res
-        self.results_tree.clear()
-        self._tree_add(self.results_tree.invisibleRootItem(), "robots",
-                       {r.get("name", r.get("key")): r.get("analyses", {}) for r in res.get("robots", [])})
-        for k in ("comparison", "verification", "provenance"):
-            if k in res:
-                self._tree_add(self.results_tree.invisibleRootItem(), k, res[k])
-        self.results_tree.resizeColumnToContents(0)
-        self._plot_saved_trajectories(res, arrays)
-        self._offer_saved_maps(res, arrays)
-        ver = res.get("verification", {})
-        if "passed" in ver:
-            self.log(f"verification {'passed' if ver['passed'] else 'FAILED'}",
-                     "info" if ver["passed"] else "error")
+        self.results_tables.show_results(res)
+        self._plot_saved_trajectories(res)
+        self._offer_saved_maps(res)
+        if res.checks:
+            self.log(f"verification {'passed' if res.passed else 'FAILED'}: "
+                     f"{len(res.checks) - len(res.failed_checks)}/{len(res.checks)} checks",
+                     "info" if res.passed else "error")
         self.log(f"results loaded from {out_dir}")
         return True
 
-    def _tree_add(self, parent, key, value, depth=0):
-        if isinstance(value, dict):
-            it = QtWidgets.QTreeWidgetItem(parent, [str(key), ""])
-            for k, v in value.items():
-                self._tree_add(it, k, v, depth + 1)
-            it.setExpanded(depth < 1)
-        elif isinstance(value, list) and value and isinstance(value[0], dict):
-            it = QtWidgets.QTreeWidgetItem(parent, [str(key), f"{len(value)} items"])
-            for i, v in enumerate(value):
-                self._tree_add(it, f"[{i}]", v, depth + 1)
-        else:
-            if isinstance(value, float):
-                text = f"{value:.6g}"
-            else:
-                text = json.dumps(value) if not isinstance(value, str) else value
-            QtWidgets.QTreeWidgetItem(parent, [str(key), text[:200]])
-
-    def _plot_saved_trajectories(self, res, arrays):
-        try:
-            from workbench.analysis.dynamics import DynamicsResult
-            from workbench.analysis.trajectory import TrajectoryResult
-        except ImportError:
-            return
+    def _plot_saved_trajectories(self, res):
         triples = []
-        for r in res.get("robots", []):
-            key, an = r.get("key"), r.get("analyses", {})
-            pre = f"{key}/trajectory/"
-            ta = {k[len(pre):]: v for k, v in arrays.items() if k.startswith(pre)}
-            if "trajectory" not in an or "t" not in ta:
+        for r in res.robots:
+            an = r.analyses
+            if "trajectory" not in an:
                 continue
-            tr = TrajectoryResult.from_saved(an["trajectory"], ta)
-            dyn = None
-            pre = f"{key}/dynamics/"
-            da = {k[len(pre):]: v for k, v in arrays.items() if k.startswith(pre)}
-            if "dynamics" in an and "F" in da:
-                try:
-                    dyn = DynamicsResult.from_saved(an["dynamics"], da)
-                except Exception:
-                    dyn = None
-            triples.append((r.get("name", key), tr, dyn))
+            dyn = an["dynamics"].rebuild() if "dynamics" in an else None
+            triples.append((r.name, an["trajectory"].rebuild(), dyn))
         if triples:
             self.trajectory.show_results(triples)
 
-    def _offer_saved_maps(self, res, arrays):
-        """Give the map tab the saved map slices ("{key}/maps/s{i}_...") of every robot."""
-        try:
-            from workbench.analysis.maps import MapsResult
-        except ImportError:
-            return
-        saved = []
-        for r in res.get("robots", []):
-            key, an = r.get("key"), r.get("analyses", {})
-            pre = f"{key}/maps/"
-            ma = {k[len(pre):]: v for k, v in arrays.items() if k.startswith(pre)}
-            mr = None
-            if isinstance(an.get("maps"), dict) and ma:
-                try:
-                    mr = MapsResult.from_saved(an["maps"], ma)
-                except Exception as exc:     # an older or partial result: keep the rest
-                    self.log(f"saved maps of {key} not readable: {exc}", "warning")
-            saved.append((r.get("name", key), mr))
+    def _offer_saved_maps(self, res):
+        """Give the map tab the saved map slices of every robot."""
+        saved = [(r.name, r.analyses["maps"].rebuild() if "maps" in r.analyses else None)
+                 for r in res.robots]
         self.maps.set_saved_maps(saved)
         n = sum(len(mr.slices) for _, mr in saved if mr is not None)
         if n:
             self.log(f"{n} saved map slices offered in the Maps tab")
+
+    def export_csv(self, out_dir=None, results_dir=None):
+        """Write every array of the loaded results as CSV (``workbench export --format csv``,
+        in a child process); returns the :class:`ChildJob`."""
+        results_dir = Path(results_dir) if results_dir else self.results_dir
+        if results_dir is None:
+            self.log("no results loaded: run the study or load results first", "warning")
+            return None
+        if self.job_running():
+            self.log("a run is in progress: export when it is done", "warning")
+            return None
+        args = ["export", str(Path(results_dir).resolve()), "--format", "csv"]
+        if out_dir is not None:
+            args += ["-o", str(Path(out_dir).resolve())]
+        return self.start_job(ChildJob(args, parent=self),
+                              on_done=lambda out: self.log(f"CSV written: {out}"))
+
+    def _csv_dialog(self):
+        d = QtWidgets.QFileDialog.getExistingDirectory(self, "Folder for the CSV files")
+        if d:
+            self.export_csv(d)
 
     def _results_dialog(self):
         d = QtWidgets.QFileDialog.getExistingDirectory(self, "Results directory")

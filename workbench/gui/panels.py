@@ -225,3 +225,126 @@ class LogPanel(QtWidgets.QPlainTextEdit):
     def log(self, message: str, level: str = "info"):
         stamp = time.strftime("%H:%M:%S")
         self.appendPlainText(f"{stamp} [{level}] {message}")
+
+
+def _fmt_value(v) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, (int, float)):
+        return f"{v:.6g}"
+    return str(v)
+
+
+class ResultsTables(QtWidgets.QWidget):
+    """The declared scalars of loaded results as tables: choose an analysis, read one row per
+    quantity (per actuator where it has components) with its unit, one column per robot, the
+    best robot of each row in bold where the quantity declares which direction is better; and
+    the verification checks with value, tolerance and outcome."""
+
+    def __init__(self, parent=None):
+        super().__init__(parent)
+        lay = QtWidgets.QVBoxLayout(self)
+        lay.setContentsMargins(2, 2, 2, 2)
+        row = QtWidgets.QHBoxLayout()
+        row.addWidget(QtWidgets.QLabel("analysis"))
+        self.kind = QtWidgets.QComboBox()
+        self.kind.currentTextChanged.connect(self._fill)
+        row.addWidget(self.kind, 1)
+        lay.addLayout(row)
+        self.table = QtWidgets.QTableWidget(0, 0)
+        self.table.setEditTriggers(QtWidgets.QAbstractItemView.EditTrigger.NoEditTriggers)
+        self.table.setWordWrap(False)
+        lay.addWidget(self.table, 1)
+        self.result = None
+
+    def show_results(self, res) -> None:
+        """Show a :class:`workbench.studies.results.StudyResult`."""
+        self.result = res
+        kinds = [k for k in res.kinds() if any(k in r.analyses and r.analyses[k].scalars
+                                               for r in res.robots)]
+        self.kind.blockSignals(True)
+        self.kind.clear()
+        self.kind.addItems(kinds + (["verification"] if res.checks else []))
+        self.kind.blockSignals(False)
+        self._fill(self.kind.currentText())
+
+    def rows(self, kind: str) -> list[tuple[str, str, list, int | None]]:
+        """``(label, unit, values per robot, index of the best robot or None)`` rows of a
+        kind's declared scalars (one row per component)."""
+        res = self.result
+        robots = res.robots
+        keys = []
+        for r in robots:
+            a = r.analyses.get(kind)
+            for k in (a.scalars if a is not None else {}):
+                if k not in keys:
+                    keys.append(k)
+        out = []
+        for k in keys:
+            sc = [r.analyses[kind].scalars.get(k) if kind in r.analyses else None for r in robots]
+            ref = next(s for s in sc if s is not None)
+            comps = ref.components or (None,)
+            for c, comp in enumerate(comps):
+                vals = []
+                for s in sc:
+                    v = None if s is None else (s.value[c] if comp is not None and
+                                                isinstance(s.value, list) else s.value)
+                    vals.append(v)
+                label = ref.label + (f" ({comp})" if comp is not None else "")
+                best = None
+                nums = [v if isinstance(v, (int, float)) and not isinstance(v, bool)
+                        and np.isfinite(v) else None for v in vals]
+                if ref.better in ("higher", "lower") and len(robots) > 1 and \
+                        sum(n is not None for n in nums) > 1:
+                    pick = max if ref.better == "higher" else min
+                    cand = [(n, i) for i, n in enumerate(nums) if n is not None]
+                    bv = pick(cand)[0]
+                    if sum(n == bv for n, _ in cand) == 1:        # ties mark nobody
+                        best = pick(cand)[1]
+                out.append((label, ref.unit if ref.unit not in ("", "1") else "", vals, best))
+        return out
+
+    def _fill(self, kind: str):
+        res = self.result
+        t = self.table
+        t.clear()
+        if res is None or not kind:
+            t.setRowCount(0)
+            t.setColumnCount(0)
+            return
+        if kind == "verification":
+            checks = res.checks
+            t.setColumnCount(6)
+            t.setHorizontalHeaderLabels(["robot", "check", "value", "tolerance", "unit", "passed"])
+            t.setRowCount(len(checks))
+            for i, c in enumerate(checks):
+                cells = [c.get("robot", ""), c.get("check", ""), _fmt_value(c.get("value")),
+                         _fmt_value(c.get("tolerance")), c.get("unit", ""),
+                         "yes" if c.get("passed") else f"NO {c.get('reason', '')}".strip()]
+                for j, text in enumerate(cells):
+                    it = QtWidgets.QTableWidgetItem(str(text))
+                    if j == 5 and not c.get("passed"):
+                        it.setForeground(QtGui.QBrush(QtGui.QColor(170, 20, 20)))
+                    t.setItem(i, j, it)
+        else:
+            rows = self.rows(kind)
+            names = [r.name for r in res.robots]
+            t.setColumnCount(2 + len(names))
+            t.setHorizontalHeaderLabels(["quantity", "unit"] + names)
+            t.setRowCount(len(rows))
+            for i, (label, unit, vals, best) in enumerate(rows):
+                t.setItem(i, 0, QtWidgets.QTableWidgetItem(label))
+                t.setItem(i, 1, QtWidgets.QTableWidgetItem(unit))
+                for j, v in enumerate(vals):
+                    it = QtWidgets.QTableWidgetItem(_fmt_value(v))
+                    it.setTextAlignment(QtCore.Qt.AlignmentFlag.AlignRight |
+                                        QtCore.Qt.AlignmentFlag.AlignVCenter)
+                    if best == j:
+                        f = it.font()
+                        f.setBold(True)
+                        it.setFont(f)
+                        it.setToolTip("best of the robots for this quantity")
+                    t.setItem(i, 2 + j, it)
+        t.resizeColumnsToContents()
