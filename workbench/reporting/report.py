@@ -824,14 +824,23 @@ def _nums_filter(value) -> "Markup":
                              for p in parts)
 
 
-def render_html(results: dict, arrays: dict) -> str:
-    """The report as one self-contained HTML string (deterministic for the same input)."""
+def render_html(results: dict, arrays: dict, interactive: bool = False) -> str:
+    """The report as one self-contained HTML string (deterministic for the same input).
+
+    ``interactive``: add the plotly figures of :mod:`workbench.reporting.interactive`
+    (screen only; the printed page keeps the static figures).
+    """
     ctx = build_context(results, arrays)
+    # --- interactive figures (workbench.reporting.interactive) ---
+    if interactive:
+        from workbench.reporting import interactive as _interactive
+        ctx["interactive"] = _interactive.context(results, arrays)
+    # ---
     return _environment().get_template("report.html.j2").render(**ctx)
 
 
 def render_report(results_dir: str | os.PathLike, formats: Iterable[str] = ("html", "pdf"),
-                  *, pdf_timeout: float = 120.0) -> ReportPaths:
+                  *, pdf_timeout: float = 120.0, interactive: bool = False) -> ReportPaths:
     """Write ``report.html`` (and ``report.pdf``) into a results directory.
 
     Reads only ``results.json`` and ``arrays.npz`` from ``results_dir``. The HTML is always
@@ -843,6 +852,8 @@ def render_report(results_dir: str | os.PathLike, formats: Iterable[str] = ("htm
     formats : iterable of {"html", "pdf"}
     pdf_timeout : float
         Seconds allowed to the QtWebEngine child process.
+    interactive : bool
+        Add the interactive (plotly) figures to the HTML; the PDF prints the static ones.
 
     Returns
     -------
@@ -860,7 +871,7 @@ def render_report(results_dir: str | os.PathLike, formats: Iterable[str] = ("htm
     out = ReportPaths()
     t0 = time.perf_counter()
     results, arrays = load_results(d)
-    html = render_html(results, arrays)
+    html = render_html(results, arrays, interactive=interactive)
     html_path = d / "report.html"
     write_atomic(html_path, html)
     out["html"] = html_path
