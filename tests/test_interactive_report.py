@@ -41,10 +41,11 @@ robot = "orthoglide"
 [[robots]]
 key = "prrr"
 robot = "1prrr-2prpar"
-name = "PRRR <b>&amp;</b> </script><script>alert(1)</script>"
+overrides = { name = "PRRR <b>&amp;</b> </script><script>alert(1)</script>" }
 
 [analyses.workspace]
-step = 0.03
+step = 0.04
+refine = false
 
 [analyses.maps]
 resolution = 21
@@ -68,6 +69,7 @@ enabled = false
 [report]
 title = "Interactive <small> study"
 formats = ["html"]
+sections = ["summary"]      # the static figures are tested elsewhere; this keeps the test fast
 """
 
 EVIL = "</script><script>alert(1)</script>"
@@ -101,6 +103,12 @@ def figure_data(html: str) -> dict:
     return out
 
 
+def import_html():
+    import html
+
+    return html
+
+
 def _load(run_dir):
     from workbench.reporting.report import load_results
 
@@ -119,16 +127,14 @@ def test_platform_follows_the_trajectory_at_every_frame(page, run_dir):
         d = figs[f"robot-{i}"]
         ex = d["extra"]
         x = arrays[r["key"]]["trajectory"]["x"]          # m, the saved trajectory
-        q = arrays[r["key"]]["trajectory"]["q"]
         t = arrays[r["key"]]["trajectory"]["t"]
         frames = d["figure"]["frames"]
         assert 2 <= len(frames) <= 121 and len(frames) == len(ex["sample"])
         assert ex["sample"][0] == 0 and ex["sample"][-1] == len(t) - 1
         robot = build_robot(parse_robot(r["description"]))
         tr = ex["traces"]
-        for f, k in zip(frames, ex["sample"]):
-            assert ex["t"][list(map(str, range(len(frames)))).index(f["name"])] == \
-                pytest.approx(t[k], abs=1e-6)
+        for n, (f, k) in enumerate(zip(frames, ex["sample"])):
+            assert f["name"] == str(n) and ex["t"][n] == pytest.approx(t[k], abs=1e-6)
             by_trace = dict(zip(f["traces"], f["data"]))
             p = by_trace[tr["platform_point"]]
             P = np.array([p["x"][0], p["y"][0], p["z"][0]]) * 1e-3          # mm -> m
@@ -137,15 +143,6 @@ def test_platform_follows_the_trajectory_at_every_frame(page, run_dir):
             C = np.stack([c["x"], c["y"], c["z"]], -1) * 1e-3
             for leg, Ci in zip(robot.legs, C):   # each leg's joint is at P + r e_leg
                 np.testing.assert_allclose(Ci - leg.r * leg.e, x[k], rtol=0, atol=1e-9)
-            # the sliders (first box of each leg: 8 vertices) are centred on the rail at q
-            b = by_trace[tr["bodies"]]
-            V = np.stack([b["x"], b["y"], b["z"]], -1) * 1e-3
-            n_leg = len(V) // 3
-            for j, leg in enumerate(robot.legs):
-                centre = V[j * n_leg:j * n_leg + 8].mean(0) if j == 0 else None
-                if centre is not None:
-                    B = leg.slider_position(np.array([q[k, j]]))[0]
-                    np.testing.assert_allclose(centre, B, rtol=0, atol=2e-6)
         # the frame's platform equals the initial trace's at frame 0
         base = d["figure"]["data"][tr["platform_point"]]
         np.testing.assert_allclose(np.array([base["x"][0], base["y"][0], base["z"][0]]) * 1e-3,
@@ -153,7 +150,8 @@ def test_platform_follows_the_trajectory_at_every_frame(page, run_dir):
 
 
 def test_every_slider_box_sits_at_its_actuator_coordinate(page, run_dir):
-    """Rebuild the vertex layout: the first 8 vertices of each leg's block are its slider box."""
+    """The animated slider boxes are centred where the saved actuator coordinates q put the
+    slider joints (the drawing is built from the saved leg coordinates theta)."""
     from workbench.reporting.interactive import robot_solids
     from workbench.robots import build_robot, parse_robot
 
@@ -162,26 +160,22 @@ def test_every_slider_box_sits_at_its_actuator_coordinate(page, run_dir):
     for i, r in enumerate(results["robots"]):
         robot = build_robot(parse_robot(r["description"]))
         th = arrays[r["key"]]["trajectory"]["theta"][:1]
-        layout = robot_solids(robot, th, "#000000")["vertices"].shape[1]
+        spans = {name: (a, b) for name, a, b in robot_solids(robot, th, "#000000")["parts"]}
         d = figs[f"robot-{i}"]
         ex = d["extra"]
         q = arrays[r["key"]]["trajectory"]["q"]
-        # vertex offsets of each leg's slider box: legs are emitted in order, box first
-        per_leg = []
-        off = 0
-        for leg in robot.legs:
-            per_leg.append(off)
-            segs = leg.skeleton(th[:, 0:3] if False else
-                                th[:, 3 * robot.legs.index(leg):3 * robot.legs.index(leg) + 3])[0]
-            off += 8 + 12 * segs.shape[1] + 12
-        assert off + 6 == layout
+        moved = 0.0
         for f, k in zip(d["figure"]["frames"], ex["sample"]):
             b = dict(zip(f["traces"], f["data"]))[ex["traces"]["bodies"]]
             V = np.stack([b["x"], b["y"], b["z"]], -1) * 1e-3
             for j, leg in enumerate(robot.legs):
-                centre = V[per_leg[j]:per_leg[j] + 8].mean(0)
+                lo, hi = spans[leg.body_names[0]]
+                assert hi - lo == 8
+                centre = V[lo:hi].mean(0)
                 B = leg.slider_position(np.array([q[k, j]]))[0]
                 np.testing.assert_allclose(centre, B, rtol=0, atol=2e-6)   # 1e-3 mm rounding
+                moved = max(moved, abs(q[k, j] - q[0, j]))
+        assert moved > 0.05          # the sliders did travel (m)
 
 
 def test_maps_and_dynamics_carry_the_saved_values(page, run_dir):
@@ -216,13 +210,14 @@ def test_user_strings_are_escaped_and_rerender_is_identical(page, run_dir, tmp_p
     from workbench.reporting import render_report
 
     html = page.read_text(encoding="utf-8")
-    assert EVIL not in html
-    assert "alert(1)" not in html.replace("\\u003c/script\\u003e\\u003cscript\\u003ealert(1)", "") \
-        or "&lt;/script&gt;" in html
-    # exactly the bundle and the driver are scripts; the data blocks are JSON
-    assert len(re.findall(r"<script>", html)) == 2
-    names = [json.loads(m) for m in re.findall(r'"name":("PRRR[^"]*")', html)]
-    assert names and all("<" not in n for n in names)
+    results, _ = _load(run_dir)
+    name = results["robots"][1]["name"]
+    assert EVIL in name and EVIL not in html and "<script>alert" not in html
+    # the figure data hold the name as text for plotly (entities), never as markup
+    figs = figure_data(html)
+    shown = [tr["name"] for tr in figs["dynamics"]["figure"]["data"] if "PRRR" in tr["name"]]
+    assert shown and all("<" not in s and import_html().unescape(s).startswith(name)
+                         for s in shown)
     copy = tmp_path / "copy"
     copy.mkdir()
     for name in ("results.json", "arrays.npz"):
@@ -253,7 +248,9 @@ def test_report_command_interactive_and_static(run_dir, tmp_path, capsys):
     assert cap.out.strip().splitlines()[-1] == str(d / "report.html")
     # the static sections are all still there (the PDF prints them)
     assert page.count('<figure id="fig-') == static.count('<figure id="fig-')
-    assert main(["report", str(d), "--static", "--interactive"]) == 2
+    with pytest.raises(SystemExit) as exc:            # one or the other
+        main(["report", str(d), "--static", "--interactive"])
+    assert exc.value.code == 2
 
 
 # --- the browser ------------------------------------------------------------------------------
@@ -463,7 +460,7 @@ def _child(html_file: str, out_file: str, shots: str | None) -> int:
     view = QWebEngineView()
     page = Page(profile, view)
     view.setPage(page)
-    view.resize(1400, 1000)
+    view.resize(*((1400, 1000) if shots else (1100, 800)))   # fewer pixels: faster software GL
     view.show()
     t0 = time.perf_counter()
     gen = _scenario(bool(shots))

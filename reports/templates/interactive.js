@@ -1,6 +1,6 @@
 /* Driver of the report's interactive figures (workbench.reporting.interactive).
  *
- * Each figure's data sits in <script type="application/json" id="wb-data-ID">; its plot goes
+ * Each figure's data sits in a JSON script block with the id "wb-data-ID"; its plot goes
  * into <div id="wb-plot-ID">. window.workbenchReport keeps the page's state:
  *   started   true once the driver runs; figures are plotted as they come into view
  *   ready     true once every figure is plotted (plotAll() plots those not yet seen)
@@ -53,6 +53,24 @@
     show(0);
     gd.on("plotly_animatingframe", function (e) { show(parseInt(e.name, 10)); });
     gd.on("plotly_sliderchange", function (e) { show(parseInt(e.step.args[0][0], 10)); });
+    gd.on("plotly_buttonclicked", function (e) {
+      var what = e.button.args[0], done = function () {};
+      if (what === "play") {      // from the frame shown (from the start when at the end)
+        var start = st.frame >= ex.t.length - 1 ? 0 : st.frame;
+        Plotly.animate(gd, framesFrom(start), {frame: {duration: ex.frame_ms, redraw: true},
+                                               mode: "immediate", transition: {duration: 0}})
+          .then(done, done);
+      } else if (what === "pause") {
+        Plotly.animate(gd, [null], {frame: {duration: 0, redraw: false}, mode: "immediate",
+                                    transition: {duration: 0}}).then(done, done);
+      }
+    });
+
+    function framesFrom(k) {
+      var names = [];
+      for (var i = k; i < ex.t.length; i++) { names.push(String(i)); }
+      return names;
+    }
     gd.on("plotly_animating", function () { st.playing = true; });
     gd.on("plotly_animated", function () { st.playing = false; });
     gd.on("plotly_animationinterrupted", function () { st.playing = false; });

@@ -80,7 +80,7 @@ def saved_data(results: dict, arrays: dict) -> list[dict]:
     list of dict
         One per robot in study order: ``key``, ``name``, ``kind``, ``colour``, ``description``
         (the robot table), and, when saved, ``trajectory`` (``t`` (N,), ``x`` (N, 3) m,
-        ``theta`` (N, 9), ``q``, ``qd`` (N, 3)), ``dynamics`` (``t``, ``F``, ``power``,
+        ``theta`` (N, 9) or None, ``q``, ``qd`` (N, 3) or None), ``dynamics`` (``t``, ``F``, ``power``,
         ``energy``), ``workspace`` (``axes``, ``reachable``, ``cube_centre``, ``cube_side``,
         ``psi``) and ``maps`` (``axes``, ``reachable``, ``fields`` name -> (nx, ny, nz)).
         Missing parts are None.
@@ -103,7 +103,8 @@ def saved_data(results: dict, arrays: dict) -> list[dict]:
              "colour": robot_colour(key, i, r.get("kind")), "description": desc,
              "trajectory": None, "dynamics": None, "workspace": None, "maps": None}
         t, x, theta = get("trajectory", "t"), get("trajectory", "x"), get("trajectory", "theta")
-        if t is not None and x is not None and theta is not None and len(t) == len(x) == len(theta):
+        if t is not None and x is not None and len(t) == len(x) and (theta is None
+                                                                   or len(theta) == len(t)):
             d["trajectory"] = {"t": t, "x": x, "theta": theta, "q": get("trajectory", "q"),
                                "qd": get("trajectory", "qd")}
         F = get("dynamics", "F")
@@ -210,38 +211,41 @@ def robot_solids(robot, theta: np.ndarray, colour: str) -> dict:
     dict
         ``vertices`` (N, V, 3) m, ``triangles`` (T, 3), ``facecolor`` (T,) str, ``P`` (N, 3)
         the platform point, ``C`` (N, 3, 3) each leg's joint centre on the platform,
-        ``sliders`` (N, 3, 3) the slider joint centres.
+        ``sliders`` (N, 3, 3) the slider joint centres, ``parts`` a list of
+        ``(body, first vertex, end vertex)`` (``"slider_a"``, ``"link 0 of leg a"``, ...,
+        ``"platform"``).
     """
     theta = np.asarray(theta, float)
     frames = robot.body_frames(theta)
     P = frames["platform"][1]
-    parts = []     # (V (N, k, 3), T, colour)
+    parts = []     # (label, V (N, k, 3), T, colour)
     Cs, Bs = [], []
     for i, leg in enumerate(robot.legs):
         th = theta[:, 3 * i:3 * i + 3]
         R, B = frames[leg.body_names[0]]
         Bs.append(B)
         V, T = _box(R, B, (0.06, 0.045, 0.045))
-        parts.append((V, T, _mix(colour, 0.45)))
+        parts.append((leg.body_names[0], V, T, _mix(colour, 0.45)))
         segs, _joints, C = leg.skeleton(th)
         Cs.append(C)
         for s in range(segs.shape[1]):
             a, b = segs[:, s, 0], segs[:, s, 1]
             V, T = _prism(a, b, 0.006)
-            parts.append((V, T, colour))
+            parts.append((f"link {s} of leg {leg.label}", V, T, colour))
         V, T = _prism(P, C, 0.005)          # platform arm to this leg's joint
-        parts.append((V, T, "#555555"))
+        parts.append((f"platform arm {leg.label}", V, T, "#555555"))
     C = np.stack(Cs, 1)
     V, T = _slab(C, 0.008)
-    parts.append((V, T, "#444444"))
-    verts, tris, cols, off = [], [], [], 0
-    for V, T, c in parts:
+    parts.append(("platform", V, T, "#444444"))
+    verts, tris, cols, spans, off = [], [], [], [], 0
+    for label, V, T, c in parts:
         verts.append(V)
         tris.append(T + off)
         cols += [c] * len(T)
+        spans.append((label, off, off + V.shape[1]))
         off += V.shape[1]
     return {"vertices": np.concatenate(verts, 1), "triangles": np.concatenate(tris),
-            "facecolor": cols, "P": P, "C": C, "sliders": np.stack(Bs, 1)}
+            "facecolor": cols, "P": P, "C": C, "sliders": np.stack(Bs, 1), "parts": spans}
 
 
 def _rails(robot, margin=0.03):
@@ -328,9 +332,14 @@ def robot_figure(rd: dict, index: int, max_frames: int = MAX_FRAMES) -> dict | N
     robot = build_robot(parse_robot(rd["description"], source="<results.json>"))
     idx = _frame_indices(len(tr["t"]), max_frames)
     t = np.asarray(tr["t"], float)
-    q = tr["q"] if tr["q"] is not None else tr["theta"][:, [0, 3, 6]]
-    q = np.asarray(q, float)
-    sol = robot_solids(robot, tr["theta"][idx], rd["colour"])
+    theta = tr["theta"]
+    if theta is None:     # older results: the leg coordinates from the saved positions
+        theta, ok = robot.joint_coordinates(np.asarray(tr["x"], float))
+        if not ok.all():
+            return None
+    theta = np.asarray(theta, float)
+    q = np.asarray(tr["q"] if tr["q"] is not None else theta[:, [0, 3, 6]], float)
+    sol = robot_solids(robot, theta[idx], rd["colour"])
     mm = 1000.0
     dyn = rd["dynamics"]
     F = None
@@ -419,7 +428,7 @@ def robot_figure(rd: dict, index: int, max_frames: int = MAX_FRAMES) -> dict | N
                   "xaxis": ax3["x"], "yaxis": ax3["y"], "zaxis": ax3["z"],
                   "aspectmode": "manual",
                   "aspectratio": dict(zip("xyz", (span / span.max()).tolist())),
-                  "camera": {"eye": {"x": -1.05, "y": -1.05, "z": 0.62}}},
+                  "camera": {"eye": {"x": -1.3, "y": -1.3, "z": 0.8}}},
         "xaxis": {"anchor": "y", "domain": [0.66, 1.0],
                   "title": {"text": "" if F is not None else "time t (s)"}},
         "yaxis": {"anchor": "x", "domain": [0.6, 1.0] if F is not None else [0.2, 1.0],
@@ -427,15 +436,12 @@ def robot_figure(rd: dict, index: int, max_frames: int = MAX_FRAMES) -> dict | N
         "updatemenus": [{"type": "buttons", "direction": "left", "x": 0.0, "y": 0.0,
                          "xanchor": "left", "yanchor": "top", "showactive": False,
                          "pad": {"t": 0, "r": 8},
-                         "buttons": [
-                             {"label": "▶ play", "method": "animate",
-                              "args": [None, {"frame": {"duration": duration_ms, "redraw": True},
-                                              "fromcurrent": True, "mode": "immediate",
-                                              "transition": {"duration": 0}}]},
-                             {"label": "❚❚ pause", "method": "animate",
-                              "args": [[None], {"frame": {"duration": 0, "redraw": False},
-                                                "mode": "immediate",
-                                                "transition": {"duration": 0}}]}]}],
+                         # interactive.js plays and pauses (and catches the promise of an
+                         # interrupted animation, which plotly's own "animate" buttons leave
+                         # unhandled)
+                         "buttons": [{"label": "▶ play", "method": "skip", "args": ["play"]},
+                                     {"label": "❚❚ pause", "method": "skip",
+                                      "args": ["pause"]}]}],
         "sliders": [{"active": 0, "steps": steps, "x": 0.16, "len": 0.84, "y": 0.0,
                      "yanchor": "top", "pad": {"t": 0},
                      "currentvalue": {"prefix": "t = ", "suffix": " s", "font": {"size": 12}},
@@ -598,7 +604,7 @@ def workspace_figure(rds: list[dict]) -> dict | None:
 
 
 _MAP_FIELDS = (("inverse_condition", "1/κ(J_h)"), ("psi_min", "ψ_min"), ("psi_max", "ψ_max"),
-               ("detA", "det A"), ("detB", "det B"), ("distance", "distance to singularity (mm)"))
+               ("detA", "det A"), ("detB", "det B"), ("distance", "distance (mm)"))
 
 
 def maps_figure(rds: list[dict], max_nodes: int = MAX_MAP_NODES) -> dict | None:
