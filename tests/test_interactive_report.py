@@ -338,15 +338,19 @@ def _scenario(shots: bool):
     def scroll(fid):
         return f"(document.getElementById('wb-{fid}').scrollIntoView(), true)"
 
-    while not (yield "js", "!!(window.workbenchReport && window.workbenchReport.started)"):
+    for _ in range(600):                  # every wait is bounded: the child must end
+        if (yield "js", "!!(window.workbenchReport && window.workbenchReport.started)"):
+            break
         yield "wait", 100
     seen["started_s"] = yield "js", "performance.now() / 1000"
     seen["webgl"] = yield "js", "!!document.createElement('canvas').getContext('webgl')"
     # scroll through the figures: each is plotted as it comes into view
     for fid in ids:
         yield "js", scroll(fid)
-        while not (yield "js", f"window.workbenchReport.plotted.indexOf('{fid}') >= 0 || "
-                               f"window.workbenchReport.errors.length > 0"):
+        for _ in range(600):
+            if (yield "js", f"window.workbenchReport.plotted.indexOf('{fid}') >= 0 || "
+                            f"window.workbenchReport.errors.length > 0"):
+                break
             yield "wait", 100
     seen["ready_s"] = yield "js", "performance.now() / 1000"
     wb = yield "js", "window.workbenchReport"
@@ -370,7 +374,9 @@ def _scenario(shots: bool):
         yield "wait", 100
     yield "js", ("document.querySelectorAll('#wb-plot-robot-0 .updatemenu-button')[1]"
                  ".dispatchEvent(new MouseEvent('click', {bubbles: true}))")
-    while (yield "js", f"{ST}.playing"):
+    for _ in range(300):
+        if not (yield "js", f"{ST}.playing"):
+            break
         yield "wait", 100
     yield "wait", 300
     k = seen["frame_after_pause"] = yield "js", f"{ST}.frame"
@@ -391,7 +397,7 @@ def _scenario(shots: bool):
         yield "shot", "interactive-2-slider.png"
         yield "js", scroll("workspace")
         yield "wait", 500
-        yield "shot", "interactive-workspace.png"
+        yield "shot", "interactive-4-workspace.png"
     # the maps: the slice slider
     yield "js", scroll("maps")
     yield "wait", 300
@@ -417,12 +423,6 @@ def _scenario(shots: bool):
         yield "move", r[0] + 0.55 * r[2], r[1] + 0.45 * r[3]
         yield "wait", 800
         yield "shot", "interactive-3-maps.png"
-        yield "js", scroll("dynamics")
-        yield "wait", 500
-        yield "shot", "interactive-dynamics.png"
-        yield "js", scroll("robot-1")
-        yield "wait", 500
-        yield "shot", "interactive-robot-1.png"
     return seen
 
 
@@ -481,6 +481,7 @@ def _child(html_file: str, out_file: str, shots: str | None) -> int:
         except Exception as exc:             # report, do not hang
             finish({"scenario_error": f"{type(exc).__name__}: {exc}"})
             return
+        seen["last_command"] = [str(c)[:200] for c in cmd]
         if cmd[0] == "js":
             code = ("(function(){try{return JSON.stringify({v: (%s)});}catch(e){"
                     "return JSON.stringify({error: String(e)});}})()" % cmd[1])
@@ -500,9 +501,9 @@ def _child(html_file: str, out_file: str, shots: str | None) -> int:
                                  Qt.KeyboardModifier.NoModifier)
                 app.sendEvent(target, ev)
             QTimer.singleShot(50, step)
-        elif cmd[0] == "shot":
-            view.grab().save(str(Path(shots) / cmd[1]))
-            QTimer.singleShot(0, step)
+        elif cmd[0] == "shot":      # let the compositor deliver the scrolled page first
+            QTimer.singleShot(2500, lambda: (view.grab().save(str(Path(shots) / cmd[1])),
+                                             QTimer.singleShot(0, step)))
 
     def _got(s, code):
         r = json.loads(s) if s else {"error": "no result"}

@@ -226,10 +226,15 @@
       var uv = PLANE[st.axis];
       tr.forEach(function (t, s) {
         var xa = s === 0 ? "xaxis" : "xaxis" + (s + 1), ya = s === 0 ? "yaxis" : "yaxis" + (s + 1);
+        var au = R[s].r.axes[uv[0]], av = R[s].r.axes[uv[1]];
+        var hu = au.length > 1 ? 0.5 * (au[1] - au[0]) : 1, hv = av.length > 1 ? 0.5 * (av[1] - av[0]) : 1;
+        // the robot's whole grid, also when this slice is outside it (then the frame is empty)
         L[xa] = {domain: [s / n + 0.02, (s + 1) / n - 0.06], title: {text: AX[uv[0]] + " (mm)"},
-                 anchor: s === 0 ? "y" : "y" + (s + 1)};
+                 anchor: s === 0 ? "y" : "y" + (s + 1),
+                 range: [au[0] - hu, au[au.length - 1] + hu]};
         L[ya] = {title: {text: AX[uv[1]] + " (mm)"}, anchor: s === 0 ? "x" : "x" + (s + 1),
-                 scaleanchor: s === 0 ? "x" : "x" + (s + 1)};
+                 scaleanchor: s === 0 ? "x" : "x" + (s + 1),
+                 range: [av[0] - hv, av[av.length - 1] + hv]};
         L.annotations.push({text: "<b>" + R[s].r.name + "</b>, " + AX[st.axis] + " = " +
                             (shown[s] === null ? "outside its grid" : fmt(shown[s], 1) + " mm"),
                             x: (s + 0.5) / n, y: 1.07, xref: "paper", yref: "paper",
