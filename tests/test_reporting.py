@@ -267,7 +267,8 @@ def test_report_command(rendered, capsys):
 
     d, _ = rendered
     before = (d / "report.html").read_bytes()
-    assert main(["report", str(d), "--format", "html"]) == 0
+    # --static: the same bytes as render_report (the command is interactive by default)
+    assert main(["report", str(d), "--format", "html", "--static"]) == 0
     out = capsys.readouterr().out.strip().splitlines()
     assert out[-1] == str(d / "report.html")
     assert (d / "report.html").read_bytes() == before
