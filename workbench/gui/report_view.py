@@ -18,6 +18,10 @@ def prepare_web_engine() -> str | None:
     """Import QtWebEngine before the QApplication exists; None, or why it cannot be had."""
     if hasattr(os, "geteuid") and os.geteuid() == 0:
         os.environ.setdefault("QTWEBENGINE_DISABLE_SANDBOX", "1")
+    # the report's 3D figures need WebGL, which Chromium refuses on software GL otherwise
+    flags = os.environ.get("QTWEBENGINE_CHROMIUM_FLAGS", "")
+    if "--ignore-gpu-blocklist" not in flags:
+        os.environ["QTWEBENGINE_CHROMIUM_FLAGS"] = (flags + " --ignore-gpu-blocklist").strip()
     try:
         from PySide6 import QtWebEngineWidgets  # noqa: F401
     except ImportError as exc:

@@ -402,15 +402,35 @@ def _nums_filter(value) -> "Markup":
                              for p in parts)
 
 
-def render_html(res) -> str:
+def _interactive_inputs(res) -> tuple[dict, dict]:
+    """The parsed results.json and ``arrays[robot][analysis][name]`` of a StudyResult, the
+    inputs of :func:`workbench.reporting.interactive.context`."""
+    results = json.loads(res.results_json.read_text(encoding="utf-8"))
+    arrays: dict = {}
+    for k, v in res.arrays.items():
+        robot, kind, name = k.split("/", 2)
+        arrays.setdefault(robot, {}).setdefault(kind, {})[name] = v
+    return results, arrays
+
+
+def render_html(res, interactive: bool = False) -> str:
     """The report of a :class:`~workbench.studies.results.StudyResult` as one self-contained
-    HTML string (deterministic for the same input)."""
+    HTML string (deterministic for the same input).
+
+    ``interactive``: add the plotly figures of :mod:`workbench.reporting.interactive`
+    (screen only; the printed page keeps the static figures).
+    """
     ctx = build_context(res)
+    # --- interactive figures (workbench.reporting.interactive) ---
+    if interactive:
+        from workbench.reporting import interactive as _interactive
+        ctx["interactive"] = _interactive.context(*_interactive_inputs(res))
+    # ---
     return _environment().get_template("report.html.j2").render(**ctx)
 
 
 def render_report(results_dir: str | os.PathLike, formats: Iterable[str] = ("html", "pdf"),
-                  *, pdf_timeout: float = 120.0) -> ReportPaths:
+                  *, pdf_timeout: float = 120.0, interactive: bool = False) -> ReportPaths:
     """Write ``report.html`` (and ``report.pdf``) into a results directory.
 
     Reads only ``results.json`` and ``arrays.npz`` from ``results_dir``. The HTML is always
@@ -422,6 +442,8 @@ def render_report(results_dir: str | os.PathLike, formats: Iterable[str] = ("htm
     formats : iterable of {"html", "pdf"}
     pdf_timeout : float
         Seconds allowed to the QtWebEngine child process.
+    interactive : bool
+        Add the interactive (plotly) figures to the HTML; the PDF prints the static ones.
 
     Returns
     -------
@@ -440,7 +462,7 @@ def render_report(results_dir: str | os.PathLike, formats: Iterable[str] = ("htm
     t0 = time.perf_counter()
     from workbench.studies.results import StudyResult
 
-    html = render_html(StudyResult.load(d))
+    html = render_html(StudyResult.load(d), interactive=interactive)
     html_path = d / "report.html"
     write_atomic(html_path, html)
     out["html"] = html_path
