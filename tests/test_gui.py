@@ -18,8 +18,6 @@ if not os.environ.get("DISPLAY"):
 import numpy as np
 import pytest
 
-pytest.importorskip("PySide6")
-pytest.importorskip("pytestqt")
 
 import workbench  # noqa: E402
 from workbench.gui.view3d import prepare_application  # noqa: E402
@@ -263,7 +261,6 @@ def test_clamped_move_is_warned_in_the_status_panel(window):
 def test_map_shows_the_singularity_curve(window):
     """On the Orthoglide's slice z = 110 mm the parallel singularity det A = 0 crosses the
     workspace near the main diagonal: the map draws it, and det A changes sign across it."""
-    pytest.importorskip("workbench.analysis.maps")
     maps = window.maps
     maps.quantity.setCurrentText("det A")
     maps.slider.setValue(110)
@@ -313,7 +310,6 @@ def test_real_mouse_click_on_a_map(window, qtbot):
 
 
 def test_trajectory_tab_plots_and_animates(window, study_file):
-    pytest.importorskip("workbench.analysis.trajectory")
     window.open_study(study_file)
     tab = window.trajectory
     assert tab.compute(), tab.error.text()
@@ -488,8 +484,6 @@ def test_save_then_validate_accepts_the_file(window, study_file, tmp_path):
     window.save_study(out)
     proc = subprocess.run([sys.executable, "-m", "workbench", "validate", str(out)],
                           capture_output=True, text=True, cwd=ROOT, timeout=120)
-    if "not available" in proc.stderr:
-        pytest.skip("workbench validate is not installed: " + proc.stderr.strip())
     assert proc.returncode == 0, proc.stderr
     # what was saved is what the panels showed, read back through the studies package
     from workbench.gui import study_model
@@ -504,8 +498,6 @@ def test_saved_map_slices_of_loaded_results(window, tmp_path, qtbot):
     """A small workspace-and-maps study run in the worker: its saved map slices appear in the
     Maps tab's slice control ("saved: z = 0 mm", ...), choosing one shows exactly the saved
     array instead of the live map, and moving the slider goes back to the live map."""
-    pytest.importorskip("workbench.studies.runner")
-    pytest.importorskip("workbench.analysis.maps")
     import re
     from pathlib import Path
     text = Path(ROOT, "studies", "workspace-only.toml").read_text()

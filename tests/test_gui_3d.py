@@ -16,9 +16,6 @@ pytestmark = [
                        reason="the 3D view needs an X display with OpenGL (run under xvfb-run -a)"),
 ]
 
-pytest.importorskip("PySide6")
-pytest.importorskip("pytestqt")
-pytest.importorskip("OpenGL")
 
 import workbench  # noqa: E402
 from workbench.gui.view3d import prepare_application  # noqa: E402

@@ -566,15 +566,8 @@ class TrajectoryTab(QtWidgets.QWidget):
         self.error.setText("")
         if self.manipulator is None:
             return False
-        try:
-            from workbench.analysis.trajectory import TrajectorySettings, run_trajectory
-        except ImportError as exc:
-            self.error.setText(f"trajectories unavailable: {exc}")
-            return False
-        try:
-            from workbench.analysis.dynamics import run_dynamics
-        except ImportError:
-            run_dynamics = None
+        from workbench.analysis.dynamics import run_dynamics
+        from workbench.analysis.trajectory import TrajectorySettings, run_trajectory
         W = self.waypoints()
         law = self.law.currentText()
         settings = TrajectorySettings(law=law, duration=float(self.duration.value()),
@@ -591,12 +584,7 @@ class TrajectoryTab(QtWidgets.QWidget):
                 self.error.setText(f"{r.name}: {exc}")
                 self.log.emit(f"trajectory refused for {r.name}: {exc}", "warning")
                 return False
-            dyn = None
-            if run_dynamics is not None:
-                try:
-                    dyn = run_dynamics(r, tr)
-                except Exception as exc:   # keep the kinematics even if dynamics fails
-                    self.log.emit(f"dynamics failed for {r.name}: {exc}", "error")
+            dyn = run_dynamics(r, tr)
             results.append((r, tr, dyn))
         self.show_results(results)
         self.log.emit("trajectory computed for " + ", ".join(r.name for r, _, _ in results), "info")

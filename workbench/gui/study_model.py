@@ -13,8 +13,6 @@ robot-level validation only) in an installation where it is missing.
 from __future__ import annotations
 
 import copy
-import importlib
-import tomllib
 from pathlib import Path
 
 from workbench.errors import InputError, InputErrors
@@ -23,52 +21,9 @@ BUNDLED = ("orthoglide", "1prrr-2prpar")
 
 
 def default_study(robots=BUNDLED) -> dict:
-    """A new study comparing ``robots`` with every available analysis at its defaults."""
-    try:
-        from workbench.studies.study import default_study as _default
-        return _default(list(robots), name="comparison").to_dict()
-    except ImportError:
-        pass
-    return {
-        "schema_version": 1,
-        "name": "comparison",
-        "robots": [{"key": _key(r), "robot": r, "overrides": {}} for r in robots],
-        "analyses": {"trajectory": _defaults("workbench.analysis.trajectory", "TrajectorySettings"),
-                     "dynamics": _defaults("workbench.analysis.dynamics", "DynamicsSettings")},
-    }
-
-
-def _key(name: str) -> str:
-    return {"orthoglide": "orthoglide", "1prrr-2prpar": "prrr"}.get(name, Path(str(name)).stem)
-
-
-def _defaults(module: str, cls: str) -> dict:
-    try:
-        c = getattr(importlib.import_module(module), cls)
-        return _plain(c().to_dict())
-    except Exception:
-        return {}
-
-
-def _plain(v):
-    if isinstance(v, dict):
-        return {k: _plain(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_plain(x) for x in v]
-    if hasattr(v, "item"):
-        return v.item()
-    return v
-
-
-def study_to_table(study) -> dict:
-    """The file table of a study object (``to_dict``/``to_table``) or a table unchanged."""
-    if isinstance(study, dict):
-        return copy.deepcopy(study)
-    for n in ("to_table", "to_dict", "as_dict"):
-        fn = getattr(study, n, None)
-        if callable(fn):
-            return copy.deepcopy(fn())
-    raise TypeError(f"cannot turn {type(study).__name__} into a study table")
+    """A new study comparing ``robots`` with every analysis at its defaults."""
+    from workbench.studies.study import default_study as _default
+    return _default(list(robots), name="comparison").to_dict()
 
 
 def load_study_table(path) -> tuple[dict, list[InputError]]:
@@ -78,39 +33,25 @@ def load_study_table(path) -> tuple[dict, list[InputError]]:
     schema); an invalid one comes back as written, with its problems, so that the panel can
     show the problems next to the values.
     """
+    from workbench.studies.study import load_study, read_study_table
+
     path = Path(path)
     try:
-        from workbench.studies.study import load_study, read_study_table
-    except ImportError:
-        load_study = read_study_table = None
-    if load_study is not None:
-        try:
-            return load_study(path).to_dict(), []
-        except InputErrors as exc:
-            errors = list(exc.errors)
-        except InputError as exc:
-            errors = [exc]
-        try:
-            table, _, _ = read_study_table(path)
-        except InputError as exc:
-            raise InputErrors([exc]) from None
-        return table, errors
+        return load_study(path).to_dict(), []
+    except InputErrors as exc:
+        errors = list(exc.errors)
+    except InputError as exc:
+        errors = [exc]
     try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh), []
-    except tomllib.TOMLDecodeError as exc:
-        raise InputErrors([InputError(f"invalid TOML: {exc}", source=str(path))]) from None
-    except OSError as exc:
-        raise InputErrors([InputError(f"cannot read file: {exc.strerror}", source=str(path))]) from None
+        table, _, _ = read_study_table(path)
+    except InputError as exc:
+        raise InputErrors([exc]) from None
+    return table, errors
 
 
 def parse_study(table: dict, source: str = "<gui>", base_dir=None):
-    """Validated :class:`workbench.studies.study.Study` from a table (raises InputErrors), or
-    None in an installation without the studies package."""
-    try:
-        from workbench.studies.study import parse_study as _parse
-    except ImportError:
-        return None
+    """Validated :class:`workbench.studies.study.Study` from a table (raises InputErrors)."""
+    from workbench.studies.study import parse_study as _parse
     return _parse(copy.deepcopy(table), source=source,
                   base_dir=Path(base_dir) if base_dir is not None else None)
 
@@ -118,17 +59,12 @@ def parse_study(table: dict, source: str = "<gui>", base_dir=None):
 def validate_table(table: dict, source: str = "<gui>", base_dir=None) -> list[InputError]:
     """Every problem of a study table, as one-line :class:`InputError` (empty when valid)."""
     try:
-        if parse_study(table, source, base_dir) is not None:
-            return []
+        parse_study(table, source, base_dir)
     except InputErrors as exc:
         return list(exc.errors)
     except InputError as exc:
         return [exc]
-    # no studies API: check the robots at least
-    errors = []
-    _, errs = build_robots(table, base_dir)
-    errors += errs
-    return errors
+    return []
 
 
 def build_robots(table: dict, base_dir=None):
@@ -162,73 +98,28 @@ def build_robots(table: dict, base_dir=None):
 
 
 def dumps_table(table: dict) -> str:
-    """TOML text of a study table, written by the studies package as the CLI writes it
-    (every field, documented) when the table is valid."""
+    """TOML text of a study table: written by the studies package as the CLI writes it (every
+    field, documented) when the table is valid, else as it is (the panel shows its problems)."""
+    from workbench.studies.study import dumps_study
+    from workbench.studies.tomlwrite import dumps
     try:
-        from workbench.studies.study import dumps_study
-        study = parse_study(table)
-        if study is not None:
-            return dumps_study(study)
-    except (ImportError, InputError, InputErrors):
-        pass
-    try:
-        from workbench.studies.tomlwrite import dumps
+        return dumps_study(parse_study(table))
+    except (InputError, InputErrors):
         return dumps(table)
-    except Exception:
-        return _mini_toml(table)
 
 
 def save_study_table(table: dict, path) -> Path:
-    """Write a study table to ``path`` (atomically). A valid study is written by
-    :func:`workbench.studies.study.save_study`; an invalid one is still written as it is."""
+    """Write a study table to ``path`` atomically: a valid study by
+    :func:`workbench.studies.study.save_study`, an invalid one as it is."""
+    from workbench.fileio import write_atomic
+    from workbench.studies.study import save_study
+
     path = Path(path)
     try:
-        from workbench.studies.study import save_study
-        study = parse_study(table, str(path), path.resolve().parent)
-        if study is not None:
-            return save_study(study, path)
-    except (ImportError, InputError, InputErrors):
-        pass
-    text = dumps_table(table)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(path)
-    return path
-
-
-def _mini_toml(table: dict) -> str:  # last resort writer, no comments
-    import json
-
-    def val(v):
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        if isinstance(v, (int, float)):
-            return repr(v)
-        if isinstance(v, str):
-            return json.dumps(v)
-        if isinstance(v, (list, tuple)):
-            return "[" + ", ".join(val(x) for x in v) + "]"
-        if isinstance(v, dict):
-            return "{" + ", ".join(f"{json.dumps(k)} = {val(x)}" for k, x in v.items()) + "}"
-        raise TypeError(type(v))
-
-    lines, tables = [], []
-    for k, v in table.items():
-        if isinstance(v, dict):
-            tables.append((k, v))
-        elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
-            tables.append((k, v))
-        else:
-            lines.append(f"{k} = {val(v)}")
-    for k, v in tables:
-        if isinstance(v, list):
-            for item in v:
-                lines.append(f"\n[[{k}]]")
-                lines += [f"{kk} = {val(vv)}" for kk, vv in item.items()]
-        else:
-            lines.append(f"\n[{k}]")
-            lines += [f"{kk} = {val(vv)}" for kk, vv in v.items()]
-    return "\n".join(lines) + "\n"
+        return save_study(parse_study(table, str(path), path.resolve().parent), path)
+    except (InputError, InputErrors):
+        write_atomic(path, dumps_table(table))
+        return path
 
 
 #: what the study panel calls the top-level keys and the analyses

@@ -94,11 +94,8 @@ class StudyPanel(QtWidgets.QWidget):
         self.add_combo.setSizeAdjustPolicy(
             QtWidgets.QComboBox.SizeAdjustPolicy.AdjustToMinimumContentsLengthWithIcon)
         self.add_combo.setToolTip("bundled robot name or robot file path")
-        try:
-            from workbench.robots import bundled_names
-            self.add_combo.addItems(bundled_names())
-        except Exception:
-            pass
+        from workbench.robots import bundled_names
+        self.add_combo.addItems(bundled_names())
         add = QtWidgets.QPushButton("Add robot")
         add.clicked.connect(lambda: self.add_robot(self.add_combo.currentText()))
         rem = QtWidgets.QPushButton("Remove")
