@@ -131,7 +131,20 @@ def point_measures(robot, P: np.ndarray, psi=(0.5, 2.0)) -> dict:
         ``detA``, ``detB`` and ``inverse_condition_igm`` (1/kappa beyond the limits too, for
         context in figures), which are NaN only where the IGM is not real); ``transmission``
         (N, 3); ``leg_ok`` (bool, (N, 3)).
+
+    Robots whose legs the fused kernels cover (:mod:`workbench.kernels`) are computed there in
+    one pass; the numpy formulas below are the reference (equal to 1e-12) and the fallback.
     """
+    from workbench import kernels
+
+    table = kernels.robot_table(robot)
+    if table is not None:
+        return kernels.measures(table, P, psi)
+    return _point_measures_numpy(robot, P, psi)
+
+
+def _point_measures_numpy(robot, P: np.ndarray, psi=(0.5, 2.0)) -> dict:
+    """:func:`point_measures` with the plain numpy formulas (the kernels' reference)."""
     n = len(P)
     out = {k: np.empty(n) for k in ("inverse_condition", "inverse_condition_igm", "psi_min",
                                     "psi_max", "manipulability", "detA", "detB")}

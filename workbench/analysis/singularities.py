@@ -57,6 +57,16 @@ def singularity_functions(robot, P: np.ndarray):
     leg_ok : ndarray of bool, shape (N, 3)
         Whether each leg's IGM is real (its serial / elbow singularity is the boundary).
     """
+    from workbench import kernels
+
+    table = kernels.robot_table(robot)
+    if table is not None:
+        return kernels.singularity(table, P)
+    return _singularity_functions_numpy(robot, P)
+
+
+def _singularity_functions_numpy(robot, P):
+    """:func:`singularity_functions` with the plain numpy formulas (the kernels' reference)."""
     n = len(P)
     dA = np.empty(n)
     dB = np.empty(n)
@@ -72,8 +82,9 @@ def singularity_functions(robot, P: np.ndarray):
     return dA, dB, leg_ok
 
 
-def _detA_at(robot, P):
-    dA, _, leg_ok = singularity_functions(robot, P)
+def _detA_at(robot, P, numpy_only=False):
+    f = _singularity_functions_numpy if numpy_only else singularity_functions
+    dA, _, leg_ok = f(robot, P)
     return dA
 
 
@@ -82,7 +93,8 @@ def _leg_ok_at(robot, P, i):
         return robot.legs[i].inverse(P)[2]
 
 
-def find_crossings(robot, P0: np.ndarray, P1: np.ndarray, kind: int, steps: int = 40):
+def find_crossings(robot, P0: np.ndarray, P1: np.ndarray, kind: int, steps: int = 40,
+                   numpy_only: bool = False):
     """Refine a singular crossing between pairs of points by bisection.
 
     Parameters
@@ -92,16 +104,23 @@ def find_crossings(robot, P0: np.ndarray, P1: np.ndarray, kind: int, steps: int 
         ``kind - 1`` has a real IGM at exactly one of them.
     kind : int
     steps : int
+    numpy_only : bool
+        Use the plain numpy formulas, not the fused kernel (the kernel's reference in tests).
 
     Returns
     -------
     ndarray, shape (M, 3)
     """
+    from workbench import kernels
+
     lo, hi = P0.copy(), P1.copy()
     if not len(lo):
         return lo
+    table = None if numpy_only else kernels.robot_table(robot)
+    if table is not None:
+        return kernels.bisect_singular(table, lo, hi, kind, steps)
     if kind == 0:
-        f = lambda X: np.sign(_detA_at(robot, X))                       # noqa: E731
+        f = lambda X: np.sign(_detA_at(robot, X, numpy_only))           # noqa: E731
     else:
         f = lambda X: _leg_ok_at(robot, X, kind - 1).astype(float)      # noqa: E731
     f_lo = f(lo)

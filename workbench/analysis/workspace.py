@@ -163,6 +163,17 @@ def evaluate_reachable(robot, P: np.ndarray, min_inverse_condition: float | None
     reachable : ndarray of bool, shape (N,)
     psi_ok : ndarray of bool, shape (N,), only if ``psi`` is given
     """
+    from workbench import kernels
+
+    table = kernels.robot_table(robot)
+    if table is not None:
+        reach, psi_ok = kernels.reachability(table, P, min_inverse_condition, psi)
+        return (reach, psi_ok) if psi is not None else reach
+    return _evaluate_reachable_numpy(robot, P, min_inverse_condition, psi)
+
+
+def _evaluate_reachable_numpy(robot, P, min_inverse_condition=None, psi=None):
+    """:func:`evaluate_reachable` with the plain numpy formulas (the kernels' reference)."""
     n = len(P)
     reach = np.empty(n, bool)
     psi_ok = np.empty(n, bool) if psi is not None else None
@@ -185,13 +196,47 @@ def evaluate_reachable(robot, P: np.ndarray, min_inverse_condition: float | None
     return (reach, psi_ok) if psi is not None else reach
 
 
+class _Predicate:
+    """Reachability (or the psi criterion) as a callable; carries what the fused bisection
+    kernels need (:func:`line_crossings`, :func:`largest_cube`)."""
+
+    def __init__(self, robot, thr, psi):
+        from workbench import kernels
+
+        self.robot, self.thr, self.psi = robot, thr, psi
+        self.table = kernels.robot_table(robot)
+
+    def __call__(self, P):
+        out = evaluate_reachable(self.robot, P, self.thr, self.psi)
+        return out[1] if self.psi is not None else out
+
+    def bisect_line(self, base, axis, h, target, steps):
+        from workbench import kernels
+
+        return kernels.bisect_line(self.table, base, axis, h, target, steps, self.thr, self.psi)
+
+    def verified_sides(self, C, a_lo, a_hi, steps, unit, lo_box, hi_box):
+        from workbench import kernels
+
+        return kernels.verified_sides(self.table, C, a_lo, a_hi, steps, unit, lo_box, hi_box,
+                                      self.thr, self.psi)
+
+    def bisect_segments(self, lo, hi, steps):
+        from workbench import kernels
+
+        return kernels.bisect_segments(self.table, lo, hi, steps, self.thr, self.psi)
+
+
 def reachable_predicate(robot, settings: WorkspaceSettings, which: str = "reachable"):
     """``f(P (N, 3)) -> bool (N,)``: reachability or the cube criterion ('psi')."""
     thr = settings.min_inverse_condition
-    if which == "psi":
-        psi = (settings.psi_min, settings.psi_max)
-        return lambda P: evaluate_reachable(robot, P, thr, psi)[1]
-    return lambda P: evaluate_reachable(robot, P, thr)
+    psi = (settings.psi_min, settings.psi_max) if which == "psi" else None
+    return _Predicate(robot, thr, psi)
+
+
+def _kernel_of(predicate):
+    """The predicate's fused bisection, when it has one."""
+    return predicate if getattr(predicate, "table", None) is not None else None
 
 
 def line_crossings(F: np.ndarray, axes, axis: int, predicate, steps: int):
@@ -228,6 +273,12 @@ def line_crossings(F: np.ndarray, axes, axis: int, predicate, steps: int):
     lower_inside = F[tuple(ijk.T)]
     base = np.stack([axes[d][ijk[:, d]] for d in range(3)], -1) if len(ijk) else np.zeros((0, 3))
     h = np.diff(axes[axis])[ijk[:, axis]] if len(ijk) else np.zeros(0)
+    fast = _kernel_of(predicate)
+    if fast is not None and len(ijk):
+        t = fast.bisect_line(base, axis, h, lower_inside, steps)
+        pts = base.copy()
+        pts[:, axis] += t
+        return ijk, t, pts, lower_inside
     lo = np.zeros(len(ijk))
     hi = h.copy()
     for _ in range(steps if len(ijk) else 0):
@@ -445,7 +496,10 @@ def largest_cube(good: np.ndarray, axes, predicate=None, refine: bool = True,
         new = [inner[~gi]]                     # bad points inside the cube: the cube must shrink
         cutm = gi & ~go
         lo_p, hi_p = inner[cutm], outer[cutm]
-        for _ in range(steps):
+        fast = _kernel_of(predicate)
+        if fast is not None:
+            lo_p, hi_p = fast.bisect_segments(lo_p, hi_p, steps)
+        for _ in range(0 if fast is not None else steps):
             mid = 0.5 * (lo_p + hi_p)
             g = predicate(mid)
             lo_p = np.where(g[:, None], mid, lo_p)
@@ -487,7 +541,11 @@ def largest_cube(good: np.ndarray, axes, predicate=None, refine: bool = True,
         g = predicate(pts.reshape(-1, 3)).reshape(inside.shape) & inside
         return g.all(axis=1)
 
+    fast = _kernel_of(predicate)
+
     def verified(C, a_lo, a_hi, n, unit_v=unit_s):
+        if fast is not None:
+            return fast.verified_sides(C, a_lo, a_hi, n, unit_v, lo_box, hi_box)
         lo = np.full(len(C), a_lo)
         hi = np.full(len(C), a_hi)
         ok_lo = faces_good(C, lo, unit_v)
@@ -664,26 +722,48 @@ def run_workspace(robot, settings: WorkspaceSettings | None = None, progress=Non
     box = np.asarray(s.box, float) if s.box is not None else default_box(robot)
     axes = grid_axes(box, s.step)
     shape = tuple(len(a) for a in axes)
-    P = _grid_points(axes)
-    n = len(P)
-    reach = np.empty(n, bool)
-    psi_ok = np.empty(n, bool)
+    n = int(np.prod(shape))
     psi = (s.psi_min, s.psi_max)
-    chunk = max(CHUNK * 8, shape[1] * shape[2])
-    for k in range(0, n, chunk):
-        check_cancel(cancel)
-        reach[k:k + chunk], psi_ok[k:k + chunk] = evaluate_reachable(
-            robot, P[k:k + chunk], s.min_inverse_condition, psi)
-        _report(progress, 0.6 * min(k + chunk, n) / n, f"workspace grid {min(k + chunk, n)}/{n}")
+    from workbench import kernels
+
+    table = kernels.robot_table(robot)
+    if table is not None:
+        # fused kernel straight on the grid axes (no (N, 3) array of points), in slabs of x
+        F = np.empty(shape, bool)
+        G = np.empty(shape, bool)
+        slab = max(1, (CHUNK * 8) // max(shape[1] * shape[2], 1))
+        for i in range(0, shape[0], slab):
+            check_cancel(cancel)
+            F[i:i + slab], G[i:i + slab] = kernels.reachability_grid(
+                table, [axes[0][i:i + slab], axes[1], axes[2]], s.min_inverse_condition, psi)
+            done = min(i + slab, shape[0]) * shape[1] * shape[2]
+            _report(progress, 0.6 * done / n, f"workspace grid {done}/{n}")
+    else:
+        P = _grid_points(axes)
+        reach = np.empty(n, bool)
+        psi_ok = np.empty(n, bool)
+        chunk = max(CHUNK * 8, shape[1] * shape[2])
+        for k in range(0, n, chunk):
+            check_cancel(cancel)
+            reach[k:k + chunk], psi_ok[k:k + chunk] = evaluate_reachable(
+                robot, P[k:k + chunk], s.min_inverse_condition, psi)
+            _report(progress, 0.6 * min(k + chunk, n) / n,
+                    f"workspace grid {min(k + chunk, n)}/{n}")
+        del P
+        F = reach.reshape(shape)
+        G = psi_ok.reshape(shape)
     t_grid = time.perf_counter()
-    F = reach.reshape(shape)
-    G = psi_ok.reshape(shape)
     cell = float(np.prod([a[1] - a[0] for a in axes]))
-    volume_voxels = float(F.sum()) * cell
-    volume_psi = float(G.sum()) * cell
-    pts_in = P[reach]
-    bbox = (np.stack([pts_in.min(0), pts_in.max(0)], -1) if len(pts_in)
-            else np.full((3, 2), np.nan))
+    volume_voxels = float(np.count_nonzero(F)) * cell
+    volume_psi = float(np.count_nonzero(G)) * cell
+    # bounding box of the reachable nodes, from the grid lines that hold one
+    if F.any():
+        bbox = np.empty((3, 2))
+        for d in range(3):
+            idx = np.flatnonzero(F.any(axis=tuple(e for e in range(3) if e != d)))
+            bbox[d] = axes[d][idx[0]], axes[d][idx[-1]]
+    else:
+        bbox = np.full((3, 2), np.nan)
     boundary = np.zeros((0, 3))
     volume, spread = volume_voxels, 0.0
     if s.refine and F.any():
@@ -700,8 +780,8 @@ def run_workspace(robot, settings: WorkspaceSettings | None = None, progress=Non
         spread = float(np.max(vols) - np.min(vols))
         boundary = np.concatenate(pts_all)
         if len(boundary):
-            allp = np.concatenate([pts_in, boundary])
-            bbox = np.stack([allp.min(0), allp.max(0)], -1)
+            bbox = np.stack([np.minimum(bbox[:, 0], boundary.min(0)),
+                             np.maximum(bbox[:, 1], boundary.max(0))], -1)
     t_vol = time.perf_counter()
     check_cancel(cancel)
     side, centre, side_grid = largest_cube(G, axes, reachable_predicate(robot, s, "psi"),

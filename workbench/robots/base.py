@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from workbench import kernels as _kernels
 from workbench.robots.description import RobotDescription
 from workbench.robots.legs import Leg
 
@@ -293,9 +294,11 @@ class ParallelRobot:
         within their limits.
         """
         P, single = _as_points(points)
-        q, _, ok = self.solve_ik(P)
-        ok &= self.within_limits(P, q)["all"]
-        out = _mask_rows(q, ok)
+        out = _kernels.masked_ik(self, P)          # fused kernel; None: not covered
+        if out is None:
+            q, _, ok = self.solve_ik(P)
+            ok &= self.within_limits(P, q)["all"]
+            out = _mask_rows(q, ok)
         return out[0] if single else out
 
     def forward_kinematics(self, q) -> np.ma.MaskedArray:
@@ -309,8 +312,10 @@ class ParallelRobot:
     def inverse_jacobian(self, points) -> np.ma.MaskedArray:
         """J_h^-1 = dq/dP, shape (N, 3, 3) (eq. 5, 6); rows with a non-real IGM masked."""
         P, single = _as_points(points)
-        _, Jinv, ok = self.solve_ik(P)
-        out = _mask_rows(Jinv, ok)
+        out = _kernels.masked_inverse_jacobian(self, P)   # fused kernel; None: not covered
+        if out is None:
+            _, Jinv, ok = self.solve_ik(P)
+            out = _mask_rows(Jinv, ok)
         return out[0] if single else out
 
     def jacobian(self, points) -> np.ma.MaskedArray:

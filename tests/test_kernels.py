@@ -1,0 +1,226 @@
+"""The fused numba kernels (workbench/kernels.py) against the plain numpy formulas, to 1e-12.
+
+Every kernel is compared on the same poses with the numpy path it replaces: random poses over a
+box much larger than the workspace (most of them unreachable), poses exactly on the IGM
+boundary, on the Orthoglide's parallel singularity, at the isotropic point and within rounding
+of the passive-joint limits. Masks must be identical, floats equal to 1e-12 relative.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import workbench
+from workbench import kernels
+from workbench.analysis import maps, singularities, workspace
+
+ROBOTS = ("orthoglide", "1prrr-2prpar")
+RTOL = 1e-12
+
+
+def _variant():
+    """An Orthoglide with unequal legs and limits at and beyond +-90 deg (every threshold case)."""
+    return workbench.load_robot("orthoglide", overrides={
+        "geometry": {"l4a": 0.33, "l4b": 0.29, "l7c": 0.07},
+        "joint_limits": {"phi2a": [-95.0, 95.0], "phi3a": [-90.0, 90.0],
+                         "phi2b": [-30.0, 89.99999999], "phi3b": [-89.99999999, 20.0]}})
+
+
+@pytest.fixture(scope="module", params=ROBOTS + ("variant",))
+def robot(request):
+    if request.param == "variant":
+        return _variant()
+    return workbench.load_robot(request.param)
+
+
+def _poses(robot, n=6000):
+    rng = np.random.default_rng(7)
+    R = 0.45
+    P = [rng.uniform(-R, R, (n, 3)), rng.uniform(-0.15, 0.15, (n, 3))]
+    # exactly on the boundary of leg a's IGM domain and at the origin
+    leg = robot.legs[0]
+    P.append(np.array([leg.l4 * leg.f, leg.l4 * leg.g, -leg.l4 * leg.g, np.zeros(3)]))
+    # the Orthoglide's parallel singularity on the diagonal, t = L / sqrt(6), and nearby
+    t = 0.31 / math.sqrt(6.0)
+    P.append(np.outer(t + np.array([-1e-9, -1e-15, 0.0, 1e-15, 1e-9]), np.ones(3)))
+    # poses within rounding of the passive-joint limits of every PRPaR leg
+    for leg in robot.legs:
+        if leg.type_name != "PRPaR":
+            continue
+        L = leg.label
+        for key, pick in ((f"phi3{L}", 1), (f"phi2{L}", 2)):
+            lo, hi = robot.joint_limits.get(key, (-np.pi, np.pi))
+            for a in (lo, hi):
+                if abs(a) >= 0.5 * np.pi:
+                    continue
+                for eps in (-1e-14, 0.0, 1e-14, 1e-9):
+                    b = a + eps
+                    if pick == 1:               # phi3 = asin(-pf / l4)
+                        loc = np.array([0.0, -leg.l4 * math.sin(b), 0.0])
+                    else:                       # phi2 = atan2(pg, S) with pf = 0
+                        loc = np.array([0.0, 0.0, leg.l4 * math.sin(b)])
+                    e_part = robot.strokes[0].mean() - leg.l7 - math.sqrt(
+                        max(leg.l4 ** 2 - loc[1] ** 2 - loc[2] ** 2, 0.0))
+                    loc[0] = e_part
+                    P.append((leg.E @ loc)[None])
+    return np.concatenate(P)
+
+
+def _close(a, b, rtol=RTOL):
+    a, b = np.asarray(a), np.asarray(b)
+    fa, fb = np.isfinite(a), np.isfinite(b)
+    assert np.array_equal(fa, fb)
+    assert np.array_equal(np.isnan(a), np.isnan(b))
+    np.testing.assert_allclose(b[fa], a[fa], rtol=rtol, atol=rtol)
+
+
+def test_kernels_cover_the_robots(robot):
+    assert kernels.robot_table(robot) is not None
+
+
+def test_solve_ik_and_limits(robot):
+    P = _poses(robot)
+    q, J, ok = robot.solve_ik(P)
+    reach = ok & robot.within_limits(P, q)["all"]
+    kq, kJ, kok, kreach = kernels.solve_ik(robot, P)
+    assert np.array_equal(ok, kok)
+    assert np.array_equal(reach, kreach)
+    assert reach.any() and (~reach).any() and (~ok).any()
+    _close(q, kq)
+    _close(J, kJ)
+
+
+def test_public_api_equals_numpy_layer(robot):
+    P = _poses(robot)
+    q, J, ok = robot.solve_ik(P)
+    reach = ok & robot.within_limits(P, q)["all"]
+    ik = robot.inverse_kinematics(P)
+    assert np.array_equal(np.ma.getmaskarray(ik), np.broadcast_to(~reach[:, None], (len(P), 3)))
+    _close(np.where(reach[:, None], q, 0.0), ik.data)
+    Ji = robot.inverse_jacobian(P)
+    assert np.array_equal(np.ma.getmaskarray(Ji)[:, 0, 0], ~ok)
+    assert np.ma.getmaskarray(Ji).all(axis=(1, 2)).tolist() == np.ma.getmaskarray(Ji)[:, 0, 0].tolist()
+    _close(np.where(ok[:, None, None], J, 0.0), Ji.data)
+    # one pose in, one row out, as before
+    i = int(np.flatnonzero(reach)[0])
+    np.testing.assert_allclose(robot.inverse_kinematics(P[i]), q[i], rtol=RTOL)
+    assert robot.inverse_kinematics(P[i]).shape == (3,)
+    assert robot.inverse_jacobian(P[i]).shape == (3, 3)
+
+
+def test_measures(robot):
+    P = _poses(robot)
+    for psi in ((0.5, 2.0), (0.8, 1.25)):
+        ref = maps._point_measures_numpy(robot, P, psi)
+        got = maps.point_measures(robot, P, psi)
+        assert set(ref) == set(got)
+        for k, a in ref.items():
+            if a.dtype == bool:
+                assert np.array_equal(a, got[k]), k
+            else:
+                _close(a, got[k])
+        assert ref["psi_ok"].any() and ref["reachable"].any()
+
+
+def test_reachability(robot):
+    P = _poses(robot)
+    for thr, psi in ((None, None), (None, (0.5, 2.0)), (0.3, (0.6, 1.6)), (0.45, None)):
+        ref = workspace._evaluate_reachable_numpy(robot, P, thr, psi)
+        got = workspace.evaluate_reachable(robot, P, thr, psi)
+        if psi is None:
+            assert np.array_equal(ref, got)
+        else:
+            assert np.array_equal(ref[0], got[0]) and np.array_equal(ref[1], got[1])
+
+
+def test_reachability_grid_equals_points(robot):
+    axes = [np.linspace(-0.3, 0.3, 17), np.linspace(-0.25, 0.35, 13), np.linspace(-0.3, 0.2, 11)]
+    P = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    table = kernels.robot_table(robot)
+    F, G = kernels.reachability_grid(table, axes, 0.2, (0.5, 2.0))
+    r, g = workspace._evaluate_reachable_numpy(robot, P, 0.2, (0.5, 2.0))
+    assert np.array_equal(F.ravel(), r) and np.array_equal(G.ravel(), g)
+
+
+def test_singularity_functions(robot):
+    P = _poses(robot)
+    ref = singularities._singularity_functions_numpy(robot, P)
+    got = singularities.singularity_functions(robot, P)
+    for a, b in zip(ref, got):
+        if a.dtype == bool:
+            assert np.array_equal(a, b)
+        else:
+            _close(a, b)
+
+
+@pytest.mark.parametrize("kind", [0, 1, 2, 3])
+def test_bisection_of_singular_crossings(robot, kind):
+    axes = [np.linspace(-0.4, 0.4, 15)] * 3
+    P = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    dA, _, leg_ok = singularities._singularity_functions_numpy(robot, P)
+    nxt = P + (axes[0][1] - axes[0][0]) * np.array([0.3, 0.7, 1.0])
+    dA1, _, leg1 = singularities._singularity_functions_numpy(robot, nxt)
+    with np.errstate(invalid="ignore"):
+        sel = np.sign(dA) * np.sign(dA1) < 0 if kind == 0 else leg_ok[:, kind - 1] != leg1[:, kind - 1]
+    P0, P1 = P[sel], nxt[sel]
+    assert len(P0)
+    ref = singularities.find_crossings(robot, P0, P1, kind, 40, numpy_only=True)
+    got = singularities.find_crossings(robot, P0, P1, kind, 40)
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12)
+
+
+def test_line_crossings_and_cube(robot):
+    box = workspace.default_box(robot, resolution=20)
+    axes = workspace.grid_axes(box, 0.03)
+    P = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    s = workspace.WorkspaceSettings()
+    F = workspace._evaluate_reachable_numpy(robot, P, None, None).reshape([len(a) for a in axes])
+    fast = workspace.reachable_predicate(robot, s)
+    plain = lambda X: workspace._evaluate_reachable_numpy(robot, X)          # noqa: E731
+    for axis in range(3):
+        a = workspace.line_crossings(F, axes, axis, fast, 12)
+        b = workspace.line_crossings(F, axes, axis, plain, 12)
+        assert np.array_equal(a[0], b[0]) and np.array_equal(a[3], b[3])
+        np.testing.assert_allclose(a[1], b[1], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(a[2], b[2], rtol=0, atol=1e-12)
+    psi = (s.psi_min, s.psi_max)
+    G = workspace._evaluate_reachable_numpy(robot, P, None, psi)[1].reshape(F.shape)
+    fast = workspace.reachable_predicate(robot, s, "psi")
+    plain = lambda X: workspace._evaluate_reachable_numpy(robot, X, None, psi)[1]   # noqa: E731
+    side_f, c_f, g_f = workspace.largest_cube(G, axes, fast, steps=8, iterations=1)
+    side_p, c_p, g_p = workspace.largest_cube(G, axes, plain, steps=8, iterations=1)
+    assert side_f > 0.05
+    assert side_f == pytest.approx(side_p, rel=1e-12, abs=1e-15)
+    np.testing.assert_allclose(c_f, c_p, rtol=0, atol=1e-12)
+    assert g_f == g_p
+
+
+def test_uncovered_or_disagreeing_robots_fall_back():
+    r = workbench.load_robot("orthoglide")
+
+    class Other(type(r.legs[0])):
+        type_name = "PRPaR-custom"
+
+    r2 = workbench.load_robot("orthoglide")
+    r2.legs = (Other(r.legs[0].label, r.legs[0].E, r2.geometry),) + tuple(r2.legs[1:])
+    assert kernels.robot_table(r2) is None
+    P = np.random.default_rng(1).uniform(-0.2, 0.2, (50, 3))
+    np.testing.assert_allclose(workspace.evaluate_reachable(r2, P),
+                               workspace._evaluate_reachable_numpy(r, P))
+    # a robot whose own numpy formulas differ from the kernels' (e.g. an edited leg type)
+    r3 = workbench.load_robot("orthoglide", overrides={"geometry": {"l7a": 0.0512345}})
+    base = r3.solve_ik
+    r3.solve_ik = lambda P: (lambda q, J, ok: (q + 1e-9, J, ok))(*base(P))
+    assert kernels.robot_table(r3) is None
+    assert isinstance(r3.inverse_kinematics(P), np.ma.MaskedArray)
+
+
+def test_thresholds_cover_every_limit_case():
+    th = kernels._thresholds(np.array([-2.0, 2.0, -2.0, 2.0]))
+    assert th[0] < -1e299 and th[1] > 1e299 and th[2] == -2.0 and th[3] == 2.0
+    th = kernels._thresholds(np.array([0.5 * np.pi, -0.5 * np.pi, 0.3, -0.3]))
+    assert np.isnan(th[0]) and np.isnan(th[1])
+    np.testing.assert_allclose(th[2:], [math.sin(0.3), math.sin(-0.3)], rtol=1e-15)

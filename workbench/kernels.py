@@ -1,0 +1,804 @@
+"""Fused numba kernels of the hot paths: the IGM with J_h^-1 (eq. 2, 3, 5, 6), the limits, the
+closed-form singular values of J_h^-1, det A and det B of the velocity equation, and the
+bisections that refine boundaries and singular loci.
+
+Each kernel does, per platform position and in one pass, exactly the arithmetic of the plain
+numpy formulas (:meth:`workbench.robots.legs.PRPaRLeg.ik_row` and ``inverse``,
+:meth:`ParallelRobot.within_limits`, :func:`workbench.linalg3.singular_values3`,
+:func:`workbench.linalg3.det3`), in float64 and without fast-math, so the results agree with them
+to rounding (tests/test_kernels.py checks 1e-12, unreachable poses and singular points
+included). What it saves is memory traffic: no (N, 3, 3) temporaries, no second pass for the
+limits, no Python loop over bisection steps.
+
+Robots
+------
+A robot is described to the kernels by a small table (:func:`robot_table`): per leg its type
+(PRPaR or PRRR), its frame ``E = [e, f, g]``, its lengths and the limits of its joints. A leg of
+another type, or a robot whose own numpy formulas disagree with the kernels on a seeded sample of
+poses (checked once per geometry), gets ``None``: the callers then use the numpy path, so a new
+leg type is correct before it is fast.
+
+Compilation and threads
+-----------------------
+``cache=True`` keeps the compiled code on disk (``__pycache__`` next to this file): the first
+call in a fresh checkout compiles (a few seconds in all, counted by the benchmarks), later
+processes load it. Parallel kernels use numba's ``workqueue`` threading layer unless
+``NUMBA_THREADING_LAYER`` says otherwise: unlike GNU OpenMP it survives ``fork()`` (process
+pools of sweeps and figure rendering), and a lock serialises calls from several Python threads
+(the workqueue layer is not re-entrant).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import threading
+
+import numpy as np
+import numba
+from numba import njit, prange
+
+if "NUMBA_THREADING_LAYER" not in os.environ:
+    numba.config.THREADING_LAYER = "workqueue"
+
+__all__ = ["robot_table", "solve_ik", "masked_ik", "masked_inverse_jacobian", "reachability",
+           "reachability_grid", "measures", "singularity", "bisect_singular", "bisect_line",
+           "bisect_segments", "verified_sides", "compile_all"]
+
+_LOCK = threading.RLock()
+_JIT = dict(cache=True, fastmath=False, error_model="numpy", nogil=True)
+
+PRPAR, PRRR = 0.0, 1.0
+# columns of the per-leg parameter table
+L4, L7, L4SQ, L3, Y0, Z0, ELBOW, SUMSQ, DIFFSQ, L3SQ, TWOL3L4, NPAR = range(12)
+# one row per leg: type, E row-major (9), the parameters, the limits
+PO = 10
+# columns of the limit table: phi2 lo, hi, phi3 lo, hi, stroke lo, hi, then the monotone
+# thresholds tan(phi2 lo), tan(phi2 hi), sin(phi3 lo), sin(phi3 hi) (NaN: always exact)
+NLIM = 10
+LO = PO + NPAR
+NT = LO + NLIM
+
+_TWO_PI = 2 * np.pi
+
+
+# --- one leg, one point ----------------------------------------------------------------------
+@njit(**_JIT)
+def _leg(x, y, z, T, i, want_lim):
+    """IGM and J_h^-1 row of one leg (``ik_row``), its IGM mask (``inverse``) and, when
+    ``want_lim``, whether its actuator and passive joints are within limits.
+
+    Returns (q, r0, r1, r2, b, ok_row, ok_inv, lim_ok); ``b`` is B_ii of the velocity equation
+    (A row = r b). The passive-joint limits are decided without the inverse trigonometric
+    functions where the pose is clearly inside or outside (``asin`` and ``atan2`` are monotone),
+    and with them within 1e-12 of a limit, so the mask is the numpy one exactly.
+    """
+    pe = x * T[i, 1] + y * T[i, 4] + z * T[i, 7]
+    pf = x * T[i, 2] + y * T[i, 5] + z * T[i, 8]
+    pg = x * T[i, 3] + y * T[i, 6] + z * T[i, 9]
+    if T[i, 0] == PRPAR:
+        rad = T[i, PO + L4SQ] - pf * pf - pg * pg
+        ok = rad > 0.0
+        S = math.sqrt(abs(rad))
+        q = pe + S + T[i, PO + L7]
+        inv = 1.0 / S
+        a = -pf * inv
+        b = -pg * inv
+        r0 = T[i, 1] + a * T[i, 2] + b * T[i, 3]
+        r1 = T[i, 4] + a * T[i, 5] + b * T[i, 6]
+        r2 = T[i, 7] + a * T[i, 8] + b * T[i, 9]
+        bb = S / T[i, PO + L4]
+        lim_ok = False
+        if want_lim and ok and q >= T[i, LO + 4] and q <= T[i, LO + 5]:
+            # phi3 = asin(clip(-pf / l4)), phi2 = atan2(pg, S) (S > 0 here)
+            t = -pf / T[i, PO + L4]
+            if t < -1.0:
+                t = -1.0
+            elif t > 1.0:
+                t = 1.0
+            d = t - T[i, LO + 8]
+            if abs(d) > 1e-12:
+                lim_ok = d > 0.0
+            else:
+                lim_ok = math.asin(t) >= T[i, LO + 2]
+            if lim_ok:
+                d = T[i, LO + 9] - t
+                if abs(d) > 1e-12:
+                    lim_ok = d > 0.0
+                else:
+                    lim_ok = math.asin(t) <= T[i, LO + 3]
+            if lim_ok:
+                d = pg - S * T[i, LO + 6]
+                if abs(d) > 1e-12 * (abs(pg) + S * abs(T[i, LO + 6])):
+                    lim_ok = d > 0.0
+                else:
+                    lim_ok = math.atan2(pg, S) >= T[i, LO + 0]
+            if lim_ok:
+                d = S * T[i, LO + 7] - pg
+                if abs(d) > 1e-12 * (abs(pg) + S * abs(T[i, LO + 7])):
+                    lim_ok = d > 0.0
+                else:
+                    lim_ok = math.atan2(pg, S) <= T[i, LO + 1]
+        return q, r0, r1, r2, bb, ok, ok, lim_ok
+    # PRRR: q = P.e + l7, constant row e
+    dy = pf - T[i, PO + Y0]
+    dz = pg - T[i, PO + Z0]
+    d2 = dy * dy + dz * dz
+    ok = (d2 < T[i, PO + SUMSQ]) and (d2 > T[i, PO + DIFFSQ])
+    q = pe + T[i, PO + L7]
+    c3 = (d2 - T[i, PO + L3SQ] - T[i, PO + L4SQ]) / T[i, PO + TWOL3L4]
+    ok_inv = abs(c3) < 1.0
+    lim_ok = False
+    if want_lim and ok_inv and q >= T[i, LO + 4] and q <= T[i, LO + 5]:
+        phi3 = T[i, PO + ELBOW] * math.acos(c3)
+        phi2 = math.atan2(dz, dy) - math.atan2(T[i, PO + L4] * math.sin(phi3),
+                                               T[i, PO + L3] + T[i, PO + L4] * math.cos(phi3))
+        phi2 = (phi2 + np.pi) % _TWO_PI - np.pi
+        lim_ok = phi2 >= T[i, LO + 0] and phi2 <= T[i, LO + 1] and phi3 >= T[i, LO + 2] and phi3 <= T[i, LO + 3]
+    return q, T[i, 1], T[i, 4], T[i, 7], 1.0, ok, ok_inv, lim_ok
+
+
+@njit(**_JIT)
+def _robot(x, y, z, T, want_lim):
+    """The three legs at one point: q, J_h^-1 (row major), B diagonal, masks.
+
+    ``ok_row``: every ``ik_row`` real (solve_ik's ``ok``); ``igm``: every ``inverse`` real;
+    ``lim_ok``: strokes and passive joints within limits (False where not ``igm``).
+    """
+    q0, a00, a01, a02, b0, k0, i0, m0 = _leg(x, y, z, T, 0, want_lim)
+    q1, a10, a11, a12, b1, k1, i1, m1 = _leg(x, y, z, T, 1, want_lim)
+    q2, a20, a21, a22, b2, k2, i2, m2 = _leg(x, y, z, T, 2, want_lim)
+    return (q0, q1, q2, a00, a01, a02, a10, a11, a12, a20, a21, a22, b0, b1, b2,
+            k0 and k1 and k2, i0 and i1 and i2, m0 and m1 and m2, i0, i1, i2)
+
+
+@njit(**_JIT)
+def _sv3(a, b, c, d, e, f, g, h, i):
+    """Singular values and determinant, exactly :func:`workbench.linalg3.singular_values3`."""
+    s00 = a * a + d * d + g * g
+    s11 = b * b + e * e + h * h
+    s22 = c * c + f * f + i * i
+    s01 = a * b + d * e + g * h
+    s02 = a * c + d * f + g * i
+    s12 = b * c + e * f + h * i
+    c00 = e * i - f * h
+    c01 = f * g - d * i
+    c02 = d * h - e * g
+    c10 = c * h - b * i
+    c11 = a * i - c * g
+    c12 = b * g - a * h
+    c20 = b * f - c * e
+    c21 = c * d - a * f
+    c22 = a * e - b * d
+    det = a * c00 + b * c01 + c * c02
+    e2 = (c00 * c00 + c01 * c01 + c02 * c02 + c10 * c10 + c11 * c11 + c12 * c12
+          + c20 * c20 + c21 * c21 + c22 * c22)
+    e3 = det * det
+    # _sym_invariants
+    q = (s00 + s11 + s22) * (1.0 / 3.0)
+    b00 = s00 - q
+    b11 = s11 - q
+    b22 = s22 - q
+    p2 = b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * (s01 * s01 + s02 * s02 + s12 * s12)
+    p = math.sqrt(p2 * (1.0 / 6.0))
+    detB = (b00 * (b11 * b22 - s12 * s12) - s01 * (s01 * b22 - s12 * s02)
+            + s02 * (s01 * s12 - b11 * s02))
+    if p > 0.0:
+        r = detB / (p * p * p) * 0.5
+    else:
+        r = 0.0
+    if r < -1.0:
+        r = -1.0
+    elif r > 1.0:
+        r = 1.0
+    l1 = q + 2.0 * p * math.cos(math.acos(r) * (1.0 / 3.0))
+    if l1 < 0.0:
+        l1 = 0.0
+    inv_l1 = 1.0 / l1 if l1 > 0.0 else 0.0
+    prod23 = e3 * inv_l1
+    sum23 = (e2 - prod23) * inv_l1
+    if sum23 < 0.0:
+        sum23 = 0.0
+    dd = sum23 * sum23 - 4.0 * prod23
+    if dd < 0.0:
+        dd = 0.0
+    disc = math.sqrt(dd)
+    l2 = 0.5 * (sum23 + disc)
+    if l2 > l1:
+        l2 = l1
+    s1 = math.sqrt(l1)
+    s2 = math.sqrt(l2)
+    s12_ = s1 * s2
+    s3 = abs(det) / s12_ if s12_ > 0.0 else 0.0
+    if s3 > s2:
+        s3 = s2
+    return s1, s2, s3, det
+
+
+@njit(**_JIT)
+def _det3(a, b, c, d, e, f, g, h, i):
+    return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+
+
+@njit(**_JIT)
+def _sign(x):
+    if x > 0.0:
+        return 1.0
+    if x < 0.0:
+        return -1.0
+    if x == 0.0:
+        return 0.0
+    return np.nan
+
+
+# --- point kernels ------------------------------------------------------------------------------
+@njit(parallel=True, **_JIT)
+def _k_solve(P, T, q, J, ok_row, reach):
+    """solve_ik (q, J_h^-1, ok) and the public reachability (ok & within_limits)."""
+    for n in prange(P.shape[0]):
+        r = _robot(P[n, 0], P[n, 1], P[n, 2], T, True)
+        q[n, 0] = r[0]
+        q[n, 1] = r[1]
+        q[n, 2] = r[2]
+        J[n, 0, 0], J[n, 0, 1], J[n, 0, 2] = r[3], r[4], r[5]
+        J[n, 1, 0], J[n, 1, 1], J[n, 1, 2] = r[6], r[7], r[8]
+        J[n, 2, 0], J[n, 2, 1], J[n, 2, 2] = r[9], r[10], r[11]
+        ok_row[n] = r[15]
+        reach[n] = r[15] and r[16] and r[17]
+
+
+@njit(parallel=True, **_JIT)
+def _k_masked(P, T, want_j, data, mask):
+    """Masked-array payloads: q where reachable (want_j False) or J_h^-1 where the IGM is real
+    (want_j True); zeros and True in the mask elsewhere."""
+    for n in prange(P.shape[0]):
+        r = _robot(P[n, 0], P[n, 1], P[n, 2], T, not want_j)
+        if want_j:
+            good = r[15]
+            if good:
+                data[n, 0, 0], data[n, 0, 1], data[n, 0, 2] = r[3], r[4], r[5]
+                data[n, 1, 0], data[n, 1, 1], data[n, 1, 2] = r[6], r[7], r[8]
+                data[n, 2, 0], data[n, 2, 1], data[n, 2, 2] = r[9], r[10], r[11]
+            else:
+                for a in range(3):
+                    for b in range(3):
+                        data[n, a, b] = 0.0
+            for a in range(3):
+                for b in range(3):
+                    mask[n, a, b] = not good
+        else:
+            good = r[15] and r[16] and r[17]
+            if good:
+                data[n, 0, 0], data[n, 1, 0], data[n, 2, 0] = r[0], r[1], r[2]
+            else:
+                data[n, 0, 0], data[n, 1, 0], data[n, 2, 0] = 0.0, 0.0, 0.0
+            for k in range(3):
+                mask[n, k, 0] = not good
+
+
+@njit(**_JIT)
+def _reach_point(x, y, z, T, thr, psi0, psi1, mode):
+    """evaluate_reachable at one point: (reach, psi_ok). mode bit 1: min 1/kappa; bit 2: psi."""
+    r = _robot(x, y, z, T, True)
+    ok = r[15] and r[16] and r[17]
+    if mode == 0:
+        return ok, False
+    if ok:
+        s1, s2, s3, dj = _sv3(r[3], r[4], r[5], r[6], r[7], r[8], r[9], r[10], r[11])
+    else:
+        s1, s2, s3, dj = 1.0, 1.0, 1.0, 1.0       # singular values of the identity
+    if mode & 1:
+        ok = ok and (s3 >= thr * s1)
+    good = (s1 * psi0 <= 1.0) and (s3 * psi1 >= 1.0)
+    return ok, ok and good
+
+
+@njit(parallel=True, **_JIT)
+def _k_reach(P, T, thr, psi0, psi1, mode, reach, psi_ok):
+    for n in prange(P.shape[0]):
+        a, b = _reach_point(P[n, 0], P[n, 1], P[n, 2], T, thr, psi0, psi1, mode)
+        reach[n] = a
+        psi_ok[n] = b
+
+
+@njit(parallel=True, **_JIT)
+def _k_reach_grid(ax, ay, az, T, thr, psi0, psi1, mode, reach, psi_ok):
+    nx, ny, nz = len(ax), len(ay), len(az)
+    for m in prange(nx * ny):
+        i = m // ny
+        j = m % ny
+        for k in range(nz):
+            a, b = _reach_point(ax[i], ay[j], az[k], T, thr, psi0, psi1, mode)
+            reach[i, j, k] = a
+            psi_ok[i, j, k] = b
+
+
+@njit(parallel=True, **_JIT)
+def _k_measures(P, T, psi0, psi1, fl, tr, bo):
+    """point_measures: fl (7, N) = inverse_condition, inverse_condition_igm, psi_min, psi_max,
+    manipulability, detA, detB; tr (N, 3) transmission; bo (6, N) = reachable, igm, psi_ok,
+    leg_ok a, b, c."""
+    nan = np.nan
+    for n in prange(P.shape[0]):
+        r = _robot(P[n, 0], P[n, 1], P[n, 2], T, True)
+        igm = r[15]
+        reach = igm and r[16] and r[17]
+        if igm:
+            m = (r[3], r[4], r[5], r[6], r[7], r[8], r[9], r[10], r[11])
+            s1, s2, s3, dj = _sv3(m[0], m[1], m[2], m[3], m[4], m[5], m[6], m[7], m[8])
+        else:
+            # J_h^-1 replaced by the identity, whose closed-form singular values are exactly 1
+            m = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+            s1, s2, s3, dj = 1.0, 1.0, 1.0, 1.0
+        ic = s3 / s1
+        pmin = 1.0 / s1
+        pmax = 1.0 / s3
+        man = 1.0 / abs(dj)
+        fl[0, n] = ic if reach else nan
+        fl[1, n] = ic if igm else nan
+        fl[2, n] = pmin if reach else nan
+        fl[3, n] = pmax if reach else nan
+        fl[4, n] = man if reach else nan
+        if reach:
+            tr[n, 0] = math.sqrt(m[0] * m[0] + m[1] * m[1] + m[2] * m[2])
+            tr[n, 1] = math.sqrt(m[3] * m[3] + m[4] * m[4] + m[5] * m[5])
+            tr[n, 2] = math.sqrt(m[6] * m[6] + m[7] * m[7] + m[8] * m[8])
+        else:
+            tr[n, 0] = nan
+            tr[n, 1] = nan
+            tr[n, 2] = nan
+        allok = igm and r[16]
+        b0, b1, b2 = r[12], r[13], r[14]
+        if allok:
+            fl[5, n] = _det3(r[3] * b0, r[4] * b0, r[5] * b0, r[6] * b1, r[7] * b1, r[8] * b1,
+                             r[9] * b2, r[10] * b2, r[11] * b2)
+            fl[6, n] = b0 * (b1 * b2)
+        else:
+            fl[5, n] = nan
+            fl[6, n] = nan
+        bo[0, n] = reach
+        bo[1, n] = igm
+        bo[2, n] = reach and (pmin >= psi0) and (pmax <= psi1)
+        bo[3, n] = r[18]
+        bo[4, n] = r[19]
+        bo[5, n] = r[20]
+
+
+@njit(**_JIT)
+def _detA_point(x, y, z, T):
+    r = _robot(x, y, z, T, False)
+    if r[15] and r[16]:
+        b0, b1, b2 = r[12], r[13], r[14]
+        return _det3(r[3] * b0, r[4] * b0, r[5] * b0, r[6] * b1, r[7] * b1, r[8] * b1,
+                     r[9] * b2, r[10] * b2, r[11] * b2), b0 * (b1 * b2), r
+    return np.nan, np.nan, r
+
+
+@njit(parallel=True, **_JIT)
+def _k_singular(P, T, dA, dB, leg_ok):
+    for n in prange(P.shape[0]):
+        a, b, r = _detA_point(P[n, 0], P[n, 1], P[n, 2], T)
+        dA[n] = a
+        dB[n] = b
+        leg_ok[n, 0] = r[18]
+        leg_ok[n, 1] = r[19]
+        leg_ok[n, 2] = r[20]
+
+
+@njit(**_JIT)
+def _sing_value(x, y, z, kind, T):
+    """find_crossings' test: sign(det A) (kind 0) or leg kind-1's IGM real as 0/1."""
+    if kind == 0:
+        a, b, r = _detA_point(x, y, z, T)
+        return _sign(a)
+    i = kind - 1
+    g = _leg(x, y, z, T, kind - 1, False)
+    return 1.0 if g[6] else 0.0
+
+
+@njit(parallel=True, **_JIT)
+def _k_bisect_singular(P0, P1, kind, steps, T, out):
+    for n in prange(P0.shape[0]):
+        l0, l1, l2 = P0[n, 0], P0[n, 1], P0[n, 2]
+        h0, h1, h2 = P1[n, 0], P1[n, 1], P1[n, 2]
+        f_lo = _sing_value(l0, l1, l2, kind, T)
+        for _ in range(steps):
+            m0 = 0.5 * (l0 + h0)
+            m1 = 0.5 * (l1 + h1)
+            m2 = 0.5 * (l2 + h2)
+            if _sing_value(m0, m1, m2, kind, T) == f_lo:
+                l0, l1, l2 = m0, m1, m2
+            else:
+                h0, h1, h2 = m0, m1, m2
+        out[n, 0] = 0.5 * (l0 + h0)
+        out[n, 1] = 0.5 * (l1 + h1)
+        out[n, 2] = 0.5 * (l2 + h2)
+
+
+@njit(**_JIT)
+def _pred(x, y, z, T, thr, psi0, psi1, mode):
+    a, b = _reach_point(x, y, z, T, thr, psi0, psi1, mode)
+    return b if mode & 2 else a
+
+
+@njit(parallel=True, **_JIT)
+def _k_bisect_line(base, axis, h, target, steps, T, thr, psi0, psi1, mode, t):
+    """line_crossings: cut along ``axis`` from ``base`` in (0, h); predicate == target below."""
+    for n in prange(base.shape[0]):
+        lo = 0.0
+        hi = h[n]
+        for _ in range(steps):
+            mid = 0.5 * (lo + hi)
+            x, y, z = base[n, 0], base[n, 1], base[n, 2]
+            if axis == 0:
+                x = x + mid
+            elif axis == 1:
+                y = y + mid
+            else:
+                z = z + mid
+            if _pred(x, y, z, T, thr, psi0, psi1, mode) == target[n]:
+                lo = mid
+            else:
+                hi = mid
+        t[n] = 0.5 * (lo + hi)
+
+
+@njit(parallel=True, **_JIT)
+def _k_bisect_segments(lo, hi, steps, T, thr, psi0, psi1, mode):
+    """Bisection between lo (predicate true) and hi (false), in place."""
+    for n in prange(lo.shape[0]):
+        l0, l1, l2 = lo[n, 0], lo[n, 1], lo[n, 2]
+        h0, h1, h2 = hi[n, 0], hi[n, 1], hi[n, 2]
+        for _ in range(steps):
+            m0 = 0.5 * (l0 + h0)
+            m1 = 0.5 * (l1 + h1)
+            m2 = 0.5 * (l2 + h2)
+            if _pred(m0, m1, m2, T, thr, psi0, psi1, mode):
+                l0, l1, l2 = m0, m1, m2
+            else:
+                h0, h1, h2 = m0, m1, m2
+        lo[n, 0], lo[n, 1], lo[n, 2] = l0, l1, l2
+        hi[n, 0], hi[n, 1], hi[n, 2] = h0, h1, h2
+
+
+@njit(**_JIT)
+def _faces_good(c0, c1, c2, a, unit, lo_box, hi_box, T, thr, psi0, psi1, mode):
+    """Every face sample ``c + a unit_k`` of the cube inside the box and good (early exit)."""
+    for k in range(unit.shape[0]):
+        x = c0 + a * unit[k, 0]
+        y = c1 + a * unit[k, 1]
+        z = c2 + a * unit[k, 2]
+        if not (x >= lo_box[0] - 1e-12 and y >= lo_box[1] - 1e-12 and z >= lo_box[2] - 1e-12
+                and x <= hi_box[0] + 1e-12 and y <= hi_box[1] + 1e-12
+                and z <= hi_box[2] + 1e-12):
+            return False
+        if not _pred(x, y, z, T, thr, psi0, psi1, mode):
+            return False
+    return True
+
+
+@njit(parallel=True, **_JIT)
+def _k_verified(C, a_lo, a_hi, steps, unit, lo_box, hi_box, T, thr, psi0, psi1, mode, out):
+    """Largest verified side in [a_lo, a_hi] per centre, by bisection (workspace.largest_cube)."""
+    for m in prange(C.shape[0]):
+        c0, c1, c2 = C[m, 0], C[m, 1], C[m, 2]
+        lo = a_lo
+        hi = a_hi
+        if not _faces_good(c0, c1, c2, lo, unit, lo_box, hi_box, T, thr, psi0, psi1, mode):
+            lo = 0.0
+        for _ in range(steps):
+            mid = 0.5 * (lo + hi)
+            if _faces_good(c0, c1, c2, mid, unit, lo_box, hi_box, T, thr, psi0, psi1, mode):
+                lo = mid
+            else:
+                hi = mid
+        out[m] = lo
+
+
+# --- robot tables ------------------------------------------------------------------------------
+class RobotTable:
+    """Kernel argument of one robot: one row per leg (type, frame, lengths, limits)."""
+
+    __slots__ = ("T", "key")
+
+    def __init__(self, T):
+        self.T = T
+        self.key = T.tobytes()
+
+    @property
+    def args(self):
+        return (self.T,)
+
+
+_VALID: dict = {}
+
+
+def _thresholds(angles):
+    """tan of the phi2 limits and sin of the phi3 limits for the monotone tests of ``_leg``
+    (phi2 = atan2(pg, S) with S > 0 lies in (-pi/2, pi/2), phi3 = asin(t) in [-pi/2, pi/2]);
+    beyond that range a limit is always or never met; NaN near +-pi/2 (decided exactly)."""
+    half = 0.5 * np.pi
+    out = np.empty(4)
+    for j, a in enumerate(angles):
+        low = j % 2 == 0                      # a lower limit: value >= a
+        big = 1e300 if j < 2 else 2.0
+        if a < -half:
+            out[j] = -big if low else -big    # lower: always met; upper: never met
+        elif a > half:
+            out[j] = big
+        elif abs(a) < half - 1e-6:
+            out[j] = math.tan(a) if j < 2 else math.sin(a)
+        else:
+            out[j] = np.nan
+    return out
+
+
+def _build_table(robot) -> RobotTable | None:
+    legs = getattr(robot, "legs", ())
+    if len(legs) != 3:
+        return None
+    kinds = np.empty(3)
+    E = np.empty((3, 3, 3))
+    par = np.zeros((3, NPAR))
+    lim = np.empty((3, NLIM))
+    strokes = np.asarray(robot.strokes, float)
+    limits = robot.joint_limits
+    for i, leg in enumerate(legs):
+        name = getattr(leg, "type_name", None)
+        try:
+            E[i] = np.asarray(leg.E, float)
+            l4, l7 = float(leg.l4), float(leg.l7)
+        except (AttributeError, TypeError, ValueError):
+            return None
+        par[i, L4], par[i, L7] = l4, l7
+        if name == "PRPaR":
+            if np.any(np.asarray(getattr(leg, "axis_offset", np.zeros(3))) != 0.0):
+                return None
+            kinds[i] = PRPAR
+            par[i, L4SQ] = l4 * l4
+        elif name == "PRRR":
+            kinds[i] = PRRR
+            try:
+                l3, y0, z0 = float(leg.l3), float(leg.y0), float(leg.z0)
+                elbow = float(leg.elbow)
+            except (AttributeError, TypeError, ValueError):
+                return None
+            par[i, L3], par[i, Y0], par[i, Z0], par[i, ELBOW] = l3, y0, z0, elbow
+            par[i, SUMSQ] = (l3 + l4) ** 2
+            par[i, DIFFSQ] = (l3 - l4) ** 2
+            par[i, L3SQ] = l3 ** 2
+            par[i, L4SQ] = l4 ** 2
+            par[i, TWOL3L4] = 2 * l3 * l4
+        else:
+            return None
+        L = leg.label
+        lim[i, 0:2] = limits.get(f"phi2{L}", (-np.pi, np.pi))
+        lim[i, 2:4] = limits.get(f"phi3{L}", (-np.pi, np.pi))
+        lim[i, 4:6] = strokes[i]
+        lim[i, 6:10] = _thresholds(lim[i, :4])
+    T = np.concatenate([kinds[:, None], E.reshape(3, 9), par, lim], axis=1)
+    assert T.shape == (3, NT)
+    return RobotTable(np.ascontiguousarray(T))
+
+
+def _numpy_reference(robot, P):
+    q, J, ok = robot.solve_ik(P)
+    reach = ok & robot.within_limits(P, q)["all"]
+    A, B, okv = robot.velocity_matrices(P)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        leg_ok = np.stack([leg.inverse(P)[2] for leg in robot.legs], -1)
+    return q, J, ok, reach, leg_ok
+
+
+def _agrees(robot, table) -> bool:
+    """The kernels reproduce this robot's numpy formulas on a seeded sample of poses."""
+    links = max(float(getattr(leg, "l4", 0.0)) + float(getattr(leg, "l3", 0.0))
+                for leg in robot.legs)
+    R = float(np.max(np.abs(robot.strokes))) + links
+    P = np.random.default_rng(20261216).uniform(-R, R, (256, 3))
+    P[0] = 0.0
+    q, J, ok, reach, leg_ok = _numpy_reference(robot, P)
+    kq, kJ, kok, kreach = _solve_with(table, P)
+    dA, dB, kleg = _singular_with(table, P)
+    good = ok[:, None]
+    scale = 1.0 + np.abs(J)
+    return bool(np.array_equal(ok, kok) and np.array_equal(reach, kreach)
+                and np.array_equal(leg_ok, kleg)
+                and np.all(np.abs(np.where(good, q - kq, 0.0)) <= 1e-12 * (1.0 + np.abs(q)))
+                and np.all(np.abs(np.where(good[..., None], J - kJ, 0.0)) <= 1e-12 * scale))
+
+
+def robot_table(robot) -> RobotTable | None:
+    """The kernel table of a robot, or None when the kernels do not cover it (numpy path)."""
+    table = _build_table(robot)
+    if table is None:
+        return None
+    key = (type(robot).__qualname__, table.key)
+    valid = _VALID.get(key)
+    if valid is None:
+        valid = _VALID[key] = _agrees(robot, table)
+    return table if valid else None
+
+
+def _points(P) -> np.ndarray:
+    P = np.asarray(P, dtype=np.float64)
+    return np.ascontiguousarray(P.reshape(-1, 3))
+
+
+# --- entry points ------------------------------------------------------------------------------
+def _solve_with(table, P):
+    P = _points(P)
+    n = len(P)
+    q = np.empty((n, 3))
+    J = np.empty((n, 3, 3))
+    ok = np.empty(n, bool)
+    reach = np.empty(n, bool)
+    with _LOCK:
+        _k_solve(P, *table.args, q, J, ok, reach)
+    return q, J, ok, reach
+
+
+def _singular_with(table, P):
+    P = _points(P)
+    n = len(P)
+    dA = np.empty(n)
+    dB = np.empty(n)
+    leg_ok = np.empty((n, 3), bool)
+    with _LOCK:
+        _k_singular(P, *table.args, dA, dB, leg_ok)
+    return dA, dB, leg_ok
+
+
+def solve_ik(robot, P):
+    """``(q, J_h^-1, ok, reachable)`` as :meth:`ParallelRobot.solve_ik` plus the reachability of
+    :meth:`inverse_kinematics`, or None when the kernels do not cover the robot."""
+    table = robot_table(robot)
+    return None if table is None else _solve_with(table, P)
+
+
+def _masked(robot, P, want_j):
+    table = robot_table(robot)
+    if table is None:
+        return None
+    P = _points(P)
+    n = len(P)
+    shape = (n, 3, 3) if want_j else (n, 3, 1)
+    data = np.empty(shape)
+    mask = np.empty(shape, bool)
+    with _LOCK:
+        _k_masked(P, *table.args, want_j, data, mask)
+    if not want_j:
+        data, mask = data.reshape(n, 3), mask.reshape(n, 3)
+    return np.ma.MaskedArray(data, mask=mask, copy=False)
+
+
+def masked_ik(robot, P):
+    """:meth:`inverse_kinematics` of (N, 3) points in one pass (None: use the numpy path)."""
+    return _masked(robot, P, False)
+
+
+def masked_inverse_jacobian(robot, P):
+    """:meth:`inverse_jacobian` of (N, 3) points in one pass (None: use the numpy path)."""
+    return _masked(robot, P, True)
+
+
+def _mode(thr, psi):
+    return (1 if thr is not None else 0) | (2 if psi is not None else 0)
+
+
+def reachability(table, P, thr=None, psi=None):
+    """:func:`workbench.analysis.workspace.evaluate_reachable` at points: (reach, psi_ok)."""
+    P = _points(P)
+    n = len(P)
+    reach = np.empty(n, bool)
+    psi_ok = np.empty(n, bool)
+    p0, p1 = psi if psi is not None else (0.0, np.inf)
+    with _LOCK:
+        _k_reach(P, *table.args, float(thr or 0.0), float(p0), float(p1), _mode(thr, psi),
+                 reach, psi_ok)
+    return reach, psi_ok
+
+
+def reachability_grid(table, axes, thr=None, psi=None):
+    """The same on the grid ``axes`` (no (N, 3) array of points): bool arrays (nx, ny, nz)."""
+    ax, ay, az = (np.ascontiguousarray(a, dtype=np.float64) for a in axes)
+    shape = (len(ax), len(ay), len(az))
+    reach = np.empty(shape, bool)
+    psi_ok = np.empty(shape, bool)
+    p0, p1 = psi if psi is not None else (0.0, np.inf)
+    with _LOCK:
+        _k_reach_grid(ax, ay, az, *table.args, float(thr or 0.0), float(p0), float(p1),
+                      _mode(thr, psi), reach, psi_ok)
+    return reach, psi_ok
+
+
+MEASURE_FLOATS = ("inverse_condition", "inverse_condition_igm", "psi_min", "psi_max",
+                  "manipulability", "detA", "detB")
+
+
+def measures(table, P, psi):
+    """Every field of :func:`workbench.analysis.maps.point_measures` at points."""
+    P = _points(P)
+    n = len(P)
+    fl = np.empty((7, n))
+    tr = np.empty((n, 3))
+    bo = np.empty((6, n), bool)
+    with _LOCK:
+        _k_measures(P, *table.args, float(psi[0]), float(psi[1]), fl, tr, bo)
+    out = {k: fl[i] for i, k in enumerate(MEASURE_FLOATS)}
+    out["transmission"] = tr
+    out["reachable"], out["igm"], out["psi_ok"] = bo[0], bo[1], bo[2]
+    out["leg_ok"] = np.ascontiguousarray(bo[3:6].T)
+    return out
+
+
+def singularity(table, P):
+    """:func:`workbench.analysis.singularities.singularity_functions`: (detA, detB, leg_ok)."""
+    return _singular_with(table, P)
+
+
+def bisect_singular(table, P0, P1, kind: int, steps: int):
+    """:func:`workbench.analysis.singularities.find_crossings` in one kernel call."""
+    P0, P1 = _points(P0), _points(P1)
+    out = np.empty_like(P0)
+    with _LOCK:
+        _k_bisect_singular(P0, P1, int(kind), int(steps), *table.args, out)
+    return out
+
+
+def bisect_line(table, base, axis, h, target, steps, thr=None, psi=None):
+    """Refined cut positions ``t`` in (0, h) along ``axis`` (workspace.line_crossings)."""
+    base = _points(base)
+    t = np.empty(len(base))
+    p0, p1 = psi if psi is not None else (0.0, np.inf)
+    with _LOCK:
+        _k_bisect_line(base, int(axis), np.ascontiguousarray(h, dtype=np.float64),
+                       np.ascontiguousarray(target, dtype=np.bool_), int(steps), *table.args,
+                       float(thr or 0.0), float(p0), float(p1), _mode(thr, psi), t)
+    return t
+
+
+def bisect_segments(table, lo, hi, steps, thr=None, psi=None):
+    """Bisection of segments from a good end ``lo`` to a bad end ``hi``: new (lo, hi)."""
+    lo, hi = _points(lo).copy(), _points(hi).copy()
+    p0, p1 = psi if psi is not None else (0.0, np.inf)
+    with _LOCK:
+        _k_bisect_segments(lo, hi, int(steps), *table.args, float(thr or 0.0), float(p0),
+                           float(p1), _mode(thr, psi))
+    return lo, hi
+
+
+def verified_sides(table, C, a_lo, a_hi, steps, unit, lo_box, hi_box, thr=None, psi=None):
+    """Per centre, the side found by bisection in [a_lo, a_hi] of cubes whose face samples
+    ``c + a unit`` are all inside the box and good (``largest_cube``'s verified stage)."""
+    C = _points(C)
+    out = np.empty(len(C))
+    p0, p1 = psi if psi is not None else (0.0, np.inf)
+    with _LOCK:
+        _k_verified(C, float(a_lo), float(a_hi), int(steps), _points(unit),
+                    np.ascontiguousarray(lo_box, dtype=np.float64),
+                    np.ascontiguousarray(hi_box, dtype=np.float64), *table.args,
+                    float(thr or 0.0), float(p0), float(p1), _mode(thr, psi), out)
+    return out
+
+
+def compile_all() -> float:
+    """Compile (or load from the disk cache) every kernel; returns the seconds it took."""
+    import time
+
+    t0 = time.perf_counter()
+    import workbench
+
+    robot = workbench.load_robot("orthoglide")
+    table = robot_table(robot)
+    P = np.zeros((2, 3))
+    masked_ik(robot, P)
+    masked_inverse_jacobian(robot, P)
+    reachability(table, P, 0.1, (0.5, 2.0))
+    reachability_grid(table, [np.zeros(1)] * 3, None, (0.5, 2.0))
+    measures(table, P, (0.5, 2.0))
+    bisect_singular(table, P, P + 1e-3, 0, 2)
+    bisect_line(table, P, 0, np.ones(2), np.ones(2, bool), 2, None, (0.5, 2.0))
+    bisect_segments(table, P, P + 1e-3, 2, None, (0.5, 2.0))
+    verified_sides(table, P, 0.0, 0.1, 2, P, -np.ones(3), np.ones(3), None, (0.5, 2.0))
+    return time.perf_counter() - t0
