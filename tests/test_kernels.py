@@ -186,16 +186,44 @@ def test_line_crossings_and_cube(robot):
         assert np.array_equal(a[0], b[0]) and np.array_equal(a[3], b[3])
         np.testing.assert_allclose(a[1], b[1], rtol=0, atol=1e-12)
         np.testing.assert_allclose(a[2], b[2], rtol=0, atol=1e-12)
+
+
+def test_cube_kernels(robot):
+    """The verified face check and the radial bisection of largest_cube, against numpy."""
+    s = workspace.WorkspaceSettings()
     psi = (s.psi_min, s.psi_max)
-    G = workspace._evaluate_reachable_numpy(robot, P, None, psi)[1].reshape(F.shape)
-    fast = workspace.reachable_predicate(robot, s, "psi")
     plain = lambda X: workspace._evaluate_reachable_numpy(robot, X, None, psi)[1]   # noqa: E731
-    side_f, c_f, g_f = workspace.largest_cube(G, axes, fast, steps=8, iterations=1)
-    side_p, c_p, g_p = workspace.largest_cube(G, axes, plain, steps=8, iterations=1)
-    assert side_f > 0.05
-    assert side_f == pytest.approx(side_p, rel=1e-12, abs=1e-15)
-    np.testing.assert_allclose(c_f, c_p, rtol=0, atol=1e-12)
-    assert g_f == g_p
+    fast = workspace.reachable_predicate(robot, s, "psi")
+    unit = np.unique(np.round(workspace._face_grid(9)[0], 12), axis=0)
+    lo_box, hi_box = np.full(3, -0.3), np.full(3, 0.3)
+    C = np.random.default_rng(3).uniform(-0.05, 0.05, (12, 3))
+
+    def faces_good(C, a):
+        pts = C[:, None, :] + a[:, None, None] * unit[None]
+        inside = np.all((pts >= lo_box - 1e-12) & (pts <= hi_box + 1e-12), axis=-1)
+        return (plain(pts.reshape(-1, 3)).reshape(inside.shape) & inside).all(axis=1)
+
+    for a_lo, a_hi in ((0.0, 0.4), (0.15, 0.25)):
+        lo, hi = np.full(len(C), a_lo), np.full(len(C), a_hi)
+        lo = np.where(faces_good(C, lo), lo, 0.0)
+        for _ in range(12):
+            mid = 0.5 * (lo + hi)
+            g = faces_good(C, mid)
+            lo, hi = np.where(g, mid, lo), np.where(g, hi, mid)
+        got = fast.verified_sides(C, a_lo, a_hi, 12, unit, lo_box, hi_box)
+        assert np.array_equal(got, lo)
+        assert (got > 0.05).any()
+    inner = C
+    outer = C + 0.4 * np.random.default_rng(4).normal(size=C.shape)
+    keep = plain(inner) & ~plain(outer)
+    lo_p, hi_p = inner[keep], outer[keep]
+    assert len(lo_p)
+    flo, fhi = fast.bisect_segments(lo_p, hi_p, 30)
+    for _ in range(30):
+        mid = 0.5 * (lo_p + hi_p)
+        g = plain(mid)
+        lo_p, hi_p = np.where(g[:, None], mid, lo_p), np.where(g[:, None], hi_p, mid)
+    assert np.array_equal(flo, lo_p) and np.array_equal(fhi, hi_p)
 
 
 def test_uncovered_or_disagreeing_robots_fall_back():
