@@ -43,7 +43,7 @@ if "NUMBA_THREADING_LAYER" not in os.environ:
 
 __all__ = ["robot_table", "solve_ik", "masked_ik", "masked_inverse_jacobian", "reachability",
            "reachability_grid", "measures", "singularity", "bisect_singular", "bisect_line",
-           "bisect_segments", "verified_sides", "compile_all"]
+           "bisect_segments", "verified_sides", "compile_all", "disabled"]
 
 _LOCK = threading.RLock()
 _JIT = dict(cache=True, fastmath=False, error_model="numpy", nogil=True)
@@ -232,7 +232,7 @@ def _sign(x):
 
 
 # --- point kernels ------------------------------------------------------------------------------
-@njit(parallel=True, **_JIT)
+@njit(**_JIT)
 def _k_solve(P, T, q, J, ok_row, reach):
     """solve_ik (q, J_h^-1, ok) and the public reachability (ok & within_limits)."""
     for n in prange(P.shape[0]):
@@ -247,7 +247,7 @@ def _k_solve(P, T, q, J, ok_row, reach):
         reach[n] = r[15] and r[16] and r[17]
 
 
-@njit(parallel=True, **_JIT)
+@njit(**_JIT)
 def _k_masked(P, T, want_j, data, mask):
     """Masked-array payloads: q where reachable (want_j False) or J_h^-1 where the IGM is real
     (want_j True); zeros and True in the mask elsewhere."""
@@ -293,7 +293,7 @@ def _reach_point(x, y, z, T, thr, psi0, psi1, mode):
     return ok, ok and good
 
 
-@njit(parallel=True, **_JIT)
+@njit(**_JIT)
 def _k_reach(P, T, thr, psi0, psi1, mode, reach, psi_ok):
     for n in prange(P.shape[0]):
         a, b = _reach_point(P[n, 0], P[n, 1], P[n, 2], T, thr, psi0, psi1, mode)
@@ -374,7 +374,7 @@ def _detA_point(x, y, z, T):
     return np.nan, np.nan, r
 
 
-@njit(parallel=True, **_JIT)
+@njit(**_JIT)
 def _k_singular(P, T, dA, dB, leg_ok):
     for n in prange(P.shape[0]):
         a, b, r = _detA_point(P[n, 0], P[n, 1], P[n, 2], T)
@@ -396,7 +396,7 @@ def _sing_value(x, y, z, kind, T):
     return 1.0 if g[6] else 0.0
 
 
-@njit(parallel=True, **_JIT)
+@njit(**_JIT)
 def _k_bisect_singular(P0, P1, kind, steps, T, out):
     for n in prange(P0.shape[0]):
         l0, l1, l2 = P0[n, 0], P0[n, 1], P0[n, 2]
@@ -421,7 +421,7 @@ def _pred(x, y, z, T, thr, psi0, psi1, mode):
     return b if mode & 2 else a
 
 
-@njit(parallel=True, **_JIT)
+@njit(**_JIT)
 def _k_bisect_line(base, axis, h, target, steps, T, thr, psi0, psi1, mode, t):
     """line_crossings: cut along ``axis`` from ``base`` in (0, h); predicate == target below."""
     for n in prange(base.shape[0]):
@@ -443,7 +443,7 @@ def _k_bisect_line(base, axis, h, target, steps, T, thr, psi0, psi1, mode, t):
         t[n] = 0.5 * (lo + hi)
 
 
-@njit(parallel=True, **_JIT)
+@njit(**_JIT)
 def _k_bisect_segments(lo, hi, steps, T, thr, psi0, psi1, mode):
     """Bisection between lo (predicate true) and hi (false), in place."""
     for n in prange(lo.shape[0]):
@@ -477,7 +477,7 @@ def _faces_good(c0, c1, c2, a, unit, lo_box, hi_box, T, thr, psi0, psi1, mode):
     return True
 
 
-@njit(parallel=True, **_JIT)
+@njit(**_JIT)
 def _k_verified(C, a_lo, a_hi, steps, unit, lo_box, hi_box, T, thr, psi0, psi1, mode, out):
     """Largest verified side in [a_lo, a_hi] per centre, by bisection (workspace.largest_cube)."""
     for m in prange(C.shape[0]):
@@ -608,8 +608,26 @@ def _agrees(robot, table) -> bool:
                 and np.all(np.abs(np.where(good[..., None], J - kJ, 0.0)) <= 1e-12 * scale))
 
 
+_DISABLED = [False]
+
+
+class disabled:
+    """Context manager: every caller takes the plain numpy path (benchmarks' reference)."""
+
+    def __enter__(self):
+        self._prev = _DISABLED[0]
+        _DISABLED[0] = True
+        return self
+
+    def __exit__(self, *exc):
+        _DISABLED[0] = self._prev
+        return False
+
+
 def robot_table(robot) -> RobotTable | None:
     """The kernel table of a robot, or None when the kernels do not cover it (numpy path)."""
+    if _DISABLED[0]:
+        return None
     table = _build_table(robot)
     if table is None:
         return None

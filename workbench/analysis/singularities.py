@@ -275,7 +275,7 @@ def distance_map(points: np.ndarray, loci: np.ndarray, kinds: np.ndarray | None 
         return np.full(len(points), np.inf), np.full(len(points), -1)
     kinds = np.zeros(len(loci), int) if kinds is None else np.asarray(kinds)
     if spacing is None:
-        d, i = cKDTree(loci).query(points)
+        d, i = cKDTree(loci).query(points, workers=-1)
         return d, kinds[i]
     # cascade: exact within 4 spacings, then loci thinned to one point per cube of side
     # 2, 4, 8 spacings for the farther points (the thinning error s^2 / (2 d) stays below
@@ -294,7 +294,8 @@ def distance_map(points: np.ndarray, loci: np.ndarray, kinds: np.ndarray | None 
             sub, sub_k = loci[first], kinds[first]
         # unbalanced, non-compact: faster to build and, on these surface samples, to query
         tree = cKDTree(sub, balanced_tree=False, compact_nodes=False)
-        dd, ii = tree.query(points[todo], distance_upper_bound=upper * spacing)
+        # every core (the answer does not depend on how the queries are split)
+        dd, ii = tree.query(points[todo], distance_upper_bound=upper * spacing, workers=-1)
         hit = np.isfinite(dd)
         d[todo[hit]] = dd[hit]
         k[todo[hit]] = sub_k[ii[hit]]

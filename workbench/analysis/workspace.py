@@ -452,7 +452,8 @@ def largest_cube(good: np.ndarray, axes, predicate=None, refine: bool = True,
     off = np.stack(np.meshgrid(*([np.arange(-2, 3)] * 3), indexing="ij"), -1).reshape(-1, 3)
 
     def side_of(C, tree):
-        d = tree.query(C, p=np.inf)[0] if tree is not None else np.full(len(C), np.inf)
+        d = (tree.query(C, p=np.inf, workers=-1)[0] if tree is not None
+             else np.full(len(C), np.inf))
         dbox = np.minimum(C - lo_box, hi_box - C).min(axis=1)
         return 2.0 * np.maximum(np.minimum(d, dbox), 0.0)
 
