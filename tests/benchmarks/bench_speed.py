@@ -91,17 +91,19 @@ def compile_times():
     return out
 
 
-def memory_run(n):
+def memory_run(n, plain=False):
+    import contextlib
     import resource
 
     robot = workbench.load_robot("orthoglide")
     box = default_box(robot)
     step = float(np.max(box[:, 1] - box[:, 0])) / (n - 1)
     t0 = time.perf_counter()
-    ws = run_workspace(robot, WorkspaceSettings(box=box.tolist(), step=step))
+    with kernels.disabled() if plain else contextlib.nullcontext():
+        ws = run_workspace(robot, WorkspaceSettings(box=box.tolist(), step=step))
     dt = time.perf_counter() - t0
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    print(f"workspace {ws.reachable.shape} ({ws.reachable.size / 1e6:.1f} M points): {dt:.2f} s, "
+    print(f"{'numpy path' if plain else 'kernels'}: workspace {ws.reachable.shape} ({ws.reachable.size / 1e6:.1f} M points): {dt:.2f} s, "
           f"peak RSS {peak:.0f} MB [floor < 2048 MB: {'ok' if peak < 2048 else 'NOT met'}]")
     return peak < 2048
 
@@ -112,10 +114,11 @@ def main(argv=None) -> int:
     ap.add_argument("--poses", type=int, default=1_000_000)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--memory", type=int, default=0, help="only: peak RSS of an n^3 workspace")
+    ap.add_argument("--plain", action="store_true", help="with --memory: the numpy path")
     ap.add_argument("--skip-compile", action="store_true")
     args = ap.parse_args(argv)
     if args.memory:
-        return 0 if memory_run(args.memory) else 1
+        return 0 if memory_run(args.memory, args.plain) else 1
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; best of "
           f"{args.repeat}; wall (cpu) seconds")
     if not args.skip_compile:
