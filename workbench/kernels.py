@@ -21,11 +21,12 @@ leg type is correct before it is fast.
 Compilation and threads
 -----------------------
 ``cache=True`` keeps the compiled code on disk (``__pycache__`` next to this file): the first
-call in a fresh checkout compiles (a few seconds in all, counted by the benchmarks), later
-processes load it. Parallel kernels use numba's ``workqueue`` threading layer unless
-``NUMBA_THREADING_LAYER`` says otherwise: unlike GNU OpenMP it survives ``fork()`` (process
-pools of sweeps and figure rendering), and a lock serialises calls from several Python threads
-(the workqueue layer is not re-entrant).
+calls in a fresh checkout compile (measured: about 45 s of CPU for every kernel, once;
+``tests/benchmarks/bench_speed.py`` prints it), later processes load them in about 1 s. Only
+the two grid kernels (maps, workspace grid) run in parallel; they use numba's ``workqueue``
+threading layer unless ``NUMBA_THREADING_LAYER`` says otherwise: unlike GNU OpenMP it survives
+``fork()`` (process pools of sweeps and figure rendering), and a lock serialises calls from
+several Python threads (the workqueue layer is not re-entrant).
 """
 
 from __future__ import annotations
