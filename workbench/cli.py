@@ -26,6 +26,8 @@ COMMANDS = {
     "new-study": ("workbench.studies.commands", "write a commented study template"),
     "report": ("workbench.reporting.commands", "re-render the report of saved results"),
     "export-urdf": ("workbench.verify.commands", "write a robot's URDF and its loop-closure side file"),
+    "synthesize": ("workbench.design.commands", "leg lengths and strokes for a prescribed cube and psi bounds"),
+    "sweep": ("workbench.design.commands", "run a study's [sweep]: variants, table, Pareto front, report"),
     "gui": ("workbench.gui.commands", "open the desktop workbench"),
 }
 

@@ -141,6 +141,8 @@ class Study:
     base_dir: Path = field(default_factory=Path.cwd)
     sha256: str = ""
     migrated_from: int | None = None
+    #: :class:`workbench.design.sweep.SweepSettings` of a ``[sweep]`` table, or None
+    sweep: Any = None
 
     def enabled(self, kind: str) -> bool:
         a = self.analyses.get(kind)
@@ -162,6 +164,7 @@ class Study:
             "robots": [r.to_dict() for r in self.robots],
             "analyses": {k: a.to_dict() for k, a in self.analyses.items()},
             "report": settings_to_table(self.report),
+            **({"sweep": _sweep_table(self.sweep)} if self.sweep is not None else {}),
         }
 
     def replace_settings(self, kind: str, **changes) -> "Study":
@@ -272,7 +275,8 @@ def parse_study(data: Mapping, source: str = "<memory>", base_dir: Path | None =
         raise InputErrors(problems)
     migrated_from = version if version != STUDY_SCHEMA_VERSION else None
 
-    top = {"schema_version", "kind", "name", "description", "robots", "analyses", "report"}
+    top = {"schema_version", "kind", "name", "description", "robots", "analyses", "report",
+           "sweep"}
     for k in data:
         if k not in top:
             err(k, f"unknown key (expected one of: {', '.join(sorted(top))})")
@@ -383,13 +387,27 @@ def parse_study(data: Mapping, source: str = "<memory>", base_dir: Path | None =
             and analyses["trajectory"].enabled):
         errors.extend(check_trajectory_reachable(robots, analyses["trajectory"].settings, source))
 
+    sweep = None
+    if data.get("sweep") is not None:  # validated by the design package
+        from workbench.design.sweep import parse_sweep_table
+
+        sweep, problems = parse_sweep_table(data["sweep"], source, robots, analyses)
+        errors.extend(problems)
+
     if errors:
         raise InputErrors(errors)
     study = Study(name=name, description=description, robots=robots, analyses=analyses,
-                  report=report, source=source, base_dir=base_dir, migrated_from=migrated_from)
+                  report=report, source=source, base_dir=base_dir, migrated_from=migrated_from,
+                  sweep=sweep)
     study.sha256 = sha256 or hashlib.sha256(
         json.dumps(study.to_dict(), sort_keys=True).encode()).hexdigest()
     return study
+
+
+def _sweep_table(sweep) -> dict:
+    from workbench.design.sweep import sweep_to_table
+
+    return sweep_to_table(sweep)
 
 
 def _tuples_table(t):

@@ -1,0 +1,197 @@
+"""Execution engines of a sweep: local worker processes, or an existing Dask cluster.
+
+Both run the same task function, :func:`workbench.design.sweep.run_batch`, on batches of variants
+and give the same rows (the table is sorted by variant index afterwards, so completion order
+does not matter). What travels:
+
+* once per worker: the base study as plain data (:func:`workbench.design.sweep.base_payload`,
+  a few kB): the local pool passes it to each worker's initializer, Dask broadcasts it with
+  ``scatter(broadcast=True)`` and every task refers to that one future;
+* per task: the batch (variant indices and parameter values, tens of bytes per variant) out,
+  the rows (the scalars, about 1.5 kB per variant for workspace + maps + dynamics) back.
+
+Robot files named by the study are read by the workers from the same paths (bundled robots come
+with the package; a cluster needs the workbench installed on its workers and a shared file
+system for robot files given by path and for ``keep_results``).
+
+The local pool uses the ``spawn`` start method (no fork of a process that may hold Qt or
+threads) and single-threaded BLAS in the workers (OMP/OPENBLAS/MKL_NUM_THREADS=1, as Dask's
+nanny sets by default): one process per core is the parallelism.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import time
+from typing import Callable, Iterator
+
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
+                "NUMBA_NUM_THREADS")
+
+#: set in each local worker by the pool's initializer
+_BASE = None
+
+
+def _init_worker(base) -> None:
+    global _BASE
+    _BASE = base
+
+
+def _local_task(item):
+    from workbench.design.sweep import run_batch
+
+    k, batch = item
+    rows, secs = run_batch(_BASE, batch)
+    return k, rows, secs
+
+
+def _dask_task(base, k, batch):
+    from workbench.design.sweep import run_batch
+
+    rows, secs = run_batch(base, batch)
+    return k, rows, secs
+
+
+def _noop(x):
+    return x
+
+
+@contextlib.contextmanager
+def _single_threaded_env():
+    """Children spawned inside see one BLAS thread each; the parent's environment is restored."""
+    old = {k: os.environ.get(k) for k in _THREAD_VARS}
+    try:
+        for k in _THREAD_VARS:
+            os.environ[k] = "1"
+        yield
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+class LocalEngine:
+    """A pool of ``workers`` spawned processes (no set-up)."""
+
+    kind = "local"
+
+    def __init__(self, workers: int = 0):
+        self.workers = int(workers) if workers and workers > 0 else (os.cpu_count() or 1)
+        self.pool = None
+        self.startup_s = 0.0
+
+    def start(self, base) -> None:
+        import multiprocessing as mp
+
+        if self.pool is not None:
+            self.close()
+        t0 = time.perf_counter()
+        ctx = mp.get_context("spawn")
+        with _single_threaded_env():
+            self.pool = ctx.Pool(self.workers, initializer=_init_worker, initargs=(base,))
+        # wait until every worker has started (imports happen in the first task)
+        self.pool.map(_noop, range(self.workers), chunksize=1)
+        self.startup_s = time.perf_counter() - t0
+
+    def probe(self, n: int = 10) -> float:
+        """Round trip of a trivial task (submit, run, result), s: the per-task overhead."""
+        t0 = time.perf_counter()
+        for i in range(n):
+            self.pool.apply(_noop, ((i, [(0, {"x": 0.0})]),))
+        return (time.perf_counter() - t0) / n
+
+    def run(self, batches: list, cancel: Callable[[], bool] | None = None) -> Iterator[tuple]:
+        """Yield ``(batch index, rows, seconds in the worker)`` as tasks finish."""
+        import multiprocessing as mp
+
+        it = self.pool.imap_unordered(_local_task, list(enumerate(batches)), chunksize=1)
+        left = len(batches)
+        while left:
+            if cancel is not None and cancel():
+                self.terminate()
+                from workbench.errors import Cancelled
+
+                raise Cancelled("sweep cancelled")
+            try:
+                out = it.next(timeout=0.2)
+            except mp.TimeoutError:
+                continue
+            left -= 1
+            yield out
+
+    def terminate(self) -> None:
+        if self.pool is not None:
+            self.pool.terminate()
+            self.pool.join()
+            self.pool = None
+
+    def close(self) -> None:
+        if self.pool is not None:
+            self.pool.close()
+            self.pool.join()
+            self.pool = None
+
+
+class DaskEngine:
+    """Tasks on an existing Dask distributed cluster (``Client(address)``) or a given client."""
+
+    kind = "dask"
+
+    def __init__(self, address: str | None = None, client=None):
+        from distributed import Client
+
+        self._own = client is None
+        t0 = time.perf_counter()
+        self.client = client if client is not None else Client(address, set_as_default=False)
+        self.address = address or getattr(client.scheduler, "address", "")
+        self.workers = max(1, len(self.client.scheduler_info().get("workers", {})))
+        self.base_f = None
+        self.startup_s = time.perf_counter() - t0
+
+    def start(self, base) -> None:
+        self.workers = max(1, len(self.client.scheduler_info().get("workers", {})))
+        self.base_f = self.client.scatter(base, broadcast=True, hash=False)
+
+    def probe(self, n: int = 10) -> float:
+        t0 = time.perf_counter()
+        for i in range(n):
+            self.client.submit(_noop, (i, [(0, {"x": 0.0})]), pure=False).result()
+        return (time.perf_counter() - t0) / n
+
+    def run(self, batches: list, cancel: Callable[[], bool] | None = None) -> Iterator[tuple]:
+        from distributed import wait
+
+        futs = [self.client.submit(_dask_task, self.base_f, k, b, pure=False, retries=0)
+                for k, b in enumerate(batches)]
+        pending = set(futs)
+        try:
+            while pending:
+                if cancel is not None and cancel():
+                    self.client.cancel(list(pending))
+                    from workbench.errors import Cancelled
+
+                    raise Cancelled("sweep cancelled")
+                try:
+                    done, pending = wait(list(pending), timeout=0.2, return_when="FIRST_COMPLETED")
+                except TimeoutError:
+                    continue
+                pending = set(pending)
+                for f in sorted(done, key=futs.index):
+                    yield f.result()
+        finally:
+            if pending:
+                self.client.cancel(list(pending))
+
+    def close(self) -> None:
+        if self._own:
+            self.client.close()
+
+
+def open_engine(scheduler: str = "", workers: int = 0):
+    """A Dask engine when a scheduler address is given, else a local pool."""
+    if scheduler:
+        return DaskEngine(scheduler)
+    return LocalEngine(workers)

@@ -1,0 +1,168 @@
+"""Figures and the self-contained HTML report of a sweep.
+
+Every objective (or, without objectives, the first few scalars) against every parameter, the
+Pareto front of the first two objectives with the chosen design highlighted, and the table of
+the front. matplotlib's object API with the Agg canvas (no pyplot, no GUI backend); PNGs are
+inlined as base64, every user string is escaped.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+
+import numpy as np
+
+from workbench.design.sweep import parse_constraint, parse_objective, scalar_unit
+
+OK_C, FAIL_C, FRONT_C, CHOSEN_C = "#4c72b0", "#c44e52", "#dd8452", "#2ca02c"
+
+
+def _png(fig) -> str:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    FigureCanvasAgg(fig)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    return base64.b64encode(buf.getvalue()).decode("ascii")
+
+
+def _label(name: str, unit: str) -> str:
+    return f"{name} [{unit}]" if unit else name
+
+
+def objective_names(settings, rows) -> list[str]:
+    names = [parse_objective(o)[1] for o in settings.objectives]
+    names += [parse_constraint(c)[0] for c in settings.constraints if
+              parse_constraint(c)[0] not in names]
+    if not names:
+        have = sorted({k for r in rows for k in r["scalars"]})
+        pref = ("workspace.cube.side", "workspace.volume", "maps.gci_mean",
+                "dynamics.max_peak_force", "dynamics.total_energy")
+        names = [k for k in pref if k in have] or have[:4]
+    return names
+
+
+def parameter_figure(rows, settings, names, front, chosen) -> str:
+    from matplotlib.figure import Figure
+
+    params = [p for p in settings.parameters]
+    nr, nc = len(names), len(params)
+    fig = Figure(figsize=(3.3 * nc + 0.6, 2.5 * nr + 0.4))
+    ok = np.array([r["status"] == "ok" for r in rows], bool)
+    for i, n in enumerate(names):
+        y = np.array([r["scalars"].get(n, np.nan) for r in rows], float)
+        for j, p in enumerate(params):
+            ax = fig.add_subplot(nr, nc, i * nc + j + 1)
+            x = np.array([r["values"][p.name] for r in rows], float)
+            ax.scatter(x[ok], y[ok], s=9, c=OK_C, label="variants")
+            if (~ok).any():
+                ax.scatter(x[~ok], np.full((~ok).sum(), np.nanmin(y) if np.isfinite(y).any()
+                                           else 0.0), s=12, marker="x", c=FAIL_C, label="failed")
+            if front.any():
+                ax.scatter(x[front], y[front], s=16, facecolors="none", edgecolors=FRONT_C,
+                           label="Pareto front")
+            if chosen is not None:
+                ax.scatter([x[chosen]], [y[chosen]], s=70, marker="*", c=CHOSEN_C, label="chosen")
+            ax.set_xlabel(_label(p.name, p.unit), fontsize=8)
+            ax.set_ylabel(_label(n, scalar_unit(n)), fontsize=8)
+            ax.tick_params(labelsize=7)
+            if i == 0 and j == 0:
+                ax.legend(fontsize=6)
+    fig.tight_layout()
+    return _png(fig)
+
+
+def pareto_figure(rows, settings, front, chosen, feasible) -> str | None:
+    from matplotlib.figure import Figure
+
+    objs = [parse_objective(o) for o in settings.objectives]
+    if len(objs) < 2:
+        return None
+    (s1, n1), (s2, n2) = objs[:2]
+    x = np.array([r["scalars"].get(n1, np.nan) for r in rows], float)
+    y = np.array([r["scalars"].get(n2, np.nan) for r in rows], float)
+    fig = Figure(figsize=(6, 4.4))
+    ax = fig.add_subplot(1, 1, 1)
+    ax.scatter(x[feasible], y[feasible], s=10, c=OK_C, label="feasible")
+    inf = ~feasible & np.isfinite(x) & np.isfinite(y)
+    if inf.any():
+        ax.scatter(x[inf], y[inf], s=10, c="#bbbbbb", label="infeasible (constraints)")
+    o = np.flatnonzero(front)
+    o = o[np.argsort(x[o])]
+    ax.plot(x[o], y[o], "-o", c=FRONT_C, ms=4, label="Pareto front")
+    if chosen is not None:
+        ax.scatter([x[chosen]], [y[chosen]], s=140, marker="*", c=CHOSEN_C, zorder=5,
+                   label="chosen")
+    ax.set_xlabel(f"{_label(n1, scalar_unit(n1))} ({s1}imise)")
+    ax.set_ylabel(f"{_label(n2, scalar_unit(n2))} ({s2}imise)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return _png(fig)
+
+
+def _table(rows, settings, names, idx) -> str:
+    e = html.escape
+    head = "".join(f"<th>{e(_label(p.name, p.unit))}</th>" for p in settings.parameters)
+    head += "".join(f"<th>{e(_label(n, scalar_unit(n)))}</th>" for n in names)
+    body = []
+    for k in idx:
+        r = rows[k]
+        cells = "".join(f"<td>{r['values'][p.name]:.6g}</td>" for p in settings.parameters)
+        cells += "".join(f"<td>{r['scalars'].get(n, float('nan')):.6g}</td>" for n in names)
+        body.append(f"<tr><td>{r['variant']}</td>{cells}</tr>")
+    return f"<table><tr><th>variant</th>{head}</tr>{''.join(body)}</table>"
+
+
+def sweep_report_html(study, rows, settings, front, chosen, engine: dict, extra: dict) -> str:
+    """One self-contained HTML page of a sweep."""
+    e = html.escape
+    names = objective_names(settings, rows)
+    feasible = np.array(extra.get("feasible", [r["status"] == "ok" for r in rows]), bool)
+    n_ok = sum(r["status"] == "ok" for r in rows)
+    parts = [f"<h1>Sweep: {e(study.name)}</h1>",
+             f"<p>{e(study.description)}</p>" if study.description else "",
+             f"<p>{len(rows)} variants ({e(settings.method)}, seed {settings.seed}), {n_ok} ok, "
+             f"{len(rows) - n_ok} failed or failing a check; engine {e(str(engine['kind']))} with "
+             f"{engine['workers']} worker(s), {engine['variants_per_s']} variants/s.</p>",
+             "<h2>Parameters</h2><ul>"]
+    for p in settings.parameters:
+        rng = (", ".join(f"{v:g}" for v in p.values) if p.values else
+               f"{p.range[0]:g} to {p.range[1]:g}" + (f" in {p.steps} steps"
+                                                     if settings.method == "factorial" else ""))
+        parts.append(f"<li><b>{e(p.name)}</b> [{e(p.unit)}] = {rng}: "
+                     f"{e(', '.join(p.targets))}</li>")
+    parts.append("</ul>")
+    if settings.objectives or settings.constraints:
+        parts.append("<h2>Objectives and constraints</h2><ul>" + "".join(
+            f"<li>{e(o)}</li>" for o in settings.objectives + settings.constraints) + "</ul>")
+    if chosen is not None:
+        r = rows[chosen]
+        vals = ", ".join(f"{e(k)} = {v:.6g}" for k, v in r["values"].items())
+        objs = ", ".join(f"{e(n)} = {r['scalars'].get(n, float('nan')):.6g}" for n in names)
+        parts.append(f"<h2>Chosen design</h2><p>Variant {r['variant']}: {vals}; {objs} "
+                     "(the Pareto design nearest the ideal point, each objective normalised "
+                     "over the front).</p>")
+    pf = pareto_figure(rows, settings, front, chosen, feasible) if settings.objectives else None
+    if pf:
+        parts.append(f"<h2>Pareto front</h2><img alt='Pareto front' src='data:image/png;base64,"
+                     f"{pf}'>")
+    if front.any():
+        parts.append("<h3>Designs on the front</h3>" + _table(rows, settings, names,
+                                                                np.flatnonzero(front)))
+    parts.append("<h2>Objectives against parameters</h2><img alt='objectives against "
+                 f"parameters' src='data:image/png;base64,"
+                 f"{parameter_figure(rows, settings, names, front, chosen)}'>")
+    failed = [r for r in rows if r["status"] != "ok"]
+    if failed:
+        parts.append("<h2>Variants that failed</h2><table><tr><th>variant</th><th>status</th>"
+                     "<th>reason</th></tr>" + "".join(
+                         f"<tr><td>{r['variant']}</td><td>{e(r['status'])}</td>"
+                         f"<td>{e(r['reason'])}</td></tr>" for r in failed[:200]) + "</table>")
+    css = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}"
+           "table{border-collapse:collapse;font-size:12px}td,th{border:1px solid #ccc;"
+           "padding:2px 6px}img{max-width:100%}")
+    return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>Sweep: {e(study.name)}"
+            f"</title><style>{css}</style></head><body>{''.join(parts)}</body></html>\n")
