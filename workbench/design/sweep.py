@@ -193,6 +193,8 @@ def parse_sweep_table(table, source: str, robots: list, analyses: Mapping,
     elif robots:
         entry = robots[0]
     desc = getattr(entry, "description", None)
+    if not settings.parameters:
+        err("parameters", "expected at least one [[sweep.parameters]] table")
     names = set()
     for i, p in enumerate(settings.parameters):
         pre = f"parameters[{i}]"
@@ -208,6 +210,8 @@ def parse_sweep_table(table, source: str, robots: list, analyses: Mapping,
             err(f"{pre}.values", "expected finite numbers")
         if settings.method == "nsga2" and p.range is None:
             err(f"{pre}.range", "nsga2 searches continuous ranges: expected range = [low, high]")
+        if not p.targets:
+            err(f"{pre}.targets", "expected at least one target, e.g. [\"geometry.l4a\"]")
         for j, t in enumerate(p.targets):
             why = _target_problem(t, desc, analyses)
             if why:

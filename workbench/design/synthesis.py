@@ -34,7 +34,9 @@ Two paths, both ending with the same verification on a fine grid of the cube:
 
 The verification evaluates reachability (IGM, strokes, passive joint limits) and the psi bounds
 at every node of a ``grid``^3 lattice and a denser lattice of each face, with a relative slack
-of 1e-9 on psi and 1e-9 m on the strokes (the optimum touches both bounds exactly).
+of 1e-7 on psi and 1e-9 m on the strokes (the optimum touches both bounds exactly). When the
+closed form's cube fails this check (the psi bounds then bind off the diagonal) the ``auto``
+method falls back to the numerical path.
 """
 
 from __future__ import annotations
@@ -50,7 +52,10 @@ from workbench.errors import InputError
 
 #: geometry kinds that are lengths in metres (scaled by the homothety)
 LENGTH_KINDS = ("length", "number", "nonneg")
-PSI_SLACK = 1e-9
+#: relative slack on the psi bounds: the optimum touches them, and the closed-form singular
+#: values (workbench.linalg3) lose about sqrt(eps) ~ 1e-8 where two singular values coincide,
+#: as they do on the main diagonal
+PSI_SLACK = 1e-7
 STROKE_SLACK = 1e-9
 
 
@@ -161,7 +166,7 @@ def check_cube(robot, centre, side: float, psi: tuple[float, float], grid: int =
         ``passed``, ``points``, ``failed`` (count), ``psi_min_found``, ``psi_max_found`` over
         the cube, ``grid``, ``faces``.
     """
-    from workbench.linalg3 import CHUNK
+    from workbench.linalg3 import CHUNK, singular_values3
 
     P = cube_points(centre, side, grid, faces)
     n = len(P)
@@ -169,10 +174,12 @@ def check_cube(robot, centre, side: float, psi: tuple[float, float], grid: int =
     igm, good = np.empty(n, bool), np.empty(n, bool)
     for k in range(0, n, CHUNK):       # cache-sized chunks, as the workspace analysis does
         Pk = P[k:k + CHUNK]
-        l_, h_, i_ = transmission_factors(robot, Pk)
-        reach = i_ & robot.within_limits(Pk)["passive"]
+        q, Jinv, i_ = robot.solve_ik(Pk)
+        sv = singular_values3(np.where(i_[:, None, None], Jinv, np.eye(3)))
+        with np.errstate(divide="ignore"):
+            l_, h_ = 1.0 / sv[:, 0], 1.0 / sv[:, 2]
+        reach = i_ & robot.within_limits(Pk, q)["passive"]
         if strokes:
-            q, _, _ = robot.solve_ik(Pk)
             s = robot.strokes
             reach &= np.all((q >= s[:, 0] - STROKE_SLACK) & (q <= s[:, 1] + STROKE_SLACK), axis=1)
         lo[k:k + CHUNK], hi[k:k + CHUNK], igm[k:k + CHUNK] = l_, h_, i_
@@ -349,6 +356,8 @@ def synthesize(robot: str | Path, side: float, psi: tuple[float, float], centre=
     final = build_robot(final_desc)
     report(0.9, "verification on a fine grid of the cube")
     ver = check_cube(final, c, side, psi, grid=verify_grid, faces=2 * verify_grid + 19)
+    if use_closed and method == "auto" and not ver["passed"]:
+        return synthesize(robot, side, psi, centre, "numerical", progress, base_dir, verify_grid)
     report(1.0, "done")
     return SynthesisResult(
         robot=str(robot), kind=desc.kind, method=how, geometry=dict(final_desc.geometry),

@@ -62,8 +62,17 @@ def study_schema() -> dict:
             "robots": {"type": "array", "minItems": 1, "items": robot},
             "analyses": {"type": "object", "additionalProperties": False, "properties": analyses},
             "report": settings_schema(ReportSettings),
+            "sweep": _sweep_schema(),
         },
     }
+
+
+def _sweep_schema() -> dict:
+    from workbench.design.sweep import SweepSettings
+
+    s = settings_schema(SweepSettings)
+    s["description"] = "parameter sweep or optimisation of one robot (workbench sweep)"
+    return s
 
 
 def schema_text() -> str:
