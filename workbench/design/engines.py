@@ -34,8 +34,12 @@ _BASE = None
 
 
 def _init_worker(base) -> None:
+    """Keep the base study; leave Ctrl-C to the parent (it terminates the pool)."""
+    import signal
+
     global _BASE
     _BASE = base
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _local_task(item):
@@ -124,6 +128,9 @@ class LocalEngine:
 
     def terminate(self) -> None:
         if self.pool is not None:
+            for p in list(getattr(self.pool, "_pool", [])):   # the worker processes
+                if p.exitcode is None:
+                    p.kill()
             self.pool.terminate()
             self.pool.join()
             self.pool = None
@@ -153,7 +160,8 @@ class DaskEngine:
 
     def start(self, base) -> None:
         self.workers = max(1, len(self.client.scheduler_info().get("workers", {})))
-        self.base_f = self.client.scatter(base, broadcast=True, hash=False)
+        # a list: a scattered dict would become one future per key
+        self.base_f = self.client.scatter([base], broadcast=True, hash=False)[0]
 
     def probe(self, n: int = 10) -> float:
         t0 = time.perf_counter()
@@ -162,28 +170,27 @@ class DaskEngine:
         return (time.perf_counter() - t0) / n
 
     def run(self, batches: list, cancel: Callable[[], bool] | None = None) -> Iterator[tuple]:
-        from distributed import wait
+        from distributed import as_completed
 
         futs = [self.client.submit(_dask_task, self.base_f, k, b, pure=False, retries=0)
                 for k, b in enumerate(batches)]
-        pending = set(futs)
+        ac = as_completed(futs, loop=self.client.loop)
+        left = len(futs)
         try:
-            while pending:
+            while left:
                 if cancel is not None and cancel():
-                    self.client.cancel(list(pending))
                     from workbench.errors import Cancelled
 
                     raise Cancelled("sweep cancelled")
-                try:
-                    done, pending = wait(list(pending), timeout=0.2, return_when="FIRST_COMPLETED")
-                except TimeoutError:
+                if not ac.has_ready():
+                    time.sleep(0.05)
                     continue
-                pending = set(pending)
-                for f in sorted(done, key=futs.index):
+                for f in ac.next_batch(block=False):
+                    left -= 1
                     yield f.result()
         finally:
-            if pending:
-                self.client.cancel(list(pending))
+            if left:
+                self.client.cancel([f for f in futs if not f.done()])
 
     def close(self) -> None:
         if self._own:

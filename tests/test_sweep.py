@@ -1,0 +1,337 @@
+"""Sweeps: validation, variants, the table, engines agreeing byte for byte, cancel and kill,
+Pareto fronts, NSGA-II.
+
+Independent references: `run_study` of a study written by hand with the variant's overrides
+(the long-leg strokes are the hand values of studies/design-variant-long-legs.toml); a Dask
+LocalCluster against the local process pool; pymoo's non-dominated sorting against our Pareto
+mask; the Latin hypercube's stratification by counting.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from workbench.design.sweep import (choose, make_variants, pareto_mask, run_sweep, scalar_unit)
+from workbench.errors import Cancelled, InputErrors
+from workbench.studies.runner import run_study
+from workbench.studies.study import load_study, parse_study
+
+ROOT = Path(__file__).resolve().parents[1]
+ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
+
+BASE = '''schema_version = 1
+kind = "study"
+name = "tiny-sweep"
+[[robots]]
+key = "og"
+robot = "orthoglide"
+[analyses.workspace]
+step = 0.03
+refine = false
+[analyses.maps]
+resolution = 11
+grid_resolution = 7
+singularities = false
+[analyses.trajectory]
+waypoints = [[-0.06, -0.05, -0.04], [0.06, 0.05, 0.04]]
+duration = 0.6
+time_step = 0.02
+[analyses.dynamics]
+'''
+
+SWEEP = '''[sweep]
+strokes = "follow"
+workers = 2
+objectives = ["max workspace.volume", "min dynamics.max_peak_force"]
+constraints = ["maps.gci_mean >= 0.3"]
+[[sweep.parameters]]
+name = "L"
+targets = ["geometry.l4a", "geometry.l4b", "geometry.l4c"]
+values = [0.06, 0.31, 0.35]
+unit = "m"
+[[sweep.parameters]]
+name = "platform_mass"
+targets = ["bodies.platform.mass"]
+values = [0.3, 0.9]
+unit = "kg"
+'''
+
+
+def _write(tmp: Path, text: str, name: str = "s.toml") -> Path:
+    p = tmp / name
+    p.write_text(text)
+    return p
+
+
+@pytest.fixture(scope="module")
+def local_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("sweep")
+    study = _write(tmp, BASE + SWEEP)
+    events = []
+    res = run_sweep(study, tmp / "out", on_event=events.append)
+    return tmp, study, res, events
+
+
+def test_table_rows_units_and_failed_variant(local_run):
+    tmp, _, res, events = local_run
+    text = (tmp / "out" / "sweep.csv").read_text()
+    lines = text.splitlines()
+    head = lines[0].split(",")
+    assert head[:3] == ["variant", "status", "reason"]
+    assert "L [m]" in head and "platform_mass [kg]" in head
+    assert "workspace.volume [m^3]" in head and "dynamics.max_peak_force [N]" in head
+    assert "maps.gci_mean [1]" in head
+    assert len(lines) == 1 + 6
+    rows = res.rows
+    assert [r["variant"] for r in rows] == list(range(6))
+    # factorial order: the last parameter varies fastest
+    assert [(r["values"]["L"], r["values"]["platform_mass"]) for r in rows[:2]] == [
+        (0.06, 0.3), (0.06, 0.9)]
+    # 60 mm legs cannot reach the trajectory: a row with its reason, not the end of the sweep
+    for r in rows[:2]:
+        assert r["status"] == "failed" and "not reachable" in r["reason"]
+    assert all(r["status"] == "ok" for r in rows[2:])
+    assert events[-1]["done"] == events[-1]["total"] == 6 and events[-1]["failed"] == 2
+    assert all(e["eta_s"] is not None for e in events)
+    meta = json.loads((tmp / "out" / "sweep.json").read_text())
+    assert [f["variant"] for f in meta["failed"]] == [0, 1]
+    units = {c["name"]: c["unit"] for c in meta["columns"]}
+    assert units["workspace.volume"] == "m^3" and units["L"] == "m"
+    html = (tmp / "out" / "report.html").read_text()
+    assert "data:image/png;base64," in html and "Pareto front" in html
+
+
+def test_variant_scalars_equal_a_hand_written_study(local_run, tmp_path):
+    """Variant L = 0.35 m, platform 0.9 kg against run_study of the same design written by
+    hand: strokes [0.22, 0.50] (the long-leg study's values: q(P=0) = L + l7)."""
+    _, _, res, _ = local_run
+    row = next(r for r in res.rows if r["values"] == {"L": 0.35, "platform_mass": 0.9})
+    text = BASE.replace('robot = "orthoglide"\n', 'robot = "orthoglide"\n'
+                        '[robots.overrides.geometry]\nl4a = 0.35\nl4b = 0.35\nl4c = 0.35\n'
+                        '[robots.overrides.bodies.platform]\nmass = 0.9\n'
+                        '[robots.overrides.actuators]\nq1 = [0.22, 0.50]\nq2 = [0.22, 0.50]\n'
+                        'q3 = [0.22, 0.50]\n')
+    out = run_study(load_study(_write(tmp_path, text)), tmp_path / "ref", formats=())
+    an = out.robots[0].results
+    ref = {"workspace.volume": an["workspace"].volume,
+           "workspace.cube.side": an["workspace"].cube_side,
+           "maps.gci_mean": an["maps"].gci_mean,
+           "dynamics.max_peak_force": float(np.abs(an["dynamics"].F).max()),
+           "dynamics.total_moving_mass": 4.7}
+    for k, v in ref.items():
+        assert row["scalars"][k] == pytest.approx(v, rel=1e-12, abs=1e-15), k
+
+
+def test_batching_overhead_is_measured_and_small(local_run):
+    _, _, res, _ = local_run
+    e = res.engine
+    assert e["kind"] == "local" and e["workers"] == 2 and e["tasks"] >= 2
+    assert e["per_task_overhead_s"] > 0 and e["mean_task_work_s"] > 0
+    assert e["overhead_fraction"] < 0.05, e
+
+
+def test_dask_local_cluster_gives_the_same_bytes(local_run, tmp_path):
+    """Same study on a 2-worker Dask LocalCluster (processes): byte-identical table."""
+    from distributed import LocalCluster
+
+    tmp, study, _, _ = local_run
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster:
+        res = run_sweep(study, tmp_path / "dask", scheduler=cluster.scheduler_address)
+    assert res.engine["kind"] == "dask" and res.engine["workers"] == 2
+    assert (tmp_path / "dask" / "sweep.csv").read_bytes() == (tmp / "out" / "sweep.csv").read_bytes()
+    assert (tmp_path / "dask" / "pareto.csv").read_bytes() == (tmp / "out" / "pareto.csv").read_bytes()
+    assert res.engine["overhead_fraction"] < 0.05
+
+
+def test_rerun_one_worker_byte_identical_and_cancel_leaves_folder(local_run, tmp_path):
+    tmp, study, _, _ = local_run
+    res = run_sweep(study, tmp_path / "again", workers=1)
+    assert res.engine["workers"] == 1
+    ref = (tmp / "out" / "sweep.csv").read_bytes()
+    assert (tmp_path / "again" / "sweep.csv").read_bytes() == ref
+    # cancel after the first finished task: the existing folder stays exactly as it was
+    before = {p.name: p.read_bytes() for p in (tmp_path / "again").iterdir()}
+    flag = {"n": 0}
+
+    def on_event(ev):
+        flag["n"] += 1
+
+    with pytest.raises(Cancelled):
+        run_sweep(study, tmp_path / "again", workers=1, on_event=on_event,
+                  cancel=lambda: flag["n"] >= 1)
+    after = {p.name: p.read_bytes() for p in (tmp_path / "again").iterdir()}
+    assert after == before
+    assert not list(tmp_path.glob(".again.partial-*"))
+
+
+def test_killed_and_terminated_sweeps_leave_the_folder(local_run, tmp_path):
+    tmp, study, _, _ = local_run
+    out = tmp_path / "out"
+    shutil.copytree(tmp / "out", out)
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        with subprocess.Popen([sys.executable, "-m", "workbench", "sweep", str(study), "-o",
+                               str(out), "--progress", "json"], env=ENV,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                              start_new_session=True) as p:
+            try:
+                line = p.stderr.readline()          # the first finished task
+                assert json.loads(line)["done"] >= 1
+                os.killpg(p.pid, sig)
+                p.wait(timeout=60)
+            finally:
+                if p.poll() is None:
+                    os.killpg(p.pid, signal.SIGKILL)
+                    p.wait()
+        after = {q.name: q.read_bytes() for q in out.iterdir()}
+        assert after == before
+        partial = list(tmp_path.glob(".out.partial-*"))
+        if sig == signal.SIGTERM:
+            assert p.returncode == 3 and not partial
+        else:
+            # only the process' own temporary folder can remain; the next sweep removes it
+            assert all(q.name.endswith(f"-{p.pid}") for q in partial)
+
+
+def test_nsga2_front_is_non_dominated(tmp_path):
+    from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
+
+    text = BASE.split("[analyses.trajectory]")[0] + '''[sweep]
+method = "nsga2"
+population = 4
+generations = 2
+seed = 7
+strokes = "follow"
+workers = 2
+objectives = ["max workspace.volume", "max maps.gci_mean"]
+[[sweep.parameters]]
+name = "L"
+targets = ["geometry.l4a", "geometry.l4b", "geometry.l4c"]
+range = [0.26, 0.36]
+[[sweep.parameters]]
+name = "w"
+targets = ["geometry.platform_radius"]
+range = [0.02, 0.06]
+'''
+    study = _write(tmp_path, text)
+    res = run_sweep(study, tmp_path / "o")
+    assert len(res.rows) == 8
+    head = (tmp_path / "o" / "sweep.csv").read_text().splitlines()[0].split(",")
+    assert head[3:7] == ["generation", "feasible", "pareto", "chosen"]
+    F = np.array([[-r["scalars"]["workspace.volume"], -r["scalars"]["maps.gci_mean"]]
+                  for r in res.rows])
+    ok = np.array([r["status"] == "ok" for r in res.rows])
+    first = NonDominatedSorting().do(F[ok], only_non_dominated_front=True)
+    assert sorted(np.flatnonzero(ok)[first].tolist()) == res.pareto
+    assert res.chosen in res.pareto
+    for r in res.rows:
+        assert 0.26 <= r["values"]["L"] <= 0.36 and 0.02 <= r["values"]["w"] <= 0.06
+
+
+def test_pareto_mask_against_pymoo():
+    from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
+
+    rng = np.random.default_rng(3)
+    F = rng.random((200, 3))
+    ok = rng.random(200) > 0.2
+    mine = np.flatnonzero(pareto_mask(F, ok))
+    ref = np.flatnonzero(ok)[NonDominatedSorting().do(F[ok], only_non_dominated_front=True)]
+    assert sorted(mine.tolist()) == sorted(ref.tolist())
+    c = choose(F, pareto_mask(F, ok))
+    assert c in mine
+
+
+def test_latin_hypercube_is_stratified_and_seeded():
+    from workbench.design.sweep import SweepParameter, SweepSettings
+
+    s = SweepSettings(parameters=(SweepParameter("a", ("geometry.l4a",), range=(0.2, 0.4)),
+                                  SweepParameter("b", ("bodies.platform.mass",), range=(1.0, 2.0))),
+                      method="lhs", samples=50, seed=11)
+    v = make_variants(s)
+    assert v == make_variants(s)
+    assert v != make_variants(SweepSettings(parameters=s.parameters, method="lhs", samples=50,
+                                            seed=12))
+    for name, (lo, hi) in (("a", (0.2, 0.4)), ("b", (1.0, 2.0))):
+        x = np.array([r[name] for r in v])
+        strata = np.floor((x - lo) / (hi - lo) * 50).astype(int)
+        assert sorted(strata.tolist()) == list(range(50))     # one sample per stratum
+
+
+@pytest.mark.parametrize("extra, key, words", [
+    ('[sweep]\n[[sweep.parameters]]\nname = "x"\ntargets = ["geometry.l9z"]\nvalues = [1.0]\n',
+     "sweep.parameters[0].targets[0]", "unknown geometry parameter 'l9z'"),
+    ('[sweep]\nobjectives = ["maximise workspace.volume"]\n[[sweep.parameters]]\nname = "x"\n'
+     'targets = ["geometry.l4a"]\nvalues = [0.3]\n', "sweep.objectives[0]", "expected 'max NAME'"),
+    ('[sweep]\nconstraints = ["pybullet.x >= 1"]\n[[sweep.parameters]]\nname = "x"\n'
+     'targets = ["geometry.l4a"]\nvalues = [0.3]\n', "sweep.constraints[0]",
+     "expected a scalar of an enabled analysis"),
+    ('[sweep]\n[[sweep.parameters]]\nname = "x"\ntargets = ["analyses.trajectory.law"]\n'
+     'values = [1.0]\n', "sweep.parameters[0].targets[0]", "expected a numeric setting"),
+    ('[sweep]\nmethod = "nsga2"\nobjectives = ["max workspace.volume"]\n[[sweep.parameters]]\n'
+     'name = "x"\ntargets = ["geometry.l4a"]\nvalues = [0.3]\n', "sweep.parameters[0].range",
+     "nsga2 searches continuous ranges"),
+    ('[sweep]\nmethod = "grid"\n', "sweep.method", ""),
+])
+def test_bad_sweep_tables_name_the_key(tmp_path, extra, key, words):
+    study = _write(tmp_path, BASE + extra)
+    with pytest.raises(InputErrors) as exc:
+        load_study(study)
+    lines = [e.one_line() for e in exc.value.errors]
+    assert any(f": {key}: " in ln and words in ln for ln in lines), lines
+    if "l9z" not in extra:
+        return  # the command line once: one line per problem, exit 2
+    p = subprocess.run([sys.executable, "-m", "workbench", "sweep", str(study)],
+                       capture_output=True, text=True, env=ENV, timeout=60)
+    assert p.returncode == 2 and "Traceback" not in p.stderr and key in p.stderr
+
+
+def test_sweep_table_round_trips_through_save(tmp_path):
+    from workbench.studies.study import save_study
+
+    a = load_study(ROOT / "studies" / "sweep-orthoglide.toml")
+    assert len(make_variants(a.sweep)) == 500
+    save_study(a, tmp_path / "x.toml")
+    b = load_study(tmp_path / "x.toml")
+    assert b.sweep == a.sweep and b.to_dict() == a.to_dict()
+    assert scalar_unit("dynamics.peak_force.q1") == "N"
+    assert parse_study  # the validator is reached through parse_study (above)
+
+
+def test_keep_results_writes_each_variant_folder(tmp_path):
+    """keep_results = true: each variant through run_study into variants/NNNNN; the table's
+    scalars are the ones in that folder's results.json."""
+    text = BASE + '''[sweep]
+keep_results = true
+workers = 1
+report = false
+[[sweep.parameters]]
+name = "T"
+targets = ["analyses.trajectory.duration"]
+values = [0.4, 0.8]
+unit = "s"
+'''
+    res = run_sweep(_write(tmp_path, text), tmp_path / "o")
+    assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["sweep.csv", "sweep.json",
+                                                                  "variants"]
+    for r in res.rows:
+        doc = json.loads((tmp_path / "o" / "variants" / f"{r['variant']:05d}" /
+                          "results.json").read_text())
+        an = doc["robots"][0]["analyses"]
+        assert an["trajectory"]["duration"] == r["values"]["T"]
+        assert r["scalars"]["trajectory.duration"] == r["values"]["T"]
+        assert r["scalars"]["dynamics.max_peak_force"] == an["dynamics"]["max_peak_force"]
+        assert r["scalars"]["workspace.volume"] == an["workspace"]["volume"]
+    # a shorter move needs larger forces
+    assert res.rows[0]["scalars"]["dynamics.max_peak_force"] > res.rows[1]["scalars"][
+        "dynamics.max_peak_force"]
