@@ -74,11 +74,22 @@ def _write(tmp: Path, text: str, name: str = "s.toml") -> Path:
 
 
 @pytest.fixture(scope="module")
-def local_run(tmp_path_factory):
+def engines():
+    """Warm local pools shared by the tests (a pool outlives one sweep)."""
+    from workbench.design.engines import LocalEngine
+
+    e = {1: LocalEngine(1), 2: LocalEngine(2)}
+    yield e
+    for x in e.values():
+        x.close()
+
+
+@pytest.fixture(scope="module")
+def local_run(tmp_path_factory, engines):
     tmp = tmp_path_factory.mktemp("sweep")
     study = _write(tmp, BASE + SWEEP)
     events = []
-    res = run_sweep(study, tmp / "out", on_event=events.append)
+    res = run_sweep(study, tmp / "out", on_event=events.append, engine=engines[2])
     return tmp, study, res, events
 
 
@@ -154,9 +165,9 @@ def test_dask_local_cluster_gives_the_same_bytes(local_run, tmp_path):
     assert res.engine["overhead_fraction"] < 0.05
 
 
-def test_rerun_one_worker_byte_identical_and_cancel_leaves_folder(local_run, tmp_path):
+def test_rerun_one_worker_byte_identical_and_cancel_leaves_folder(local_run, engines, tmp_path):
     tmp, study, _, _ = local_run
-    res = run_sweep(study, tmp_path / "again", workers=1)
+    res = run_sweep(study, tmp_path / "again", engine=engines[1])
     assert res.engine["workers"] == 1
     ref = (tmp / "out" / "sweep.csv").read_bytes()
     assert (tmp_path / "again" / "sweep.csv").read_bytes() == ref
@@ -168,7 +179,7 @@ def test_rerun_one_worker_byte_identical_and_cancel_leaves_folder(local_run, tmp
         flag["n"] += 1
 
     with pytest.raises(Cancelled):
-        run_sweep(study, tmp_path / "again", workers=1, on_event=on_event,
+        run_sweep(study, tmp_path / "again", engine=engines[1], on_event=on_event,
                   cancel=lambda: flag["n"] >= 1)
     after = {p.name: p.read_bytes() for p in (tmp_path / "again").iterdir()}
     assert after == before
@@ -204,7 +215,7 @@ def test_killed_and_terminated_sweeps_leave_the_folder(local_run, tmp_path):
             assert all(q.name.endswith(f"-{p.pid}") for q in partial)
 
 
-def test_nsga2_front_is_non_dominated(tmp_path):
+def test_nsga2_front_is_non_dominated(tmp_path, engines):
     from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 
     text = BASE.split("[analyses.trajectory]")[0] + '''[sweep]
@@ -225,7 +236,7 @@ targets = ["geometry.platform_radius"]
 range = [0.02, 0.06]
 '''
     study = _write(tmp_path, text)
-    res = run_sweep(study, tmp_path / "o")
+    res = run_sweep(study, tmp_path / "o", engine=engines[2])
     assert len(res.rows) == 8
     head = (tmp_path / "o" / "sweep.csv").read_text().splitlines()[0].split(",")
     assert head[3:7] == ["generation", "feasible", "pareto", "chosen"]
@@ -308,10 +319,11 @@ def test_sweep_table_round_trips_through_save(tmp_path):
     assert parse_study  # the validator is reached through parse_study (above)
 
 
-def test_keep_results_writes_each_variant_folder(tmp_path):
+def test_keep_results_writes_each_variant_folder(tmp_path, engines):
     """keep_results = true: each variant through run_study into variants/NNNNN; the table's
     scalars are the ones in that folder's results.json."""
-    text = BASE + '''[sweep]
+    text = BASE.split("[analyses.workspace]")[0] + "[analyses.trajectory]" + BASE.split(
+        "[analyses.trajectory]")[1] + '''[sweep]
 keep_results = true
 workers = 1
 report = false
@@ -321,7 +333,7 @@ targets = ["analyses.trajectory.duration"]
 values = [0.4, 0.8]
 unit = "s"
 '''
-    res = run_sweep(_write(tmp_path, text), tmp_path / "o")
+    res = run_sweep(_write(tmp_path, text), tmp_path / "o", engine=engines[2])
     assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["sweep.csv", "sweep.json",
                                                                   "variants"]
     for r in res.rows:
@@ -331,7 +343,7 @@ unit = "s"
         assert an["trajectory"]["duration"] == r["values"]["T"]
         assert r["scalars"]["trajectory.duration"] == r["values"]["T"]
         assert r["scalars"]["dynamics.max_peak_force"] == an["dynamics"]["max_peak_force"]
-        assert r["scalars"]["workspace.volume"] == an["workspace"]["volume"]
+        assert r["scalars"]["trajectory.max_speed"] == an["trajectory"]["max_speed"]
     # a shorter move needs larger forces
     assert res.rows[0]["scalars"]["dynamics.max_peak_force"] > res.rows[1]["scalars"][
         "dynamics.max_peak_force"]

@@ -63,6 +63,9 @@ def main() -> None:
                           "mean_task_work_s": e["mean_task_work_s"],
                           "overhead_fraction": e["overhead_fraction"],
                           "busy_fraction": e["parallel_efficiency"],
+                          "work_s": e["work_s"], "work_cpu_s": e["work_cpu_s"],
+                          "cpu_share_of_workers": e["cpu_share"],
+                          "cpu_s_per_variant": round(e["work_cpu_s"] / len(res.rows), 4),
                           "ok": sum(r["status"] == "ok" for r in res.rows),
                           "loadavg_1min_start_end": [load0, os.getloadavg()[0]]}), flush=True)
     names = list(tables)

@@ -4,9 +4,9 @@ Both run the same task function, :func:`workbench.design.sweep.run_batch`, on ba
 and give the same rows (the table is sorted by variant index afterwards, so completion order
 does not matter). What travels:
 
-* once per worker: the base study as plain data (:func:`workbench.design.sweep.base_payload`,
-  a few kB): the local pool passes it to each worker's initializer, Dask broadcasts it with
-  ``scatter(broadcast=True)`` and every task refers to that one future;
+* the base study as plain data (:func:`workbench.design.sweep.base_payload`, about 2 kB
+  pickled): Dask broadcasts it once with ``scatter(broadcast=True)`` and every task refers to
+  that one future; the local pool (kept warm across sweeps) sends it with each task;
 * per task: the batch (variant indices and parameter values, tens of bytes per variant) out,
   the rows (the scalars, about 1.5 kB per variant for workspace + maps + dynamics) back.
 
@@ -33,28 +33,44 @@ _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
 _BASE = None
 
 
+def _watch_parent(ppid: int) -> None:
+    while True:
+        time.sleep(1.0)
+        if os.getppid() != ppid:   # the parent died (SIGKILL): do not linger as an orphan
+            os._exit(1)
+
+
 def _init_worker(base) -> None:
-    """Keep the base study; leave Ctrl-C to the parent (it terminates the pool)."""
+    """Keep the base study; leave Ctrl-C and SIGTERM to the parent (it kills the workers, so
+    that the pool never respawns workers while it is being torn down); end with the parent."""
     import signal
+    import threading
 
     global _BASE
     _BASE = base
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    threading.Thread(target=_watch_parent, args=(os.getppid(),), daemon=True).start()
 
 
 def _local_task(item):
     from workbench.design.sweep import run_batch
 
     k, batch = item
-    rows, secs = run_batch(_BASE, batch)
-    return k, rows, secs
+    return (k, *run_batch(_BASE, batch))
+
+
+def _local_task_with_base(item):
+    from workbench.design.sweep import run_batch
+
+    base, k, batch = item
+    return (k, *run_batch(base, batch))
 
 
 def _dask_task(base, k, batch):
     from workbench.design.sweep import run_batch
 
-    rows, secs = run_batch(base, batch)
-    return k, rows, secs
+    return (k, *run_batch(base, batch))
 
 
 def _noop(x):
@@ -78,25 +94,33 @@ def _single_threaded_env():
 
 
 class LocalEngine:
-    """A pool of ``workers`` spawned processes (no set-up)."""
+    """A pool of ``workers`` spawned processes (no set-up).
+
+    The pool outlives one sweep: :meth:`start` keeps warm workers (their imports done) and only
+    records the new base study, which then travels with each task (about 2 kB pickled, against
+    seconds of work per task); :meth:`close` ends the workers.
+    """
 
     kind = "local"
 
     def __init__(self, workers: int = 0):
         self.workers = int(workers) if workers and workers > 0 else (os.cpu_count() or 1)
         self.pool = None
+        self.base = None
         self.startup_s = 0.0
 
     def start(self, base) -> None:
         import multiprocessing as mp
 
+        self.base = base
         if self.pool is not None:
-            self.close()
+            self.startup_s = 0.0
+            return
         t0 = time.perf_counter()
         ctx = mp.get_context("spawn")
         with _single_threaded_env():
-            self.pool = ctx.Pool(self.workers, initializer=_init_worker, initargs=(base,))
-        # wait until every worker has started (imports happen in the first task)
+            self.pool = ctx.Pool(self.workers, initializer=_init_worker, initargs=(None,))
+        # wait until every worker has started
         self.pool.map(_noop, range(self.workers), chunksize=1)
         self.startup_s = time.perf_counter() - t0
 
@@ -104,14 +128,16 @@ class LocalEngine:
         """Round trip of a trivial task (submit, run, result), s: the per-task overhead."""
         t0 = time.perf_counter()
         for i in range(n):
-            self.pool.apply(_noop, ((i, [(0, {"x": 0.0})]),))
+            self.pool.apply(_noop, ((self.base, i, [(0, {"x": 0.0})]),))
         return (time.perf_counter() - t0) / n
 
     def run(self, batches: list, cancel: Callable[[], bool] | None = None) -> Iterator[tuple]:
-        """Yield ``(batch index, rows, seconds in the worker)`` as tasks finish."""
+        """Yield ``(batch index, rows, wall s and CPU s in the worker)`` as tasks finish."""
         import multiprocessing as mp
 
-        it = self.pool.imap_unordered(_local_task, list(enumerate(batches)), chunksize=1)
+        it = self.pool.imap_unordered(_local_task_with_base,
+                                      [(self.base, k, b) for k, b in enumerate(batches)],
+                                      chunksize=1)
         left = len(batches)
         while left:
             if cancel is not None and cancel():

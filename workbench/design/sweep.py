@@ -452,18 +452,21 @@ def _run_analyses(study):
     return run.results, verification_summary([run], study)
 
 
-def run_batch(base: dict, batch: list[tuple[int, dict]]) -> tuple[list[dict], float]:
+def run_batch(base: dict, batch: list[tuple[int, dict]]) -> tuple[list[dict], float, float]:
     """A task: several variants in one go (batched so the per-task overhead stays small).
 
     Returns
     -------
     rows : list of dict
     seconds : float
-        Time spent inside the worker on this task.
+        Wall time spent inside the worker on this task.
+    cpu_seconds : float
+        CPU time of the worker process on this task (below ``seconds`` when the machine is
+        shared: their ratio is the share of a core the worker got).
     """
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     rows = [run_variant(base, i, v) for i, v in batch]
-    return rows, time.perf_counter() - t0
+    return rows, time.perf_counter() - t0, time.process_time() - c0
 
 
 # --- the scalars of a variant (the one place to re-point to declared contracts) -------------
@@ -756,7 +759,9 @@ def run_sweep(study, out_dir: str | Path, progress: Callable[[float, str], None]
             "address": getattr(engine, "address", None),
             "batch_size": ev.batch_size, "tasks": n_tasks,
             "startup_s": round(startup, 4), "wall_s": round(wall, 4),
-            "work_s": round(work, 4), "variants_per_s": round(len(rows) / wall, 4) if wall else None,
+            "work_s": round(work, 4), "work_cpu_s": round(sum(ev.task_cpu), 4),
+            "cpu_share": round(sum(ev.task_cpu) / work, 4) if work else None,
+            "variants_per_s": round(len(rows) / wall, 4) if wall else None,
             "per_task_overhead_s": round(overhead, 6), "mean_task_work_s": round(mean_task, 6),
             "overhead_fraction": round(overhead / (overhead + mean_task), 6) if mean_task else None,
             "parallel_efficiency": round(work / (wall * engine.workers), 4) if wall else None,
@@ -820,6 +825,7 @@ class _Evaluator:
         self.failed = 0
         self.t0 = time.perf_counter()
         self.task_seconds: list[float] = []
+        self.task_cpu: list[float] = []
         self.batch_size = settings.batch_size
 
     def evaluate(self, items: list[tuple[int, dict]]) -> list[dict]:
@@ -836,9 +842,10 @@ class _Evaluator:
         rows = []
         if self.cancel is not None and self.cancel():
             raise Cancelled("sweep cancelled")
-        for _, rws, secs in self.engine.run(batches, self.cancel):
+        for _, rws, secs, cpu in self.engine.run(batches, self.cancel):
             rows.extend(rws)
             self.task_seconds.append(secs)
+            self.task_cpu.append(cpu)
             self.done += len(rws)
             self.failed += sum(r["status"] != "ok" for r in rws)
             self._report()
