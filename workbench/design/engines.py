@@ -6,7 +6,7 @@ does not matter). What travels:
 
 * the base study as plain data (:func:`workbench.design.sweep.base_payload`, about 2 kB
   pickled): Dask broadcasts it once with ``scatter(broadcast=True)`` and every task refers to
-  that one future; the local pool (kept warm across sweeps) sends it with each task;
+  that one future; the local workers (kept warm across sweeps) get it with each task;
 * per task: the batch (variant indices and parameter values, tens of bytes per variant) out,
   the rows (the scalars, about 1.5 kB per variant for workspace + maps + dynamics) back.
 
@@ -14,7 +14,7 @@ Robot files named by the study are read by the workers from the same paths (bund
 with the package; a cluster needs the workbench installed on its workers and a shared file
 system for robot files given by path and for ``keep_results``).
 
-The local pool uses the ``spawn`` start method (no fork of a process that may hold Qt or
+The local workers use the ``spawn`` start method (no fork of a process that may hold Qt or
 threads) and single-threaded BLAS in the workers (OMP/OPENBLAS/MKL_NUM_THREADS=1, as Dask's
 nanny sets by default): one process per core is the parallelism.
 """
@@ -28,44 +28,6 @@ from typing import Callable, Iterator
 
 _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
                 "NUMBA_NUM_THREADS")
-
-#: set in each local worker by the pool's initializer
-_BASE = None
-
-
-def _watch_parent(ppid: int) -> None:
-    while True:
-        time.sleep(1.0)
-        if os.getppid() != ppid:   # the parent died (SIGKILL): do not linger as an orphan
-            os._exit(1)
-
-
-def _init_worker(base) -> None:
-    """Keep the base study; leave Ctrl-C and SIGTERM to the parent (it kills the workers, so
-    that the pool never respawns workers while it is being torn down); end with the parent."""
-    import signal
-    import threading
-
-    global _BASE
-    _BASE = base
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    threading.Thread(target=_watch_parent, args=(os.getppid(),), daemon=True).start()
-
-
-def _local_task(item):
-    from workbench.design.sweep import run_batch
-
-    k, batch = item
-    return (k, *run_batch(_BASE, batch))
-
-
-def _local_task_with_base(item):
-    from workbench.design.sweep import run_batch
-
-    base, k, batch = item
-    return (k, *run_batch(base, batch))
-
 
 def _dask_task(base, k, batch):
     from workbench.design.sweep import run_batch
@@ -93,19 +55,49 @@ def _single_threaded_env():
                 os.environ[k] = v
 
 
-class LocalEngine:
-    """A pool of ``workers`` spawned processes (no set-up).
+def _worker_main(conn) -> None:
+    """A local worker: tasks from its own pipe, results back on it; ends with the parent.
 
-    The pool outlives one sweep: :meth:`start` keeps warm workers (their imports done) and only
-    records the new base study, which then travels with each task (about 2 kB pickled, against
-    seconds of work per task); :meth:`close` ends the workers.
+    Each worker has a private pipe (no lock shared between processes), so killing a worker at
+    any moment (Cancel, Ctrl-C, SIGTERM) cannot leave the parent waiting on a lock it held.
+    """
+    import signal
+    import traceback
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)       # Ctrl-C is for the parent
+    from workbench.design.sweep import run_batch
+
+    conn.send(("ready", None))
+    while True:
+        try:
+            msg = conn.recv()
+        except (EOFError, OSError):                    # the parent is gone
+            return
+        if msg is None:
+            return
+        if msg[0] == "noop":
+            conn.send(("ok", msg[1]))
+            continue
+        _, base, k, batch = msg
+        try:
+            conn.send(("ok", (k, *run_batch(base, batch))))
+        except Exception:  # noqa: BLE001 - reported to the parent, which raises it
+            conn.send(("error", traceback.format_exc()))
+
+
+class LocalEngine:
+    """``workers`` spawned processes, one private pipe each (no set-up).
+
+    The workers outlive one sweep: :meth:`start` keeps warm workers (their imports done) and
+    only records the new base study, which then travels with each task (about 2 kB pickled,
+    against seconds of work per task); :meth:`close` ends them, :meth:`terminate` kills them.
     """
 
     kind = "local"
 
     def __init__(self, workers: int = 0):
         self.workers = int(workers) if workers and workers > 0 else (os.cpu_count() or 1)
-        self.pool = None
+        self.procs: list = []
         self.base = None
         self.startup_s = 0.0
 
@@ -113,59 +105,91 @@ class LocalEngine:
         import multiprocessing as mp
 
         self.base = base
-        if self.pool is not None:
+        if self.procs:
             self.startup_s = 0.0
             return
         t0 = time.perf_counter()
         ctx = mp.get_context("spawn")
-        with _single_threaded_env():
-            self.pool = ctx.Pool(self.workers, initializer=_init_worker, initargs=(None,))
-        # wait until every worker has started
-        self.pool.map(_noop, range(self.workers), chunksize=1)
+        try:
+            with _single_threaded_env():
+                for _ in range(self.workers):
+                    mine, theirs = ctx.Pipe(duplex=True)
+                    p = ctx.Process(target=_worker_main, args=(theirs,), daemon=True)
+                    p.start()
+                    theirs.close()
+                    self.procs.append((p, mine))
+            for p, c in self.procs:
+                c.recv()                                # "ready": imports done
+        except BaseException:
+            self.terminate()
+            raise
         self.startup_s = time.perf_counter() - t0
 
     def probe(self, n: int = 10) -> float:
-        """Round trip of a trivial task (submit, run, result), s: the per-task overhead."""
+        """Round trip of a trivial task (send, run, result), s: the per-task overhead."""
+        c = self.procs[0][1]
         t0 = time.perf_counter()
         for i in range(n):
-            self.pool.apply(_noop, ((self.base, i, [(0, {"x": 0.0})]),))
+            c.send(("noop", (self.base, i, [(0, {"x": 0.0})])))
+            c.recv()
         return (time.perf_counter() - t0) / n
 
     def run(self, batches: list, cancel: Callable[[], bool] | None = None) -> Iterator[tuple]:
-        """Yield ``(batch index, rows, wall s and CPU s in the worker)`` as tasks finish."""
-        import multiprocessing as mp
+        """Yield ``(batch index, rows, wall s, CPU s in the worker)`` as tasks finish."""
+        from multiprocessing.connection import wait
 
-        it = self.pool.imap_unordered(_local_task_with_base,
-                                      [(self.base, k, b) for k, b in enumerate(batches)],
-                                      chunksize=1)
+        from workbench.errors import Cancelled
+
+        todo = list(enumerate(batches))[::-1]
+        idle = [c for _, c in self.procs]
+        busy: dict = {}
         left = len(batches)
-        while left:
-            if cancel is not None and cancel():
-                self.terminate()
-                from workbench.errors import Cancelled
-
-                raise Cancelled("sweep cancelled")
-            try:
-                out = it.next(timeout=0.2)
-            except mp.TimeoutError:
-                continue
-            left -= 1
-            yield out
+        try:
+            while left:
+                while idle and todo:
+                    k, b = todo.pop()
+                    c = idle.pop()
+                    c.send(("task", self.base, k, b))
+                    busy[c] = k
+                if cancel is not None and cancel():
+                    raise Cancelled("sweep cancelled")
+                for c in wait(list(busy), timeout=0.2):
+                    try:
+                        status, out = c.recv()
+                    except (EOFError, OSError):
+                        raise RuntimeError("a sweep worker process died") from None
+                    del busy[c]
+                    idle.append(c)
+                    if status != "ok":
+                        raise RuntimeError(f"a sweep task failed in its worker:\n{out}")
+                    left -= 1
+                    yield out
+        except BaseException:
+            self.terminate()    # busy workers would answer later: start afresh
+            raise
 
     def terminate(self) -> None:
-        if self.pool is not None:
-            for p in list(getattr(self.pool, "_pool", [])):   # the worker processes
-                if p.exitcode is None:
-                    p.kill()
-            self.pool.terminate()
-            self.pool.join()
-            self.pool = None
+        for p, c in self.procs:
+            if p.exitcode is None:
+                p.kill()
+        for p, c in self.procs:
+            p.join(5)
+            c.close()
+        self.procs = []
 
     def close(self) -> None:
-        if self.pool is not None:
-            self.pool.close()
-            self.pool.join()
-            self.pool = None
+        for p, c in self.procs:
+            try:
+                c.send(None)
+            except OSError:
+                pass
+        for p, c in self.procs:
+            p.join(5)
+            if p.exitcode is None:
+                p.kill()
+                p.join(5)
+            c.close()
+        self.procs = []
 
 
 class DaskEngine:
