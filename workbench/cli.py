@@ -27,6 +27,8 @@ COMMANDS = {
     "report": ("workbench.reporting.commands", "re-render the report of saved results"),
     "export": ("workbench.reporting.export", "write every saved array as CSV with names and units"),
     "export-urdf": ("workbench.verify.commands", "write a robot's URDF and its loop-closure side file"),
+    "synthesize": ("workbench.design.commands", "leg lengths and strokes for a prescribed cube and psi bounds"),
+    "sweep": ("workbench.design.commands", "run a study's [sweep]: variants, table, Pareto front, report"),
     "gui": ("workbench.gui.commands", "open the desktop workbench"),
 }
 
