@@ -757,3 +757,32 @@ def test_study_panel_speaks_in_words_with_units(window, study_file):
     assert window.study.item_for(("analyses", "trajectory", "max_actuator_velocity")).text(0) \
         == "max actuator velocity (m/s)"
     assert window.study.item_for(("schema_version",)).text(0) == "file format version"
+
+
+@pytest.mark.timeout(200)
+def test_sweep_from_the_window_in_a_child_process(window, tmp_path, qtbot):
+    """Run > Run sweep: a 4-variant sweep runs as `workbench sweep --progress json`; progress
+    reaches the bar (variants done / total), the table has one row per variant."""
+    import csv
+    import re
+    from pathlib import Path
+    text = Path(ROOT, "studies", "sweep-orthoglide.toml").read_text()
+    text = re.sub(r"(?m)^steps = \d+", "steps = 2", text)
+    text = re.sub(r"(?m)^step = 0.02", "step = 0.04", text)
+    text = re.sub(r"(?m)^resolution = 21", "resolution = 9", text)
+    text = re.sub(r"(?m)^grid_resolution = 11", "grid_resolution = 0", text)
+    study = tmp_path / "tiny-sweep.toml"
+    study.write_text(text)
+    assert window.open_study(study), window.log_panel.toPlainText()
+    seen = []
+    out = tmp_path / "sweep"
+    job = window.run_sweep(out, workers=1)
+    assert job is not None, window.log_panel.toPlainText()
+    job.progressed.connect(lambda f, msg: seen.append(msg))
+    qtbot.waitUntil(lambda: job.outcome is not None, timeout=180000)
+    assert job.outcome == "ok", window.log_panel.toPlainText()
+    assert any(re.match(r"\d+/4 variants", m) for m in seen), seen
+    with open(out / "sweep.csv", newline="") as fh:
+        rows = list(csv.reader(fh))
+    assert len(rows) == 1 + 4
+    assert window.sweep_dir == out.resolve()

@@ -5,8 +5,9 @@
   file (atomically). Exit 1 when the fine-grid verification of the cube fails.
 * ``workbench sweep STUDY [-o DIR] [--workers N] [--scheduler ADDRESS] [--progress json]``:
   runs the study's ``[sweep]``; the last line on stdout is the path of the table (sweep.csv).
-  ``--progress json`` prints one JSON object per line on stderr
-  (``{"done", "total", "failed", "fraction", "elapsed_s", "eta_s"}``), for the GUI.
+  ``--progress json`` prints one line per finished task on stderr, ``@progress`` and a JSON
+  object (``fraction``, ``message``, ``done``, ``total``, ``failed``, ``elapsed_s``, ``eta_s``),
+  the format the desktop window reads.
 """
 
 from __future__ import annotations
@@ -86,8 +87,11 @@ def _sweep(args) -> int:
     last = {"t": 0.0}
 
     def on_event(ev):
-        if mode == "json":
-            print(json.dumps(ev), file=sys.stderr, flush=True)
+        if mode == "json":       # the desktop window's progress line format
+            eta = "" if ev["eta_s"] is None else f", ETA {ev['eta_s']:.0f} s"
+            msg = f"{ev['done']}/{ev['total']} variants ({ev['failed']} failed){eta}"
+            print("@progress " + json.dumps({"fraction": ev["fraction"], "message": msg, **ev}),
+                  file=sys.stderr, flush=True)
         elif mode == "text":
             now = time.monotonic()
             if now - last["t"] >= 1.0 or ev["done"] == ev["total"]:

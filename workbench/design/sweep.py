@@ -418,10 +418,12 @@ def run_variant(base: dict, index: int, values: Mapping[str, float]) -> dict:
             from workbench.studies.runner import run_study
 
             res = run_study(study, Path(base["keep_dir"]) / f"{index:05d}", formats=())
-            results, verification = res.robots[0].results, res.verification
+            live = res.runs[0]
+            results, verification, declared = live.results, res.verification, live.declared
         else:
-            results, verification = _run_analyses(study)
+            results, verification, declared = _run_analyses(study)
         row["scalars"] = variant_scalars(results, verification)
+        row["units"] = declared_units(declared)
         bad = [c for c in verification.get("checks", []) if not c.get("passed", True)]
         if bad:
             row["status"] = "check-failed"
@@ -438,18 +440,30 @@ def run_variant(base: dict, index: int, values: Mapping[str, float]) -> dict:
 
 
 def _run_analyses(study):
-    """Every enabled analysis of the one robot, as :func:`run_study` runs them (no files)."""
+    """Every enabled analysis of the one robot, as :func:`run_study` runs them (the analysis
+    protocol: exactly the declared inputs, the declarations, the declared checks; no files).
+
+    Returns
+    -------
+    results : dict of kind to result object
+    verification : dict
+        ``{"passed", "checks"}`` as in results.json.
+    declared : dict of kind to :class:`workbench.analysis.contract.Declared`
+    """
     from workbench.robots import build_robot
     from workbench.studies.registry import ANALYSES
-    from workbench.studies.runner import RobotRun, _call_analysis, verification_summary
+    from workbench.studies.runner import RobotRun, verification_summary
 
     entry = study.robots[0]
     robot = build_robot(entry.description)
-    run = RobotRun(entry.key, robot)
+    run = RobotRun(entry.key, entry.description.name, robot)
     for kind in study.enabled_kinds():
-        run.results[kind] = _call_analysis(ANALYSES[kind].run_function(), robot,
-                                           study.settings(kind), run.results, None, None)
-    return run.results, verification_summary([run], study)
+        ak = ANALYSES[kind].protocol()
+        settings = study.settings(kind)
+        res = ak.run(robot, settings, {k: run.results[k] for k in ak.needs}, None, None)
+        run.results[kind] = res
+        run.declared[kind] = ak.declare(res, settings)
+    return run.results, verification_summary([run]), run.declared
 
 
 def run_batch(base: dict, batch: list[tuple[int, dict]]) -> tuple[list[dict], float, float]:
@@ -512,6 +526,18 @@ def _flatten(prefix: str, v, out: dict) -> None:
         out[prefix] = float("nan")
 
 
+def declared_units(declared: Mapping[str, Any]) -> dict[str, str]:
+    """``{flattened name: unit}`` of every declared scalar (``"kind.key"``, and
+    ``"kind.key[i]"`` for each component), from the analyses' declarations."""
+    out = {}
+    for kind, decl in declared.items():
+        for d in decl.scalars:
+            out[f"{kind}.{d.key}"] = d.unit
+            for i in range(len(d.components)):
+                out[f"{kind}.{d.key}[{i}]"] = d.unit
+    return out
+
+
 def variant_scalars(results: Mapping[str, Any], verification: Mapping | None = None
                     ) -> dict[str, float]:
     """Every numeric scalar of one robot's results, flattened: ``{"kind.a.b[i]": value}``.
@@ -547,6 +573,14 @@ def table_columns(rows: list[dict], settings: SweepSettings) -> list[str]:
     return [p.name for p in settings.parameters] + names
 
 
+def _row_units(rows: list[dict]) -> dict[str, str]:
+    """The declared units of the scalars of the rows (the analyses' declarations)."""
+    out: dict[str, str] = {}
+    for r in rows:
+        out.update(r.get("units") or {})
+    return out
+
+
 def write_table_text(rows: list[dict], settings: SweepSettings, extra: Mapping[str, list] = None
                      ) -> str:
     """CSV text: one header line (``name [unit]``), one row per variant, floats with repr."""
@@ -556,8 +590,9 @@ def write_table_text(rows: list[dict], settings: SweepSettings, extra: Mapping[s
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     head = ["variant", "status", "reason"] + list(extra)
+    declared = _row_units(rows)
     for c in cols:
-        u = punit[c] if c in punit else scalar_unit(c)
+        u = punit[c] if c in punit else declared.get(c) or scalar_unit(c)
         head.append(f"{c} [{u}]" if u else c)
     w.writerow(head)
     for k, r in enumerate(rows):
@@ -773,7 +808,8 @@ def run_sweep(study, out_dir: str | Path, progress: Callable[[float, str], None]
                 "variants": len(rows),
                 "failed": [{"variant": r["variant"], "status": r["status"], "reason": r["reason"]}
                            for r in rows if r["status"] != "ok"],
-                "columns": [{"name": c, "unit": punit[c] if c in punit else scalar_unit(c),
+                "columns": [{"name": c, "unit": punit[c] if c in punit else
+                         _row_units(rows).get(c) or scalar_unit(c),
                              "parameter": c in punit} for c in cols],
                 "pareto": [int(k) for k in np.flatnonzero(front)],
                 "chosen": None if chosen is None else {

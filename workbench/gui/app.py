@@ -217,6 +217,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self._update_undo_actions()
         r = self.menuBar().addMenu("&Run")
         self.act_run = r.addAction("&Run study", self.run_study, QtGui.QKeySequence("F5"))
+        r.addAction("Run s&weep", self.run_sweep)
         r.addAction("&Cancel run", self.cancel_run, QtGui.QKeySequence("Esc"))
         r.addAction("Compute &trajectory", self.trajectory.compute)
 
@@ -397,6 +398,34 @@ class MainWindow(QtWidgets.QMainWindow):
             args += ["--format", ",".join(formats) or "none"]
         return self.start_job(ChildJob(args, parent=self, ok_codes=(0, 1)),
                               on_done=lambda _: self.load_results(out_dir))
+
+    def run_sweep(self, out_dir=None, workers=None):
+        """Run the study's ``[sweep]`` in a child process (``workbench sweep --progress
+        json``): variants done / total and the ETA in the status bar, Cancel ends it (the output
+        folder stays as it was). The result (the table's path) is logged; the sweep's report is
+        opened with File > View report on that folder."""
+        if self.job_running():
+            self.log("a run is already in progress", "warning")
+            return None
+        table = self.current_table()
+        if not isinstance(table.get("sweep"), dict):
+            self.log("the study has no [sweep] table: add one to sweep its parameters", "warning")
+            return None
+        base = self.study_path.parent if self.study_path else None
+        stem = self.study_path.stem if self.study_path else "study"
+        if out_dir is None:
+            base_out = self.study_path.parent if self.study_path else Path(tempfile.gettempdir())
+            out_dir = base_out / f"{stem}-sweep"
+        out_dir = Path(out_dir).resolve()
+        path = study_model.write_child_study(table, self._scratch_dir(), base, stem)
+        args = ["sweep", str(path), "-o", str(out_dir), "--progress", "json"]
+        if workers is not None:
+            args += ["--workers", str(int(workers))]
+
+        def done(table_path):
+            self.sweep_dir = out_dir
+            self.log(f"sweep written: {table_path} (its report: {out_dir / 'report.html'})")
+        return self.start_job(ChildJob(args, parent=self), on_done=done)
 
     def _scratch_dir(self) -> Path:
         """A folder of this window for the study files handed to child runs."""

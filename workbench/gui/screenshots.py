@@ -1,13 +1,19 @@
 """Regenerate the README screenshots of the workbench (needs a display with OpenGL)::
 
-    QT_QPA_PLATFORM=xcb xvfb-run -a -s "-screen 0 1600x1000x24" \\
+    QT_QPA_PLATFORM=xcb xvfb-run -a -s "-screen 0 1366x768x24" \\
         .venv/bin/python -m workbench.gui.screenshots reports/examples
 
-Writes ``gui-compare.png`` (both robots side by side at an off-centre pose, the workspace
-clouds coloured by 1/kappa, the conditioning maps of the slice through the platform) and
-``gui-trajectory.png`` (the paper comparison's trajectory with q(t) and F(t) of both robots,
-the animation half-way) and ``gui-surfaces.png`` (the workspace meshes in the robot colours and
-the parallel singularity surfaces det A = 0 in red, the det A map of the slice z = 110 mm).
+Every picture is the whole window at 1366 x 768 (a laptop screen):
+
+* ``gui-compare.png``: both robots side by side at an off-centre pose, the workspace clouds
+  coloured by 1/kappa, the conditioning maps of the slice through the platform;
+* ``gui-trajectory.png``: the paper comparison's trajectory with q(t) and F(t) of both robots,
+  the animation half-way, the waypoints in the 3D view;
+* ``gui-surfaces.png``: the workspace meshes in the robot colours and the parallel singularity
+  surfaces det A = 0 in red, the det A map of the slice z = 110 mm;
+* ``gui-own-poses.png``: each robot its own pose, the Orthoglide near its parallel singularity
+  with the way out (cyan arrow) while the other robot stays at the centre;
+* ``gui-results.png``: the Results tab's tables of a study run (in a child process).
 """
 
 from __future__ import annotations
@@ -38,7 +44,7 @@ def take(out_dir) -> list[Path]:
     prepare_application()
     app = QtWidgets.QApplication.instance() or QtWidgets.QApplication(sys.argv[:1])
     w = MainWindow(ROOT / "studies" / "paper-comparison.toml")
-    w.resize(1560, 960)
+    w.resize(1366, 768)
     w.show()
     _settle(app)
     paths = []
@@ -78,6 +84,33 @@ def take(out_dir) -> list[Path]:
     w.tabs.setCurrentWidget(w.maps)
     _settle(app)
     paths.append(w.screenshot(out_dir / "gui-surfaces.png"))
+    # 4. each robot its own pose: the Orthoglide walks up its diagonal toward the parallel
+    #    singularity at (L/sqrt6)(1, 1, 1); the way out is drawn at its platform
+    w.mesh_box.setChecked(False)
+    w.singular_box.setChecked(False)
+    w.maps.quantity.setCurrentText("1/kappa")
+    w.own_pose_box.setChecked(True)
+    w.active_combo.setCurrentIndex(0)
+    w.manipulator.move_to([0.118, 0.118, 0.118])
+    w.maps.follow.setChecked(True)
+    w.status_panel.refine_distances()
+    _settle(app)
+    paths.append(w.screenshot(out_dir / "gui-own-poses.png"))
+    # 5. a study run in a child process, its results as tables
+    w.own_pose_box.setChecked(False)
+    import tempfile
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in ("pybullet",):
+            w.study.set_value(("analyses", k, "enabled"), False)
+        job = w.run_study(Path(tmp) / "results", formats=())
+        t0 = time.perf_counter()
+        while job.outcome is None and time.perf_counter() - t0 < 600:
+            _settle(app, 0.2)
+        w.tabs.setCurrentWidget(w.results_tables)
+        w.results_tables.kind.setCurrentText("dynamics")
+        w.centre.setSizes([300, 660])
+        _settle(app)
+        paths.append(w.screenshot(out_dir / "gui-results.png"))
     w.close()
     return paths
 
