@@ -1,6 +1,86 @@
-"""Errors that reach a person: one line, naming the file, the key path and what was expected."""
+"""Errors that reach a person: one line, naming the file, the key path and what was expected.
+
+Messages are safe to print whatever the input held: :func:`escape_text` shows control
+characters (newlines, escape sequences, the right-to-left override ...) as ``\\n``, ``\\x1b``,
+``\\u202e``; :func:`show_value` cuts a value's text to :data:`MAX_VALUE_CHARS`; and
+:func:`capped_lines` prints at most :data:`MAX_ERRORS` problems, then ``... and N more``.
+"""
 
 from __future__ import annotations
+
+import unicodedata
+
+#: Longest text of a value quoted in a message.
+MAX_VALUE_CHARS = 80
+#: Most problems printed for one command.
+MAX_ERRORS = 50
+#: Longest message line (a safety net: values are already cut).
+MAX_LINE_CHARS = 2000
+
+
+def _escape_char(c: str) -> str:
+    o = ord(c)
+    if c == "\n":
+        return "\\n"
+    if c == "\t":
+        return "\\t"
+    if c == "\r":
+        return "\\r"
+    if o < 0x100:
+        return f"\\x{o:02x}"
+    if o < 0x10000:
+        return f"\\u{o:04x}"
+    return f"\\U{o:08x}"
+
+
+def escape_text(text: str) -> str:
+    """``text`` with every control or format character (Unicode categories Cc, Cf, Cs, Co, Cn,
+    Zl, Zp: newlines, ANSI escapes, bidirectional overrides such as U+202E, zero-width
+    characters) written as a visible escape; other characters unchanged."""
+    text = str(text)
+    if text.isprintable():
+        return text
+    out = []
+    for c in text:
+        if c == " " or (c.isprintable() and unicodedata.category(c)[0] != "C"):
+            out.append(c)
+        else:
+            out.append(_escape_char(c))
+    return "".join(out)
+
+
+def cut(text: str, limit: int = MAX_VALUE_CHARS) -> str:
+    """``text`` cut to ``limit`` characters, saying how long it was."""
+    text = str(text)
+    if len(text) <= limit:
+        return text
+    return f"{text[:limit]}... ({len(text)} characters)"
+
+
+def show_value(value, limit: int = MAX_VALUE_CHARS) -> str:
+    """A value for a message: ``repr`` (strings, numbers, lists), escaped, cut to ``limit``."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str) and len(value) > 4 * limit:
+        value = value[:4 * limit]  # never repr a 50 MB string
+        return escape_text(cut(repr(value), limit))
+    if isinstance(value, (list, tuple)) and len(value) > limit:
+        return escape_text(cut(repr(list(value[:limit])), limit)) + f" ({len(value)} items)"
+    if isinstance(value, dict):
+        return "a table"
+    try:
+        text = repr(value)
+    except (ValueError, RecursionError):  # huge integers, deep structures
+        text = f"<{type(value).__name__}>"
+    return escape_text(cut(text, limit))
+
+
+def capped_lines(lines, limit: int = MAX_ERRORS) -> list[str]:
+    """The first ``limit`` lines, then ``... and N more problems`` when there were more."""
+    lines = list(lines)
+    if len(lines) <= limit:
+        return lines
+    return lines[:limit] + [f"... and {len(lines) - limit} more problems"]
 
 
 class WorkbenchError(Exception):
@@ -27,8 +107,9 @@ class InputError(WorkbenchError):
         super().__init__(self.one_line())
 
     def one_line(self) -> str:
-        parts = [p for p in (self.source, self.key) if p]
-        return ": ".join(parts + [self.message])
+        parts = [cut(p, 200) for p in (self.source, self.key) if p]
+        line = escape_text(": ".join(parts + [str(self.message)]))
+        return line if len(line) <= MAX_LINE_CHARS else line[:MAX_LINE_CHARS] + "..."
 
 
 class InputErrors(WorkbenchError):
@@ -36,7 +117,20 @@ class InputErrors(WorkbenchError):
 
     def __init__(self, errors: list[InputError]):
         self.errors = list(errors)
-        super().__init__("\n".join(e.one_line() for e in self.errors))
+        super().__init__("\n".join(self.lines()))
+
+    def lines(self, limit: int = MAX_ERRORS) -> list[str]:
+        """One line per problem, capped at ``limit`` (then ``... and N more problems``)."""
+        out = [e.one_line() for e in self.errors[:limit]]
+        if len(self.errors) > limit:
+            out.append(f"... and {len(self.errors) - limit} more problems")
+        return out
+
+
+class ResourceError(WorkbenchError):
+    """A computation would need (or ran out of) more memory or time than allowed (exit code 2).
+
+    The message says the estimate, the limit and how to raise it."""
 
 
 class UnreachablePoseError(WorkbenchError):

@@ -37,7 +37,7 @@ import types
 import typing
 from typing import Any, Literal, Mapping, get_args, get_origin
 
-from workbench.errors import InputError
+from workbench.errors import MAX_VALUE_CHARS, InputError, show_value
 
 #: How ``None`` is spelled in study files.
 NONE = "none"
@@ -199,12 +199,12 @@ def _listify(v):
 
 
 def _show(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
+    """A value for a message: escaped, at most 80 characters (a 50 MB string stays short)."""
     if isinstance(v, Mapping):
         return "a table"
-    s = repr(_listify(v))
-    return s if len(s) <= 60 else s[:57] + "..."
+    if isinstance(v, (list, tuple)) and len(v) > MAX_VALUE_CHARS:
+        return show_value(v)
+    return show_value(_listify(v))
 
 
 def _check_range(v: float, meta: Mapping) -> bool:
@@ -251,6 +251,7 @@ def check_value(spec: Spec, value, meta: Mapping, key: str, errs: _Errors):
         return int(value)
     if k == "float":
         if (isinstance(value, bool) or not isinstance(value, (int, float))
+                or (isinstance(value, int) and abs(value) > 2 ** 63)
                 or not math.isfinite(value) or not _check_range(float(value), meta)):
             fail()
             return _BAD

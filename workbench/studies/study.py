@@ -31,7 +31,6 @@ import dataclasses
 import hashlib
 import json
 import re
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
@@ -40,7 +39,8 @@ import numpy as np
 
 from workbench.errors import InputError, InputErrors
 from workbench.fileio import write_atomic
-from workbench.studies import tomlwrite
+from workbench import safetoml
+from workbench.studies import budget, tomlwrite
 from workbench.studies.migrations import STUDY_SCHEMA_VERSION, migrate
 from workbench.studies.registry import ANALYSES
 from workbench.studies.settings import (defaults_table, field_specs, parse_settings,
@@ -141,6 +141,7 @@ class Study:
     base_dir: Path = field(default_factory=Path.cwd)
     sha256: str = ""
     migrated_from: int | None = None
+    limits: budget.LimitsSettings = field(default_factory=budget.LimitsSettings)
 
     def enabled(self, kind: str) -> bool:
         a = self.analyses.get(kind)
@@ -162,6 +163,7 @@ class Study:
             "robots": [r.to_dict() for r in self.robots],
             "analyses": {k: a.to_dict() for k, a in self.analyses.items()},
             "report": settings_to_table(self.report),
+            "limits": settings_to_table(self.limits),
         }
 
     def replace_settings(self, kind: str, **changes) -> "Study":
@@ -197,23 +199,18 @@ def _display(path: Path) -> str:
 
 
 def read_study_table(path: str | Path) -> tuple[dict, bytes, str]:
-    """Parse a study file. Returns (table, raw bytes, display name); syntax errors as InputError."""
+    """Parse a study file. Returns (table, raw bytes, display name).
+
+    Any bytes give a table or one-line errors (:mod:`workbench.safetoml`: size, encoding,
+    nesting depth, number range), raised as InputErrors."""
     path = Path(path)
     src = _display(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise InputError(f"cannot read study file: {exc.strerror}", source=src) from None
-    try:
-        data = tomllib.loads(raw.decode("utf-8"))
-    except UnicodeDecodeError:
-        raise InputError("invalid TOML: the file is not UTF-8 text", source=src) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"invalid TOML: {exc}", source=src) from None
+    data, raw = safetoml.load(path, src, "study file")
     return data, raw, src
 
 
-def load_study(path: str | Path, check_robots: bool = True, check_reachability: bool = True) -> Study:
+def load_study(path: str | Path, check_robots: bool = True, check_reachability: bool = True,
+               max_memory: float | None = None, max_time: float | None = None) -> Study:
     """Read and validate a study file.
 
     Parameters
@@ -223,6 +220,9 @@ def load_study(path: str | Path, check_robots: bool = True, check_reachability: 
         Load and validate every robot file (with its overrides).
     check_reachability : bool
         Check that every trajectory point is reachable by every robot (needs ``check_robots``).
+    max_memory, max_time : float, optional
+        Resource limits (bytes, s) overriding the study's ``[limits]`` (see
+        :mod:`workbench.studies.budget`); the estimate needs ``check_robots``.
 
     Raises
     ------
@@ -236,7 +236,8 @@ def load_study(path: str | Path, check_robots: bool = True, check_reachability: 
         raise InputErrors([exc]) from None
     return parse_study(data, source=src, base_dir=path.resolve().parent,
                        sha256=hashlib.sha256(raw).hexdigest(), check_robots=check_robots,
-                       check_reachability=check_reachability)
+                       check_reachability=check_reachability, max_memory=max_memory,
+                       max_time=max_time)
 
 
 def validate_file(path: str | Path) -> list[InputError]:
@@ -252,7 +253,8 @@ def validate_file(path: str | Path) -> list[InputError]:
 
 def parse_study(data: Mapping, source: str = "<memory>", base_dir: Path | None = None,
                 sha256: str | None = None, check_robots: bool = True,
-                check_reachability: bool = True) -> Study:
+                check_reachability: bool = True, max_memory: float | None = None,
+                max_time: float | None = None) -> Study:
     """Validate a parsed study table (any schema version this workbench reads) into a Study.
 
     Raises
@@ -272,7 +274,8 @@ def parse_study(data: Mapping, source: str = "<memory>", base_dir: Path | None =
         raise InputErrors(problems)
     migrated_from = version if version != STUDY_SCHEMA_VERSION else None
 
-    top = {"schema_version", "kind", "name", "description", "robots", "analyses", "report"}
+    top = {"schema_version", "kind", "name", "description", "robots", "analyses", "report",
+           "limits"}
     for k in data:
         if k not in top:
             err(k, f"unknown key (expected one of: {', '.join(sorted(top))})")
@@ -378,6 +381,14 @@ def parse_study(data: Mapping, source: str = "<memory>", base_dir: Path | None =
     report, problems = parse_settings(ReportSettings, _tuples_table(data.get("report", {})),
                                       source, "report")
     errors.extend(problems)
+    limits, problems = parse_settings(budget.LimitsSettings, data.get("limits", {}), source,
+                                      "limits")
+    errors.extend(problems)
+
+    if check_robots and not errors:  # what the run will need, before anything is allocated
+        from workbench.robots import build_robot
+        built = [(r.key, build_robot(r.description)) for r in robots if r.description is not None]
+        errors.extend(budget.check(analyses, built, source, limits, max_memory, max_time))
 
     if (check_robots and check_reachability and not errors and "trajectory" in analyses
             and analyses["trajectory"].enabled):
@@ -386,7 +397,8 @@ def parse_study(data: Mapping, source: str = "<memory>", base_dir: Path | None =
     if errors:
         raise InputErrors(errors)
     study = Study(name=name, description=description, robots=robots, analyses=analyses,
-                  report=report, source=source, base_dir=base_dir, migrated_from=migrated_from)
+                  report=report, source=source, base_dir=base_dir, migrated_from=migrated_from,
+                  limits=limits or budget.LimitsSettings())
     study.sha256 = sha256 or hashlib.sha256(
         json.dumps(study.to_dict(), sort_keys=True).encode()).hexdigest()
     return study
@@ -474,6 +486,10 @@ def _in_overrides(ov: Mapping, key: str) -> bool:
 
 
 # --- trajectory reachability -------------------------------------------------------------------
+#: Samples of the planned path checked for reachability by the validator.
+PATH_CHECK_SAMPLES = 20001
+
+
 def _point_fields(settings) -> list[tuple[str, np.ndarray]]:
     """Fields of a settings instance holding platform points in m: (name, points (K, 3))."""
     out = []
@@ -500,7 +516,10 @@ def _why_unreachable(robot, P: np.ndarray) -> list[str]:
 
 
 def check_trajectory_reachable(robots: list[RobotEntry], settings, source: str) -> list[InputError]:
-    """Every trajectory waypoint (and the planned path) reachable by every robot, else errors."""
+    """Every trajectory waypoint (and the planned path) reachable by every robot, else errors.
+
+    The path is checked on at most :data:`PATH_CHECK_SAMPLES` samples (never the run's own
+    sampling, which may be millions of points)."""
     from workbench.robots import build_robot
 
     errors = []
@@ -525,7 +544,11 @@ def check_trajectory_reachable(robots: list[RobotEntry], settings, source: str) 
             continue
         try:  # the planned path between reachable points
             from workbench.analysis.trajectory import plan
-            tr = plan(settings, None)
+            n = budget.trajectory_samples(settings)
+            coarse = dataclasses.replace(settings, samples=int(min(n, PATH_CHECK_SAMPLES)))
+            tr = plan(coarse, None)
+        except MemoryError:
+            raise
         except Exception:  # noqa: BLE001 - a planner that needs more than settings: skip
             continue
         ok = ~np.ma.getmaskarray(robot.inverse_kinematics(tr.x)).any(axis=1)
@@ -578,6 +601,9 @@ def _comments(study_dict: dict) -> dict[str, list[str]]:
         c[f"analyses.{kind}"] = [f"--- {kind}: {ak.title}"] if ak.title else []
         c[f"analyses.{kind}.enabled"] = ["run this analysis (a missing table means false)"]
         _class_comments(c, f"analyses.{kind}", ak.settings_class())
+    c["limits"] = ["--- resource limits of a run (see `workbench run --help`)"]
+    for name, doc, unit, default in settings_docs(budget.LimitsSettings):
+        c[f"limits.{name}"] = _doc_lines(doc, unit, default)
     c["report"] = ["--- report"]
     for name, doc, unit, default in settings_docs(ReportSettings):
         c[f"report.{name}"] = _doc_lines(doc, unit, default)
