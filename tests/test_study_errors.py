@@ -125,7 +125,8 @@ def test_output_dir_that_is_not_results(monkeypatch, tmp_path):
     (tmp_path / "notes.txt").write_text("keep me")
     rc, out, err = run_cli(["run", "studies/workspace-only.toml", "-o", str(tmp_path)])
     assert rc == 2
-    assert "does not hold study results" in err
+    assert "holds files the workbench did not write (notes.txt)" in err
+    assert len(err.strip().splitlines()) == 1
     assert (tmp_path / "notes.txt").read_text() == "keep me"
 
 

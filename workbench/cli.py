@@ -15,7 +15,7 @@ import importlib
 import json
 import sys
 
-from workbench.errors import InputError, InputErrors, WorkbenchError
+from workbench.errors import InputError, InputErrors, WorkbenchError, cut, escape_text
 
 #: subcommand -> (module, one-line help)
 COMMANDS = {
@@ -59,6 +59,14 @@ def add_arguments(parser: argparse.ArgumentParser, name: str) -> None:
 def run(args) -> int:
     import numpy as np
 
+    # far-away or degenerate poses overflow inside the vectorised models; the masks say so
+    with np.errstate(all="ignore"):
+        return _run_kinematics(args)
+
+
+def _run_kinematics(args) -> int:
+    import numpy as np
+
     from workbench.robots import load_robot
 
     robot = load_robot(args.robot)
@@ -69,7 +77,9 @@ def run(args) -> int:
             lim = robot.within_limits(P)
             why = ("the inverse geometric model has no real solution" if not lim["igm"][0] else
                    "an actuator would leave its stroke" if not lim["stroke"][0] else
-                   "a passive joint would leave its limits")
+                   "a passive joint would leave its limits" if not lim["passive"][0] else
+                   "it lies beyond a parallel singularity (det A of the other sign than at "
+                   "the home pose)")
             raise InputError(f"pose ({args.x}, {args.y}, {args.z}) m is unreachable: {why}",
                              source=robot.description.source)
         Jinv = robot.inverse_jacobian(P)[0].data
@@ -112,7 +122,28 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _numbers_are_positional(argv: list[str]) -> list[str]:
+    """``ik ROBOT X Y Z`` and ``fk ROBOT Q1 Q2 Q3`` take no options: a ``--`` after the command
+    makes argparse read ``-inf`` or ``-1e-3`` as a value, not as an unknown option."""
+    if (argv and argv[0] in ("ik", "fk") and "--" not in argv
+            and not any(a in ("-h", "--help") for a in argv[1:])):
+        return [argv[0], "--", *argv[1:]]
+    return argv
+
+
 def main(argv: list[str] | None = None) -> int:
+    argv = _numbers_are_positional(list(sys.argv[1:] if argv is None else argv))
+    if argv[:1] == ["run"]:  # SIGTERM / SIGINT caught from the start (see studies.commands)
+        from workbench.studies.commands import INTERRUPT
+        INTERRUPT.install()
+        try:
+            return _main(argv)
+        finally:
+            INTERRUPT.restore()
+    return _main(argv)
+
+
+def _main(argv: list[str]) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if getattr(args, "_missing", None):
@@ -123,11 +154,23 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(mod.run(args) or 0)
     except InputErrors as exc:
-        for e in exc.errors:
-            print(e.one_line(), file=sys.stderr)
+        for line in exc.lines():
+            print(line, file=sys.stderr)
         return 2
-    except (InputError, WorkbenchError) as exc:
-        print(str(exc), file=sys.stderr)
+    except InputError as exc:
+        print(exc.one_line(), file=sys.stderr)
+        return 2
+    except WorkbenchError as exc:
+        print(escape_text(cut(str(exc), 2000)), file=sys.stderr)
+        return 2
+    except MemoryError:
+        print(f"workbench {args.command}: ran out of memory; lower the settings (see "
+              "`workbench validate --max-memory`)", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        where = f" ({escape_text(cut(str(exc.filename), 200))})" if exc.filename else ""
+        print(f"workbench {args.command}: {escape_text(cut(exc.strerror or str(exc), 200))}"
+              f"{where}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("workbench: interrupted", file=sys.stderr)

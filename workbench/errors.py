@@ -61,9 +61,8 @@ def show_value(value, limit: int = MAX_VALUE_CHARS) -> str:
     """A value for a message: ``repr`` (strings, numbers, lists), escaped, cut to ``limit``."""
     if isinstance(value, bool):
         return "true" if value else "false"
-    if isinstance(value, str) and len(value) > 4 * limit:
-        value = value[:4 * limit]  # never repr a 50 MB string
-        return escape_text(cut(repr(value), limit))
+    if isinstance(value, str) and len(value) > limit:  # never repr a 50 MB string whole
+        return escape_text(repr(value[:limit])[:-1]) + f"'... ({len(value)} characters)"
     if isinstance(value, (list, tuple)) and len(value) > limit:
         return escape_text(cut(repr(list(value[:limit])), limit)) + f" ({len(value)} items)"
     if isinstance(value, dict):

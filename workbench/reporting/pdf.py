@@ -80,6 +80,7 @@ def html_to_pdf(html_path: str | os.PathLike, pdf_path: str | os.PathLike, *,
     pdf_path = Path(pdf_path).resolve()
     env = dict(os.environ)
     env["QT_QPA_PLATFORM"] = "offscreen"
+    env["WORKBENCH_PDF_PARENT"] = str(os.getpid())
     env.setdefault("QTWEBENGINE_CHROMIUM_FLAGS", "--disable-gpu --disable-logging")
     if hasattr(os, "geteuid") and os.geteuid() == 0:
         env["QTWEBENGINE_DISABLE_SANDBOX"] = "1"
@@ -89,7 +90,8 @@ def html_to_pdf(html_path: str | os.PathLike, pdf_path: str | os.PathLike, *,
         try:
             proc = subprocess.run(
                 [sys.executable, "-m", "workbench.reporting.pdf", str(html_path), tmp],
-                env=env, capture_output=True, text=True, timeout=timeout)
+                env=env, capture_output=True, text=True, timeout=timeout,
+                preexec_fn=_dies_with_parent)
         except subprocess.TimeoutExpired:
             raise PdfUnavailable(f"QtWebEngine did not finish printing within {timeout:g} s "
                                  "(as root it needs QTWEBENGINE_DISABLE_SANDBOX=1)") from None
@@ -107,6 +109,38 @@ def html_to_pdf(html_path: str | os.PathLike, pdf_path: str | os.PathLike, *,
         if tmp is not None and os.path.exists(tmp):
             os.unlink(tmp)
     return pdf_path
+
+
+def _dies_with_parent() -> None:
+    """In the forked child before exec: a process group of its own (QtWebEngine's helper
+    processes join it) and SIGTERM when the parent dies, even by SIGKILL (Linux
+    ``PR_SET_PDEATHSIG``, kept across exec); :func:`_kill_group_on_sigterm` then ends the
+    whole group. Elsewhere only the process group is set."""
+    os.setpgid(0, 0)
+    try:
+        import ctypes
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, 15, 0, 0, 0)  # PR_SET_PDEATHSIG = 1, SIGTERM = 15
+    except (OSError, AttributeError):
+        pass
+
+
+def _kill_group_on_sigterm(parent: int) -> None:
+    """In the child: SIGTERM (from a dying parent, or anyone) kills this process group, the
+    QtWebEngine processes included. A thread waits for the signal, so it is acted on while
+    Qt's event loop runs in C++; the parent may have died before the death signal was armed."""
+    import signal
+    import threading
+
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
+
+    def wait():
+        signal.sigwait({signal.SIGTERM})
+        os.killpg(0, signal.SIGKILL)
+
+    threading.Thread(target=wait, name="pdf-sigterm", daemon=True).start()
+    if os.getppid() != parent:
+        os.killpg(0, signal.SIGKILL)
 
 
 # --- post-processing with pypdf (in the child) -----------------------------------------
@@ -259,4 +293,6 @@ if __name__ == "__main__":
     if len(sys.argv) != 3:
         print("usage: python -m workbench.reporting.pdf IN.html OUT.pdf", file=sys.stderr)
         sys.exit(2)
+    if os.getpgid(0) == os.getpid():  # started by html_to_pdf: in a process group of its own
+        _kill_group_on_sigterm(int(os.environ.get("WORKBENCH_PDF_PARENT", os.getppid())))
     sys.exit(_child(sys.argv[1], sys.argv[2]))

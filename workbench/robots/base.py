@@ -201,7 +201,8 @@ class ParallelRobot:
         -------
         dict
             ``igm`` (IGM real), ``stroke`` (every actuator in its stroke), ``passive``
-            (every passive joint in its limits), ``all``.
+            (every passive joint in its limits), ``assembly`` (det A of the sign it has at the
+            home pose: see :meth:`same_assembly_as_home`), ``all``.
         """
         theta, igm = self.joint_coordinates(P)
         if q is None:
@@ -213,7 +214,32 @@ class ParallelRobot:
                 passive &= leg.passive_in_limits(theta[:, 3 * i:3 * i + 3], self.joint_limits)
         stroke &= igm
         passive &= igm
-        return {"igm": igm, "stroke": stroke, "passive": passive, "all": igm & stroke & passive}
+        assembly = igm & self.same_assembly_as_home(P)
+        return {"igm": igm, "stroke": stroke, "passive": passive, "assembly": assembly,
+                "all": igm & stroke & passive & assembly}
+
+    #: Platform position the robot is assembled in (m); its assembly mode is the reference.
+    HOME = (0.0, 0.0, 0.0)
+
+    def same_assembly_as_home(self, P: np.ndarray) -> np.ndarray:
+        """Poses on the home side of the parallel singularity, shape (N,) bool.
+
+        With the IGM branch fixed (the working mode), the robot moves continuously only where
+        det A keeps the sign it has at :attr:`HOME`: a pose with det A of the other sign (or 0)
+        lies beyond a parallel singularity (type 2, det A = 0) and cannot be reached from the
+        home pose without crossing it, so it is not in the workspace. A is the matrix of
+        ``A v = B qdot`` (:meth:`velocity_matrices`).
+        """
+        from workbench.linalg3 import det3
+
+        home = getattr(self, "_home_det_sign", None)
+        if home is None:
+            A0, _, ok0 = self.velocity_matrices(np.array([self.HOME], float))
+            d0 = float(det3(A0)[0]) if ok0[0] else 0.0
+            home = self._home_det_sign = (1.0 if d0 > 0 else -1.0 if d0 < 0 else 0.0)
+        A, _, ok = self.velocity_matrices(np.asarray(P, float))
+        with np.errstate(invalid="ignore"):
+            return ok & (det3(A) * home > 0)
 
     def body_frames(self, theta: np.ndarray) -> dict:
         """Every body frame from the leg coordinates (see :mod:`workbench.robots.legs`).

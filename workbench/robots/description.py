@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import copy
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
@@ -130,14 +129,9 @@ def resolve_robot_path(path_or_name: str | Path, base_dir: Path | None = None) -
 
 
 def read_toml(path: Path) -> dict:
-    """Parse a TOML file; syntax errors become one-line :class:`InputError`."""
-    try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"invalid TOML: {exc}", source=str(path)) from None
-    except OSError as exc:
-        raise InputError(f"cannot read file: {exc.strerror}", source=str(path)) from None
+    """Parse a TOML file; any bytes give a table or one-line errors (:mod:`workbench.safetoml`)."""
+    from workbench.safetoml import load
+    return load(path, str(path), "robot file")[0]
 
 
 def deep_merge(base: dict, overrides: Mapping) -> dict:
@@ -318,9 +312,11 @@ def parse_robot(data: Mapping[str, Any], source: str = "<memory>") -> RobotDescr
         if m is None or com is None or I6 is None:
             continue
         I = np.array([[I6[0], I6[3], I6[4]], [I6[3], I6[1], I6[5]], [I6[4], I6[5], I6[2]]])
-        ev = np.linalg.eigvalsh(I)
-        tol = 1e-12 * max(1.0, float(np.abs(ev).max()))
-        if ev.min() < -tol or (ev[0] + ev[1] < ev[2] - tol):
+        with np.errstate(all="ignore"):  # huge entries: workbench.physical checks them scaled
+            ev = np.linalg.eigvalsh(I)
+            tol = 1e-12 * max(1.0, float(np.abs(ev).max()))
+            bad = ev.min() < -tol or (ev[0] + ev[1] < ev[2] - tol)
+        if bad:
             ck.err(f"{path}.inertia", "expected a physical inertia tensor (positive semi-definite, "
                                       f"triangle inequality on principal moments), got {list(I6)}")
             continue
@@ -356,4 +352,5 @@ def load_description(path_or_name: str | Path, overrides: Mapping | None = None,
         src = str(path.relative_to(Path.cwd()))
     except ValueError:
         src = str(path)
-    return parse_robot(data, source=src)
+    from workbench.physical import check_description
+    return check_description(parse_robot(data, source=src))

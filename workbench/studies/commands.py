@@ -3,7 +3,9 @@
 * ``workbench run STUDY [-o DIR] [--format html,pdf]``: runs the study headless; progress on
   stderr (a bar on a terminal, plain lines otherwise); the last line on stdout is the path of the
   report written (or of results.json when no report was written). Exit 0 on success, 1 when a
-  verification tolerance failed, 2 on invalid input, 3 when interrupted.
+  verification tolerance failed, 2 on invalid input (a resource estimate past its limit, an
+  output folder holding other files, an OS error such as a full disk included), 3 when
+  cancelled by SIGTERM or SIGINT (the results folder then is exactly as it was).
 * ``workbench validate STUDY...``: every problem of every file, one line each; exit 2 if any.
 * ``workbench new-study [PATH]``: a commented template with every setting (stdout without PATH).
 """
@@ -31,11 +33,45 @@ def add_arguments(parser: argparse.ArgumentParser, name: str) -> None:
                             help="report formats, comma separated: html, pdf, or none "
                                  "(default: the study's [report] formats)")
         parser.add_argument("--quiet", "-q", action="store_true", help="no progress output")
+        parser.add_argument("--force", action="store_true",
+                            help="replace the output folder even when it holds files the "
+                                 "workbench did not write (they are deleted)")
+        _limit_arguments(parser)
     elif name == "validate":
         parser.add_argument("studies", nargs="+", metavar="STUDY", help="study files")
+        _limit_arguments(parser)
     elif name == "new-study":
         parser.add_argument("path", nargs="?", help="file to write (default: print the template)")
         parser.add_argument("--force", action="store_true", help="overwrite an existing file")
+
+
+def _size(text: str) -> float:
+    from workbench.studies.budget import parse_size
+    try:
+        return parse_size(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a size such as 8GB, 512MB or 4e9 (bytes), "
+                                         f"got {text[:80]!r}") from None
+
+
+def _seconds(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        v = float("nan")
+    if not (v > 0 and v < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got "
+                                         f"{text[:80]!r}")
+    return v
+
+
+def _limit_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--max-memory", metavar="SIZE", type=_size, default=None,
+                        help="largest estimated memory a run may need (e.g. 8GB; default: the "
+                             "study's [limits] max_memory, else 3/4 of the machine's memory)")
+    parser.add_argument("--max-time", metavar="SECONDS", type=_seconds, default=None,
+                        help="largest estimated run time (default: the study's [limits] "
+                             "max_time, else 4 hours)")
 
 
 def _formats(text: str | None):
@@ -95,18 +131,144 @@ class _ProgressPrinter:
             self.stream.flush()
 
 
-def _terminate_as_interrupt() -> None:
-    """SIGTERM (a CI job stopped, `kill PID`) unwinds like Ctrl-C, so the temporary results
-    folder is removed; SIGKILL cannot be caught, the next run removes what it left."""
-    import signal
+class _Interrupt:
+    """SIGTERM and SIGINT during ``workbench run``, handled in this one place.
 
-    def handler(signum, frame):
-        raise KeyboardInterrupt
+    The handler only sets a flag; the runner polls it through its ``cancel`` callback (between
+    steps, inside the analyses' chunk loops, and once more with the signals held while the
+    results folder is swapped in), so the run ends with :class:`Cancelled`, exit code 3 and the
+    folder as it was. No exception is raised at a random point (a KeyboardInterrupt could land
+    in a weakref callback or a ``finally`` and be lost). A second signal while the first is
+    being honoured is ignored: cancelling is already under way. SIGKILL cannot be caught: the
+    next run removes the temporary folders it left (:func:`_clean_stale_siblings`).
+    """
+
+    def __init__(self):
+        self.signum = None
+        self.previous = None
+
+    def install(self) -> bool:
+        """Catch SIGTERM and SIGINT from now on (idempotent; main thread only)."""
+        import signal
+
+        if self.previous is not None:
+            return True
+
+        def handler(signum, frame):
+            if self.signum is None:
+                self.signum = signum
+
+        try:
+            previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGTERM, signal.SIGINT)}
+        except ValueError:  # not the main thread (tests, GUI): leave signals alone
+            return False
+        self.signum, self.previous = None, previous
+        return True
+
+    def restore(self) -> None:
+        """Put back the handlers found by :meth:`install` (a run called in-process)."""
+        import signal
+
+        if self.previous is not None:
+            for sig, h in self.previous.items():
+                signal.signal(sig, h)
+            self.previous = None
+
+    def __call__(self) -> bool:
+        return self.signum is not None
+
+    def name(self) -> str:
+        import signal
+        try:
+            return signal.Signals(self.signum).name
+        except ValueError:
+            return str(self.signum)
+
+
+#: The one handler of SIGTERM and SIGINT of ``workbench run`` (installed by :func:`_run`, or
+#: earlier by ``workbench.cli.main`` so that the window before it is as short as can be).
+INTERRUPT = _Interrupt()
+
+
+# --- the output folder -----------------------------------------------------------------------
+#: Files a study run writes in its results folder (besides ``{robot key}-workspace.ply/.stl``).
+RESULT_FILES = ("results.json", "arrays.npz", "report.html", "report.pdf")
+
+
+def foreign_entries(folder: Path) -> list[str]:
+    """Entries of an existing results folder that the workbench did not write (sorted; folders
+    end with ``/``). What a run writes: :data:`RESULT_FILES` and the workspace meshes of the
+    robots named in its results.json."""
+    import json
+
+    keys: set[str] | None = None
+    try:
+        doc = json.loads((folder / "results.json").read_text(encoding="utf-8"))
+        keys = {str(r.get("key")) for r in doc.get("robots", []) if isinstance(r, dict)}
+    except (OSError, ValueError, AttributeError, TypeError):
+        keys = None
+    out = []
+    for p in folder.iterdir():
+        n = p.name
+        if p.is_dir() and not p.is_symlink():
+            out.append(n + "/")
+            continue
+        if n in RESULT_FILES and not p.is_symlink():
+            continue
+        if keys is not None and any(n in (f"{k}-workspace.ply", f"{k}-workspace.stl")
+                                    for k in keys):
+            continue
+        out.append(n)
+    return sorted(out)
+
+
+def _clean_stale_siblings(out: Path) -> None:
+    """Remove ``.NAME.partial-PID`` and ``.NAME.old-PID`` folders whose run is gone (SIGKILL,
+    power cut); the folders of a run still going are left alone."""
+    import shutil
 
     try:
-        signal.signal(signal.SIGTERM, handler)
-    except ValueError:  # not the main thread (tests, GUI): leave signals alone
-        pass
+        siblings = list(out.parent.glob(f".{out.name}.*-*"))
+    except OSError:
+        return
+    for p in siblings:
+        stem, _, pid = p.name.rpartition("-")
+        if not stem.endswith((".partial", ".old")) or not pid.isdigit():
+            continue
+        try:
+            os.kill(int(pid), 0)
+            continue  # that run is still going
+        except ProcessLookupError:
+            shutil.rmtree(p, ignore_errors=True)
+        except (PermissionError, OverflowError):
+            continue
+
+
+def prepare_output(out: Path, force: bool = False) -> None:
+    """Check a results folder before anything is computed; one-line InputError when it cannot be
+    used: a file in the way, a folder that is not writable, or a folder holding files the
+    workbench did not write (unless ``force``). Then remove stale temporary siblings."""
+    from workbench.errors import show_value
+
+    src = str(out)
+    anc = out
+    while not anc.exists() and anc != anc.parent:
+        anc = anc.parent
+    if anc.exists() and not anc.is_dir():
+        raise InputError(f"{str(anc)!r} is a file, not a folder", source=src, key="--output")
+    if out.exists():
+        entries = foreign_entries(out)
+        if entries and not force:
+            shown = ", ".join(show_value(e, 60)[1:-1] for e in entries[:10])
+            more = f" and {len(entries) - 10} more" if len(entries) > 10 else ""
+            raise InputError(f"the folder holds files the workbench did not write ({shown}{more}); "
+                             "a run replaces the whole folder: choose another with -o, or use "
+                             "--force to delete them", source=src, key="--output")
+    parent = out.parent if out.exists() or anc == out.parent else anc
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise InputError(f"cannot write in folder {str(parent)!r} (permission denied or "
+                         "read-only file system)", source=src, key="--output")
+    _clean_stale_siblings(out)
 
 
 @contextlib.contextmanager
@@ -135,32 +297,57 @@ def _c_stdout_to_stderr():
         os.close(saved)
 
 
+def _cancelled(printer, interrupt) -> int:
+    if printer:
+        printer.finish()
+    why = f" by {interrupt.name()}" if interrupt() else ""
+    print(f"workbench run: cancelled{why}; the results folder was left as it was",
+          file=sys.stderr)
+    return 3
+
+
 def _run(args) -> int:
+    INTERRUPT.install()
+    try:
+        return _run_study(args, INTERRUPT)
+    finally:
+        INTERRUPT.restore()
+
+
+def _run_study(args, interrupt) -> int:
     from workbench.studies.runner import run_study
     from workbench.studies.study import load_study
 
     formats = _formats(args.format)
-    study = load_study(args.study)
+    study = load_study(args.study, max_memory=getattr(args, "max_memory", None),
+                       max_time=getattr(args, "max_time", None))
     out = Path(args.output) if args.output else Path.cwd() / "results" / Path(args.study).stem
+    out = Path(os.path.abspath(out))
+    prepare_output(out, force=getattr(args, "force", False))
     printer = None if args.quiet else _ProgressPrinter()
-    _terminate_as_interrupt()
+    if interrupt():
+        return _cancelled(printer, interrupt)
     t0 = time.perf_counter()
     try:
         with _c_stdout_to_stderr():
-            result = run_study(study, out, progress=printer, formats=formats)
+            result = run_study(study, out, progress=printer, formats=formats, cancel=interrupt)
     except Cancelled:
-        if printer:
-            printer.finish()
-        print("workbench run: cancelled; the results folder was left as it was", file=sys.stderr)
-        return 3
-    except KeyboardInterrupt:
-        if printer:
-            printer.finish()
-        raise
+        return _cancelled(printer, interrupt)
     except (InputError, InputErrors):
         if printer and printer.tty:
             printer.finish()
         raise
+    except MemoryError:
+        if printer:
+            printer.finish()
+        raise InputError("ran out of memory (the estimate was below the limit: lower the "
+                         "settings or --max-memory)", source=study.source) from None
+    except OSError as exc:
+        if printer:
+            printer.finish()
+        raise InputError(f"cannot write the results: {exc.strerror or exc}"
+                         + (f" ({exc.filename})" if exc.filename else ""),
+                         source=str(out)) from None
     elapsed = time.perf_counter() - t0
     for m in result.messages:
         print(f"workbench run: {m}", file=sys.stderr)
@@ -183,18 +370,17 @@ def _run(args) -> int:
 def _validate(args) -> int:
     from workbench.studies.study import load_study
 
-    problems: list[InputError] = []
+    problems = 0
     ok = []
-    for path in args.studies:
+    for path in args.studies:  # every file, its problems capped (first 50, then "and N more")
         try:
-            load_study(path)
+            load_study(path, max_memory=args.max_memory, max_time=args.max_time)
             ok.append(path)
-        except InputErrors as exc:
-            problems.extend(exc.errors)
-        except InputError as exc:
-            problems.append(exc)
-    for e in problems:
-        print(e.one_line(), file=sys.stderr)
+        except (InputError, InputErrors) as exc:
+            errs = exc.errors if isinstance(exc, InputErrors) else [exc]
+            problems += len(errs)
+            for line in InputErrors(errs).lines():
+                print(line, file=sys.stderr)
     for path in ok:
         print(f"{path}: valid")
     return 2 if problems else 0

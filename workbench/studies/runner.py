@@ -395,6 +395,36 @@ def _replace_dir(tmp: Path, out_dir: Path) -> None:
         shutil.rmtree(old, ignore_errors=True)
 
 
+def _commit_dir(tmp: Path, out_dir: Path, cancel) -> None:
+    """:func:`_replace_dir` with SIGTERM and SIGINT held: a last ``cancel`` check, the swap,
+    and a roll-back when a signal came during the swap, so that a cancelled run always leaves
+    ``out_dir`` as it was. Past this point the run is complete."""
+    import signal
+
+    sigs = {signal.SIGTERM, signal.SIGINT}
+    cancelled = lambda: (cancel is not None and cancel()) or bool(sigs & signal.sigpending())  # noqa: E731
+    held = signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
+    old = None
+    try:
+        if cancelled():
+            raise Cancelled("study run cancelled")
+        if out_dir.exists():
+            old = out_dir.with_name(f".{out_dir.name}.old-{os.getpid()}")
+            if old.exists():
+                shutil.rmtree(old)
+            os.replace(out_dir, old)
+        os.replace(tmp, out_dir)
+        if cancelled():
+            os.replace(out_dir, tmp)
+            if old is not None:
+                os.replace(old, out_dir)
+            raise Cancelled("study run cancelled")
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, held)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
 def save_arrays(path: Path, arrays: dict[str, np.ndarray]) -> None:
     with open(path, "wb") as fh:
         np.savez_compressed(fh, **{k: np.asarray(v) for k, v in sorted(arrays.items())})
@@ -627,9 +657,8 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
             t0 = time.perf_counter()
             reports, messages = _render(tmp, formats)
             timings["report"] = time.perf_counter() - t0
-        check_cancel()
         _normalise_permissions(tmp)
-        _replace_dir(tmp, out_dir)
+        _commit_dir(tmp, out_dir, cancel)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

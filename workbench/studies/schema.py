@@ -13,6 +13,7 @@ import sys
 from workbench.studies.migrations import STUDY_SCHEMA_VERSION
 from workbench.studies.registry import ANALYSES
 from workbench.studies.settings import settings_schema
+from workbench.studies.budget import LimitsSettings
 from workbench.studies.study import STUDY_KIND, ReportSettings
 
 
@@ -62,6 +63,7 @@ def study_schema() -> dict:
             "robots": {"type": "array", "minItems": 1, "items": robot},
             "analyses": {"type": "object", "additionalProperties": False, "properties": analyses},
             "report": settings_schema(ReportSettings),
+            "limits": settings_schema(LimitsSettings),
         },
     }
 

@@ -388,11 +388,14 @@ def parse_study(data: Mapping, source: str = "<memory>", base_dir: Path | None =
     if check_robots and not errors:  # what the run will need, before anything is allocated
         from workbench.robots import build_robot
         built = [(r.key, build_robot(r.description)) for r in robots if r.description is not None]
-        errors.extend(budget.check(analyses, built, source, limits, max_memory, max_time))
+        with np.errstate(all="ignore"):  # far-away points overflow; the masks say so
+            errors.extend(budget.check(analyses, built, source, limits, max_memory, max_time))
 
     if (check_robots and check_reachability and not errors and "trajectory" in analyses
             and analyses["trajectory"].enabled):
-        errors.extend(check_trajectory_reachable(robots, analyses["trajectory"].settings, source))
+        with np.errstate(all="ignore"):
+            errors.extend(check_trajectory_reachable(robots, analyses["trajectory"].settings,
+                                                     source))
 
     if errors:
         raise InputErrors(errors)
@@ -512,7 +515,8 @@ def _why_unreachable(robot, P: np.ndarray) -> list[str]:
     lim = robot.within_limits(P)
     return ["the inverse geometric model has no real solution" if not lim["igm"][k] else
             "an actuator would leave its stroke" if not lim["stroke"][k] else
-            "a passive joint would leave its limits" for k in range(len(P))]
+            "a passive joint would leave its limits" if not lim["passive"][k] else
+            "it lies beyond a parallel singularity" for k in range(len(P))]
 
 
 def check_trajectory_reachable(robots: list[RobotEntry], settings, source: str) -> list[InputError]:
