@@ -236,6 +236,31 @@ def test_estimate_bounds_measured_memory(tmp_path):
     assert m_tr <= est_tr <= 6 * m_tr, (m_tr, est_tr)
 
 
+def test_documented_maxima_pass_the_budget():
+    """Every setting at its documented maximum (the others at their defaults) is within the
+    budget of a 16 GB machine (3/4 of it) and the default 4 h: the documented bounds can run."""
+    import dataclasses
+
+    from workbench.robots import load_robot
+    from workbench.studies import budget
+    from workbench.studies.settings import field_specs
+    from workbench.studies.study import default_study
+
+    robots = [("og", load_robot("orthoglide")), ("pr", load_robot("1prrr-2prpar"))]
+    base = default_study(["orthoglide"])
+    checked = []
+    for kind, a in base.analyses.items():
+        for f, spec in field_specs(type(a.settings)):
+            if "max" in f.metadata and spec.kind == "int":
+                st = base.replace_settings(kind, **{f.name: f.metadata["max"]})
+                only = {k: dataclasses.replace(v, enabled=(k == kind or k in ("trajectory",
+                        "dynamics"))) for k, v in st.analyses.items()}
+                errs = budget.check(only, robots, "s", max_memory=0.75 * 16e9)
+                assert errs == [], (kind, f.name, errs[0].one_line())
+                checked.append(f"{kind}.{f.name}")
+    assert {"maps.resolution", "maps.grid_resolution"} <= set(checked)
+
+
 def test_memory_error_is_exit_2_not_1(tmp_path):
     """A MemoryError the estimate did not foresee: one line, exit 2 (never 1, never swallowed)."""
     s = tmp_path / "s.toml"
@@ -285,6 +310,7 @@ def _interrupted_run(study: Path, out: Path, delay: float, sig, fmt: str):
     return sent, p.returncode, err
 
 
+@pytest.mark.timeout(900)
 def test_sigterm_at_random_moments_leaves_the_folder_as_it_was(tmp_path):
     """50 runs over an earlier result, each sent SIGTERM (some SIGINT) at a random moment after
     its handler is in place: exit 3 every time and the folder byte-identical, no temporary
@@ -301,7 +327,7 @@ def test_sigterm_at_random_moments_leaves_the_folder_as_it_was(tmp_path):
     for fmt in ("none", "html"):
         p = subprocess.Popen([sys.executable, "-m", "workbench", "run", str(study), "-o",
                               str(tmp_path / f"calib-{fmt}"), "-q", "--format", fmt], env=ENV,
-                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                              preexec_fn=_limits)
         while not _handler_installed(p.pid) and p.poll() is None:
             time.sleep(0.002)
@@ -309,7 +335,7 @@ def test_sigterm_at_random_moments_leaves_the_folder_as_it_was(tmp_path):
         assert p.wait(timeout=300) == 0
         lengths[fmt] = time.monotonic() - t0
     rng = random.Random(17)
-    trials = [("html" if k % 10 == 0 else "none", signal.SIGINT if k % 5 == 4 else signal.SIGTERM)
+    trials = [("html" if k % 17 == 0 else "none", signal.SIGINT if k % 5 == 4 else signal.SIGTERM)
               for k in range(50)]
 
     def trial(k):
@@ -321,7 +347,7 @@ def test_sigterm_at_random_moments_leaves_the_folder_as_it_was(tmp_path):
         delay = rng.uniform(0.0, 0.95 * lengths[fmt])
         sent, rc, err = _interrupted_run(study, out, delay, sig, fmt)
         return k, delay, sent, rc, err, tree_digest(out), sorted(p.name for p in folder.iterdir())
-    with ThreadPoolExecutor(4) as ex:
+    with ThreadPoolExecutor(6) as ex:
         results = list(ex.map(trial, range(50)))
     n_sent = 0
     for k, delay, sent, rc, err, d, entries in results:

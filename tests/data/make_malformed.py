@@ -144,8 +144,10 @@ def _studies() -> dict[str, tuple[str, list[str]]]:
                                ["analyses.workspace.step: expected a finite number"]),
         "maps_resolution_max": (head + "[analyses.maps]\nresolution = 2001\ngrid_resolution = 0\n",
                                 ["analyses.maps.resolution: " + mem]),
-        "maps_grid_max": (head + "[analyses.maps]\ngrid_resolution = 401\n",
+        "maps_grid_max": (head + "[analyses.maps]\ngrid_resolution = 201\n",
                           ["analyses.maps.grid_resolution: " + mem]),
+        "maps_grid_401": (head + "[analyses.maps]\ngrid_resolution = 401\n",
+                          ["analyses.maps.grid_resolution: expected an integer >= 0 and <= 201"]),
         "pybullet_time_step_1e-9": (head + traj + "[analyses.dynamics]\n[analyses.pybullet]\n"
                                     "time_step = 1e-9\n", ["analyses.pybullet.time_step: " + tim,
                                                            raise_t]),

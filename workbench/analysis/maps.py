@@ -85,7 +85,7 @@ class MapsSettings:
         "doc": "points per side of each slice", "unit": "", "min": 3, "max": 2001})
     grid_resolution: int = field(default=41, metadata={
         "doc": "points per side of the 3D grid (global figures); 0 = no 3D grid",
-        "unit": "", "min": 0, "max": 401})
+        "unit": "", "min": 0, "max": 201})
     psi_min: float = field(default=0.5, metadata={
         "doc": "smallest allowed velocity transmission factor (singular value of J_h)",
         "unit": "1", "nonneg": True})
