@@ -414,7 +414,7 @@ def test_sigkill_during_the_pdf_step_leaves_no_process(tmp_path):
     seen.update(_descendants(p.pid))
     p.kill()
     p.wait()
-    deadline = time.monotonic() + 10
+    deadline = time.monotonic() + 2.0   # printing alone takes longer: the kill must be prompt
     while time.monotonic() < deadline and any(_alive(c) for c in seen):
         time.sleep(0.1)
     assert not [c for c in seen if _alive(c)]
