@@ -18,10 +18,16 @@ L = 0.31
 
 def _free_orthoglide():
     """Orthoglide with huge strokes and free passive joints: only the IGM limits the workspace,
-    which is then the intersection of the three cylinders |P_perp| < l4 (Steinmetz solid)."""
+    which is then the intersection of the three cylinders |P_perp| < l4 (Steinmetz solid).
+
+    The assembly criterion (det A of the home sign) is switched off for this robot: the solid
+    counts both assembly modes, and it is the closed form the grid and bisection are checked
+    against (the criterion has its own test in test_abuse.py)."""
     big = {f"q{i}": [-10.0, 10.0] for i in (1, 2, 3)}
     free = {f"phi{j}{leg}": [-180.0, 180.0] for leg in "abc" for j in (2, 3)}
-    return workbench.load_robot("orthoglide", overrides={"actuators": big, "joint_limits": free})
+    robot = workbench.load_robot("orthoglide", overrides={"actuators": big, "joint_limits": free})
+    robot.same_assembly_as_home = lambda P: np.ones(len(P), bool)
+    return robot
 
 
 @pytest.fixture(scope="module")
