@@ -156,7 +156,12 @@ def test_unreachable_waypoint_named():
 def test_path_leaving_workspace_names_time():
     # q1 = x + sqrt(l4^2 - y^2 - z^2) + l7 is largest at y = z = 0: a stroke limit of 0.29 m
     # admits both end points (q1 = 0.2834 m) but not the middle of the path (q1 = 0.30 m)
-    robot = workbench.load_robot("orthoglide", overrides={"actuators": {"q1": [0.18, 0.29]}})
+    # (such a robot cannot reach its home pose, q1 = 0.36 m, so loading a file refuses it: the
+    # description is built directly here, as the analysis sees it)
+    from workbench.robots.description import deep_merge, read_toml, resolve_robot_path
+    data = deep_merge(read_toml(resolve_robot_path("orthoglide")),
+                      {"actuators": {"q1": [0.18, 0.29]}})
+    robot = workbench.build_robot(workbench.robots.parse_robot(data))
     st = TrajectorySettings(waypoints=((-0.06, -0.1, 0.0), (-0.06, 0.1, 0.0)))
     with pytest.raises(InputError) as exc:
         run_trajectory(robot, st)
