@@ -77,7 +77,7 @@ def _synthesize(args) -> int:
 
 def _sweep(args) -> int:
     from workbench.design.sweep import run_sweep
-    from workbench.studies.commands import _terminate_as_interrupt
+    from workbench.studies.commands import INTERRUPT
     from workbench.studies.study import load_study
 
     study = load_study(args.study)
@@ -100,13 +100,16 @@ def _sweep(args) -> int:
                 print(f"{ev['done']}/{ev['total']} variants ({ev['failed']} failed)"
                       f"{eta}", file=sys.stderr, flush=True)
 
-    _terminate_as_interrupt()
+    # SIGTERM / SIGINT set a flag that the sweep polls (the one handler of `workbench run`)
+    INTERRUPT.install()
     try:
-        res = run_sweep(study, out, on_event=on_event, workers=args.workers,
+        res = run_sweep(study, out, cancel=INTERRUPT, on_event=on_event, workers=args.workers,
                         scheduler=args.scheduler)
-    except Cancelled:
+    except (Cancelled, KeyboardInterrupt):
         print("workbench sweep: cancelled; the output folder was left as it was", file=sys.stderr)
         return 3
+    finally:
+        INTERRUPT.restore()
     print(f"workbench sweep: {study.source}: {res.summary()}", file=sys.stderr)
     if res.report is not None:
         print(res.report)
