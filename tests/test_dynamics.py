@@ -32,15 +32,24 @@ def leg_body_names(robot):
 
 
 def random_inertia_overrides(robot, rng):
-    """Every body gets a random mass, centre of mass offset and full (non-diagonal) inertia."""
+    """Every body gets a random mass, centre of mass offset and full (non-diagonal) inertia; the
+    centre of mass of a link body stays on its link (anywhere along it: an off-link one is
+    refused)."""
     out = {}
+    links = robot.link_bodies()
     for name in robot.bodies:
         m = float(rng.uniform(0.05, 1.0))
         a, b, c = rng.uniform(0.01, 0.1, 3)
         p = m / 5 * np.array([b * b + c * c, a * a + c * c, a * a + b * b])
         Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
         I = Q @ np.diag(p) @ Q.T
-        out[name] = {"mass": m, "com": [float(x) for x in rng.uniform(-0.05, 0.05, 3)],
+        com = rng.uniform(-0.05, 0.05, 3)
+        if name in links:
+            key, axis = links[name]
+            frac = 0.5 + 10 * com[axis]                          # 0 to 1
+            com = np.zeros(3)
+            com[axis] = frac * robot.geometry[key]
+        out[name] = {"mass": m, "com": [float(x) for x in com],
                      "inertia": [I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]]}
     return {"bodies": out}
 

@@ -88,7 +88,10 @@ def test_checks_pass_and_round_trip(run):
 
 
 def test_masses_and_inertias_read_back_from_pybullet():
-    """getDynamicsInfo of every link equals the description (mass, centre of mass, inertia)."""
+    """getDynamicsInfo of every link equals the description (mass, centre of mass, inertia).
+
+    PyBullet's URDF reader keeps 12 significant digits of each number (the URDF has 17), hence
+    rtol 1e-11 where the inertia is a computed value (a link described by its section)."""
     for name in ROBOTS:
         robot = workbench.load_robot(name)
         settings = PyBulletSettings()
@@ -105,7 +108,7 @@ def test_masses_and_inertias_read_back_from_pybullet():
                 R = np.array(p.getMatrixFromQuaternion(d[4])).reshape(3, 3)
                 I_link = R @ np.diag(d[2]) @ R.T
                 Rl, pl = U.link_from_body(robot, link)
-                np.testing.assert_allclose(Rl @ I_link @ Rl.T, b.inertia, rtol=1e-12, atol=1e-15)
+                np.testing.assert_allclose(Rl @ I_link @ Rl.T, b.inertia, rtol=1e-11, atol=1e-15)
                 np.testing.assert_allclose(Rl @ np.array(d[3]) + pl, b.com, rtol=0, atol=1e-14)
                 seen.add(link)
             assert seen == set(robot.bodies)

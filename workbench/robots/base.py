@@ -54,6 +54,14 @@ class ParallelRobot:
     BODIES: tuple[str, ...] = ()
     #: the leg that carries the platform in a tree model (Pinocchio/PyBullet)
     PLATFORM_LEG = 0
+    #: leg classes of legs a, b, c (their ``LINKS`` say which bodies follow which length)
+    LEG_TYPES: tuple = ()
+
+    @classmethod
+    def link_bodies(cls) -> dict:
+        """Bodies that are links of the legs: name -> (geometry key of the length, body axis)."""
+        return {f"{role}_{L}": (f"{key}{L}", axis)
+                for L, leg in zip("abc", cls.LEG_TYPES) for role, (key, axis) in leg.LINKS.items()}
 
     def __init__(self, description: RobotDescription):
         self.description = description

@@ -151,6 +151,34 @@ def deep_merge(base: dict, overrides: Mapping) -> dict:
     return out
 
 
+#: keys of a body table that are alternatives to one another: overriding one drops the others
+_BODY_ALTERNATIVES = (({"mass"}, {"linear_density"}), ({"com"}, {"com_fraction"}),
+                      ({"inertia"}, {"section", "radius", "inner_radius", "width", "height"}))
+
+
+def merge_overrides(data: Mapping, overrides: Mapping) -> dict:
+    """``deep_merge`` for robot tables, where a body override replaces its alternatives.
+
+    ``{"bodies": {"bar1_a": {"mass": 0.2}}}`` on a bar described by ``linear_density`` gives a bar
+    of 0.2 kg (the density is dropped); an explicit ``inertia`` drops the ``section`` and its
+    dimensions, an explicit ``com`` drops ``com_fraction``, and the other way round.
+    """
+    out = deep_merge(data, overrides)
+    ob, bb = overrides.get("bodies"), data.get("bodies")
+    if isinstance(ob, Mapping) and isinstance(bb, Mapping):
+        for name, t in ob.items():
+            base = bb.get(name)
+            if not (isinstance(t, Mapping) and isinstance(base, Mapping)):
+                continue
+            merged = out["bodies"][name]
+            for a, b in _BODY_ALTERNATIVES:
+                for given, other in ((a, b), (b, a)):
+                    if given & set(t):
+                        for k in other - set(t):
+                            merged.pop(k, None)
+    return out
+
+
 class _Checker:
     """Collects every problem of one file."""
 
@@ -206,6 +234,146 @@ class _Checker:
             if k not in allowed:
                 where = f"{path}.{k}" if path else k
                 self.err(where, f"unknown key (expected one of: {', '.join(sorted(allowed))})")
+
+
+def _tensor(ck: "_Checker", I6: np.ndarray, path: str) -> np.ndarray | None:
+    """Symmetric 3x3 tensor from [Ixx, Iyy, Izz, Ixy, Ixz, Iyz], checked to be physical."""
+    I = np.array([[I6[0], I6[3], I6[4]], [I6[3], I6[1], I6[5]], [I6[4], I6[5], I6[2]]])
+    ev = np.linalg.eigvalsh(I)
+    tol = 1e-12 * max(1.0, float(np.abs(ev).max()))
+    if ev.min() < -tol or (ev[0] + ev[1] < ev[2] - tol):
+        ck.err(f"{path}.inertia", "expected a physical inertia tensor (positive semi-definite, "
+                                  f"triangle inequality on principal moments), got {list(I6)}")
+        return None
+    return I
+
+
+#: cross-sections of a uniform link and the keys each needs (metres)
+SECTIONS = {"slender": (), "rod": ("radius",), "tube": ("radius", "inner_radius"),
+            "box": ("width", "height")}
+LINK_BODY_KEYS = {"mass", "linear_density", "com", "com_fraction", "section", "radius",
+                  "inner_radius", "width", "height", "inertia", "note"}
+
+
+def section_inertia(mass: float, length: float, axis: int, section: str, dims: dict) -> np.ndarray:
+    """Inertia tensor about the centre of mass of a uniform straight link, in its own frame.
+
+    Parameters
+    ----------
+    mass, length : float
+        kg, m.
+    axis : int
+        Body-frame axis along the link (0, 1, 2 for x, y, z); for a box, ``width`` is along the
+        next axis ``(axis + 1) % 3`` and ``height`` along ``(axis + 2) % 3``.
+    section : {"slender", "rod", "tube", "box"}
+        Slender bar (no section: ``m L^2 / 12`` about the transverse axes, 0 about its axis),
+        solid round rod of ``radius``, tube of ``radius`` and ``inner_radius``, rectangular box.
+    dims : dict
+        The section's dimensions, m.
+
+    Returns
+    -------
+    ndarray, shape (3, 3)
+    """
+    m, L = float(mass), float(length)
+    if section == "box":
+        b, h = dims["width"], dims["height"]
+        ax, tb, th = m * (b * b + h * h) / 12, m * (h * h + L * L) / 12, m * (b * b + L * L) / 12
+        diag = np.empty(3)
+        diag[axis], diag[(axis + 1) % 3], diag[(axis + 2) % 3] = ax, tb, th
+        return np.diag(diag)
+    if section == "slender":
+        r2 = 0.0
+    elif section == "rod":
+        r2 = dims["radius"] ** 2
+    else:
+        r2 = dims["radius"] ** 2 + dims["inner_radius"] ** 2
+    diag = np.full(3, m * (3 * r2 + L * L) / 12)
+    diag[axis] = m * r2 / 2
+    return np.diag(diag)
+
+
+def parse_link_body(ck: "_Checker", t: Mapping, path: str, length: float, axis: int,
+                    length_key: str) -> BodyInertia | None:
+    """A link body described relative to its link, resolved for the link's current length.
+
+    Keys: ``mass`` (kg) or ``linear_density`` (kg/m: mass = density x length);
+    ``com_fraction`` (centre of mass at that fraction of the length along the link, from the
+    body origin; default 0.5) or an explicit ``com`` (body frame, m), which must lie on the
+    link; ``section`` (``slender``, ``rod`` with ``radius``, ``tube`` with ``radius`` and
+    ``inner_radius``, ``box`` with ``width`` and ``height``: a uniform member, centre of mass at
+    mid-length) or an explicit ``inertia`` [Ixx, Iyy, Izz, Ixy, Ixz, Iyz] about the centre of
+    mass in the link frame. So a length override moves the centre of mass and, with a
+    density or a section, changes the mass and the inertia as the description says.
+    """
+    ck.unknown(t, LINK_BODY_KEYS, path)
+    axis_name = "xyz"[axis]
+    n0 = len(ck.errors)
+    if ("mass" in t) == ("linear_density" in t):
+        ck.err(path, "expected exactly one of mass (kg) or linear_density (kg/m)")
+        return None
+    if "mass" in t:
+        m = ck.number(t, "mass", path, nonneg=True, unit="kg")
+    else:
+        rho = ck.number(t, "linear_density", path, nonneg=True, unit="kg/m")
+        m = None if rho is None else rho * length
+    if "com" in t and "com_fraction" in t:
+        ck.err(path, "expected com_fraction or com, not both")
+        return None
+    if "com" in t:
+        com = ck.vector(t, "com", path, 3, "m")
+        if com is not None:
+            off = np.delete(com, axis)
+            s = com[axis]
+            tol = 1e-9
+            if np.abs(off).max() > tol or s < -tol or s > length + tol:
+                ck.err(f"{path}.com", f"centre of mass {[float(c) for c in com]} m lies off its "
+                       f"link (0 to {length:g} m along local {axis_name}, {length_key} = "
+                       f"{length:g} m); give com_fraction instead")
+                return None
+    else:
+        frac = t.get("com_fraction", 0.5)
+        if isinstance(frac, bool) or not isinstance(frac, (int, float)) or not 0.0 <= frac <= 1.0:
+            ck.err(f"{path}.com_fraction", f"expected a number in [0, 1], got {frac!r}")
+            return None
+        com = np.zeros(3)
+        com[axis] = float(frac) * length
+    if ("section" in t) == ("inertia" in t):
+        ck.err(path, "expected exactly one of section (slender, rod, tube, box) or inertia "
+                     "(explicit tensor in the link frame)")
+        return None
+    if "inertia" in t:
+        for k in SECTIONS["tube"] + SECTIONS["box"]:
+            if k in t:
+                ck.err(f"{path}.{k}", "only used with a section")
+        I6 = ck.vector(t, "inertia", path, 6, "kg m^2 [Ixx, Iyy, Izz, Ixy, Ixz, Iyz]")
+        I = None if I6 is None else _tensor(ck, I6, path)
+    else:
+        sec = t["section"]
+        if sec not in SECTIONS:
+            ck.err(f"{path}.section", f"expected one of {', '.join(SECTIONS)}, got {sec!r}")
+            return None
+        if t.get("com_fraction", 0.5) != 0.5 or "com" in t and com[axis] != 0.5 * length:
+            ck.err(f"{path}.com_fraction", "a uniform section has its centre of mass at "
+                                           "mid-length (0.5); give an explicit inertia instead")
+            return None
+        dims = {}
+        for k in SECTIONS[sec]:
+            v = ck.number(t, k, path, nonneg=True)
+            if v is not None:
+                dims[k] = v
+        for k in set(SECTIONS["tube"] + SECTIONS["box"]) - set(SECTIONS[sec]):
+            if k in t:
+                ck.err(f"{path}.{k}", f"not a dimension of a {sec} section "
+                                      f"(expected: {', '.join(SECTIONS[sec]) or 'none'})")
+        if sec == "tube" and len(dims) == 2 and dims["inner_radius"] >= dims["radius"]:
+            ck.err(f"{path}.inner_radius", "expected inner_radius < radius")
+        if len(ck.errors) > n0 or m is None:
+            return None
+        I = section_inertia(m, length, axis, sec, dims)
+    if len(ck.errors) > n0 or m is None or com is None or I is None:
+        return None
+    return BodyInertia(m, com, I)
 
 
 def parse_robot(data: Mapping[str, Any], source: str = "<memory>") -> RobotDescription:
@@ -302,11 +470,20 @@ def parse_robot(data: Mapping[str, Any], source: str = "<memory>") -> RobotDescr
     if not isinstance(b, Mapping):
         ck.err("bodies", f"missing table (expected [bodies.NAME] for {', '.join(arch.BODIES)})")
         b = {}
+    links = arch.link_bodies()
     for key in arch.BODIES:
         t = b.get(key)
         path = f"bodies.{key}"
         if not isinstance(t, Mapping):
             ck.err(path, "missing table (expected mass, com, inertia)")
+            continue
+        if key in links:
+            gkey, axis = links[key]
+            length = geometry.get(gkey)
+            if length is not None:
+                body = parse_link_body(ck, t, path, length, axis, gkey)
+                if body is not None:
+                    bodies[key] = body
             continue
         ck.unknown(t, {"mass", "com", "inertia", "note"}, path)
         m = ck.number(t, "mass", path, nonneg=True, unit="kg")
@@ -317,14 +494,9 @@ def parse_robot(data: Mapping[str, Any], source: str = "<memory>") -> RobotDescr
             I6 = np.zeros(6)
         if m is None or com is None or I6 is None:
             continue
-        I = np.array([[I6[0], I6[3], I6[4]], [I6[3], I6[1], I6[5]], [I6[4], I6[5], I6[2]]])
-        ev = np.linalg.eigvalsh(I)
-        tol = 1e-12 * max(1.0, float(np.abs(ev).max()))
-        if ev.min() < -tol or (ev[0] + ev[1] < ev[2] - tol):
-            ck.err(f"{path}.inertia", "expected a physical inertia tensor (positive semi-definite, "
-                                      f"triangle inequality on principal moments), got {list(I6)}")
-            continue
-        bodies[key] = BodyInertia(m, com, I)
+        I = _tensor(ck, I6, path)
+        if I is not None:
+            bodies[key] = BodyInertia(m, com, I)
     ck.unknown(b, set(arch.BODIES), "bodies")
 
     if not ck.errors:
@@ -351,7 +523,7 @@ def load_description(path_or_name: str | Path, overrides: Mapping | None = None,
     path = resolve_robot_path(path_or_name, base_dir)
     data = read_toml(path)
     if overrides:
-        data = deep_merge(data, overrides)
+        data = merge_overrides(data, overrides)
     try:
         src = str(path.relative_to(Path.cwd()))
     except ValueError:

@@ -80,6 +80,8 @@ class Leg:
     """
 
     type_name = "leg"
+    #: link bodies of this leg type: role -> (length parameter, body-frame axis of the link)
+    LINKS: dict = {}
     #: name of this leg's own singularity (``{L}``: the leg label), for maps and reports
     serial_singularity = "leg {L}"
     body_names: tuple[str, ...] = ()
@@ -153,6 +155,9 @@ class PRPaRLeg(Leg):
 
     type_name = "PRPaR"
     serial_singularity = "serial, leg {L} (type 1, det B = 0)"
+    #: link bodies: role -> (length parameter, body-frame axis along the link); the link runs
+    #: from the body origin (platform side) along that axis
+    LINKS = {"bar1": ("l4", 0), "bar2": ("l4", 0)}
 
     def __init__(self, label, frame, geometry):
         super().__init__(label, frame, geometry)
@@ -307,6 +312,7 @@ class PRRRLeg(Leg):
 
     type_name = "PRRR"
     serial_singularity = "elbow of leg {L} (sin phi3{L} = 0)"
+    LINKS = {"link3": ("l3", 1), "link4": ("l4", 1)}
 
     def __init__(self, label, frame, geometry):
         super().__init__(label, frame, geometry)

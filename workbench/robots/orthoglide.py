@@ -37,6 +37,7 @@ class Orthoglide(ParallelRobot):
         **PA_GEOMETRY,
     }
     PASSIVE_JOINTS = tuple(f"phi{j}{L}" for L in "abc" for j in (2, 3))
+    LEG_TYPES = (PRPaRLeg, PRPaRLeg, PRPaRLeg)
     BODIES = _pa_bodies("a") + _pa_bodies("b") + _pa_bodies("c") + ("platform", "payload")
 
     def _build_legs(self, g):

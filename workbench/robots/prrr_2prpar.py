@@ -31,6 +31,7 @@ class PRRR2PRPaR(ParallelRobot):
         **PA_GEOMETRY,
     }
     PASSIVE_JOINTS = tuple(f"phi{j}{L}" for L in "abc" for j in (2, 3))
+    LEG_TYPES = (PRRRLeg, PRPaRLeg, PRPaRLeg)
     BODIES = (("slider_a", "link3_a", "link4_a") + _pa_bodies("b") + _pa_bodies("c")
               + ("platform", "payload"))
 
