@@ -89,9 +89,10 @@ def test_resolution_halving_changes_volume_and_cube_below_half_a_percent(name):
 
 
 def test_orthoglide_cube_is_the_prototype_200_mm_cube():
-    """Chablat & Wenger designed the prototype (L = 310 mm) for a 200 mm cube in psi [0.5, 2]."""
+    """Chablat & Wenger designed the prototype (L = 310 mm) for a 200 mm cube in psi [0.5, 2];
+    with strokes that do not bind, the geometry gives 199.6 mm (the bundled strokes cover it)."""
     res = run_workspace(workbench.load_robot("orthoglide"), WorkspaceSettings(step=0.01))
-    assert res.cube_side == pytest.approx(0.2, rel=0.03)
+    assert res.cube_side == pytest.approx(0.1996, rel=0.005)
     # the cube sits on the main diagonal by symmetry
     assert np.ptp(res.cube_centre) < 0.01
 
