@@ -64,8 +64,38 @@ def test_fk_json_round_trip(name):
     rc, out, err = cli("fk", name, *[repr(v) for v in q])
     assert rc == 0, err
     data = json.loads(out)
-    assert set(data) == {"position"}
+    assert set(data) == {"position", "passive_joints", "condition_number"}
     np.testing.assert_allclose(data["position"], P, rtol=0, atol=1e-12)
+    robot = workbench.load_robot(name)
+    theta, ok = robot.joint_coordinates(P[None])
+    names = [n for n in robot.joint_names if not n.startswith("q_")]
+    assert sorted(data["passive_joints"]) == sorted(names)
+    for n, v in data["passive_joints"].items():
+        assert v == pytest.approx(theta[0, robot.joint_names.index(n)], abs=1e-12)
+    # the condition number from the singular values of J_h^-1 (numpy SVD, independent)
+    s = np.linalg.svd(robot.inverse_jacobian(P[None]).data[0], compute_uv=False)
+    assert data["condition_number"] == pytest.approx(s[0] / s[-1], rel=1e-12)
+
+
+def test_fk_refuses_actuators_outside_their_strokes():
+    """q1 = 0.5 m is outside the Orthoglide's stroke: exit 2, the actuator named, no pose."""
+    rc, out, err = cli("fk", "orthoglide", 0.5, 0.36, 0.36)
+    lines = assert_clean_error(rc, out, err, "q1 = 0.5 m", "outside its stroke",
+                               "[0.171, 0.439]")
+    assert len(lines) == 1 and out == ""
+    rc, out, err = cli("fk", "orthoglide", 0.1, 0.36, 0.5)
+    lines = assert_clean_error(rc, out, err, "q1 = 0.1 m", "q3 = 0.5 m")
+    assert len(lines) == 2 and "q2" not in err
+
+
+def test_fk_refuses_passive_joints_outside_their_limits(tmp_path):
+    text = ORTHO_FILE.read_text().replace("phi2a = [-80, 80]", "phi2a = [-5, 5]")
+    p = bad_file(tmp_path, text, "narrow.toml")
+    robot = workbench.load_robot(p)
+    q, _, ok = robot.solve_ik(np.array([[0.0, 0.0, 0.06]]))     # phi2a = atan(z / S) = 11 deg
+    assert ok[0] and np.ma.is_masked(robot.inverse_kinematics(np.array([0.0, 0.0, 0.06])))
+    rc, out, err = cli("fk", p, *[repr(float(v)) for v in q[0]])
+    assert_clean_error(rc, out, err, "phi2a", "outside its limits")
 
 
 def test_robot_file_path(tmp_path):
@@ -85,14 +115,15 @@ def test_unreachable_pose():
 
 
 def test_stroke_limit_reported():
-    # IGM real but q1 outside [0.18, 0.46]
+    # IGM real but q1 outside [0.171, 0.439]
     rc, out, err = cli("ik", "orthoglide", 0.2, 0.0, 0.0)
     lines = assert_clean_error(rc, out, err, "unreachable", "stroke")
     assert len(lines) == 1
 
 
-def test_fk_no_assembly():
-    rc, out, err = cli("fk", "orthoglide", 2, 2, 2)
+def test_fk_no_assembly(tmp_path):
+    text = ORTHO_FILE.read_text().replace("[0.171, 0.439]", "[0.0, 3.0]")
+    rc, out, err = cli("fk", bad_file(tmp_path, text, "long_strokes.toml"), 2, 2, 2)
     lines = assert_clean_error(rc, out, err, "assembly")
     assert len(lines) == 1
 

@@ -53,7 +53,8 @@ def add_arguments(parser: argparse.ArgumentParser, name: str) -> None:
             parser.add_argument(c.lower(), metavar=c, type=_finite, help=f"platform {c}, m")
     else:
         for c in ("Q1", "Q2", "Q3"):
-            parser.add_argument(c.lower(), metavar=c, type=_finite, help=f"actuator {c}, m")
+            parser.add_argument(c.lower(), metavar=c, type=_finite,
+                                help=f"actuator {c}, m (within its stroke)")
 
 
 def run(args) -> int:
@@ -81,12 +82,31 @@ def run(args) -> int:
                "inverse_jacobian": Jinv.tolist(),
                "condition_number": float(robot.condition_number(P)[0])}
     else:
+        import math
+
         Q = np.array([[args.q1, args.q2, args.q3]])
+        src = robot.description.source
+        bad = [f"actuator q{k + 1} = {Q[0, k]:g} m is outside its stroke "
+               f"[{lo:g}, {hi:g}] m" for k, (lo, hi) in enumerate(robot.strokes)
+               if not lo <= Q[0, k] <= hi]
+        if bad:
+            raise InputErrors([InputError(b, source=src) for b in bad])
         P = robot.forward_kinematics(Q)
         if np.ma.is_masked(P):
             raise InputError(f"actuator position ({args.q1}, {args.q2}, {args.q3}) m has no "
-                             "assembly in the reference working mode", source=robot.description.source)
-        out = {"position": P[0].data.tolist()}
+                             "assembly in the reference working mode", source=src)
+        theta, _ = robot.joint_coordinates(P.data)
+        passive = robot.passive_joint_values(theta)
+        out_of = [f"passive joint {k} = {math.degrees(v):.6g} deg is outside its limits "
+                  f"[{math.degrees(robot.joint_limits[k][0]):g}, "
+                  f"{math.degrees(robot.joint_limits[k][1]):g}] deg"
+                  for k, v in passive.items() if k in robot.joint_limits
+                  and not robot.joint_limits[k][0] <= v <= robot.joint_limits[k][1]]
+        if out_of:
+            raise InputErrors([InputError(b, source=src) for b in out_of])
+        out = {"position": P[0].data.tolist(),
+               "passive_joints": {k: float(v) for k, v in passive.items()},
+               "condition_number": float(robot.condition_number(P.data)[0])}
     print(json.dumps(out))
     return 0
 

@@ -172,6 +172,26 @@ class ParallelRobot:
                 oks.append(ok)
         return np.concatenate(thetas, -1), np.logical_and.reduce(oks)
 
+    def passive_joint_values(self, theta: np.ndarray) -> dict:
+        """Passive joint angles of the first pose of ``theta`` (N, n_theta), rad, by name
+        (``phi2a``, ``phi3a``, ...: the names of the joint-limit table)."""
+        out = {}
+        for sl, leg in zip(self.leg_slices, self.legs):
+            th = theta[0, sl]
+            for j, name in enumerate(leg.joint_names):
+                if j not in leg.actuated_coordinates:
+                    out[name] = float(th[j])
+        return out
+
+    @property
+    def leg_slices(self) -> list[slice]:
+        """Slice of each leg's coordinates in the stacked leg coordinates ``theta``."""
+        out, k = [], 0
+        for leg in self.legs:
+            out.append(slice(k, k + leg.n_coordinates))
+            k += leg.n_coordinates
+        return out
+
     def joint_rates(self, theta: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Leg coordinate rates from the platform velocity: ``thetadot_i = J_i^-1 v``, (N, 9)."""
         out = []

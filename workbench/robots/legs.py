@@ -82,6 +82,9 @@ class Leg:
     type_name = "leg"
     #: link bodies of this leg type: role -> (length parameter, body-frame axis of the link)
     LINKS: dict = {}
+    #: number of leg coordinates and which of them is driven
+    n_coordinates = 3
+    actuated_coordinates = (0,)
     #: name of this leg's own singularity (``{L}``: the leg label), for maps and reports
     serial_singularity = "leg {L}"
     body_names: tuple[str, ...] = ()
