@@ -179,17 +179,18 @@ def test_missing_body(tmp_path):
 
 
 def test_newer_schema_version(tmp_path):
-    p = bad_file(tmp_path, _ortho_text().replace("schema_version = 1", "schema_version = 99"))
+    p = bad_file(tmp_path, _ortho_text().replace("schema_version = 2", "schema_version = 99"))
     rc, out, err = cli("ik", p, 0, 0, 0)
     lines = assert_clean_error(rc, out, err, "schema_version", "newer")
     assert len(lines) == 1
 
 
 def test_several_problems_one_line_each(tmp_path):
-    text = _ortho_text().replace("l4b = 0.31", "l4b = -0.31").replace("l7c = 0.05", "l7c = 'x'")
+    text = _ortho_text().replace("l4b = 0.31", "l4b = -0.31").replace(
+        "parallelogram_width = 0.08", "parallelogram_width = 'x'")
     p = bad_file(tmp_path, text)
     rc, out, err = cli("ik", p, 0, 0, 0)
-    lines = assert_clean_error(rc, out, err, "geometry.l4b", "geometry.l7c")
+    lines = assert_clean_error(rc, out, err, "geometry.l4b", "geometry.parallelogram_width")
     assert len(lines) == 2
     assert all(ln.startswith(str(p)) or "bad.toml" in ln for ln in lines)
 

@@ -111,10 +111,9 @@ def test_massless_legs_match_virtual_work(robot, traj):
     """Every leg body except the sliders massless: by virtual work
     ``F = J_h^T (m_platform + m_payload) (a + g e_z) + m_slider,i (qddot_i + g e_i . e_z)``
     (the platform translates, the sliders translate along their axes e_i)."""
-    kind = robot.description.raw["kind"]
     legs = [n for n in leg_body_names(robot) if not n.startswith("slider")]
     rm = workbench.load_robot(
-        "orthoglide" if kind == "orthoglide-3prpar" else "1prrr-2prpar",
+        robot.description.source,
         overrides={"bodies": {n: {"mass": 0.0, "inertia": [0] * 6} for n in legs}})
     st = TrajectorySettings() if traj == "paper" else WAYPOINTS
     tr = run_trajectory(rm, st)
@@ -148,7 +147,7 @@ def test_energy_balance_paper_trajectory(robot, paper):
 def test_energy_balance_kinetic_only_full_inertia(robot):
     """Without gravity the work is the kinetic energy alone (a sharper check of the inertia
     terms); random masses, centre-of-mass offsets and full inertia tensors on every body."""
-    kind = "orthoglide" if robot.kind == "orthoglide-3prpar" else "1prrr-2prpar"
+    kind = "orthoglide" if robot.kind == "3PRPaR" else "1prrr-2prpar"
     rr = workbench.load_robot(kind, overrides=random_inertia_overrides(robot,
                                                                        np.random.default_rng(7)))
     for st in (TrajectorySettings(), WAYPOINTS):
@@ -314,7 +313,7 @@ def test_symbolic_lagrangian_matches_body_jacobian_form(robot):
     from workbench.analysis.dynamics import generalized_forces, generalized_forces_lagrange
 
     rng = np.random.default_rng(11)
-    kind = "orthoglide" if robot.kind == "orthoglide-3prpar" else "1prrr-2prpar"
+    kind = "orthoglide" if robot.kind == "3PRPaR" else "1prrr-2prpar"
     rr = workbench.load_robot(kind, overrides=random_inertia_overrides(robot, rng))
     th, dth, ddth = rng.normal(size=(3, 500, 9))
     for g in (0.0, G):
@@ -340,10 +339,14 @@ def test_constraint_equations_as_written_in_the_docstring(robot):
     re-derived) equal robot.constraint_residual for random leg coordinates."""
     rng = np.random.default_rng(5)
     th = rng.uniform(-1.0, 1.0, (40, 9))
-    g = robot.geometry
+    g = dict(robot.geometry)
+    for leg in robot.legs:            # the paper's offsets: l7 = (c - o) . e, (y0a, z0a) = o - c
+        g[f"l7{leg.label}"] = float((leg.c - leg.o) @ leg.e)
+    la = robot.legs[0]
+    g["y0a"], g["z0a"] = float((la.o - la.c) @ la.f), float((la.o - la.c) @ la.g)
     q1, p2a, p3a, q2, p2b, p3b, q3, p2c, p3c = th.T
     c, s = np.cos, np.sin
-    if robot.kind == "orthoglide-3prpar":
+    if robot.kind == "3PRPaR":
         Pa_x = q1 - g["l7a"] - g["l4a"] * c(p3a) * c(p2a)
         Pa_y = -g["l4a"] * s(p3a)
         Pa_z = g["l4a"] * c(p3a) * s(p2a)

@@ -125,8 +125,8 @@ def test_manipulator_clamps_to_last_reachable_pose():
     # the clamped pose is accepted and a step further along the move is not
     assert feasible(r, m.P[None])[0]
     assert not feasible(r, (m.P + [2e-5, 0, 0])[None])[0]
-    # independent check: the stroke end q1 = 0.46 m, on y = z = 0: x + l4 + l7 = 0.46
-    assert m.P[0] == pytest.approx(0.46 - 0.31 - 0.05, abs=1e-5)
+    # independent check: the stroke end q1 = 0.439 m, on y = z = 0: x + l4 + l7 = 0.439
+    assert m.P[0] == pytest.approx(r.strokes[0, 1] - 0.31 - 0.05, abs=1e-5)
     np.testing.assert_allclose(m.status[0].q, ik(r, m.P), atol=1e-12)
 
 

@@ -15,10 +15,16 @@ ROBOTS = ["orthoglide", "1prrr-2prpar"]
 
 #: unequal legs for each architecture (issue 2: l4a != l4b != l4c, different l7)
 UNEQUAL = {
-    "orthoglide": {"geometry": {"l4a": 0.29, "l4b": 0.31, "l4c": 0.335,
-                                "l7a": 0.04, "l7b": 0.055, "l7c": 0.07}},
-    "1prrr-2prpar": {"geometry": {"l3a": 0.24, "l4a": 0.27, "l4b": 0.30, "l4c": 0.325,
-                                  "l7a": 0.03, "l7b": 0.06, "l7c": 0.045}},
+    # l4a != l4b != l4c; l7 = (attachment - rail_origin) . e = 0.04, 0.055, 0.07 m (0.03, 0.06,
+    # 0.045 m): the rail origins move along the rails
+    "orthoglide": {"geometry": {"l4a": 0.29, "l4b": 0.31, "l4c": 0.335},
+                   "legs": {"a": {"rail_origin": [0.0, 0.0, 0.0]},
+                            "b": {"rail_origin": [0.0, -0.015, 0.0]},
+                            "c": {"rail_origin": [0.0, 0.0, -0.03]}}},
+    "1prrr-2prpar": {"geometry": {"l3a": 0.24, "l4a": 0.27, "l4b": 0.30, "l4c": 0.325},
+                     "legs": {"a": {"rail_origin": [0.01, -0.2, -0.2]},
+                              "b": {"rail_origin": [0.0, -0.02, 0.0]},
+                              "c": {"rail_origin": [0.0, 0.0, -0.005]}}},
 }
 
 
@@ -37,10 +43,10 @@ def reachable_poses(robot, n, seed, half=0.12, mask="all"):
 
 def smooth_path(t):
     """A smooth platform path inside the workspace with its exact velocity and acceleration."""
-    A = np.array([0.06, 0.05, 0.07])
+    A = np.array([0.06, 0.05, 0.065])
     w = np.array([1.3, 2.1, 0.7])
     ph = np.array([0.2, 1.0, -0.5])
-    c = np.array([0.01, -0.02, 0.015])
+    c = np.array([0.01, -0.02, 0.0])
     arg = w * t[:, None] + ph
     P = c + A * np.sin(arg)
     v = A * w * np.cos(arg)
@@ -89,7 +95,15 @@ def paper_inverse_jacobian(kind, g, P):
 
 
 def kind_of(robot):
-    return "1prrr-2prpar" if robot.kind == "1prrr-2prpar" else "orthoglide"
+    return "1prrr-2prpar" if robot.kind == "1PRRR+2PRPaR" else "orthoglide"
+
+
+def paper_geometry(robot):
+    """The paper's parameters of a robot on the world axes: l4, l3 and l7 = (c - o) . e."""
+    g = dict(robot.geometry)
+    for leg in robot.legs:
+        g[f"l7{leg.label}"] = float((leg.c - leg.o) @ leg.e)
+    return g
 
 
 # --- geometry round trips --------------------------------------------------------------------
@@ -124,14 +138,14 @@ def test_ik_of_fk(robot):
 def test_igm_matches_paper_eq2_eq3(robot):
     P = reachable_poses(robot, 1000, seed=4)
     q, _, _ = robot.solve_ik(P)
-    np.testing.assert_allclose(q, paper_igm(kind_of(robot), robot.geometry, P), rtol=0, atol=1e-14)
+    np.testing.assert_allclose(q, paper_igm(kind_of(robot), paper_geometry(robot), P), rtol=0, atol=1e-14)
 
 
 def test_q1_equals_x_plus_l7a_for_1prrr():
     robot = workbench.load_robot("1prrr-2prpar")
     P = reachable_poses(robot, 1000, seed=5)
     q, Jinv, _ = robot.solve_ik(P)
-    np.testing.assert_allclose(q[:, 0], P[:, 0] + robot.geometry["l7a"], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(q[:, 0], P[:, 0] + paper_geometry(robot)["l7a"], rtol=0, atol=1e-15)
     # q1 is decoupled: its row of J_h^-1 is (1, 0, 0) everywhere
     np.testing.assert_array_equal(Jinv[:, 0, :], np.broadcast_to([1.0, 0.0, 0.0], (1000, 3)))
 
@@ -140,7 +154,7 @@ def test_q1_equals_x_plus_l7a_for_1prrr():
 def test_inverse_jacobian_matches_paper_eq5_eq6(robot):
     P = reachable_poses(robot, 1000, seed=6)
     _, Jinv, _ = robot.solve_ik(P)
-    ref = paper_inverse_jacobian(kind_of(robot), robot.geometry, P)
+    ref = paper_inverse_jacobian(kind_of(robot), paper_geometry(robot), P)
     for i in range(3):
         for j in range(3):
             np.testing.assert_allclose(Jinv[:, i, j], ref[:, i, j], rtol=1e-13, atol=1e-15,
@@ -314,11 +328,10 @@ def _check_body_frames(robot, P):
     for i, leg in enumerate(robot.legs):
         L = leg.label
         q = th[:, 3 * i]
-        C = P + leg.r * leg.e                       # platform-side joint centre
+        C = P + leg.c                               # platform-side joint centre
         B = frames[f"slider_{L}"][1]                # slider joint centre
-        # the slider stays on its actuator axis at s = q - l7 + r
-        np.testing.assert_allclose(B, (q - leg.l7 + leg.r)[:, None] * leg.e + leg.axis_offset,
-                                   atol=1e-14)
+        # the slider stays on its rail at B = o + q e
+        np.testing.assert_allclose(B, leg.o + q[:, None] * leg.e, atol=1e-14)
         np.testing.assert_allclose(frames[f"slider_{L}"][0], np.broadcast_to(leg.E, (n, 3, 3)))
         if leg.type_name == "PRPaR":
             Rp, Op = frames[f"proximal_{L}"]
@@ -373,7 +386,7 @@ def test_bar_com_at_midpoint_of_bundled_files(robot):
 # --- unequal legs ----------------------------------------------------------------------------------
 def test_unequal_legs(unequal_robot):
     robot = unequal_robot
-    g = robot.geometry
+    g = paper_geometry(robot)
     assert len({g["l4a"], g["l4b"], g["l4c"]}) == 3
     assert len({g["l7a"], g["l7b"], g["l7c"]}) == 3
     P = reachable_poses(robot, 2000, seed=17, half=0.09, mask="passive")
@@ -433,12 +446,12 @@ def test_leg_skeletons_have_the_link_lengths_and_meet_the_platform(name):
     for i, leg in enumerate(robot.legs):
         th = theta[:, 3 * i:3 * i + 3]
         segs, joints, C = leg.skeleton(th)
-        np.testing.assert_allclose(C, P + leg.r * leg.e, atol=1e-12)
+        np.testing.assert_allclose(C, P + leg.c, atol=1e-12)
         lengths = np.linalg.norm(segs[:, :, 1] - segs[:, :, 0], axis=-1)
         expected = ([leg.l4, leg.l4, leg.w, leg.w] if leg.type_name == "PRPaR"
                     else [leg.l3, leg.l4])
         np.testing.assert_allclose(lengths, np.broadcast_to(expected, lengths.shape), atol=1e-12)
-        # the slider end of the drawing sits on the actuator axis at s = q - l7 + r
+        # the slider end of the drawing sits on the rail at B = o + q e
         B = leg.slider_position(th[:, 0])
         half_width = 0.5 * getattr(leg, "w", 0.0)
         d = np.min(np.linalg.norm(joints - B[:, None], axis=-1), axis=1)

@@ -81,7 +81,8 @@ def test_prrr_elbow_locus():
     assert len(p) > 20
     # sin(phi3a) = 0: the 2R chain stretched, |(y, z) - (y0a, z0a)| = l3a + l4a, or folded,
     # |l3a - l4a| (= 0 here: the grid node on the leg's axis is a folded singular point)
-    r = np.hypot(p[:, 1] - la.y0, p[:, 2] - la.z0)
+    y0, z0 = (la.o - la.c) @ la.f, (la.o - la.c) @ la.g       # the axis offset (y0a, z0a)
+    r = np.hypot(p[:, 1] - y0, p[:, 2] - z0)
     stretched = np.abs(r - (la.l3 + la.l4)) < 1e-10
     folded = np.abs(r - abs(la.l3 - la.l4)) < 1e-8
     assert np.all(stretched | folded) and stretched.sum() > 20

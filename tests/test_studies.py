@@ -28,6 +28,7 @@ import pytest
 
 from workbench.cli import main
 from workbench.errors import Cancelled, InputErrors
+from workbench.robots.description import kind_string
 from workbench.studies import settings as S
 from workbench.studies import tomlwrite
 from workbench.studies.migrations import STUDY_SCHEMA_VERSION, migrate
@@ -320,7 +321,8 @@ def test_examples_validate_and_run_fast(path, tmp_path):
         # the workspace mesh cross-check rides along with the workspace analysis
         mesh = {"geometry"} if "workspace" in study.enabled_kinds() else set()
         assert set(r["analyses"]) == set(study.enabled_kinds()) | mesh
-        assert r["description"]["kind"] == r["kind"]
+        # the file's kind is the list of legs, the results' kind its short form
+        assert kind_string(r["description"]["kind"]) == r["kind"]
     arrays = load_arrays(tmp_path / "out")
     assert arrays and all(k.split("/")[0] in {r.key for r in study.robots} and
                           k.split("/")[1] in study.enabled_kinds() and len(k.split("/")) == 3

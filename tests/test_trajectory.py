@@ -156,7 +156,9 @@ def test_unreachable_waypoint_named():
 def test_path_leaving_workspace_names_time():
     # q1 = x + sqrt(l4^2 - y^2 - z^2) + l7 is largest at y = z = 0: a stroke limit of 0.29 m
     # admits both end points (q1 = 0.2834 m) but not the middle of the path (q1 = 0.30 m)
-    robot = workbench.load_robot("orthoglide", overrides={"actuators": {"q1": [0.18, 0.29]}})
+    # (q2 reaches 0.454 m at the end points: its stroke is widened to keep them reachable)
+    robot = workbench.load_robot("orthoglide", overrides={"actuators": {"q1": [0.18, 0.29],
+                                                                        "q2": [0.18, 0.46]}})
     st = TrajectorySettings(waypoints=((-0.06, -0.1, 0.0), (-0.06, 0.1, 0.0)))
     with pytest.raises(InputError) as exc:
         run_trajectory(robot, st)

@@ -47,7 +47,7 @@ class _Parser(argparse.ArgumentParser):
 
 # --- ik / fk -------------------------------------------------------------------------------
 def add_arguments(parser: argparse.ArgumentParser, name: str) -> None:
-    parser.add_argument("robot", help="robot file path or bundled name (orthoglide, 1prrr-2prpar)")
+    parser.add_argument("robot", help="robot file path or bundled name (see robots/: orthoglide, 1prrr-2prpar, ...)")
     if name == "ik":
         for c in "XYZ":
             parser.add_argument(c.lower(), metavar=c, type=_finite, help=f"platform {c}, m")

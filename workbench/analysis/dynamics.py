@@ -230,7 +230,7 @@ def _prpar_motion(leg, th, dth, ddth):
     J = leg.jacobian(th)
     P = leg.point(th)
     aP = np.einsum("nij,nj->ni", J, ddth) + leg.jacobian_dot_rate(th, dth)
-    C = P + leg.r * e
+    C = P + leg.c
     # R_y = E R_y(phi2) = [c2 e - s2 g, f, s2 e + c2 g]; R_bar = R_y R_z(phi3) (explicit columns)
     c2, s2 = np.cos(phi2)[:, None], np.sin(phi2)[:, None]
     c3, s3 = np.cos(phi3)[:, None], np.sin(phi3)[:, None]
@@ -395,7 +395,9 @@ def _leg_parameters(robot, i, leg, gravity):
     """Arguments of the generated Lagrange function of leg ``i`` (see lagrange_derivation)."""
     from workbench.analysis import lagrange_generated as lg
 
-    geometry = {k: float(getattr(leg, k)) for k in lg.LEG_GEOMETRY[leg.type_name]}
+    # the rail origin and the attachment point only shift every body by a constant vector,
+    # which changes neither T nor dV/dtheta: the generated code's offsets (l7, r, y0, z0) are 0
+    geometry = {k: float(leg.params.get(k, 0.0)) for k in lg.LEG_GEOMETRY[leg.type_name]}
     bodies = {}
     for role in lg.LEG_BODIES[leg.type_name]:
         b = robot.bodies[f"{role}_{leg.label}"]
@@ -434,9 +436,9 @@ def generalized_forces_lagrange(robot, theta, dtheta, ddtheta, gravity: float = 
 
 def actuator_selector(robot) -> np.ndarray:
     """S, shape (9, 3): column k has a one at the coordinate of actuator q_{k+1}."""
-    S = np.zeros((9, 3))
-    for i in range(len(robot.legs)):
-        S[3 * i, i] = 1.0
+    S = np.zeros((robot.leg_slices[-1].stop, len(robot.legs)))
+    for i, k in enumerate(robot.actuator_indices):
+        S[k, i] = 1.0
     return S
 
 

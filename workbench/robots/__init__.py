@@ -8,12 +8,12 @@ from typing import Mapping
 from workbench.robots.base import ParallelRobot
 from workbench.robots.description import (BodyInertia, RobotDescription, bundled_names,
                                           load_description, parse_robot)
-from workbench.robots.registry import architecture_for, kinds
+from workbench.robots.registry import leg_type, leg_types
 
 
 def build_robot(description: RobotDescription) -> ParallelRobot:
-    """Architecture model for a validated description."""
-    return architecture_for(description.kind)(description)
+    """The robot model of a validated description (any list of legs)."""
+    return ParallelRobot(description)
 
 
 def load_robot(path_or_name: str | Path, overrides: Mapping | None = None,
@@ -36,5 +36,5 @@ def load_robot(path_or_name: str | Path, overrides: Mapping | None = None,
     return build_robot(load_description(path_or_name, overrides, base_dir))
 
 
-__all__ = ["BodyInertia", "ParallelRobot", "RobotDescription", "architecture_for",
-           "build_robot", "bundled_names", "kinds", "load_description", "load_robot", "parse_robot"]
+__all__ = ["BodyInertia", "ParallelRobot", "RobotDescription", "build_robot", "bundled_names",
+           "leg_type", "leg_types", "load_description", "load_robot", "parse_robot"]

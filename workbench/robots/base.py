@@ -37,8 +37,10 @@ def _as_points(points) -> tuple[np.ndarray, bool]:
 class ParallelRobot:
     """A translational parallel robot built from a :class:`RobotDescription`.
 
-    Subclasses (one per architecture) set ``KIND``, ``GEOMETRY``, ``PASSIVE_JOINTS``,
-    ``BODIES``, build ``self.legs`` and implement :meth:`_forward` (closed-form FK).
+    One class for every architecture: the description lists the legs (type and placement),
+    :mod:`workbench.robots.legs` gives each leg type's closed forms, and the forward model is
+    assembled from what each actuator alone says about the platform point (a sphere for a
+    parallelogram leg, a plane for a decoupled leg; :meth:`forward_arrays`).
 
     Attributes
     ----------
@@ -47,41 +49,24 @@ class ParallelRobot:
     description : RobotDescription
     """
 
-    KIND = "abstract"
-    TITLE = "parallel robot"
-    GEOMETRY: dict = {}
-    PASSIVE_JOINTS: tuple[str, ...] = ()
-    BODIES: tuple[str, ...] = ()
     #: the leg that carries the platform in a tree model (Pinocchio/PyBullet)
     PLATFORM_LEG = 0
-    #: leg classes of legs a, b, c (their ``LINKS`` say which bodies follow which length)
-    LEG_TYPES: tuple = ()
-
-    @classmethod
-    def link_bodies(cls) -> dict:
-        """Bodies that are links of the legs: name -> (geometry key of the length, body axis)."""
-        return {f"{role}_{L}": (f"{key}{L}", axis)
-                for L, leg in zip("abc", cls.LEG_TYPES) for role, (key, axis) in leg.LINKS.items()}
 
     def __init__(self, description: RobotDescription):
+        from workbench.robots.registry import leg_type
+
         self.description = description
         self.geometry = dict(description.geometry)
-        self.legs: tuple[Leg, ...] = self._build_legs(self.geometry)
+        self.legs: tuple[Leg, ...] = tuple(
+            leg_type(p.type)(p.label, p.frame, p.params, p.origin, p.attachment)
+            for p in description.legs)
         self.bodies = description.bodies
-        self.strokes = np.array([description.strokes[k] for k in ("q1", "q2", "q3")])
+        self.strokes = np.array([description.strokes[f"q{k + 1}"] for k in range(len(self.legs))])
         self.joint_limits = dict(description.joint_limits)
 
-    # --- to implement -------------------------------------------------------------------
-    @classmethod
-    def check_geometry(cls, geometry: dict) -> list[tuple[str, str]]:
-        """Extra consistency checks: list of (key path, message)."""
-        return []
-
-    def _build_legs(self, geometry) -> tuple[Leg, ...]:
-        raise NotImplementedError
-
-    def _forward(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        raise NotImplementedError
+    def link_bodies(self) -> dict:
+        """Bodies that are links of the legs: name -> (geometry key of the length, body axis)."""
+        return self.description.link_bodies()
 
     # --- names ---------------------------------------------------------------------------
     @property
@@ -184,6 +169,11 @@ class ParallelRobot:
         return out
 
     @property
+    def actuator_indices(self) -> list[int]:
+        """Index in ``theta`` of each actuator coordinate q1, q2, q3."""
+        return [s.start + leg.actuated_coordinates[0] for s, leg in zip(self.leg_slices, self.legs)]
+
+    @property
     def leg_slices(self) -> list[slice]:
         """Slice of each leg's coordinates in the stacked leg coordinates ``theta``."""
         out, k = [], 0
@@ -195,15 +185,15 @@ class ParallelRobot:
     def joint_rates(self, theta: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Leg coordinate rates from the platform velocity: ``thetadot_i = J_i^-1 v``, (N, 9)."""
         out = []
-        for i, leg in enumerate(self.legs):
-            out.append(np.linalg.solve(leg.jacobian(theta[:, 3 * i:3 * i + 3]), v[..., None])[..., 0])
+        for s, leg in zip(self.leg_slices, self.legs):
+            out.append(np.linalg.solve(leg.jacobian(theta[:, s]), v[..., None])[..., 0])
         return np.concatenate(out, -1)
 
     def joint_accelerations(self, theta, dtheta, a) -> np.ndarray:
         """``thetaddot_i = J_i^-1 (a - Jdot_i thetadot_i)``, shape (N, 9)."""
         out = []
-        for i, leg in enumerate(self.legs):
-            th, dth = theta[:, 3 * i:3 * i + 3], dtheta[:, 3 * i:3 * i + 3]
+        for s, leg in zip(self.leg_slices, self.legs):
+            th, dth = theta[:, s], dtheta[:, s]
             rhs = a - leg.jacobian_dot_rate(th, dth)
             out.append(np.linalg.solve(leg.jacobian(th), rhs[..., None])[..., 0])
         return np.concatenate(out, -1)
@@ -233,12 +223,12 @@ class ParallelRobot:
         """
         theta, igm = self.joint_coordinates(P)
         if q is None:
-            q = theta[:, [0, 3, 6]]
+            q = theta[:, self.actuator_indices]
         with np.errstate(invalid="ignore"):
             stroke = np.all((q >= self.strokes[:, 0]) & (q <= self.strokes[:, 1]), axis=1)
             passive = np.ones(len(P), bool)
-            for i, leg in enumerate(self.legs):
-                passive &= leg.passive_in_limits(theta[:, 3 * i:3 * i + 3], self.joint_limits)
+            for s, leg in zip(self.leg_slices, self.legs):
+                passive &= leg.passive_in_limits(theta[:, s], self.joint_limits)
         stroke &= igm
         passive &= igm
         return {"igm": igm, "stroke": stroke, "passive": passive, "all": igm & stroke & passive}
@@ -253,11 +243,11 @@ class ParallelRobot:
         dict of str to (R (N, 3, 3), origin (N, 3))
         """
         out = {}
-        for i, leg in enumerate(self.legs):
-            out.update(leg.body_frames(theta[:, 3 * i:3 * i + 3]))
+        sl = self.leg_slices
+        for s, leg in zip(sl, self.legs):
+            out.update(leg.body_frames(theta[:, s]))
         leg = self.legs[self.PLATFORM_LEG]
-        i = self.PLATFORM_LEG
-        P = leg.point(theta[:, 3 * i:3 * i + 3])
+        P = leg.point(theta[:, sl[self.PLATFORM_LEG]])
         I = np.broadcast_to(np.eye(3), (len(P), 3, 3))
         out["platform"] = (I, P)
         out["payload"] = (I, P)
@@ -269,30 +259,101 @@ class ParallelRobot:
         return {k: o + R @ self.bodies[k].com for k, (R, o) in frames.items()}
 
     def constraint_residual(self, theta: np.ndarray) -> np.ndarray:
-        """The 6 loop-closure equations Gamma (eq. 9, 10, re-derived), shape (N, 6).
+        """The loop-closure equations Gamma (eq. 9, 10, re-derived), shape (N, 3 (n_legs - 1)).
 
         ``Gamma = [P_a(theta_a) - P_b(theta_b); P_a(theta_a) - P_c(theta_c)]``.
         """
-        Pa = self.legs[0].point(theta[:, 0:3])
-        Pb = self.legs[1].point(theta[:, 3:6])
-        Pc = self.legs[2].point(theta[:, 6:9])
-        return np.concatenate([Pa - Pb, Pa - Pc], -1)
+        sl = self.leg_slices
+        Pa = self.legs[0].point(theta[:, sl[0]])
+        return np.concatenate([Pa - leg.point(theta[:, s]) for leg, s in
+                               zip(self.legs[1:], sl[1:])], -1)
 
     def constraint_jacobian(self, theta: np.ndarray) -> np.ndarray:
-        """dGamma/dtheta, shape (N, 6, 9)."""
+        """dGamma/dtheta, shape (N, 3 (n_legs - 1), n_theta)."""
         n = len(theta)
-        Ja = self.legs[0].jacobian(theta[:, 0:3])
-        Jb = self.legs[1].jacobian(theta[:, 3:6])
-        Jc = self.legs[2].jacobian(theta[:, 6:9])
-        G = np.zeros((n, 6, 9))
-        G[:, 0:3, 0:3] = Ja
-        G[:, 0:3, 3:6] = -Jb
-        G[:, 3:6, 0:3] = Ja
-        G[:, 3:6, 6:9] = -Jc
+        sl = self.leg_slices
+        Ja = self.legs[0].jacobian(theta[:, sl[0]])
+        G = np.zeros((n, 3 * (len(self.legs) - 1), sl[-1].stop))
+        for k, (leg, s) in enumerate(zip(self.legs[1:], sl[1:])):
+            G[:, 3 * k:3 * k + 3, sl[0]] = Ja
+            G[:, 3 * k:3 * k + 3, s] = -leg.jacobian(theta[:, s])
         return G
 
+    def _forward(self, q: np.ndarray):
+        """Closed-form forward geometric model from the legs' constraints.
+
+        Each actuator value alone puts the platform point on a plane (decoupled leg:
+        ``e . P = d``) or a sphere (parallelogram leg: ``|P - m| = l4``). The planes and the
+        differences of the spheres' equations to the first sphere's are linear: two of them
+        give a line ``P0 + t n``, which meets the first sphere in two points, mirror images
+        through the span of the sphere centres (with three spheres, the plane of the centres).
+        The reference assembly mode is the root on the side of that span opposite to where the
+        parallelogram legs' rails point (``(P - P_mid) . sum(e_i) < 0``): the Orthoglide's
+        platform on the origin side of the plane of the slider centres, a linear delta's
+        platform below its carriages (det A keeps its sign in this mode). Decoupled legs
+        only (three planes): one linear solve. A leg type without a closed-form constraint
+        makes the whole model fall back to a Newton solve from the reference pose P = 0.
+        """
+        n = len(q)
+        planes, spheres, sdir = [], [], np.zeros(3)
+        for i, leg in enumerate(self.legs):
+            con = leg.fk_constraint(q[:, i])
+            if con is None:
+                return self._forward_newton(q)
+            if con[0] == "plane":
+                planes.append((np.broadcast_to(con[1], (n, 3)), con[2]))
+            else:
+                spheres.append((con[1], con[2]))
+                sdir = sdir + leg.e
+        with np.errstate(divide="ignore", invalid="ignore"):
+            if not spheres:
+                A = np.stack([p[0] for p in planes], 1)
+                b = np.stack([p[1] for p in planes], 1)
+                det = np.linalg.det(A)
+                ok = np.abs(det) > 1e-12
+                P = np.linalg.solve(np.where(ok[:, None, None], A, np.eye(3)), b[..., None])[..., 0]
+                return np.where(ok[:, None], P, 0.0), ok
+            m1, r1 = spheres[0]
+            rows = [p[0] for p in planes]
+            rhs = [p[1] for p in planes]
+            for m, r in spheres[1:]:
+                rows.append(2.0 * (m - m1))
+                rhs.append(r1 * r1 - r * r + np.einsum("ni,ni->n", m, m)
+                           - np.einsum("ni,ni->n", m1, m1))
+            A = np.stack(rows, 1)                                    # (N, 2, 3)
+            b = np.stack(rhs, 1)                                     # (N, 2)
+            nvec = np.cross(A[:, 0], A[:, 1])
+            nn = np.einsum("ni,ni->n", nvec, nvec)
+            AAt = A @ np.swapaxes(A, 1, 2)
+            ok = nn > 1e-24
+            AAt = np.where(ok[:, None, None], AAt, np.eye(2))
+            P0 = np.einsum("nji,nj->ni", A, np.linalg.solve(AAt, b[..., None])[..., 0])
+            d = P0 - m1
+            t_mid = -np.einsum("ni,ni->n", nvec, d) / nn
+            Pm = P0 + t_mid[:, None] * nvec
+            h2 = (r1 * r1 - np.einsum("ni,ni->n", Pm - m1, Pm - m1)) / nn
+            ok &= h2 >= 0
+            h = np.sqrt(np.where(ok, h2, 0.0))
+            side = nvec @ sdir
+            sgn = np.where(side > 0, -1.0, 1.0)
+            P = Pm + (sgn * h)[:, None] * nvec
+        ok &= np.all(np.isfinite(P), axis=1)
+        return np.where(ok[:, None], P, 0.0), ok
+
+    def _forward_newton(self, q: np.ndarray, steps: int = 40):
+        """Forward model by Newton's method on the IGM from the reference pose P = 0."""
+        P = np.zeros((len(q), 3))
+        for _ in range(steps):
+            qc, Jinv, ok = self.solve_ik(P)
+            Jinv_s = np.where(ok[:, None, None], Jinv, np.eye(3))
+            P = P + np.where(ok[:, None], np.linalg.solve(Jinv_s, (q - qc)[..., None])[..., 0], 0)
+        qc, _, ok = self.solve_ik(P)
+        ok &= np.all(np.abs(qc - q) < 1e-9, axis=1)
+        return np.where(ok[:, None], P, 0.0), ok
+
     def forward_arrays(self, q: np.ndarray):
-        """Closed-form forward geometric model in the reference assembly mode, Newton-polished.
+        """Forward geometric model in the reference assembly mode (:meth:`_forward`),
+        Newton-polished; a pose is kept when the IGM at it gives back q (to 1e-9 m).
 
         Returns
         -------
@@ -308,9 +369,9 @@ class ParallelRobot:
             Jinv_s = np.where(good[:, None, None], Jinv, np.eye(3))
             dq = np.where(good[:, None], q - qc, 0.0)
             Pw = Pw + np.linalg.solve(Jinv_s, dq[..., None])[..., 0]
-        _, _, okf = self.solve_ik(Pw)
-        A, _, _ = self.velocity_matrices(Pw)
-        ok = ok & okf & (np.linalg.det(A) > 0)
+        qf, _, okf = self.solve_ik(Pw)
+        with np.errstate(invalid="ignore"):
+            ok = ok & okf & np.all(np.abs(qf - q) < 1e-9, axis=1)
         return np.where(ok[:, None], Pw, np.nan), ok
 
     # --- public API (masked arrays) ------------------------------------------------------

@@ -18,8 +18,9 @@ import numpy as np
 
 from workbench.errors import InputError, InputErrors
 
-#: The newest robot file schema this version reads.
-ROBOT_SCHEMA_VERSION = 1
+#: The newest robot file schema this version reads (1: a named architecture ``kind``; 2: ``kind``
+#: is the list of leg types and ``[legs.L]`` says where each leg sits).
+ROBOT_SCHEMA_VERSION = 2
 
 #: Folder of the bundled robot files.
 BUNDLED_DIR = Path(__file__).resolve().parents[2] / "robots"
@@ -53,6 +54,45 @@ class BodyInertia:
         }
 
 
+@dataclass(frozen=True)
+class LegPlacement:
+    """One leg of a robot file: its type and where it sits.
+
+    Attributes
+    ----------
+    type : str
+        Leg type name (``PRPaR``, ``PRRR``: :mod:`workbench.robots.registry`).
+    label : str
+        ``a``, ``b``, ``c``: leg i drives actuator q_{i+1}.
+    origin : ndarray, shape (3,)
+        Rail origin o: the slider joint centre at q = 0, m (world).
+    direction : ndarray, shape (3,)
+        Unit rail direction e.
+    first_axis : ndarray, shape (3,)
+        Unit vector f perpendicular to e, the second axis of the leg frame ``E = [e, f, e x f]``
+        (the first passive revolute axis of a parallelogram leg).
+    attachment : ndarray, shape (3,)
+        Platform attachment point c, platform frame (world axes), m: the leg meets the platform
+        at ``C = P + c``.
+    params : dict of str to float
+        The leg type's parameters (``l4``, ``w``, ...), resolved from ``[geometry]``.
+    """
+
+    type: str
+    label: str
+    origin: np.ndarray
+    direction: np.ndarray
+    first_axis: np.ndarray
+    attachment: np.ndarray
+    params: dict
+
+    @property
+    def frame(self) -> np.ndarray:
+        """Leg frame ``E = [e, f, g]`` (columns), shape (3, 3)."""
+        e, f = self.direction, self.first_axis
+        return np.column_stack([e, f, np.cross(e, f)])
+
+
 @dataclass
 class RobotDescription:
     """A validated robot file.
@@ -60,7 +100,7 @@ class RobotDescription:
     Attributes
     ----------
     kind : str
-        Stable architecture identifier, e.g. ``"orthoglide-3prpar"``.
+        The legs in short, e.g. ``"3PRPaR"``, ``"1PRRR+2PRPaR"`` (from ``legs``).
     name : str
         Display name (a user string: escape it in any HTML).
     geometry : dict of str to float
@@ -71,10 +111,11 @@ class RobotDescription:
         Passive joint limits, radians (degrees in the file).
     bodies : dict of str to BodyInertia
         Every moving body.
+    legs : list of LegPlacement
     source : str
         Where the description came from (a path or ``<bundled name>``).
     raw : dict
-        The parsed TOML table, for saving and provenance.
+        The parsed TOML table (schema 1 files migrated), for saving and provenance.
     """
 
     kind: str
@@ -83,8 +124,20 @@ class RobotDescription:
     strokes: dict[str, tuple[float, float]]
     joint_limits: dict[str, tuple[float, float]]
     bodies: dict[str, BodyInertia]
+    legs: list = field(default_factory=list)
     source: str = "<memory>"
     raw: dict = field(default_factory=dict, repr=False)
+
+    def link_bodies(self) -> dict:
+        """Bodies that are links: name -> (geometry key of the link's length, body-frame axis)."""
+        from workbench.robots.registry import leg_type
+
+        out = {}
+        for p in self.legs:
+            cls = leg_type(p.type)
+            for role, (par, axis) in cls.LINKS.items():
+                out[f"{role}_{p.label}"] = (cls.PARAMS[par]["key"].format(L=p.label), axis)
+        return out
 
     @property
     def total_moving_mass(self) -> float:
@@ -95,8 +148,13 @@ class RobotDescription:
         """Every field, defaults included, in the file's layout (degrees for joint limits)."""
         return {
             "schema_version": ROBOT_SCHEMA_VERSION,
-            "kind": self.kind,
+            "kind": [p.type for p in self.legs],
             "name": self.name,
+            "legs": {p.label: {"rail_origin": [float(v) for v in p.origin],
+                               "rail_direction": [float(v) for v in p.direction],
+                               "first_axis": [float(v) for v in p.first_axis],
+                               "attachment": [float(v) for v in p.attachment]}
+                     for p in self.legs},
             "geometry": {k: float(v) for k, v in self.geometry.items()},
             "actuators": {k: [float(a), float(b)] for k, (a, b) in self.strokes.items()},
             "joint_limits": {k: [math.degrees(a), math.degrees(b)]
@@ -376,15 +434,106 @@ def parse_link_body(ck: "_Checker", t: Mapping, path: str, length: float, axis: 
     return BodyInertia(m, com, I)
 
 
+#: schema-1 architecture names and their legs: (type, frame columns e, f, g as world axes)
+_V1_KINDS = {
+    "orthoglide-3prpar": (("PRPaR", (0, 1, 2)), ("PRPaR", (1, 2, 0)), ("PRPaR", (2, 0, 1))),
+    "1prrr-2prpar": (("PRRR", (0, 1, 2)), ("PRPaR", (1, 2, 0)), ("PRPaR", (2, 0, 1))),
+}
+
+
+def migrate_v1(data: Mapping, ck: "_Checker") -> dict:
+    """Schema 1 -> 2: the named architecture becomes its list of legs and their placements.
+
+    Schema 1 put each leg on a world axis (legs a, b, c along x, y, z; leg frames the cyclic
+    permutations) with ``q = P.e + l7 + ...`` (eq. 2, 3), the attachment ``c = r e``
+    (``r`` = ``platform_radius``) and, for the PRRR leg, its actuator axis offset
+    ``(y0a, z0a)`` along (f, g); so the rail origin is ``o = (r - l7) e + y0 f + z0 g``.
+    """
+    out = copy.deepcopy(dict(data))
+    kind = out.get("kind")
+    if kind not in _V1_KINDS:
+        ck.err("kind", f"unknown architecture {kind!r} (expected one of: "
+                       f"{', '.join(sorted(_V1_KINDS))})")
+        return out
+    g = out.get("geometry")
+    g = dict(g) if isinstance(g, Mapping) else {}
+    I3 = np.eye(3)
+
+    def take(key, default=None):
+        if key not in g and default is not None:
+            return float(default)
+        v = ck.number(g, key, "geometry")
+        g.pop(key, None)
+        return 0.0 if v is None else v
+
+    r = take("platform_radius", 0.04)
+    g.pop("platform_radius", None)
+    legs = {}
+    for (ltype, cols), L in zip(_V1_KINDS[kind], "abc"):
+        e, f, gg = (I3[c] for c in cols)
+        o = (r - take(f"l7{L}")) * e
+        if ltype == "PRRR":
+            o = o + take(f"y0{L}") * f + take(f"z0{L}") * gg
+            if "elbow" in g:
+                g[f"elbow{L}"] = g.pop("elbow")
+        legs[L] = {"rail_origin": o.tolist(), "rail_direction": e.tolist(),
+                   "first_axis": f.tolist(), "attachment": (r * e).tolist()}
+    out["geometry"] = g
+    out["kind"] = [t for t, _ in _V1_KINDS[kind]]
+    out["legs"] = legs
+    out["schema_version"] = 2
+    return out
+
+
+def kind_string(types) -> str:
+    """``["PRRR", "PRPaR", "PRPaR"]`` -> ``"1PRRR+2PRPaR"``; one type only: ``"3PRPaR"``."""
+    counts: dict[str, int] = {}
+    for t in types:
+        counts[t] = counts.get(t, 0) + 1
+    return "+".join(f"{n}{t}" for t, n in counts.items())
+
+
+def _default_first_axis(e: np.ndarray) -> np.ndarray:
+    """A unit vector perpendicular to e: the world axis least aligned with e, made orthogonal."""
+    a = np.eye(3)[int(np.argmin(np.abs(e)))]
+    f = a - (a @ e) * e
+    return f / np.linalg.norm(f)
+
+
+def _unit(ck, t, key, path, default=None):
+    if key not in t and default is not None:
+        return default
+    v = ck.vector(t, key, path, 3, "(unit vector)")
+    if v is None:
+        return None
+    n = float(np.linalg.norm(v))
+    if abs(n - 1.0) > 1e-9:
+        ck.err(f"{path}.{key}", f"expected a unit vector, got {v.tolist()} of length {n:.6g}")
+        return None
+    return v / n
+
+
 def parse_robot(data: Mapping[str, Any], source: str = "<memory>") -> RobotDescription:
     """Validate a parsed robot table and build a :class:`RobotDescription`.
+
+    Schema 2 (schema 1 files are migrated first, :func:`migrate_v1`)::
+
+        schema_version = 2
+        kind = ["PRRR", "PRPaR", "PRPaR"]      # leg types of legs a, b, c
+        [legs.a]                               # where leg a sits (world frame, m)
+        rail_origin = [x, y, z]                # slider joint centre at q1 = 0
+        rail_direction = [ex, ey, ez]          # unit vector: B = o + q e
+        first_axis = [fx, fy, fz]              # unit, perpendicular to e (optional)
+        attachment = [cx, cy, cz]              # C = P + c on the platform (default 0)
+        [geometry]                             # the leg types' parameters (l4a, l3a, ...)
+        [actuators]  [joint_limits]  [bodies.NAME]
 
     Raises
     ------
     InputErrors
         With one :class:`InputError` per problem found.
     """
-    from workbench.robots.registry import architecture_for
+    from workbench.robots.registry import leg_type, leg_types
 
     ck = _Checker(source)
     sv = data.get("schema_version")
@@ -397,81 +546,130 @@ def parse_robot(data: Mapping[str, Any], source: str = "<memory>") -> RobotDescr
                                  f"({ROBOT_SCHEMA_VERSION}); upgrade the workbench")
     elif sv < 1:
         ck.err("schema_version", f"expected an integer >= 1, got {sv}")
-    kind = data.get("kind")
-    arch = None
-    if not isinstance(kind, str):
-        ck.err("kind", f"expected an architecture name string, got {kind!r}")
-    else:
-        try:
-            arch = architecture_for(kind)
-        except KeyError as exc:
-            ck.err("kind", str(exc.args[0]))
-    name = data.get("name", kind if isinstance(kind, str) else "robot")
+    if ck.errors:
+        raise InputErrors(ck.errors)
+    if sv == 1:
+        if not isinstance(data.get("kind"), str):
+            ck.err("kind", f"expected an architecture name string, got {data.get('kind')!r}")
+            raise InputErrors(ck.errors)
+        data = migrate_v1(data, ck)
+        if ck.errors:
+            raise InputErrors(ck.errors)
+    types = data.get("kind")
+    known = leg_types()
+    if (not isinstance(types, list) or len(types) != 3
+            or any(t not in known for t in types)):
+        ck.err("kind", f"expected the list of the 3 legs' types (each one of: "
+                       f"{', '.join(known)}), got {types!r}")
+        raise InputErrors(ck.errors)
+    labels = "abc"
+    name = data.get("name", kind_string(types))
     if not isinstance(name, str):
         ck.err("name", f"expected a string, got {name!r}")
         name = str(name)
-    ck.unknown(data, {"schema_version", "kind", "name", "description", "geometry", "actuators",
-                      "joint_limits", "bodies"}, "")
+    ck.unknown(data, {"schema_version", "kind", "name", "description", "legs", "geometry",
+                      "actuators", "joint_limits", "bodies"}, "")
     if "description" in data and not isinstance(data["description"], str):
         ck.err("description", "expected a string")
-    if arch is None:
-        raise InputErrors(ck.errors)
 
     geometry: dict[str, float] = {}
     g = data.get("geometry")
     if not isinstance(g, Mapping):
         ck.err("geometry", "missing table (expected [geometry] with lengths in metres)")
         g = {}
-    for key, spec in arch.GEOMETRY.items():
-        kindspec = spec.get("kind", "length")
-        if kindspec == "sign":
-            v = g.get(key, spec.get("default"))
-            if v not in (1, -1) or isinstance(v, bool):
-                ck.err(f"geometry.{key}", f"expected +1 or -1, got {v!r}")
-            else:
-                geometry[key] = float(v)
+    leg_params: list[dict] = []
+    allowed_geometry = set()
+    for L, t in zip(labels, types):
+        params = {}
+        for par, spec in leg_type(t).PARAMS.items():
+            key = spec["key"].format(L=L)
+            if key not in allowed_geometry:         # a shared key is checked once
+                kindspec = spec.get("kind", "length")
+                if kindspec == "sign":
+                    v = g.get(key, spec.get("default"))
+                    if v not in (1, -1) or isinstance(v, bool):
+                        ck.err(f"geometry.{key}", f"expected +1 or -1, got {v!r}")
+                    else:
+                        geometry[key] = float(v)
+                elif key not in g and "default" in spec:
+                    geometry[key] = float(spec["default"])
+                else:
+                    v = ck.number(g, key, "geometry", positive=(kindspec == "length"),
+                                  nonneg=(kindspec == "nonneg"))
+                    if v is not None:
+                        geometry[key] = v
+            allowed_geometry.add(key)
+            if key in geometry:
+                params[par] = geometry[key]
+        leg_params.append(params)
+    ck.unknown(g, allowed_geometry, "geometry")
+
+    legs: list[LegPlacement] = []
+    lt = data.get("legs")
+    if not isinstance(lt, Mapping):
+        ck.err("legs", "missing table (expected [legs.a], [legs.b], [legs.c] with rail_origin, "
+                       "rail_direction, first_axis, attachment)")
+        lt = {}
+    for L, t, params in zip(labels, types, leg_params):
+        path = f"legs.{L}"
+        tab = lt.get(L)
+        if not isinstance(tab, Mapping):
+            ck.err(path, "missing table (expected rail_origin, rail_direction, first_axis, "
+                         "attachment)")
             continue
-        if key not in g and "default" in spec:
-            geometry[key] = float(spec["default"])
+        ck.unknown(tab, {"rail_origin", "rail_direction", "first_axis", "attachment", "note"}, path)
+        o = ck.vector(tab, "rail_origin", path, 3, "m")
+        e = _unit(ck, tab, "rail_direction", path)
+        c = ck.vector(tab, "attachment", path, 3, "m") if "attachment" in tab else np.zeros(3)
+        if e is None:
             continue
-        v = ck.number(g, key, "geometry", positive=(kindspec == "length"),
-                      nonneg=(kindspec == "nonneg"))
-        if v is not None:
-            geometry[key] = v
-    ck.unknown(g, set(arch.GEOMETRY), "geometry")
+        f = _unit(ck, tab, "first_axis", path, default=_default_first_axis(e))
+        if f is not None and abs(float(f @ e)) > 1e-9:
+            ck.err(f"{path}.first_axis", f"expected a unit vector perpendicular to "
+                                         f"rail_direction, got f . e = {float(f @ e):.3g}")
+            continue
+        if o is None or c is None or f is None or len(params) != len(leg_type(t).PARAMS):
+            continue
+        legs.append(LegPlacement(t, L, o, e, f, c, params))
+    ck.unknown(lt, set(labels), "legs")
 
     strokes: dict[str, tuple[float, float]] = {}
     a = data.get("actuators")
+    acts = [f"q{k + 1}" for k in range(len(types))]
     if not isinstance(a, Mapping):
         ck.err("actuators", "missing table (expected [actuators] with q1, q2, q3 = [min, max] in m)")
         a = {}
-    for key in ("q1", "q2", "q3"):
+    for key in acts:
         iv = ck.interval(a, key, "actuators", "m")
         if iv is not None:
             strokes[key] = iv
-    ck.unknown(a, {"q1", "q2", "q3"}, "actuators")
+    ck.unknown(a, set(acts), "actuators")
 
+    passive = [f"phi{j}{L}" for L in labels for j in (2, 3)]
     limits: dict[str, tuple[float, float]] = {}
     jl = data.get("joint_limits", {})
     if not isinstance(jl, Mapping):
         ck.err("joint_limits", "expected a table of [min, max] in degrees")
         jl = {}
-    for key in arch.PASSIVE_JOINTS:
+    for key in passive:
         if key in jl:
             iv = ck.interval(jl, key, "joint_limits", "degrees")
             if iv is not None:
                 limits[key] = (math.radians(iv[0]), math.radians(iv[1]))
         else:
             limits[key] = (-math.pi, math.pi)
-    ck.unknown(jl, set(arch.PASSIVE_JOINTS), "joint_limits")
+    ck.unknown(jl, set(passive), "joint_limits")
 
+    names = [f"{role}_{L}" for L, t in zip(labels, types) for role in leg_type(t).BODY_ROLES]
+    names += ["platform", "payload"]
+    links = {f"{role}_{L}": (leg_type(t).PARAMS[par]["key"].format(L=L), axis)
+             for L, t in zip(labels, types) for role, (par, axis) in leg_type(t).LINKS.items()}
     bodies: dict[str, BodyInertia] = {}
     b = data.get("bodies")
     if not isinstance(b, Mapping):
-        ck.err("bodies", f"missing table (expected [bodies.NAME] for {', '.join(arch.BODIES)})")
+        ck.err("bodies", f"missing table (expected [bodies.NAME] for {', '.join(names)})")
         b = {}
-    links = arch.link_bodies()
-    for key in arch.BODIES:
+    for key in names:
         t = b.get(key)
         path = f"bodies.{key}"
         if not isinstance(t, Mapping):
@@ -497,14 +695,13 @@ def parse_robot(data: Mapping[str, Any], source: str = "<memory>") -> RobotDescr
         I = _tensor(ck, I6, path)
         if I is not None:
             bodies[key] = BodyInertia(m, com, I)
-    ck.unknown(b, set(arch.BODIES), "bodies")
+    ck.unknown(b, set(names), "bodies")
 
-    if not ck.errors:
-        ck.errors.extend(InputError(msg, source, key) for key, msg in arch.check_geometry(geometry))
     if ck.errors:
         raise InputErrors(ck.errors)
-    return RobotDescription(kind=kind, name=name, geometry=geometry, strokes=strokes,
-                            joint_limits=limits, bodies=bodies, source=source, raw=dict(data))
+    return RobotDescription(kind=kind_string(types), name=name, geometry=geometry,
+                            strokes=strokes, joint_limits=limits, bodies=bodies, legs=legs,
+                            source=source, raw=dict(data))
 
 
 def load_description(path_or_name: str | Path, overrides: Mapping | None = None,

@@ -2,24 +2,28 @@
 
 Conventions (SI units, radians)
 -------------------------------
-Each leg ``i`` has an actuator axis ``e`` and a right-handed leg frame ``E = [e, f, g]`` (columns,
-world coordinates). The platform keeps its orientation; ``P`` is the platform reference point
-(tool centre point). Leg ``i`` is attached to the platform at ``C = P + r e`` (``r`` =
-``platform_radius``) and its slider joint centre is at ``B = s e + o`` where ``o`` is the axis
-offset (zero for parallelogram legs) and ``s = q - l7 + r`` so that the paper's inverse geometric
-model holds exactly: ``q = P.e + sqrt(l4^2 - (P.f)^2 - (P.g)^2) + l7`` (eq. 2, 3).
+Each leg ``i`` sits on a rail of origin ``o`` and unit direction ``e`` (world coordinates; rails
+need not be orthogonal nor pass through the origin) with a right-handed leg frame
+``E = [e, f, g]`` (columns; ``f`` the file's ``first_axis``, ``g = e x f``). The platform keeps
+its orientation; ``P`` is the platform reference point (tool centre point). Leg ``i`` meets the
+platform at ``C = P + c`` (``c``: the attachment point) and its slider joint centre is at
+``B = o + q e``. Points are handled in leg coordinates of ``C - o = P + c - o``; the paper's
+offset is ``l7 = (c - o) . e`` (eq. 2, 3: ``q = P.e + sqrt(l4^2 - (P.f)^2 - (P.g)^2) + l7`` on
+the Orthoglide, where ``o`` and ``c`` lie on the rail).
 
 Leg coordinates ``theta = (q, phi2, phi3)``.
 
 PRPaR (prismatic, revolute, parallelogram, revolute): the first revolute joint turns about ``f``
 by ``phi2``; the parallelogram turns its two bars about ``R_f(phi2) g`` by ``phi3``; the bar
 direction from platform to slider is
-``u = cos(phi3) cos(phi2) e + sin(phi3) f - cos(phi3) sin(phi2) g`` and ``B - C = l4 u``.
-The two bars are offset by ``+-w/2`` along ``f`` (``w`` = ``parallelogram_width``).
+``u = cos(phi3) cos(phi2) e + sin(phi3) f - cos(phi3) sin(phi2) g`` and ``B - C = l4 u``; the
+IGM takes the branch ``u . e > 0`` (the slider ahead of the platform joint along its rail).
+The two bars are offset by ``+-w/2`` along ``f`` (``w`` = ``parallelogram_width``). For the
+forward model the actuator value puts P on the sphere ``|P - (B - c)| = l4``.
 
 PRRR: three revolute joints with axes along ``e``; link l3 turns by ``phi2`` about ``e`` from
 ``f``, link l4 by ``phi2 + phi3``: ``C - B = l3 (cos phi2 f + sin phi2 g) +
-l4 (cos(phi2+phi3) f + sin(phi2+phi3) g)``; ``B = s e + y0 f + z0 g``.
+l4 (cos(phi2+phi3) f + sin(phi2+phi3) g)``; decoupled: ``q = e . (P + c - o)`` (a plane).
 
 Body frames (origin, rotation from body to world), used for drawing, dynamics, Pinocchio, PyBullet:
 
@@ -89,26 +93,58 @@ class Leg:
     serial_singularity = "leg {L}"
     body_names: tuple[str, ...] = ()
 
-    def __init__(self, label: str, frame, geometry: dict):
+    #: geometry parameters: name -> spec (``key``: the [geometry] key, ``{L}`` the leg label;
+    #: ``kind``: length, number or sign; optional ``default``; ``doc``)
+    PARAMS: dict = {}
+
+    def __init__(self, label: str, frame, params: dict, origin=(0.0, 0.0, 0.0),
+                 attachment=(0.0, 0.0, 0.0)):
         self.label = label
         self.E = np.asarray(frame, dtype=float)
         self.e, self.f, self.g = self.E[:, 0], self.E[:, 1], self.E[:, 2]
-        self.l4 = float(geometry[f"l4{label}"])
-        self.l7 = float(geometry[f"l7{label}"])
-        self.r = float(geometry["platform_radius"])
+        #: rail origin o (world, m): the slider joint centre at q = 0 is ``B = o + q e``
+        self.o = np.asarray(origin, dtype=float)
+        #: attachment point c (platform frame = world axes, m): the leg meets the platform at
+        #: ``C = P + c``
+        self.c = np.asarray(attachment, dtype=float)
+        self.params = dict(params)
+        for k, v in self.params.items():
+            setattr(self, k, float(v))
+        L = label
+        self.joint_names = (f"q_{L}", f"phi2{L}", f"phi3{L}")
+        self.body_names = tuple(f"{role}_{L}" for role in self.BODY_ROLES)
+
+    @property
+    def l7(self) -> float:
+        """The paper's actuator offset: ``q = P.e + l7 + ...`` (eq. 2, 3), ``(c - o).e``, m."""
+        return float((self.c - self.o) @ self.e)
+
+    #: the bodies of this leg type (roles; body names are ``role_label``)
+    BODY_ROLES: tuple[str, ...] = ()
 
     # --- helpers -------------------------------------------------------------------------
     def local(self, P):
-        """World vectors (N, 3) -> leg-frame components (N, 3) = (along e, f, g)."""
-        return P @ self.E
+        """Platform positions (N, 3) -> leg-frame components of ``C - o = P + c - o``."""
+        return (P + (self.c - self.o)) @ self.E
 
     def world(self, p_local):
         """Leg-frame components (..., 3) -> world vectors."""
         return p_local @ self.E.T
 
     def slider_position(self, q):
-        """Slider joint centre B, shape (N, 3), for actuator coordinates q, shape (N,)."""
-        return (q - self.l7 + self.r)[:, None] * self.e + self.axis_offset
+        """Slider joint centre ``B = o + q e``, shape (N, 3), for actuator coordinates q (N,)."""
+        return q[:, None] * self.e + self.o
+
+    def fk_constraint(self, q):
+        """What the actuator value alone says about P, for the forward model.
+
+        Returns
+        -------
+        ("sphere", centre (N, 3), radius) or ("plane", normal (3,), offset (N,)) or None
+            ``|P - centre| = radius`` or ``normal . P = offset``; None: no closed form (the
+            robot solves by Newton).
+        """
+        return None
 
     def passive_in_limits(self, theta, limits):
         """Whether the passive joints ``phi2``, ``phi3`` of this leg are within their limits.
@@ -131,8 +167,6 @@ class Leg:
             lo, hi = limits.get(key, (-np.pi, np.pi))
             ok &= (theta[:, j] >= lo) & (theta[:, j] <= hi)
         return ok
-
-    axis_offset = np.zeros(3)
 
     def skeleton(self, theta):
         """Line drawing of the leg, for views and report pictures.
@@ -162,12 +196,16 @@ class PRPaRLeg(Leg):
     #: from the body origin (platform side) along that axis
     LINKS = {"bar1": ("l4", 0), "bar2": ("l4", 0)}
 
-    def __init__(self, label, frame, geometry):
-        super().__init__(label, frame, geometry)
-        self.w = float(geometry["parallelogram_width"])
-        L = label
-        self.body_names = (f"slider_{L}", f"proximal_{L}", f"bar1_{L}", f"bar2_{L}", f"distal_{L}")
-        self.joint_names = (f"q_{L}", f"phi2{L}", f"phi3{L}")
+    BODY_ROLES = ("slider", "proximal", "bar1", "bar2", "distal")
+    PARAMS = {
+        "l4": {"key": "l4{L}", "kind": "length", "doc": "parallelogram bar length of leg {L}, m"},
+        "w": {"key": "parallelogram_width", "kind": "length", "default": 0.08,
+              "doc": "distance between the two bars of a parallelogram, m"},
+    }
+
+    def fk_constraint(self, q):
+        """The platform point lies on the sphere of radius l4 about ``B - c``."""
+        return "sphere", self.slider_position(q) - self.c, self.l4
 
     def inverse(self, P):
         """Leg coordinates from platform positions.
@@ -190,7 +228,7 @@ class PRPaRLeg(Leg):
         ok = rad > 0.0
         with np.errstate(invalid="ignore"):
             S = np.sqrt(np.where(ok, rad, np.nan))
-        q = pe + S + self.l7
+        q = pe + S
         phi3 = np.arcsin(np.clip(-pf / self.l4, -1.0, 1.0))
         phi2 = np.arctan2(pg, S)
         return np.stack([q, phi2, phi3], -1), S, ok
@@ -205,12 +243,12 @@ class PRPaRLeg(Leg):
         S : ndarray, shape (N,)
         ok : ndarray of bool, shape (N,)
         """
-        pl = P @ self.E
+        pl = self.local(P)
         pf, pg = pl[:, 1], pl[:, 2]
         rad = self.l4 * self.l4 - pf * pf - pg * pg
         ok = rad > 0.0
         S = np.sqrt(np.abs(rad))
-        q = pl[:, 0] + S + self.l7
+        q = pl[:, 0] + S
         with np.errstate(divide="ignore", invalid="ignore"):
             inv = 1.0 / S
         a, b = -pf * inv, -pg * inv
@@ -221,7 +259,7 @@ class PRPaRLeg(Leg):
 
     def ik_row_dot(self, P, v):
         """``d/dt(dq/dP) . v`` (the J_h^-1-dot v term of the acceleration map), shape (N,)."""
-        pl, vl = P @ self.E, v @ self.E
+        pl, vl = self.local(P), v @ self.E
         pf, pg, vf, vg = pl[:, 1], pl[:, 2], vl[:, 1], vl[:, 2]
         S = np.sqrt(self.l4 ** 2 - pf ** 2 - pg ** 2)
         pv = pf * vf + pg * vg
@@ -250,7 +288,7 @@ class PRPaRLeg(Leg):
     def point(self, theta):
         """Platform point P from leg coordinates, shape (N, 3)."""
         q, phi2, phi3 = theta[:, 0], theta[:, 1], theta[:, 2]
-        return (q - self.l7)[:, None] * self.e - self.l4 * self.bar_direction(phi2, phi3)
+        return self.slider_position(q) - self.c - self.l4 * self.bar_direction(phi2, phi3)
 
     def jacobian(self, theta):
         """Leg Jacobian dP/dtheta, shape (N, 3, 3) (columns: q, phi2, phi3)."""
@@ -282,7 +320,7 @@ class PRPaRLeg(Leg):
         """
         q, phi2, phi3 = theta[:, 0], theta[:, 1], theta[:, 2]
         B = self.slider_position(q)
-        C = self.point(theta) + self.r * self.e
+        C = self.point(theta) + self.c
         Ry = self.E @ rot_y(phi2)
         Rbar = Ry @ rot_z(phi3)
         n = len(theta)
@@ -299,7 +337,7 @@ class PRPaRLeg(Leg):
 
     def skeleton(self, theta):
         B = self.slider_position(theta[:, 0])
-        C = self.point(theta) + self.r * self.e
+        C = self.point(theta) + self.c
         hw = 0.5 * self.w * self.f
         segs = np.stack([np.stack([C + hw, B + hw], 1), np.stack([C - hw, B - hw], 1),
                          np.stack([C - hw, C + hw], 1), np.stack([B - hw, B + hw], 1)], 1)
@@ -317,16 +355,17 @@ class PRRRLeg(Leg):
     serial_singularity = "elbow of leg {L} (sin phi3{L} = 0)"
     LINKS = {"link3": ("l3", 1), "link4": ("l4", 1)}
 
-    def __init__(self, label, frame, geometry):
-        super().__init__(label, frame, geometry)
-        self.l3 = float(geometry[f"l3{label}"])
-        self.y0 = float(geometry[f"y0{label}"])
-        self.z0 = float(geometry[f"z0{label}"])
-        self.elbow = float(geometry.get("elbow", 1.0))
-        self.axis_offset = self.y0 * self.f + self.z0 * self.g
-        L = label
-        self.body_names = (f"slider_{L}", f"link3_{L}", f"link4_{L}")
-        self.joint_names = (f"q_{L}", f"phi2{L}", f"phi3{L}")
+    BODY_ROLES = ("slider", "link3", "link4")
+    PARAMS = {
+        "l3": {"key": "l3{L}", "kind": "length", "doc": "first link of the PRRR leg {L}, m"},
+        "l4": {"key": "l4{L}", "kind": "length", "doc": "second link of the PRRR leg {L}, m"},
+        "elbow": {"key": "elbow{L}", "kind": "sign", "default": 1,
+                  "doc": "working mode of the PRRR leg {L}: sign of phi3{L}"},
+    }
+
+    def fk_constraint(self, q):
+        """Decoupled: ``e . (P + c - o) = q``."""
+        return "plane", self.e, q + (self.o - self.c) @ self.e
 
     def inverse(self, P):
         """Leg coordinates (q, phi2, phi3) with the elbow branch of the description.
@@ -339,7 +378,7 @@ class PRRRLeg(Leg):
         ok : ndarray of bool, shape (N,)
         """
         pl = self.local(P)
-        dy, dz = pl[:, 1] - self.y0, pl[:, 2] - self.z0
+        dy, dz = pl[:, 1], pl[:, 2]
         d2 = dy * dy + dz * dz
         c3 = (d2 - self.l3 ** 2 - self.l4 ** 2) / (2 * self.l3 * self.l4)
         ok = np.abs(c3) < 1.0
@@ -347,16 +386,16 @@ class PRRRLeg(Leg):
         phi2 = np.arctan2(dz, dy) - np.arctan2(self.l4 * np.sin(phi3),
                                                self.l3 + self.l4 * np.cos(phi3))
         phi2 = (phi2 + np.pi) % (2 * np.pi) - np.pi
-        q = pl[:, 0] + self.l7
+        q = pl[:, 0]
         return np.stack([q, phi2, phi3], -1), self.l3 * self.l4 * np.sin(phi3), ok
 
     def ik_row(self, P):
         """q = P.e + l7 and the constant row e of J_h^-1 (eq. 5). ``ok`` also checks the reach."""
-        pl = P @ self.E
-        dy, dz = pl[:, 1] - self.y0, pl[:, 2] - self.z0
+        pl = self.local(P)
+        dy, dz = pl[:, 1], pl[:, 2]
         d2 = dy * dy + dz * dz
         ok = (d2 < (self.l3 + self.l4) ** 2) & (d2 > (self.l3 - self.l4) ** 2)
-        q = pl[:, 0] + self.l7
+        q = pl[:, 0]
         row = np.broadcast_to(self.e, P.shape)
         return q, row, np.ones(len(P)), ok
 
@@ -371,9 +410,9 @@ class PRRRLeg(Leg):
     def point(self, theta):
         q, phi2, phi3 = theta[:, 0], theta[:, 1], theta[:, 2]
         p12 = phi2 + phi3
-        fy = self.y0 + self.l3 * np.cos(phi2) + self.l4 * np.cos(p12)
-        fz = self.z0 + self.l3 * np.sin(phi2) + self.l4 * np.sin(p12)
-        return self.world(np.stack([q - self.l7, fy, fz], -1))
+        fy = self.l3 * np.cos(phi2) + self.l4 * np.cos(p12)
+        fz = self.l3 * np.sin(phi2) + self.l4 * np.sin(p12)
+        return self.world(np.stack([q, fy, fz], -1)) + (self.o - self.c)
 
     def jacobian(self, theta):
         phi2, phi3 = theta[:, 1], theta[:, 2]
@@ -409,5 +448,5 @@ class PRRRLeg(Leg):
         q, phi2, phi3 = theta[:, 0], theta[:, 1], theta[:, 2]
         B = self.slider_position(q)
         K = B + self.l3 * (np.cos(phi2)[:, None] * self.f + np.sin(phi2)[:, None] * self.g)
-        C = self.point(theta) + self.r * self.e
+        C = self.point(theta) + self.c
         return np.stack([np.stack([B, K], 1), np.stack([K, C], 1)], 1), np.stack([B, K, C], 1), C

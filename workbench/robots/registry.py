@@ -1,25 +1,26 @@
-"""Architecture registry: stable ``kind`` strings to architecture classes.
+"""Leg types: stable type names (as written in robot files' ``kind`` lists) to leg classes.
 
-Adding a robot family is one module and one line here; analyses, GUI and reports only use the
-protocol of :class:`workbench.robots.base.ParallelRobot`.
+A robot is a list of legs (:class:`workbench.robots.base.ParallelRobot` builds any of them);
+there is no class per architecture. Adding a leg type is one class in
+:mod:`workbench.robots.legs` and one entry here; analyses, GUI and reports only use the protocol.
 """
 
 from __future__ import annotations
 
 
 def _registry():
-    from workbench.robots.orthoglide import Orthoglide
-    from workbench.robots.prrr_2prpar import PRRR2PRPaR
-    return {cls.KIND: cls for cls in (Orthoglide, PRRR2PRPaR)}
+    from workbench.robots.legs import PRPaRLeg, PRRRLeg
+    return {cls.type_name: cls for cls in (PRPaRLeg, PRRRLeg)}
 
 
-def architecture_for(kind: str):
-    """The architecture class of a ``kind`` string; KeyError with a one-line message otherwise."""
+def leg_type(name: str):
+    """The leg class of a type name; KeyError with a one-line message otherwise."""
     reg = _registry()
-    if kind not in reg:
-        raise KeyError(f"unknown architecture {kind!r} (expected one of: {', '.join(sorted(reg))})")
-    return reg[kind]
+    if name not in reg:
+        raise KeyError(f"unknown leg type {name!r} (expected one of: {', '.join(sorted(reg))})")
+    return reg[name]
 
 
-def kinds() -> list[str]:
+def leg_types() -> list[str]:
+    """Every known leg type name."""
     return sorted(_registry())

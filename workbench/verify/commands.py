@@ -6,7 +6,7 @@ import argparse
 
 
 def add_arguments(parser: argparse.ArgumentParser, name: str) -> None:
-    parser.add_argument("robot", help="robot file path or bundled name (orthoglide, 1prrr-2prpar)")
+    parser.add_argument("robot", help="robot file path or bundled name (see robots/: orthoglide, 1prrr-2prpar, ...)")
     parser.add_argument("-o", "--output", default=".", metavar="DIR",
                         help="folder to write <robot>.urdf and <robot>.closures.json (default: .)")
 

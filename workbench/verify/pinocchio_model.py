@@ -113,7 +113,7 @@ def _leg_joints(robot, i: int) -> list[_JointSpec]:
     carries = i == robot.PLATFORM_LEG
 
     def C_of(th):
-        return leg.point(th) + leg.r * leg.e
+        return leg.point(th) + leg.c
 
     if leg.type_name == "PRPaR":
         half = 0.5 * leg.w * leg.f
@@ -247,7 +247,7 @@ class PinocchioModel:
         self.constraint_names: list[str] = []
         Cref = {}
         for i, leg in enumerate(robot.legs):
-            Cref[i] = leg.point(theta_ref[:, 3 * i:3 * i + 3])[0] + leg.r * leg.e
+            Cref[i] = leg.point(theta_ref[:, 3 * i:3 * i + 3])[0] + leg.c
 
         def point_contact(name, j1, j2, point):
             M = _se3(np.eye(3), point)

@@ -141,7 +141,7 @@ def link_from_body(robot, body):
         return np.eye(3), np.array([0.0, 0.5 * leg.w, 0.0])
     if body == "platform":
         leg = robot.legs[robot.PLATFORM_LEG]
-        return leg.E.copy(), leg.r * leg.e
+        return leg.E.copy(), leg.c
     return np.eye(3), np.zeros(3)
 
 
@@ -206,7 +206,7 @@ def model_spec(robot, P_ref=None, hinge_half_length=None):
             joint(f"phi3{L}_distal", "revolute", f"bar1_{L}", f"distal_{L}", (0, 0, -1), {k + 2: 1})
             end, axis_local, end_coeffs = f"distal_{L}", (0, -1, 0), {k + 1: 1}
             # parallelogram closure: far end of bar 2 (C - w/2 f) on the distal link
-            C = leg.point(theta0[None, k:k + 3])[0] + leg.r * leg.e
+            C = leg.point(theta0[None, k:k + 3])[0] + leg.c
             pw = C - 0.5 * leg.w * leg.f
             closures.append({"name": f"parallelogram_{L}", "kind": "point2point",
                              "parent": f"bar2_{L}", "child": f"distal_{L}",
@@ -224,7 +224,7 @@ def model_spec(robot, P_ref=None, hinge_half_length=None):
         if i == pl:
             joint(f"psi_{L}", "revolute", end, "platform", axis_local, end_coeffs)
         else:
-            Cw = robot.legs[pl].point(theta0[None, 3 * pl:3 * pl + 3])[0] + leg.r * leg.e
+            Cw = robot.legs[pl].point(theta0[None, 3 * pl:3 * pl + 3])[0] + leg.c
             for sgn, tag in ((1.0, "p"), (-1.0, "m")):
                 pw = Cw + sgn * hinge_half_length * hinge
                 closures.append({"name": f"platform_{L}_{tag}", "kind": "point2point",
@@ -302,9 +302,10 @@ def _shapes(robot, spec):
     # platform (body frame at P, world axes): a block plus a rod to each attachment C_L = P + r e_L
     body["platform"].append(("box", (0.05, 0.05, 0.05), (np.eye(3), np.zeros(3)), GOLD))
     for leg in robot.legs:
-        if leg.r > 1e-6:
-            body["platform"].append(("cylinder", (0.008, leg.r),
-                                     (_segment_rotation(leg.e), 0.5 * leg.r * leg.e), GOLD))
+        r = float(np.linalg.norm(leg.c))
+        if r > 1e-6:
+            body["platform"].append(("cylinder", (0.008, r),
+                                     (_segment_rotation(leg.c / r), 0.5 * leg.c), GOLD))
     body["payload"].append(("cylinder", (0.01, 0.06), (np.eye(3), np.array([0, 0, -0.05])), DARK))
     out = {}
     for name, items in body.items():
