@@ -17,14 +17,16 @@ import workbench
 from workbench import kernels
 from workbench.analysis import maps, singularities, workspace
 
-ROBOTS = ("orthoglide", "1prrr-2prpar")
+#: robots the kernels cover (three PRPaR legs on the Orthoglide's rails); robots with PRRR
+#: legs, or rails placed elsewhere, take the numpy path (test_prrr_robots_take_the_numpy_path)
+ROBOTS = ("orthoglide",)
 RTOL = 1e-12
 
 
 def _variant():
     """An Orthoglide with unequal legs and limits at and beyond +-90 deg (every threshold case)."""
     return workbench.load_robot("orthoglide", overrides={
-        "geometry": {"l4a": 0.33, "l4b": 0.29, "l7c": 0.07},
+        "geometry": {"l4a": 0.33, "l4b": 0.29},
         "joint_limits": {"phi2a": [-95.0, 95.0], "phi3a": [-90.0, 90.0],
                          "phi2b": [-30.0, 89.99999999], "phi3b": [-89.99999999, 20.0]}})
 
@@ -229,17 +231,21 @@ def test_cube_kernels(robot):
 def test_uncovered_or_disagreeing_robots_fall_back():
     r = workbench.load_robot("orthoglide")
 
+    import copy
+
     class Other(type(r.legs[0])):
         type_name = "PRPaR-custom"
 
     r2 = workbench.load_robot("orthoglide")
-    r2.legs = (Other(r.legs[0].label, r.legs[0].E, r2.geometry),) + tuple(r2.legs[1:])
+    leg0 = copy.copy(r2.legs[0])
+    leg0.__class__ = Other
+    r2.legs = (leg0,) + tuple(r2.legs[1:])
     assert kernels.robot_table(r2) is None
     P = np.random.default_rng(1).uniform(-0.2, 0.2, (50, 3))
     np.testing.assert_allclose(workspace.evaluate_reachable(r2, P),
                                workspace._evaluate_reachable_numpy(r, P))
     # a robot whose own numpy formulas differ from the kernels' (e.g. an edited leg type)
-    r3 = workbench.load_robot("orthoglide", overrides={"geometry": {"l7a": 0.0512345}})
+    r3 = workbench.load_robot("orthoglide", overrides={"geometry": {"l4a": 0.3112345}})
     base = r3.solve_ik
     r3.solve_ik = lambda P: (lambda q, J, ok: (q + 1e-9, J, ok))(*base(P))
     assert kernels.robot_table(r3) is None
@@ -252,3 +258,18 @@ def test_thresholds_cover_every_limit_case():
     th = kernels._thresholds(np.array([0.5 * np.pi, -0.5 * np.pi, 0.3, -0.3]))
     assert np.isnan(th[0]) and np.isnan(th[1])
     np.testing.assert_allclose(th[2:], [math.sin(0.3), math.sin(-0.3)], rtol=1e-15)
+
+
+@pytest.mark.parametrize("name", ["1prrr-2prpar", "2prrr-1prpar", "3prrr", "linear-delta"])
+def test_other_robots_take_the_numpy_path_with_the_same_answers(name):
+    """The kernel table covers PRPaR legs on the Orthoglide's rails only; every other bundled
+    robot is refused by the table (or by its agreement check) and the public API gives the
+    numpy layer's answers."""
+    r = workbench.load_robot(name)
+    assert kernels.robot_table(r) is None
+    P = np.random.default_rng(3).uniform(-0.2, 0.2, (500, 3))
+    q, J, ok = r.solve_ik(P)
+    reach = ok & r.within_limits(P, q)["all"]
+    qm = r.inverse_kinematics(P)
+    np.testing.assert_array_equal(~np.ma.getmaskarray(qm).any(axis=1), reach)
+    np.testing.assert_array_equal(np.asarray(qm)[reach], q[reach])

@@ -58,7 +58,9 @@ PO = 10
 # thresholds tan(phi2 lo), tan(phi2 hi), sin(phi3 lo), sin(phi3 hi) (NaN: always exact)
 NLIM = 10
 LO = PO + NPAR
-NT = LO + NLIM
+#: the sign of det A at the robot's home pose (the assembly mode a pose must share)
+HOME = LO + NLIM
+NT = HOME + 1
 
 _TWO_PI = 2 * np.pi
 
@@ -149,8 +151,14 @@ def _robot(x, y, z, T, want_lim):
     q0, a00, a01, a02, b0, k0, i0, m0 = _leg(x, y, z, T, 0, want_lim)
     q1, a10, a11, a12, b1, k1, i1, m1 = _leg(x, y, z, T, 1, want_lim)
     q2, a20, a21, a22, b2, k2, i2, m2 = _leg(x, y, z, T, 2, want_lim)
+    m = m0 and m1 and m2
+    if want_lim and m:
+        # the home assembly mode: det A = det(diag(b) J_h^-1) of the home pose's sign
+        dA = _det3(a00 * b0, a01 * b0, a02 * b0, a10 * b1, a11 * b1, a12 * b1,
+                   a20 * b2, a21 * b2, a22 * b2)
+        m = dA * T[0, HOME] > 0.0
     return (q0, q1, q2, a00, a01, a02, a10, a11, a12, a20, a21, a22, b0, b1, b2,
-            k0 and k1 and k2, i0 and i1 and i2, m0 and m1 and m2, i0, i1, i2)
+            k0 and k1 and k2, i0 and i1 and i2, m, i0, i1, i2)
 
 
 @njit(**_JIT)
@@ -577,7 +585,9 @@ def _build_table(robot) -> RobotTable | None:
         lim[i, 2:4] = limits.get(f"phi3{L}", (-np.pi, np.pi))
         lim[i, 4:6] = strokes[i]
         lim[i, 6:10] = _thresholds(lim[i, :4])
-    T = np.concatenate([kinds[:, None], E.reshape(3, 9), par, lim], axis=1)
+    robot.same_assembly_as_home(np.zeros((1, 3)))          # sets robot._home_det_sign
+    home = np.full((3, 1), float(robot._home_det_sign))
+    T = np.concatenate([kinds[:, None], E.reshape(3, 9), par, lim, home], axis=1)
     assert T.shape == (3, NT)
     return RobotTable(np.ascontiguousarray(T))
 

@@ -142,9 +142,9 @@ def check_description(description):
     module docstring); the home pose is checked only when every value is in bounds."""
     errors = value_problems(description)
     if not errors:
-        from workbench.robots.registry import architecture_for
+        from workbench.robots.base import ParallelRobot
         try:
-            robot = architecture_for(description.kind)(description)
+            robot = ParallelRobot(description)
         except (ValueError, ArithmeticError) as exc:
             errors.append(InputError(f"the geometry does not build a robot: {exc}",
                                      description.source, "geometry"))
