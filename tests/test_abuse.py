@@ -516,4 +516,7 @@ def test_poses_beyond_the_parallel_singularity_are_outside(tmp_path):
     rc, out, err = workbench(["ik", "orthoglide", "0.1", "-inf", "0"], tmp_path)
     assert rc == 2 and err.strip().endswith("expected a finite number, got '-inf'")
     rc, out, err = workbench(["fk", "orthoglide", "1e300", "1e300", "1e300"], tmp_path)
-    assert rc == 2 and "Warning" not in err and len(err.strip().splitlines()) == 1
+    lines = err.strip().splitlines()            # one line per actuator out of its stroke
+    assert rc == 2 and "Warning" not in err and len(lines) == 3
+    assert all(f"actuator q{i + 1} = 1e+300 m is outside its stroke" in ln
+               for i, ln in enumerate(lines))

@@ -81,6 +81,8 @@ def value_problems(description) -> list[InputError]:
             if v != 0 and abs(v) < MIN_LENGTH and k != "elbow":
                 errors.append(InputError(f"expected 0 or a length of at least {MIN_LENGTH:g} m, "
                                          f"got {v!r}", src, f"geometry.{k}"))
+    if errors:      # the link bodies follow the geometry: their values would only echo it
+        return errors
     for k, (lo, hi) in description.strokes.items():
         for v in (lo, hi):
             if not _bounded(errors, src, f"actuators.{k}", v, BOUNDS["length"], "stroke end",
