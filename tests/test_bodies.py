@@ -25,7 +25,9 @@ def _bar_by_hand(L):
 
 
 def test_length_override_moves_com_and_changes_mass_and_inertia():
-    robot = workbench.load_robot("orthoglide", overrides={"geometry": {"l4a": 0.40}})
+    # (q1 at the home pose grows with the leg: its stroke is moved with it)
+    robot = workbench.load_robot("orthoglide", overrides={"geometry": {"l4a": 0.40},
+                                                          "actuators": {"q1": [0.26, 0.53]}})
     m, com, I = _bar_by_hand(0.40)
     for name in ("bar1_a", "bar2_a"):
         b = robot.bodies[name]

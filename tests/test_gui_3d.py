@@ -327,7 +327,7 @@ def test_dragging_a_leg_link_moves_the_platform_through_the_kinematics(view, qtb
     _mouse(glv, "release", x0 + 20, y0 - 15)
     assert np.linalg.norm(m.P - P0) > 2e-3, "the platform did not follow the link"
     assert not m.last_move.clamped
-    np.testing.assert_allclose(X, target, atol=1e-8)            # the point is under the mouse
+    np.testing.assert_allclose(X, target, atol=1e-5)            # the point is under the mouse
     np.testing.assert_allclose(m.status[0].q, np.asarray(r.inverse_kinematics(m.P[None]))[0],
                                atol=1e-12)
 

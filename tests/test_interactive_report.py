@@ -144,7 +144,7 @@ def test_platform_follows_the_trajectory_at_every_frame(page, run_dir):
             c = by_trace[tr["platform_joints"]]
             C = np.stack([c["x"], c["y"], c["z"]], -1) * 1e-3
             for leg, Ci in zip(robot.legs, C):   # each leg's joint is at P + r e_leg
-                np.testing.assert_allclose(Ci - leg.r * leg.e, x[k], rtol=0, atol=1e-9)
+                np.testing.assert_allclose(Ci - leg.c, x[k], rtol=0, atol=1e-9)
         # the frame's platform equals the initial trace's at frame 0
         base = d["figure"]["data"][tr["platform_point"]]
         np.testing.assert_allclose(np.array([base["x"][0], base["y"][0], base["z"][0]]) * 1e-3,

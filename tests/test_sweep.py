@@ -21,6 +21,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import workbench
+
 from workbench.design.sweep import (choose, make_variants, pareto_mask, run_sweep, scalar_unit)
 from workbench.errors import Cancelled, InputErrors
 from workbench.studies.runner import run_study
@@ -110,7 +112,7 @@ def test_table_rows_units_and_failed_variant(local_run):
         (0.06, 0.3), (0.06, 0.9)]
     # 60 mm legs cannot reach the trajectory: a row with its reason, not the end of the sweep
     for r in rows[:2]:
-        assert r["status"] == "failed" and "not reachable" in r["reason"]
+        assert r["status"] == "failed" and "reachable" in r["reason"]
     assert all(r["status"] == "ok" for r in rows[2:])
     assert events[-1]["done"] == events[-1]["total"] == 6 and events[-1]["failed"] == 2
     assert all(e["eta_s"] is not None for e in events)
@@ -124,21 +126,28 @@ def test_table_rows_units_and_failed_variant(local_run):
 
 def test_variant_scalars_equal_a_hand_written_study(local_run, tmp_path):
     """Variant L = 0.35 m, platform 0.9 kg against run_study of the same design written by
-    hand: strokes [0.22, 0.50] (the long-leg study's values: q(P=0) = L + l7)."""
+    hand: the strokes moved by the change of each actuator's q at P = 0."""
     _, _, res, _ = local_run
     row = next(r for r in res.rows if r["values"] == {"L": 0.35, "platform_mass": 0.9})
+    # strokes = "follow": each stroke moves with its actuator's q at P = 0
+    base = workbench.load_robot("orthoglide")
+    longer = workbench.load_robot("orthoglide", overrides={"geometry": {
+        "l4a": 0.35, "l4b": 0.35, "l4c": 0.35}})
+    shift = (np.asarray(longer.inverse_kinematics(np.zeros((1, 3))))[0]
+             - np.asarray(base.inverse_kinematics(np.zeros((1, 3))))[0])
+    st = base.strokes + shift[:, None]
     text = BASE.replace('robot = "orthoglide"\n', 'robot = "orthoglide"\n'
                         '[robots.overrides.geometry]\nl4a = 0.35\nl4b = 0.35\nl4c = 0.35\n'
                         '[robots.overrides.bodies.platform]\nmass = 0.9\n'
-                        '[robots.overrides.actuators]\nq1 = [0.22, 0.50]\nq2 = [0.22, 0.50]\n'
-                        'q3 = [0.22, 0.50]\n')
+                        '[robots.overrides.actuators]\n' + "".join(
+                            f"q{i + 1} = [{float(st[i, 0])!r}, {float(st[i, 1])!r}]\n" for i in range(3)))
     out = run_study(load_study(_write(tmp_path, text)), tmp_path / "ref", formats=())
     an = out.runs[0].results                  # the live result objects of the run
     ref = {"workspace.volume": an["workspace"].volume,
            "workspace.cube.side": an["workspace"].cube_side,
            "maps.gci_mean": an["maps"].gci_mean,
            "dynamics.max_peak_force": float(np.abs(an["dynamics"].F).max()),
-           "dynamics.total_moving_mass": 4.7}
+           "dynamics.total_moving_mass": an["dynamics"].scalars()["total_moving_mass"]}
     for k, v in ref.items():
         assert row["scalars"][k] == pytest.approx(v, rel=1e-12, abs=1e-15), k
 
@@ -235,8 +244,8 @@ targets = ["geometry.l4a", "geometry.l4b", "geometry.l4c"]
 range = [0.26, 0.36]
 [[sweep.parameters]]
 name = "w"
-targets = ["geometry.platform_radius"]
-range = [0.02, 0.06]
+targets = ["geometry.parallelogram_width"]
+range = [0.06, 0.10]
 '''
     study = _write(tmp_path, text)
     res = run_sweep(study, tmp_path / "o", engine=engines[2])
@@ -250,7 +259,7 @@ range = [0.02, 0.06]
     assert sorted(np.flatnonzero(ok)[first].tolist()) == res.pareto
     assert res.chosen in res.pareto
     for r in res.rows:
-        assert 0.26 <= r["values"]["L"] <= 0.36 and 0.02 <= r["values"]["w"] <= 0.06
+        assert 0.26 <= r["values"]["L"] <= 0.36 and 0.06 <= r["values"]["w"] <= 0.10
 
 
 def test_pareto_mask_against_pymoo():

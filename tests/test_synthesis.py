@@ -140,10 +140,8 @@ def test_numerical_path_agrees_with_the_closed_form():
 def _shrunk(res, factor):
     from workbench.design.synthesis import _scaled_description
     from workbench.robots import build_robot
-    from workbench.robots.registry import architecture_for
 
-    cls = architecture_for(res.kind)
-    return build_robot(_scaled_description(res.description, cls, factor, release=True))
+    return build_robot(_scaled_description(res.description, build_robot, factor, release=True))
 
 
 def test_numerical_synthesis_of_the_1prrr_2prpar_is_minimal():

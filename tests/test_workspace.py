@@ -26,7 +26,7 @@ def _free_orthoglide():
     big = {f"q{i}": [-10.0, 10.0] for i in (1, 2, 3)}
     free = {f"phi{j}{leg}": [-180.0, 180.0] for leg in "abc" for j in (2, 3)}
     robot = workbench.load_robot("orthoglide", overrides={"actuators": big, "joint_limits": free})
-    robot.same_assembly_as_home = lambda P: np.ones(len(P), bool)
+    robot.assembly_criterion = False
     return robot
 
 

@@ -58,7 +58,8 @@ PO = 10
 # thresholds tan(phi2 lo), tan(phi2 hi), sin(phi3 lo), sin(phi3 hi) (NaN: always exact)
 NLIM = 10
 LO = PO + NPAR
-#: the sign of det A at the robot's home pose (the assembly mode a pose must share)
+#: the sign of det A at the robot's home pose (the assembly mode a pose must share; 0: the
+#: robot's assembly criterion is off)
 HOME = LO + NLIM
 NT = HOME + 1
 
@@ -152,7 +153,7 @@ def _robot(x, y, z, T, want_lim):
     q1, a10, a11, a12, b1, k1, i1, m1 = _leg(x, y, z, T, 1, want_lim)
     q2, a20, a21, a22, b2, k2, i2, m2 = _leg(x, y, z, T, 2, want_lim)
     m = m0 and m1 and m2
-    if want_lim and m:
+    if want_lim and m and T[0, HOME] != 0.0:
         # the home assembly mode: det A = det(diag(b) J_h^-1) of the home pose's sign
         dA = _det3(a00 * b0, a01 * b0, a02 * b0, a10 * b1, a11 * b1, a12 * b1,
                    a20 * b2, a21 * b2, a22 * b2)
@@ -585,8 +586,11 @@ def _build_table(robot) -> RobotTable | None:
         lim[i, 2:4] = limits.get(f"phi3{L}", (-np.pi, np.pi))
         lim[i, 4:6] = strokes[i]
         lim[i, 6:10] = _thresholds(lim[i, :4])
-    robot.same_assembly_as_home(np.zeros((1, 3)))          # sets robot._home_det_sign
-    home = np.full((3, 1), float(robot._home_det_sign))
+    from workbench.linalg3 import det3
+    A0, _, ok0 = robot.velocity_matrices(np.array([robot.HOME], float))
+    d0 = float(det3(A0)[0]) if ok0[0] else 0.0
+    sign = 1.0 if d0 > 0 else -1.0 if d0 < 0 else np.nan     # NaN: nothing shares it
+    home = np.full((3, 1), sign if robot.assembly_criterion else 0.0)   # 0: not applied
     T = np.concatenate([kinds[:, None], E.reshape(3, 9), par, lim, home], axis=1)
     assert T.shape == (3, NT)
     return RobotTable(np.ascontiguousarray(T))

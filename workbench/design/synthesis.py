@@ -216,21 +216,32 @@ def stroke_extremes(robot, centre, side: float, grid: int = 21) -> np.ndarray:
 
 
 # --- the homothety family ------------------------------------------------------------------
+def _is_length(key: str) -> bool:
+    """Geometry parameters that are lengths (all but the elbow signs)."""
+    return not key.startswith("elbow")
+
+
 def _scaled_description(desc, cls, s: float, strokes=None, release: bool = False, only=None):
     """The description with every length of the geometry (or those in ``only``) scaled by ``s``."""
     from workbench.robots.description import deep_merge, parse_robot
 
     g = {}
     for k, v in desc.geometry.items():
-        kind = cls.GEOMETRY.get(k, {}).get("kind", "length")
-        g[k] = float(v) * s if kind in LENGTH_KINDS and (only is None or k in only) else v
+        g[k] = float(v) * s if _is_length(k) and (only is None or k in only) else v
     raw = deep_merge(desc.raw, {"geometry": g})
+    if only is None and isinstance(desc.raw.get("legs"), dict):
+        # a homothety moves the rails and the attachment points too
+        legs = {}
+        for name, leg in desc.raw["legs"].items():
+            legs[name] = {k: [float(c) * s for c in leg[k]]
+                          for k in ("rail_origin", "attachment") if k in leg}
+        raw = deep_merge(raw, {"legs": legs})
     if strokes is not None:
         raw = deep_merge(raw, {"actuators": {f"q{i + 1}": [float(a), float(b)]
                                              for i, (a, b) in enumerate(strokes)}})
     elif release:
         reach = 4 * max(abs(float(v)) for k, v in g.items()
-                        if cls.GEOMETRY.get(k, {}).get("kind", "length") in LENGTH_KINDS)
+                        if _is_length(k))
         raw = deep_merge(raw, {"actuators": {k: [a - reach, b + reach]
                                              for k, (a, b) in desc.strokes.items()}})
     return parse_robot(raw, desc.source)
@@ -244,7 +255,7 @@ def _numerical(desc, cls, side, centre, psi, progress):
         base = build_robot(_scaled_description(desc, cls, 1.0, release=True))
         progress(0.1, "largest psi cube of the base geometry")
         lengths = [abs(float(v)) for k, v in desc.geometry.items()
-                   if cls.GEOMETRY.get(k, {}).get("kind", "length") in LENGTH_KINDS]
+                   if _is_length(k)]
         ws = run_workspace(base, WorkspaceSettings(step=max(lengths) / 25, psi_min=psi[0],
                                                    psi_max=psi[1]))
         if not ws.cube_side > 0:
@@ -283,7 +294,7 @@ def _numerical(desc, cls, side, centre, psi, progress):
 
 def _max_extent(desc, cls) -> float:
     return max(abs(float(v)) for k, v in desc.geometry.items()
-               if cls.GEOMETRY.get(k, {}).get("kind", "length") in LENGTH_KINDS) * 4
+               if _is_length(k)) * 4
 
 
 # --- entry point ----------------------------------------------------------------------------
@@ -313,7 +324,6 @@ def synthesize(robot: str | Path, side: float, psi: tuple[float, float], centre=
         ``verification["passed"]`` says whether the fine-grid check holds.
     """
     from workbench.robots import build_robot, load_description
-    from workbench.robots.registry import architecture_for
 
     t0 = time.perf_counter()
     report = progress or (lambda f, m: None)
@@ -325,9 +335,13 @@ def synthesize(robot: str | Path, side: float, psi: tuple[float, float], centre=
     if method not in ("auto", "closed-form", "numerical"):
         raise InputError(f"expected auto, closed-form or numerical, got {method!r}", "--method")
     desc = load_description(robot, None, base_dir)
-    cls = architecture_for(desc.kind)
+    cls = build_robot
     base = build_robot(desc)
-    closed_ok = (desc.kind == "orthoglide-3prpar" and centre is None
+    # the closed form: three parallelogram legs of one length on mutually orthogonal rails
+    E = np.array([leg.e for leg in base.legs]) if all(hasattr(leg, "e") for leg in base.legs) \
+        else None
+    closed_ok = (centre is None and all(leg.type_name == "PRPaR" for leg in base.legs)
+                 and E is not None and np.allclose(E @ E.T, np.eye(3), atol=1e-12)
                  and len({round(leg.l4, 12) for leg in base.legs}) == 1)
     if method == "closed-form" and not closed_ok:
         raise InputError("the closed form is for the Orthoglide (3PRPaR, equal legs) with a free "

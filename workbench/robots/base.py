@@ -240,6 +240,10 @@ class ParallelRobot:
     #: Platform position the robot is assembled in (m); its assembly mode is the reference.
     HOME = (0.0, 0.0, 0.0)
 
+    #: whether poses must share the home pose's assembly mode (False counts both modes, e.g.
+    #: to compare with a closed-form solid that does)
+    assembly_criterion = True
+
     def same_assembly_as_home(self, P: np.ndarray) -> np.ndarray:
         """Poses on the home side of the parallel singularity, shape (N,) bool.
 
@@ -251,6 +255,8 @@ class ParallelRobot:
         """
         from workbench.linalg3 import det3
 
+        if not self.assembly_criterion:
+            return np.ones(len(np.atleast_2d(P)), bool)
         home = getattr(self, "_home_det_sign", None)
         if home is None:
             A0, _, ok0 = self.velocity_matrices(np.array([self.HOME], float))
