@@ -261,6 +261,10 @@ def browse(html_path, shots=None, timeout=150.0) -> dict:
     out = Path(str(html_path) + ".browser.json")
     env = dict(os.environ, QT_QPA_PLATFORM="offscreen", QTWEBENGINE_DISABLE_SANDBOX="1",
                QTWEBENGINE_CHROMIUM_FLAGS="--ignore-gpu-blocklist")
+    # offscreen only: with an X display at hand (the suite runs under xvfb-run) Chromium's GPU
+    # process picks GLX on Mesa's software rasterizer and dies (SIGTRAP)
+    for k in ("DISPLAY", "WAYLAND_DISPLAY", "XAUTHORITY"):
+        env.pop(k, None)
     cmd = [sys.executable, __file__, str(html_path), str(out)] + ([str(shots)] if shots else [])
     proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=timeout)
     assert proc.returncode == 0, proc.stderr[-3000:]
