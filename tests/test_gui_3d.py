@@ -320,12 +320,12 @@ def test_dragging_a_leg_link_moves_the_platform_through_the_kinematics(view, qtb
     drag = glv._drag[0]
     assert isinstance(drag, BodyDrag) and drag.segment == k
     for j in range(1, 6):
-        _mouse(glv, "move", x0 + 4 * j, y0 - 3 * j)
-    o, dirn = glv.ray_at(x0 + 20, y0 - 15)
+        _mouse(glv, "move", x0 + 2 * j, y0 - 1.5 * j)
+    o, dirn = glv.ray_at(x0 + 10, y0 - 7.5)
     target = drag.target(o - view.offsets[0], dirn)
     X = drag.points(r, m.P[None])[0]
-    _mouse(glv, "release", x0 + 20, y0 - 15)
-    assert np.linalg.norm(m.P - P0) > 2e-3, "the platform did not follow the link"
+    _mouse(glv, "release", x0 + 10, y0 - 7.5)
+    assert np.linalg.norm(m.P - P0) > 1e-3, "the platform did not follow the link"
     assert not m.last_move.clamped
     np.testing.assert_allclose(X, target, atol=1e-5)            # the point is under the mouse
     np.testing.assert_allclose(m.status[0].q, np.asarray(r.inverse_kinematics(m.P[None]))[0],

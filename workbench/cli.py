@@ -169,7 +169,7 @@ def _numbers_are_positional(argv: list[str]) -> list[str]:
 def main(argv: list[str] | None = None) -> int:
     _die_with_parent()
     argv = _numbers_are_positional(list(sys.argv[1:] if argv is None else argv))
-    if argv[:1] in (["run"], ["sweep"]):  # SIGTERM / SIGINT caught from the start (see studies.commands)
+    if argv[:1] == ["run"]:  # SIGTERM / SIGINT caught from the start (see studies.commands)
         from workbench.studies.commands import INTERRUPT
         INTERRUPT.install()
         try:

@@ -77,7 +77,6 @@ def _synthesize(args) -> int:
 
 def _sweep(args) -> int:
     from workbench.design.sweep import run_sweep
-    from workbench.studies.commands import INTERRUPT
     from workbench.studies.study import load_study
 
     study = load_study(args.study)
@@ -100,16 +99,21 @@ def _sweep(args) -> int:
                 print(f"{ev['done']}/{ev['total']} variants ({ev['failed']} failed)"
                       f"{eta}", file=sys.stderr, flush=True)
 
-    # SIGTERM / SIGINT set a flag that the sweep polls (the one handler of `workbench run`)
-    INTERRUPT.install()
+    # SIGTERM unwinds like Ctrl-C: the sweep stops its workers and removes its temporary folder
+    import signal
+
+    def _interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
-        res = run_sweep(study, out, cancel=INTERRUPT, on_event=on_event, workers=args.workers,
+        res = run_sweep(study, out, on_event=on_event, workers=args.workers,
                         scheduler=args.scheduler)
     except (Cancelled, KeyboardInterrupt):
         print("workbench sweep: cancelled; the output folder was left as it was", file=sys.stderr)
         return 3
     finally:
-        INTERRUPT.restore()
+        signal.signal(signal.SIGTERM, previous)
     print(f"workbench sweep: {study.source}: {res.summary()}", file=sys.stderr)
     if res.report is not None:
         print(res.report)
