@@ -15,17 +15,19 @@ from PySide6 import QtCore, QtWidgets
 
 
 def prepare_web_engine() -> str | None:
-    """Import QtWebEngine before the QApplication exists; None, or why it cannot be had."""
+    """Set QtWebEngine's environment before the QApplication exists; None, or why it cannot
+    be had."""
     if hasattr(os, "geteuid") and os.geteuid() == 0:
         os.environ.setdefault("QTWEBENGINE_DISABLE_SANDBOX", "1")
     # the report's 3D figures need WebGL, which Chromium refuses on software GL otherwise
     flags = os.environ.get("QTWEBENGINE_CHROMIUM_FLAGS", "")
     if "--ignore-gpu-blocklist" not in flags:
         os.environ["QTWEBENGINE_CHROMIUM_FLAGS"] = (flags + " --ignore-gpu-blocklist").strip()
-    try:
-        from PySide6 import QtWebEngineWidgets  # noqa: F401
-    except ImportError as exc:
-        return f"QtWebEngine is not available: {exc}"
+    # the module itself is imported when a report is first shown (it takes seconds): Qt only
+    # needs AA_ShareOpenGLContexts before the application exists, which prepare_application sets
+    import importlib.util
+    if importlib.util.find_spec("PySide6.QtWebEngineWidgets") is None:
+        return "QtWebEngine is not available (PySide6.QtWebEngineWidgets)"
     return None
 
 

@@ -70,7 +70,7 @@ def prepare_application() -> None:
     if QtCore.QCoreApplication.instance() is None:
         QtCore.QCoreApplication.setAttribute(QtCore.Qt.ApplicationAttribute.AA_ShareOpenGLContexts)
         from workbench.gui.report_view import prepare_web_engine
-        prepare_web_engine()           # QtWebEngine must be imported before the application
+        prepare_web_engine()           # QtWebEngine's environment, before the application
 
 
 def gl_unavailable_reason() -> str | None:
