@@ -368,6 +368,44 @@ def _short_study(window, study_file):
             window.study.set_value(("analyses", k, "enabled"), False)
 
 
+LONG_STUDY = """\
+schema_version = 1
+kind = "study"
+name = "long-run"
+description = "a fine workspace grid: several seconds of work, cancelled long before its end"
+
+[[robots]]
+key = "og"
+robot = "orthoglide"
+
+[analyses.workspace]
+enabled = true
+step = 0.002
+
+[analyses.maps]
+enabled = false
+
+[analyses.trajectory]
+enabled = false
+
+[analyses.dynamics]
+enabled = false
+
+[analyses.pinocchio]
+enabled = false
+
+[analyses.pybullet]
+enabled = false
+"""
+
+
+def _long_study(window, tmp_path):
+    """Open a study whose run lasts long enough to be cancelled (about 8 s uninterrupted)."""
+    p = tmp_path / "long-run.toml"
+    p.write_text(LONG_STUDY)
+    assert window.open_study(p), window.log_panel.toPlainText()
+
+
 def _gap_timer(while_=lambda: True):
     """A 20 ms timer recording its ticks (while ``while_()``): the largest gap between them
     says whether the event loop stalled."""
@@ -382,21 +420,18 @@ def _gap_timer(while_=lambda: True):
 @pytest.mark.timeout(200)
 def test_study_run_in_a_child_process_loads_results_and_can_be_cancelled(window, study_file,
                                                                          tmp_path, qtbot):
-    """The run is a ``workbench run`` child: the window's event loop never stalls (largest gap
-    between 20 ms ticks under 100 ms), the results are loaded at the end, the report is
-    written by a second child, and a cancelled run leaves the results folder as it was."""
+    """The run is a ``workbench run`` child: the results are loaded at the end, the report is
+    written by a second child; during a long run the window's event loop never stalls (largest
+    gap between 20 ms ticks under 100 ms), and cancelling it leaves the results folder as it
+    was."""
     from workbench.gui.worker import ChildJob
     _short_study(window, study_file)
     out = tmp_path / "results"
     w = window.run_study(out, formats=())
     assert isinstance(w, ChildJob)
-    timer, ticks = _gap_timer(w.isRunning)     # the run, not the loading of its results
     qtbot.waitUntil(lambda: not w.isRunning(), timeout=120000)
     qtbot.waitUntil(lambda: w.outcome is not None, timeout=5000)
-    timer.stop()
     assert w.outcome == "ok", window.log_panel.toPlainText()
-    gaps = np.diff(ticks)
-    assert len(gaps) > 20 and gaps.max() < 0.100, f"largest gap {gaps.max() * 1e3:.0f} ms"
     assert (out / "results.json").is_file()
     assert window.results_dir == out.resolve()
     # the Results tab: declared scalars as tables, one column per robot, values as saved
@@ -442,10 +477,17 @@ def test_study_run_in_a_child_process_loads_results_and_can_be_cancelled(window,
         F = z["og/dynamics/F"]
     csv = np.loadtxt(tmp_path / "csv" / "og" / "dynamics" / "F.csv", delimiter=",", skiprows=1)
     np.testing.assert_array_equal(csv.reshape(F.shape), F)
-    # cancel a second run once it is under way: the results folder stays as it was
+    # cancel a second, longer run once it is under way: the results folder stays as it was
     before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    _long_study(window, tmp_path)
     w2 = window.run_study(out, formats=())
+    timer, ticks = _gap_timer(w2.isRunning)
     qtbot.waitUntil(lambda: window.progress.value() > 0, timeout=60000)
+    qtbot.wait(1500)                  # the child computes the workspace all this time
+    timer.stop()
+    assert w2.isRunning()
+    gaps = np.diff(ticks)
+    assert len(gaps) > 40 and gaps.max() < 0.100, f"largest gap {gaps.max() * 1e3:.0f} ms"
     window.cancel_run()
     qtbot.waitUntil(lambda: w2.outcome is not None, timeout=10000)
     assert w2.outcome == "cancelled"
@@ -460,7 +502,7 @@ def test_closing_the_window_mid_run_ends_the_child_within_two_seconds(qtbot, mon
     from workbench.gui.app import MainWindow
     w = MainWindow()
     qtbot.addWidget(w)
-    _short_study(w, study_file)
+    _long_study(w, tmp_path)
     out = tmp_path / "results"
     job = w.run_study(out, formats=())
     qtbot.waitUntil(lambda: w.progress.value() > 0, timeout=60000)

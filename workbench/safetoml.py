@@ -18,6 +18,8 @@ when there is one); :func:`loads` raises :class:`~workbench.errors.InputErrors` 
 
 from __future__ import annotations
 
+import copy
+import hashlib
 import math
 import tomllib
 from pathlib import Path
@@ -164,14 +166,33 @@ def check_values(data, source: str, errors: list[InputError]) -> None:
                                          f"{MAX_STRING})", source, path))
 
 
+_PARSED: dict = {}       # (sha256 of the bytes) -> table, for files read again and again
+
+
 def loads(raw: bytes, source: str) -> dict:
     """Parse the bytes of a TOML file, checked as described in the module docstring.
+
+    Tables of bytes that parsed cleanly before are returned as fresh deep copies (the same robot
+    file is read by every study that names it; the pure-Python parser costs ~30 ms a file).
 
     Raises
     ------
     InputErrors
         One line per problem, each naming ``source``.
     """
+    key = hashlib.sha256(raw).digest() if len(raw) <= (1 << 20) else None
+    hit = _PARSED.get(key) if key is not None else None
+    if hit is not None:
+        return copy.deepcopy(hit)
+    data = _loads(raw, source)
+    if key is not None:
+        if len(_PARSED) >= 128:
+            _PARSED.clear()
+        _PARSED[key] = copy.deepcopy(data)
+    return data
+
+
+def _loads(raw: bytes, source: str) -> dict:
     try:
         text = decode(raw, source)
         depth, line = nesting_depth(text)

@@ -97,6 +97,29 @@ def _settings_obj(cls, settings):
     return settings
 
 
+_BOX_CACHE: dict = {}
+
+
+def _kinematic_key(robot):
+    """What reachability depends on (leg types, geometry, placements, strokes, limits, assembly
+    criterion), as a hashable value; None when the robot is not built from a description."""
+    d = getattr(robot, "description", None)
+    if d is None:
+        return None
+    try:
+        return (type(robot).__qualname__, d.kind, tuple(sorted(d.geometry.items())),
+                tuple(sorted(d.strokes.items())), tuple(sorted(d.joint_limits.items())),
+                tuple((leg.type, leg.label, np.asarray(leg.origin, float).tobytes(),
+                       np.asarray(leg.direction, float).tobytes(),
+                       np.asarray(leg.first_axis, float).tobytes(),
+                       np.asarray(leg.attachment, float).tobytes(),
+                       tuple(sorted(leg.params.items()))) for leg in d.legs),
+                bool(getattr(robot, "assembly_criterion", True)),
+                np.asarray(robot.strokes, float).tobytes())
+    except (TypeError, AttributeError):
+        return None
+
+
 def default_box(robot, margin_steps: float = 1.0, resolution: int = 56) -> np.ndarray:
     """A search box holding the whole reachable workspace, derived from the robot.
 
@@ -109,6 +132,21 @@ def default_box(robot, margin_steps: float = 1.0, resolution: int = 56) -> np.nd
     ndarray, shape (3, 2)
         ``[[xmin, xmax], [ymin, ymax], [zmin, zmax]]`` in m.
     """
+    key = _kinematic_key(robot)
+    if key is not None:
+        key = (key, float(margin_steps), int(resolution))
+        hit = _BOX_CACHE.get(key)
+        if hit is not None:
+            return hit.copy()
+    box = _scan_box(robot, margin_steps, resolution)
+    if key is not None:
+        if len(_BOX_CACHE) > 256:
+            _BOX_CACHE.clear()
+        _BOX_CACHE[key] = box.copy()
+    return box
+
+
+def _scan_box(robot, margin_steps, resolution):
     links = max(getattr(leg, "l4", 0.0) + getattr(leg, "l3", 0.0) for leg in robot.legs)
     l7 = max(abs(getattr(leg, "l7", 0.0)) for leg in robot.legs)
     R = float(np.max(np.abs(robot.strokes)) + links + l7)

@@ -254,7 +254,9 @@ class ChildJob(_Job):
         crashed = status == QtCore.QProcess.ExitStatus.CrashExit
         self.exit_code = None if crashed else int(code)
         out = bytes(self.proc.readAllStandardOutput()).decode("utf-8", "replace")
-        if self._cancelled or self.exit_code == 3:
+        # a child that ended normally although cancel was asked had already finished its work
+        # (its results folder is in place): that is a success, not a cancellation
+        if self.exit_code == 3 or (self._cancelled and self.exit_code not in self.ok_codes):
             self.outcome = "cancelled"
         elif self.exit_code in self.ok_codes:
             try:

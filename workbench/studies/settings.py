@@ -106,9 +106,17 @@ def spec_of(tp) -> Spec:
 
 
 def field_specs(cls) -> list[tuple[dataclasses.Field, Spec]]:
-    """The fields of a settings dataclass with their resolved type specs."""
-    hints = typing.get_type_hints(cls, include_extras=False)
-    return [(f, spec_of(hints[f.name])) for f in dataclasses.fields(cls) if f.init]
+    """The fields of a settings dataclass with their resolved type specs (resolved once per
+    class: ``typing.get_type_hints`` evaluates every annotation string anew, ~4 ms a class)."""
+    hit = _SPECS.get(cls)
+    if hit is None:
+        hints = typing.get_type_hints(cls, include_extras=False)
+        hit = _SPECS[cls] = [(f, spec_of(hints[f.name])) for f in dataclasses.fields(cls)
+                             if f.init]
+    return list(hit)
+
+
+_SPECS: dict = {}
 
 
 def field_default(f: dataclasses.Field):
