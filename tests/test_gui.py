@@ -708,7 +708,7 @@ def test_undo_redo_of_study_edits_and_the_modified_marker(window, study_file, tm
     assert [a.text() for a in window.recent_menu.actions()] == recent_files()
 
 
-def test_animation_export_writes_a_gif_of_the_playback(window, study_file, tmp_path):
+def test_animation_export_writes_a_gif_and_an_mp4_of_the_playback(window, study_file, tmp_path):
     from PIL import Image, ImageChops
     window.open_study(study_file)
     assert window.export_animation(tmp_path / "none.gif") is None      # nothing computed yet
@@ -726,6 +726,30 @@ def test_animation_export_writes_a_gif_of_the_playback(window, study_file, tmp_p
         im.seek(11)
         last = im.convert("RGB")
     assert ImageChops.difference(first, last).getbbox() is not None    # the cursor moved
+    # the same playback as MP4, decoded again by ffmpeg: as many frames, real-time speed, and
+    # each frame the GIF's frame (H.264 is lossy: a few grey levels on average)
+    import imageio_ffmpeg
+    mp4 = window.export_animation(tmp_path / "traj.mp4", frames=12, width=320)
+    assert mp4 == tmp_path / "traj.mp4" and not list(tmp_path.glob(".*partial"))
+    import re
+    dec = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-i", str(mp4), "-f",
+                          "rawvideo", "-pix_fmt", "rgb24", "-"], capture_output=True, timeout=60)
+    assert dec.returncode == 0, dec.stderr[-2000:]
+    info = re.search(rb"Video: h264.*?, (\d+)x(\d+).*?, ([\d.]+) fps", dec.stderr)
+    assert info, dec.stderr[-2000:]
+    W, H, fps = int(info[1]), int(info[2]), float(info[3])
+    assert fps == pytest.approx(11 / T, rel=1e-2)
+    decoded = np.frombuffer(dec.stdout, np.uint8).reshape(-1, H, W, 3)
+    assert len(decoded) == 12
+    with Image.open(out) as im:
+        assert (W - im.width, H - im.height) in {(0, 0), (0, 1), (1, 0), (1, 1)}
+        for k in (0, 5, 11):
+            im.seek(k)
+            g = np.asarray(im.convert("RGB"), float)
+            err = np.abs(decoded[k][:g.shape[0], :g.shape[1]] - g).mean()
+            assert err < 3.0, (k, err)
+    assert np.abs(decoded[0].astype(float) - decoded[11]).mean() > 0.05      # it moves
+    assert window.export_animation(tmp_path / "traj.avi") is None          # suffix named
 
 
 def test_going_around_a_singularity_slides_along_the_conditioning_level():

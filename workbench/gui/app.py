@@ -209,7 +209,7 @@ class MainWindow(QtWidgets.QMainWindow):
                     lambda: self.export_report(("html", "pdf"), background=True))
         m.addSeparator()
         m.addAction("Save &screenshot...", self._screenshot_dialog)
-        m.addAction("Export &animation (GIF)...", self._animation_dialog)
+        m.addAction("Export &animation (MP4, GIF)...", self._animation_dialog)
         m.addAction("&Quit", self.close, QtGui.QKeySequence.StandardKey.Quit)
         e = self.menuBar().addMenu("&Edit")
         self.act_undo = e.addAction("&Undo", self.undo, QtGui.QKeySequence.StandardKey.Undo)
@@ -620,38 +620,60 @@ class MainWindow(QtWidgets.QMainWindow):
         return Path(path)
 
     def export_animation(self, path, frames: int = 40, width: int = 640) -> Path | None:
-        """Write the trajectory playback as an animated GIF: ``frames`` instants evenly spaced
-        over the trajectory, each the 3D view (or, without OpenGL, the trajectory plots) at
-        that instant, at real-time speed. Returns the path, or None without a trajectory."""
-        from PIL import Image
-
+        """Write the trajectory playback as an animation at real-time speed: ``frames`` instants
+        evenly spaced over the trajectory, each the 3D view (or, without OpenGL, the trajectory
+        plots) at that instant. The format follows the suffix: ``.gif`` (frame times in whole
+        centiseconds) or ``.mp4`` (H.264, yuv420p, so every player reads it; frame size rounded
+        up to even pixels). Written to a temporary file, then renamed. Returns the path, or None
+        without a trajectory or for another suffix."""
+        path = Path(path)
+        kind = path.suffix.lower()
+        if kind not in (".gif", ".mp4"):
+            self.log(f"animation: {path.name}: expected a .gif or .mp4 file name", "warning")
+            return None
         tab = self.trajectory
         if not tab.results:
             self.log("no trajectory to animate: compute it in the Trajectory tab first", "warning")
             return None
         frames = int(min(max(frames, 2), 400))
+        width = int(min(max(width, 64), 1920))
         T = float(tab.results[0][1].t[-1])
         was = tab.time.value()
         images = []
-        for v in np.linspace(tab.time.minimum(), tab.time.maximum(), frames):
-            tab.time.setValue(int(round(v)))
-            QtWidgets.QApplication.processEvents()
-            img = (self.view3d.grab_image() if self.view3d.gl_view is not None
-                   else tab.grab().toImage())
-            images.append(_qimage_to_pil(img, width))
-        tab.time.setValue(was)
-        # GIF frame times are whole centiseconds
-        ms = max(20, 10 * int(round(100 * T / (frames - 1))))
-        path = Path(path)
+        try:
+            for v in np.linspace(tab.time.minimum(), tab.time.maximum(), frames):
+                tab.time.setValue(int(round(v)))
+                QtWidgets.QApplication.processEvents()
+                img = (self.view3d.grab_image() if self.view3d.gl_view is not None
+                       else tab.grab().toImage())
+                images.append(_qimage_to_pil(img, width))
+        finally:
+            tab.time.setValue(was)
         tmp = path.with_name(f".{path.name}.partial")
-        images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:], duration=ms,
-                       loop=0, optimize=False)
-        tmp.replace(path)
-        self.log(f"animation written: {path} ({frames} frames, {ms} ms each)")
+        try:
+            if kind == ".gif":
+                ms = max(20, 10 * int(round(100 * T / (frames - 1))))
+                images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
+                               duration=ms, loop=0, optimize=False)
+                what = f"{frames} frames, {ms} ms each"
+            else:
+                fps = (frames - 1) / T if T > 0 else 25.0
+                _write_mp4(tmp, images, fps)
+                what = f"{frames} frames at {fps:.3g} frames/s"
+            tmp.replace(path)
+        except OSError as exc:
+            tmp.unlink(missing_ok=True)
+            self.log(f"animation not written: {path}: {exc.strerror or exc}", "error")
+            return None
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
+        self.log(f"animation written: {path} ({what})")
         return path
 
     def _animation_dialog(self):
-        p, _ = QtWidgets.QFileDialog.getSaveFileName(self, "Animation", "trajectory.gif", "GIF (*.gif)")
+        p, _ = QtWidgets.QFileDialog.getSaveFileName(self, "Animation", "trajectory.mp4",
+                                                     "MP4 video (*.mp4);;GIF (*.gif)")
         if p:
             self.export_animation(p)
 
@@ -678,6 +700,28 @@ class MainWindow(QtWidgets.QMainWindow):
             rw.release()
             self.report_window = None
         super().closeEvent(ev)
+
+
+def _write_mp4(path: Path, images, fps: float) -> None:
+    """H.264 video of Pillow RGB images (all of one size) through the ffmpeg binary that
+    imageio-ffmpeg ships; the frame is padded to even width and height (yuv420p needs it)."""
+    import imageio_ffmpeg
+
+    w, h = images[0].size
+    W, H = w + (w % 2), h + (h % 2)
+    writer = imageio_ffmpeg.write_frames(str(path), (W, H), fps=float(fps), codec="libx264",
+                                         pix_fmt_in="rgb24", pix_fmt_out="yuv420p", quality=8,
+                                         macro_block_size=1, output_params=["-f", "mp4"],
+                                         ffmpeg_log_level="error")
+    writer.send(None)
+    try:
+        for im in images:
+            a = np.asarray(im, dtype=np.uint8)
+            if (W, H) != (w, h):
+                a = np.pad(a, ((0, H - h), (0, W - w), (0, 0)), mode="edge")
+            writer.send(np.ascontiguousarray(a))
+    finally:
+        writer.close()
 
 
 def _qimage_to_pil(img: QtGui.QImage, width: int):
