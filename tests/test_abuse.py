@@ -281,6 +281,38 @@ def test_memory_error_is_exit_2_not_1(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["s.toml"]
 
 
+def test_a_solver_that_does_not_converge_is_exit_2(tmp_path):
+    """Pinocchio's proximal solver given a regularisation it cannot converge from in its
+    iterations (mu = 10, 20 iterations): one line naming the file and the settings to change,
+    exit 2 (a settings error, not a failed verification: exit 1), nothing written. With the
+    default settings the same run passes and reports a constraint violation ~1e-13 m/s^2."""
+    base = ('schema_version = 1\n[[robots]]\nkey = "og"\nrobot = "orthoglide"\n'
+            '[analyses.trajectory]\nsamples = 41\n[analyses.dynamics]\n'
+            '[analyses.workspace]\nenabled = false\n[analyses.maps]\nenabled = false\n'
+            '[analyses.pybullet]\nenabled = false\n[analyses.pinocchio]\n')
+    s = tmp_path / "s.toml"
+    s.write_text(base + "mu = 10.0\n")
+    rc, out, err = workbench(["run", s, "-o", tmp_path / "out", "-q", "--format", "none"],
+                             tmp_path)
+    assert rc == 2, err[-2000:]
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err, err
+    where, what = lines[0].split(": ", 1)
+    assert where.endswith("s.toml") and what.startswith("Pinocchio's proximal solver did not "
+                                                         "converge: the loop closures are violated")
+    assert "analyses.pinocchio.max_iter" in lines[0] and "analyses.pinocchio.mu" in lines[0]
+    assert not (tmp_path / "out").exists()
+    s.write_text(base)
+    rc, out, err = workbench(["run", s, "-o", tmp_path / "ok", "-q", "--format", "none"],
+                             tmp_path)
+    assert rc == 0, err[-2000:]
+    import json
+    doc = json.loads((tmp_path / "ok" / "results.json").read_text())
+    info = doc["robots"][0]["analyses"]["pinocchio"]
+    v = info["max_forward_dynamics_constraint_violation"]
+    assert 0 <= v < 1e-10, info
+
+
 # --- signals ------------------------------------------------------------------------------------
 TINY = ('schema_version = 1\nname = "tiny"\n[[robots]]\nkey = "og"\nrobot = "orthoglide"\n'
         '[analyses.trajectory]\nsamples = 101\n[analyses.dynamics]\n'

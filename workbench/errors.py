@@ -132,6 +132,12 @@ class ResourceError(WorkbenchError):
     The message says the estimate, the limit and how to raise it."""
 
 
+class SolverError(WorkbenchError):
+    """A numerical solver did not converge under the settings given (exit code 2): the message
+    names the solver, what was measured and the settings to change. Not a verification verdict:
+    a verdict needs an answer to judge."""
+
+
 class UnreachablePoseError(WorkbenchError):
     """A single pose asked for by a person is outside what the robot can reach."""
 

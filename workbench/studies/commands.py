@@ -19,7 +19,7 @@ import sys
 import time
 from pathlib import Path
 
-from workbench.errors import Cancelled, InputError, InputErrors
+from workbench.errors import Cancelled, InputError, InputErrors, SolverError
 from workbench.fileio import write_atomic
 
 
@@ -366,6 +366,10 @@ def _run_study(args, interrupt) -> int:
         if printer and printer.tty:
             printer.finish()
         raise
+    except SolverError as exc:
+        if printer and printer.tty:
+            printer.finish()
+        raise InputError(str(exc), source=study.source) from None
     except MemoryError:
         if printer:
             printer.finish()

@@ -65,6 +65,11 @@ from workbench.errors import Cancelled
 AXIS_SPAN = 0.05
 
 
+#: largest constraint acceleration (m/s^2, per m/s^2 of platform acceleration above 1) that a
+#: constrained forward-dynamics answer may leave before the solve counts as not converged
+FD_VIOLATION_TOL = 1e-6
+
+
 def _pin():
     import pinocchio as pin
     return pin
@@ -188,6 +193,7 @@ class PinocchioModel:
         self.max_iter = int(max_iter)
         #: forward-dynamics samples solved by the KKT fallback (singular mass matrix)
         self.fd_fallbacks = 0
+        self.fd_worst_violation = 0.0
         model = pin.Model()
         model.name = robot.name
         model.gravity = pin.Motion(np.array([0.0, 0.0, -self.gravity, 0.0, 0.0, 0.0]))
@@ -509,6 +515,19 @@ class PinocchioModel:
         pin.forwardKinematics(self.model, self.data, q, qd, ddq)
         acc = pin.getFrameClassicalAcceleration(self.model, self.data, self.platform_frame,
                                                 pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).linear
+        # the loops must stay closed: the constraint accelerations of the answer are ~1e-13
+        # m/s^2 when the proximal iterations converged (redundant closures included). A larger
+        # value means they did not, under these settings: a settings error, not a verdict.
+        viol = float(np.abs(self._constraint_acceleration()).max())
+        self.fd_worst_violation = max(self.fd_worst_violation, viol)
+        limit = FD_VIOLATION_TOL * max(1.0, float(np.abs(acc).max()))
+        if not np.isfinite(viol) or viol > limit:
+            from workbench.errors import SolverError
+            raise SolverError(
+                f"Pinocchio's proximal solver did not converge: the loop closures are violated by "
+                f"{viol:.3g} m/s^2 (allowed {limit:.3g}) after max_iter = {self.max_iter} "
+                f"iterations with mu = {self.mu:g}; raise analyses.pinocchio.max_iter or lower "
+                f"analyses.pinocchio.mu")
         return np.array(acc), ddq
 
     def inverse_dynamics(self, P, v, a, return_joint_motion: bool = False):
@@ -843,6 +862,7 @@ def run_pinocchio(robot, settings: PinocchioSettings | None = None, traj=None, c
         "inverse_dynamics_samples_per_second": float(ok.sum() / t_id) if t_id > 0 else None,
         "gravity": float(gravity),
         "forward_dynamics_kkt_fallbacks": int(pm.fd_fallbacks),
+        "max_forward_dynamics_constraint_violation": float(pm.fd_worst_violation),
     }
     if settings.round_trip and ok.any():
         abs_e, rel_e = _accel_err(a_rt[ok], a[ok])
