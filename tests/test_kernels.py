@@ -17,9 +17,9 @@ import workbench
 from workbench import kernels
 from workbench.analysis import maps, singularities, workspace
 
-#: robots the kernels cover (three PRPaR legs on the Orthoglide's rails); robots with PRRR
-#: legs, or rails placed elsewhere, take the numpy path (test_prrr_robots_take_the_numpy_path)
-ROBOTS = ("orthoglide",)
+#: robots the kernels cover: every bundled robot (PRPaR and PRRR legs on any rails); a leg of
+#: another type takes the numpy path (test_an_unknown_leg_type_takes_the_numpy_path)
+ROBOTS = ("orthoglide", "1prrr-2prpar", "2prrr-1prpar", "3prrr", "linear-delta")
 RTOL = 1e-12
 
 
@@ -124,7 +124,9 @@ def test_measures(robot):
                 assert np.array_equal(a, got[k]), k
             else:
                 _close(a, got[k])
-        assert ref["psi_ok"].any() and ref["reachable"].any()
+        assert ref["reachable"].any()
+        if psi == (0.5, 2.0):         # a sample where the psi test decides something
+            assert ref["psi_ok"].any()
 
 
 def test_reachability(robot):
@@ -168,7 +170,16 @@ def test_bisection_of_singular_crossings(robot, kind):
     with np.errstate(invalid="ignore"):
         sel = np.sign(dA) * np.sign(dA1) < 0 if kind == 0 else leg_ok[:, kind - 1] != leg1[:, kind - 1]
     P0, P1 = P[sel], nxt[sel]
-    assert len(P0)
+    if not len(P0):
+        # no crossing of this kind on the grid (a decoupled robot's det A never changes sign):
+        # the kernels' singularity functions must see none either
+        kA, _, kleg = singularities.singularity_functions(robot, P)
+        kA1, _, kleg1 = singularities.singularity_functions(robot, nxt)
+        with np.errstate(invalid="ignore"):
+            ksel = (np.sign(kA) * np.sign(kA1) < 0 if kind == 0
+                    else kleg[:, kind - 1] != kleg1[:, kind - 1])
+        assert not ksel.any()
+        return
     ref = singularities.find_crossings(robot, P0, P1, kind, 40, numpy_only=True)
     got = singularities.find_crossings(robot, P0, P1, kind, 40)
     np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12)
@@ -260,12 +271,13 @@ def test_thresholds_cover_every_limit_case():
     np.testing.assert_allclose(th[2:], [math.sin(0.3), math.sin(-0.3)], rtol=1e-15)
 
 
-@pytest.mark.parametrize("name", ["1prrr-2prpar", "2prrr-1prpar", "3prrr", "linear-delta"])
-def test_other_robots_take_the_numpy_path_with_the_same_answers(name):
-    """The kernel table covers PRPaR legs on the Orthoglide's rails only; every other bundled
-    robot is refused by the table (or by its agreement check) and the public API gives the
-    numpy layer's answers."""
+@pytest.mark.parametrize("name", ["orthoglide", "1prrr-2prpar"])
+def test_an_unknown_leg_type_takes_the_numpy_path_with_the_same_answers(name):
+    """A leg type the kernels do not know (here a leg renamed) gets no kernel table: the public
+    API then gives the numpy layer's answers, so a new leg type is correct before it is fast."""
     r = workbench.load_robot(name)
+    assert kernels.robot_table(r) is not None
+    r.legs[1].type_name = "PRUU"          # an instance attribute: this robot object only
     assert kernels.robot_table(r) is None
     P = np.random.default_rng(3).uniform(-0.2, 0.2, (500, 3))
     q, J, ok = r.solve_ik(P)

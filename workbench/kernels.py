@@ -13,7 +13,9 @@ limits, no Python loop over bisection steps.
 Robots
 ------
 A robot is described to the kernels by a small table (:func:`robot_table`): per leg its type
-(PRPaR or PRRR), its frame ``E = [e, f, g]``, its lengths and the limits of its joints. A leg of
+(PRPaR or PRRR), its frame ``E = [e, f, g]``, the vector ``c - o`` from its rail origin to its
+attachment point (so legs on any rails are covered), its lengths and the limits of its joints.
+Every bundled robot is covered. A leg of
 another type, or a robot whose own numpy formulas disagree with the kernels on a seeded sample of
 poses (checked once per geometry), gets ``None``: the callers then use the numpy path, so a new
 leg type is correct before it is fast.
@@ -51,7 +53,9 @@ _JIT = dict(cache=True, fastmath=False, error_model="numpy", nogil=True)
 
 PRPAR, PRRR = 0.0, 1.0
 # columns of the per-leg parameter table
-L4, L7, L4SQ, L3, Y0, Z0, ELBOW, SUMSQ, DIFFSQ, L3SQ, TWOL3L4, NPAR = range(12)
+# (DX, DY, DZ: the world vector c - o from the rail origin to the attachment point, so that the
+# leg-frame components are (P + c - o) . E, as Leg.local computes them)
+L4, DX, L4SQ, L3, DY, DZ, ELBOW, SUMSQ, DIFFSQ, L3SQ, TWOL3L4, NPAR = range(12)
 # one row per leg: type, E row-major (9), the parameters, the limits
 PO = 10
 # columns of the limit table: phi2 lo, hi, phi3 lo, hi, stroke lo, hi, then the monotone
@@ -77,14 +81,17 @@ def _leg(x, y, z, T, i, want_lim):
     functions where the pose is clearly inside or outside (``asin`` and ``atan2`` are monotone),
     and with them within 1e-12 of a limit, so the mask is the numpy one exactly.
     """
-    pe = x * T[i, 1] + y * T[i, 4] + z * T[i, 7]
-    pf = x * T[i, 2] + y * T[i, 5] + z * T[i, 8]
-    pg = x * T[i, 3] + y * T[i, 6] + z * T[i, 9]
+    xc = x + T[i, PO + DX]
+    yc = y + T[i, PO + DY]
+    zc = z + T[i, PO + DZ]
+    pe = xc * T[i, 1] + yc * T[i, 4] + zc * T[i, 7]
+    pf = xc * T[i, 2] + yc * T[i, 5] + zc * T[i, 8]
+    pg = xc * T[i, 3] + yc * T[i, 6] + zc * T[i, 9]
     if T[i, 0] == PRPAR:
         rad = T[i, PO + L4SQ] - pf * pf - pg * pg
         ok = rad > 0.0
         S = math.sqrt(abs(rad))
-        q = pe + S + T[i, PO + L7]
+        q = pe + S
         inv = 1.0 / S
         a = -pf * inv
         b = -pg * inv
@@ -124,12 +131,12 @@ def _leg(x, y, z, T, i, want_lim):
                 else:
                     lim_ok = math.atan2(pg, S) <= T[i, LO + 1]
         return q, r0, r1, r2, bb, ok, ok, lim_ok
-    # PRRR: q = P.e + l7, constant row e
-    dy = pf - T[i, PO + Y0]
-    dz = pg - T[i, PO + Z0]
+    # PRRR: q = (P + c - o).e, constant row e
+    dy = pf
+    dz = pg
     d2 = dy * dy + dz * dz
     ok = (d2 < T[i, PO + SUMSQ]) and (d2 > T[i, PO + DIFFSQ])
-    q = pe + T[i, PO + L7]
+    q = pe
     c3 = (d2 - T[i, PO + L3SQ] - T[i, PO + L4SQ]) / T[i, PO + TWOL3L4]
     ok_inv = abs(c3) < 1.0
     lim_ok = False
@@ -557,23 +564,24 @@ def _build_table(robot) -> RobotTable | None:
         name = getattr(leg, "type_name", None)
         try:
             E[i] = np.asarray(leg.E, float)
-            l4, l7 = float(leg.l4), float(leg.l7)
+            l4 = float(leg.l4)
+            d = np.asarray(leg.c, float) - np.asarray(leg.o, float)
         except (AttributeError, TypeError, ValueError):
             return None
-        par[i, L4], par[i, L7] = l4, l7
+        if d.shape != (3,):
+            return None
+        par[i, L4] = l4
+        par[i, DX], par[i, DY], par[i, DZ] = d
         if name == "PRPaR":
-            if np.any(np.asarray(getattr(leg, "axis_offset", np.zeros(3))) != 0.0):
-                return None
             kinds[i] = PRPAR
             par[i, L4SQ] = l4 * l4
         elif name == "PRRR":
             kinds[i] = PRRR
             try:
-                l3, y0, z0 = float(leg.l3), float(leg.y0), float(leg.z0)
-                elbow = float(leg.elbow)
+                l3, elbow = float(leg.l3), float(leg.elbow)
             except (AttributeError, TypeError, ValueError):
                 return None
-            par[i, L3], par[i, Y0], par[i, Z0], par[i, ELBOW] = l3, y0, z0, elbow
+            par[i, L3], par[i, ELBOW] = l3, elbow
             par[i, SUMSQ] = (l3 + l4) ** 2
             par[i, DIFFSQ] = (l3 - l4) ** 2
             par[i, L3SQ] = l3 ** 2
@@ -643,14 +651,35 @@ def robot_table(robot) -> RobotTable | None:
     """The kernel table of a robot, or None when the kernels do not cover it (numpy path)."""
     if _DISABLED[0]:
         return None
+    # the table is kept on the robot, keyed on everything it is built from (a drag asks for it
+    # at every mouse move: building it costs ~0.15 ms, the signature ~5 us)
+    sig = _signature(robot)
+    hit = robot.__dict__.get("_kernel_table") if sig is not None else None
+    if hit is not None and hit[0] == sig:
+        return hit[1]
     table = _build_table(robot)
-    if table is None:
+    if table is not None:
+        key = (type(robot).__qualname__, table.key)
+        valid = _VALID.get(key)
+        if valid is None:
+            valid = _VALID[key] = _agrees(robot, table)
+        if not valid:
+            table = None
+    if sig is not None:
+        robot.__dict__["_kernel_table"] = (sig, table)
+    return table
+
+
+def _signature(robot):
+    """What :func:`_build_table` reads of a robot, as a comparable value (None: unknown)."""
+    try:
+        legs = tuple((getattr(leg, "type_name", None), id(leg), np.asarray(leg.E).tobytes(),
+                      np.asarray(leg.o).tobytes(), np.asarray(leg.c).tobytes(),
+                      tuple(sorted(leg.params.items()))) for leg in robot.legs)
+        return (legs, np.asarray(robot.strokes).tobytes(),
+                tuple(sorted(robot.joint_limits.items())), bool(robot.assembly_criterion))
+    except (AttributeError, TypeError):
         return None
-    key = (type(robot).__qualname__, table.key)
-    valid = _VALID.get(key)
-    if valid is None:
-        valid = _VALID[key] = _agrees(robot, table)
-    return table if valid else None
 
 
 def _points(P) -> np.ndarray:

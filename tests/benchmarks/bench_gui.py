@@ -9,7 +9,7 @@ paint and the swap, waited for through the view's frameSwapped signal (second fi
 event handler alone). Prints the median and the 90th percentile for
 one robot, for two robots, and for the whole main window; the floor is a 16 ms median for one
 robot. Also times the Qt-free part alone (Manipulator.move_to + status) against a naive
-per-sample scalar bisection.
+per-sample scalar bisection on the numpy layer (kernels off).
 """
 
 from __future__ import annotations
@@ -95,11 +95,13 @@ def state_only(robots, n=300):
             last = P
         return P1
 
+    from workbench import kernels
     P = np.zeros(3)
-    t0 = time.perf_counter()
-    for T in targets[:60]:
-        P = naive_clamp(P, T)
-    naive = (time.perf_counter() - t0) / 60
+    with kernels.disabled():          # the reference: the numpy layer, one pose per call
+        t0 = time.perf_counter()
+        for T in targets[:60]:
+            P = naive_clamp(P, T)
+        naive = (time.perf_counter() - t0) / 60
     return vec * 1e3, naive * 1e3
 
 
@@ -152,13 +154,15 @@ def main():
         print(f"{label:55s} median {s50:6.2f} p90 {s90:6.2f}   median {r50:6.2f} p90 {r90:6.2f} ms"
               + ("" if got == N else f"  ({got}/{N} frames seen)"))
     one = results["1 robot (Orthoglide), 3D view"][0][0]
-    print(f"floor: 16 ms median for one robot -> {'PASS' if one < 16 else 'FAIL'} ({one:.2f} ms)")
+    two = results["main window, 2 robots (status panel, maps marker)"][0][0]
+    print(f"floor: 16 ms median for one robot -> {'PASS' if one < 16 else 'FAIL'} ({one:.2f} ms); "
+          f"both robots in the window -> {'PASS' if two < 16 else 'FAIL'} ({two:.2f} ms)")
     vec1, naive1 = state_only([og])
     vec2, naive2 = state_only([og, pr])
     print(f"Qt-free move_to + status: 1 robot {vec1:.2f} ms, 2 robots {vec2:.2f} ms per move; "
           f"naive per-pose bisection clamp {naive1:.2f} / {naive2:.2f} ms "
           f"(ratio {naive1 / vec1:.1f}x / {naive2 / vec2:.1f}x)")
-    return 0 if one < 16 else 1
+    return 0 if one < 16 and two < 16 else 1
 
 
 if __name__ == "__main__":

@@ -208,18 +208,12 @@ def why_unreachable(robot, P: np.ndarray, min_inv_cond: float = DEFAULT_MIN_INV_
 
 
 def feasible(robot, P: np.ndarray, min_inv_cond: float = DEFAULT_MIN_INV_COND) -> np.ndarray:
-    """Poses (N, 3) the manipulator accepts: inside every limit, det A > 0 (reference mode)
-    and 1/kappa(J_h) >= ``min_inv_cond``. Shape (N,) bool."""
-    P = np.atleast_2d(P)
-    lim = robot.within_limits(P)["all"]
-    _, Jinv, ok = robot.solve_ik(P)
-    good = lim & ok
-    Js = np.where(good[:, None, None], Jinv, np.eye(3))
-    s = np.linalg.svd(Js, compute_uv=False)
-    A, _, _ = robot.velocity_matrices(P)
-    with np.errstate(invalid="ignore"):
-        detA = np.linalg.det(np.where(good[:, None, None], A, np.eye(3)))
-    return good & (s[:, -1] >= min_inv_cond * s[:, 0]) & (detA > 0)
+    """Poses (N, 3) the manipulator accepts: inside every limit, in the home assembly mode (det A
+    of the home pose's sign) and 1/kappa(J_h) >= ``min_inv_cond``: exactly the workspace's
+    :func:`~workbench.analysis.workspace.evaluate_reachable`. Shape (N,) bool."""
+    from workbench.analysis.workspace import evaluate_reachable
+    # the workspace's own predicate (limits, the home assembly mode, 1/kappa), one kernel pass
+    return evaluate_reachable(robot, np.atleast_2d(np.asarray(P, float)), min_inv_cond)
 
 
 def pose_status(robot, P, min_inv_cond: float = DEFAULT_MIN_INV_COND,
