@@ -239,13 +239,13 @@ def test_report_command_interactive_and_static(run_dir, tmp_path, capsys):
     err = capsys.readouterr().err
     static = (d / "report.html").read_text(encoding="utf-8")
     assert "<script" not in static and 'id="interactive"' not in static
-    assert re.search(r"report\.html: \d+(\.\d)? (kB|MB) \(static\)", err)
+    assert re.search(r"report\.html: \d+(\.\d)? (kB|MB) \(static; figures drawn in \d+ process", err)
     assert main(["report", str(d), "--format", "html"]) == 0     # interactive by default
     cap = capsys.readouterr()
     page = (d / "report.html").read_text(encoding="utf-8")
     assert 'id="interactive"' in page and "wb-data-robot-0" in page
     size = (d / "report.html").stat().st_size
-    m = re.search(r"report\.html: (\d+(?:\.\d)?) MB \(interactive\)", cap.err)
+    m = re.search(r"report\.html: (\d+(?:\.\d)?) MB \(interactive; ", cap.err)
     assert m and abs(float(m.group(1)) - size / 1e6) <= 0.05
     assert cap.out.strip().splitlines()[-1] == str(d / "report.html")
     # the static sections are all still there (the PDF prints them)

@@ -7,6 +7,7 @@ from __future__ import annotations
 import html
 import json
 import re
+import os
 import shutil
 import subprocess
 import sys
@@ -279,6 +280,26 @@ def test_rerender_is_byte_identical(paper_run, tmp_path):
     assert again == first
     assert "Small &lt;study&gt; &amp; report" in first.decode() and \
         "Test &lt;author&gt; &amp; co" in first.decode()
+
+
+def test_figures_drawn_in_parallel_processes_are_the_same_bytes(paper_run, tmp_path):
+    """`workbench report` in a fresh process draws the figure sections in forked children
+    (one per core); the page is byte-identical to the one drawn in one process, here."""
+    copy = tmp_path / "copy"
+    copy.mkdir()
+    for p in paper_run.out_dir.glob("*"):
+        if p.suffix in (".json", ".npz"):
+            shutil.copy(p, copy / p.name)
+    serial = render_report(copy, formats=("html",))["html"].read_bytes()
+    from workbench.reporting.report import LAST_DRAW
+    assert LAST_DRAW["processes"] == 1          # pytest runs threads: drawn here
+    env = {**os.environ, "WORKBENCH_REPORT_WORKERS": "2"}
+    p = subprocess.run([sys.executable, "-m", "workbench", "report", str(copy), "--format",
+                        "html", "--static"], capture_output=True, text=True, env=env,
+                       timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert "figures drawn in 2 processes" in p.stderr, p.stderr
+    assert (copy / "report.html").read_bytes() == serial
 
 
 def test_report_command(paper_run, tmp_path, capsys):

@@ -43,7 +43,12 @@ def run(args) -> int:
     for m in paths.messages:
         print(m, file=sys.stderr)
     for fmt_, p in paths.items():
-        kind = (" (interactive)" if args.interactive else " (static)") if fmt_ == "html" else ""
+        kind = ""
+        if fmt_ == "html":
+            from workbench.reporting.report import LAST_DRAW
+            n = LAST_DRAW["processes"]
+            kind = (f" ({'interactive' if args.interactive else 'static'}; figures drawn in "
+                    f"{n} process{'es' if n != 1 else ''}, {LAST_DRAW['seconds']:.1f} s)")
         print(f"{p}: {_size(p.stat().st_size)}{kind}", file=sys.stderr)
     for fmt_, p in paths.items():
         if fmt_ != "pdf" and "pdf" in paths:

@@ -341,8 +341,9 @@ def build_context(res) -> dict:
     draw = {"robots": figs.robot_pictures, "workspace": figs.workspace_figures,
             "conditioning": figs.conditioning_figures, "trajectory": figs.trajectory_figures,
             "dynamics": figs.force_figures, "verification": figs.verification_figures}
-    for section, fn in draw.items():
-        items = fn(robots, arrays) if section in sections else []
+    drawn = draw_sections([s for s in draw if s in sections], draw, robots, arrays)
+    for section in draw:
+        items = drawn.get(section, [])
         for it in items:
             it["svg"] = Markup(it["svg"]) if it.get("svg") else None
         fig[section] = items
@@ -365,6 +366,77 @@ def build_context(res) -> dict:
         "study_lines": study_lines(study),
         "css": Markup((TEMPLATE_DIR / "report.css").read_text(encoding="utf-8")),
     }
+
+
+#: the figure sections, most expensive first (measured on the paper's study: conditioning
+#: 2.9 s, workspace 1.7 s, dynamics 1.0 s, trajectory 0.9 s, verification 0.8 s)
+_COST_ORDER = ("conditioning", "workspace", "dynamics", "trajectory", "verification", "robots")
+_FORK_JOB: tuple | None = None
+
+
+def report_workers() -> int:
+    """Processes that draw the report's figure sections: ``WORKBENCH_REPORT_WORKERS`` when set
+    (1: in this process), else one per core up to 4."""
+    env = os.environ.get("WORKBENCH_REPORT_WORKERS", "").strip()
+    if env:
+        try:
+            return max(1, min(int(env), 16))
+        except ValueError:
+            return 1
+    return max(1, min(len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+                      else (os.cpu_count() or 1), 4))
+
+
+def _fork_worker_init():
+    """A drawing child: SIGINT is the parent's to honour (it cancels the run at its next
+    check); it dies with its parent (Linux ``PR_SET_PDEATHSIG``)."""
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    try:
+        import ctypes
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM, 0, 0, 0)
+    except (OSError, AttributeError):
+        pass
+
+
+def _fork_draw(section: str):
+    draw, robots, arrays = _FORK_JOB
+    return section, draw[section](robots, arrays)
+
+
+def draw_sections(todo, draw, robots, arrays) -> dict[str, list]:
+    """``{section: draw[section](robots, arrays)}`` for the sections in ``todo``.
+
+    Figures are pure functions of the saved arrays, so the sections are drawn in parallel child
+    processes (fork: they inherit the arrays, only the SVG text comes back) when there are
+    several cores and this process runs no other thread (forking a threaded process can copy a
+    held lock); the result is byte-identical to drawing them here, one after the other."""
+    global _FORK_JOB
+    import multiprocessing
+    import threading
+
+    todo = sorted(todo, key=lambda s: _COST_ORDER.index(s) if s in _COST_ORDER else -1)
+    workers = min(report_workers(), len(todo))
+    t0 = time.perf_counter()
+    if (workers < 2 or threading.active_count() > 1
+            or "fork" not in multiprocessing.get_all_start_methods()):
+        out = {s: draw[s](robots, arrays) for s in todo}
+        LAST_DRAW.update(processes=1, seconds=time.perf_counter() - t0)
+        return out
+    _FORK_JOB = (draw, robots, arrays)
+    try:
+        ctx = multiprocessing.get_context("fork")
+        with ctx.Pool(workers, initializer=_fork_worker_init) as pool:
+            out = dict(pool.imap_unordered(_fork_draw, todo))
+    finally:
+        _FORK_JOB = None
+    LAST_DRAW.update(processes=workers, seconds=time.perf_counter() - t0)
+    return out
+
+
+#: how the last report's figures were drawn: ``processes`` and wall ``seconds``
+LAST_DRAW: dict = {"processes": 0, "seconds": 0.0}
 
 
 def study_lines(study: Mapping, prefix: str = "") -> list[str]:
