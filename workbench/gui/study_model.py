@@ -76,15 +76,32 @@ def build_robots(table: dict, base_dir=None):
     errors : list of InputError
         Robots that failed are left out; their problems are here, keyed ``robots[i]...``.
     """
-    from workbench.robots import load_robot
+    from workbench.robots import build_robot, load_description
 
+    matching = None
+    if isinstance(table.get("mass_matching"), dict):    # the robots a run of it would have
+        try:
+            from workbench.studies import mass_matching
+        except ImportError:
+            mass_matching = None
+        if mass_matching is not None:
+            matching, _ = mass_matching.parse(table["mass_matching"], "study")
     robots, errors = [], []
     for i, entry in enumerate(table.get("robots", [])):
         if not isinstance(entry, dict) or "robot" not in entry:
             errors.append(InputError("expected a table with 'robot'", "study", f"robots[{i}]"))
             continue
         try:
-            r = load_robot(entry["robot"], entry.get("overrides") or None, base_dir=base_dir)
+            d = load_description(entry["robot"], entry.get("overrides") or None,
+                                base_dir=base_dir)
+            if matching is not None:
+                scaled, problems = mass_matching.match_mass(d, matching.total, "study",
+                                                            str(entry.get("key", f"r{i}")))
+                if problems:          # shown as described; validation names the key
+                    errors.extend(problems)
+                else:
+                    d = scaled
+            r = build_robot(d)
         except InputErrors as exc:
             errors += [InputError(e.message, e.source, f"robots[{i}].{e.key}" if e.key else
                                   f"robots[{i}]") for e in exc.errors]
@@ -128,21 +145,31 @@ WORDS = {"schema_version": "file format version", "kind": "file kind", "name": "
          "analyses": "analyses", "workspace": "workspace", "maps": "conditioning maps",
          "trajectory": "trajectory", "dynamics": "dynamics (closed form)",
          "pinocchio": "check with Pinocchio", "pybullet": "check with PyBullet",
-         "enabled": "enabled", "formats": "report formats"}
+         "enabled": "enabled", "formats": "report formats", "mass_matching": "mass matching"}
+
+
+def _section_class(kind: str):
+    """The settings dataclass of an analysis kind, or of a top-level study section."""
+    if kind == "mass_matching":
+        from workbench.studies.mass_matching import MassMatchingSettings
+        return MassMatchingSettings
+    from workbench.studies.registry import ANALYSES
+
+    a = ANALYSES.get(kind)
+    return None if a is None else a.settings_class()
 
 
 def setting_words(kind: str) -> dict:
     """``{setting: (label in words with its unit, the setting's one-sentence doc)}`` of an
-    analysis kind, from its settings dataclass (the same metadata as the templates and the
-    schema)."""
-    from workbench.studies.registry import ANALYSES
+    analysis kind (or of the ``mass_matching`` section), from its settings dataclass (the same
+    metadata as the templates and the schema)."""
     from workbench.studies.settings import settings_docs
 
-    a = ANALYSES.get(kind)
-    if a is None:
+    cls = _section_class(kind)
+    if cls is None:
         return {}
     out = {}
-    for name, doc, unit, _ in settings_docs(a.settings_class()):
+    for name, doc, unit, _ in settings_docs(cls):
         words = name.replace("_", " ")
         out[name] = (f"{words} ({unit})" if unit not in ("", "1") else words, doc)
     return out

@@ -133,7 +133,15 @@ class StudyPanel(QtWidgets.QWidget):
         for k, v in self.table.items():
             if k in ("robots", "analyses"):
                 continue
-            self._add(None, (k,), study_model.WORDS.get(k, k), v)
+            it = self._add(None, (k,), study_model.WORDS.get(k, k), v)
+            words = study_model.setting_words(k) if isinstance(v, dict) else {}
+            for name, (label, doc) in words.items():   # a settings section: words and units
+                sub = self._items.get((k, name))
+                if sub is not None:
+                    sub.setText(0, label)
+                    sub.setToolTip(0, f"{doc} (key: {name})")
+            if words:
+                it.setToolTip(0, f"[{k}]")
         rob = QtWidgets.QTreeWidgetItem(self.tree, ["robots", "", ""])
         self._items[("robots",)] = rob
         built = dict(self.robots)

@@ -115,8 +115,23 @@ def _robot_views(res) -> list[dict]:
             "kind": r.kind, "colour": robot_colour(r.key, i, r.kind),
             "description": r.description,
             "analyses": {k: a.details for k, a in r.analyses.items()},
+            "mass_matching": getattr(r, "mass_matching", None),
         })
     return views
+
+
+def mass_matching_view(study: Mapping, robots: list[dict]) -> dict | None:
+    """What the summary says of a ``[mass_matching]`` study: the total and each robot's
+    factor and moving mass as described (:mod:`workbench.studies.mass_matching`)."""
+    mm = study.get("mass_matching")
+    if not isinstance(mm, Mapping) or "total" not in mm:
+        return None
+    rows = []
+    for r in robots:
+        m = r.get("mass_matching") or {}
+        rows.append({"name": r["name"], "factor": fmt(m.get("factor"), 6),
+                     "unscaled_total": fmt(m.get("unscaled_total"))})
+    return {"total": fmt(float(mm["total"])), "robots": rows}
 
 
 def scalar_rows(res, kind: str, only_summary: bool = False) -> list[dict]:
@@ -358,6 +373,7 @@ def build_context(res) -> dict:
         "robots": robots, "sections": sections, "toc": toc,
         "number": {s: i + 1 for i, s in enumerate(sections)},
         "tables": tables, "analysis_titles": _ANALYSIS_TITLES, "summary": summary,
+        "mass_matching": mass_matching_view(study, robots),
         "figures": fig,
         "startup": startup_rows(robots), "mesh_files": geometry_files(robots),
         "verification": _verification(res), "claims": _claims(res),

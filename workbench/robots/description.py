@@ -115,6 +115,9 @@ class RobotDescription:
         Where the description came from (a path or ``<bundled name>``).
     raw : dict
         The parsed TOML table (schema 1 files migrated), for saving and provenance.
+    mass_matching : dict or None
+        Set when a study scaled the bodies to a total moving mass
+        (:mod:`workbench.studies.mass_matching`): ``total``, ``unscaled_total`` (kg), ``factor``.
     """
 
     kind: str
@@ -126,6 +129,7 @@ class RobotDescription:
     legs: list = field(default_factory=list)
     source: str = "<memory>"
     raw: dict = field(default_factory=dict, repr=False)
+    mass_matching: dict | None = field(default=None, repr=False)
 
     def link_bodies(self) -> dict:
         """Bodies that are links: name -> (geometry key of the link's length, body-frame axis)."""

@@ -130,6 +130,9 @@ class RobotResult:
     description: dict
     analyses: dict
     timings: dict
+    #: ``{"total", "unscaled_total", "factor"}`` when the study matched the moving masses
+    #: (:mod:`workbench.studies.mass_matching`), else None
+    mass_matching: dict | None = None
 
 
 @dataclasses.dataclass
@@ -231,7 +234,7 @@ class StudyResult:
                                                 scalars, infos, out)
             out.robots.append(RobotResult(r["key"], r["name"], r["kind"], r.get("source"),
                                           r.get("description") or {}, analyses,
-                                          r.get("timings") or {}))
+                                          r.get("timings") or {}, r.get("mass_matching")))
         return out
 
     # --- conveniences ------------------------------------------------------------------------
@@ -334,6 +337,15 @@ def results_schema() -> dict:
                 "properties": {"scalars": {"type": "object", "additionalProperties": scalar},
                                "arrays": {"type": "object", "additionalProperties": array}}}},
             "timings": {"type": "object", "additionalProperties": {"type": "number"}},
+            "mass_matching": {
+                "type": "object", "additionalProperties": False,
+                "required": ["total", "unscaled_total", "factor"],
+                "description": "present when the study scaled every robot to one total moving "
+                               "mass: its bodies' masses and inertias times factor = total / "
+                               "unscaled_total",
+                "properties": {"total": {"type": "number", "description": "kg"},
+                               "unscaled_total": {"type": "number", "description": "kg"},
+                               "factor": {"type": "number", "exclusiveMinimum": 0}}},
         },
     }
     return {

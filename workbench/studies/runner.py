@@ -381,6 +381,10 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
             if entry.description is None:
                 entry.description = _load_robot(entry, f"robots[{i}]", study.base_dir,
                                                 study.source, errors)
+        if not errors:
+            from workbench.studies import mass_matching
+
+            errors = mass_matching.apply(study.robots, study.mass_matching, study.source)
         if errors:
             raise InputErrors(errors)
     _check_out_dir(out_dir)
@@ -467,7 +471,9 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
             robots_json.append({"key": run.key, "name": run.name, "kind": d.kind,
                                 "source": d.source, "description": jsonable(d.to_dict()),
                                 "analyses": analyses, "declared": declared,
-                                "timings": {k: round(v, 6) for k, v in run.timings.items()}})
+                                "timings": {k: round(v, 6) for k, v in run.timings.items()},
+                                **({"mass_matching": jsonable(d.mass_matching)}
+                                   if d.mass_matching is not None else {})})
         doc = {"schema_version": RESULTS_SCHEMA_VERSION,
                "study_schema_version": STUDY_SCHEMA_VERSION,
                "study": jsonable(study.to_dict()),

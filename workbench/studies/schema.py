@@ -14,6 +14,7 @@ from workbench.studies.migrations import STUDY_SCHEMA_VERSION
 from workbench.studies.registry import ANALYSES
 from workbench.studies.settings import settings_schema
 from workbench.studies.budget import LimitsSettings
+from workbench.studies.mass_matching import MassMatchingSettings
 from workbench.studies.study import STUDY_KIND, ReportSettings
 
 
@@ -65,6 +66,7 @@ def study_schema() -> dict:
             "report": settings_schema(ReportSettings),
             "sweep": _sweep_schema(),
             "limits": settings_schema(LimitsSettings),
+            "mass_matching": settings_schema(MassMatchingSettings),
         },
     }
 

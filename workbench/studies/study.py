@@ -17,6 +17,9 @@ A study file is TOML::
     enabled = true              # a missing table means enabled = false
     ...                         # the fields of the analysis' settings dataclass
 
+    [mass_matching]             # optional: every robot scaled to this total moving mass
+    total = 4.3                 # kg (workbench.studies.mass_matching says what is scaled)
+
     [report]                    # ReportSettings
     title = "..."
 
@@ -144,6 +147,9 @@ class Study:
     limits: budget.LimitsSettings = field(default_factory=budget.LimitsSettings)
     #: :class:`workbench.design.sweep.SweepSettings` of a ``[sweep]`` table, or None
     sweep: Any = None
+    #: :class:`workbench.studies.mass_matching.MassMatchingSettings` of a ``[mass_matching]``
+    #: table, or None; the robots' descriptions are the scaled ones
+    mass_matching: Any = None
 
     def enabled(self, kind: str) -> bool:
         a = self.analyses.get(kind)
@@ -167,6 +173,8 @@ class Study:
             "report": settings_to_table(self.report),
             "limits": settings_to_table(self.limits),
             **({"sweep": _sweep_table(self.sweep)} if self.sweep is not None else {}),
+            **({"mass_matching": settings_to_table(self.mass_matching)}
+               if self.mass_matching is not None else {}),
         }
 
     def replace_settings(self, kind: str, **changes) -> "Study":
@@ -278,7 +286,7 @@ def parse_study(data: Mapping, source: str = "<memory>", base_dir: Path | None =
     migrated_from = version if version != STUDY_SCHEMA_VERSION else None
 
     top = {"schema_version", "kind", "name", "description", "robots", "analyses", "report",
-           "limits", "sweep"}
+           "limits", "sweep", "mass_matching"}
     for k in data:
         if k not in top:
             err(k, f"unknown key (expected one of: {', '.join(sorted(top))})")
@@ -398,6 +406,10 @@ def parse_study(data: Mapping, source: str = "<memory>", base_dir: Path | None =
     limits, problems = parse_settings(budget.LimitsSettings, data.get("limits", {}), source,
                                       "limits")
     errors.extend(problems)
+    from workbench.studies import mass_matching as _mm  # every robot to one moving mass
+
+    matching, problems = _mm.parse(data.get(_mm.SECTION), source)
+    errors.extend(problems or _mm.apply(robots, matching, source))
 
     if check_robots and not errors:  # what the run will need, before anything is allocated
         from workbench.robots import build_robot
@@ -422,7 +434,8 @@ def parse_study(data: Mapping, source: str = "<memory>", base_dir: Path | None =
         raise InputErrors(errors)
     study = Study(name=name, description=description, robots=robots, analyses=analyses,
                   report=report, source=source, base_dir=base_dir, migrated_from=migrated_from,
-                  limits=limits or budget.LimitsSettings(), sweep=sweep)
+                  limits=limits or budget.LimitsSettings(), sweep=sweep,
+                  mass_matching=matching)
     study.sha256 = sha256 or hashlib.sha256(
         json.dumps(study.to_dict(), sort_keys=True).encode()).hexdigest()
     return study
@@ -635,6 +648,12 @@ def _comments(study_dict: dict) -> dict[str, list[str]]:
     c["limits"] = ["--- resource limits of a run (see `workbench run --help`)"]
     for name, doc, unit, default in settings_docs(budget.LimitsSettings):
         c[f"limits.{name}"] = _doc_lines(doc, unit, default)
+    if "mass_matching" in study_dict:
+        from workbench.studies.mass_matching import MassMatchingSettings
+
+        c["mass_matching"] = ["--- every robot scaled to one total moving mass"]
+        for name, doc, unit, default in settings_docs(MassMatchingSettings):
+            c[f"mass_matching.{name}"] = _doc_lines(doc, unit, default)
     c["report"] = ["--- report"]
     for name, doc, unit, default in settings_docs(ReportSettings):
         c[f"report.{name}"] = _doc_lines(doc, unit, default)
