@@ -198,6 +198,21 @@ def test_loading_a_study_fills_the_panels(window, study_file):
     assert window.trajectory.law.currentText() == "waypoints"
 
 
+def test_mass_matching_section_in_words_and_scaled_robots(window, study_file):
+    """``[mass_matching]`` shows as a settings section (label with its unit, doc as tooltip)
+    and the window's robots are the scaled ones."""
+    study_file.write_text(STUDY + "\n[mass_matching]\ntotal = 6.0\n")
+    assert window.open_study(study_file)
+    sp = window.study
+    assert sp.errors == []
+    assert sp.item_for(("mass_matching",)).text(0) == "mass matching"
+    it = sp.item_for(("mass_matching", "total"))
+    assert it.text(0) == "total (kg)" and it.text(1) == "6.0"
+    assert "inertia tensors" in it.toolTip(0)
+    for _, r in sp.robots:
+        assert r.description.total_moving_mass == pytest.approx(6.0, rel=1e-12)
+
+
 def test_editing_a_leg_length_updates_the_robot(window, study_file):
     window.open_study(study_file)
     window.manipulator.move_to([0.03, -0.02, 0.01])
