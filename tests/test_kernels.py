@@ -31,10 +31,24 @@ def _variant():
                          "phi2b": [-30.0, 89.99999999], "phi3b": [-89.99999999, 20.0]}})
 
 
-@pytest.fixture(scope="module", params=ROBOTS + ("variant",))
+NEAR_LIMIT = np.array([0.0, 0.03, 0.03])
+
+
+def _prrr_variant():
+    """The 1PRRR+2PRPaR with the lower phi3a limit at the value of phi3a at NEAR_LIMIT (so the
+    poses about it straddle the limit within rounding) and phi2a limited (the exact path)."""
+    r = workbench.load_robot("1prrr-2prpar")
+    th, _ = r.joint_coordinates(NEAR_LIMIT[None])
+    return workbench.load_robot("1prrr-2prpar", overrides={"joint_limits": {
+        "phi3a": [float(np.degrees(th[0, 2])), 175.0], "phi2a": [-170.0, 170.0]}})
+
+
+@pytest.fixture(scope="module", params=ROBOTS + ("variant", "prrr-variant"))
 def robot(request):
     if request.param == "variant":
         return _variant()
+    if request.param == "prrr-variant":
+        return _prrr_variant()
     return workbench.load_robot(request.param)
 
 
@@ -48,6 +62,9 @@ def _poses(robot, n=6000):
     # the Orthoglide's parallel singularity on the diagonal, t = L / sqrt(6), and nearby
     t = 0.31 / math.sqrt(6.0)
     P.append(np.outer(t + np.array([-1e-9, -1e-15, 0.0, 1e-15, 1e-9]), np.ones(3)))
+    # about NEAR_LIMIT within rounding (the PRRR variant has a phi3 limit there)
+    P.append(NEAR_LIMIT + np.concatenate([rng.normal(0.0, sc, (10, 3))
+                                          for sc in (1e-14, 1e-12, 1e-10, 1e-8)]))
     # poses within rounding of the passive-joint limits of every PRPaR leg
     for leg in robot.legs:
         if leg.type_name != "PRPaR":

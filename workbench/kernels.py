@@ -141,11 +141,29 @@ def _leg(x, y, z, T, i, want_lim):
     ok_inv = abs(c3) < 1.0
     lim_ok = False
     if want_lim and ok_inv and q >= T[i, LO + 4] and q <= T[i, LO + 5]:
-        phi3 = T[i, PO + ELBOW] * math.acos(c3)
-        phi2 = math.atan2(dz, dy) - math.atan2(T[i, PO + L4] * math.sin(phi3),
-                                               T[i, PO + L3] + T[i, PO + L4] * math.cos(phi3))
-        phi2 = (phi2 + np.pi) % _TWO_PI - np.pi
-        lim_ok = phi2 >= T[i, LO + 0] and phi2 <= T[i, LO + 1] and phi3 >= T[i, LO + 2] and phi3 <= T[i, LO + 3]
+        # phi3 = elbow acos(c3) within its limits <=> acos(c3) in [A, B] <=> cos(B) <= c3 <=
+        # cos(A) (acos decreases); decided on c3 away from the thresholds, exactly within 1e-12
+        exact = False
+        lim_ok = True
+        d = T[i, LO + 6] - c3                 # c3 <= cos(A)
+        if abs(d) > 1e-12:
+            lim_ok = d > 0.0
+        else:
+            exact = True
+        if lim_ok:
+            d = c3 - T[i, LO + 7]             # c3 >= cos(B)
+            if abs(d) > 1e-12:
+                lim_ok = d > 0.0
+            else:
+                exact = True
+        if lim_ok and (exact or T[i, LO + 8] == 0.0):
+            # near a phi3 limit, or phi2 limited: the numpy formulas themselves
+            phi3 = T[i, PO + ELBOW] * math.acos(c3)
+            phi2 = math.atan2(dz, dy) - math.atan2(T[i, PO + L4] * math.sin(phi3),
+                                                   T[i, PO + L3] + T[i, PO + L4] * math.cos(phi3))
+            phi2 = (phi2 + np.pi) % _TWO_PI - np.pi
+            lim_ok = (phi2 >= T[i, LO + 0] and phi2 <= T[i, LO + 1] and phi3 >= T[i, LO + 2]
+                      and phi3 <= T[i, LO + 3])
     return q, T[i, 1], T[i, 4], T[i, 7], 1.0, ok, ok_inv, lim_ok
 
 
@@ -550,6 +568,30 @@ def _thresholds(angles):
     return out
 
 
+def _prrr_thresholds(angles, elbow):
+    """The monotone tests of a PRRR leg's limits: ``phi3 = elbow acos(c3)`` lies within
+    [lo3, hi3] iff ``acos(c3)`` lies in [A, B] ([lo3, hi3], or [-hi3, -lo3] for elbow -1), i.e.
+    ``cos(B) <= c3 <= cos(A)``. Returns [cos(A), cos(B), phi2 unlimited, 0]: a bound always met
+    is +-2 (``|c3| < 1`` wherever the IGM is real), one never met is -+2; the third entry is 1
+    when [lo2, hi2] holds [-pi, pi] (the wrapped phi2 always meets it), else 0."""
+    lo2, hi2, lo3, hi3 = (float(a) for a in angles)
+    A, B = (lo3, hi3) if elbow > 0 else (-hi3, -lo3)
+    if A <= 0.0:
+        ca = 2.0
+    elif A > np.pi:
+        ca = -2.0
+    else:
+        ca = math.cos(A)
+    if B >= np.pi:
+        cb = -2.0
+    elif B < 0.0:
+        cb = 2.0
+    else:
+        cb = math.cos(B)
+    free = 1.0 if (lo2 <= -np.pi and hi2 >= np.pi) else 0.0
+    return np.array([ca, cb, free, 0.0])
+
+
 def _build_table(robot) -> RobotTable | None:
     legs = getattr(robot, "legs", ())
     if len(legs) != 3:
@@ -593,7 +635,10 @@ def _build_table(robot) -> RobotTable | None:
         lim[i, 0:2] = limits.get(f"phi2{L}", (-np.pi, np.pi))
         lim[i, 2:4] = limits.get(f"phi3{L}", (-np.pi, np.pi))
         lim[i, 4:6] = strokes[i]
-        lim[i, 6:10] = _thresholds(lim[i, :4])
+        if name == "PRRR":
+            lim[i, 6:10] = _prrr_thresholds(lim[i, :4], par[i, ELBOW])
+        else:
+            lim[i, 6:10] = _thresholds(lim[i, :4])
     from workbench.linalg3 import det3
     A0, _, ok0 = robot.velocity_matrices(np.array([robot.HOME], float))
     d0 = float(det3(A0)[0]) if ok0[0] else 0.0
