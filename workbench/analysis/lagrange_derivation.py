@@ -20,10 +20,16 @@ and the Euler-Lagrange expression of the leg's three coordinates ``theta_i = (q,
 
 is differentiated symbolically, the expanded terms are grouped by their state-dependent factor
 (the parameter combinations become scalar coefficients), common subexpressions are eliminated and
-numpy code is written
-to :mod:`workbench.analysis.lagrange_generated` (committed; ``tests/test_dynamics.py`` checks
+code is written to :mod:`workbench.analysis.lagrange_generated` (committed; ``tests/test_dynamics.py`` checks
 that regenerating gives the same file). The loop closures (eq. 9, 10) and the multipliers are
 handled numerically in :mod:`workbench.analysis.dynamics` (``[S Gamma_theta^T][F; lambda] = tau``).
+
+Per leg type three functions are written: ``coefficients_<type>`` (the scalar coefficients K
+from the inertial and geometric parameters and gravity), ``terms_<type>(K, q, ..., ddphi3)``
+(the state-dependent part, elementwise: the numpy path calls it on columns, and
+:mod:`workbench.analysis.dynamics_kernels` compiles the very same function with numba and calls
+it on floats, so both paths share one text of the formulas) and ``tau_<type>`` (the numpy entry
+point, (N, 3) in and out).
 
 Regenerate with::
 
@@ -188,7 +194,56 @@ def _function_source(leg_type: str) -> str:
     printer = NumPyPrinter({"fully_qualified_modules": True})
     name = f"tau_{leg_type}"
     roles = LEG_BODIES[leg_type]
+    ksyms = [sym for sym, _ in coefficients]
+    state_args = "q, phi2, phi3, dq, dphi2, dphi3, ddq, ddphi2, ddphi3"
+    # 1. the coefficients K (scalars, once per robot and gravity)
     lines = [
+        f"def coefficients_{leg_type}(geometry, bodies, mP, gamma):",
+        f'    """The {len(ksyms)} parameter combinations K of a {leg_type} leg, shape '
+        f'({len(ksyms)},) (generated).',
+        "",
+        f"    Arguments as :func:`{name}`; ``K`` is the first argument of :func:`terms_{leg_type}`.",
+        '    """',
+        f"    {', '.join(LEG_GEOMETRY[leg_type])}, = "
+        f"({', '.join(f'geometry[{k!r}]' for k in LEG_GEOMETRY[leg_type])},)",
+        "    gx, gy, gz = gamma",
+    ]
+    for role in roles:
+        names = [f"{role}_{k}" for k in INERTIA_PARAMS]
+        lines.append(f"    {', '.join(names)} = (")
+        lines.append(f"        bodies[{role!r}][k] for k in {INERTIA_PARAMS!r})")
+    for sym, expr in coefficients:
+        lines.append(f"    {sym} = {printer.doprint(expr)}")
+    lines.append("    return numpy.array([")
+    for k0 in range(0, len(ksyms), 8):
+        lines.append("        " + ", ".join(str(s) for s in ksyms[k0:k0 + 8]) + ",")
+    lines.append("    ], dtype=float)")
+    lines += ["", ""]
+    # 2. the state-dependent terms: elementwise, so the same code runs on numpy arrays (N,) and,
+    # compiled by numba, on floats (workbench.analysis.dynamics_kernels)
+    lines += [
+        f"def terms_{leg_type}(K, {state_args}):",
+        f'    """``(tau_q, tau_phi2, tau_phi3)`` of a {leg_type} leg from its coefficients K '
+        f'(generated).',
+        "",
+        "    Elementwise in the leg coordinates, rates and accelerations: arrays of one shape, or",
+        "    floats (the numba kernels compile this function).",
+        '    """',
+    ]
+    for k0 in range(0, len(ksyms), 8):
+        chunk = ksyms[k0:k0 + 8]
+        lines.append(f"    {', '.join(str(s) for s in chunk)}, = ("
+                     + ", ".join(f"K[{k0 + j}]" for j in range(len(chunk))) + ",)")
+    for sym, expr in repl:
+        lines.append(f"    {sym} = {printer.doprint(expr)}")
+    outs = []
+    for j, expr in enumerate(reduced):
+        lines.append(f"    tau{j} = {printer.doprint(expr)}")
+        outs.append(f"tau{j}")
+    lines.append(f"    return {', '.join(outs)}")
+    lines += ["", ""]
+    # 3. the numpy entry point
+    lines += [
         f"def {name}(th, dth, ddth, geometry, bodies, mP, gamma):",
         f'    """Euler-Lagrange terms of a {leg_type} leg (generated; see lagrange_derivation).',
         "",
@@ -208,30 +263,14 @@ def _function_source(leg_type: str) -> str:
         "    -------",
         "    tau : ndarray, shape (N, 3)",
         '    """',
-        "    q, phi2, phi3 = th[:, 0], th[:, 1], th[:, 2]",
-        "    dq, dphi2, dphi3 = dth[:, 0], dth[:, 1], dth[:, 2]",
-        "    ddq, ddphi2, ddphi3 = ddth[:, 0], ddth[:, 1], ddth[:, 2]",
-        f"    {', '.join(LEG_GEOMETRY[leg_type])}, = "
-        f"({', '.join(f'geometry[{k!r}]' for k in LEG_GEOMETRY[leg_type])},)",
-        "    gx, gy, gz = gamma",
+        f"    K = coefficients_{leg_type}(geometry, bodies, mP, gamma)",
+        f"    tau = terms_{leg_type}(K, th[:, 0], th[:, 1], th[:, 2], dth[:, 0], dth[:, 1], "
+        "dth[:, 2],",
+        "                         ddth[:, 0], ddth[:, 1], ddth[:, 2])",
+        "    n = len(th)",
+        "    return numpy.stack([numpy.broadcast_to(numpy.asarray(t, dtype=float), (n,)) "
+        "for t in tau], -1)",
     ]
-    for role in roles:
-        names = [f"{role}_{k}" for k in INERTIA_PARAMS]
-        lines.append(f"    {', '.join(names)} = (")
-        lines.append(f"        bodies[{role!r}][k] for k in {INERTIA_PARAMS!r})")
-    lines.append("    # parameter combinations (scalars)")
-    for sym, expr in coefficients:
-        lines.append(f"    {sym} = {printer.doprint(expr)}")
-    lines.append("    # state-dependent terms")
-    for sym, expr in repl:
-        lines.append(f"    {sym} = {printer.doprint(expr)}")
-    outs = []
-    for j, expr in enumerate(reduced):
-        lines.append(f"    tau{j} = {printer.doprint(expr)}")
-        outs.append(f"tau{j}")
-    lines.append("    n = len(th)")
-    lines.append("    return numpy.stack([numpy.broadcast_to(numpy.asarray(t, dtype=float), (n,)) "
-                 f"for t in ({', '.join(outs)})], -1)")
     return "\n".join(lines) + "\n"
 
 
@@ -256,7 +295,9 @@ def generate_source() -> str:
         "",
     ]
     body = ["\n\n".join(_function_source(t) for t in LEG_BODIES)]
-    tail = ["", "", "FUNCTIONS = {" + ", ".join(f"{t!r}: tau_{t}" for t in LEG_BODIES) + "}", ""]
+    tail = ["", "", "FUNCTIONS = {" + ", ".join(f"{t!r}: tau_{t}" for t in LEG_BODIES) + "}",
+            "COEFFICIENTS = {" + ", ".join(f"{t!r}: coefficients_{t}" for t in LEG_BODIES) + "}",
+            "TERMS = {" + ", ".join(f"{t!r}: terms_{t}" for t in LEG_BODIES) + "}", ""]
     return "\n".join(head) + "\n" + "\n".join(body) + "\n".join(tail)
 
 

@@ -11,27 +11,11 @@ LEG_GEOMETRY = {'PRPaR': ('l4', 'l7', 'r', 'w'), 'PRRR': ('l3', 'l4', 'l7', 'r',
 INERTIA_PARAMS = ('m', 'cx', 'cy', 'cz', 'Ixx', 'Iyy', 'Izz', 'Ixy', 'Ixz', 'Iyz')
 
 
-def tau_PRPaR(th, dth, ddth, geometry, bodies, mP, gamma):
-    """Euler-Lagrange terms of a PRPaR leg (generated; see lagrange_derivation).
+def coefficients_PRPaR(geometry, bodies, mP, gamma):
+    """The 107 parameter combinations K of a PRPaR leg, shape (107,) (generated).
 
-    Parameters
-    ----------
-    th, dth, ddth : ndarray, shape (N, 3)
-        Leg coordinates (q, phi2, phi3) and their first and second time derivatives.
-    geometry : dict  (l4, l7, r, w)
-    bodies : dict of role (slider, proximal, bar1, bar2, distal) to dict of (m, cx, cy, cz, Ixx, Iyy, Izz, Ixy, Ixz, Iyz) in body axes
-    mP : float
-        Translating mass at the platform point (platform + payload on the platform leg).
-    gamma : array-like, shape (3,)
-        Gravity vector g E^T e_z in leg axes.
-
-    Returns
-    -------
-    tau : ndarray, shape (N, 3)
+    Arguments as :func:`tau_PRPaR`; ``K`` is the first argument of :func:`terms_PRPaR`.
     """
-    q, phi2, phi3 = th[:, 0], th[:, 1], th[:, 2]
-    dq, dphi2, dphi3 = dth[:, 0], dth[:, 1], dth[:, 2]
-    ddq, ddphi2, ddphi3 = ddth[:, 0], ddth[:, 1], ddth[:, 2]
     l4, l7, r, w, = (geometry['l4'], geometry['l7'], geometry['r'], geometry['w'],)
     gx, gy, gz = gamma
     slider_m, slider_cx, slider_cy, slider_cz, slider_Ixx, slider_Iyy, slider_Izz, slider_Ixy, slider_Ixz, slider_Iyz = (
@@ -44,7 +28,6 @@ def tau_PRPaR(th, dth, ddth, geometry, bodies, mP, gamma):
         bodies['bar2'][k] for k in ('m', 'cx', 'cy', 'cz', 'Ixx', 'Iyy', 'Izz', 'Ixy', 'Ixz', 'Iyz'))
     distal_m, distal_cx, distal_cy, distal_cz, distal_Ixx, distal_Iyy, distal_Izz, distal_Ixy, distal_Ixz, distal_Iyz = (
         bodies['distal'][k] for k in ('m', 'cx', 'cy', 'cz', 'Ixx', 'Iyy', 'Izz', 'Ixy', 'Ixz', 'Iyz'))
-    # parameter combinations (scalars)
     K0_0 = bar1_m + bar2_m + distal_m + mP + proximal_m + slider_m
     K0_1 = bar1_m*gx + bar2_m*gx + distal_m*gx + gx*mP + gx*proximal_m + gx*slider_m
     K0_2 = bar1_cz*bar1_m + bar2_cz*bar2_m + distal_cz*distal_m + proximal_cz*proximal_m
@@ -152,7 +135,44 @@ def tau_PRPaR(th, dth, ddth, geometry, bodies, mP, gamma):
     K2_41 = -2*bar1_cx*bar1_cy*bar1_m + 2*bar1_cy*bar1_m*l4 - 2*bar2_cx*bar2_cy*bar2_m + 2*bar2_cy*bar2_m*l4
     K2_42 = 2*bar1_cx*bar1_cy*bar1_m - 2*bar1_cy*bar1_m*l4 + 2*bar2_cx*bar2_cy*bar2_m - 2*bar2_cy*bar2_m*l4
     K2_43 = 2*bar1_cx*bar1_cy*bar1_m - 2*bar1_cy*bar1_m*l4 + 2*bar2_cx*bar2_cy*bar2_m - 2*bar2_cy*bar2_m*l4
-    # state-dependent terms
+    return numpy.array([
+        K0_0, K0_1, K0_2, K0_3, K0_4, K0_5, K0_6, K0_7,
+        K0_8, K0_9, K0_10, K0_11, K0_12, K0_13, K0_14, K0_15,
+        K1_0, K1_1, K1_2, K1_3, K1_4, K1_5, K1_6, K1_7,
+        K1_8, K1_9, K1_10, K1_11, K1_12, K1_13, K1_14, K1_15,
+        K1_16, K1_17, K1_18, K1_19, K1_20, K1_21, K1_22, K1_23,
+        K1_24, K1_25, K1_26, K1_27, K1_28, K1_29, K1_30, K1_31,
+        K1_32, K1_33, K1_34, K1_35, K1_36, K1_37, K1_38, K1_39,
+        K1_40, K1_41, K1_42, K1_43, K1_44, K1_45, K1_46, K2_0,
+        K2_1, K2_2, K2_3, K2_4, K2_5, K2_6, K2_7, K2_8,
+        K2_9, K2_10, K2_11, K2_12, K2_13, K2_14, K2_15, K2_16,
+        K2_17, K2_18, K2_19, K2_20, K2_21, K2_22, K2_23, K2_24,
+        K2_25, K2_26, K2_27, K2_28, K2_29, K2_30, K2_31, K2_32,
+        K2_33, K2_34, K2_35, K2_36, K2_37, K2_38, K2_39, K2_40,
+        K2_41, K2_42, K2_43,
+    ], dtype=float)
+
+
+def terms_PRPaR(K, q, phi2, phi3, dq, dphi2, dphi3, ddq, ddphi2, ddphi3):
+    """``(tau_q, tau_phi2, tau_phi3)`` of a PRPaR leg from its coefficients K (generated).
+
+    Elementwise in the leg coordinates, rates and accelerations: arrays of one shape, or
+    floats (the numba kernels compile this function).
+    """
+    K0_0, K0_1, K0_2, K0_3, K0_4, K0_5, K0_6, K0_7, = (K[0], K[1], K[2], K[3], K[4], K[5], K[6], K[7],)
+    K0_8, K0_9, K0_10, K0_11, K0_12, K0_13, K0_14, K0_15, = (K[8], K[9], K[10], K[11], K[12], K[13], K[14], K[15],)
+    K1_0, K1_1, K1_2, K1_3, K1_4, K1_5, K1_6, K1_7, = (K[16], K[17], K[18], K[19], K[20], K[21], K[22], K[23],)
+    K1_8, K1_9, K1_10, K1_11, K1_12, K1_13, K1_14, K1_15, = (K[24], K[25], K[26], K[27], K[28], K[29], K[30], K[31],)
+    K1_16, K1_17, K1_18, K1_19, K1_20, K1_21, K1_22, K1_23, = (K[32], K[33], K[34], K[35], K[36], K[37], K[38], K[39],)
+    K1_24, K1_25, K1_26, K1_27, K1_28, K1_29, K1_30, K1_31, = (K[40], K[41], K[42], K[43], K[44], K[45], K[46], K[47],)
+    K1_32, K1_33, K1_34, K1_35, K1_36, K1_37, K1_38, K1_39, = (K[48], K[49], K[50], K[51], K[52], K[53], K[54], K[55],)
+    K1_40, K1_41, K1_42, K1_43, K1_44, K1_45, K1_46, K2_0, = (K[56], K[57], K[58], K[59], K[60], K[61], K[62], K[63],)
+    K2_1, K2_2, K2_3, K2_4, K2_5, K2_6, K2_7, K2_8, = (K[64], K[65], K[66], K[67], K[68], K[69], K[70], K[71],)
+    K2_9, K2_10, K2_11, K2_12, K2_13, K2_14, K2_15, K2_16, = (K[72], K[73], K[74], K[75], K[76], K[77], K[78], K[79],)
+    K2_17, K2_18, K2_19, K2_20, K2_21, K2_22, K2_23, K2_24, = (K[80], K[81], K[82], K[83], K[84], K[85], K[86], K[87],)
+    K2_25, K2_26, K2_27, K2_28, K2_29, K2_30, K2_31, K2_32, = (K[88], K[89], K[90], K[91], K[92], K[93], K[94], K[95],)
+    K2_33, K2_34, K2_35, K2_36, K2_37, K2_38, K2_39, K2_40, = (K[96], K[97], K[98], K[99], K[100], K[101], K[102], K[103],)
+    K2_41, K2_42, K2_43, = (K[104], K[105], K[106],)
     x0 = numpy.cos(phi2)
     x1 = numpy.sin(phi2)
     x2 = ddphi2*x1
@@ -202,19 +222,18 @@ def tau_PRPaR(th, dth, ddth, geometry, bodies, mP, gamma):
     tau0 = K0_0*ddq + K0_1 + K0_10*ddphi3*x6 + K0_11*x4*x7 + K0_12*x12*x8 + K0_13*ddphi3*x8 + K0_14*x10*x9 + K0_15*x10*x11 + K0_2*ddphi2*x0 + K0_3*x1*x3 + K0_4*x2 + K0_5*x4 + K0_6*x2*x5 + K0_7*x4*x5 + K0_8*x12*x6 + K0_9*x2*x7
     tau1 = K1_0*ddphi2 + K1_1*x17 + K1_10*x19 + K1_11*x1 + K1_12*x13 + K1_13*x27 + K1_14*x26*x7 + K1_15*x28 + K1_16*x13*x5 + K1_17*x9 + K1_18*x6 + K1_19*x22*x24 + K1_2*x14 + K1_20*x19*x21 + K1_21*x17*x24 + K1_22*x17*x18 + K1_23*x13*x7 + K1_24*x11 + K1_25*x8 + K1_26*x30 + K1_27*x23*x24 + K1_28*x18*x23 + K1_29*x31 + K1_3*x20 + K1_30*x32 + K1_31*x35 + K1_32*x36 + K1_33*x15*x24 + K1_34*x15*x18 + K1_35*x33 + K1_36*x34 + K1_37*x33*x5 + K1_38*x34*x5 + K1_39*x24*x28 + K1_4*x22 + K1_40*x18*x28 + K1_41*x24*x27 + K1_42*x18*x27 + K1_43*x24*x30 + K1_44*x18*x30 + K1_45*x24*x29 + K1_46*x18*x29 + K1_5*x15 + K1_6*x23 + K1_7*ddq*x0 + K1_8*x0 + K1_9*x25
     tau2 = K2_0*ddphi3 + K2_1*x39 + K2_10*x40 + K2_11*x9 + K2_12*x11 + K2_13*x41 + K2_14*x24*x38 + K2_15*x18*x38 + K2_16*x24*x37 + K2_17*x18*x37 + K2_18*ddq*x6 + K2_19*x6 + K2_2*x26 + K2_20*x20*x5 + K2_21*ddq*x8 + K2_22*x8 + K2_23*x24*x42 + K2_24*x18*x42 + K2_25*x24*x41 + K2_26*x18*x41 + K2_27*x24*x39 + K2_28*x18*x39 + K2_29*x24*x40 + K2_3*ddphi2*x7 + K2_30*x18*x40 + K2_31*x25*x5 + K2_32*x19*x5 + K2_33*x44*x7 + K2_34*x45*x7 + K2_35*x35*x5 + K2_36*x36*x5 + K2_37*x33 + K2_38*x34 + K2_39*x44 + K2_4*x42 + K2_40*x45 + K2_41*x14*x7 + K2_42*x31*x7 + K2_43*x32*x7 + K2_5*x43*x7 + K2_6*x7 + K2_7*x37 + K2_8*x38 + K2_9*x5
-    n = len(th)
-    return numpy.stack([numpy.broadcast_to(numpy.asarray(t, dtype=float), (n,)) for t in (tau0, tau1, tau2)], -1)
+    return tau0, tau1, tau2
 
 
-def tau_PRRR(th, dth, ddth, geometry, bodies, mP, gamma):
-    """Euler-Lagrange terms of a PRRR leg (generated; see lagrange_derivation).
+def tau_PRPaR(th, dth, ddth, geometry, bodies, mP, gamma):
+    """Euler-Lagrange terms of a PRPaR leg (generated; see lagrange_derivation).
 
     Parameters
     ----------
     th, dth, ddth : ndarray, shape (N, 3)
         Leg coordinates (q, phi2, phi3) and their first and second time derivatives.
-    geometry : dict  (l3, l4, l7, r, y0, z0)
-    bodies : dict of role (slider, link3, link4) to dict of (m, cx, cy, cz, Ixx, Iyy, Izz, Ixy, Ixz, Iyz) in body axes
+    geometry : dict  (l4, l7, r, w)
+    bodies : dict of role (slider, proximal, bar1, bar2, distal) to dict of (m, cx, cy, cz, Ixx, Iyy, Izz, Ixy, Ixz, Iyz) in body axes
     mP : float
         Translating mass at the platform point (platform + payload on the platform leg).
     gamma : array-like, shape (3,)
@@ -224,9 +243,18 @@ def tau_PRRR(th, dth, ddth, geometry, bodies, mP, gamma):
     -------
     tau : ndarray, shape (N, 3)
     """
-    q, phi2, phi3 = th[:, 0], th[:, 1], th[:, 2]
-    dq, dphi2, dphi3 = dth[:, 0], dth[:, 1], dth[:, 2]
-    ddq, ddphi2, ddphi3 = ddth[:, 0], ddth[:, 1], ddth[:, 2]
+    K = coefficients_PRPaR(geometry, bodies, mP, gamma)
+    tau = terms_PRPaR(K, th[:, 0], th[:, 1], th[:, 2], dth[:, 0], dth[:, 1], dth[:, 2],
+                         ddth[:, 0], ddth[:, 1], ddth[:, 2])
+    n = len(th)
+    return numpy.stack([numpy.broadcast_to(numpy.asarray(t, dtype=float), (n,)) for t in tau], -1)
+
+
+def coefficients_PRRR(geometry, bodies, mP, gamma):
+    """The 46 parameter combinations K of a PRRR leg, shape (46,) (generated).
+
+    Arguments as :func:`tau_PRRR`; ``K`` is the first argument of :func:`terms_PRRR`.
+    """
     l3, l4, l7, r, y0, z0, = (geometry['l3'], geometry['l4'], geometry['l7'], geometry['r'], geometry['y0'], geometry['z0'],)
     gx, gy, gz = gamma
     slider_m, slider_cx, slider_cy, slider_cz, slider_Ixx, slider_Iyy, slider_Izz, slider_Ixy, slider_Ixz, slider_Iyz = (
@@ -235,7 +263,6 @@ def tau_PRRR(th, dth, ddth, geometry, bodies, mP, gamma):
         bodies['link3'][k] for k in ('m', 'cx', 'cy', 'cz', 'Ixx', 'Iyy', 'Izz', 'Ixy', 'Ixz', 'Iyz'))
     link4_m, link4_cx, link4_cy, link4_cz, link4_Ixx, link4_Iyy, link4_Izz, link4_Ixy, link4_Ixz, link4_Iyz = (
         bodies['link4'][k] for k in ('m', 'cx', 'cy', 'cz', 'Ixx', 'Iyy', 'Izz', 'Ixy', 'Ixz', 'Iyz'))
-    # parameter combinations (scalars)
     K0_0 = link3_m + link4_m + mP + slider_m
     K0_1 = gx*link3_m + gx*link4_m + gx*mP + gx*slider_m
     K1_0 = link3_Ixx + link4_Ixx
@@ -282,7 +309,28 @@ def tau_PRRR(th, dth, ddth, geometry, bodies, mP, gamma):
     K2_13 = l3*link4_cz*link4_m
     K2_14 = -l3*link4_cz*link4_m
     K2_15 = -l3*l4*mP - l3*link4_cy*link4_m
-    # state-dependent terms
+    return numpy.array([
+        K0_0, K0_1, K1_0, K1_1, K1_2, K1_3, K1_4, K1_5,
+        K1_6, K1_7, K1_8, K1_9, K1_10, K1_11, K1_12, K1_13,
+        K1_14, K1_15, K1_16, K1_17, K1_18, K1_19, K1_20, K1_21,
+        K1_22, K1_23, K1_24, K1_25, K1_26, K1_27, K2_0, K2_1,
+        K2_2, K2_3, K2_4, K2_5, K2_6, K2_7, K2_8, K2_9,
+        K2_10, K2_11, K2_12, K2_13, K2_14, K2_15,
+    ], dtype=float)
+
+
+def terms_PRRR(K, q, phi2, phi3, dq, dphi2, dphi3, ddq, ddphi2, ddphi3):
+    """``(tau_q, tau_phi2, tau_phi3)`` of a PRRR leg from its coefficients K (generated).
+
+    Elementwise in the leg coordinates, rates and accelerations: arrays of one shape, or
+    floats (the numba kernels compile this function).
+    """
+    K0_0, K0_1, K1_0, K1_1, K1_2, K1_3, K1_4, K1_5, = (K[0], K[1], K[2], K[3], K[4], K[5], K[6], K[7],)
+    K1_6, K1_7, K1_8, K1_9, K1_10, K1_11, K1_12, K1_13, = (K[8], K[9], K[10], K[11], K[12], K[13], K[14], K[15],)
+    K1_14, K1_15, K1_16, K1_17, K1_18, K1_19, K1_20, K1_21, = (K[16], K[17], K[18], K[19], K[20], K[21], K[22], K[23],)
+    K1_22, K1_23, K1_24, K1_25, K1_26, K1_27, K2_0, K2_1, = (K[24], K[25], K[26], K[27], K[28], K[29], K[30], K[31],)
+    K2_2, K2_3, K2_4, K2_5, K2_6, K2_7, K2_8, K2_9, = (K[32], K[33], K[34], K[35], K[36], K[37], K[38], K[39],)
+    K2_10, K2_11, K2_12, K2_13, K2_14, K2_15, = (K[40], K[41], K[42], K[43], K[44], K[45],)
     x0 = numpy.sin(phi2)
     x1 = numpy.cos(phi2)
     x2 = phi2 + phi3
@@ -314,8 +362,34 @@ def tau_PRRR(th, dth, ddth, geometry, bodies, mP, gamma):
     tau0 = K0_0*ddq + K0_1
     tau1 = K1_0*ddphi2 + K1_1*ddphi3 + K1_10*x0 + K1_11*x3 + K1_12*x1*x11 + K1_13*x0*x12 + K1_14*x0*x11 + K1_15*x0*x23 + K1_16*x1*x12 + K1_17*x1*x24 + K1_18*x1*x23 + K1_19*x0*x24 + K1_2*ddphi2*x1**2 + K1_20*x14 + K1_21*x15 + K1_22*x17 + K1_23*x18 + K1_24*x20*x3 + K1_25*x20*x4 + K1_26*x21*x3 + K1_27*x21*x4 + K1_3*ddphi2*x0**2 + K1_4*x6 + K1_5*x8 + K1_6*x9 + K1_7*x10 + K1_8*x1 + K1_9*x4
     tau2 = K2_0*ddphi2 + K2_1*ddphi3 + K2_10*x18 + K2_11*x26*x3 + K2_12*x26*x4 + K2_13*x27*x3 + K2_14*x14 + K2_15*x27*x4 + K2_2*x6 + K2_3*x8 + K2_4*x9 + K2_5*x10 + K2_6*x4 + K2_7*x3 + K2_8*x15 + K2_9*x17
+    return tau0, tau1, tau2
+
+
+def tau_PRRR(th, dth, ddth, geometry, bodies, mP, gamma):
+    """Euler-Lagrange terms of a PRRR leg (generated; see lagrange_derivation).
+
+    Parameters
+    ----------
+    th, dth, ddth : ndarray, shape (N, 3)
+        Leg coordinates (q, phi2, phi3) and their first and second time derivatives.
+    geometry : dict  (l3, l4, l7, r, y0, z0)
+    bodies : dict of role (slider, link3, link4) to dict of (m, cx, cy, cz, Ixx, Iyy, Izz, Ixy, Ixz, Iyz) in body axes
+    mP : float
+        Translating mass at the platform point (platform + payload on the platform leg).
+    gamma : array-like, shape (3,)
+        Gravity vector g E^T e_z in leg axes.
+
+    Returns
+    -------
+    tau : ndarray, shape (N, 3)
+    """
+    K = coefficients_PRRR(geometry, bodies, mP, gamma)
+    tau = terms_PRRR(K, th[:, 0], th[:, 1], th[:, 2], dth[:, 0], dth[:, 1], dth[:, 2],
+                         ddth[:, 0], ddth[:, 1], ddth[:, 2])
     n = len(th)
-    return numpy.stack([numpy.broadcast_to(numpy.asarray(t, dtype=float), (n,)) for t in (tau0, tau1, tau2)], -1)
+    return numpy.stack([numpy.broadcast_to(numpy.asarray(t, dtype=float), (n,)) for t in tau], -1)
 
 
 FUNCTIONS = {'PRPaR': tau_PRPaR, 'PRRR': tau_PRRR}
+COEFFICIENTS = {'PRPaR': coefficients_PRPaR, 'PRRR': coefficients_PRRR}
+TERMS = {'PRPaR': terms_PRPaR, 'PRRR': terms_PRRR}
