@@ -509,12 +509,35 @@ def solve_multipliers_dense(robot, theta, tau):
     return sol[:, 0:3], sol[:, 3:9]
 
 
-def _inverse_dynamics_block(robot, theta, dtheta, ddtheta, gravity, method="lagrange"):
+def _inverse_dynamics_block_numpy(robot, theta, dtheta, ddtheta, gravity, method="lagrange"):
+    """The plain numpy path (the reference of the fused kernels)."""
     if method == "lagrange":
         tau = generalized_forces_lagrange(robot, theta, dtheta, ddtheta, gravity)
     else:
         tau = generalized_forces(robot, theta, dtheta, ddtheta, gravity)
     return solve_multipliers(robot, theta, tau)
+
+
+def _kernel_table(robot, gravity, method):
+    """The fused kernels' table (:mod:`workbench.analysis.dynamics_kernels`) for the Lagrange
+    method, or None: the numpy path (another method, a leg type the kernels do not cover, or
+    the kernels disabled)."""
+    if method != "lagrange":
+        return None
+    from workbench.analysis import dynamics_kernels
+
+    return dynamics_kernels.dynamics_table(robot, gravity)
+
+
+def _inverse_dynamics_block(robot, theta, dtheta, ddtheta, gravity, method="lagrange",
+                            table=False):
+    if table is False:
+        table = _kernel_table(robot, gravity, method)
+    if table is not None:
+        from workbench.analysis import dynamics_kernels
+
+        return dynamics_kernels.joint_space(table, theta, dtheta, ddtheta)
+    return _inverse_dynamics_block_numpy(robot, theta, dtheta, ddtheta, gravity, method)
 
 
 def inverse_dynamics(robot, theta, dtheta, ddtheta, gravity: float = GRAVITY,
@@ -524,7 +547,9 @@ def inverse_dynamics(robot, theta, dtheta, ddtheta, gravity: float = GRAVITY,
     Solves ``[S  Gamma_theta^T] [F; lambda] = tau`` (9 equations per sample, by block
     elimination: :func:`solve_multipliers`) with ``tau`` from
     :func:`generalized_forces_lagrange` (``method="lagrange"``) or :func:`generalized_forces`
-    (``method="body-jacobians"``).
+    (``method="body-jacobians"``). The Lagrange method runs as one fused numba kernel
+    (:mod:`workbench.analysis.dynamics_kernels`, equal to the numpy path to rounding) on the
+    robots it covers; ``chunk`` then only matters to the numpy path.
 
     Parameters
     ----------
@@ -547,14 +572,15 @@ def inverse_dynamics(robot, theta, dtheta, ddtheta, gravity: float = GRAVITY,
     n = len(theta)
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    if n <= chunk:
-        return _inverse_dynamics_block(robot, theta, dtheta, ddtheta, gravity, method)
+    table = _kernel_table(robot, gravity, method)
+    if n <= chunk or table is not None:
+        return _inverse_dynamics_block(robot, theta, dtheta, ddtheta, gravity, method, table)
     F = np.empty((n, 3))
     lam = np.empty((n, 6))
     for k0 in range(0, n, chunk):
         sl = slice(k0, min(n, k0 + chunk))
         F[sl], lam[sl] = _inverse_dynamics_block(robot, theta[sl], dtheta[sl], ddtheta[sl],
-                                                 gravity, method)
+                                                 gravity, method, None)
     return F, lam
 
 
@@ -567,10 +593,31 @@ def inverse_dynamics_cartesian(robot, P, v, a, gravity: float = GRAVITY, method:
     lam : ndarray, shape (N, 6)
     ok : ndarray of bool, shape (N,)
         Poses where the inverse geometric model is real (F is NaN elsewhere).
+
+    The Lagrange method runs as one fused numba kernel (IGM, joint rates and accelerations,
+    Lagrange terms, multipliers: :mod:`workbench.analysis.dynamics_kernels`) on the robots it
+    covers, equal to the numpy path below to rounding.
     """
+    table = _kernel_table(robot, gravity, method)
+    if table is not None:
+        from workbench.analysis import dynamics_kernels
+
+        return dynamics_kernels.cartesian(table, P, v, a)
+    return _inverse_dynamics_cartesian_numpy(robot, P, v, a, gravity, method)
+
+
+def _inverse_dynamics_cartesian_numpy(robot, P, v, a, gravity=GRAVITY, method="lagrange"):
+    """The plain numpy path of :func:`inverse_dynamics_cartesian` (the kernels' reference)."""
+    P, v, a = (np.asarray(x, dtype=float) for x in (P, v, a))
     theta, dth, ddth, ok = robot.motion(P, v, a)
     th = np.where(ok[:, None], theta, 0.0)
-    F, lam = inverse_dynamics(robot, th, dth, ddth, gravity, method=method)
+    n = len(th)
+    F = np.empty((n, 3))
+    lam = np.empty((n, 6))
+    for k0 in range(0, n, DEFAULT_CHUNK):
+        sl = slice(k0, min(n, k0 + DEFAULT_CHUNK))
+        F[sl], lam[sl] = _inverse_dynamics_block_numpy(robot, th[sl], dth[sl], ddth[sl], gravity,
+                                                       method)
     F[~ok] = np.nan
     lam[~ok] = np.nan
     return F, lam, ok
@@ -680,12 +727,13 @@ def run_dynamics(robot, trajectory_result, settings: DynamicsSettings | None = N
     n = len(theta)
     F = np.empty((n, 3))
     lam = np.empty((n, 6))
+    table = _kernel_table(robot, settings.gravity, settings.method)
     for k0 in range(0, n, settings.chunk):
         if cancel and cancel():
             raise Cancelled("dynamics cancelled")
         sl = slice(k0, min(n, k0 + settings.chunk))
         F[sl], lam[sl] = _inverse_dynamics_block(robot, theta[sl], dth[sl], ddth[sl],
-                                                  settings.gravity, settings.method)
+                                                  settings.gravity, settings.method, table)
         if progress:
             progress(sl.stop / n, "inverse dynamics")
     power = F * tr.qd

@@ -110,6 +110,18 @@ def leg_kinematics(leg_type: str):
     return [q, phi2, phi3], geo, frames, P
 
 
+def _pythagoras(expr, coords):
+    """``expr`` expanded with every ``sin(a)**2`` of the leg's angles (``phi2``, ``phi3``,
+    ``phi2 + phi3``) written ``1 - cos(a)**2``: like terms then cancel (about a third fewer
+    state monomials), the same function."""
+    import sympy as sp
+
+    q, phi2, phi3 = coords
+    for a in (phi2, phi3, phi2 + phi3):
+        expr = sp.expand(expr.subs(sp.sin(a) ** 2, 1 - sp.cos(a) ** 2))
+    return expr
+
+
 def derive(leg_type: str):
     """Euler-Lagrange expressions of one leg type.
 
@@ -158,7 +170,7 @@ def derive(leg_type: str):
         expr = (sum(sp.diff(dL_dqd, coords[k]) * rates[k] for k in range(3))
                 + sum(sp.diff(dL_dqd, rates[k]) * accels[k] for k in range(3))
                 - sp.diff(L, coords[j]))
-        tau.append(sp.expand(expr))
+        tau.append(_pythagoras(sp.expand(expr), coords))
     return tau, {"coords": coords, "rates": rates, "accels": accels, "geometry": geo,
                  "bodies": bodies, "mP": mP, "gamma": list(gamma)}
 

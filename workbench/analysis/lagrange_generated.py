@@ -12,7 +12,7 @@ INERTIA_PARAMS = ('m', 'cx', 'cy', 'cz', 'Ixx', 'Iyy', 'Izz', 'Ixy', 'Ixz', 'Iyz
 
 
 def coefficients_PRPaR(geometry, bodies, mP, gamma):
-    """The 107 parameter combinations K of a PRPaR leg, shape (107,) (generated).
+    """The 53 parameter combinations K of a PRPaR leg, shape (53,) (generated).
 
     Arguments as :func:`tau_PRPaR`; ``K`` is the first argument of :func:`terms_PRPaR`.
     """
@@ -44,112 +44,51 @@ def coefficients_PRPaR(geometry, bodies, mP, gamma):
     K0_13 = -bar1_cy*bar1_m - bar2_cy*bar2_m
     K0_14 = 2*bar1_cx*bar1_m - 2*bar1_m*l4 + 2*bar2_cx*bar2_m - 2*bar2_m*l4 - 2*distal_m*l4 - 2*l4*mP
     K0_15 = 2*bar1_cy*bar1_m + 2*bar2_cy*bar2_m
-    K1_0 = distal_Iyy + proximal_Iyy
-    K1_1 = bar1_Ixx + bar2_Ixx
-    K1_2 = bar1_Ixz + bar2_Ixz
-    K1_3 = bar1_Ixz + bar2_Ixz
-    K1_4 = bar1_Iyy + bar2_Iyy
-    K1_5 = bar1_Iyz + bar2_Iyz
-    K1_6 = -bar1_Iyz - bar2_Iyz
+    K1_0 = bar1_Ixx + bar1_cy**2*bar1_m + bar1_cz**2*bar1_m + bar2_Ixx + bar2_cy**2*bar2_m + bar2_cz**2*bar2_m + distal_Iyy + distal_cx**2*distal_m + distal_cz**2*distal_m + proximal_Iyy + proximal_cx**2*proximal_m + proximal_cz**2*proximal_m
+    K1_1 = bar1_Ixz - bar1_cx*bar1_cz*bar1_m + bar1_cz*bar1_m*l4 + bar2_Ixz - bar2_cx*bar2_cz*bar2_m + bar2_cz*bar2_m*l4 + distal_cz*distal_m*l4
+    K1_2 = bar1_Ixz - bar1_cx*bar1_cz*bar1_m + bar1_cz*bar1_m*l4 + bar2_Ixz - bar2_cx*bar2_cz*bar2_m + bar2_cz*bar2_m*l4 + distal_cz*distal_m*l4
+    K1_3 = -bar1_Ixx + bar1_Iyy + bar1_cx**2*bar1_m - 2*bar1_cx*bar1_m*l4 - bar1_cy**2*bar1_m + bar1_m*l4**2 - bar2_Ixx + bar2_Iyy + bar2_cx**2*bar2_m - 2*bar2_cx*bar2_m*l4 - bar2_cy**2*bar2_m + bar2_m*l4**2 + distal_m*l4**2 + l4**2*mP
+    K1_4 = bar1_Iyz - bar1_cy*bar1_cz*bar1_m + bar2_Iyz - bar2_cy*bar2_cz*bar2_m
+    K1_5 = -bar1_Iyz + bar1_cy*bar1_cz*bar1_m - bar2_Iyz + bar2_cy*bar2_cz*bar2_m
+    K1_6 = -2*bar1_Ixy + 2*bar1_cx*bar1_cy*bar1_m - 2*bar1_cy*bar1_m*l4 - 2*bar2_Ixy + 2*bar2_cx*bar2_cy*bar2_m - 2*bar2_cy*bar2_m*l4
     K1_7 = bar1_cz*bar1_m + bar2_cz*bar2_m + distal_cz*distal_m + proximal_cz*proximal_m
     K1_8 = bar1_cz*bar1_m*gx + bar2_cz*bar2_m*gx - distal_cx*distal_m*gz + distal_cz*distal_m*gx + gx*proximal_cz*proximal_m - gz*proximal_cx*proximal_m
-    K1_9 = bar1_cz**2*bar1_m + bar2_cz**2*bar2_m + distal_cx**2*distal_m + distal_cz**2*distal_m + proximal_cx**2*proximal_m + proximal_cz**2*proximal_m
-    K1_10 = bar1_cz**2*bar1_m + bar2_cz**2*bar2_m + distal_cx**2*distal_m + distal_cz**2*distal_m + proximal_cx**2*proximal_m + proximal_cz**2*proximal_m
-    K1_11 = -bar1_cz*bar1_m*gz - bar2_cz*bar2_m*gz - distal_cx*distal_m*gx - distal_cz*distal_m*gz - gx*proximal_cx*proximal_m - gz*proximal_cz*proximal_m
-    K1_12 = -distal_cx*distal_m - proximal_cx*proximal_m
-    K1_13 = -2*bar1_Ixy - 2*bar2_Ixy
-    K1_14 = 2*bar1_Ixy + 2*bar2_Ixy
-    K1_15 = 2*bar1_Ixy + 2*bar2_Ixy
-    K1_16 = bar1_cy*bar1_m + bar2_cy*bar2_m
-    K1_17 = bar1_cy*bar1_m*gx + bar2_cy*bar2_m*gx
-    K1_18 = bar1_cy*bar1_m*gz + bar2_cy*bar2_m*gz
-    K1_19 = bar1_cx**2*bar1_m - 2*bar1_cx*bar1_m*l4 + bar1_m*l4**2 + bar2_cx**2*bar2_m - 2*bar2_cx*bar2_m*l4 + bar2_m*l4**2 + distal_m*l4**2 + l4**2*mP
-    K1_20 = bar1_cx**2*bar1_m - 2*bar1_cx*bar1_m*l4 + bar1_m*l4**2 + bar2_cx**2*bar2_m - 2*bar2_cx*bar2_m*l4 + bar2_m*l4**2 + distal_m*l4**2 + l4**2*mP
-    K1_21 = bar1_cy**2*bar1_m + bar2_cy**2*bar2_m
-    K1_22 = bar1_cy**2*bar1_m + bar2_cy**2*bar2_m
-    K1_23 = -bar1_cx*bar1_m + bar1_m*l4 - bar2_cx*bar2_m + bar2_m*l4 + distal_m*l4 + l4*mP
-    K1_24 = -bar1_cx*bar1_m*gx + bar1_m*gx*l4 - bar2_cx*bar2_m*gx + bar2_m*gx*l4 + distal_m*gx*l4 + gx*l4*mP
-    K1_25 = -bar1_cx*bar1_m*gz + bar1_m*gz*l4 - bar2_cx*bar2_m*gz + bar2_m*gz*l4 + distal_m*gz*l4 + gz*l4*mP
-    K1_26 = 2*bar1_Ixx - 2*bar1_Iyy + 2*bar2_Ixx - 2*bar2_Iyy
-    K1_27 = bar1_cy*bar1_cz*bar1_m + bar2_cy*bar2_cz*bar2_m
-    K1_28 = bar1_cy*bar1_cz*bar1_m + bar2_cy*bar2_cz*bar2_m
-    K1_29 = -bar1_cx*bar1_cz*bar1_m + bar1_cz*bar1_m*l4 - bar2_cx*bar2_cz*bar2_m + bar2_cz*bar2_m*l4 + distal_cz*distal_m*l4
-    K1_30 = -bar1_cx*bar1_cz*bar1_m + bar1_cz*bar1_m*l4 - bar2_cx*bar2_cz*bar2_m + bar2_cz*bar2_m*l4 + distal_cz*distal_m*l4
-    K1_31 = -bar1_cx*bar1_cz*bar1_m + bar1_cz*bar1_m*l4 - bar2_cx*bar2_cz*bar2_m + bar2_cz*bar2_m*l4 + distal_cz*distal_m*l4
-    K1_32 = -bar1_cx*bar1_cz*bar1_m + bar1_cz*bar1_m*l4 - bar2_cx*bar2_cz*bar2_m + bar2_cz*bar2_m*l4 + distal_cz*distal_m*l4
-    K1_33 = -bar1_cy*bar1_cz*bar1_m - bar2_cy*bar2_cz*bar2_m
-    K1_34 = -bar1_cy*bar1_cz*bar1_m - bar2_cy*bar2_cz*bar2_m
-    K1_35 = -2*distal_cx*distal_m*l4
-    K1_36 = -2*distal_cx*distal_m*l4
-    K1_37 = -2*bar1_cx*bar1_cy*bar1_m + 2*bar1_cy*bar1_m*l4 - 2*bar2_cx*bar2_cy*bar2_m + 2*bar2_cy*bar2_m*l4
-    K1_38 = -2*bar1_cx*bar1_cy*bar1_m + 2*bar1_cy*bar1_m*l4 - 2*bar2_cx*bar2_cy*bar2_m + 2*bar2_cy*bar2_m*l4
-    K1_39 = -2*bar1_cx*bar1_cy*bar1_m + 2*bar1_cy*bar1_m*l4 - 2*bar2_cx*bar2_cy*bar2_m + 2*bar2_cy*bar2_m*l4
-    K1_40 = -2*bar1_cx*bar1_cy*bar1_m + 2*bar1_cy*bar1_m*l4 - 2*bar2_cx*bar2_cy*bar2_m + 2*bar2_cy*bar2_m*l4
-    K1_41 = 2*bar1_cx*bar1_cy*bar1_m - 2*bar1_cy*bar1_m*l4 + 2*bar2_cx*bar2_cy*bar2_m - 2*bar2_cy*bar2_m*l4
-    K1_42 = 2*bar1_cx*bar1_cy*bar1_m - 2*bar1_cy*bar1_m*l4 + 2*bar2_cx*bar2_cy*bar2_m - 2*bar2_cy*bar2_m*l4
-    K1_43 = -2*bar1_cx**2*bar1_m + 4*bar1_cx*bar1_m*l4 + 2*bar1_cy**2*bar1_m - 2*bar1_m*l4**2 - 2*bar2_cx**2*bar2_m + 4*bar2_cx*bar2_m*l4 + 2*bar2_cy**2*bar2_m - 2*bar2_m*l4**2 - 2*distal_m*l4**2 - 2*l4**2*mP
-    K1_44 = -2*bar1_cx**2*bar1_m + 4*bar1_cx*bar1_m*l4 + 2*bar1_cy**2*bar1_m - 2*bar1_m*l4**2 - 2*bar2_cx**2*bar2_m + 4*bar2_cx*bar2_m*l4 + 2*bar2_cy**2*bar2_m - 2*bar2_m*l4**2 - 2*distal_m*l4**2 - 2*l4**2*mP
-    K1_45 = 2*distal_cx*distal_m*l4
-    K1_46 = 2*distal_cx*distal_m*l4
-    K2_0 = bar1_Izz + bar2_Izz
-    K2_1 = bar1_Ixy + bar2_Ixy
-    K2_2 = bar1_Ixz + bar2_Ixz
-    K2_3 = bar1_Iyz + bar2_Iyz
-    K2_4 = -bar1_Ixy - bar2_Ixy
-    K2_5 = -bar1_Ixx + bar1_Iyy - bar2_Ixx + bar2_Iyy
+    K1_9 = -bar1_cz*bar1_m*gz - bar2_cz*bar2_m*gz - distal_cx*distal_m*gx - distal_cz*distal_m*gz - gx*proximal_cx*proximal_m - gz*proximal_cz*proximal_m
+    K1_10 = -distal_cx*distal_m - proximal_cx*proximal_m
+    K1_11 = 2*bar1_Ixy - 2*bar1_cx*bar1_cy*bar1_m + 2*bar1_cy*bar1_m*l4 + 2*bar2_Ixy - 2*bar2_cx*bar2_cy*bar2_m + 2*bar2_cy*bar2_m*l4
+    K1_12 = 4*bar1_Ixy - 4*bar1_cx*bar1_cy*bar1_m + 4*bar1_cy*bar1_m*l4 + 4*bar2_Ixy - 4*bar2_cx*bar2_cy*bar2_m + 4*bar2_cy*bar2_m*l4
+    K1_13 = bar1_cy*bar1_m + bar2_cy*bar2_m
+    K1_14 = bar1_cy*bar1_m*gx + bar2_cy*bar2_m*gx
+    K1_15 = bar1_cy*bar1_m*gz + bar2_cy*bar2_m*gz
+    K1_16 = -bar1_cx*bar1_m + bar1_m*l4 - bar2_cx*bar2_m + bar2_m*l4 + distal_m*l4 + l4*mP
+    K1_17 = -bar1_cx*bar1_m*gx + bar1_m*gx*l4 - bar2_cx*bar2_m*gx + bar2_m*gx*l4 + distal_m*gx*l4 + gx*l4*mP
+    K1_18 = -bar1_cx*bar1_m*gz + bar1_m*gz*l4 - bar2_cx*bar2_m*gz + bar2_m*gz*l4 + distal_m*gz*l4 + gz*l4*mP
+    K1_19 = 2*bar1_Ixx - 2*bar1_Iyy - 2*bar1_cx**2*bar1_m + 4*bar1_cx*bar1_m*l4 + 2*bar1_cy**2*bar1_m - 2*bar1_m*l4**2 + 2*bar2_Ixx - 2*bar2_Iyy - 2*bar2_cx**2*bar2_m + 4*bar2_cx*bar2_m*l4 + 2*bar2_cy**2*bar2_m - 2*bar2_m*l4**2 - 2*distal_m*l4**2 - 2*l4**2*mP
+    K1_20 = -2*distal_cx*distal_m*l4
+    K1_21 = 2*distal_cx*distal_m*l4
+    K2_0 = bar1_Ixy - bar1_cx*bar1_cy*bar1_m + bar1_cy*bar1_m*l4 + bar2_Ixy - bar2_cx*bar2_cy*bar2_m + bar2_cy*bar2_m*l4
+    K2_1 = bar1_Izz + bar1_cx**2*bar1_m - 2*bar1_cx*bar1_m*l4 + bar1_cy**2*bar1_m + bar1_m*l4**2 + bar2_Izz + bar2_cx**2*bar2_m - 2*bar2_cx*bar2_m*l4 + bar2_cy**2*bar2_m + bar2_m*l4**2 + distal_m*l4**2 + l4**2*mP
+    K2_2 = bar1_Ixz - bar1_cx*bar1_cz*bar1_m + bar1_cz*bar1_m*l4 + bar2_Ixz - bar2_cx*bar2_cz*bar2_m + bar2_cz*bar2_m*l4 + distal_cz*distal_m*l4
+    K2_3 = bar1_Iyz - bar1_cy*bar1_cz*bar1_m + bar2_Iyz - bar2_cy*bar2_cz*bar2_m
+    K2_4 = -2*bar1_Ixy + 2*bar1_cx*bar1_cy*bar1_m - 2*bar1_cy*bar1_m*l4 - 2*bar2_Ixy + 2*bar2_cx*bar2_cy*bar2_m - 2*bar2_cy*bar2_m*l4
+    K2_5 = -bar1_Ixx + bar1_Iyy + bar1_cx**2*bar1_m - 2*bar1_cx*bar1_m*l4 - bar1_cy**2*bar1_m + bar1_m*l4**2 - bar2_Ixx + bar2_Iyy + bar2_cx**2*bar2_m - 2*bar2_cx*bar2_m*l4 - bar2_cy**2*bar2_m + bar2_m*l4**2 + distal_m*l4**2 + l4**2*mP
     K2_6 = bar1_cx*bar1_m*gy - bar1_m*gy*l4 + bar2_cx*bar2_m*gy - bar2_m*gy*l4 - distal_m*gy*l4 - gy*l4*mP
-    K2_7 = bar1_cx**2*bar1_m - 2*bar1_cx*bar1_m*l4 + bar1_m*l4**2 + bar2_cx**2*bar2_m - 2*bar2_cx*bar2_m*l4 + bar2_m*l4**2 + distal_m*l4**2 + l4**2*mP
-    K2_8 = bar1_cy**2*bar1_m + bar2_cy**2*bar2_m
-    K2_9 = -bar1_cy*bar1_m*gy - bar2_cy*bar2_m*gy
-    K2_10 = bar1_cx*bar1_cy*bar1_m - bar1_cy*bar1_m*l4 + bar2_cx*bar2_cy*bar2_m - bar2_cy*bar2_m*l4
-    K2_11 = bar1_cx*bar1_m*gz - bar1_m*gz*l4 + bar2_cx*bar2_m*gz - bar2_m*gz*l4 - distal_m*gz*l4 - gz*l4*mP
-    K2_12 = bar1_cy*bar1_m*gz + bar2_cy*bar2_m*gz
-    K2_13 = -bar1_cx*bar1_cy*bar1_m + bar1_cy*bar1_m*l4 - bar2_cx*bar2_cy*bar2_m + bar2_cy*bar2_m*l4
-    K2_14 = bar1_cx**2*bar1_m - 2*bar1_cx*bar1_m*l4 + bar1_m*l4**2 + bar2_cx**2*bar2_m - 2*bar2_cx*bar2_m*l4 + bar2_m*l4**2 + distal_m*l4**2 + l4**2*mP
-    K2_15 = bar1_cx**2*bar1_m - 2*bar1_cx*bar1_m*l4 + bar1_m*l4**2 + bar2_cx**2*bar2_m - 2*bar2_cx*bar2_m*l4 + bar2_m*l4**2 + distal_m*l4**2 + l4**2*mP
-    K2_16 = bar1_cy**2*bar1_m + bar2_cy**2*bar2_m
-    K2_17 = bar1_cy**2*bar1_m + bar2_cy**2*bar2_m
-    K2_18 = -bar1_cx*bar1_m + bar1_m*l4 - bar2_cx*bar2_m + bar2_m*l4 + distal_m*l4 + l4*mP
-    K2_19 = -bar1_cx*bar1_m*gx + bar1_m*gx*l4 - bar2_cx*bar2_m*gx + bar2_m*gx*l4 + distal_m*gx*l4 + gx*l4*mP
-    K2_20 = -bar1_cx**2*bar1_m + 2*bar1_cx*bar1_m*l4 + bar1_cy**2*bar1_m - bar1_m*l4**2 - bar2_cx**2*bar2_m + 2*bar2_cx*bar2_m*l4 + bar2_cy**2*bar2_m - bar2_m*l4**2 - distal_m*l4**2 - l4**2*mP
-    K2_21 = -bar1_cy*bar1_m - bar2_cy*bar2_m
-    K2_22 = -bar1_cy*bar1_m*gx - bar2_cy*bar2_m*gx
-    K2_23 = bar1_cx*bar1_cy*bar1_m - bar1_cy*bar1_m*l4 + bar2_cx*bar2_cy*bar2_m - bar2_cy*bar2_m*l4
-    K2_24 = bar1_cx*bar1_cy*bar1_m - bar1_cy*bar1_m*l4 + bar2_cx*bar2_cy*bar2_m - bar2_cy*bar2_m*l4
-    K2_25 = bar1_cx*bar1_cy*bar1_m - bar1_cy*bar1_m*l4 + bar2_cx*bar2_cy*bar2_m - bar2_cy*bar2_m*l4
-    K2_26 = bar1_cx*bar1_cy*bar1_m - bar1_cy*bar1_m*l4 + bar2_cx*bar2_cy*bar2_m - bar2_cy*bar2_m*l4
-    K2_27 = -bar1_cx*bar1_cy*bar1_m + bar1_cy*bar1_m*l4 - bar2_cx*bar2_cy*bar2_m + bar2_cy*bar2_m*l4
-    K2_28 = -bar1_cx*bar1_cy*bar1_m + bar1_cy*bar1_m*l4 - bar2_cx*bar2_cy*bar2_m + bar2_cy*bar2_m*l4
-    K2_29 = -bar1_cx*bar1_cy*bar1_m + bar1_cy*bar1_m*l4 - bar2_cx*bar2_cy*bar2_m + bar2_cy*bar2_m*l4
-    K2_30 = -bar1_cx*bar1_cy*bar1_m + bar1_cy*bar1_m*l4 - bar2_cx*bar2_cy*bar2_m + bar2_cy*bar2_m*l4
-    K2_31 = -bar1_cx*bar1_cz*bar1_m + bar1_cz*bar1_m*l4 - bar2_cx*bar2_cz*bar2_m + bar2_cz*bar2_m*l4 + distal_cz*distal_m*l4
-    K2_32 = -bar1_cx*bar1_cz*bar1_m + bar1_cz*bar1_m*l4 - bar2_cx*bar2_cz*bar2_m + bar2_cz*bar2_m*l4 + distal_cz*distal_m*l4
-    K2_33 = bar1_cx**2*bar1_m - 2*bar1_cx*bar1_m*l4 - bar1_cy**2*bar1_m + bar1_m*l4**2 + bar2_cx**2*bar2_m - 2*bar2_cx*bar2_m*l4 - bar2_cy**2*bar2_m + bar2_m*l4**2 + distal_m*l4**2 + l4**2*mP
-    K2_34 = bar1_cx**2*bar1_m - 2*bar1_cx*bar1_m*l4 - bar1_cy**2*bar1_m + bar1_m*l4**2 + bar2_cx**2*bar2_m - 2*bar2_cx*bar2_m*l4 - bar2_cy**2*bar2_m + bar2_m*l4**2 + distal_m*l4**2 + l4**2*mP
-    K2_35 = bar1_cx**2*bar1_m - 2*bar1_cx*bar1_m*l4 - bar1_cy**2*bar1_m + bar1_m*l4**2 + bar2_cx**2*bar2_m - 2*bar2_cx*bar2_m*l4 - bar2_cy**2*bar2_m + bar2_m*l4**2 + distal_m*l4**2 + l4**2*mP
-    K2_36 = bar1_cx**2*bar1_m - 2*bar1_cx*bar1_m*l4 - bar1_cy**2*bar1_m + bar1_m*l4**2 + bar2_cx**2*bar2_m - 2*bar2_cx*bar2_m*l4 - bar2_cy**2*bar2_m + bar2_m*l4**2 + distal_m*l4**2 + l4**2*mP
-    K2_37 = -bar1_cy*bar1_cz*bar1_m - bar2_cy*bar2_cz*bar2_m
-    K2_38 = -bar1_cy*bar1_cz*bar1_m - bar2_cy*bar2_cz*bar2_m
-    K2_39 = -distal_cx*distal_m*l4
-    K2_40 = -distal_cx*distal_m*l4
-    K2_41 = -2*bar1_cx*bar1_cy*bar1_m + 2*bar1_cy*bar1_m*l4 - 2*bar2_cx*bar2_cy*bar2_m + 2*bar2_cy*bar2_m*l4
-    K2_42 = 2*bar1_cx*bar1_cy*bar1_m - 2*bar1_cy*bar1_m*l4 + 2*bar2_cx*bar2_cy*bar2_m - 2*bar2_cy*bar2_m*l4
-    K2_43 = 2*bar1_cx*bar1_cy*bar1_m - 2*bar1_cy*bar1_m*l4 + 2*bar2_cx*bar2_cy*bar2_m - 2*bar2_cy*bar2_m*l4
+    K2_7 = -bar1_cy*bar1_m*gy - bar2_cy*bar2_m*gy
+    K2_8 = bar1_cx*bar1_m*gz - bar1_m*gz*l4 + bar2_cx*bar2_m*gz - bar2_m*gz*l4 - distal_m*gz*l4 - gz*l4*mP
+    K2_9 = bar1_cy*bar1_m*gz + bar2_cy*bar2_m*gz
+    K2_10 = -bar1_cx*bar1_m + bar1_m*l4 - bar2_cx*bar2_m + bar2_m*l4 + distal_m*l4 + l4*mP
+    K2_11 = -bar1_cx*bar1_m*gx + bar1_m*gx*l4 - bar2_cx*bar2_m*gx + bar2_m*gx*l4 + distal_m*gx*l4 + gx*l4*mP
+    K2_12 = -bar1_cy*bar1_m - bar2_cy*bar2_m
+    K2_13 = -bar1_cy*bar1_m*gx - bar2_cy*bar2_m*gx
+    K2_14 = -distal_cx*distal_m*l4
     return numpy.array([
         K0_0, K0_1, K0_2, K0_3, K0_4, K0_5, K0_6, K0_7,
         K0_8, K0_9, K0_10, K0_11, K0_12, K0_13, K0_14, K0_15,
         K1_0, K1_1, K1_2, K1_3, K1_4, K1_5, K1_6, K1_7,
         K1_8, K1_9, K1_10, K1_11, K1_12, K1_13, K1_14, K1_15,
-        K1_16, K1_17, K1_18, K1_19, K1_20, K1_21, K1_22, K1_23,
-        K1_24, K1_25, K1_26, K1_27, K1_28, K1_29, K1_30, K1_31,
-        K1_32, K1_33, K1_34, K1_35, K1_36, K1_37, K1_38, K1_39,
-        K1_40, K1_41, K1_42, K1_43, K1_44, K1_45, K1_46, K2_0,
-        K2_1, K2_2, K2_3, K2_4, K2_5, K2_6, K2_7, K2_8,
-        K2_9, K2_10, K2_11, K2_12, K2_13, K2_14, K2_15, K2_16,
-        K2_17, K2_18, K2_19, K2_20, K2_21, K2_22, K2_23, K2_24,
-        K2_25, K2_26, K2_27, K2_28, K2_29, K2_30, K2_31, K2_32,
-        K2_33, K2_34, K2_35, K2_36, K2_37, K2_38, K2_39, K2_40,
-        K2_41, K2_42, K2_43,
+        K1_16, K1_17, K1_18, K1_19, K1_20, K1_21, K2_0, K2_1,
+        K2_2, K2_3, K2_4, K2_5, K2_6, K2_7, K2_8, K2_9,
+        K2_10, K2_11, K2_12, K2_13, K2_14,
     ], dtype=float)
 
 
@@ -163,65 +102,31 @@ def terms_PRPaR(K, q, phi2, phi3, dq, dphi2, dphi3, ddq, ddphi2, ddphi3):
     K0_8, K0_9, K0_10, K0_11, K0_12, K0_13, K0_14, K0_15, = (K[8], K[9], K[10], K[11], K[12], K[13], K[14], K[15],)
     K1_0, K1_1, K1_2, K1_3, K1_4, K1_5, K1_6, K1_7, = (K[16], K[17], K[18], K[19], K[20], K[21], K[22], K[23],)
     K1_8, K1_9, K1_10, K1_11, K1_12, K1_13, K1_14, K1_15, = (K[24], K[25], K[26], K[27], K[28], K[29], K[30], K[31],)
-    K1_16, K1_17, K1_18, K1_19, K1_20, K1_21, K1_22, K1_23, = (K[32], K[33], K[34], K[35], K[36], K[37], K[38], K[39],)
-    K1_24, K1_25, K1_26, K1_27, K1_28, K1_29, K1_30, K1_31, = (K[40], K[41], K[42], K[43], K[44], K[45], K[46], K[47],)
-    K1_32, K1_33, K1_34, K1_35, K1_36, K1_37, K1_38, K1_39, = (K[48], K[49], K[50], K[51], K[52], K[53], K[54], K[55],)
-    K1_40, K1_41, K1_42, K1_43, K1_44, K1_45, K1_46, K2_0, = (K[56], K[57], K[58], K[59], K[60], K[61], K[62], K[63],)
-    K2_1, K2_2, K2_3, K2_4, K2_5, K2_6, K2_7, K2_8, = (K[64], K[65], K[66], K[67], K[68], K[69], K[70], K[71],)
-    K2_9, K2_10, K2_11, K2_12, K2_13, K2_14, K2_15, K2_16, = (K[72], K[73], K[74], K[75], K[76], K[77], K[78], K[79],)
-    K2_17, K2_18, K2_19, K2_20, K2_21, K2_22, K2_23, K2_24, = (K[80], K[81], K[82], K[83], K[84], K[85], K[86], K[87],)
-    K2_25, K2_26, K2_27, K2_28, K2_29, K2_30, K2_31, K2_32, = (K[88], K[89], K[90], K[91], K[92], K[93], K[94], K[95],)
-    K2_33, K2_34, K2_35, K2_36, K2_37, K2_38, K2_39, K2_40, = (K[96], K[97], K[98], K[99], K[100], K[101], K[102], K[103],)
-    K2_41, K2_42, K2_43, = (K[104], K[105], K[106],)
+    K1_16, K1_17, K1_18, K1_19, K1_20, K1_21, K2_0, K2_1, = (K[32], K[33], K[34], K[35], K[36], K[37], K[38], K[39],)
+    K2_2, K2_3, K2_4, K2_5, K2_6, K2_7, K2_8, K2_9, = (K[40], K[41], K[42], K[43], K[44], K[45], K[46], K[47],)
+    K2_10, K2_11, K2_12, K2_13, K2_14, = (K[48], K[49], K[50], K[51], K[52],)
     x0 = numpy.cos(phi2)
     x1 = numpy.sin(phi2)
     x2 = ddphi2*x1
     x3 = dphi2**2
     x4 = x0*x3
     x5 = numpy.sin(phi3)
-    x6 = x0*x5
+    x6 = ddphi3*x5
     x7 = numpy.cos(phi3)
     x8 = x0*x7
     x9 = x1*x5
     x10 = dphi2*dphi3
     x11 = x1*x7
     x12 = dphi3**2
-    x13 = ddq*x1
-    x14 = ddphi3*x5
-    x15 = ddphi3*x7
-    x16 = x5**2
-    x17 = ddphi2*x16
-    x18 = x1**2
-    x19 = ddphi2*x18
-    x20 = x12*x7
-    x21 = x7**2
-    x22 = ddphi2*x21
-    x23 = x12*x5
-    x24 = x0**2
-    x25 = ddphi2*x24
-    x26 = ddphi2*x5
-    x27 = x10*x16
-    x28 = x10*x21
-    x29 = x10*x5
-    x30 = x29*x7
-    x31 = x14*x24
-    x32 = x14*x18
-    x33 = x25*x7
-    x34 = x19*x7
-    x35 = x20*x24
-    x36 = x18*x20
-    x37 = ddphi3*x21
-    x38 = ddphi3*x16
-    x39 = x16*x3
-    x40 = x12*x16
-    x41 = x12*x21
-    x42 = x21*x3
-    x43 = x3*x5
-    x44 = x24*x43
-    x45 = x18*x43
-    tau0 = K0_0*ddq + K0_1 + K0_10*ddphi3*x6 + K0_11*x4*x7 + K0_12*x12*x8 + K0_13*ddphi3*x8 + K0_14*x10*x9 + K0_15*x10*x11 + K0_2*ddphi2*x0 + K0_3*x1*x3 + K0_4*x2 + K0_5*x4 + K0_6*x2*x5 + K0_7*x4*x5 + K0_8*x12*x6 + K0_9*x2*x7
-    tau1 = K1_0*ddphi2 + K1_1*x17 + K1_10*x19 + K1_11*x1 + K1_12*x13 + K1_13*x27 + K1_14*x26*x7 + K1_15*x28 + K1_16*x13*x5 + K1_17*x9 + K1_18*x6 + K1_19*x22*x24 + K1_2*x14 + K1_20*x19*x21 + K1_21*x17*x24 + K1_22*x17*x18 + K1_23*x13*x7 + K1_24*x11 + K1_25*x8 + K1_26*x30 + K1_27*x23*x24 + K1_28*x18*x23 + K1_29*x31 + K1_3*x20 + K1_30*x32 + K1_31*x35 + K1_32*x36 + K1_33*x15*x24 + K1_34*x15*x18 + K1_35*x33 + K1_36*x34 + K1_37*x33*x5 + K1_38*x34*x5 + K1_39*x24*x28 + K1_4*x22 + K1_40*x18*x28 + K1_41*x24*x27 + K1_42*x18*x27 + K1_43*x24*x30 + K1_44*x18*x30 + K1_45*x24*x29 + K1_46*x18*x29 + K1_5*x15 + K1_6*x23 + K1_7*ddq*x0 + K1_8*x0 + K1_9*x25
-    tau2 = K2_0*ddphi3 + K2_1*x39 + K2_10*x40 + K2_11*x9 + K2_12*x11 + K2_13*x41 + K2_14*x24*x38 + K2_15*x18*x38 + K2_16*x24*x37 + K2_17*x18*x37 + K2_18*ddq*x6 + K2_19*x6 + K2_2*x26 + K2_20*x20*x5 + K2_21*ddq*x8 + K2_22*x8 + K2_23*x24*x42 + K2_24*x18*x42 + K2_25*x24*x41 + K2_26*x18*x41 + K2_27*x24*x39 + K2_28*x18*x39 + K2_29*x24*x40 + K2_3*ddphi2*x7 + K2_30*x18*x40 + K2_31*x25*x5 + K2_32*x19*x5 + K2_33*x44*x7 + K2_34*x45*x7 + K2_35*x35*x5 + K2_36*x36*x5 + K2_37*x33 + K2_38*x34 + K2_39*x44 + K2_4*x42 + K2_40*x45 + K2_41*x14*x7 + K2_42*x31*x7 + K2_43*x32*x7 + K2_5*x43*x7 + K2_6*x7 + K2_7*x37 + K2_8*x38 + K2_9*x5
+    x13 = x0*x5
+    x14 = ddq*x1
+    x15 = ddphi2*x7
+    x16 = x10*x5
+    x17 = x7**2
+    x18 = x3*x5
+    tau0 = K0_0*ddq + K0_1 + K0_10*x0*x6 + K0_11*x4*x7 + K0_12*x12*x8 + K0_13*ddphi3*x8 + K0_14*x10*x9 + K0_15*x10*x11 + K0_2*ddphi2*x0 + K0_3*x1*x3 + K0_4*x2 + K0_5*x4 + K0_6*x2*x5 + K0_7*x4*x5 + K0_8*x12*x13 + K0_9*x2*x7
+    tau1 = K1_0*ddphi2 + K1_1*x6 + K1_10*x14 + K1_11*x15*x5 + K1_12*x10*x17 + K1_13*x14*x5 + K1_14*x9 + K1_15*x13 + K1_16*x14*x7 + K1_17*x11 + K1_18*x8 + K1_19*x16*x7 + K1_2*x12*x7 + K1_20*x15 + K1_21*x16 + K1_3*ddphi2*x17 + K1_4*ddphi3*x7 + K1_5*x12*x5 + K1_6*x10 + K1_7*ddq*x0 + K1_8*x0 + K1_9*x1
+    tau2 = K2_0*x3 + K2_1*ddphi3 + K2_10*ddq*x13 + K2_11*x13 + K2_12*ddq*x8 + K2_13*x8 + K2_14*x18 + K2_2*ddphi2*x5 + K2_3*x15 + K2_4*x17*x3 + K2_5*x18*x7 + K2_6*x7 + K2_7*x5 + K2_8*x9 + K2_9*x11
     return tau0, tau1, tau2
 
 
@@ -251,7 +156,7 @@ def tau_PRPaR(th, dth, ddth, geometry, bodies, mP, gamma):
 
 
 def coefficients_PRRR(geometry, bodies, mP, gamma):
-    """The 46 parameter combinations K of a PRRR leg, shape (46,) (generated).
+    """The 36 parameter combinations K of a PRRR leg, shape (36,) (generated).
 
     Arguments as :func:`tau_PRRR`; ``K`` is the first argument of :func:`terms_PRRR`.
     """
@@ -265,57 +170,46 @@ def coefficients_PRRR(geometry, bodies, mP, gamma):
         bodies['link4'][k] for k in ('m', 'cx', 'cy', 'cz', 'Ixx', 'Iyy', 'Izz', 'Ixy', 'Ixz', 'Iyz'))
     K0_0 = link3_m + link4_m + mP + slider_m
     K0_1 = gx*link3_m + gx*link4_m + gx*mP + gx*slider_m
-    K1_0 = link3_Ixx + link4_Ixx
-    K1_1 = link4_Ixx
-    K1_2 = l3**2*link4_m + l3**2*mP + link3_cy**2*link3_m + link3_cz**2*link3_m
-    K1_3 = l3**2*link4_m + l3**2*mP + link3_cy**2*link3_m + link3_cz**2*link3_m
-    K1_4 = l4**2*mP + link4_cy**2*link4_m + link4_cz**2*link4_m
-    K1_5 = l4**2*mP + link4_cy**2*link4_m + link4_cz**2*link4_m
-    K1_6 = l4**2*mP + link4_cy**2*link4_m + link4_cz**2*link4_m
-    K1_7 = l4**2*mP + link4_cy**2*link4_m + link4_cz**2*link4_m
-    K1_8 = -gy*link3_cz*link3_m + gz*l3*link4_m + gz*l3*mP + gz*link3_cy*link3_m
-    K1_9 = -gy*link4_cz*link4_m + gz*l4*mP + gz*link4_cy*link4_m
-    K1_10 = -gy*l3*link4_m - gy*l3*mP - gy*link3_cy*link3_m - gz*link3_cz*link3_m
-    K1_11 = -gy*l4*mP - gy*link4_cy*link4_m - gz*link4_cz*link4_m
-    K1_12 = l3*l4*mP + l3*link4_cy*link4_m
-    K1_13 = l3*l4*mP + l3*link4_cy*link4_m
-    K1_14 = l3*link4_cz*link4_m
-    K1_15 = l3*l4*mP + l3*link4_cy*link4_m
-    K1_16 = -l3*link4_cz*link4_m
-    K1_17 = -l3*l4*mP - l3*link4_cy*link4_m
-    K1_18 = -l3*link4_cz*link4_m
-    K1_19 = -l3*link4_cz*link4_m
+    K1_0 = l3**2*link4_m + l3**2*mP + l4**2*mP + link3_Ixx + link3_cy**2*link3_m + link3_cz**2*link3_m + link4_Ixx + link4_cy**2*link4_m + link4_cz**2*link4_m
+    K1_1 = l4**2*mP + link4_Ixx + link4_cy**2*link4_m + link4_cz**2*link4_m
+    K1_2 = -gy*link3_cz*link3_m + gz*l3*link4_m + gz*l3*mP + gz*link3_cy*link3_m
+    K1_3 = -gy*link4_cz*link4_m + gz*l4*mP + gz*link4_cy*link4_m
+    K1_4 = -gy*l3*link4_m - gy*l3*mP - gy*link3_cy*link3_m - gz*link3_cz*link3_m
+    K1_5 = -gy*l4*mP - gy*link4_cy*link4_m - gz*link4_cz*link4_m
+    K1_6 = l3*l4*mP + l3*link4_cy*link4_m
+    K1_7 = l3*l4*mP + l3*link4_cy*link4_m
+    K1_8 = l3*link4_cz*link4_m
+    K1_9 = l3*l4*mP + l3*link4_cy*link4_m
+    K1_10 = -l3*link4_cz*link4_m
+    K1_11 = -l3*l4*mP - l3*link4_cy*link4_m
+    K1_12 = -l3*link4_cz*link4_m
+    K1_13 = -l3*link4_cz*link4_m
+    K1_14 = -2*l3*link4_cz*link4_m
+    K1_15 = 2*l3*l4*mP + 2*l3*link4_cy*link4_m
+    K1_16 = 2*l3*l4*mP + 2*l3*link4_cy*link4_m
+    K1_17 = 2*l3*link4_cz*link4_m
+    K1_18 = -2*l3*l4*mP - 2*l3*link4_cy*link4_m
+    K1_19 = -2*l3*link4_cz*link4_m
     K1_20 = -2*l3*link4_cz*link4_m
     K1_21 = 2*l3*l4*mP + 2*l3*link4_cy*link4_m
-    K1_22 = 2*l3*l4*mP + 2*l3*link4_cy*link4_m
-    K1_23 = 2*l3*link4_cz*link4_m
-    K1_24 = -2*l3*l4*mP - 2*l3*link4_cy*link4_m
-    K1_25 = -2*l3*link4_cz*link4_m
-    K1_26 = -2*l3*link4_cz*link4_m
-    K1_27 = 2*l3*l4*mP + 2*l3*link4_cy*link4_m
-    K2_0 = link4_Ixx
-    K2_1 = link4_Ixx
-    K2_2 = l4**2*mP + link4_cy**2*link4_m + link4_cz**2*link4_m
-    K2_3 = l4**2*mP + link4_cy**2*link4_m + link4_cz**2*link4_m
-    K2_4 = l4**2*mP + link4_cy**2*link4_m + link4_cz**2*link4_m
-    K2_5 = l4**2*mP + link4_cy**2*link4_m + link4_cz**2*link4_m
-    K2_6 = -gy*link4_cz*link4_m + gz*l4*mP + gz*link4_cy*link4_m
-    K2_7 = -gy*l4*mP - gy*link4_cy*link4_m - gz*link4_cz*link4_m
-    K2_8 = l3*l4*mP + l3*link4_cy*link4_m
-    K2_9 = l3*l4*mP + l3*link4_cy*link4_m
-    K2_10 = l3*link4_cz*link4_m
-    K2_11 = l3*l4*mP + l3*link4_cy*link4_m
-    K2_12 = l3*link4_cz*link4_m
-    K2_13 = l3*link4_cz*link4_m
-    K2_14 = -l3*link4_cz*link4_m
-    K2_15 = -l3*l4*mP - l3*link4_cy*link4_m
+    K2_0 = l4**2*mP + link4_Ixx + link4_cy**2*link4_m + link4_cz**2*link4_m
+    K2_1 = l4**2*mP + link4_Ixx + link4_cy**2*link4_m + link4_cz**2*link4_m
+    K2_2 = -gy*link4_cz*link4_m + gz*l4*mP + gz*link4_cy*link4_m
+    K2_3 = -gy*l4*mP - gy*link4_cy*link4_m - gz*link4_cz*link4_m
+    K2_4 = l3*l4*mP + l3*link4_cy*link4_m
+    K2_5 = l3*l4*mP + l3*link4_cy*link4_m
+    K2_6 = l3*link4_cz*link4_m
+    K2_7 = l3*l4*mP + l3*link4_cy*link4_m
+    K2_8 = l3*link4_cz*link4_m
+    K2_9 = l3*link4_cz*link4_m
+    K2_10 = -l3*link4_cz*link4_m
+    K2_11 = -l3*l4*mP - l3*link4_cy*link4_m
     return numpy.array([
         K0_0, K0_1, K1_0, K1_1, K1_2, K1_3, K1_4, K1_5,
         K1_6, K1_7, K1_8, K1_9, K1_10, K1_11, K1_12, K1_13,
         K1_14, K1_15, K1_16, K1_17, K1_18, K1_19, K1_20, K1_21,
-        K1_22, K1_23, K1_24, K1_25, K1_26, K1_27, K2_0, K2_1,
-        K2_2, K2_3, K2_4, K2_5, K2_6, K2_7, K2_8, K2_9,
-        K2_10, K2_11, K2_12, K2_13, K2_14, K2_15,
+        K2_0, K2_1, K2_2, K2_3, K2_4, K2_5, K2_6, K2_7,
+        K2_8, K2_9, K2_10, K2_11,
     ], dtype=float)
 
 
@@ -328,40 +222,27 @@ def terms_PRRR(K, q, phi2, phi3, dq, dphi2, dphi3, ddq, ddphi2, ddphi3):
     K0_0, K0_1, K1_0, K1_1, K1_2, K1_3, K1_4, K1_5, = (K[0], K[1], K[2], K[3], K[4], K[5], K[6], K[7],)
     K1_6, K1_7, K1_8, K1_9, K1_10, K1_11, K1_12, K1_13, = (K[8], K[9], K[10], K[11], K[12], K[13], K[14], K[15],)
     K1_14, K1_15, K1_16, K1_17, K1_18, K1_19, K1_20, K1_21, = (K[16], K[17], K[18], K[19], K[20], K[21], K[22], K[23],)
-    K1_22, K1_23, K1_24, K1_25, K1_26, K1_27, K2_0, K2_1, = (K[24], K[25], K[26], K[27], K[28], K[29], K[30], K[31],)
-    K2_2, K2_3, K2_4, K2_5, K2_6, K2_7, K2_8, K2_9, = (K[32], K[33], K[34], K[35], K[36], K[37], K[38], K[39],)
-    K2_10, K2_11, K2_12, K2_13, K2_14, K2_15, = (K[40], K[41], K[42], K[43], K[44], K[45],)
-    x0 = numpy.sin(phi2)
-    x1 = numpy.cos(phi2)
+    K2_0, K2_1, K2_2, K2_3, K2_4, K2_5, K2_6, K2_7, = (K[24], K[25], K[26], K[27], K[28], K[29], K[30], K[31],)
+    K2_8, K2_9, K2_10, K2_11, = (K[32], K[33], K[34], K[35],)
+    x0 = numpy.cos(phi2)
+    x1 = numpy.sin(phi2)
     x2 = phi2 + phi3
-    x3 = numpy.sin(x2)
-    x4 = numpy.cos(x2)
-    x5 = x4**2
+    x3 = numpy.cos(x2)
+    x4 = numpy.sin(x2)
+    x5 = x0*x4
     x6 = ddphi2*x5
-    x7 = x3**2
+    x7 = x0*x3
     x8 = ddphi2*x7
-    x9 = ddphi3*x5
-    x10 = ddphi3*x7
-    x11 = ddphi3*x4
-    x12 = ddphi3*x3
-    x13 = ddphi2*x1
-    x14 = x13*x3
-    x15 = x13*x4
-    x16 = ddphi2*x0
-    x17 = x16*x3
-    x18 = x16*x4
-    x19 = dphi2*dphi3
-    x20 = x1*x19
-    x21 = x0*x19
-    x22 = dphi3**2
-    x23 = x22*x4
-    x24 = x22*x3
-    x25 = dphi2**2
-    x26 = x1*x25
-    x27 = x0*x25
+    x9 = x1*x4
+    x10 = ddphi2*x9
+    x11 = x1*x3
+    x12 = ddphi2*x11
+    x13 = dphi2*dphi3
+    x14 = dphi3**2
+    x15 = dphi2**2
     tau0 = K0_0*ddq + K0_1
-    tau1 = K1_0*ddphi2 + K1_1*ddphi3 + K1_10*x0 + K1_11*x3 + K1_12*x1*x11 + K1_13*x0*x12 + K1_14*x0*x11 + K1_15*x0*x23 + K1_16*x1*x12 + K1_17*x1*x24 + K1_18*x1*x23 + K1_19*x0*x24 + K1_2*ddphi2*x1**2 + K1_20*x14 + K1_21*x15 + K1_22*x17 + K1_23*x18 + K1_24*x20*x3 + K1_25*x20*x4 + K1_26*x21*x3 + K1_27*x21*x4 + K1_3*ddphi2*x0**2 + K1_4*x6 + K1_5*x8 + K1_6*x9 + K1_7*x10 + K1_8*x1 + K1_9*x4
-    tau2 = K2_0*ddphi2 + K2_1*ddphi3 + K2_10*x18 + K2_11*x26*x3 + K2_12*x26*x4 + K2_13*x27*x3 + K2_14*x14 + K2_15*x27*x4 + K2_2*x6 + K2_3*x8 + K2_4*x9 + K2_5*x10 + K2_6*x4 + K2_7*x3 + K2_8*x15 + K2_9*x17
+    tau1 = K1_0*ddphi2 + K1_1*ddphi3 + K1_10*ddphi3*x5 + K1_11*x14*x5 + K1_12*x14*x7 + K1_13*x14*x9 + K1_14*x6 + K1_15*x8 + K1_16*x10 + K1_17*x12 + K1_18*x13*x5 + K1_19*x13*x7 + K1_2*x0 + K1_20*x13*x9 + K1_21*x11*x13 + K1_3*x3 + K1_4*x1 + K1_5*x4 + K1_6*ddphi3*x7 + K1_7*ddphi3*x9 + K1_8*ddphi3*x11 + K1_9*x11*x14
+    tau2 = K2_0*ddphi2 + K2_1*ddphi3 + K2_10*x6 + K2_11*x11*x15 + K2_2*x3 + K2_3*x4 + K2_4*x8 + K2_5*x10 + K2_6*x12 + K2_7*x15*x5 + K2_8*x15*x7 + K2_9*x15*x9
     return tau0, tau1, tau2
 
 
