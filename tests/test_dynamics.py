@@ -386,3 +386,160 @@ def test_block_elimination_matches_dense_solve(robot, paper):
     G = robot.constraint_jacobian(tr.theta)
     lhs = F @ actuator_selector(robot).T + np.einsum("nji,nj->ni", G, lam)
     np.testing.assert_allclose(lhs, tau, rtol=0, atol=1e-12 * np.abs(tau).max())
+
+
+# --- the fused kernels (workbench/analysis/dynamics_kernels.py) against the numpy path ---------
+def _bisect_parallel_singular(robot, P0, P1, steps=60):
+    """Points on the parallel-singular locus (det A = 0) between poses of opposite det A sign,
+    by bisection with the numpy formulas."""
+    from workbench.linalg3 import det3
+
+    def detA(P):
+        return det3(robot.velocity_matrices(P)[0])
+
+    lo, hi, slo = P0, P1, np.sign(detA(P0))
+    for _ in range(steps):
+        mid = 0.5 * (lo + hi)
+        same = np.sign(detA(mid)) == slo
+        lo = np.where(same[:, None], mid, lo)
+        hi = np.where(same[:, None], hi, mid)
+    return lo
+
+
+def _cartesian_samples(robot, rng):
+    """Platform motions: the paper trajectory, random poses in a box around home (reachable and
+    unreachable ones, some close to parallel singularities) and poses on the singular locus."""
+    from workbench.analysis.trajectory import plan
+    from workbench.linalg3 import det3
+
+    tr = plan(TrajectorySettings())
+    box = np.asarray(robot.HOME, float) + rng.uniform(-0.35, 0.35, (4000, 3))
+    _, reach = robot.joint_coordinates(box)
+    A, _, okv = robot.velocity_matrices(box)
+    d = det3(A)
+    P0 = box[reach & okv][:400]
+    P1 = P0 + rng.normal(scale=0.05, size=P0.shape)
+    _, r1 = robot.joint_coordinates(P1)
+    A1, _, ok1 = robot.velocity_matrices(P1)
+    cross = r1 & ok1 & (np.sign(det3(A1)) != np.sign(d[reach & okv][:400]))
+    sing = _bisect_parallel_singular(robot, P0[cross], P1[cross])
+    near = sing + rng.normal(scale=1e-6, size=sing.shape)
+    P = np.concatenate([tr.x, box, sing, near, [[np.nan, 0.0, 0.0], [10.0, 0.0, 0.0]]])
+    v = np.concatenate([tr.v, rng.normal(size=(len(P) - len(tr.x), 3))])
+    a = np.concatenate([tr.a, 10 * rng.normal(size=(len(P) - len(tr.x), 3))])
+    return P, v, a, slice(len(tr.x) + len(box), len(tr.x) + len(box) + len(sing))
+
+
+def _numpy_cartesian_reachable(robot, P, v, a, gravity=G):
+    """The numpy path on the reachable poses only (``robot.motion`` cannot solve the joint rates
+    of the placeholder pose theta = 0 of an unreachable PRRR leg), NaN elsewhere."""
+    from workbench.analysis.dynamics import _inverse_dynamics_cartesian_numpy
+
+    _, ok = robot.joint_coordinates(P)
+    F = np.full((len(P), 3), np.nan)
+    lam = np.full((len(P), 6), np.nan)
+    with np.errstate(all="ignore"):
+        F[ok], lam[ok], ok2 = _inverse_dynamics_cartesian_numpy(robot, P[ok], v[ok], a[ok],
+                                                                gravity)
+    assert ok2.all()
+    return F, lam, ok
+
+
+def _assert_agree(robot, P, got, ref, cond_ok):
+    """Per sample, |fast - numpy| <= 1e-12 of the sample's largest |F| or |lambda| where det A
+    is well conditioned (cond(A) <= 1e3), 1e-15 cond(A) of it closer to a singularity."""
+    A, _, _ = robot.velocity_matrices(P[cond_ok])
+    cA = np.full(len(P), np.inf)
+    cA[cond_ok] = np.linalg.cond(A)
+    scale = np.abs(ref).max(1)
+    tol = np.where(cA <= 1e3, 1e-12, 1e-15 * cA) * scale
+    err = np.abs(got - ref).max(1)
+    bad = ~(err <= tol)
+    assert cond_ok.sum() > 1000
+    assert not bad[cond_ok].any(), (err / scale)[cond_ok][bad[cond_ok]][:5]
+
+
+@pytest.mark.parametrize("gravity", [G, 0.0])
+def test_fused_cartesian_dynamics_match_numpy_path(robot, gravity):
+    """inverse_dynamics_cartesian (fused kernel) against the numpy path: the same reachability,
+    NaN where unreachable, equal to 1e-12 away from parallel singularities; on the singular
+    locus both blow up (non-finite or |F| > 1e9 peak forces of the trajectory)."""
+    from workbench.analysis import dynamics_kernels as dk
+
+    assert dk.dynamics_table(robot, gravity) is not None
+    rng = np.random.default_rng(11)
+    P, v, a, sing = _cartesian_samples(robot, rng)
+    F, lam, ok = inverse_dynamics_cartesian(robot, P, v, a, gravity=gravity)
+    Fr, lamr, okr = _numpy_cartesian_reachable(robot, P, v, a, gravity)
+    np.testing.assert_array_equal(ok, okr)
+    assert 500 < (~ok).sum() and ok.sum() > 1500
+    assert np.isnan(F[~ok]).all() and np.isnan(lam[~ok]).all()
+    got, ref = np.concatenate([F, lam], 1), np.concatenate([Fr, lamr], 1)
+    on_locus = np.zeros(len(P), bool)
+    on_locus[sing] = True
+    assert on_locus.sum() > 10
+    peak = np.abs(Fr[:601]).max()
+    for out in (F, Fr):
+        blown = ~np.isfinite(out[on_locus]).all(1) | (np.abs(out[on_locus]).max(1) > 1e9 * peak)
+        assert blown.all()
+    _assert_agree(robot, P, got, ref, ok & ~on_locus)
+
+
+def test_fused_joint_space_dynamics_match_numpy_path(robot):
+    """inverse_dynamics from (theta, thetadot, thetaddot) (fused kernel) against the numpy path
+    (``dynamics_kernels.disabled()``) with random masses, centres of mass and full inertia
+    tensors, along the paper trajectory and with random rates and accelerations at its poses."""
+    from workbench.analysis import dynamics_kernels as dk
+
+    kind = "orthoglide" if robot.kind == "3PRPaR" else "1prrr-2prpar"
+    rng = np.random.default_rng(12)
+    rr = workbench.load_robot(kind, overrides=random_inertia_overrides(robot, rng))
+    tr = run_trajectory(rr, TrajectorySettings())
+    th = np.concatenate([tr.theta, tr.theta])
+    dth = np.concatenate([tr.dtheta, rng.normal(size=tr.dtheta.shape)])
+    ddth = np.concatenate([tr.ddtheta, 10 * rng.normal(size=tr.ddtheta.shape)])
+    for g in (G, 0.0):
+        assert dk.dynamics_table(rr, g) is not None
+        F, lam = inverse_dynamics(rr, th, dth, ddth, gravity=g)
+        with dk.disabled():
+            assert dk.dynamics_table(rr, g) is None
+            Fr, lamr = inverse_dynamics(rr, th, dth, ddth, gravity=g, chunk=500)
+        got, ref = np.concatenate([F, lam], 1), np.concatenate([Fr, lamr], 1)
+        scale = np.abs(ref).max(1, keepdims=True)
+        err = np.abs(got - ref)
+        assert np.all(err <= 1e-12 * scale), (err / scale).max()
+
+
+def test_fused_run_dynamics_matches_numpy_path(robot, paper):
+    """The study's dynamics analysis (run_dynamics, chunked for progress) gives the numpy path's
+    forces, multipliers, power and energy; workbench.kernels.disabled() turns the fused path off
+    too."""
+    from workbench import kernels
+
+    tr, dyn = paper
+    with kernels.disabled():
+        ref = run_dynamics(robot, tr, DynamicsSettings(chunk=256))
+    for k in ("F", "lam", "power", "energy"):
+        a, b = getattr(dyn, k), getattr(ref, k)
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * np.abs(b).max())
+
+
+def test_fused_kernels_built_against_the_generated_module():
+    """The compiled kernels contain the generated Lagrange terms, which numba's disk cache does
+    not track: the module records the sha256 of the generated file it was last updated for."""
+    from workbench.analysis import dynamics_kernels as dk
+
+    assert dk.GENERATED_SHA256 == dk.generated_sha256()
+
+
+def test_fused_kernels_fall_back_for_other_leg_types(robot):
+    """A leg type the kernels do not know gives no table (the numpy path runs)."""
+    import copy
+
+    from workbench.analysis import dynamics_kernels as dk
+
+    rc = copy.copy(robot)
+    leg = copy.copy(robot.legs[1])
+    leg.type_name = "PRRRR"
+    rc.legs = [robot.legs[0], leg, robot.legs[2]]
+    assert dk.dynamics_table(rc, G) is None

@@ -606,18 +606,20 @@ def inverse_dynamics_cartesian(robot, P, v, a, gravity: float = GRAVITY, method:
     return _inverse_dynamics_cartesian_numpy(robot, P, v, a, gravity, method)
 
 
-def _inverse_dynamics_cartesian_numpy(robot, P, v, a, gravity=GRAVITY, method="lagrange"):
-    """The plain numpy path of :func:`inverse_dynamics_cartesian` (the kernels' reference)."""
-    P, v, a = (np.asarray(x, dtype=float) for x in (P, v, a))
-    theta, dth, ddth, ok = robot.motion(P, v, a)
-    th = np.where(ok[:, None], theta, 0.0)
-    n = len(th)
+def _inverse_dynamics_cartesian_numpy(robot, P, v, a, gravity=GRAVITY, method="lagrange",
+                                      chunk=DEFAULT_CHUNK):
+    """The plain numpy path of :func:`inverse_dynamics_cartesian` (the kernels' reference), in
+    blocks of ``chunk`` samples."""
+    P, v, a = (np.asarray(x, dtype=float).reshape(-1, 3) for x in (P, v, a))
+    n = len(P)
     F = np.empty((n, 3))
     lam = np.empty((n, 6))
-    for k0 in range(0, n, DEFAULT_CHUNK):
-        sl = slice(k0, min(n, k0 + DEFAULT_CHUNK))
-        F[sl], lam[sl] = _inverse_dynamics_block_numpy(robot, th[sl], dth[sl], ddth[sl], gravity,
-                                                       method)
+    ok = np.empty(n, bool)
+    for k0 in range(0, n, chunk):
+        sl = slice(k0, min(n, k0 + chunk))
+        theta, dth, ddth, ok[sl] = robot.motion(P[sl], v[sl], a[sl])
+        th = np.where(ok[sl, None], theta, 0.0)
+        F[sl], lam[sl] = _inverse_dynamics_block_numpy(robot, th, dth, ddth, gravity, method)
     F[~ok] = np.nan
     lam[~ok] = np.nan
     return F, lam, ok
