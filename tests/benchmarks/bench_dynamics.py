@@ -101,7 +101,8 @@ def main(argv=None) -> int:
                                          max(1, args.repeats // 2))
         rate = n / tf
         floor_ok &= rate >= FLOOR
-        dev = max(np.abs(F - Fr).max() / np.abs(Fr).max(), np.abs(Fj - Fjr).max() / np.abs(Fjr).max())
+        dev = max(np.abs(F - Fr).max() / np.abs(Fr).max(),
+                  np.abs(Fj - Fjr).max() / np.abs(Fjr).max())
         print(f"{robot.name} ({n:,} samples; fast path vs numpy: max |dF| / peak |F| = {dev:.1e})")
         print(_line("from (P, v, a)", n, (tf, cf), (tr, cr))
               + f" [floor {FLOOR:,.0f}: {'ok' if rate >= FLOOR else 'BELOW'}]")

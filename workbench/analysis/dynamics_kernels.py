@@ -33,7 +33,7 @@ seeded sample (checked once per table content) gets ``None``: the callers use th
 Compilation and threads
 -----------------------
 ``cache=True`` keeps the compiled code on disk; :func:`compile_all` fills that cache (a fresh
-checkout's first call compiles for about 20 s of CPU). The kernels run in parallel over the
+checkout's first call compiles for about 10 s of CPU). The kernels run in parallel over the
 samples under the threading layer chosen in :mod:`workbench.kernels` (``workqueue``: survives
 ``fork()``) and take that module's lock (the layer is not re-entrant).
 
@@ -60,7 +60,7 @@ __all__ = ["dynamics_table", "cartesian", "joint_space", "compile_all", "disable
            "GENERATED_SHA256"]
 
 #: sha256 of workbench/analysis/lagrange_generated.py that the kernels below were built against
-GENERATED_SHA256 = "f78ccf69555cb68c0bf793a318c3ab869aec575e259c17cfd2ad221868cb6c9e"
+GENERATED_SHA256 = "a3302ea28bbc47ec8ca2f5f0c1fc081d1de9d29102615defede2d03222cf894a"
 
 _LOCK = getattr(_wk, "_LOCK", None) or threading.RLock()
 _JIT = dict(cache=True, fastmath=False, error_model="numpy", nogil=True)
@@ -69,6 +69,8 @@ PRPAR, PRRR = 0.0, 1.0
 # table columns: type, E row-major (E[j, k] at 1 + 3 j + k), c - o, l3, l4, elbow
 TYPE, E0, D0, L3, L4, ELBOW, NT = 0, 1, 10, 13, 14, 15, 16
 
+assert lg.LEG_ANGLES == {"PRPaR": ("phi2", "phi3"), "PRRR": ("phi2", "phi2 + phi3")}, \
+    "the angles of the generated terms changed: update _trig"
 _terms_prpar = njit(**_JIT)(lg.terms_PRPaR)
 _terms_prrr = njit(**_JIT)(lg.terms_PRRR)
 
@@ -113,8 +115,8 @@ def _ik(x, y, z, T, i):
 
 @njit(**_JIT)
 def _trig(T, i, p2, p3):
-    """The cosines and sines of one leg's Jacobian: (cos phi2, sin phi2, cos u, sin u) with
-    u = phi3 (PRPaR) or phi2 + phi3 (PRRR)."""
+    """The cosines and sines of one leg's Jacobian and Lagrange terms: (cos phi2, sin phi2,
+    cos u, sin u) with u = phi3 (PRPaR) or phi2 + phi3 (PRRR), the generator's LEG_ANGLES."""
     if T[i, TYPE] == PRPAR:
         return math.cos(p2), math.sin(p2), math.cos(p3), math.sin(p3)
     p23 = p2 + p3
@@ -184,11 +186,12 @@ def _inv_jt(J):
 
 
 @njit(**_JIT)
-def _tau(Ki, T, i, q, p2, p3, dq, d2, d3, ddq, dd2, dd3):
-    """Lagrange terms of leg i (generated ``terms_<type>``) with its coefficients Ki."""
+def _tau(Ki, T, i, c2, s2, c3, s3, dq, d2, d3, ddq, dd2, dd3):
+    """Lagrange terms of leg i (generated ``terms_<type>``) with its coefficients Ki, from the
+    cosines and sines of :func:`_trig` (the generator's ``LEG_ANGLES``)."""
     if T[i, TYPE] == PRPAR:
-        return _terms_prpar(Ki, q, p2, p3, dq, d2, d3, ddq, dd2, dd3)
-    return _terms_prrr(Ki, q, p2, p3, dq, d2, d3, ddq, dd2, dd3)
+        return _terms_prpar(Ki, c2, s2, c3, s3, dq, d2, d3, ddq, dd2, dd3)
+    return _terms_prrr(Ki, c2, s2, c3, s3, dq, d2, d3, ddq, dd2, dd3)
 
 
 @njit(**_JIT)
@@ -226,7 +229,7 @@ def _leg_joint(T, Ki, i, th, dth, ddth, n):
     p2, p3 = th[n, k + 1], th[n, k + 2]
     c2, s2, c3, s3 = _trig(T, i, p2, p3)
     N = _inv_jt(_jacobian(T, i, c2, s2, c3, s3))
-    t0, t1, t2 = _tau(Ki, T, i, th[n, k], p2, p3, dth[n, k], dth[n, k + 1], dth[n, k + 2],
+    t0, t1, t2 = _tau(Ki, T, i, c2, s2, c3, s3, dth[n, k], dth[n, k + 1], dth[n, k + 2],
                       ddth[n, k], ddth[n, k + 1], ddth[n, k + 2])
     return _uw(N, t0, t1, t2)
 
@@ -253,7 +256,7 @@ def _leg_cart(T, Ki, i, q, p2, p3, v0, v1, v2, a0, a1, a2):
     ddq = N[0] * r0 + N[3] * r1 + N[6] * r2
     dd2 = N[1] * r0 + N[4] * r1 + N[7] * r2
     dd3 = N[2] * r0 + N[5] * r1 + N[8] * r2
-    t0, t1, t2 = _tau(Ki, T, i, q, p2, p3, dq, d2, d3, ddq, dd2, dd3)
+    t0, t1, t2 = _tau(Ki, T, i, c2, s2, c3, s3, dq, d2, d3, ddq, dd2, dd3)
     return _uw(N, t0, t1, t2)
 
 

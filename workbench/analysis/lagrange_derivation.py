@@ -20,16 +20,18 @@ and the Euler-Lagrange expression of the leg's three coordinates ``theta_i = (q,
 
 is differentiated symbolically, the expanded terms are grouped by their state-dependent factor
 (the parameter combinations become scalar coefficients), common subexpressions are eliminated and
-code is written to :mod:`workbench.analysis.lagrange_generated` (committed; ``tests/test_dynamics.py`` checks
-that regenerating gives the same file). The loop closures (eq. 9, 10) and the multipliers are
-handled numerically in :mod:`workbench.analysis.dynamics` (``[S Gamma_theta^T][F; lambda] = tau``).
+code is written to :mod:`workbench.analysis.lagrange_generated` (committed;
+``tests/test_dynamics.py`` checks that regenerating gives the same file). The loop closures
+(eq. 9, 10) and the multipliers are handled numerically in :mod:`workbench.analysis.dynamics`
+(``[S Gamma_theta^T][F; lambda] = tau``).
 
 Per leg type three functions are written: ``coefficients_<type>`` (the scalar coefficients K
-from the inertial and geometric parameters and gravity), ``terms_<type>(K, q, ..., ddphi3)``
-(the state-dependent part, elementwise: the numpy path calls it on columns, and
-:mod:`workbench.analysis.dynamics_kernels` compiles the very same function with numba and calls
-it on floats, so both paths share one text of the formulas) and ``tau_<type>`` (the numpy entry
-point, (N, 3) in and out).
+from the inertial and geometric parameters and gravity), ``terms_<type>(K, ca, sa, cb, sb, dq,
+..., ddphi3)`` (the state-dependent part, from the cosines and sines of the leg's two angles of
+``LEG_ANGLES`` and the rates and accelerations; elementwise: the numpy path calls it on columns,
+and :mod:`workbench.analysis.dynamics_kernels` compiles the very same function with numba and
+calls it on floats, so both paths share one text of the formulas) and ``tau_<type>`` (the numpy
+entry point, (N, 3) in and out).
 
 Regenerate with::
 
@@ -56,6 +58,11 @@ LEG_GEOMETRY = {
     "PRRR": ("l3", "l4", "l7", "r", "y0", "z0"),
 }
 INERTIA_PARAMS = ("m", "cx", "cy", "cz", "Ixx", "Iyy", "Izz", "Ixy", "Ixz", "Iyz")
+#: the two angles whose cosines and sines are all the terms need: (ca, sa, cb, sb) arguments
+LEG_ANGLES = {
+    "PRPaR": ("phi2", "phi3"),
+    "PRRR": ("phi2", "phi2 + phi3"),
+}
 
 
 def _rot(axis, a):
@@ -202,19 +209,36 @@ def _function_source(leg_type: str) -> str:
             coefficients.append((c, coef))
             terms.append(c * mono)
         grouped.append(sp.Add(*terms))
+    # the angles enter through the cosines and sines of two of them only: those become the
+    # arguments (ca, sa, cb, sb), computed once per sample by the caller (the kernels share them
+    # with the leg Jacobian)
+    q, phi2, phi3 = inp["coords"]
+    trig = {}
+    for k, text in zip("ab", LEG_ANGLES[leg_type]):
+        angle = sp.sympify(text, locals={"phi2": phi2, "phi3": phi3})
+        trig[sp.cos(angle)] = sp.Symbol(f"c{k}", real=True)
+        trig[sp.sin(angle)] = sp.Symbol(f"s{k}", real=True)
+    grouped = [g.xreplace(trig) for g in grouped]
+    left = set().union(*(g.free_symbols for g in grouped)) & {q, phi2, phi3}
+    if left:
+        raise ValueError(f"{leg_type}: terms still depend on {sorted(map(str, left))} beyond "
+                         f"the cosines and sines of {LEG_ANGLES[leg_type]}")
     repl, reduced = sp.cse(grouped, symbols=sp.numbered_symbols("x"), optimizations="basic")
     printer = NumPyPrinter({"fully_qualified_modules": True})
     name = f"tau_{leg_type}"
     roles = LEG_BODIES[leg_type]
     ksyms = [sym for sym, _ in coefficients]
-    state_args = "q, phi2, phi3, dq, dphi2, dphi3, ddq, ddphi2, ddphi3"
+    state_args = "ca, sa, cb, sb, dq, dphi2, dphi3, ddq, ddphi2, ddphi3"
+    a_text, b_text = (t.replace("phi2", "th[:, 1]").replace("phi3", "th[:, 2]")
+                      for t in LEG_ANGLES[leg_type])
     # 1. the coefficients K (scalars, once per robot and gravity)
     lines = [
         f"def coefficients_{leg_type}(geometry, bodies, mP, gamma):",
         f'    """The {len(ksyms)} parameter combinations K of a {leg_type} leg, shape '
         f'({len(ksyms)},) (generated).',
         "",
-        f"    Arguments as :func:`{name}`; ``K`` is the first argument of :func:`terms_{leg_type}`.",
+        f"    Arguments as :func:`{name}`; ``K`` is the first argument of "
+        f":func:`terms_{leg_type}`.",
         '    """',
         f"    {', '.join(LEG_GEOMETRY[leg_type])}, = "
         f"({', '.join(f'geometry[{k!r}]' for k in LEG_GEOMETRY[leg_type])},)",
@@ -238,7 +262,9 @@ def _function_source(leg_type: str) -> str:
         f'    """``(tau_q, tau_phi2, tau_phi3)`` of a {leg_type} leg from its coefficients K '
         f'(generated).',
         "",
-        "    Elementwise in the leg coordinates, rates and accelerations: arrays of one shape, or",
+        f"    ``ca, sa, cb, sb``: cos and sin of a = {LEG_ANGLES[leg_type][0]} and "
+        f"b = {LEG_ANGLES[leg_type][1]}; then the",
+        "    rates and accelerations of (q, phi2, phi3). Elementwise: arrays of one shape, or",
         "    floats (the numba kernels compile this function).",
         '    """',
     ]
@@ -276,9 +302,10 @@ def _function_source(leg_type: str) -> str:
         "    tau : ndarray, shape (N, 3)",
         '    """',
         f"    K = coefficients_{leg_type}(geometry, bodies, mP, gamma)",
-        f"    tau = terms_{leg_type}(K, th[:, 0], th[:, 1], th[:, 2], dth[:, 0], dth[:, 1], "
-        "dth[:, 2],",
-        "                         ddth[:, 0], ddth[:, 1], ddth[:, 2])",
+        f"    a, b = {a_text}, {b_text}",
+        f"    tau = terms_{leg_type}(K, numpy.cos(a), numpy.sin(a), numpy.cos(b), numpy.sin(b),",
+        "                         dth[:, 0], dth[:, 1], dth[:, 2], ddth[:, 0], ddth[:, 1], "
+        "ddth[:, 2])",
         "    n = len(th)",
         "    return numpy.stack([numpy.broadcast_to(numpy.asarray(t, dtype=float), (n,)) "
         "for t in tau], -1)",
@@ -303,6 +330,7 @@ def generate_source() -> str:
         f"LEG_BODIES = {LEG_BODIES!r}",
         f"LEG_GEOMETRY = {LEG_GEOMETRY!r}",
         f"INERTIA_PARAMS = {INERTIA_PARAMS!r}",
+        f"LEG_ANGLES = {LEG_ANGLES!r}",
         "",
         "",
     ]

@@ -9,6 +9,7 @@ import numpy
 LEG_BODIES = {'PRPaR': ('slider', 'proximal', 'bar1', 'bar2', 'distal'), 'PRRR': ('slider', 'link3', 'link4')}
 LEG_GEOMETRY = {'PRPaR': ('l4', 'l7', 'r', 'w'), 'PRRR': ('l3', 'l4', 'l7', 'r', 'y0', 'z0')}
 INERTIA_PARAMS = ('m', 'cx', 'cy', 'cz', 'Ixx', 'Iyy', 'Izz', 'Ixy', 'Ixz', 'Iyz')
+LEG_ANGLES = {'PRPaR': ('phi2', 'phi3'), 'PRRR': ('phi2', 'phi2 + phi3')}
 
 
 def coefficients_PRPaR(geometry, bodies, mP, gamma):
@@ -92,10 +93,11 @@ def coefficients_PRPaR(geometry, bodies, mP, gamma):
     ], dtype=float)
 
 
-def terms_PRPaR(K, q, phi2, phi3, dq, dphi2, dphi3, ddq, ddphi2, ddphi3):
+def terms_PRPaR(K, ca, sa, cb, sb, dq, dphi2, dphi3, ddq, ddphi2, ddphi3):
     """``(tau_q, tau_phi2, tau_phi3)`` of a PRPaR leg from its coefficients K (generated).
 
-    Elementwise in the leg coordinates, rates and accelerations: arrays of one shape, or
+    ``ca, sa, cb, sb``: cos and sin of a = phi2 and b = phi3; then the
+    rates and accelerations of (q, phi2, phi3). Elementwise: arrays of one shape, or
     floats (the numba kernels compile this function).
     """
     K0_0, K0_1, K0_2, K0_3, K0_4, K0_5, K0_6, K0_7, = (K[0], K[1], K[2], K[3], K[4], K[5], K[6], K[7],)
@@ -105,28 +107,24 @@ def terms_PRPaR(K, q, phi2, phi3, dq, dphi2, dphi3, ddq, ddphi2, ddphi3):
     K1_16, K1_17, K1_18, K1_19, K1_20, K1_21, K2_0, K2_1, = (K[32], K[33], K[34], K[35], K[36], K[37], K[38], K[39],)
     K2_2, K2_3, K2_4, K2_5, K2_6, K2_7, K2_8, K2_9, = (K[40], K[41], K[42], K[43], K[44], K[45], K[46], K[47],)
     K2_10, K2_11, K2_12, K2_13, K2_14, = (K[48], K[49], K[50], K[51], K[52],)
-    x0 = numpy.cos(phi2)
-    x1 = numpy.sin(phi2)
-    x2 = ddphi2*x1
+    x0 = ddphi2*sa
+    x1 = ddphi3*sb
+    x2 = ca*cb
     x3 = dphi2**2
-    x4 = x0*x3
-    x5 = numpy.sin(phi3)
-    x6 = ddphi3*x5
-    x7 = numpy.cos(phi3)
-    x8 = x0*x7
-    x9 = x1*x5
-    x10 = dphi2*dphi3
-    x11 = x1*x7
-    x12 = dphi3**2
-    x13 = x0*x5
-    x14 = ddq*x1
-    x15 = ddphi2*x7
-    x16 = x10*x5
-    x17 = x7**2
-    x18 = x3*x5
-    tau0 = K0_0*ddq + K0_1 + K0_10*x0*x6 + K0_11*x4*x7 + K0_12*x12*x8 + K0_13*ddphi3*x8 + K0_14*x10*x9 + K0_15*x10*x11 + K0_2*ddphi2*x0 + K0_3*x1*x3 + K0_4*x2 + K0_5*x4 + K0_6*x2*x5 + K0_7*x4*x5 + K0_8*x12*x13 + K0_9*x2*x7
-    tau1 = K1_0*ddphi2 + K1_1*x6 + K1_10*x14 + K1_11*x15*x5 + K1_12*x10*x17 + K1_13*x14*x5 + K1_14*x9 + K1_15*x13 + K1_16*x14*x7 + K1_17*x11 + K1_18*x8 + K1_19*x16*x7 + K1_2*x12*x7 + K1_20*x15 + K1_21*x16 + K1_3*ddphi2*x17 + K1_4*ddphi3*x7 + K1_5*x12*x5 + K1_6*x10 + K1_7*ddq*x0 + K1_8*x0 + K1_9*x1
-    tau2 = K2_0*x3 + K2_1*ddphi3 + K2_10*ddq*x13 + K2_11*x13 + K2_12*ddq*x8 + K2_13*x8 + K2_14*x18 + K2_2*ddphi2*x5 + K2_3*x15 + K2_4*x17*x3 + K2_5*x18*x7 + K2_6*x7 + K2_7*x5 + K2_8*x9 + K2_9*x11
+    x4 = ca*x3
+    x5 = sa*sb
+    x6 = dphi2*dphi3
+    x7 = cb*sa
+    x8 = dphi3**2
+    x9 = ca*sb
+    x10 = ddq*sa
+    x11 = cb*ddphi2
+    x12 = sb*x6
+    x13 = cb**2
+    x14 = sb*x3
+    tau0 = K0_0*ddq + K0_1 + K0_10*ca*x1 + K0_11*cb*x4 + K0_12*x2*x8 + K0_13*ddphi3*x2 + K0_14*x5*x6 + K0_15*x6*x7 + K0_2*ca*ddphi2 + K0_3*sa*x3 + K0_4*x0 + K0_5*x4 + K0_6*sb*x0 + K0_7*sb*x4 + K0_8*x8*x9 + K0_9*cb*x0
+    tau1 = K1_0*ddphi2 + K1_1*x1 + K1_10*x10 + K1_11*sb*x11 + K1_12*x13*x6 + K1_13*sb*x10 + K1_14*x5 + K1_15*x9 + K1_16*cb*x10 + K1_17*x7 + K1_18*x2 + K1_19*cb*x12 + K1_2*cb*x8 + K1_20*x11 + K1_21*x12 + K1_3*ddphi2*x13 + K1_4*cb*ddphi3 + K1_5*sb*x8 + K1_6*x6 + K1_7*ca*ddq + K1_8*ca + K1_9*sa
+    tau2 = K2_0*x3 + K2_1*ddphi3 + K2_10*ddq*x9 + K2_11*x9 + K2_12*ddq*x2 + K2_13*x2 + K2_14*x14 + K2_2*ddphi2*sb + K2_3*x11 + K2_4*x13*x3 + K2_5*cb*x14 + K2_6*cb + K2_7*sb + K2_8*x5 + K2_9*x7
     return tau0, tau1, tau2
 
 
@@ -149,8 +147,9 @@ def tau_PRPaR(th, dth, ddth, geometry, bodies, mP, gamma):
     tau : ndarray, shape (N, 3)
     """
     K = coefficients_PRPaR(geometry, bodies, mP, gamma)
-    tau = terms_PRPaR(K, th[:, 0], th[:, 1], th[:, 2], dth[:, 0], dth[:, 1], dth[:, 2],
-                         ddth[:, 0], ddth[:, 1], ddth[:, 2])
+    a, b = th[:, 1], th[:, 2]
+    tau = terms_PRPaR(K, numpy.cos(a), numpy.sin(a), numpy.cos(b), numpy.sin(b),
+                         dth[:, 0], dth[:, 1], dth[:, 2], ddth[:, 0], ddth[:, 1], ddth[:, 2])
     n = len(th)
     return numpy.stack([numpy.broadcast_to(numpy.asarray(t, dtype=float), (n,)) for t in tau], -1)
 
@@ -213,10 +212,11 @@ def coefficients_PRRR(geometry, bodies, mP, gamma):
     ], dtype=float)
 
 
-def terms_PRRR(K, q, phi2, phi3, dq, dphi2, dphi3, ddq, ddphi2, ddphi3):
+def terms_PRRR(K, ca, sa, cb, sb, dq, dphi2, dphi3, ddq, ddphi2, ddphi3):
     """``(tau_q, tau_phi2, tau_phi3)`` of a PRRR leg from its coefficients K (generated).
 
-    Elementwise in the leg coordinates, rates and accelerations: arrays of one shape, or
+    ``ca, sa, cb, sb``: cos and sin of a = phi2 and b = phi2 + phi3; then the
+    rates and accelerations of (q, phi2, phi3). Elementwise: arrays of one shape, or
     floats (the numba kernels compile this function).
     """
     K0_0, K0_1, K1_0, K1_1, K1_2, K1_3, K1_4, K1_5, = (K[0], K[1], K[2], K[3], K[4], K[5], K[6], K[7],)
@@ -224,25 +224,20 @@ def terms_PRRR(K, q, phi2, phi3, dq, dphi2, dphi3, ddq, ddphi2, ddphi3):
     K1_14, K1_15, K1_16, K1_17, K1_18, K1_19, K1_20, K1_21, = (K[16], K[17], K[18], K[19], K[20], K[21], K[22], K[23],)
     K2_0, K2_1, K2_2, K2_3, K2_4, K2_5, K2_6, K2_7, = (K[24], K[25], K[26], K[27], K[28], K[29], K[30], K[31],)
     K2_8, K2_9, K2_10, K2_11, = (K[32], K[33], K[34], K[35],)
-    x0 = numpy.cos(phi2)
-    x1 = numpy.sin(phi2)
-    x2 = phi2 + phi3
-    x3 = numpy.cos(x2)
-    x4 = numpy.sin(x2)
-    x5 = x0*x4
-    x6 = ddphi2*x5
-    x7 = x0*x3
-    x8 = ddphi2*x7
-    x9 = x1*x4
-    x10 = ddphi2*x9
-    x11 = x1*x3
-    x12 = ddphi2*x11
-    x13 = dphi2*dphi3
-    x14 = dphi3**2
-    x15 = dphi2**2
+    x0 = ca*sb
+    x1 = ddphi2*x0
+    x2 = ca*cb
+    x3 = ddphi2*x2
+    x4 = sa*sb
+    x5 = ddphi2*x4
+    x6 = cb*sa
+    x7 = ddphi2*x6
+    x8 = dphi2*dphi3
+    x9 = dphi3**2
+    x10 = dphi2**2
     tau0 = K0_0*ddq + K0_1
-    tau1 = K1_0*ddphi2 + K1_1*ddphi3 + K1_10*ddphi3*x5 + K1_11*x14*x5 + K1_12*x14*x7 + K1_13*x14*x9 + K1_14*x6 + K1_15*x8 + K1_16*x10 + K1_17*x12 + K1_18*x13*x5 + K1_19*x13*x7 + K1_2*x0 + K1_20*x13*x9 + K1_21*x11*x13 + K1_3*x3 + K1_4*x1 + K1_5*x4 + K1_6*ddphi3*x7 + K1_7*ddphi3*x9 + K1_8*ddphi3*x11 + K1_9*x11*x14
-    tau2 = K2_0*ddphi2 + K2_1*ddphi3 + K2_10*x6 + K2_11*x11*x15 + K2_2*x3 + K2_3*x4 + K2_4*x8 + K2_5*x10 + K2_6*x12 + K2_7*x15*x5 + K2_8*x15*x7 + K2_9*x15*x9
+    tau1 = K1_0*ddphi2 + K1_1*ddphi3 + K1_10*ddphi3*x0 + K1_11*x0*x9 + K1_12*x2*x9 + K1_13*x4*x9 + K1_14*x1 + K1_15*x3 + K1_16*x5 + K1_17*x7 + K1_18*x0*x8 + K1_19*x2*x8 + K1_2*ca + K1_20*x4*x8 + K1_21*x6*x8 + K1_3*cb + K1_4*sa + K1_5*sb + K1_6*ddphi3*x2 + K1_7*ddphi3*x4 + K1_8*ddphi3*x6 + K1_9*x6*x9
+    tau2 = K2_0*ddphi2 + K2_1*ddphi3 + K2_10*x1 + K2_11*x10*x6 + K2_2*cb + K2_3*sb + K2_4*x3 + K2_5*x5 + K2_6*x7 + K2_7*x0*x10 + K2_8*x10*x2 + K2_9*x10*x4
     return tau0, tau1, tau2
 
 
@@ -265,8 +260,9 @@ def tau_PRRR(th, dth, ddth, geometry, bodies, mP, gamma):
     tau : ndarray, shape (N, 3)
     """
     K = coefficients_PRRR(geometry, bodies, mP, gamma)
-    tau = terms_PRRR(K, th[:, 0], th[:, 1], th[:, 2], dth[:, 0], dth[:, 1], dth[:, 2],
-                         ddth[:, 0], ddth[:, 1], ddth[:, 2])
+    a, b = th[:, 1], th[:, 1] + th[:, 2]
+    tau = terms_PRRR(K, numpy.cos(a), numpy.sin(a), numpy.cos(b), numpy.sin(b),
+                         dth[:, 0], dth[:, 1], dth[:, 2], ddth[:, 0], ddth[:, 1], ddth[:, 2])
     n = len(th)
     return numpy.stack([numpy.broadcast_to(numpy.asarray(t, dtype=float), (n,)) for t in tau], -1)
 
