@@ -543,3 +543,15 @@ def test_fused_kernels_fall_back_for_other_leg_types(robot):
     leg.type_name = "PRRRR"
     rc.legs = [robot.legs[0], leg, robot.legs[2]]
     assert dk.dynamics_table(rc, G) is None
+
+
+def test_fused_kernels_refuse_a_table_that_disagrees(robot):
+    """The once-per-content check against the numpy path refuses a table whose coefficients are
+    off by 0.1 % (the callers would then take the numpy path)."""
+    from workbench.analysis import dynamics_kernels as dk
+
+    table = dk._build_table(robot, G)
+    assert dk._agrees(robot, table, G)
+    K = table.K.copy()
+    K[0, 0] *= 1.001
+    assert not dk._agrees(robot, dk.DynamicsTable(table.T, K), G)

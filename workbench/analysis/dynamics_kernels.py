@@ -366,16 +366,21 @@ def _agrees(robot, table, gravity) -> bool:
     got = np.concatenate([kF, klam], 1)
     if not np.allclose(got, ref, rtol=0, atol=1e-9 * np.nanmax(np.abs(ref))):
         return False
-    # platform motion around the home pose
+    # platform motion around the home pose (the numpy joint motion on the reachable poses only:
+    # robot.motion cannot solve the rates at the placeholder theta = 0 of a PRRR leg)
     P = np.asarray(robot.HOME, float) + rng.uniform(-0.05, 0.05, (n, 3))
+    P[0] = robot.HOME
     v, a = rng.uniform(-1.0, 1.0, (2, n, 3))
-    theta, d1, d2, ok = robot.motion(P, v, a)
-    th = np.where(ok[:, None], theta, 0.0)
-    F, lam = dy._inverse_dynamics_block_numpy(robot, th, d1, d2, gravity)
+    _, ok = robot.joint_coordinates(P)
     kF, klam, kok = _cart_with(table, P, v, a)
     if not np.array_equal(ok, kok) or not ok.any():
         return False
-    ref = np.concatenate([F, lam], 1)[ok]
+    try:
+        theta, d1, d2, _ = robot.motion(P[ok], v[ok], a[ok])
+    except np.linalg.LinAlgError:
+        return False
+    F, lam = dy._inverse_dynamics_block_numpy(robot, theta, d1, d2, gravity)
+    ref = np.concatenate([F, lam], 1)
     got = np.concatenate([kF, klam], 1)[ok]
     return bool(np.allclose(got, ref, rtol=0, atol=1e-9 * np.abs(ref).max()))
 
