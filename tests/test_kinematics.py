@@ -458,3 +458,21 @@ def test_velocity_rows_against_finite_differences(name):
     assert ok.all()
     np.testing.assert_allclose((A @ v[..., None])[..., 0], (B @ qdot[..., None])[..., 0],
                                atol=1e-8)
+
+
+@pytest.mark.parametrize("name", ["orthoglide", "1prrr-2prpar", "2prrr-1prpar", "3prrr",
+                                  "linear-delta"])
+def test_motion_of_a_batch_with_unreachable_poses(name):
+    """``motion`` over poses some of which are unreachable: the reachable rows are those of the
+    reachable poses alone (no singular placeholder for the others), the others NaN."""
+    r = workbench.load_robot(name)
+    rng = np.random.default_rng(5)
+    P = rng.uniform(-0.04, 0.04, (6, 3))
+    P[[1, 4]] = [5.0, 5.0, 5.0]
+    v, a = rng.normal(0, 0.1, (6, 3)), rng.normal(0, 1.0, (6, 3))
+    th, dth, ddth, ok = r.motion(P, v, a)
+    assert ok.tolist() == [True, False, True, True, False, True]
+    th1, dth1, ddth1, ok1 = r.motion(P[ok], v[ok], a[ok])
+    np.testing.assert_array_equal(dth[ok], dth1)
+    np.testing.assert_array_equal(ddth[ok], ddth1)
+    assert np.isnan(dth[~ok]).all() and np.isnan(ddth[~ok]).all()

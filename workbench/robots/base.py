@@ -208,9 +208,18 @@ class ParallelRobot:
         ok : ndarray of bool, shape (N,)
         """
         theta, ok = self.joint_coordinates(P)
-        th = np.where(ok[:, None], theta, 0.0)
+        # unreachable rows are evaluated at the home pose's coordinates (a regular
+        # configuration: zero angles can be singular for a leg) and then set to NaN
+        home = self.__dict__.get("_home_theta")
+        if home is None:
+            home = self.__dict__["_home_theta"] = self.joint_coordinates(
+                np.array([self.HOME], float))[0][0]
+        th = np.where(ok[:, None], theta, home)
         dth = self.joint_rates(th, v)
         ddth = self.joint_accelerations(th, dth, a)
+        if not ok.all():
+            dth = np.where(ok[:, None], dth, np.nan)
+            ddth = np.where(ok[:, None], ddth, np.nan)
         return theta, dth, ddth, ok
 
     def within_limits(self, P: np.ndarray, q: np.ndarray | None = None):
