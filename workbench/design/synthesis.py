@@ -298,16 +298,17 @@ def _max_extent(desc, cls) -> float:
 
 
 # --- entry point ----------------------------------------------------------------------------
-def synthesize(robot: str | Path, side: float, psi: tuple[float, float], centre=None,
+def synthesize(robot, side: float, psi: tuple[float, float], centre=None,
                method: str = "auto", progress=None, base_dir: Path | None = None,
                verify_grid: int = 41) -> SynthesisResult:
     """Leg lengths and strokes for a cube of side ``side`` with transmission factors in ``psi``.
 
     Parameters
     ----------
-    robot : str or Path
-        Robot file or bundled name: its architecture, its proportions (numerical path) and every
-        other field (bodies, joint limits) of the robot written.
+    robot : str, Path or RobotDescription
+        Robot file or bundled name (or a validated description, e.g. a study's robot with its
+        overrides): its architecture, its proportions (numerical path) and every other field
+        (bodies, joint limits) of the robot written.
     side : float
         Cube side, m.
     psi : (float, float)
@@ -324,6 +325,7 @@ def synthesize(robot: str | Path, side: float, psi: tuple[float, float], centre=
         ``verification["passed"]`` says whether the fine-grid check holds.
     """
     from workbench.robots import build_robot, load_description
+    from workbench.robots.description import RobotDescription
 
     t0 = time.perf_counter()
     report = progress or (lambda f, m: None)
@@ -334,7 +336,8 @@ def synthesize(robot: str | Path, side: float, psi: tuple[float, float], centre=
         raise InputError(f"expected 0 < psi_min < 1 < psi_max, got [{psi[0]}, {psi[1]}]", "--psi")
     if method not in ("auto", "closed-form", "numerical"):
         raise InputError(f"expected auto, closed-form or numerical, got {method!r}", "--method")
-    desc = load_description(robot, None, base_dir)
+    desc = robot if isinstance(robot, RobotDescription) else load_description(robot, None,
+                                                                              base_dir)
     cls = build_robot
     base = build_robot(desc)
     # the closed form: three parallelogram legs of one length on mutually orthogonal rails
@@ -374,7 +377,8 @@ def synthesize(robot: str | Path, side: float, psi: tuple[float, float], centre=
         return synthesize(robot, side, psi, centre, "numerical", progress, base_dir, verify_grid)
     report(1.0, "done")
     return SynthesisResult(
-        robot=str(robot), kind=desc.kind, method=how, geometry=dict(final_desc.geometry),
+        robot=desc.source if isinstance(robot, RobotDescription) else str(robot),
+        kind=desc.kind, method=how, geometry=dict(final_desc.geometry),
         strokes={k: tuple(v) for k, v in final_desc.strokes.items()}, cube_side=float(side),
         cube_centre=np.asarray(c, float), psi_range=psi, verification=ver,
         description=final_desc, seconds=time.perf_counter() - t0)

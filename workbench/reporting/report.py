@@ -9,8 +9,8 @@ and no date. Every user string (study title, author, robot names) goes through j
 autoescaping; undefined template variables are errors (``StrictUndefined``).
 
 Sections (each only when the study asked for it in ``study.report.sections`` and the analyses
-behind it ran): summary, robots, kinematics, workspace, conditioning, trajectory, dynamics,
-verification, claims, provenance.
+behind it ran): summary, robots, kinematics, workspace, synthesis, conditioning, trajectory,
+dynamics, verification, claims, provenance.
 """
 
 from __future__ import annotations
@@ -36,6 +36,7 @@ SECTIONS = {
     "robots": "Robot descriptions",
     "kinematics": "Kinematic and dynamic models",
     "workspace": "Workspace",
+    "synthesis": "Dimensional synthesis",
     "conditioning": "Conditioning and singularities",
     "trajectory": "Trajectory",
     "dynamics": "Driving forces",
@@ -47,6 +48,7 @@ SECTIONS = {
 #: Analyses (results.json ``robots[i].analyses`` keys) a section needs; empty: always possible.
 SECTION_ANALYSES = {
     "workspace": ("workspace",),
+    "synthesis": ("synthesis",),
     "conditioning": ("maps",),
     "trajectory": ("trajectory",),
     "dynamics": ("dynamics",),
@@ -205,9 +207,105 @@ def geometry_files(robots: list[dict]) -> list[dict]:
     return out
 
 
+def _mm(v) -> str:
+    """A length in m as the synthesis section prints it: mm, 4 significant figures."""
+    return fmt(None if v is None else float(v) * 1e3)
+
+
+def _ratio(new, old) -> str:
+    return fmt(float(new) / float(old)) if new is not None and old else "–"
+
+
+def _check_text(c: Mapping) -> str:
+    if not c:
+        return "–"
+    return (f"{'holds' if c.get('passed') else 'fails'}: {c.get('failed')} of "
+            f"{c.get('points')} points outside")
+
+
+def synthesis_view(res) -> dict:
+    """The synthesis section: the prescribed cube and, per robot, the synthesised geometry and
+    strokes beside the current ones, and the fine-grid check of the cube on both robots.
+
+    Lengths are printed in mm (results.json keeps m). Returns ``{"setup": rows of the
+    prescription, "overview": rows robots side by side, "robots": [per-robot table]}``."""
+    runs = [(r, r.analyses["synthesis"].details) for r in res.robots
+            if "synthesis" in r.analyses]
+    if not runs:
+        return {"setup": [], "overview": [], "robots": []}
+    settings = ((res.study.get("analyses") or {}).get("synthesis") or {})
+    d0 = runs[0][1]
+    centre = settings.get("centre")
+    setup = [
+        ["cube side", "mm", _mm(d0["cube"]["side"])],
+        ["cube centre", "mm", "best for each robot (found)" if centre in (None, "none")
+         else ", ".join(_mm(c) for c in centre)],
+        ["transmission factor bounds [ψ_min, ψ_max]", "–",
+         f"{fmt(d0['psi_bounds'][0])}, {fmt(d0['psi_bounds'][1])}"],
+        ["method asked", "", str(settings.get("method", "auto"))],
+        ["verification lattice", "points",
+         f"{d0['verification']['grid']}³ nodes + 6 faces of {d0['verification']['faces']}² "
+         f"= {d0['verification']['points']}"],
+    ]
+
+    def row(label, unit, values):
+        return {"label": label, "unit": unit, "values": values}
+
+    index = {r.key: i for i, r in enumerate(res.robots)}
+    overview = [
+        row("method", "", [("closed form" if d["closed_form"] else "numerical") for _, d in runs]),
+        row("longest leg (l3 + l4), synthesised", "mm", [_mm(d["longest_leg"]) for _, d in runs]),
+        row("longest leg (l3 + l4), current", "mm",
+            [_mm(d["longest_leg_current"]) for _, d in runs]),
+        row("sum of the strokes, synthesised", "mm", [_mm(d["stroke_total"]) for _, d in runs]),
+        row("sum of the strokes, current", "mm",
+            [_mm(d["stroke_total_current"]) for _, d in runs]),
+        row("synthesised robot on the cube", "", [_check_text(d["verification"])
+                                                  for _, d in runs]),
+        row("current robot on the same cube", "", [_check_text(d["current"]) for _, d in runs]),
+    ]
+    robots = []
+    for r, d in runs:
+        geo = [{"name": k, "unit": "mm", "current": _mm(d["geometry_current"].get(k)),
+                "synthesised": _mm(v), "ratio": _ratio(v, d["geometry_current"].get(k))}
+               for k, v in d["geometry"].items() if not k.startswith("elbow")]
+        legs = [{"name": f"leg {q} (l3 + l4)", "unit": "mm",
+                 "current": _mm(d["leg_length_current"][q]), "synthesised": _mm(v),
+                 "ratio": _ratio(v, d["leg_length_current"][q])}
+                for q, v in d["leg_length"].items()]
+        strokes = []
+        for q, (a, b) in d["strokes"].items():
+            ca, cb = d["strokes_current"][q]
+            strokes.append({"name": f"{q} stroke", "unit": "mm", "current": _mm(cb - ca),
+                            "synthesised": _mm(b - a), "ratio": _ratio(b - a, cb - ca)})
+            strokes.append({"name": f"{q} range [min, max]", "unit": "mm",
+                            "current": f"{_mm(ca)}, {_mm(cb)}",
+                            "synthesised": f"{_mm(a)}, {_mm(b)}", "ratio": ""})
+        v, c = d["verification"], d["current"]
+        checks = [
+            {"name": "cube points outside the bounds", "unit": "points",
+             "current": f"{c['failed']} of {c['points']}",
+             "synthesised": f"{v['failed']} of {v['points']}", "ratio": ""},
+            {"name": "transmission factors on the cube [min, max]", "unit": "–",
+             "current": f"{fmt(c.get('psi_min_found'))}, {fmt(c.get('psi_max_found'))}",
+             "synthesised": f"{fmt(v.get('psi_min_found'))}, {fmt(v.get('psi_max_found'))}",
+             "ratio": ""},
+        ]
+        robots.append({"name": r.name, "key": r.key, "index": index[r.key],
+                       "method": str(d["method"]), "passed": bool(v["passed"]),
+                       "current_passed": bool(c["passed"]),
+                       # the search leaves nanometre noise on a symmetric axis: print 0
+                       "centre": ", ".join(_mm(0.0 if abs(x) < 1e-9 else x)
+                                           for x in d["cube"]["centre"]),
+                       "rows": geo + legs + strokes + checks})
+    return {"setup": setup, "overview": overview, "robots": robots,
+            "robot_index": [index[r.key] for r, _ in runs]}
+
+
 _ANALYSIS_TITLES = {"workspace": "Workspace", "maps": "Conditioning", "trajectory": "Trajectory",
                     "dynamics": "Driving forces", "pinocchio": "Pinocchio check",
-                    "pybullet": "PyBullet check", "geometry": "Workspace mesh"}
+                    "pybullet": "PyBullet check", "geometry": "Workspace mesh",
+                    "synthesis": "Synthesis"}
 
 
 def _requested_sections(res, robots: list[dict]) -> list[str]:
@@ -360,6 +458,7 @@ def build_context(res) -> dict:
         "tables": tables, "analysis_titles": _ANALYSIS_TITLES, "summary": summary,
         "figures": fig,
         "startup": startup_rows(robots), "mesh_files": geometry_files(robots),
+        "synthesis": synthesis_view(res) if "synthesis" in sections else None,
         "verification": _verification(res), "claims": _claims(res),
         "provenance": _provenance_rows(prov),
         "study_lines": study_lines(study),

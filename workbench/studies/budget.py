@@ -3,7 +3,9 @@
 Every analysis' cost grows with a count its settings decide: grid points (workspace ``step``
 and search box, maps ``resolution`` and ``grid_resolution``), trajectory samples (``duration``
 after time scaling, ``time_step``, ``samples``), solver iterations (Pinocchio ``max_iter``),
-simulator steps (PyBullet ``time_step``, ``solver_iterations``) and picture pixels. The
+simulator steps (PyBullet ``time_step``, ``solver_iterations``), picture pixels and the
+points of the synthesis' cube checks (``verify_grid``, plus the psi cube search of its
+numerical path on a grid of the robot's own proportions). The
 estimate multiplies each count by a per-item cost measured on the bundled robots (peak resident
 memory and wall time of the analysis on a busy 2-core machine, rounded up: see :data:`COSTS`)
 and sums over robots: results stay in memory until they are saved.
@@ -43,6 +45,7 @@ COSTS = {
     "pinocchio": (200.0, 400.0, 2.0e-3),        # per sample and 20 proximal iterations
     "pybullet": (300.0, 3000.0, 1.5e-3),        # per simulator step and 100 solver iterations
     "picture": (4.0, 60.0, 3.0e-7),             # per pixel
+    "synthesis_check": (0.0, 160.0, 2.5e-6),    # per point of a fine-grid check of the cube
 }
 #: Fixed memory of a run (interpreter, libraries, report), bytes.
 BASE_MEMORY = 400e6
@@ -292,7 +295,48 @@ def estimate(analyses: dict, robots: list) -> list[Item]:
                 px = float(_g(s, "image_width", 640)) * float(_g(s, "image_height", 480))
                 items.append(_item("pybullet", rkey, "analyses.pybullet.image_width", px,
                                    "picture pixels", "picture"))
+        if "synthesis" in on:
+            items.extend(_synthesis_items(on["synthesis"], rkey, robot))
     return items
+
+
+#: Feasibility checks of the bisection on the scale with a prescribed centre (60 to bracket,
+#: 40 to bisect, at most) and the points of each (a 15^3 lattice and six 31^2 faces).
+SYNTHESIS_BISECTION = (100, 15 ** 3 + 6 * 31 ** 2)
+
+
+def _synthesis_items(s, rkey, robot) -> list[Item]:
+    """The synthesis: its fine-grid check of the synthesised robot and of the current one
+    (``verify_grid``), and, unless the closed form is forced, the numerical path's search
+    (the workspace grid of the robot with released strokes, step 1/25 of its longest length,
+    or the bisection's checks with a prescribed centre)."""
+    from workbench.design.synthesis_analysis import verification_points
+
+    g = int(_g(s, "verify_grid", 41))
+    key = "analyses.synthesis.verify_grid"
+    out = [_item("synthesis", rkey, key, 2.0 * verification_points(g),
+                 "cube check points (synthesised and current robot)", "synthesis_check")]
+    if _g(s, "method", "auto") == "closed-form" or getattr(robot, "description", None) is None:
+        return out
+    if _g(s, "centre") is not None:
+        n, pts = SYNTHESIS_BISECTION
+        out.append(_item("synthesis", rkey, "analyses.synthesis.centre", float(n * pts),
+                         "cube check points of the bisection on the scale", "synthesis_check"))
+        return out
+    from workbench.analysis.workspace import default_box
+    from workbench.design.synthesis import _is_length, _scaled_description
+    from workbench.robots import build_robot
+
+    d = robot.description
+    try:
+        base = build_robot(_scaled_description(d, build_robot, 1.0, release=True))
+        step = max(abs(float(v)) for k, v in d.geometry.items() if _is_length(k)) / 25
+        nodes = _nodes([float(hi - lo) for lo, hi in default_box(base)], step)
+    except Exception:  # noqa: BLE001 - a robot the search cannot start from: the run says why
+        return out
+    out.append(_item("synthesis", rkey, "analyses.synthesis.method", nodes,
+                     "grid nodes of the psi cube search", "workspace"))
+    return out
 
 
 def totals(items: list[Item]) -> tuple[float, float]:

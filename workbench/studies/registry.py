@@ -59,6 +59,7 @@ ANALYSES: dict[str, AnalysisKind] = {a.kind: a for a in (
     AnalysisKind("dynamics", "workbench.analysis.dynamics"),
     AnalysisKind("pinocchio", "workbench.verify.pinocchio_model"),
     AnalysisKind("pybullet", "workbench.verify.pybullet_sim"),
+    AnalysisKind("synthesis", "workbench.design.synthesis_analysis"),
 )}
 
 

@@ -49,8 +49,8 @@ from workbench.studies.settings import (defaults_table, field_specs, parse_setti
 STUDY_KIND = "study"
 
 #: Report sections, in the order they appear.
-REPORT_SECTIONS = ("summary", "robots", "kinematics", "workspace", "conditioning", "trajectory",
-                   "dynamics", "verification", "claims", "provenance")
+REPORT_SECTIONS = ("summary", "robots", "kinematics", "workspace", "synthesis", "conditioning",
+                   "trajectory", "dynamics", "verification", "claims", "provenance")
 REPORT_FORMATS = ("html", "pdf")
 
 _NP_REPR = re.compile(r"np\.\w+\(([^()]*)\)")
