@@ -179,3 +179,246 @@ def test_bad_input_is_one_line_and_exit_2(args, expect):
     assert p.returncode == 2
     assert expect in p.stderr and len(p.stderr.strip().splitlines()) == 1
     assert "Traceback" not in p.stderr
+
+
+# --- as a study analysis ([analyses.synthesis]) ---------------------------------------------
+BUNDLED = ("orthoglide", "1prrr-2prpar", "2prrr-1prpar", "3prrr", "linear-delta")
+
+
+def _study_text(robots, table: str, extra: str = "") -> str:
+    rob = "".join(f'[[robots]]\nkey = "{r}"\nrobot = "{r}"\n' for r in robots)
+    return f'schema_version = 1\nname = "synth"\n{rob}[analyses.synthesis]\n{table}\n{extra}'
+
+
+@pytest.fixture(scope="module")
+def example_run(tmp_path_factory):
+    """The bundled example, run once with its HTML report."""
+    from workbench.studies.runner import run_study
+
+    out = tmp_path_factory.mktemp("synth") / "out"
+    res = run_study(ROOT / "studies" / "synthesis-orthoglide.toml", out, formats=("html",))
+    return res, out
+
+
+def test_study_analysis_is_the_cli_and_the_closed_form(example_run, tmp_path):
+    """The example study's results.json holds `workbench synthesize`'s numbers (to 1e-12) and
+    the hand values: L = 310.6 +- 0.1 mm, strokes 257.0 +- 0.3 mm, cube verified."""
+    res, out = example_run
+    p = subprocess.run(CLI + ["synthesize", "orthoglide", "--cube", "0.2", "--psi", "0.5", "2"],
+                       capture_output=True, text=True, env=ENV, timeout=60)
+    assert p.returncode == 0, p.stderr
+    cli = json.loads(p.stdout)
+    doc = json.loads((out / "results.json").read_text())
+    sy = doc["robots"][0]["analyses"]["synthesis"]
+    assert set(sy["geometry"]) == set(cli["geometry"])
+    for k, v in cli["geometry"].items():
+        assert abs(sy["geometry"][k] - v) <= 1e-12, k
+    for q, (lo, hi) in cli["strokes"].items():
+        assert abs(sy["strokes"][q][0] - lo) <= 1e-12 and abs(sy["strokes"][q][1] - hi) <= 1e-12
+        assert abs(sy["stroke_length"][q] - cli["stroke_lengths"][q]) <= 1e-12
+    assert np.abs(np.array(sy["cube"]["centre"]) - cli["cube"]["centre"]).max() <= 1e-12
+    assert sy["verification"] == cli["verification"] and sy["method"] == cli["method"]
+    assert sy["closed_form"] is True
+    # the closed form by hand
+    for k in "abc":
+        assert abs(sy["geometry"][f"l4{k}"] * 1e3 - 310.6) <= 0.1
+    for q in ("q1", "q2", "q3"):
+        assert abs(sy["stroke_length"][q] * 1e3 - 257.0) <= 0.3
+    L = 0.2 / (1 / math.sqrt(6) + 1 / math.sqrt(18))
+    assert sy["longest_leg"] == pytest.approx(L, rel=1e-14)
+    assert sy["verification"]["passed"] and sy["verification"]["failed"] == 0
+    # the declarations: units and better-direction, and the check passes
+    decl = doc["robots"][0]["declared"]["synthesis"]["scalars"]
+    assert decl["longest_leg"]["unit"] == "m" and decl["longest_leg"]["better"] == "lower"
+    assert decl["stroke_length"]["unit"] == "m" and decl["stroke_length"]["components"] == [
+        "q1", "q2", "q3"]
+    assert decl["stroke_length"]["value"] == [sy["stroke_length"][q] for q in ("q1", "q2", "q3")]
+    assert decl["psi_found.min"]["better"] == "higher" and decl["psi_found.min"]["unit"] == "1"
+    assert decl["geometry.l4a"]["value"] == sy["geometry"]["l4a"]
+    checks = [c for c in doc["verification"]["checks"] if c["analysis"] == "synthesis"]
+    assert len(checks) == 1 and checks[0]["passed"] and checks[0]["value"] == 0
+    # the current robot file (310 mm legs) misses the psi bounds somewhere in that cube
+    assert sy["geometry_current"]["l4a"] == 0.31 and not sy["current"]["passed"]
+    assert sy["current"]["psi_min_found"] < 0.5
+    # the workspace analysis of the same run: the robot file's own largest psi cube is just
+    # under 200 mm (its legs are 0.6 mm shorter than the synthesis asks)
+    ws = doc["robots"][0]["analyses"]["workspace"]
+    assert 0.19 < ws["cube"]["side"] < 0.2
+
+
+def test_study_analysis_equals_the_design_api_for_every_bundled_robot(tmp_path):
+    """Every bundled robot through a study: the same numbers as `synthesize()` (to 1e-12),
+    the current geometry and strokes those of the robot file, arrays as declared."""
+    from workbench.robots import load_description
+    from workbench.studies.runner import load_arrays, run_study
+
+    s = tmp_path / "s.toml"
+    s.write_text(_study_text(BUNDLED, "cube_side = 0.15\nverify_grid = 15\n"))
+    res = run_study(s, tmp_path / "out", formats=())
+    arrays = load_arrays(tmp_path / "out")
+    for r in res.robots:
+        sy = r.analyses["synthesis"].details
+        ref = synthesize(r.key, 0.15, (0.5, 2.0), verify_grid=15)
+        for k, v in ref.geometry.items():
+            assert abs(sy["geometry"][k] - float(v)) <= 1e-12, (r.key, k)
+        S = np.array([ref.strokes[q] for q in ("q1", "q2", "q3")])
+        assert np.abs(arrays[f"{r.key}/synthesis/strokes"] - S).max() <= 1e-12, r.key
+        assert np.abs(np.array(sy["cube"]["centre"]) - ref.cube_centre).max() <= 1e-12
+        assert sy["verification"] == ref.verification, r.key
+        d = load_description(r.key)
+        assert sy["geometry_current"] == {k: float(v) for k, v in d.geometry.items()}
+        assert arrays[f"{r.key}/synthesis/strokes_current"].tolist() == [
+            list(d.strokes[q]) for q in ("q1", "q2", "q3")]
+        box = arrays[f"{r.key}/synthesis/cube_box"]
+        assert np.allclose(box[:, 1] - box[:, 0], 0.15, rtol=0, atol=1e-15)
+        # the check of the synthesised cube is the fine-grid verification
+        check = [c for c in res.checks if c["robot"] == r.key and c["analysis"] == "synthesis"]
+        assert check[0]["passed"] == ref.verification["passed"]
+
+
+def test_study_overrides_are_the_starting_point(tmp_path):
+    """A robot with overrides is synthesised from its overridden description: the numerical
+    path is a homothety, so longer legs give the same synthesised robot up to the proportions
+    the override changed (here: all l4 doubled -> every length in proportion to the new file)."""
+    from workbench.robots import load_description
+    from workbench.studies.runner import run_study
+
+    ov = {"geometry": {"l4a": 0.4, "l4b": 0.4, "l4c": 0.4}}
+    s = tmp_path / "s.toml"
+    s.write_text('schema_version = 1\n[[robots]]\nkey = "ld"\nrobot = "linear-delta"\n'
+                 '[robots.overrides.geometry]\nl4a = 0.4\nl4b = 0.4\nl4c = 0.4\n'
+                 '[analyses.synthesis]\ncube_side = 0.1\nverify_grid = 15\n')
+    res = run_study(s, tmp_path / "out", formats=())
+    sy = res.robots[0].analyses["synthesis"].details
+    ref = synthesize(load_description("linear-delta", ov), 0.1, (0.5, 2.0), verify_grid=15)
+    assert sy["geometry_current"]["l4a"] == 0.4
+    for k, v in ref.geometry.items():
+        assert abs(sy["geometry"][k] - float(v)) <= 1e-12, k
+
+
+def test_report_section_values_units_and_escaping(example_run, tmp_path):
+    """The report's synthesis section: the prescription, the per-robot table with the
+    synthesised and current values in mm, the verification; a robot name with markup is
+    escaped."""
+    import html as _html
+    import re
+
+    from workbench.reporting import fmt, render_report
+    from workbench.studies.runner import run_study
+
+    res, out = example_run
+    text = (out / "report.html").read_text()
+    sec = re.search(r'<section id="synthesis">(.*?)</section>', text, re.S)
+    assert sec, "no synthesis section"
+    body = _html.unescape(re.sub(r"<[^>]+>", " ", sec.group(1)))
+    words = " ".join(body.split())
+    sy = res.robots[0].analyses["synthesis"].details
+    assert "Dimensional synthesis" in words and "Prescription" in words
+    assert "cube side mm 200" in words
+    assert "transmission factor bounds [ψ_min, ψ_max] – 0.5, 2" in words
+    L = fmt(sy["geometry"]["l4a"] * 1e3)
+    assert L == "310.6"
+    assert f"l4a mm 310 {L} {fmt(sy['geometry']['l4a'] / 0.31)}" in words
+    st = fmt(sy["stroke_length"]["q1"] * 1e3)
+    assert st == "257"
+    assert f"q1 stroke mm 268 {st}" in words
+    assert f"cube points outside the bounds points {sy['current']['failed']} of " \
+           f"{sy['current']['points']} 0 of {sy['verification']['points']}" in words
+    assert "synthesised robot holds the cube" in words
+    assert "current robot does not hold it" in words
+    # the table of contents lists it
+    assert '<a href="#synthesis">' in text
+    # a user string with markup: escaped everywhere
+    s = tmp_path / "s.toml"
+    s.write_text('schema_version = 1\n[[robots]]\nkey = "og"\nrobot = "orthoglide"\n'
+                 '[robots.overrides]\nname = "<script>alert(1)</script> & Co"\n'
+                 '[analyses.synthesis]\nverify_grid = 11\n'
+                 '[report]\ntitle = "<b>synth</b>"\n')
+    run_study(s, tmp_path / "o2", formats=("html",))
+    t2 = (tmp_path / "o2" / "report.html").read_text()
+    sec2 = re.search(r'<section id="synthesis">(.*?)</section>', t2, re.S).group(1)
+    assert "&lt;script&gt;alert(1)&lt;/script&gt; &amp; Co" in sec2
+    assert "<script>" not in t2 and "<b>synth</b>" not in t2
+    # re-rendering from the saved results gives the same bytes
+    render_report(tmp_path / "o2", ["html"])
+    assert (tmp_path / "o2" / "report.html").read_text() == t2
+
+
+def test_interactive_report_has_the_section(example_run):
+    from workbench.reporting import render_html
+    from workbench.studies.results import StudyResult
+
+    res, out = example_run
+    h = render_html(StudyResult.load(out), interactive=True)
+    assert '<section id="synthesis">' in h and "310.6" in h
+
+
+@pytest.mark.parametrize("table, key, expect", [
+    ("psi_min = 1.5", "analyses.synthesis.psi_min", "expected a number (dimensionless) > 0.0 "
+                                                    "and < 1.0, got 1.5"),
+    ("psi_max = 0.9", "analyses.synthesis.psi_max", "expected a number (dimensionless) > 1.0"),
+    ("cube_side = -0.2", "analyses.synthesis.cube_side", "expected a positive length in metres"),
+    ("verify_grid = 5000", "analyses.synthesis.verify_grid", "expected an integer >= 5 and "
+                                                             "<= 201, got 5000"),
+    ("centre = [0.0, 0.0]", "analyses.synthesis.centre", "expected a list of 3 values"),
+    ('method = "fast"', "analyses.synthesis.method", "expected one of 'auto'"),
+    ('method = "closed-form"\ncentre = [0.0, 0.0, 0.0]', "analyses.synthesis.method",
+     "the closed form is for a free cube centre"),
+    ("cube = 0.2", "analyses.synthesis.cube", "unknown key (expected one of: centre, cube_side"),
+])
+def test_bad_setting_is_one_line_with_file_and_key_and_exit_2(tmp_path, table, key, expect):
+    s = tmp_path / "bad.toml"
+    s.write_text(_study_text(["orthoglide"], table))
+    p = subprocess.run(CLI + ["run", str(s), "-o", str(tmp_path / "out"), "--format", "none"],
+                       capture_output=True, text=True, env=ENV, timeout=60, cwd=tmp_path)
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in p.stderr, p.stderr
+    assert lines[0].startswith(f"bad.toml: {key}: "), lines[0]
+    assert expect in lines[0], lines[0]
+    assert not (tmp_path / "out").exists()
+
+
+def test_closed_form_for_another_architecture_is_exit_2_naming_the_key(tmp_path):
+    """Asking for the closed form of a robot that has none: found when the run starts on that
+    robot; one line naming the study file, the key and the robot, exit 2, nothing written."""
+    s = tmp_path / "bad.toml"
+    s.write_text(_study_text(["orthoglide", "3prrr"], 'method = "closed-form"\nverify_grid = 11'))
+    p = subprocess.run(CLI + ["run", str(s), "-o", str(tmp_path / "out"), "--format", "none",
+                              "-q"],
+                       capture_output=True, text=True, env=ENV, timeout=120, cwd=tmp_path)
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in p.stderr, p.stderr
+    assert lines[0].startswith("bad.toml: analyses.synthesis.method: the closed form is for "
+                               "the Orthoglide"), lines[0]
+    assert 'set method = "numerical" or "auto" (robot \'3prrr\')' in lines[0]
+    assert not (tmp_path / "out").exists()
+
+
+def test_budget_counts_the_checks_and_the_search():
+    """The estimate: two fine-grid checks (synthesised and current robot) of
+    n^3 + 6 (2 n + 19)^2 points, plus the numerical path's search grid; the documented maximum
+    verify_grid stays within the default limits, and a tight time limit names verify_grid."""
+    from workbench.errors import InputErrors
+    from workbench.studies import budget
+    from workbench.studies.study import parse_study
+    import tomllib
+
+    def study(table):
+        return tomllib.loads(_study_text(["orthoglide", "1prrr-2prpar"], table))
+
+    st = parse_study(study("verify_grid = 201"))
+    from workbench.robots import build_robot
+    robots = [(r.key, build_robot(r.description)) for r in st.robots]
+    items = budget.estimate(st.analyses, robots)
+    checks = [i for i in items if i.key == "analyses.synthesis.verify_grid"]
+    assert [i.count for i in checks] == [2 * (201 ** 3 + 6 * 421 ** 2)] * 2
+    search = [i for i in items if i.key == "analyses.synthesis.method"]
+    assert len(search) == 2 and all(i.count > 1e4 for i in search)
+    mem, tim = budget.totals(items)
+    assert mem < 0.75 * 16e9 and tim < budget.DEFAULT_MAX_TIME
+    with pytest.raises(InputErrors) as e:
+        parse_study(study("verify_grid = 201"), source="s.toml", max_time=10.0)
+    assert e.value.errors[0].key == "analyses.synthesis.verify_grid"
+    assert "cube check points" in e.value.errors[0].message

@@ -232,8 +232,9 @@ def run_synthesis(robot, settings: SynthesisSettings | None = None, progress=Non
         # the design API names command line options (``--method: ...``); the runner
         # re-addresses these errors to the study file, keyed on the study table's setting
         errs = exc.errors if isinstance(exc, InputErrors) else [exc]
-        raise InputErrors([InputError(e.message, None, _OPTION_KEYS.get(
-            e.key or e.source or "", e.key)) for e in errs]) from None
+        raise InputErrors([InputError(
+            e.message.replace("use --method numerical", 'set method = "numerical" or "auto"'),
+            None, _OPTION_KEYS.get(e.key or e.source or "", e.key)) for e in errs]) from None
     step(1.0, "the current robot on the same cube")
     current = check_cube(robot, res.cube_centre, s.cube_side, (s.psi_min, s.psi_max),
                          grid=s.verify_grid, faces=face_nodes(s.verify_grid))
