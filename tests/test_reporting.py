@@ -63,6 +63,10 @@ stride = 6
 
 [analyses.pybullet]
 
+[analyses.synthesis]
+cube_side = 0.2
+verify_grid = 11
+
 [report]
 title = "Small <study> & report"
 author = "Test <author> & co"

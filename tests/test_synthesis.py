@@ -233,7 +233,8 @@ def test_study_analysis_is_the_cli_and_the_closed_form(example_run, tmp_path):
     assert decl["stroke_length"]["unit"] == "m" and decl["stroke_length"]["components"] == [
         "q1", "q2", "q3"]
     assert decl["stroke_length"]["value"] == [sy["stroke_length"][q] for q in ("q1", "q2", "q3")]
-    assert decl["psi_found.min"]["better"] == "higher" and decl["psi_found.min"]["unit"] == "1"
+    # the optimum touches the bounds: the psi found ranks nothing
+    assert decl["psi_found.min"]["better"] is None and decl["psi_found.min"]["unit"] == "1"
     assert decl["geometry.l4a"]["value"] == sy["geometry"]["l4a"]
     checks = [c for c in doc["verification"]["checks"] if c["analysis"] == "synthesis"]
     assert len(checks) == 1 and checks[0]["passed"] and checks[0]["value"] == 0
@@ -298,7 +299,7 @@ def test_study_overrides_are_the_starting_point(tmp_path):
 
 def test_report_section_values_units_and_escaping(example_run, tmp_path):
     """The report's synthesis section: the prescription, the per-robot table with the
-    synthesised and current values in mm, the verification; a robot name with markup is
+    synthesised and current values (m), the verification; a robot name with markup is
     escaped."""
     import html as _html
     import re
@@ -311,17 +312,21 @@ def test_report_section_values_units_and_escaping(example_run, tmp_path):
     sec = re.search(r'<section id="synthesis">(.*?)</section>', text, re.S)
     assert sec, "no synthesis section"
     body = _html.unescape(re.sub(r"<[^>]+>", " ", sec.group(1)))
-    words = " ".join(body.split())
+    words = " ".join(body.split()).replace(" ,", ",")   # numbers sit in no-break spans
     sy = res.robots[0].analyses["synthesis"].details
     assert "Dimensional synthesis" in words and "Prescription" in words
-    assert "cube side mm 200" in words
+    assert "cube side m 0.2" in words
     assert "transmission factor bounds [ψ_min, ψ_max] – 0.5, 2" in words
-    L = fmt(sy["geometry"]["l4a"] * 1e3)
-    assert L == "310.6"
-    assert f"l4a mm 310 {L} {fmt(sy['geometry']['l4a'] / 0.31)}" in words
-    st = fmt(sy["stroke_length"]["q1"] * 1e3)
-    assert st == "257"
-    assert f"q1 stroke mm 268 {st}" in words
+    L = fmt(sy["geometry"]["l4a"])
+    assert L == "0.3106"
+    assert f"l4a m 0.31 {L} {fmt(sy['geometry']['l4a'] / 0.31)}" in words
+    st = fmt(sy["stroke_length"]["q1"])
+    assert st == "0.257"
+    assert f"stroke q1 m 0.268 {st} {fmt(sy['stroke_length']['q1'] / 0.268)}" in words
+    lo, hi = sy["strokes"]["q1"]
+    assert f"range of q1 [min, max] m 0.171, 0.439 {fmt(lo)}, {fmt(hi)}" in words
+    assert f"longest leg (l3 + l4) m 0.31 {L}" in words
+    assert f"sum of the strokes m 0.804 {fmt(sy['stroke_total'])}" in words
     assert f"cube points outside the bounds points {sy['current']['failed']} of " \
            f"{sy['current']['points']} 0 of {sy['verification']['points']}" in words
     assert "synthesised robot holds the cube" in words
@@ -332,12 +337,23 @@ def test_report_section_values_units_and_escaping(example_run, tmp_path):
     s = tmp_path / "s.toml"
     s.write_text('schema_version = 1\n[[robots]]\nkey = "og"\nrobot = "orthoglide"\n'
                  '[robots.overrides]\nname = "<script>alert(1)</script> & Co"\n'
+                 '[[robots]]\nkey = "ld"\nrobot = "linear-delta"\n'
                  '[analyses.synthesis]\nverify_grid = 11\n'
                  '[report]\ntitle = "<b>synth</b>"\n')
-    run_study(s, tmp_path / "o2", formats=("html",))
+    r2 = run_study(s, tmp_path / "o2", formats=("html",))
     t2 = (tmp_path / "o2" / "report.html").read_text()
     sec2 = re.search(r'<section id="synthesis">(.*?)</section>', t2, re.S).group(1)
     assert "&lt;script&gt;alert(1)&lt;/script&gt; &amp; Co" in sec2
+    # two robots: the declared scalars side by side, with their units and the better one marked
+    w2 = " ".join(_html.unescape(re.sub(r"<[^>]+>", " ", sec2)).split())
+    og, ld = (r.analyses["synthesis"].details for r in r2.robots)
+    assert "Synthesised robots side by side" in w2
+    assert (f"synthesised longest leg (l3 + l4) m {fmt(og['longest_leg'])} "
+            f"{fmt(ld['longest_leg'])}") in w2
+    assert f"synthesised actuator stroke · q1 m {fmt(og['stroke_length']['q1'])}" in w2
+    assert og["longest_leg"] < ld["longest_leg"]     # the Orthoglide's legs are shorter: ◀
+    row = re.search(r"<tr><td>synthesised longest leg.*?</tr>", sec2).group(0)
+    assert re.findall(r'<td class="([^"]*)"', row) == ["num best", "num"]
     assert "<script>" not in t2 and "<b>synth</b>" not in t2
     # re-rendering from the saved results gives the same bytes
     render_report(tmp_path / "o2", ["html"])
@@ -350,7 +366,7 @@ def test_interactive_report_has_the_section(example_run):
 
     res, out = example_run
     h = render_html(StudyResult.load(out), interactive=True)
-    assert '<section id="synthesis">' in h and "310.6" in h
+    assert '<section id="synthesis">' in h and "0.3106" in h
 
 
 @pytest.mark.parametrize("table, key, expect", [

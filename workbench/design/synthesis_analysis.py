@@ -257,34 +257,27 @@ def declare_synthesis(result: SynthesisAnalysisResult, settings=None):
     :mod:`workbench.analysis.contract`)."""
     from workbench.analysis.contract import ACTUATORS, AXES, Array, Check, Declared, Scalar
 
+    # the rest of scalars() (per-leg lengths, stroke ranges, the current geometry, the
+    # lattice) is in results.json and the report's per-robot table
     geo = tuple(Scalar(f"geometry.{k}", "m", f"synthesised {k}")
                 for k in _lengths_only(result.geometry))
     return Declared(
         scalars=(
             Scalar("longest_leg", "m", "synthesised longest leg (l3 + l4)", "lower",
                    summary=True),
-            Scalar("leg_length", "m", "synthesised leg length (l3 + l4)", "lower",
-                   components=ACTUATORS),
             Scalar("stroke_length", "m", "synthesised actuator stroke", "lower",
                    components=ACTUATORS),
             Scalar("stroke_total", "m", "sum of the synthesised strokes", "lower", summary=True),
             *geo,
             Scalar("cube.side", "m", "prescribed cube side"),
             Scalar("cube.centre", "m", "centre of the synthesised cube", components=AXES),
-            Scalar("psi_bounds", "1", "prescribed transmission factor bounds",
-                   components=("min", "max")),
-            Scalar("psi_found.min", "1", "smallest transmission factor on the cube", "higher"),
-            Scalar("psi_found.max", "1", "largest transmission factor on the cube", "lower"),
-            Scalar("verification.points", "1", "points of the verification lattice"),
+            Scalar("psi_found.min", "1", "smallest transmission factor on the cube"),
+            Scalar("psi_found.max", "1", "largest transmission factor on the cube"),
             Scalar("verification.failed", "1",
-                   "verification points outside the bounds (synthesised robot)", "lower"),
+                   "cube points outside the bounds, synthesised robot", "lower"),
             Scalar("longest_leg_current", "m", "current longest leg (l3 + l4)"),
-            Scalar("leg_length_current", "m", "current leg length (l3 + l4)",
-                   components=ACTUATORS),
-            Scalar("stroke_length_current", "m", "current actuator stroke",
-                   components=ACTUATORS),
-            Scalar("current.failed", "1",
-                   "verification points outside the bounds (current robot)", "lower"),
+            Scalar("stroke_total_current", "m", "sum of the current strokes"),
+            Scalar("current.failed", "1", "cube points outside the bounds, current robot"),
         ),
         arrays=(
             Array("strokes", (3, 2), "m", "synthesised strokes [q_min, q_max] per actuator",

@@ -207,99 +207,85 @@ def geometry_files(robots: list[dict]) -> list[dict]:
     return out
 
 
-def _mm(v) -> str:
-    """A length in m as the synthesis section prints it: mm, 4 significant figures."""
-    return fmt(None if v is None else float(v) * 1e3)
+def _m(v) -> str:
+    """A length in m for the synthesis tables (the search leaves nanometre noise on a
+    symmetric axis: below 1 nm it prints 0)."""
+    return fmt(None if v is None else (0.0 if abs(float(v)) < 1e-9 else float(v)))
 
 
 def _ratio(new, old) -> str:
     return fmt(float(new) / float(old)) if new is not None and old else "–"
 
 
-def _check_text(c: Mapping) -> str:
-    if not c:
-        return "–"
-    return (f"{'holds' if c.get('passed') else 'fails'}: {c.get('failed')} of "
-            f"{c.get('points')} points outside")
-
-
 def synthesis_view(res) -> dict:
     """The synthesis section: the prescribed cube and, per robot, the synthesised geometry and
     strokes beside the current ones, and the fine-grid check of the cube on both robots.
 
-    Lengths are printed in mm (results.json keeps m). Returns ``{"setup": rows of the
-    prescription, "overview": rows robots side by side, "robots": [per-robot table]}``."""
+    Returns
+    -------
+    dict
+        ``{"setup": [[label, unit, value]], "robots": [{"name", "index", "method", "passed",
+        "current_passed", "centre", "rows": [{"name", "unit", "current", "synthesised",
+        "ratio"}]}]}``, every cell a non-empty string.
+    """
     runs = [(r, r.analyses["synthesis"].details) for r in res.robots
             if "synthesis" in r.analyses]
     if not runs:
-        return {"setup": [], "overview": [], "robots": []}
+        return {"setup": [], "robots": []}
     settings = ((res.study.get("analyses") or {}).get("synthesis") or {})
     d0 = runs[0][1]
     centre = settings.get("centre")
+    v0 = d0["verification"]
     setup = [
-        ["cube side", "mm", _mm(d0["cube"]["side"])],
-        ["cube centre", "mm", "best for each robot (found)" if centre in (None, "none")
-         else ", ".join(_mm(c) for c in centre)],
+        ["cube side", "m", _m(d0["cube"]["side"])],
+        ["cube centre", "m", "the best one for each robot" if centre in (None, "none")
+         else ", ".join(_m(c) for c in centre)],
         ["transmission factor bounds [ψ_min, ψ_max]", "–",
          f"{fmt(d0['psi_bounds'][0])}, {fmt(d0['psi_bounds'][1])}"],
-        ["method asked", "", str(settings.get("method", "auto"))],
+        ["method asked", "–", str(settings.get("method", "auto"))],
         ["verification lattice", "points",
-         f"{d0['verification']['grid']}³ nodes + 6 faces of {d0['verification']['faces']}² "
-         f"= {d0['verification']['points']}"],
+         f"{v0['grid']}³ nodes + 6 faces of {v0['faces']}² nodes = {v0['points']}"],
     ]
-
-    def row(label, unit, values):
-        return {"label": label, "unit": unit, "values": values}
-
     index = {r.key: i for i, r in enumerate(res.robots)}
-    overview = [
-        row("method", "", [("closed form" if d["closed_form"] else "numerical") for _, d in runs]),
-        row("longest leg (l3 + l4), synthesised", "mm", [_mm(d["longest_leg"]) for _, d in runs]),
-        row("longest leg (l3 + l4), current", "mm",
-            [_mm(d["longest_leg_current"]) for _, d in runs]),
-        row("sum of the strokes, synthesised", "mm", [_mm(d["stroke_total"]) for _, d in runs]),
-        row("sum of the strokes, current", "mm",
-            [_mm(d["stroke_total_current"]) for _, d in runs]),
-        row("synthesised robot on the cube", "", [_check_text(d["verification"])
-                                                  for _, d in runs]),
-        row("current robot on the same cube", "", [_check_text(d["current"]) for _, d in runs]),
-    ]
     robots = []
     for r, d in runs:
-        geo = [{"name": k, "unit": "mm", "current": _mm(d["geometry_current"].get(k)),
-                "synthesised": _mm(v), "ratio": _ratio(v, d["geometry_current"].get(k))}
-               for k, v in d["geometry"].items() if not k.startswith("elbow")]
-        legs = [{"name": f"leg {q} (l3 + l4)", "unit": "mm",
-                 "current": _mm(d["leg_length_current"][q]), "synthesised": _mm(v),
-                 "ratio": _ratio(v, d["leg_length_current"][q])}
-                for q, v in d["leg_length"].items()]
-        strokes = []
+        now = d["geometry_current"]
+        rows = [{"name": k, "unit": "m", "current": _m(now.get(k)), "synthesised": _m(v),
+                 "ratio": _ratio(v, now.get(k))}
+                for k, v in d["geometry"].items() if not k.startswith("elbow")]
+        if any(k.startswith("l3") for k in d["geometry"]):  # PRRR legs: the sum of the links
+            rows += [{"name": f"leg {q}: l3 + l4", "unit": "m",
+                      "current": _m(d["leg_length_current"][q]), "synthesised": _m(v),
+                      "ratio": _ratio(v, d["leg_length_current"][q])}
+                     for q, v in d["leg_length"].items()]
         for q, (a, b) in d["strokes"].items():
             ca, cb = d["strokes_current"][q]
-            strokes.append({"name": f"{q} stroke", "unit": "mm", "current": _mm(cb - ca),
-                            "synthesised": _mm(b - a), "ratio": _ratio(b - a, cb - ca)})
-            strokes.append({"name": f"{q} range [min, max]", "unit": "mm",
-                            "current": f"{_mm(ca)}, {_mm(cb)}",
-                            "synthesised": f"{_mm(a)}, {_mm(b)}", "ratio": ""})
+            rows.append({"name": f"stroke {q}", "unit": "m", "current": _m(cb - ca),
+                         "synthesised": _m(b - a), "ratio": _ratio(b - a, cb - ca)})
+            rows.append({"name": f"range of {q} [min, max]", "unit": "m",
+                         "current": f"{_m(ca)}, {_m(cb)}", "synthesised": f"{_m(a)}, {_m(b)}",
+                         "ratio": "–"})
         v, c = d["verification"], d["current"]
-        checks = [
+        rows += [
+            {"name": "longest leg (l3 + l4)", "unit": "m",
+             "current": _m(d["longest_leg_current"]), "synthesised": _m(d["longest_leg"]),
+             "ratio": _ratio(d["longest_leg"], d["longest_leg_current"])},
+            {"name": "sum of the strokes", "unit": "m",
+             "current": _m(d["stroke_total_current"]), "synthesised": _m(d["stroke_total"]),
+             "ratio": _ratio(d["stroke_total"], d["stroke_total_current"])},
             {"name": "cube points outside the bounds", "unit": "points",
              "current": f"{c['failed']} of {c['points']}",
-             "synthesised": f"{v['failed']} of {v['points']}", "ratio": ""},
+             "synthesised": f"{v['failed']} of {v['points']}", "ratio": "–"},
             {"name": "transmission factors on the cube [min, max]", "unit": "–",
              "current": f"{fmt(c.get('psi_min_found'))}, {fmt(c.get('psi_max_found'))}",
              "synthesised": f"{fmt(v.get('psi_min_found'))}, {fmt(v.get('psi_max_found'))}",
-             "ratio": ""},
+             "ratio": "–"},
         ]
         robots.append({"name": r.name, "key": r.key, "index": index[r.key],
                        "method": str(d["method"]), "passed": bool(v["passed"]),
                        "current_passed": bool(c["passed"]),
-                       # the search leaves nanometre noise on a symmetric axis: print 0
-                       "centre": ", ".join(_mm(0.0 if abs(x) < 1e-9 else x)
-                                           for x in d["cube"]["centre"]),
-                       "rows": geo + legs + strokes + checks})
-    return {"setup": setup, "overview": overview, "robots": robots,
-            "robot_index": [index[r.key] for r, _ in runs]}
+                       "centre": ", ".join(_m(x) for x in d["cube"]["centre"]), "rows": rows})
+    return {"setup": setup, "robots": robots}
 
 
 _ANALYSIS_TITLES = {"workspace": "Workspace", "maps": "Conditioning", "trajectory": "Trajectory",
