@@ -156,6 +156,18 @@ def test_numerical_synthesis_of_the_1prrr_2prpar_is_minimal():
     assert not v["passed"]
 
 
+def test_curved_psi_boundary_scale_is_grown_until_the_lattice_holds_and_minimal():
+    """The 3PRRR (elbow limits bound its cube, psi = 1 everywhere): the workspace analysis'
+    cube scaled to 150 mm misses the verification lattice at a few corners; the scale grows
+    until the lattice holds, and a 0.01 % smaller homothety (same relative centre) fails it."""
+    res = synthesize("3prrr", 0.15, (0.5, 2.0), verify_grid=25)
+    assert res.verification["passed"], res.verification
+    f = 2 * 25 + 19
+    small = _shrunk(res, 0.9999)
+    assert not check_cube(small, res.cube_centre * 0.9999, 0.15, (0.5, 2.0), grid=25,
+                          faces=f, strokes=False)["passed"]
+
+
 def test_prescribed_centre_is_honoured_and_minimal():
     res = synthesize("orthoglide", 0.1, (0.5, 2.0), centre=[0.0, 0.0, 0.0], verify_grid=21)
     assert res.method.startswith("numerical")
@@ -429,7 +441,15 @@ def test_budget_counts_the_checks_and_the_search():
     robots = [(r.key, build_robot(r.description)) for r in st.robots]
     items = budget.estimate(st.analyses, robots)
     checks = [i for i in items if i.key == "analyses.synthesis.verify_grid"]
-    assert [i.count for i in checks] == [2 * (201 ** 3 + 6 * 421 ** 2)] * 2
+    n = 201 ** 3 + 6 * 421 ** 2
+    # both robots: synthesised and current robot (sequential: the memory of one, the time of
+    # two); the numerical path's scale search (counted for the Orthoglide too: "auto" falls
+    # back to it when the closed form's cube fails its check)
+    assert [i.count for i in checks] == [n] * 4
+    per = budget.COSTS["synthesis_check"]
+    assert sorted(i.seconds for i in checks) == pytest.approx(
+        [2 * n * per[2]] * 2 + [budget.SYNTHESIS_SCALE_CHECKS * n * per[2]] * 2, rel=1e-12)
+    assert all(i.peak == n * per[1] for i in checks)
     search = [i for i in items if i.key == "analyses.synthesis.method"]
     assert len(search) == 2 and all(i.count > 1e4 for i in search)
     mem, tim = budget.totals(items)
@@ -437,4 +457,4 @@ def test_budget_counts_the_checks_and_the_search():
     with pytest.raises(InputErrors) as e:
         parse_study(study("verify_grid = 201"), source="s.toml", max_time=10.0)
     assert e.value.errors[0].key == "analyses.synthesis.verify_grid"
-    assert "cube check points" in e.value.errors[0].message
+    assert "cube check points, up to 20 times (the scale search)" in e.value.errors[0].message

@@ -29,7 +29,10 @@ Two paths, both ending with the same verification on a fine grid of the cube:
   psi cube side with it. With a free centre ``s = a / a0`` where ``a0`` is the largest psi cube
   of the base geometry (strokes released, :func:`workbench.analysis.workspace.run_workspace`);
   with a prescribed centre the smallest ``s`` whose cube passes a grid check is found by
-  bracketing and bisection. The strokes are the extremes of the IGM over a grid of the cube,
+  bracketing and bisection. With a free centre, when the verification lattice (passive joint
+  limits and psi bounds, strokes released) does not hold the scaled cube, which happens where
+  the psi region's boundary is curved (the elbow limits of PRRR legs), ``s`` grows about the
+  same relative centre until it does, then is bisected to 1e-6. The strokes are the extremes of the IGM over a grid of the cube,
   polished by a bounded minimisation.
 
 The verification evaluates reachability (IGM, strokes, passive joint limits) and the psi bounds
@@ -247,7 +250,7 @@ def _scaled_description(desc, cls, s: float, strokes=None, release: bool = False
     return parse_robot(raw, desc.source)
 
 
-def _numerical(desc, cls, side, centre, psi, progress):
+def _numerical(desc, cls, side, centre, psi, progress, verify_grid: int = 41):
     from workbench.analysis.workspace import WorkspaceSettings, run_workspace
     from workbench.robots import build_robot
 
@@ -261,8 +264,37 @@ def _numerical(desc, cls, side, centre, psi, progress):
         if not ws.cube_side > 0:
             raise InputError(f"the base geometry of {desc.name!r} has no point with every "
                              f"transmission factor in [{psi[0]}, {psi[1]}]")
-        s = side / ws.cube_side
-        return s, s * np.asarray(ws.cube_centre, float)
+        s0 = side / ws.cube_side
+        c0 = np.asarray(ws.cube_centre, float)
+        faces = 2 * verify_grid + 19
+
+        def holds(s):  # the scaled cube on the verification lattice (strokes released)
+            r = build_robot(_scaled_description(desc, cls, s, release=True))
+            return check_cube(r, s * c0, side, psi, grid=verify_grid, faces=faces,
+                              strokes=False)["passed"]
+
+        if holds(s0):
+            return s0, s0 * c0
+        # the workspace analysis' cube is checked on its own face samples: where the boundary
+        # is curved (a passive joint limit of a PRRR elbow) the fine lattice can find corners
+        # of it outside; grow the scale about the same relative centre until the lattice
+        # holds, then bisect (nested cubes: holds(s) is monotone in s)
+        lo, hi, k = s0, s0 * 1.01, 0
+        while not holds(hi):
+            progress(0.3, "scale up until the verification lattice holds")
+            lo, hi, k = hi, hi * 1.02, k + 1
+            if k > 100:
+                raise InputError(f"no scale of {desc.name!r} holds a cube of side {side} m "
+                                 f"with transmission factors in [{psi[0]}, {psi[1]}] on the "
+                                 "verification lattice")
+        while hi - lo > 1e-6 * hi:
+            progress(0.5, "bisection on the scale")
+            mid = 0.5 * (lo + hi)
+            if holds(mid):
+                hi = mid
+            else:
+                lo = mid
+        return hi, hi * c0
 
     c = np.asarray(centre, float)
 
@@ -357,7 +389,7 @@ def synthesize(robot, side: float, psi: tuple[float, float], centre=None,
         only = ("l4a", "l4b", "l4c")  # the leg length is the only kinematic parameter
         how = "closed form (Chablat & Wenger 2003: critical points on the main diagonal)"
     else:
-        s, c = _numerical(desc, cls, side, centre, psi, report)
+        s, c = _numerical(desc, cls, side, centre, psi, report, verify_grid)
         how = "numerical (homothety of the robot file's geometry, psi cube search)"
     report(0.8, "strokes")
     if use_closed:

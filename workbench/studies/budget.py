@@ -303,25 +303,32 @@ def estimate(analyses: dict, robots: list) -> list[Item]:
 #: Feasibility checks of the bisection on the scale with a prescribed centre (60 to bracket,
 #: 40 to bisect, at most) and the points of each (a 15^3 lattice and six 31^2 faces).
 SYNTHESIS_BISECTION = (100, 15 ** 3 + 6 * 31 ** 2)
+#: Verification-lattice checks of the free-centre numerical path's scale: the workspace
+#: cube's, a few growth steps (one on the bundled PRRR robots) and 15 bisection steps.
+SYNTHESIS_SCALE_CHECKS = 20
 
 
 def _synthesis_items(s, rkey, robot) -> list[Item]:
     """The synthesis: its fine-grid check of the synthesised robot and of the current one
     (``verify_grid``), and, unless the closed form is forced, the numerical path's search
     (the workspace grid of the robot with released strokes, step 1/25 of its longest length,
-    or the bisection's checks with a prescribed centre)."""
+    and the lattice checks of the scale; or the bisection's checks with a prescribed
+    centre)."""
     from workbench.design.synthesis_analysis import verification_points
 
     g = int(_g(s, "verify_grid", 41))
     key = "analyses.synthesis.verify_grid"
-    out = [_item("synthesis", rkey, key, 2.0 * verification_points(g),
-                 "cube check points (synthesised and current robot)", "synthesis_check")]
+    n = float(verification_points(g))
+    # the checks run one after the other: memory of one, time of all (``scale``)
+    out = [_item("synthesis", rkey, key, n, "cube check points, twice (synthesised and "
+                 "current robot)", "synthesis_check", scale=2.0)]
     if _g(s, "method", "auto") == "closed-form" or getattr(robot, "description", None) is None:
         return out
     if _g(s, "centre") is not None:
-        n, pts = SYNTHESIS_BISECTION
-        out.append(_item("synthesis", rkey, "analyses.synthesis.centre", float(n * pts),
-                         "cube check points of the bisection on the scale", "synthesis_check"))
+        k, pts = SYNTHESIS_BISECTION
+        out.append(_item("synthesis", rkey, "analyses.synthesis.centre", float(pts),
+                         f"cube check points, {k} times (the bisection on the scale)",
+                         "synthesis_check", scale=float(k)))
         return out
     from workbench.analysis.workspace import default_box
     from workbench.design.synthesis import _is_length, _scaled_description
@@ -336,6 +343,9 @@ def _synthesis_items(s, rkey, robot) -> list[Item]:
         return out
     out.append(_item("synthesis", rkey, "analyses.synthesis.method", nodes,
                      "grid nodes of the psi cube search", "workspace"))
+    out.append(_item("synthesis", rkey, key, n, f"cube check points, up to "
+                     f"{SYNTHESIS_SCALE_CHECKS} times (the scale search)", "synthesis_check",
+                     scale=float(SYNTHESIS_SCALE_CHECKS)))
     return out
 
 
