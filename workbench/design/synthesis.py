@@ -29,7 +29,10 @@ Two paths, both ending with the same verification on a fine grid of the cube:
   psi cube side with it. With a free centre ``s = a / a0`` where ``a0`` is the largest psi cube
   of the base geometry (strokes released, :func:`workbench.analysis.workspace.run_workspace`);
   with a prescribed centre the smallest ``s`` whose cube passes a grid check is found by
-  bracketing and bisection. The strokes are the extremes of the IGM over a grid of the cube,
+  bracketing and bisection. With a free centre, when the verification lattice (passive joint
+  limits and psi bounds, strokes released) does not hold the scaled cube, which happens where
+  the psi region's boundary is curved (the elbow limits of PRRR legs), ``s`` grows about the
+  same relative centre until it does, then is bisected to 1e-6. The strokes are the extremes of the IGM over a grid of the cube,
   polished by a bounded minimisation.
 
 The verification evaluates reachability (IGM, strokes, passive joint limits) and the psi bounds
@@ -247,7 +250,7 @@ def _scaled_description(desc, cls, s: float, strokes=None, release: bool = False
     return parse_robot(raw, desc.source)
 
 
-def _numerical(desc, cls, side, centre, psi, progress):
+def _numerical(desc, cls, side, centre, psi, progress, verify_grid: int = 41):
     from workbench.analysis.workspace import WorkspaceSettings, run_workspace
     from workbench.robots import build_robot
 
@@ -261,8 +264,37 @@ def _numerical(desc, cls, side, centre, psi, progress):
         if not ws.cube_side > 0:
             raise InputError(f"the base geometry of {desc.name!r} has no point with every "
                              f"transmission factor in [{psi[0]}, {psi[1]}]")
-        s = side / ws.cube_side
-        return s, s * np.asarray(ws.cube_centre, float)
+        s0 = side / ws.cube_side
+        c0 = np.asarray(ws.cube_centre, float)
+        faces = 2 * verify_grid + 19
+
+        def holds(s):  # the scaled cube on the verification lattice (strokes released)
+            r = build_robot(_scaled_description(desc, cls, s, release=True))
+            return check_cube(r, s * c0, side, psi, grid=verify_grid, faces=faces,
+                              strokes=False)["passed"]
+
+        if holds(s0):
+            return s0, s0 * c0
+        # the workspace analysis' cube is checked on its own face samples: where the boundary
+        # is curved (a passive joint limit of a PRRR elbow) the fine lattice can find corners
+        # of it outside; grow the scale about the same relative centre until the lattice
+        # holds, then bisect (nested cubes: holds(s) is monotone in s)
+        lo, hi, k = s0, s0 * 1.01, 0
+        while not holds(hi):
+            progress(0.3, "scale up until the verification lattice holds")
+            lo, hi, k = hi, hi * 1.02, k + 1
+            if k > 100:
+                raise InputError(f"no scale of {desc.name!r} holds a cube of side {side} m "
+                                 f"with transmission factors in [{psi[0]}, {psi[1]}] on the "
+                                 "verification lattice")
+        while hi - lo > 1e-6 * hi:
+            progress(0.5, "bisection on the scale")
+            mid = 0.5 * (lo + hi)
+            if holds(mid):
+                hi = mid
+            else:
+                lo = mid
+        return hi, hi * c0
 
     c = np.asarray(centre, float)
 
@@ -298,16 +330,17 @@ def _max_extent(desc, cls) -> float:
 
 
 # --- entry point ----------------------------------------------------------------------------
-def synthesize(robot: str | Path, side: float, psi: tuple[float, float], centre=None,
+def synthesize(robot, side: float, psi: tuple[float, float], centre=None,
                method: str = "auto", progress=None, base_dir: Path | None = None,
                verify_grid: int = 41) -> SynthesisResult:
     """Leg lengths and strokes for a cube of side ``side`` with transmission factors in ``psi``.
 
     Parameters
     ----------
-    robot : str or Path
-        Robot file or bundled name: its architecture, its proportions (numerical path) and every
-        other field (bodies, joint limits) of the robot written.
+    robot : str, Path or RobotDescription
+        Robot file or bundled name (or a validated description, e.g. a study's robot with its
+        overrides): its architecture, its proportions (numerical path) and every other field
+        (bodies, joint limits) of the robot written.
     side : float
         Cube side, m.
     psi : (float, float)
@@ -324,6 +357,7 @@ def synthesize(robot: str | Path, side: float, psi: tuple[float, float], centre=
         ``verification["passed"]`` says whether the fine-grid check holds.
     """
     from workbench.robots import build_robot, load_description
+    from workbench.robots.description import RobotDescription
 
     t0 = time.perf_counter()
     report = progress or (lambda f, m: None)
@@ -334,7 +368,8 @@ def synthesize(robot: str | Path, side: float, psi: tuple[float, float], centre=
         raise InputError(f"expected 0 < psi_min < 1 < psi_max, got [{psi[0]}, {psi[1]}]", "--psi")
     if method not in ("auto", "closed-form", "numerical"):
         raise InputError(f"expected auto, closed-form or numerical, got {method!r}", "--method")
-    desc = load_description(robot, None, base_dir)
+    desc = robot if isinstance(robot, RobotDescription) else load_description(robot, None,
+                                                                              base_dir)
     cls = build_robot
     base = build_robot(desc)
     # the closed form: three parallelogram legs of one length on mutually orthogonal rails
@@ -354,7 +389,7 @@ def synthesize(robot: str | Path, side: float, psi: tuple[float, float], centre=
         only = ("l4a", "l4b", "l4c")  # the leg length is the only kinematic parameter
         how = "closed form (Chablat & Wenger 2003: critical points on the main diagonal)"
     else:
-        s, c = _numerical(desc, cls, side, centre, psi, report)
+        s, c = _numerical(desc, cls, side, centre, psi, report, verify_grid)
         how = "numerical (homothety of the robot file's geometry, psi cube search)"
     report(0.8, "strokes")
     if use_closed:
@@ -374,7 +409,8 @@ def synthesize(robot: str | Path, side: float, psi: tuple[float, float], centre=
         return synthesize(robot, side, psi, centre, "numerical", progress, base_dir, verify_grid)
     report(1.0, "done")
     return SynthesisResult(
-        robot=str(robot), kind=desc.kind, method=how, geometry=dict(final_desc.geometry),
+        robot=desc.source if isinstance(robot, RobotDescription) else str(robot),
+        kind=desc.kind, method=how, geometry=dict(final_desc.geometry),
         strokes={k: tuple(v) for k, v in final_desc.strokes.items()}, cube_side=float(side),
         cube_centre=np.asarray(c, float), psi_range=psi, verification=ver,
         description=final_desc, seconds=time.perf_counter() - t0)

@@ -9,8 +9,8 @@ and no date. Every user string (study title, author, robot names) goes through j
 autoescaping; undefined template variables are errors (``StrictUndefined``).
 
 Sections (each only when the study asked for it in ``study.report.sections`` and the analyses
-behind it ran): summary, robots, kinematics, workspace, conditioning, trajectory, dynamics,
-verification, claims, provenance.
+behind it ran): summary, robots, kinematics, workspace, synthesis, conditioning, trajectory,
+dynamics, verification, claims, provenance.
 """
 
 from __future__ import annotations
@@ -36,6 +36,7 @@ SECTIONS = {
     "robots": "Robot descriptions",
     "kinematics": "Kinematic and dynamic models",
     "workspace": "Workspace",
+    "synthesis": "Dimensional synthesis",
     "conditioning": "Conditioning and singularities",
     "trajectory": "Trajectory",
     "dynamics": "Driving forces",
@@ -47,6 +48,7 @@ SECTIONS = {
 #: Analyses (results.json ``robots[i].analyses`` keys) a section needs; empty: always possible.
 SECTION_ANALYSES = {
     "workspace": ("workspace",),
+    "synthesis": ("synthesis",),
     "conditioning": ("maps",),
     "trajectory": ("trajectory",),
     "dynamics": ("dynamics",),
@@ -220,9 +222,91 @@ def geometry_files(robots: list[dict]) -> list[dict]:
     return out
 
 
+def _m(v) -> str:
+    """A length in m for the synthesis tables (the search leaves nanometre noise on a
+    symmetric axis: below 1 nm it prints 0)."""
+    return fmt(None if v is None else (0.0 if abs(float(v)) < 1e-9 else float(v)))
+
+
+def _ratio(new, old) -> str:
+    return fmt(float(new) / float(old)) if new is not None and old else "–"
+
+
+def synthesis_view(res) -> dict:
+    """The synthesis section: the prescribed cube and, per robot, the synthesised geometry and
+    strokes beside the current ones, and the fine-grid check of the cube on both robots.
+
+    Returns
+    -------
+    dict
+        ``{"setup": [[label, unit, value]], "robots": [{"name", "index", "method", "passed",
+        "current_passed", "centre", "rows": [{"name", "unit", "current", "synthesised",
+        "ratio"}]}]}``, every cell a non-empty string.
+    """
+    runs = [(r, r.analyses["synthesis"].details) for r in res.robots
+            if "synthesis" in r.analyses]
+    if not runs:
+        return {"setup": [], "robots": []}
+    settings = ((res.study.get("analyses") or {}).get("synthesis") or {})
+    d0 = runs[0][1]
+    centre = settings.get("centre")
+    v0 = d0["verification"]
+    setup = [
+        ["cube side", "m", _m(d0["cube"]["side"])],
+        ["cube centre", "m", "the best one for each robot" if centre in (None, "none")
+         else ", ".join(_m(c) for c in centre)],
+        ["transmission factor bounds [ψ_min, ψ_max]", "–",
+         f"{fmt(d0['psi_bounds'][0])}, {fmt(d0['psi_bounds'][1])}"],
+        ["method asked", "–", str(settings.get("method", "auto"))],
+        ["verification lattice", "points",
+         f"{v0['grid']}³ nodes + 6 faces of {v0['faces']}² nodes = {v0['points']}"],
+    ]
+    index = {r.key: i for i, r in enumerate(res.robots)}
+    robots = []
+    for r, d in runs:
+        now = d["geometry_current"]
+        rows = [{"name": k, "unit": "m", "current": _m(now.get(k)), "synthesised": _m(v),
+                 "ratio": _ratio(v, now.get(k))}
+                for k, v in d["geometry"].items() if not k.startswith("elbow")]
+        if any(k.startswith("l3") for k in d["geometry"]):  # PRRR legs: the sum of the links
+            rows += [{"name": f"leg {q}: l3 + l4", "unit": "m",
+                      "current": _m(d["leg_length_current"][q]), "synthesised": _m(v),
+                      "ratio": _ratio(v, d["leg_length_current"][q])}
+                     for q, v in d["leg_length"].items()]
+        for q, (a, b) in d["strokes"].items():
+            ca, cb = d["strokes_current"][q]
+            rows.append({"name": f"stroke {q}", "unit": "m", "current": _m(cb - ca),
+                         "synthesised": _m(b - a), "ratio": _ratio(b - a, cb - ca)})
+            rows.append({"name": f"range of {q} [min, max]", "unit": "m",
+                         "current": f"{_m(ca)}, {_m(cb)}", "synthesised": f"{_m(a)}, {_m(b)}",
+                         "ratio": "–"})
+        v, c = d["verification"], d["current"]
+        rows += [
+            {"name": "longest leg (l3 + l4)", "unit": "m",
+             "current": _m(d["longest_leg_current"]), "synthesised": _m(d["longest_leg"]),
+             "ratio": _ratio(d["longest_leg"], d["longest_leg_current"])},
+            {"name": "sum of the strokes", "unit": "m",
+             "current": _m(d["stroke_total_current"]), "synthesised": _m(d["stroke_total"]),
+             "ratio": _ratio(d["stroke_total"], d["stroke_total_current"])},
+            {"name": "cube points outside the bounds", "unit": "points",
+             "current": f"{c['failed']} of {c['points']}",
+             "synthesised": f"{v['failed']} of {v['points']}", "ratio": "–"},
+            {"name": "transmission factors on the cube [min, max]", "unit": "–",
+             "current": f"{fmt(c.get('psi_min_found'))}, {fmt(c.get('psi_max_found'))}",
+             "synthesised": f"{fmt(v.get('psi_min_found'))}, {fmt(v.get('psi_max_found'))}",
+             "ratio": "–"},
+        ]
+        robots.append({"name": r.name, "key": r.key, "index": index[r.key],
+                       "method": str(d["method"]), "passed": bool(v["passed"]),
+                       "current_passed": bool(c["passed"]),
+                       "centre": ", ".join(_m(x) for x in d["cube"]["centre"]), "rows": rows})
+    return {"setup": setup, "robots": robots}
+
+
 _ANALYSIS_TITLES = {"workspace": "Workspace", "maps": "Conditioning", "trajectory": "Trajectory",
                     "dynamics": "Driving forces", "pinocchio": "Pinocchio check",
-                    "pybullet": "PyBullet check", "geometry": "Workspace mesh"}
+                    "pybullet": "PyBullet check", "geometry": "Workspace mesh",
+                    "synthesis": "Synthesis"}
 
 
 def _requested_sections(res, robots: list[dict]) -> list[str]:
@@ -377,6 +461,7 @@ def build_context(res) -> dict:
         "mass_matching": mass_matching_view(study, robots),
         "figures": fig,
         "startup": startup_rows(robots), "mesh_files": geometry_files(robots),
+        "synthesis": synthesis_view(res) if "synthesis" in sections else None,
         "verification": _verification(res), "claims": _claims(res),
         "provenance": _provenance_rows(prov),
         "study_lines": study_lines(study),
