@@ -285,3 +285,56 @@ def test_an_unknown_leg_type_takes_the_numpy_path_with_the_same_answers(name):
     qm = r.inverse_kinematics(P)
     np.testing.assert_array_equal(~np.ma.getmaskarray(qm).any(axis=1), reach)
     np.testing.assert_array_equal(np.asarray(qm)[reach], q[reach])
+
+
+def test_chebyshev_nearest_is_the_kd_tree_query():
+    """The brute-force max-norm nearest distance of largest_cube equals cKDTree(p=inf) exactly."""
+    from scipy.spatial import cKDTree
+
+    rng = np.random.default_rng(7)
+    S = rng.uniform(-0.2, 0.2, (3000, 3))
+    C = np.concatenate([rng.uniform(-0.25, 0.25, (200, 3)), S[:5]])   # on a sample: 0
+    got = kernels.chebyshev_nearest(C, S)
+    want = cKDTree(S).query(C, p=np.inf)[0]
+    assert np.array_equal(got, want)
+    assert np.all(got[-5:] == 0.0)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_blocked_distance_cascade_equals_the_kd_tree_cascade(seed):
+    """distance_map's blocked kernel against its KD-tree queries (kernels.disabled()): the same
+    distances bit for bit, and the kind of a locus point at exactly that distance."""
+    rng = np.random.default_rng(seed)
+    # loci on two spheres and a plane (surfaces, as singular loci are), queries on a 3D grid,
+    # a slice and scattered points, near and far (every band of the cascade)
+    u = rng.normal(size=(4000, 3))
+    u /= np.linalg.norm(u, axis=1)[:, None]
+    loci = np.concatenate([0.3 * u[:2000] + [0.1, 0.0, 0.0], 0.12 * u[2000:],
+                           np.c_[rng.uniform(-0.5, 0.5, (1500, 2)), np.full(1500, 0.41)]])
+    kinds = rng.integers(0, 4, len(loci))
+    loci = np.concatenate([loci, loci[:50]])                  # exact duplicates: ties
+    kinds = np.concatenate([kinds, (kinds[:50] + 1) % 4])
+    ax = np.linspace(-0.45, 0.45, 41)
+    G = np.stack(np.meshgrid(ax, ax, ax, indexing="ij"), -1).reshape(-1, 3)
+    sl = np.stack(np.meshgrid(ax, ax, [0.05], indexing="ij"), -1).reshape(-1, 3)
+    Q = np.concatenate([G, sl, rng.uniform(-1.5, 1.5, (500, 3)), loci[:20]])
+    spacing = 0.9 / 40
+    d, k = singularities.distance_map(Q, loci, kinds, spacing)
+    with kernels.disabled():
+        d0, k0 = singularities.distance_map(Q, loci, kinds, spacing)
+    assert np.array_equal(d, d0)
+    assert np.all(d[-20:] == 0.0)
+    # the kind is that of a locus point at the reported distance in the band that answered
+    same = k == k0
+    assert same.mean() > 0.99
+    for i in np.flatnonzero(~same):
+        dd = np.sqrt(np.sum((loci - Q[i]) ** 2, axis=1))
+        assert k[i] in set(kinds[np.abs(dd - d[i]) <= 1e-12 * max(d[i], 1e-300) + 1e-15]) or \
+            d[i] > 4 * spacing                      # thinned bands: a point of the thinned set
+    # no loci, one locus
+    d, k = singularities.distance_map(Q[:10], loci[:0], kinds[:0], spacing)
+    assert np.all(np.isinf(d)) and np.all(k == -1)
+    d, k = singularities.distance_map(Q[:10], loci[:1], kinds[:1], spacing)
+    with kernels.disabled():
+        d0, k0 = singularities.distance_map(Q[:10], loci[:1], kinds[:1], spacing)
+    assert np.array_equal(d, d0) and np.array_equal(k, k0)

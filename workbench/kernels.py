@@ -46,7 +46,8 @@ if "NUMBA_THREADING_LAYER" not in os.environ:
 
 __all__ = ["robot_table", "solve_ik", "masked_ik", "masked_inverse_jacobian", "reachability",
            "reachability_grid", "measures", "singularity", "bisect_singular", "bisect_line",
-           "bisect_segments", "verified_sides", "compile_all", "disabled"]
+           "bisect_segments", "verified_sides", "chebyshev_nearest", "blocks", "nearest_cascade",
+           "compile_all", "disabled", "enabled"]
 
 _LOCK = threading.RLock()
 _JIT = dict(cache=True, fastmath=False, error_model="numpy", nogil=True)
@@ -391,7 +392,7 @@ def _detA_point(x, y, z, T):
     return np.nan, np.nan, r
 
 
-@njit(**_JIT)
+@njit(parallel=True, **_JIT)
 def _k_singular(P, T, dA, dB, leg_ok):
     for n in prange(P.shape[0]):
         a, b, r = _detA_point(P[n, 0], P[n, 1], P[n, 2], T)
@@ -413,7 +414,7 @@ def _sing_value(x, y, z, kind, T):
     return 1.0 if g[6] else 0.0
 
 
-@njit(**_JIT)
+@njit(parallel=True, **_JIT)
 def _k_bisect_singular(P0, P1, kind, steps, T, out):
     for n in prange(P0.shape[0]):
         l0, l1, l2 = P0[n, 0], P0[n, 1], P0[n, 2]
@@ -438,7 +439,7 @@ def _pred(x, y, z, T, thr, psi0, psi1, mode):
     return b if mode & 2 else a
 
 
-@njit(**_JIT)
+@njit(parallel=True, **_JIT)
 def _k_bisect_line(base, axis, h, target, steps, T, thr, psi0, psi1, mode, t):
     """line_crossings: cut along ``axis`` from ``base`` in (0, h); predicate == target below."""
     for n in prange(base.shape[0]):
@@ -460,7 +461,7 @@ def _k_bisect_line(base, axis, h, target, steps, T, thr, psi0, psi1, mode, t):
         t[n] = 0.5 * (lo + hi)
 
 
-@njit(**_JIT)
+@njit(parallel=True, **_JIT)
 def _k_bisect_segments(lo, hi, steps, T, thr, psi0, psi1, mode):
     """Bisection between lo (predicate true) and hi (false), in place."""
     for n in prange(lo.shape[0]):
@@ -479,37 +480,187 @@ def _k_bisect_segments(lo, hi, steps, T, thr, psi0, psi1, mode):
 
 
 @njit(**_JIT)
-def _faces_good(c0, c1, c2, a, unit, lo_box, hi_box, T, thr, psi0, psi1, mode):
-    """Every face sample ``c + a unit_k`` of the cube inside the box and good (early exit)."""
-    for k in range(unit.shape[0]):
+def _faces_good(c0, c1, c2, a, unit, first, lo_box, hi_box, T, thr, psi0, psi1, mode):
+    """Every face sample ``c + a unit_k`` of the cube inside the box and good: (all good, index
+    of a failing sample). The sample ``first`` (the last one that failed for this centre) is
+    tried first, then the others in order; the answer does not depend on the order."""
+    n = unit.shape[0]
+    for kk in range(n + 1):
+        if kk == 0:
+            k = first
+        else:
+            k = kk - 1
+            if k == first:
+                continue
         x = c0 + a * unit[k, 0]
         y = c1 + a * unit[k, 1]
         z = c2 + a * unit[k, 2]
         if not (x >= lo_box[0] - 1e-12 and y >= lo_box[1] - 1e-12 and z >= lo_box[2] - 1e-12
                 and x <= hi_box[0] + 1e-12 and y <= hi_box[1] + 1e-12
                 and z <= hi_box[2] + 1e-12):
-            return False
+            return False, k
         if not _pred(x, y, z, T, thr, psi0, psi1, mode):
-            return False
-    return True
+            return False, k
+    return True, first
 
 
-@njit(**_JIT)
+@njit(parallel=True, **_JIT)
 def _k_verified(C, a_lo, a_hi, steps, unit, lo_box, hi_box, T, thr, psi0, psi1, mode, out):
     """Largest verified side in [a_lo, a_hi] per centre, by bisection (workspace.largest_cube)."""
     for m in prange(C.shape[0]):
         c0, c1, c2 = C[m, 0], C[m, 1], C[m, 2]
         lo = a_lo
         hi = a_hi
-        if not _faces_good(c0, c1, c2, lo, unit, lo_box, hi_box, T, thr, psi0, psi1, mode):
+        g, first = _faces_good(c0, c1, c2, lo, unit, 0, lo_box, hi_box, T, thr, psi0, psi1,
+                               mode)
+        if not g:
             lo = 0.0
         for _ in range(steps):
             mid = 0.5 * (lo + hi)
-            if _faces_good(c0, c1, c2, mid, unit, lo_box, hi_box, T, thr, psi0, psi1, mode):
+            g, first = _faces_good(c0, c1, c2, mid, unit, first, lo_box, hi_box, T, thr, psi0,
+                                   psi1, mode)
+            if g:
                 lo = mid
             else:
                 hi = mid
         out[m] = lo
+
+
+@njit(parallel=True, **_JIT)
+def _k_cheb_nearest(C, S, out):
+    """Chebyshev (max-norm) distance of every row of C to the nearest row of S (inf: S empty),
+    the value ``cKDTree(S).query(C, p=inf)`` returns (max of the absolute differences)."""
+    for m in prange(C.shape[0]):
+        c0, c1, c2 = C[m, 0], C[m, 1], C[m, 2]
+        best = np.inf
+        for k in range(S.shape[0]):
+            d = abs(c0 - S[k, 0])
+            e = abs(c1 - S[k, 1])
+            if e > d:
+                d = e
+            e = abs(c2 - S[k, 2])
+            if e > d:
+                d = e
+            if d < best:
+                best = d
+        out[m] = best
+
+
+@njit(parallel=True, **_JIT)
+def _k_nearest_cascade(P, order, starts, B, R, need, S, sx, srow, soff, ub2, slack, d2_out,
+                       band_out, idx_out):
+    """Nearest points in a cascade of bands, by blocks of queries.
+
+    Band ``j`` holds the points ``S[soff[j]:soff[j+1]]``, sorted by x (``sx`` their x, ``srow``
+    their rows in the band before sorting). For block ``b`` (the queries ``order[starts[b]:
+    starts[b+1]]``) and band ``j`` with ``need[j, b]``, the candidates are the band's points
+    within ``R[j, b]`` of ``B[b]`` (a slab of x found by bisection, then the distance); each
+    query still without an answer takes the smallest squared distance ``(dx^2 + dy^2) + dz^2``
+    over them (ties: the smallest row); below ``ub2[j]`` it is the answer (band j, that row).
+    Without one in any band: inf, -1, -1. ``slack``: an absolute margin (well above rounding)
+    on the early stop, which only ever looks at more candidates.
+    """
+    nband = need.shape[0]
+    for b in prange(len(starts) - 1):
+        t0 = starts[b]
+        t1 = starts[b + 1]
+        for t in range(t0, t1):
+            n = order[t]
+            d2_out[n] = np.inf
+            band_out[n] = -1
+            idx_out[n] = -1
+        left = t1 - t0
+        bx, by, bz = B[b, 0], B[b, 1], B[b, 2]
+        for j in range(nband):
+            if left == 0:
+                break
+            if not need[j, b]:
+                continue
+            r = R[j, b]
+            r2 = r * r
+            a0 = soff[j]
+            a1 = soff[j + 1]
+            # first sorted x >= bx - r, last <= bx + r
+            lo = np.searchsorted(sx[a0:a1], bx - r) + a0
+            hi = np.searchsorted(sx[a0:a1], bx + r, side="right") + a0
+            cand = np.empty(hi - lo, np.int64)
+            ec = np.empty(hi - lo)
+            m = 0
+            for u in range(lo, hi):
+                dx = S[u, 0] - bx
+                dy = S[u, 1] - by
+                dz = S[u, 2] - bz
+                e2 = dx * dx + dy * dy + dz * dz
+                if e2 <= r2:
+                    cand[m] = u
+                    ec[m] = math.sqrt(e2)
+                    m += 1
+            if m == 0:
+                continue
+            # candidates by distance from the block centre: a query q stops at the first one
+            # with |c - B| - |q - B| (a lower bound of |c - q|) beyond its best distance
+            srt = np.argsort(ec[:m])
+            for t in range(t0, t1):
+                n = order[t]
+                if band_out[n] >= 0:
+                    continue
+                x, y, z = P[n, 0], P[n, 1], P[n, 2]
+                rq = math.sqrt((x - bx) ** 2 + (y - by) ** 2 + (z - bz) ** 2)
+                best = np.inf
+                lim = np.inf
+                bi = -1
+                for w in range(m):
+                    v = srt[w]
+                    if ec[v] > lim:
+                        break
+                    u = cand[v]
+                    dx = x - S[u, 0]
+                    dy = y - S[u, 1]
+                    dz = z - S[u, 2]
+                    d2 = dx * dx + dy * dy
+                    d2 = d2 + dz * dz
+                    if d2 < best or (d2 == best and srow[u] < bi):
+                        if d2 < best:
+                            lim = rq + math.sqrt(d2) * (1.0 + 1e-9) + slack
+                        best = d2
+                        bi = srow[u]
+                if best < ub2[j]:
+                    d2_out[n] = best
+                    band_out[n] = j
+                    idx_out[n] = bi
+                    left -= 1
+
+
+@njit(**_JIT)
+def _k_blocks(Q, lo, block, dims, order, key):
+    """Counting sort of the points Q into cubes of side ``block`` from ``lo`` (``dims`` cubes
+    per axis): fills ``order`` (points cube by cube) and returns the start of every non-empty
+    cube in it."""
+    nk = dims[0] * dims[1] * dims[2]
+    count = np.zeros(nk + 1, np.int64)
+    for n in range(Q.shape[0]):
+        i = min(int((Q[n, 0] - lo[0]) / block), dims[0] - 1)
+        j = min(int((Q[n, 1] - lo[1]) / block), dims[1] - 1)
+        k = min(int((Q[n, 2] - lo[2]) / block), dims[2] - 1)
+        key[n] = (i * dims[1] + j) * dims[2] + k
+        count[key[n] + 1] += 1
+    nonempty = 0
+    for c in range(nk):
+        if count[c + 1] > 0:
+            nonempty += 1
+        count[c + 1] += count[c]
+    starts = np.empty(nonempty + 1, np.int64)
+    m = 0
+    for c in range(nk):
+        if count[c + 1] > count[c]:
+            starts[m] = count[c]
+            m += 1
+    starts[nonempty] = Q.shape[0]
+    for n in range(Q.shape[0]):
+        c = key[n]
+        order[count[c]] = n
+        count[c] += 1
+    return starts
 
 
 # --- robot tables ------------------------------------------------------------------------------
@@ -645,6 +796,11 @@ class disabled:
     def __exit__(self, *exc):
         _DISABLED[0] = self._prev
         return False
+
+
+def enabled() -> bool:
+    """False inside :class:`disabled` (callers then take their reference path)."""
+    return not _DISABLED[0]
 
 
 def robot_table(robot) -> RobotTable | None:
@@ -844,6 +1000,67 @@ def verified_sides(table, C, a_lo, a_hi, steps, unit, lo_box, hi_box, thr=None, 
     return out
 
 
+def chebyshev_nearest(C, S):
+    """Max-norm distance of each point of C (M, 3) to the nearest point of S (K, 3), inf when S
+    is empty: ``cKDTree(S).query(C, p=inf)[0]`` by brute force (exact, no tree to build)."""
+    C = _points(C)
+    S = _points(S)
+    out = np.empty(len(C))
+    with _LOCK:
+        _k_cheb_nearest(C, S, out)
+    return out
+
+
+def blocks(Q, block):
+    """Points grouped in cubes of side ``block``: (order, starts, lo, hi), the points
+    ``order[starts[b]:starts[b+1]]`` in block b, whose bounding box is ``lo[b]``, ``hi[b]``."""
+    Q = _points(Q)
+    lo = Q.min(axis=0)
+    dims = np.maximum(np.floor((Q.max(axis=0) - lo) / block).astype(np.int64) + 1, 1)
+    if float(np.prod(dims.astype(float))) > 4 * len(Q) + 4096:
+        # sparse points over a large span: a sort of the cube keys instead
+        cell = np.floor((Q - lo) / block).astype(np.int64)
+        key = (cell[:, 0] * dims[1] + cell[:, 1]) * dims[2] + cell[:, 2]
+        order = np.argsort(key, kind="stable")
+        ks = key[order]
+        starts = np.r_[np.flatnonzero(np.r_[True, ks[1:] != ks[:-1]]), len(Q)]
+    else:
+        order = np.empty(len(Q), np.int64)
+        with _LOCK:
+            starts = _k_blocks(Q, lo, float(block), dims, order, np.empty(len(Q), np.int64))
+    Qs = Q[order]
+    return (order, starts, np.minimum.reduceat(Qs, starts[:-1], axis=0),
+            np.maximum.reduceat(Qs, starts[:-1], axis=0))
+
+
+def nearest_cascade(P, order, starts, B, R, need, bands_S, ub2, slack=0.0):
+    """Squared distance, band and row (in its band) of the nearest point of each query in the
+    first band that has one below its bound (see ``_k_nearest_cascade``; used by
+    :func:`workbench.analysis.singularities.distance_map`). ``bands_S``: list of (K_j, 3)."""
+    P = _points(P)
+    parts, rows, offs = [], [], [0]
+    for Sj in bands_S:
+        Sj = _points(Sj)
+        o = np.argsort(Sj[:, 0], kind="stable")
+        parts.append(Sj[o])
+        rows.append(o.astype(np.int64))
+        offs.append(offs[-1] + len(Sj))
+    S = np.ascontiguousarray(np.concatenate(parts)) if parts else np.zeros((0, 3))
+    n = len(P)
+    d2 = np.empty(n)
+    band = np.empty(n, np.int64)
+    idx = np.empty(n, np.int64)
+    with _LOCK:
+        _k_nearest_cascade(P, np.ascontiguousarray(order, np.int64),
+                           np.ascontiguousarray(starts, np.int64), _points(B),
+                           np.ascontiguousarray(R, np.float64),
+                           np.ascontiguousarray(need, np.bool_), S,
+                           np.ascontiguousarray(S[:, 0]), np.concatenate(rows) if rows else
+                           np.zeros(0, np.int64), np.array(offs, np.int64),
+                           np.ascontiguousarray(ub2, np.float64), float(slack), d2, band, idx)
+    return d2, band, idx
+
+
 def compile_all() -> float:
     """Compile (or load from the disk cache) every kernel; returns the seconds it took."""
     import time
@@ -863,4 +1080,9 @@ def compile_all() -> float:
     bisect_line(table, P, 0, np.ones(2), np.ones(2, bool), 2, None, (0.5, 2.0))
     bisect_segments(table, P, P + 1e-3, 2, None, (0.5, 2.0))
     verified_sides(table, P, 0.0, 0.1, 2, P, -np.ones(3), np.ones(3), None, (0.5, 2.0))
+    chebyshev_nearest(P, P)
+    blocks(P, 1.0)
+    i2 = np.arange(2)
+    nearest_cascade(P, i2, np.array([0, 2]), P[:1], np.ones((1, 1)), np.ones((1, 1), bool),
+                    [P], np.array([np.inf]))
     return time.perf_counter() - t0

@@ -270,6 +270,8 @@ def distance_map(points: np.ndarray, loci: np.ndarray, kinds: np.ndarray | None 
     """
     from scipy.spatial import cKDTree
 
+    from workbench import kernels
+
     points = np.asarray(points, float)
     if not len(loci):
         return np.full(len(points), np.inf), np.full(len(points), -1)
@@ -283,24 +285,83 @@ def distance_map(points: np.ndarray, loci: np.ndarray, kinds: np.ndarray | None 
     d = np.full(len(points), np.inf)
     k = np.full(len(points), -1)
     todo = np.arange(len(points))
-    for thin, upper in ((1, 4.0), (2, 16.0), (4, 64.0), (8, np.inf)):
-        if not len(todo):
-            break
+    bands = []
+    for thin, upper in _BANDS:
         if thin == 1:
             sub, sub_k = loci, kinds
         else:
             cell = np.floor(loci / (thin * spacing)).astype(np.int64)
             _, first = np.unique(cell, axis=0, return_index=True)
             sub, sub_k = loci[first], kinds[first]
+        bands.append((sub, sub_k, upper * spacing))
+    if kernels.enabled() and len(points):
+        return _cascade_blocked(points, bands, 4.0 * spacing)
+    for sub, sub_k, upper in bands:
+        if not len(todo):
+            break
         # unbalanced, non-compact: faster to build and, on these surface samples, to query
         tree = cKDTree(sub, balanced_tree=False, compact_nodes=False)
         # every core (the answer does not depend on how the queries are split)
-        dd, ii = tree.query(points[todo], distance_upper_bound=upper * spacing, workers=-1)
+        dd, ii = tree.query(points[todo], distance_upper_bound=upper, workers=-1)
         hit = np.isfinite(dd)
         d[todo[hit]] = dd[hit]
         k[todo[hit]] = sub_k[ii[hit]]
         todo = todo[~hit]
     return d, k
+
+
+_BANDS = ((1, 4.0), (2, 16.0), (4, 64.0), (8, np.inf))
+
+
+def _cascade_blocked(Q, bands, block):
+    """:func:`distance_map`'s cascade of KD-tree queries with upper bounds, in blocks of nearby
+    queries: the same distances (and the kind of a nearest point), found faster for grids of
+    queries far from the loci.
+
+    The queries are grouped in cubes of side ``block``. A group with bounding-box centre b and
+    half-diagonal rho has, in a band of points S and bound U, every member's nearest point of S
+    within ``min(D_b + 2 rho, U + rho)`` of b (``D_b``: distance of b to S); one ball query per
+    group and band gives candidates holding every member's nearest point, and a kernel takes the
+    exact minimum over them, band after band (``(dx^2 + dy^2) + dz^2`` below ``U^2``, the
+    KD-tree's arithmetic; tests/test_singularities.py checks equality). A group every member of
+    which has a hit in an earlier band (``D_b + rho < U``) or none in this one (``D_b - rho >=
+    U``) asks for no candidates.
+    """
+    from scipy.spatial import cKDTree
+
+    from workbench import kernels
+
+    n = len(Q)
+    order, starts, blo, bhi = kernels.blocks(Q, block)
+    b = 0.5 * (blo + bhi)
+    nb = len(b)
+    rho = 0.5 * np.sqrt(np.sum((bhi - blo) ** 2, axis=1))
+    # margins: a candidate radius is only ever too large (a superset gives the same minimum)
+    allS = np.concatenate([S for S, _, _ in bands])
+    slack = 1e-9 * (np.max(np.abs(Q)) + (np.max(np.abs(allS)) if len(allS) else 0.0) + block)
+    rho = rho * (1.0 + 1e-9) + slack
+    open_ = np.ones(nb, bool)            # some member may still lack a hit
+    need = np.zeros((len(bands), nb), bool)
+    R = np.zeros((len(bands), nb))
+    for j, (S, _, U) in enumerate(bands):
+        if not len(S) or not open_.any():
+            continue
+        tree = cKDTree(S, balanced_tree=False, compact_nodes=False)
+        bound = U + float(rho.max()) * 1.01 + slack
+        Db = np.full(nb, np.inf)
+        Db[open_], _ = tree.query(b[open_], distance_upper_bound=bound, workers=-1)
+        need[j] = open_ & np.isfinite(Db) & (Db - rho < U)
+        R[j] = np.where(need[j], np.minimum(Db + 2.0 * rho, U + rho) * (1.0 + 1e-9) + slack, 0.0)
+        open_ &= ~((Db + rho) * (1.0 + 1e-9) + slack < U)
+    d2, band, idx = kernels.nearest_cascade(Q, order, starts, b, R, need,
+                                            [S for S, _, _ in bands],
+                                            np.array([U * U for _, _, U in bands]), slack)
+    d = np.sqrt(d2)
+    kind = np.full(n, -1)
+    for j, (_, kj, _) in enumerate(bands):
+        m = band == j
+        kind[m] = np.asarray(kj)[idx[m]]
+    return d, kind
 
 
 def _fibonacci_sphere(n: int) -> np.ndarray:

@@ -459,7 +459,6 @@ def largest_cube(good: np.ndarray, axes, predicate=None, refine: bool = True,
         Side of the best node-centred cube whose nodes are all good.
     """
     from scipy import ndimage
-    from scipy.spatial import cKDTree
 
     h = np.array([ax[1] - ax[0] if len(ax) > 1 else np.inf for ax in axes])
     hmin = float(np.min(h))
@@ -489,24 +488,36 @@ def largest_cube(good: np.ndarray, axes, predicate=None, refine: bool = True,
     unit = np.unique(np.round(_face_grid(m)[0], 12), axis=0)
     off = np.stack(np.meshgrid(*([np.arange(-2, 3)] * 3), indexing="ij"), -1).reshape(-1, 3)
 
+    from workbench import kernels
+
     def side_of(C, tree):
-        d = (tree.query(C, p=np.inf, workers=-1)[0] if tree is not None
-             else np.full(len(C), np.inf))
+        # ``tree``: the sample points limiting the cube (None: none); the Chebyshev distance to
+        # the nearest one by brute force in a kernel (the value a p = inf KD-tree query gives,
+        # without building trees; the samples near a cube are nearly equidistant from its
+        # centre, where a tree prunes badly)
+        if tree is None:
+            d = np.full(len(C), np.inf)
+        elif kernels.enabled():
+            d = kernels.chebyshev_nearest(C, tree)
+        else:
+            from scipy.spatial import cKDTree       # the reference (kernels.disabled())
+
+            d = cKDTree(tree).query(C, p=np.inf, workers=-1)[0]
         dbox = np.minimum(C - lo_box, hi_box - C).min(axis=1)
         return 2.0 * np.maximum(np.minimum(d, dbox), 0.0)
 
     best_c = centre
     best_a = 0.0
     def near_tree(c, a):
-        """KD-tree of the samples that can limit cubes near (c, a): a shell of 8 steps."""
+        """The samples that can limit cubes near (c, a): a shell of 8 steps."""
         if not len(samples):
             return None
         d = np.max(np.abs(samples - c), axis=1)
         keep = (d <= 0.5 * a + 8.0 * hmin) & (d >= 0.5 * a - 8.0 * hmin)
-        return cKDTree(samples[keep]) if keep.any() else None
+        return np.ascontiguousarray(samples[keep]) if keep.any() else None
 
     for _ in range(iterations):
-        full = cKDTree(samples) if len(samples) else None
+        full = samples if len(samples) else None
         best_a = float(side_of(best_c[None], full)[0]) * float(predicate(best_c[None])[0])
         tree_c = best_c
         tree = near_tree(best_c, best_a)
@@ -557,7 +568,7 @@ def largest_cube(good: np.ndarray, axes, predicate=None, refine: bool = True,
             break
         samples = np.concatenate([samples, new])
         prev = best_a
-        tree = cKDTree(samples)
+        tree = samples
         if abs(float(side_of(best_c[None], tree)[0]) - prev) <= 1e-9 * max(prev, 1e-12) \
                 and not (~gi).any():
             break
