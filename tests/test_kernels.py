@@ -226,6 +226,13 @@ def test_cube_kernels(robot):
         got = fast.verified_sides(C, a_lo, a_hi, 12, unit, lo_box, hi_box)
         assert np.array_equal(got, lo)
         assert (got > 0.05).any()
+        # with a cap (the search only looks for sides above it): the same side above the cap,
+        # some side at most the cap elsewhere
+        for cap in np.quantile(lo, [0.25, 0.5, 0.9]):
+            capped = fast.verified_sides(C, a_lo, a_hi, 12, unit, lo_box, hi_box, cap)
+            above = lo > cap
+            assert np.array_equal(capped[above], lo[above])
+            assert np.all(capped[~above] <= cap)
     inner = C
     outer = C + 0.4 * np.random.default_rng(4).normal(size=C.shape)
     keep = plain(inner) & ~plain(outer)
@@ -298,6 +305,16 @@ def test_chebyshev_nearest_is_the_kd_tree_query():
     want = cKDTree(S).query(C, p=np.inf)[0]
     assert np.array_equal(got, want)
     assert np.all(got[-5:] == 0.0)
+    # a small lattice of centres inside a shell of samples (the search's case, where the
+    # kernel keeps only the samples near the lattice)
+    u = rng.uniform(-1.0, 1.0, (20000, 3))
+    shell = 0.1 * u / np.max(np.abs(u), axis=1)[:, None] * rng.uniform(0.9, 1.1, (20000, 1))
+    off = np.stack(np.meshgrid(*([np.arange(-2, 3)] * 3), indexing="ij"), -1).reshape(-1, 3)
+    for delta in (1e-2, 1e-3, 1e-5):
+        C = 0.003 + delta * off
+        assert np.array_equal(kernels.chebyshev_nearest(C, shell),
+                              cKDTree(shell).query(C, p=np.inf)[0])
+    assert np.all(np.isinf(kernels.chebyshev_nearest(C, shell[:0])))
 
 
 @pytest.mark.parametrize("seed", [0, 1])

@@ -505,8 +505,13 @@ def _faces_good(c0, c1, c2, a, unit, first, lo_box, hi_box, T, thr, psi0, psi1, 
 
 
 @njit(parallel=True, **_JIT)
-def _k_verified(C, a_lo, a_hi, steps, unit, lo_box, hi_box, T, thr, psi0, psi1, mode, out):
-    """Largest verified side in [a_lo, a_hi] per centre, by bisection (workspace.largest_cube)."""
+def _k_verified(C, a_lo, a_hi, steps, unit, lo_box, hi_box, T, thr, psi0, psi1, mode, cap,
+                out):
+    """Largest verified side in [a_lo, a_hi] per centre, by bisection (workspace.largest_cube).
+
+    A centre whose bracket falls to ``hi <= cap`` stops there with a side ``<= cap`` (its
+    bisection could only end below ``cap``): callers that only look for sides above ``cap``
+    get the same answer with fewer face checks."""
     for m in prange(C.shape[0]):
         c0, c1, c2 = C[m, 0], C[m, 1], C[m, 2]
         lo = a_lo
@@ -523,24 +528,72 @@ def _k_verified(C, a_lo, a_hi, steps, unit, lo_box, hi_box, T, thr, psi0, psi1, 
                 lo = mid
             else:
                 hi = mid
+                if hi <= cap:
+                    break
         out[m] = lo
+
+
+@njit(**_JIT)
+def _cheb(x, y, z, S, k):
+    d = abs(x - S[k, 0])
+    e = abs(y - S[k, 1])
+    if e > d:
+        d = e
+    e = abs(z - S[k, 2])
+    if e > d:
+        d = e
+    return d
 
 
 @njit(parallel=True, **_JIT)
 def _k_cheb_nearest(C, S, out):
     """Chebyshev (max-norm) distance of every row of C to the nearest row of S (inf: S empty),
-    the value ``cKDTree(S).query(C, p=inf)`` returns (max of the absolute differences)."""
-    for m in prange(C.shape[0]):
+    the value ``cKDTree(S).query(C, p=inf)`` returns (max of the absolute differences).
+
+    With m the centre of C's bounding box, e the largest distance of a row of C from m and d0
+    the distance of m to S, every row's answer is at most d0 + e, so only the rows of S within
+    d0 + 2 e of m (with a margin) can give it: one pass over S, then C against those."""
+    nc = C.shape[0]
+    ns = S.shape[0]
+    if nc == 0:
+        return
+    if ns == 0:
+        for m in range(nc):
+            out[m] = np.inf
+        return
+    lo0, lo1, lo2 = C[0, 0], C[0, 1], C[0, 2]
+    hi0, hi1, hi2 = lo0, lo1, lo2
+    for m in range(nc):
+        lo0 = min(lo0, C[m, 0])
+        lo1 = min(lo1, C[m, 1])
+        lo2 = min(lo2, C[m, 2])
+        hi0 = max(hi0, C[m, 0])
+        hi1 = max(hi1, C[m, 1])
+        hi2 = max(hi2, C[m, 2])
+    m0 = 0.5 * (lo0 + hi0)
+    m1 = 0.5 * (lo1 + hi1)
+    m2 = 0.5 * (lo2 + hi2)
+    e = max(hi0 - lo0, hi1 - lo1, hi2 - lo2)     # >= the distance of any row from m
+    dm = np.empty(ns)
+    d0 = np.inf
+    scale = 0.0
+    for k in range(ns):
+        dm[k] = _cheb(m0, m1, m2, S, k)
+        d0 = min(d0, dm[k])
+        scale = max(scale, abs(S[k, 0]), abs(S[k, 1]), abs(S[k, 2]))
+    scale = max(scale, abs(m0), abs(m1), abs(m2))
+    cut = d0 + 2.0 * e + 1e-9 * (d0 + e) + 1e-12 * scale
+    keep = np.empty(ns, np.int64)
+    nk = 0
+    for k in range(ns):
+        if dm[k] <= cut:
+            keep[nk] = k
+            nk += 1
+    for m in prange(nc):
         c0, c1, c2 = C[m, 0], C[m, 1], C[m, 2]
         best = np.inf
-        for k in range(S.shape[0]):
-            d = abs(c0 - S[k, 0])
-            e = abs(c1 - S[k, 1])
-            if e > d:
-                d = e
-            e = abs(c2 - S[k, 2])
-            if e > d:
-                d = e
+        for t in range(nk):
+            d = _cheb(c0, c1, c2, S, keep[t])
             if d < best:
                 best = d
         out[m] = best
@@ -986,9 +1039,11 @@ def bisect_segments(table, lo, hi, steps, thr=None, psi=None):
     return lo, hi
 
 
-def verified_sides(table, C, a_lo, a_hi, steps, unit, lo_box, hi_box, thr=None, psi=None):
+def verified_sides(table, C, a_lo, a_hi, steps, unit, lo_box, hi_box, thr=None, psi=None,
+                   cap=-np.inf):
     """Per centre, the side found by bisection in [a_lo, a_hi] of cubes whose face samples
-    ``c + a unit`` are all inside the box and good (``largest_cube``'s verified stage)."""
+    ``c + a unit`` are all inside the box and good (``largest_cube``'s verified stage); a
+    centre whose side cannot exceed ``cap`` stops early with some side ``<= cap``."""
     C = _points(C)
     out = np.empty(len(C))
     p0, p1 = psi if psi is not None else (0.0, np.inf)
@@ -996,7 +1051,7 @@ def verified_sides(table, C, a_lo, a_hi, steps, unit, lo_box, hi_box, thr=None, 
         _k_verified(C, float(a_lo), float(a_hi), int(steps), _points(unit),
                     np.ascontiguousarray(lo_box, dtype=np.float64),
                     np.ascontiguousarray(hi_box, dtype=np.float64), *table.args,
-                    float(thr or 0.0), float(p0), float(p1), _mode(thr, psi), out)
+                    float(thr or 0.0), float(p0), float(p1), _mode(thr, psi), float(cap), out)
     return out
 
 

@@ -253,11 +253,11 @@ class _Predicate:
 
         return kernels.bisect_line(self.table, base, axis, h, target, steps, self.thr, self.psi)
 
-    def verified_sides(self, C, a_lo, a_hi, steps, unit, lo_box, hi_box):
+    def verified_sides(self, C, a_lo, a_hi, steps, unit, lo_box, hi_box, cap=-np.inf):
         from workbench import kernels
 
         return kernels.verified_sides(self.table, C, a_lo, a_hi, steps, unit, lo_box, hi_box,
-                                      self.thr, self.psi)
+                                      self.thr, self.psi, cap)
 
     def bisect_segments(self, lo, hi, steps):
         from workbench import kernels
@@ -593,9 +593,11 @@ def largest_cube(good: np.ndarray, axes, predicate=None, refine: bool = True,
 
     fast = _kernel_of(predicate)
 
-    def verified(C, a_lo, a_hi, n, unit_v=unit_s):
+    def verified(C, a_lo, a_hi, n, unit_v=unit_s, cap=-np.inf):
+        # cap: only sides above it matter to the caller (the kernel may stop a centre early
+        # with some side <= cap; the numpy reference bisects every centre to the end)
         if fast is not None:
-            return fast.verified_sides(C, a_lo, a_hi, n, unit_v, lo_box, hi_box)
+            return fast.verified_sides(C, a_lo, a_hi, n, unit_v, lo_box, hi_box, cap)
         lo = np.full(len(C), a_lo)
         hi = np.full(len(C), a_hi)
         ok_lo = faces_good(C, lo, unit_v)
@@ -610,9 +612,10 @@ def largest_cube(good: np.ndarray, axes, predicate=None, refine: bool = True,
     def search(c, a_best, delta, delta_end):
         while delta > delta_end:
             C = c + delta * dirs
-            a = verified(C, max(a_best - 2 * delta, 0.0), a_best + 2 * delta, 5)
+            cap = a_best * (1 + 1e-9)
+            a = verified(C, max(a_best - 2 * delta, 0.0), a_best + 2 * delta, 5, cap=cap)
             k = int(np.argmax(a))
-            if a[k] > a_best * (1 + 1e-9):
+            if a[k] > cap:
                 a_best, c = float(a[k]), C[k]
             else:
                 delta *= 0.5
