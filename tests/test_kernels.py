@@ -355,3 +355,25 @@ def test_blocked_distance_cascade_equals_the_kd_tree_cascade(seed):
     with kernels.disabled():
         d0, k0 = singularities.distance_map(Q[:10], loci[:1], kinds[:1], spacing)
     assert np.array_equal(d, d0) and np.array_equal(k, k0)
+
+
+@pytest.mark.parametrize("spread", [1.0, 1e6])
+def test_blocks_group_points_by_cube(spread):
+    """kernels.blocks (counting sort; a sort of the cube indices for sparse points): every point
+    once, each block one cube, its bounding box the box of its points."""
+    rng = np.random.default_rng(5)
+    Q = rng.uniform(-1.0, 1.0, (5000, 3)) * spread
+    Q[:100] = Q[100:200]                       # duplicates
+    block = 0.1
+    order, starts, lo, hi = kernels.blocks(Q, block)
+    assert np.array_equal(np.sort(order), np.arange(len(Q)))
+    assert starts[0] == 0 and starts[-1] == len(Q) and np.all(np.diff(starts) > 0)
+    cells = np.floor((Q - Q.min(0)) / block)
+    seen = set()
+    for b in range(len(starts) - 1):
+        idx = order[starts[b]:starts[b + 1]]
+        c = {tuple(r) for r in cells[idx]}
+        assert len(c) == 1 and not (c & seen)
+        seen |= c
+        np.testing.assert_array_equal(lo[b], Q[idx].min(0))
+        np.testing.assert_array_equal(hi[b], Q[idx].max(0))

@@ -24,11 +24,20 @@ Compilation and threads
 -----------------------
 ``cache=True`` keeps the compiled code on disk (``__pycache__`` next to this file): the first
 calls in a fresh checkout compile (measured: about 45 s of CPU for every kernel, once;
-``tests/benchmarks/bench_speed.py`` prints it), later processes load them in about 1 s. Only
-the two grid kernels (maps, workspace grid) run in parallel; they use numba's ``workqueue``
-threading layer unless ``NUMBA_THREADING_LAYER`` says otherwise: unlike GNU OpenMP it survives
-``fork()`` (process pools of sweeps and figure rendering), and a lock serialises calls from
-several Python threads (the workqueue layer is not re-entrant).
+``tests/benchmarks/bench_speed.py`` prints it), later processes load them in about 1 s. The
+kernels of the analyses (grids, bisections, the cube's face checks, nearest points) run in
+parallel; the per-point kernels of the public API (small batches, interactive) do not. They use
+numba's ``workqueue`` threading layer unless ``NUMBA_THREADING_LAYER`` says otherwise: unlike
+GNU OpenMP it survives ``fork()`` (process pools of sweeps and figure rendering), and a lock
+serialises calls from several Python threads (the workqueue layer is not re-entrant).
+
+Geometry kernels
+----------------
+Besides the robot kernels, three exact geometric searches replace KD-tree queries that pruned
+badly on their inputs: :func:`chebyshev_nearest` (the cube search: centres inside a shell of
+samples, all nearly equidistant), :func:`blocks` and :func:`nearest_cascade` (the maps' distance
+to the singular loci: a million grid queries, most far from the loci). They return the values
+the KD-tree returns (tests/test_kernels.py compares them bit for bit).
 """
 
 from __future__ import annotations
@@ -713,7 +722,18 @@ def _k_blocks(Q, lo, block, dims, order, key):
         c = key[n]
         order[count[c]] = n
         count[c] += 1
-    return starts
+    blo = np.empty((nonempty, 3))
+    bhi = np.empty((nonempty, 3))
+    for b in range(nonempty):
+        for d in range(3):
+            blo[b, d] = np.inf
+            bhi[b, d] = -np.inf
+        for t in range(starts[b], starts[b + 1]):
+            n = order[t]
+            for d in range(3):
+                blo[b, d] = min(blo[b, d], Q[n, d])
+                bhi[b, d] = max(bhi[b, d], Q[n, d])
+    return starts, blo, bhi
 
 
 # --- robot tables ------------------------------------------------------------------------------
@@ -1070,22 +1090,23 @@ def blocks(Q, block):
     """Points grouped in cubes of side ``block``: (order, starts, lo, hi), the points
     ``order[starts[b]:starts[b+1]]`` in block b, whose bounding box is ``lo[b]``, ``hi[b]``."""
     Q = _points(Q)
+    if not len(Q):
+        return np.zeros(0, np.int64), np.zeros(1, np.int64), np.zeros((0, 3)), np.zeros((0, 3))
     lo = Q.min(axis=0)
     dims = np.maximum(np.floor((Q.max(axis=0) - lo) / block).astype(np.int64) + 1, 1)
     if float(np.prod(dims.astype(float))) > 4 * len(Q) + 4096:
         # sparse points over a large span: a sort of the cube keys instead
-        cell = np.floor((Q - lo) / block).astype(np.int64)
-        key = (cell[:, 0] * dims[1] + cell[:, 1]) * dims[2] + cell[:, 2]
-        order = np.argsort(key, kind="stable")
-        ks = key[order]
-        starts = np.r_[np.flatnonzero(np.r_[True, ks[1:] != ks[:-1]]), len(Q)]
-    else:
-        order = np.empty(len(Q), np.int64)
-        with _LOCK:
-            starts = _k_blocks(Q, lo, float(block), dims, order, np.empty(len(Q), np.int64))
-    Qs = Q[order]
-    return (order, starts, np.minimum.reduceat(Qs, starts[:-1], axis=0),
-            np.maximum.reduceat(Qs, starts[:-1], axis=0))
+        cell = np.floor((Q - lo) / block)
+        order = np.lexsort((cell[:, 2], cell[:, 1], cell[:, 0]))
+        cs = cell[order]
+        starts = np.r_[np.flatnonzero(np.r_[True, np.any(cs[1:] != cs[:-1], axis=1)]), len(Q)]
+        Qs = Q[order]
+        return (order, starts, np.minimum.reduceat(Qs, starts[:-1], axis=0),
+                np.maximum.reduceat(Qs, starts[:-1], axis=0))
+    order = np.empty(len(Q), np.int64)
+    with _LOCK:
+        starts, blo, bhi = _k_blocks(Q, lo, float(block), dims, order, np.empty(len(Q), np.int64))
+    return order, starts, blo, bhi
 
 
 def nearest_cascade(P, order, starts, B, R, need, bands_S, ub2, slack=0.0):

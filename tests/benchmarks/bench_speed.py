@@ -78,6 +78,29 @@ def max_rel(a, b):
     return 0.0 if a == b else np.inf
 
 
+def max_rel_arrays(a, b):
+    """Largest relative difference between two dicts of arrays (NaN equal to NaN; inf if a key,
+    a shape or a boolean entry differs)."""
+    worst = 0.0
+    for k in a:
+        x, y = np.asarray(a[k]), np.asarray(b.get(k))
+        if x.shape != y.shape:
+            return np.inf
+        if x.dtype == bool or y.dtype == bool or x.dtype.kind in "iu":
+            if not np.array_equal(x, y):
+                return np.inf
+            continue
+        both = np.isnan(x) & np.isnan(y)
+        same = (x == y) | both
+        if same.all():
+            continue
+        if (np.isnan(x) != np.isnan(y)).any() or (np.isinf(x) != np.isinf(y)).any():
+            return np.inf
+        d = np.abs(x - y)[~same] / np.maximum(np.maximum(np.abs(x), np.abs(y))[~same], 1e-300)
+        worst = max(worst, float(d.max()))
+    return worst
+
+
 def compile_times():
     code = ("import time; t=time.perf_counter(); import workbench.kernels as K; "
             "t1=time.perf_counter(); c=K.compile_all(); print(f'{t1-t:.2f} {c:.2f}')")
@@ -188,10 +211,12 @@ def main(argv=None) -> int:
             t_m0, c_m0, m0 = best_of(lambda: run_maps(robot, full), 1)
         sc, sc0 = m.scalars(), m0.scalars()
         sc.pop("timing"), sc0.pop("timing")
-        same = f"max relative difference {max_rel(sc, sc0):.1e}"
+        same = (f"max relative difference {max_rel(sc, sc0):.1e}, arrays "
+                f"{max_rel_arrays(m.arrays(), m0.arrays()):.1e}")
         ok = t_m <= 2.0
         ok_all &= ok
-        print(f"  maps, 4 slices + {n}^3 grid, loci, distances: {t_m:.2f} ({c_m:.2f}) s; numpy "
+        print(f"  maps, 4 slices + {n}^3 grid, loci, distances: {t_m:.2f} ({c_m:.2f}) s "
+              f"[{', '.join(f'{k} {v:.2f}' for k, v in m.timing.items())}]; numpy "
               f"{t_m0:.2f} ({c_m0:.2f}) s; x{t_m0 / t_m:.1f}; {same} "
               f"[floor 2 s: {'ok' if ok else 'NOT met'}]")
     return 0 if ok_all else 1

@@ -352,6 +352,7 @@ def run_maps(robot, settings: MapsSettings | None = None, progress=None,
     specs = [_as_slice(x) for x in s.slices]
     n_steps = len(specs) + (2 if s.grid_resolution else 0) + 1
     step = 0
+    timing = {}
 
     # 3D grid: global figures and singular points for the distance maps
     gaxes, grid = None, {}
@@ -373,6 +374,8 @@ def run_maps(robot, settings: MapsSettings | None = None, progress=None,
         grid = {key: np.concatenate([p[key] for p in parts]).reshape(shape + parts[0][key].shape[1:])
                 for key in parts[0]}
         step += 1
+        t_grid = time.perf_counter()
+        timing["grid"] = t_grid - t0
         r = grid["reachable"]
         if r.any():
             ic = grid["inverse_condition"][r]
@@ -387,10 +390,12 @@ def run_maps(robot, settings: MapsSettings | None = None, progress=None,
             bp, bk = grid_loci(robot, big)
             sing_pts.append(bp)
             sing_kind.append(bk)
+            timing["grid_loci"] = time.perf_counter() - t_grid
         step += 1
         _report(progress, step / n_steps, "maps: 3D singular points")
 
     slices = []
+    t_sl = time.perf_counter()
     for spec in specs:
         check_cancel(cancel)
         axes, uv = slice_axes(box, spec, s.resolution)
@@ -412,7 +417,9 @@ def run_maps(robot, settings: MapsSettings | None = None, progress=None,
         step += 1
         _report(progress, step / n_steps, f"maps: slice {spec.axis} = {spec.value:g} m")
 
+    timing["slices"] = time.perf_counter() - t_sl
     extra = {}
+    t_d = time.perf_counter()
     if s.singularities:
         allp = np.concatenate(sing_pts)
         allk = np.concatenate(sing_kind)
@@ -437,6 +444,7 @@ def run_maps(robot, settings: MapsSettings | None = None, progress=None,
             if r.any():
                 extra["distance_min_in_workspace"] = float(np.min(grid["distance"][r]))
         extra["singular_points"] = int(len(allp))
+        timing["distance"] = time.perf_counter() - t_d
     for sm in slices:
         sm.fields.pop("leg_ok", None)
     grid.pop("leg_ok", None)
@@ -453,7 +461,7 @@ def run_maps(robot, settings: MapsSettings | None = None, progress=None,
     sd["box"] = box.tolist()
     return MapsResult(slices=slices, grid_axes=gaxes, grid=grid, gci_mean=gci_mean,
                       gci_min=gci_min, fraction_psi=fraction, kind_names=names, extra=extra,
-                      settings=sd, timing={"total": time.perf_counter() - t0})
+                      settings=sd, timing={**timing, "total": time.perf_counter() - t0})
 
 
 def slice_points(axis: int, value: float, uv, u: np.ndarray, v: np.ndarray) -> np.ndarray:

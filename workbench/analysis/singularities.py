@@ -15,7 +15,8 @@ are ``(S, -t, -t)/L`` and its cyclic permutations with ``S = sqrt(L^2 - 2 t^2)``
 ``det A = (S + t)^2 (S - 2 t) / L^3``: a simple root at ``t = L/sqrt(6)`` and a double root (all
 three legs parallel, A of rank one) at ``t = -L/sqrt(3)`` (tests/test_singularities.py).
 
-Distances: :func:`distance_map` queries a KD-tree of refined singular points;
+Distances: :func:`distance_map` finds the nearest refined singular point (KD-tree queries, or
+the same distances from blocks of nearby queries in a kernel, :func:`_cascade_blocked`);
 :func:`distance_to_singularity` marches rays from a few points and refines the nearest hit, fast
 enough for one point at interactive rates.
 """

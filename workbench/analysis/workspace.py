@@ -24,7 +24,8 @@ Accuracy
   counting and the three one-axis line integrals (their spread) are reported too.
 * Cube: a chessboard distance transform of the grid gives the best node-centred cube. The side
   of a cube of centre c is twice the Chebyshev distance to the nearest bad point: with refined
-  boundary points in a KD-tree (p = inf), densified along radial lines through the faces of the
+  boundary points (their nearest one found by :func:`workbench.kernels.chebyshev_nearest`, or a
+  p = inf KD-tree on the numpy path), densified along radial lines through the faces of the
   current cube, a lattice search moves the centre. Then, from several starts, a pattern search
   over 26 directions with the side found by bisection on a sampled check of the faces (9 x 9
   per face, edges and corners included) polishes it, and the final side is checked with 21 x 21
@@ -434,7 +435,7 @@ def largest_cube(good: np.ndarray, axes, predicate=None, refine: bool = True,
                  iterations: int = 2, verify_delta: float = 0.125):
     """Largest axis-aligned cube inside the set where ``good`` holds (and inside the grid box).
 
-    See the module docstring: distance-transform start, Chebyshev KD-tree lattice search with
+    See the module docstring: distance-transform start, Chebyshev-distance lattice search with
     densified boundary samples, then a verified multi-start pattern search and a final denser
     check. Every returned cube passed the face check with ``predicate``.
 
