@@ -78,6 +78,8 @@ HOME = LO + NLIM
 NT = HOME + 1
 
 _TWO_PI = 2 * np.pi
+#: distance shells of the candidates in the nearest-point kernel
+NSHELL = 16
 
 
 # --- one leg, one point ----------------------------------------------------------------------
@@ -659,9 +661,40 @@ def _k_nearest_cascade(P, order, starts, B, R, need, S, sx, srow, soff, ub2, sla
                     m += 1
             if m == 0:
                 continue
-            # candidates by distance from the block centre: a query q stops at the first one
-            # with |c - B| - |q - B| (a lower bound of |c - q|) beyond its best distance
-            srt = np.argsort(ec[:m])
+            # candidates in NSHELL shells of their distance e from the block centre (a counting
+            # sort, copied in that order): a query q stops at the first shell whose smallest e
+            # is such that e - |q - B| (a lower bound of |c - q|) is beyond its best distance
+            emin = np.inf
+            emax = -np.inf
+            for v in range(m):
+                emin = min(emin, ec[v])
+                emax = max(emax, ec[v])
+            width = (emax - emin) / NSHELL
+            cnt = np.zeros(NSHELL + 1, np.int64)
+            smin = np.full(NSHELL, np.inf)
+            shell = np.empty(m, np.int64)
+            for v in range(m):
+                sh = int((ec[v] - emin) / width) if width > 0.0 else 0
+                if sh > NSHELL - 1:
+                    sh = NSHELL - 1
+                shell[v] = sh
+                cnt[sh + 1] += 1
+                smin[sh] = min(smin[sh], ec[v])
+            for sh in range(NSHELL):
+                cnt[sh + 1] += cnt[sh]
+            pos = cnt[:NSHELL].copy()
+            cs = np.empty((m, 3))
+            ce = np.empty(m)
+            cr = np.empty(m, np.int64)
+            for v in range(m):
+                w_ = pos[shell[v]]
+                pos[shell[v]] += 1
+                u = cand[v]
+                cs[w_, 0] = S[u, 0]
+                cs[w_, 1] = S[u, 1]
+                cs[w_, 2] = S[u, 2]
+                ce[w_] = ec[v]
+                cr[w_] = srow[u]
             for t in range(t0, t1):
                 n = order[t]
                 if band_out[n] >= 0:
@@ -671,21 +704,24 @@ def _k_nearest_cascade(P, order, starts, B, R, need, S, sx, srow, soff, ub2, sla
                 best = np.inf
                 lim = np.inf
                 bi = -1
-                for w in range(m):
-                    v = srt[w]
-                    if ec[v] > lim:
+                for sh in range(NSHELL):
+                    if cnt[sh] == cnt[sh + 1]:
+                        continue                  # an empty shell (its smin is inf)
+                    if smin[sh] > lim:
                         break
-                    u = cand[v]
-                    dx = x - S[u, 0]
-                    dy = y - S[u, 1]
-                    dz = z - S[u, 2]
-                    d2 = dx * dx + dy * dy
-                    d2 = d2 + dz * dz
-                    if d2 < best or (d2 == best and srow[u] < bi):
-                        if d2 < best:
-                            lim = rq + math.sqrt(d2) * (1.0 + 1e-9) + slack
-                        best = d2
-                        bi = srow[u]
+                    for v in range(cnt[sh], cnt[sh + 1]):
+                        if ce[v] > lim:
+                            continue
+                        dx = x - cs[v, 0]
+                        dy = y - cs[v, 1]
+                        dz = z - cs[v, 2]
+                        d2 = dx * dx + dy * dy
+                        d2 = d2 + dz * dz
+                        if d2 < best or (d2 == best and cr[v] < bi):
+                            if d2 < best:
+                                lim = rq + math.sqrt(d2) * (1.0 + 1e-9) + slack
+                            best = d2
+                            bi = cr[v]
                 if best < ub2[j]:
                     d2_out[n] = best
                     band_out[n] = j
