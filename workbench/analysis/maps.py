@@ -373,6 +373,7 @@ def run_maps(robot, settings: MapsSettings | None = None, progress=None,
                     f"maps: 3D grid {min(k + chunk, len(P))}/{len(P)}")
         grid = {key: np.concatenate([p[key] for p in parts]).reshape(shape + parts[0][key].shape[1:])
                 for key in parts[0]}
+        grid_points = P                      # the distance queries of the grid, below
         step += 1
         t_grid = time.perf_counter()
         timing["grid"] = t_grid - t0
@@ -429,7 +430,7 @@ def run_maps(robot, settings: MapsSettings | None = None, progress=None,
         queries = [slice_points(AXIS_INDEX[sm.axis], sm.value, sm.uv, sm.u, sm.v)
                    for sm in slices]
         if grid:
-            queries.append(np.stack(np.meshgrid(*gaxes, indexing="ij"), -1).reshape(-1, 3))
+            queries.append(grid_points)
         check_cancel(cancel)
         d_all, _ = distance_map(np.concatenate(queries) if queries else np.zeros((0, 3)),
                                 allp, allk, spacing)
