@@ -24,7 +24,8 @@ Accuracy
   counting and the three one-axis line integrals (their spread) are reported too.
 * Cube: a chessboard distance transform of the grid gives the best node-centred cube. The side
   of a cube of centre c is twice the Chebyshev distance to the nearest bad point: with refined
-  boundary points in a KD-tree (p = inf), densified along radial lines through the faces of the
+  boundary points (their nearest one found by :func:`workbench.kernels.chebyshev_nearest`, or a
+  p = inf KD-tree on the numpy path), densified along radial lines through the faces of the
   current cube, a lattice search moves the centre. Then, from several starts, a pattern search
   over 26 directions with the side found by bisection on a sampled check of the faces (9 x 9
   per face, edges and corners included) polishes it, and the final side is checked with 21 x 21
@@ -253,11 +254,11 @@ class _Predicate:
 
         return kernels.bisect_line(self.table, base, axis, h, target, steps, self.thr, self.psi)
 
-    def verified_sides(self, C, a_lo, a_hi, steps, unit, lo_box, hi_box):
+    def verified_sides(self, C, a_lo, a_hi, steps, unit, lo_box, hi_box, cap=-np.inf):
         from workbench import kernels
 
         return kernels.verified_sides(self.table, C, a_lo, a_hi, steps, unit, lo_box, hi_box,
-                                      self.thr, self.psi)
+                                      self.thr, self.psi, cap)
 
     def bisect_segments(self, lo, hi, steps):
         from workbench import kernels
@@ -434,7 +435,7 @@ def largest_cube(good: np.ndarray, axes, predicate=None, refine: bool = True,
                  iterations: int = 2, verify_delta: float = 0.125):
     """Largest axis-aligned cube inside the set where ``good`` holds (and inside the grid box).
 
-    See the module docstring: distance-transform start, Chebyshev KD-tree lattice search with
+    See the module docstring: distance-transform start, Chebyshev-distance lattice search with
     densified boundary samples, then a verified multi-start pattern search and a final denser
     check. Every returned cube passed the face check with ``predicate``.
 
@@ -459,7 +460,6 @@ def largest_cube(good: np.ndarray, axes, predicate=None, refine: bool = True,
         Side of the best node-centred cube whose nodes are all good.
     """
     from scipy import ndimage
-    from scipy.spatial import cKDTree
 
     h = np.array([ax[1] - ax[0] if len(ax) > 1 else np.inf for ax in axes])
     hmin = float(np.min(h))
@@ -489,24 +489,36 @@ def largest_cube(good: np.ndarray, axes, predicate=None, refine: bool = True,
     unit = np.unique(np.round(_face_grid(m)[0], 12), axis=0)
     off = np.stack(np.meshgrid(*([np.arange(-2, 3)] * 3), indexing="ij"), -1).reshape(-1, 3)
 
+    from workbench import kernels
+
     def side_of(C, tree):
-        d = (tree.query(C, p=np.inf, workers=-1)[0] if tree is not None
-             else np.full(len(C), np.inf))
+        # ``tree``: the sample points limiting the cube (None: none); the Chebyshev distance to
+        # the nearest one by brute force in a kernel (the value a p = inf KD-tree query gives,
+        # without building trees; the samples near a cube are nearly equidistant from its
+        # centre, where a tree prunes badly)
+        if tree is None:
+            d = np.full(len(C), np.inf)
+        elif kernels.enabled():
+            d = kernels.chebyshev_nearest(C, tree)
+        else:
+            from scipy.spatial import cKDTree       # the reference (kernels.disabled())
+
+            d = cKDTree(tree).query(C, p=np.inf, workers=-1)[0]
         dbox = np.minimum(C - lo_box, hi_box - C).min(axis=1)
         return 2.0 * np.maximum(np.minimum(d, dbox), 0.0)
 
     best_c = centre
     best_a = 0.0
     def near_tree(c, a):
-        """KD-tree of the samples that can limit cubes near (c, a): a shell of 8 steps."""
+        """The samples that can limit cubes near (c, a): a shell of 8 steps."""
         if not len(samples):
             return None
         d = np.max(np.abs(samples - c), axis=1)
         keep = (d <= 0.5 * a + 8.0 * hmin) & (d >= 0.5 * a - 8.0 * hmin)
-        return cKDTree(samples[keep]) if keep.any() else None
+        return np.ascontiguousarray(samples[keep]) if keep.any() else None
 
     for _ in range(iterations):
-        full = cKDTree(samples) if len(samples) else None
+        full = samples if len(samples) else None
         best_a = float(side_of(best_c[None], full)[0]) * float(predicate(best_c[None])[0])
         tree_c = best_c
         tree = near_tree(best_c, best_a)
@@ -557,7 +569,7 @@ def largest_cube(good: np.ndarray, axes, predicate=None, refine: bool = True,
             break
         samples = np.concatenate([samples, new])
         prev = best_a
-        tree = cKDTree(samples)
+        tree = samples
         if abs(float(side_of(best_c[None], tree)[0]) - prev) <= 1e-9 * max(prev, 1e-12) \
                 and not (~gi).any():
             break
@@ -582,9 +594,11 @@ def largest_cube(good: np.ndarray, axes, predicate=None, refine: bool = True,
 
     fast = _kernel_of(predicate)
 
-    def verified(C, a_lo, a_hi, n, unit_v=unit_s):
+    def verified(C, a_lo, a_hi, n, unit_v=unit_s, cap=-np.inf):
+        # cap: only sides above it matter to the caller (the kernel may stop a centre early
+        # with some side <= cap; the numpy reference bisects every centre to the end)
         if fast is not None:
-            return fast.verified_sides(C, a_lo, a_hi, n, unit_v, lo_box, hi_box)
+            return fast.verified_sides(C, a_lo, a_hi, n, unit_v, lo_box, hi_box, cap)
         lo = np.full(len(C), a_lo)
         hi = np.full(len(C), a_hi)
         ok_lo = faces_good(C, lo, unit_v)
@@ -599,9 +613,10 @@ def largest_cube(good: np.ndarray, axes, predicate=None, refine: bool = True,
     def search(c, a_best, delta, delta_end):
         while delta > delta_end:
             C = c + delta * dirs
-            a = verified(C, max(a_best - 2 * delta, 0.0), a_best + 2 * delta, 5)
+            cap = a_best * (1 + 1e-9)
+            a = verified(C, max(a_best - 2 * delta, 0.0), a_best + 2 * delta, 5, cap=cap)
             k = int(np.argmax(a))
-            if a[k] > a_best * (1 + 1e-9):
+            if a[k] > cap:
                 a_best, c = float(a[k]), C[k]
             else:
                 delta *= 0.5
