@@ -394,3 +394,21 @@ def test_blocks_group_points_by_cube(spread):
         seen |= c
         np.testing.assert_array_equal(lo[b], Q[idx].min(0))
         np.testing.assert_array_equal(hi[b], Q[idx].max(0))
+
+
+def test_large_batches_take_the_parallel_kernels_with_the_same_answers(robot):
+    """Batches of PARALLEL_MIN points and more run on every core: the same masks and values as
+    the numpy layer (and as the serial kernel, batch by batch)."""
+    n = kernels.PARALLEL_MIN + 17
+    P = np.random.default_rng(11).uniform(-0.35, 0.35, (n, 3))
+    ik, Ji = robot.inverse_kinematics(P), robot.inverse_jacobian(P)
+    with kernels.disabled():
+        ik0, Ji0 = robot.inverse_kinematics(P), robot.inverse_jacobian(P)
+    assert np.array_equal(np.ma.getmaskarray(ik), np.ma.getmaskarray(ik0))
+    assert np.array_equal(np.ma.getmaskarray(Ji), np.ma.getmaskarray(Ji0))
+    assert (~np.ma.getmaskarray(ik)).any()
+    _close(ik.filled(0.0), ik0.filled(0.0))
+    _close(Ji.filled(0.0), Ji0.filled(0.0))
+    small = np.concatenate([robot.inverse_kinematics(P[i:i + 1000]).filled(np.nan)
+                            for i in range(0, n, 1000)])
+    np.testing.assert_array_equal(small, ik.filled(np.nan))

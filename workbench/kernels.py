@@ -26,7 +26,8 @@ Compilation and threads
 calls in a fresh checkout compile (measured: about 45 s of CPU for every kernel, once;
 ``tests/benchmarks/bench_speed.py`` prints it), later processes load them in about 1 s. The
 kernels of the analyses (grids, bisections, the cube's face checks, nearest points) run in
-parallel; the per-point kernels of the public API (small batches, interactive) do not. They use
+parallel; the public API's inverse kinematics and J_h^-1 run in parallel from
+:data:`PARALLEL_MIN` points (a drag's few poses stay in the calling thread). They use
 numba's ``workqueue`` threading layer unless ``NUMBA_THREADING_LAYER`` says otherwise: unlike
 GNU OpenMP it survives ``fork()`` (process pools of sweeps and figure rendering), and a lock
 serialises calls from several Python threads (the workqueue layer is not re-entrant).
@@ -295,32 +296,50 @@ def _k_solve(P, T, q, J, ok_row, reach):
 
 
 @njit(**_JIT)
-def _k_masked(P, T, want_j, data, mask):
-    """Masked-array payloads: q where reachable (want_j False) or J_h^-1 where the IGM is real
-    (want_j True); zeros and True in the mask elsewhere."""
-    for n in prange(P.shape[0]):
-        r = _robot(P[n, 0], P[n, 1], P[n, 2], T, not want_j)
-        if want_j:
-            good = r[15]
-            if good:
-                data[n, 0, 0], data[n, 0, 1], data[n, 0, 2] = r[3], r[4], r[5]
-                data[n, 1, 0], data[n, 1, 1], data[n, 1, 2] = r[6], r[7], r[8]
-                data[n, 2, 0], data[n, 2, 1], data[n, 2, 2] = r[9], r[10], r[11]
-            else:
-                for a in range(3):
-                    for b in range(3):
-                        data[n, a, b] = 0.0
+def _masked_row(n, P, T, want_j, data, mask):
+    """One row of the masked-array payloads: q where reachable (want_j False) or J_h^-1 where
+    the IGM is real (want_j True); zeros and True in the mask elsewhere."""
+    r = _robot(P[n, 0], P[n, 1], P[n, 2], T, not want_j)
+    if want_j:
+        good = r[15]
+        if good:
+            data[n, 0, 0], data[n, 0, 1], data[n, 0, 2] = r[3], r[4], r[5]
+            data[n, 1, 0], data[n, 1, 1], data[n, 1, 2] = r[6], r[7], r[8]
+            data[n, 2, 0], data[n, 2, 1], data[n, 2, 2] = r[9], r[10], r[11]
+        else:
             for a in range(3):
                 for b in range(3):
-                    mask[n, a, b] = not good
+                    data[n, a, b] = 0.0
+        for a in range(3):
+            for b in range(3):
+                mask[n, a, b] = not good
+    else:
+        good = r[15] and r[16] and r[17]
+        if good:
+            data[n, 0, 0], data[n, 1, 0], data[n, 2, 0] = r[0], r[1], r[2]
         else:
-            good = r[15] and r[16] and r[17]
-            if good:
-                data[n, 0, 0], data[n, 1, 0], data[n, 2, 0] = r[0], r[1], r[2]
-            else:
-                data[n, 0, 0], data[n, 1, 0], data[n, 2, 0] = 0.0, 0.0, 0.0
-            for k in range(3):
-                mask[n, k, 0] = not good
+            data[n, 0, 0], data[n, 1, 0], data[n, 2, 0] = 0.0, 0.0, 0.0
+        for k in range(3):
+            mask[n, k, 0] = not good
+
+
+@njit(**_JIT)
+def _k_masked(P, T, want_j, data, mask):
+    """:func:`_masked_row` over every point, in this thread (small batches: a drag's poses)."""
+    for n in range(P.shape[0]):
+        _masked_row(n, P, T, want_j, data, mask)
+
+
+@njit(parallel=True, **_JIT)
+def _k_masked_par(P, T, want_j, data, mask):
+    """:func:`_masked_row` over every point, on every core (large batches)."""
+    for n in prange(P.shape[0]):
+        _masked_row(n, P, T, want_j, data, mask)
+
+
+#: batches of at least this many points use the parallel kernels (below, starting the threads
+#: costs more than it saves)
+PARALLEL_MIN = 20000
 
 
 @njit(**_JIT)
@@ -1038,7 +1057,7 @@ def _masked(robot, P, want_j):
     data = np.empty(shape)
     mask = np.empty(shape, bool)
     with _LOCK:
-        _k_masked(P, *table.args, want_j, data, mask)
+        (_k_masked_par if n >= PARALLEL_MIN else _k_masked)(P, *table.args, want_j, data, mask)
     if not want_j:
         data, mask = data.reshape(n, 3), mask.reshape(n, 3)
     return np.ma.MaskedArray(data, mask=mask, copy=False)
@@ -1230,6 +1249,9 @@ def compile_all() -> float:
     P = np.zeros((2, 3))
     masked_ik(robot, P)
     masked_inverse_jacobian(robot, P)
+    big = np.zeros((PARALLEL_MIN, 3))          # the parallel twins
+    masked_ik(robot, big)
+    masked_inverse_jacobian(robot, big)
     reachability(table, P, 0.1, (0.5, 2.0))
     reachability_grid(table, [np.zeros(1)] * 3, None, (0.5, 2.0))
     measures(table, P, (0.5, 2.0))
