@@ -94,6 +94,9 @@ class LocalEngine:
     """
 
     kind = "local"
+    #: automatic batching (:func:`workbench.design.sweep.auto_batch_size`): a task's round trip
+    #: through a pipe is ~0.25 ms, so many small tasks balance the load at no cost
+    tasks_per_worker, max_batch = 16, 64
 
     def __init__(self, workers: int = 0):
         self.workers = int(workers) if workers and workers > 0 else (os.cpu_count() or 1)
@@ -196,6 +199,9 @@ class DaskEngine:
     """Tasks on an existing Dask distributed cluster (``Client(address)``) or a given client."""
 
     kind = "dask"
+    #: a task's round trip through the scheduler is ~50 ms (measured by the sweep benchmark),
+    #: so fewer, larger tasks keep that under 5 % of a task's work
+    tasks_per_worker, max_batch = 4, 256
 
     def __init__(self, address: str | None = None, client=None):
         from distributed import Client

@@ -119,8 +119,9 @@ class SweepSettings:
         "doc": "address of an existing Dask distributed scheduler (tcp://host:8786); empty = "
                "local processes", "unit": ""})
     batch_size: int = field(default=0, metadata={
-        "doc": "variants per task; 0 = automatic (about 16 tasks per worker, at most 64 "
-               "variants each)", "unit": "", "min": 0})
+        "doc": "variants per task; 0 = automatic (local processes: about 16 tasks per worker, "
+               "at most 64 variants each; Dask: about 4 per worker, at most 256 each)",
+        "unit": "", "min": 0})
     keep_results: bool = field(default=False, metadata={
         "doc": "also write each variant's results folder (results.json, arrays.npz) under "
                "variants/", "unit": ""})
@@ -696,9 +697,12 @@ def _check_out_dir(out_dir: Path) -> None:
                              "(no sweep.json); choose another with -o", source=str(out_dir))
 
 
-def auto_batch_size(n: int, workers: int) -> int:
-    """About 16 tasks per worker (load balance, progress), at most 64 variants per task."""
-    return max(1, min(64, math.ceil(n / max(1, workers * 16))))
+def auto_batch_size(n: int, workers: int, tasks_per_worker: int = 16,
+                    max_batch: int = 64) -> int:
+    """About ``tasks_per_worker`` tasks per worker (load balance, progress), at most
+    ``max_batch`` variants per task (the engine says both: see ``tasks_per_worker`` and
+    ``max_batch`` of :mod:`workbench.design.engines`)."""
+    return max(1, min(max_batch, math.ceil(n / max(1, workers * tasks_per_worker))))
 
 
 def run_sweep(study, out_dir: str | Path, progress: Callable[[float, str], None] | None = None,
@@ -871,7 +875,9 @@ class _Evaluator:
         if self.s.batch_size:
             b = self.s.batch_size
         else:
-            b = auto_batch_size(max(self.total, len(items)), self.engine.workers)
+            b = auto_batch_size(max(self.total, len(items)), self.engine.workers,
+                                getattr(self.engine, "tasks_per_worker", 16),
+                                getattr(self.engine, "max_batch", 64))
             b = min(b, max(1, math.ceil(len(items) / self.engine.workers)))
         self.batch_size = max(self.batch_size or 0, b)
         batches = [items[k:k + b] for k in range(0, len(items), b)]
