@@ -339,7 +339,7 @@ class WorkspaceGeometry:
     def scalars(self) -> dict:
         rel = (self.mesh_volume / self.refined_volume - 1.0) if self.refined_volume else float("nan")
         relv = (self.mesh_volume / self.voxel_volume - 1.0) if self.voxel_volume else float("nan")
-        from workbench.analysis.workspace import _plain
+        from workbench.analysis.workspace import json_plain as _plain
 
         return _plain({"mesh_volume": float(self.mesh_volume), "voxel_volume": float(self.voxel_volume),
                 "refined_volume": float(self.refined_volume),

@@ -40,8 +40,8 @@ import numpy as np
 
 from workbench.analysis.singularities import (distance_map, grid_loci, kind_names,
                                               singularity_functions)
-from workbench.analysis.workspace import (_f, _plain, _report, _settings_obj, check_cancel,
-                                          default_box)
+from workbench.analysis.workspace import _f, _report, _settings_obj, check_cancel, default_box
+from workbench.analysis.workspace import json_plain as _plain
 from workbench.linalg3 import CHUNK, det3, singular_values3
 
 __all__ = ["SliceSpec", "MapsSettings", "MapsResult", "SliceMap", "run_maps", "point_measures",

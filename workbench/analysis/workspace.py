@@ -689,7 +689,7 @@ class WorkspaceResult:
 
     def scalars(self) -> dict:
         n = int(np.prod(self.reachable.shape))
-        return _plain({
+        return json_plain({
             "volume": float(self.volume),
             "volume_voxels": float(self.volume_voxels),
             "volume_spread": float(self.volume_spread),
@@ -703,7 +703,7 @@ class WorkspaceResult:
                      "shape": [int(s) for s in self.reachable.shape],
                      "points": n,
                      "reachable_points": int(self.reachable.sum())},
-            "settings": _plain(self.settings),
+            "settings": json_plain(self.settings),
             "timing": {k: float(v) for k, v in self.timing.items()},
         })
 
@@ -730,12 +730,13 @@ class WorkspaceResult:
                    timing=dict(scalars.get("timing", {})))
 
 
-def _plain(v):
-    """JSON-ready copy: numpy scalars to Python, arrays to lists, NaN and inf to None."""
+def json_plain(v):
+    """JSON-ready copy: numpy scalars to Python, arrays to lists, NaN and inf to None (the
+    scalars of a result, as results.json stores them)."""
     if isinstance(v, dict):
-        return {k: _plain(x) for k, x in v.items()}
+        return {k: json_plain(x) for k, x in v.items()}
     if isinstance(v, (list, tuple, np.ndarray)):
-        return [_plain(x) for x in v]
+        return [json_plain(x) for x in v]
     if isinstance(v, (bool, np.bool_)):
         return bool(v)
     if isinstance(v, (np.floating, float)):

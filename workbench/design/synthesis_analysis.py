@@ -15,12 +15,12 @@ compare them with ``workbench synthesize``'s JSON).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
 
+from workbench.analysis.workspace import json_plain
 from workbench.errors import Cancelled, InputError, InputErrors
 
 #: Actuators and the leg letter each one drives (leg a drives q1, ...).
@@ -131,7 +131,7 @@ class SynthesisAnalysisResult:
         stroke = {q: float(b - a) for q, (a, b) in zip(acts, self.strokes)}
         stroke_now = {q: float(b - a) for q, (a, b) in zip(acts, self.strokes_current)}
         v, c = self.verification, self.current
-        return _plain({
+        return json_plain({
             "method": self.method,
             "closed_form": bool(self.closed_form),
             "cube": {"side": float(self.cube_side),
@@ -177,21 +177,6 @@ class SynthesisAnalysisResult:
                    verification=dict(scalars["verification"]),
                    current=dict(scalars["current"]),
                    seconds=float(scalars.get("seconds") or 0.0))
-
-
-def _plain(v):
-    """JSON-ready copy: numpy to Python, NaN and inf to None."""
-    if isinstance(v, dict):
-        return {k: _plain(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple, np.ndarray)):
-        return [_plain(x) for x in v]
-    if isinstance(v, (bool, np.bool_)):
-        return bool(v)
-    if isinstance(v, (np.floating, float)):
-        return float(v) if math.isfinite(v) else None
-    if isinstance(v, (np.integer, int)):
-        return int(v)
-    return v
 
 
 # --- the analysis ------------------------------------------------------------------------------
