@@ -67,7 +67,8 @@ class ReportPaths(dict):
 
 # --- number formatting (the tests use the same function to look numbers up) ---------------
 def fmt(v: Any, digits: int = 4) -> str:
-    """Format a number for the report: ``digits`` significant figures, '-' for None/NaN."""
+    """Format a number for the report: ``digits`` significant figures (a whole number below
+    1e9 in full), '-' for None/NaN."""
     if v is None:
         return "–"
     if isinstance(v, bool):
@@ -83,6 +84,8 @@ def fmt(v: Any, digits: int = 4) -> str:
         if f == 0.0:
             return "0"
         a = abs(f)
+        if f.is_integer() and a < 1e9:       # counts (points, nodes, samples) stay whole
+            return str(int(f))
         if 1e-3 <= a < 1e5:
             s = f"{f:.{digits}g}"
         else:
