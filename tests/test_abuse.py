@@ -91,6 +91,23 @@ def _check_attributed(stderr: str, expected: dict[str, list[str]]):
             assert any(t in ln for ln in got), f"{f}: {t!r} not in {[g[:200] for g in got]}"
 
 
+def _validate_refuses_all(files, expected, tmp_path):
+    """``workbench validate`` of the files in three children at once: exit 2, nothing on
+    stdout, every expected text attributed to its file, nothing written anywhere."""
+    work = tmp_path / "cwd"
+    work.mkdir()
+    before = tree_digest(DATA)
+    with ThreadPoolExecutor(3) as ex:
+        results = list(ex.map(lambda g: workbench(["validate", *g], work),
+                              [files[i::3] for i in range(3)]))
+    for rc, out, err in results:
+        assert rc == 2, err[-2000:]
+        assert out == ""
+    _check_attributed("\n".join(r[2] for r in results), expected)
+    assert list(work.iterdir()) == []
+    assert tree_digest(DATA) == before
+
+
 def test_malformed_robot_files(tmp_path):
     """Every malformed robot file, through a study that names it, in three children at once."""
     cases = make_malformed.robot_cases()
@@ -101,18 +118,7 @@ def test_malformed_robot_files(tmp_path):
         s.write_text(f'schema_version = 1\n[[robots]]\nkey = "r"\nrobot = "{robot}"\n')
         studies.append(s)
         expected[str(robot)] = texts
-    work = tmp_path / "cwd"
-    work.mkdir()
-    before = tree_digest(DATA)
-    groups = [studies[i::3] for i in range(3)]
-    with ThreadPoolExecutor(3) as ex:
-        results = list(ex.map(lambda g: workbench(["validate", *g], work), groups))
-    for rc, out, err in results:
-        assert rc == 2, err[-2000:]
-        assert out == ""
-    _check_attributed("\n".join(r[2] for r in results), expected)
-    assert list(work.iterdir()) == []
-    assert tree_digest(DATA) == before
+    _validate_refuses_all(studies, expected, tmp_path)
 
 
 def test_abusive_settings_table(tmp_path):
@@ -121,21 +127,9 @@ def test_abusive_settings_table(tmp_path):
     cases = make_malformed.study_cases()
     files = [DATA / "malformed_limits" / f"{n}.toml" for n in sorted(cases)]
     expected = {str(f): cases[f.stem][1] for f in files}
-    work = tmp_path / "cwd"
-    work.mkdir()
-    before = tree_digest(DATA)
     t0 = time.perf_counter()
-    with ThreadPoolExecutor(3) as ex:
-        results = list(ex.map(lambda g: workbench(["validate", *g], work), [files[i::3]
-                                                                             for i in range(3)]))
-    elapsed = time.perf_counter() - t0
-    for rc, out, err in results:
-        assert rc == 2, err[-2000:]
-        assert out == ""
-    _check_attributed("\n".join(r[2] for r in results), expected)
-    assert list(work.iterdir()) == []
-    assert tree_digest(DATA) == before
-    assert elapsed < 90
+    _validate_refuses_all(files, expected, tmp_path)
+    assert time.perf_counter() - t0 < 90
 
 
 def test_abusive_runs_write_nothing(tmp_path):

@@ -273,30 +273,34 @@ def test_section_selection_and_escaping(tmp_path):
     assert not (res.out_dir / "report.pdf").exists()
 
 
-def test_rerender_is_byte_identical(paper_run, tmp_path):
-    first = paper_run.reports["html"].read_bytes()
+def _saved_results(paper_run, tmp_path) -> Path:
+    """A folder holding only the run's results.json and arrays.npz (no report)."""
     copy = tmp_path / "copy"
     copy.mkdir()
     for p in paper_run.out_dir.glob("*"):
         if p.suffix in (".json", ".npz"):
             shutil.copy(p, copy / p.name)
+    return copy
+
+
+def test_rerender_is_byte_identical(paper_run, tmp_path):
+    first = paper_run.reports["html"].read_bytes()
+    copy = _saved_results(paper_run, tmp_path)
     again = render_report(copy, formats=("html",))["html"].read_bytes()
     assert again == first
     assert "Small &lt;study&gt; &amp; report" in first.decode() and \
         "Test &lt;author&gt; &amp; co" in first.decode()
 
 
-def test_figures_drawn_in_parallel_processes_are_the_same_bytes(paper_run, tmp_path):
+def test_figures_drawn_in_parallel_processes_are_the_same_bytes(paper_run, tmp_path,
+                                                               monkeypatch):
     """`workbench report` in a fresh process draws the figure sections in forked children
     (one per core); the page is byte-identical to the one drawn in one process, here."""
-    copy = tmp_path / "copy"
-    copy.mkdir()
-    for p in paper_run.out_dir.glob("*"):
-        if p.suffix in (".json", ".npz"):
-            shutil.copy(p, copy / p.name)
+    copy = _saved_results(paper_run, tmp_path)
+    monkeypatch.setenv("WORKBENCH_REPORT_WORKERS", "1")
     serial = render_report(copy, formats=("html",))["html"].read_bytes()
     from workbench.reporting.report import LAST_DRAW
-    assert LAST_DRAW["processes"] == 1          # pytest runs threads: drawn here
+    assert LAST_DRAW["processes"] == 1
     env = {**os.environ, "WORKBENCH_REPORT_WORKERS": "2"}
     p = subprocess.run([sys.executable, "-m", "workbench", "report", str(copy), "--format",
                         "html", "--static"], capture_output=True, text=True, env=env,

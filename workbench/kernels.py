@@ -958,17 +958,25 @@ def _agrees(robot, table) -> bool:
 _DISABLED = [False]
 
 
-class disabled:
-    """Context manager: every caller takes the plain numpy path (benchmarks' reference)."""
+class Switch:
+    """Context manager setting a one-element flag list to True, then back (nesting kept)."""
+
+    def __init__(self, flag: list):
+        self._flag = flag
 
     def __enter__(self):
-        self._prev = _DISABLED[0]
-        _DISABLED[0] = True
+        self._prev = self._flag[0]
+        self._flag[0] = True
         return self
 
     def __exit__(self, *exc):
-        _DISABLED[0] = self._prev
+        self._flag[0] = self._prev
         return False
+
+
+def disabled() -> Switch:
+    """Context manager: every caller takes the plain numpy path (benchmarks' reference)."""
+    return Switch(_DISABLED)
 
 
 def enabled() -> bool:

@@ -301,22 +301,14 @@ _VALID: dict = {}
 _DISABLED = [False]
 
 
-class disabled:
+def disabled() -> "_wk.Switch":
     """Context manager: the dynamics take the plain numpy path (benchmarks' reference).
     ``workbench.kernels.disabled()`` does the same for every kernel, these included."""
-
-    def __enter__(self):
-        self._prev = _DISABLED[0]
-        _DISABLED[0] = True
-        return self
-
-    def __exit__(self, *exc):
-        _DISABLED[0] = self._prev
-        return False
+    return _wk.Switch(_DISABLED)
 
 
 def _is_disabled() -> bool:
-    return _DISABLED[0] or bool(getattr(_wk, "_DISABLED", (False,))[0])
+    return _DISABLED[0] or not _wk.enabled()
 
 
 def _build_table(robot, gravity) -> DynamicsTable | None:

@@ -222,8 +222,9 @@ def _normalise_permissions(folder: Path) -> None:
             os.chmod(p, 0o666 & ~umask)
 
 
-def _replace_dir(tmp: Path, out_dir: Path) -> None:
-    """Move ``tmp`` to ``out_dir``, replacing an older results folder."""
+def _swap_in(tmp: Path, out_dir: Path) -> Path | None:
+    """Move ``tmp`` to ``out_dir``; an older folder there is moved aside first. Returns where
+    it went (``.NAME.old-PID``, for the caller to remove or to put back), or None."""
     old = None
     if out_dir.exists():
         old = out_dir.with_name(f".{out_dir.name}.old-{os.getpid()}")
@@ -231,12 +232,18 @@ def _replace_dir(tmp: Path, out_dir: Path) -> None:
             shutil.rmtree(old)
         os.replace(out_dir, old)
     os.replace(tmp, out_dir)
+    return old
+
+
+def _replace_dir(tmp: Path, out_dir: Path) -> None:
+    """Move ``tmp`` to ``out_dir``, replacing an older results folder."""
+    old = _swap_in(tmp, out_dir)
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)
 
 
 def _commit_dir(tmp: Path, out_dir: Path, cancel) -> None:
-    """:func:`_replace_dir` with SIGTERM and SIGINT held: a last ``cancel`` check, the swap,
+    """:func:`_swap_in` with SIGTERM and SIGINT held: a last ``cancel`` check, the swap,
     and a roll-back when a signal came during the swap, so that a cancelled run always leaves
     ``out_dir`` as it was. Past this point the run is complete."""
     import signal
@@ -248,12 +255,7 @@ def _commit_dir(tmp: Path, out_dir: Path, cancel) -> None:
     try:
         if cancelled():
             raise Cancelled("study run cancelled")
-        if out_dir.exists():
-            old = out_dir.with_name(f".{out_dir.name}.old-{os.getpid()}")
-            if old.exists():
-                shutil.rmtree(old)
-            os.replace(out_dir, old)
-        os.replace(tmp, out_dir)
+        old = _swap_in(tmp, out_dir)
         if cancelled():
             os.replace(out_dir, tmp)
             if old is not None:
