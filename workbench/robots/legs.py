@@ -45,6 +45,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from workbench.robots.chain import Body, Chain, Closure, End, Joint
+
 
 def rot_x(t):
     """Rotation matrices about x, shape (N, 3, 3) for ``t`` of shape (N,)."""
@@ -197,6 +199,27 @@ class PRPaRLeg(Leg):
     LINKS = {"bar1": ("l4", 0), "bar2": ("l4", 0)}
 
     BODY_ROLES = ("slider", "proximal", "bar1", "bar2", "distal")
+    #: the kinematic chain (see :mod:`workbench.robots.chain`): the bars hang on the proximal
+    #: link at +-w/2 along f, their body frames at the platform end; the distal link turns back
+    #: by phi3 on bar 1, and bar 2 closes the parallelogram on it
+    CHAIN = Chain(
+        coordinates=("q", "phi2", "phi3"), actuated=(0,),
+        bodies=(Body("slider"), Body("proximal"), Body("bar1", ("l4", 0)),
+                Body("bar2", ("l4", 0)), Body("distal")),
+        joints=(
+            Joint("q", "prismatic", "rail", "slider", (1, 0, 0), {"q": 1}),
+            Joint("phi2", "revolute", "slider", "proximal", (0, 1, 0), {"phi2": 1}),
+            Joint("phi3", "revolute", "proximal", "bar1", (0, 0, 1), {"phi3": 1},
+                  origin=(0, ((0.5, "w"),), 0), child_offset=(((-1, "l4"),), 0, 0)),
+            Joint("phi3_bar2", "revolute", "proximal", "bar2", (0, 0, 1), {"phi3": 1},
+                  origin=(0, ((-0.5, "w"),), 0), child_offset=(((-1, "l4"),), 0, 0)),
+            Joint("phi3_distal", "revolute", "bar1", "distal", (0, 0, -1), {"phi3": 1},
+                  child_offset=(0, ((-0.5, "w"),), 0)),
+        ),
+        closures=(Closure("parallelogram", "bar2", "distal", (0, ((-0.5, "w"),), 0),
+                          "closes the parallelogram: bar 2 meets the distal link"),),
+        end=End("distal", (0, 0, 0), (0, 1, 0), {"phi2": -1}),
+    )
     PARAMS = {
         "l4": {"key": "l4{L}", "kind": "length", "doc": "parallelogram bar length of leg {L}, m"},
         "w": {"key": "parallelogram_width", "kind": "length", "default": 0.08,
@@ -356,6 +379,18 @@ class PRRRLeg(Leg):
     LINKS = {"link3": ("l3", 1), "link4": ("l4", 1)}
 
     BODY_ROLES = ("slider", "link3", "link4")
+    #: the kinematic chain: three revolute axes along the rail, links along their local y
+    CHAIN = Chain(
+        coordinates=("q", "phi2", "phi3"), actuated=(0,),
+        bodies=(Body("slider"), Body("link3", ("l3", 1)), Body("link4", ("l4", 1))),
+        joints=(
+            Joint("q", "prismatic", "rail", "slider", (1, 0, 0), {"q": 1}),
+            Joint("phi2", "revolute", "slider", "link3", (1, 0, 0), {"phi2": 1}),
+            Joint("phi3", "revolute", "link3", "link4", (1, 0, 0), {"phi3": 1},
+                  origin=(0, ((1, "l3"),), 0)),
+        ),
+        end=End("link4", (0, ((1, "l4"),), 0), (1, 0, 0), {"phi2": -1, "phi3": -1}),
+    )
     PARAMS = {
         "l3": {"key": "l3{L}", "kind": "length", "doc": "first link of the PRRR leg {L}, m"},
         "l4": {"key": "l4{L}", "kind": "length", "doc": "second link of the PRRR leg {L}, m"},
