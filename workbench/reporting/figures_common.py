@@ -35,7 +35,7 @@ RC = {
     "grid.linewidth": 0.5,
     "lines.linewidth": 1.4,
     "figure.dpi": 100,
-    "savefig.bbox": "tight",
+    "savefig.bbox": None,            # figure_layout places everything inside the figure
     "path.simplify": True,
 }
 

@@ -17,6 +17,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
+from workbench.reporting import figure_layout  # noqa: E402
+
 #: one colour per robot, in study order (first robot blue, second orange, then the tab10 cycle);
 #: red stays free for warnings and failed checks (the GUI uses it for limits);
 #: other figure modules import this so that a robot has the same colour in every figure
@@ -57,7 +59,7 @@ def _name(key, res) -> str:
 
 def _figure(nrows=1, ncols=1, size=(6.4, 3.6), **kw):
     with plt.rc_context(_RC):
-        fig = Figure(figsize=size, layout="constrained")
+        fig = Figure(figsize=size)        # laid out by figure_layout.apply
         axs = fig.subplots(nrows, ncols, squeeze=False, **kw)
     for ax in axs.flat:
         ax.grid(True, alpha=0.3)
@@ -133,6 +135,7 @@ def fig_displacement(trajectories: dict, axis: int) -> Figure:
     bot.set_ylabel(f"\u0394{act} \u2212 \u0394{ax_name} (mm)")
     bot.set_xlabel("time (s)")
     bot.legend(loc="best", fontsize=8)
+    figure_layout.apply(fig)
     return fig
 
 
@@ -156,6 +159,7 @@ def fig_force(dynamics: dict, actuator: int) -> Figure:
     ax.set_ylabel(f"F$_{{{act}}}$ (N)")
     ax.set_title(f"Driving force of actuator {act}")
     ax.legend(loc="best", fontsize=8)
+    figure_layout.apply(fig)
     return fig
 
 
@@ -172,6 +176,7 @@ def _per_actuator(dynamics: dict, attr: str, ylabel: str, title: str, scale=1.0)
             ax.set_ylabel(ylabel)
     axs[0, 0].legend(loc="best", fontsize=8)
     fig.suptitle(title)
+    figure_layout.apply(fig)
     return fig
 
 
@@ -199,6 +204,7 @@ def fig_multipliers(dynamics: dict) -> Figure:
         if j == 0:
             ax.set_ylabel("|\u03bb| (N)")
     axs[0, 0].legend(loc="best", fontsize=8)
+    figure_layout.apply(fig)
     return fig
 
 

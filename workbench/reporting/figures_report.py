@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from workbench.reporting import figure_layout
 from workbench.reporting import figures_dynamics as fd
 from workbench.reporting.figures_common import figure_svg, image_png_base64, new_figure, style
 
@@ -324,7 +325,7 @@ def verification_figures(robots, arrays):
                     _legend(ax, fontsize=6.5)
                     _legend(axd, fontsize=6.5)
             fig.suptitle(r["plot_name"], color=r["colour"], fontsize=9.5)
-            fig.tight_layout()
+            figure_layout.apply(fig)
             out.append(_finish(fig, f"verif-{r['index']}",
                                f"{r['name']}: driving forces from the closed-form model and from "
                                "the independent engines (top) and their differences from the "

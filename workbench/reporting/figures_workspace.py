@@ -26,6 +26,7 @@ from matplotlib.colors import Normalize  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 
+from workbench.reporting import figure_layout  # noqa: E402
 from workbench.reporting.figures_dynamics import ROBOT_COLOURS  # noqa: E402  one palette
 from workbench.reporting.figures_dynamics import save_figure as _save_figure  # noqa: E402
 
@@ -59,7 +60,7 @@ def save_figure(fig: Figure, path_without_ext, dpi: int = 150) -> dict:
 
 def _figure(size):
     with plt.rc_context(_RC):
-        return Figure(figsize=size, layout="constrained")
+        return Figure(figsize=size)       # laid out by figure_layout.apply
 
 
 def _colour(i: int, colours=None, name=None) -> str:
@@ -148,9 +149,11 @@ def fig_workspace_3d(workspaces: dict, max_triangles: int = 20000, colours=None)
             ax.view_init(elev=22, azim=-55)
             for axis in (ax.xaxis, ax.yaxis, ax.zaxis):     # tick labels that do not overlap
                 axis.set_major_locator(matplotlib.ticker.MaxNLocator(4))
+    # 3D panels fill their cells (their own projection keeps the labels inside)
+    fig.subplots_adjust(left=0.0, right=1.0, top=0.93, bottom=0.07, wspace=0.02)
     fig.legend(handles=[Line2D([], [], color="k", lw=1.2,
                                label="largest cube within [ψ_min, ψ_max]")],
-               loc="outside lower center", frameon=False)
+               loc="lower center", frameon=False)
     return fig
 
 
@@ -194,7 +197,8 @@ def fig_workspace_sections(workspaces: dict, through=None, colours=None) -> Figu
     handles = [matplotlib.patches.Patch(color=(0.8, 0.8, 0.8), label="reachable (lighter)"),
                matplotlib.patches.Patch(color=(0.4, 0.4, 0.4), label="within [ψ_min, ψ_max] (darker)"),
                Line2D([], [], color="k", lw=1, label="largest cube")]
-    fig.legend(handles=handles, loc="outside lower center", ncol=3, frameon=False)
+    figure_layout.legend_below(fig, handles, ncol=3, fontsize=9)
+    figure_layout.apply(fig)
     return fig
 
 
@@ -219,6 +223,17 @@ def _draw_loci(ax, sm, kind_names, seen, kind_colours):
         ax.scatter(p[:, u], p[:, v], s=1.5, color=kind_colours.get(label, "k"),
                    label=None if label in seen else label, zorder=3, linewidths=0)
         seen.add(label)
+
+
+def _heat(ax, U, V, C, **kw):
+    """Cell-centred heat map of ``C`` (len(V), len(U)) on the grid U x V: one embedded image
+    (``imshow``) when the grid is uniform, as the maps' slices are; a mesh otherwise."""
+    du, dv = np.diff(U), np.diff(V)
+    if len(U) > 1 and len(V) > 1 and np.allclose(du, du[0]) and np.allclose(dv, dv[0]):
+        ext = (U[0] - du[0] / 2, U[-1] + du[0] / 2, V[0] - dv[0] / 2, V[-1] + dv[0] / 2)
+        return ax.imshow(C, origin="lower", extent=ext, interpolation="nearest",
+                         aspect="auto", **kw)
+    return ax.pcolormesh(U, V, C, shading="nearest", rasterized=True, **kw)
 
 
 def fig_conditioning_maps(maps: dict, field: str = "inverse_condition", slices=None,
@@ -271,10 +286,9 @@ def fig_conditioning_maps(maps: dict, field: str = "inverse_condition", slices=N
             U, V = sm.u * 1000, sm.v * 1000
             ctx = sm.fields.get(field + "_igm")
             if ctx is not None:       # the field beyond the limits (IGM real), faded, for context
-                ax.pcolormesh(U, V, np.ma.masked_invalid(ctx * scale).T, norm=norm,
-                              cmap="viridis", shading="nearest", rasterized=True, alpha=0.35)
-            mesh = ax.pcolormesh(U, V, np.ma.masked_invalid(f).T, norm=norm, cmap="viridis",
-                                 shading="nearest", rasterized=True)
+                _heat(ax, U, V, np.ma.masked_invalid(ctx * scale).T, norm=norm, cmap="viridis",
+                      alpha=0.35)
+            mesh = _heat(ax, U, V, np.ma.masked_invalid(f).T, norm=norm, cmap="viridis")
             reach = sm.fields["reachable"].astype(float)
             if reach.any() and not reach.all():
                 ax.contour(U, V, reach.T, levels=[0.5], colors=[_colour(j, colours, name)],
@@ -295,8 +309,7 @@ def fig_conditioning_maps(maps: dict, field: str = "inverse_condition", slices=N
             ax.set_title(f"{name}: {sm.axis} = {sm.value * 1000:g} mm",
                          color=_colour(j, colours, name))
     if mesh is not None:
-        cb = fig.colorbar(mesh, ax=axs, shrink=0.8, location="right")
-        cb.set_label(label)
+        figure_layout.colorbar_right(fig, mesh, label)
     handles = [Line2D([], [], color=_colour(j, colours, n), lw=1.2,
                       label=f"{n}: workspace boundary") for j, n in enumerate(names)]
     if has_psi:
@@ -305,7 +318,8 @@ def fig_conditioning_maps(maps: dict, field: str = "inverse_condition", slices=N
     for lab in sorted(seen):
         handles.append(Line2D([], [], ls="none", marker="o", ms=3,
                               color=kind_colours.get(lab, "k"), label=lab))
-    fig.legend(handles=handles, loc="outside lower center", ncol=2, frameon=False, fontsize=8)
+    figure_layout.legend_below(fig, handles, ncol=2, fontsize=8)
+    figure_layout.apply(fig)
     return fig
 
 
@@ -327,16 +341,17 @@ def fig_transmission_maps(maps: dict, slice_index: int = 0, colours=None) -> Fig
         U, V = sm.u * 1000, sm.v * 1000
         for a in range(3):
             ax = axs[i, a]
-            mesh = ax.pcolormesh(U, V, np.ma.masked_invalid(sm.fields["transmission"][..., a]).T,
-                                 norm=norm, cmap="magma_r", shading="nearest", rasterized=True)
+            mesh = _heat(ax, U, V, np.ma.masked_invalid(sm.fields["transmission"][..., a]).T,
+                         norm=norm, cmap="magma_r")
             ax.set_aspect("equal")
             ax.set_xlabel(f"{_AX[sm.uv[0]]} (mm)")
             ax.set_ylabel(f"{_AX[sm.uv[1]]} (mm)")
             ax.set_title(f"{name}: q{a + 1}, {sm.axis} = {sm.value * 1000:g} mm",
                          color=_colour(i, colours, name))
     if mesh is not None:
-        cb = fig.colorbar(mesh, ax=axs, shrink=0.8)
-        cb.set_label("|∂q_i/∂P| (actuator speed per unit platform speed)")
+        figure_layout.colorbar_right(fig, mesh,
+                                     "|∂q_i/∂P| (actuator speed per unit platform speed)")
+    figure_layout.apply(fig)
     return fig
 
 
