@@ -52,15 +52,16 @@ def unequal_model(request):
 def test_tree_structure(model):
     robot = model.robot
     m = model.model
-    # one joint per leg coordinate of the tree, every body of the description as a frame
-    n_pa = sum(leg.type_name == "PRPaR" for leg in robot.legs)
-    assert model.nq == 3 * 3 + 2 * n_pa + 1
+    # one coordinate per declared joint and the platform hinge, every body as a frame
+    assert model.nq == sum(len(leg.CHAIN.joints) for leg in robot.legs) + 1
     for b in robot.bodies:
         assert m.existFrame(b), b
     assert abs(sum(i.mass for i in m.inertias) - robot.description.total_moving_mass) < 1e-12
     assert list(model.actuated) == [m.joints[m.getJointId(f"q_{L}")].idx_q for L in "abc"]
-    # loop closures: one per parallelogram, two point contacts per leg not carrying the platform
-    assert len(model.constraints) == n_pa + 4
+    # loop closures: the chains' own (one per parallelogram), two point contacts per leg not
+    # carrying the platform
+    n_closures = sum(len(leg.CHAIN.closures) for leg in robot.legs)
+    assert len(model.constraints) == n_closures + 2 * (len(robot.legs) - 1)
     assert model.nc == 3 * len(model.constraints)
 
 

@@ -57,13 +57,18 @@ def test_urdf_text_and_side_file(name, tmp_path):
         assert m == pytest.approx(max(bi.mass, U.MIN_MASS), rel=1e-15)
     joints = root.findall("joint")
     kinds = [j.get("type") for j in joints]
-    assert kinds.count("prismatic") == 3 and kinds.count("fixed") == 1
-    n_pa = sum(leg.type_name == "PRPaR" for leg in robot.legs)
-    assert kinds.count("continuous") == 4 * n_pa + 2 * (3 - n_pa) + 1
+    declared = [j.type for leg in robot.legs for j in leg.CHAIN.joints]
+    assert kinds.count("prismatic") == declared.count("prismatic") == 3
+    assert kinds.count("fixed") == 1
+    # the declared revolute joints and the platform hinge; one coordinate each (no continuous)
+    assert kinds.count("revolute") == declared.count("revolute") + 1
+    assert len(kinds) == len(declared) + 2
     side = json.loads(closures_path.read_text())
     names = [c["name"] for c in side["constraints"]]
-    # one per parallelogram, two (a hinge) per leg that does not carry the platform
-    assert len(names) == n_pa + 4 and all(c["type"] == "point2point" for c in side["constraints"])
+    # the chains' closures (one per parallelogram), two (a hinge) per leg not carrying the platform
+    n_closures = sum(len(leg.CHAIN.closures) for leg in robot.legs)
+    assert len(names) == n_closures + 2 * (len(robot.legs) - 1)
+    assert all(c["type"] == "point2point" for c in side["constraints"])
     assert "URDF cannot describe closed kinematic loops" in side["note"]
     assert side["reference_pose"]["theta_names"] == robot.joint_names
     assert set(side["joint_map"]) == {j.get("name") for j in joints if j.get("type") != "fixed"}

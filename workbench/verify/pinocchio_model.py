@@ -1,4 +1,4 @@
-"""Pinocchio multibody model of a robot, built from the same description as the closed form.
+"""Pinocchio multibody model of a robot, built from the generated URDF and its closure side file.
 
 The model is an independent check of the closed-form kinematics and dynamics (issue 2 item 6,
 issue 4 item 3). Pinocchio is imported here only (and lazily, so that importing this module
@@ -6,43 +6,49 @@ without Pinocchio installed fails only when a model is built).
 
 Tree
 ----
-Every leg hangs from the world by its prismatic actuator (the slider), then its passive joints:
+The tree is the URDF of :mod:`workbench.verify.urdf`, itself generated from the legs' declared
+chains (``leg.CHAIN``): ``pin.buildModelFromXML`` on the text written with the description's
+exact inertias (massless bodies stay massless here; only the simulator floors them). So the
+joints have the URDF's names (``q_a``, ``phi2_a``, ..., ``psi_a``, the platform hinge) and
+Pinocchio, the URDF and PyBullet share one tree. The URDF parser adds the joints depth first
+(every subtree a contiguous index range, which ``crba`` and ``constraintDynamics`` need).
 
-* PRPaR leg: slider --RY(phi2)--> proximal --RZ(phi3)--> bar1 --RZ(-phi3)--> distal, and
-  proximal --RZ(phi3)--> bar2 (both parallelogram bars are real bodies);
-* PRRR leg: slider --RX(phi2)--> link3 --RX(phi3)--> link4.
+Two changes to the parsed model, both exact reparametrisations:
 
-The platform (with the payload) is carried by leg ``robot.PLATFORM_LEG`` through its last
-revolute joint (RY(-phi2) on a PRPaR leg, RX(-(phi2+phi3)) on a PRRR leg). Joint axes are the
-local axes of the body frames of :mod:`workbench.robots.legs` (x = e, y = f, z = g of the leg
-frame); joint placements are computed from ``robot.body_frames`` at a reference pose, so the
-tree and the closed form share one geometric description.
+* every joint placement is moved by the joint's motion at ``-M theta0`` so that Pinocchio's
+  coordinates are ``q_pin = T theta`` (``T = M`` of the side file) rather than the URDF's
+  ``M (theta - theta0)``: the actuated entries are the actuator positions themselves;
+* the frame named after each body is moved from the URDF link frame (the joint frame) to the
+  body frame of the description (:func:`workbench.verify.urdf.link_from_body`), so
+  ``data.oMf[getFrameId(body)]`` is ``robot.body_frames(theta)[body]``; the platform frame
+  is at P, world-aligned.
 
 Loop closures (``pin.RigidConstraintModel``, ``CONTACT_3D``, ``LOCAL``)
 -----------------------------------------------------------------------
-* each parallelogram: the platform-side end of bar2 meets the distal body at ``C - (w/2) f``
-  (3 equations, rank 1: the loop is over-constrained, hence ``mu > 0`` in forward dynamics);
-* each leg that does not carry the platform: its last body is joined to the platform by the
-  leg's last revolute joint, modelled as two point contacts on the joint axis (``C`` and
-  ``C + d axis``): 6 equations, rank 5.
+The point-to-point constraints of the side file, pivots in link frames: the chains' own
+closures (a parallelogram's second bar on its distal link: 3 equations, rank 1, the loop is
+over-constrained, hence ``mu > 0`` in forward dynamics) and, for each leg that does not carry
+the platform, its platform hinge as two point contacts on the hinge axis (6 equations, rank 5).
 
-Coordinates: ``q_pin`` has one entry per tree joint (all one-dimensional, ``nq == nv``); it is
-a linear function of the closed-form leg coordinates, ``q_pin = T theta``.
+Coordinates: ``q_pin`` has one entry per tree joint (all one-dimensional, ``nq == nv``: the URDF
+writes revolute joints, not two-coordinate ``continuous`` ones); it is a linear function of the
+closed-form leg coordinates, ``q_pin = T theta``.
 
 Independence from the closed form
 ---------------------------------
-Shared: the geometry (through ``robot.body_frames`` at one reference pose), the inertias, the
-platform trajectory, and the closed-form leg coordinates as the *start* of the assembly (Newton
-on the loop closures then verifies them). Not shared: joint velocities and accelerations of the
-tree (from Pinocchio's constraint and frame Jacobians and its kinematic drifts), the dynamics
-(RNEA, CRBA, ``constraintDynamics``), dp/dq (constraint null space).
+Shared: the geometry (the declared chains through the URDF, at one reference pose), the
+inertias, the platform trajectory, and the closed-form leg coordinates as the *start* of the
+assembly (Newton on the loop closures then verifies them). Not shared: joint velocities and
+accelerations of the tree (from Pinocchio's constraint and frame Jacobians and its kinematic
+drifts), the dynamics (RNEA, CRBA, ``constraintDynamics``), dp/dq (constraint null space).
 
 Notes (Pinocchio 4.1)
 ---------------------
 * Joints must be added in depth-first order (every subtree a contiguous index range): with a
   branch added between a joint and its child, ``rnea`` stays right but ``crba`` and
-  ``constraintDynamics`` are silently wrong. Bar 2 of each parallelogram is therefore added
-  after the distal body (and the platform).
+  ``constraintDynamics`` are silently wrong. The URDF parser does so.
+* URDF ``continuous`` joints become two-coordinate (cos, sin) joints in Pinocchio; the URDF
+  therefore writes ``revolute`` joints with a range that never binds.
 * The point-contact Jacobian is ``d/dq [R1^T (p1 - p2)]`` (point 1 minus point 2).
 * With redundant closures the proximal solver never meets its own residual tolerance (it runs
   ``max_iter`` iterations) but the accelerations are exact to ~1e-14; 20 iterations suffice.
@@ -55,14 +61,12 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field, fields
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
 from workbench.errors import Cancelled
-
-#: distance between the two point contacts that model a revolute joint to the platform, m
-AXIS_SPAN = 0.05
+from workbench.verify import urdf as _urdf
 
 
 #: largest constraint acceleration (m/s^2, per m/s^2 of platform acceleration above 1) that a
@@ -87,79 +91,9 @@ def _se3(R, p):
     return pin.SE3(np.array(R, dtype=float), np.array(p, dtype=float))
 
 
-def _joint_motion(kind: str, value: float):
-    """The motion of a one-dimensional joint as an SE3 (rotation/translation along a local axis)."""
-    pin = _pin()
-    ax = {"X": 0, "Y": 1, "Z": 2}[kind[1]]
-    if kind[0] == "P":
-        p = np.zeros(3)
-        p[ax] = value
-        return pin.SE3(np.eye(3), p)
-    w = np.zeros(3)
-    w[ax] = value
-    return pin.SE3(pin.exp3(w), np.zeros(3))
-
-
-@dataclass
-class _JointSpec:
-    name: str
-    parent: str | None           # name of the parent joint (None: world)
-    kind: str                    # "PX", "RX", "RY", "RZ"
-    coeff: np.ndarray            # q_joint = coeff . theta_leg (3,)
-    frame: Callable              # (theta_leg (N,3), body frames) -> (R (N,3,3), p (N,3)) after motion
-    bodies: tuple = ()
-    actuated: bool = False
-
-
-def _leg_joints(robot, i: int) -> list[_JointSpec]:
-    """Tree joints of leg ``i`` (and the platform joint if the leg carries it)."""
-    leg = robot.legs[i]
-    L = leg.label
-    carries = i == robot.PLATFORM_LEG
-
-    def C_of(th):
-        return leg.point(th) + leg.c
-
-    if leg.type_name == "PRPaR":
-        half = 0.5 * leg.w * leg.f
-        js = [
-            _JointSpec(f"q_{L}", None, "PX", np.array([1.0, 0, 0]),
-                       lambda th, fr: fr[f"slider_{L}"], (f"slider_{L}",), True),
-            _JointSpec(f"phi2{L}", f"q_{L}", "RY", np.array([0, 1.0, 0]),
-                       lambda th, fr: fr[f"proximal_{L}"], (f"proximal_{L}",)),
-            _JointSpec(f"phi3{L}_bar1", f"phi2{L}", "RZ", np.array([0, 0, 1.0]),
-                       lambda th, fr: (fr[f"bar1_{L}"][0], fr[f"proximal_{L}"][1] + half),
-                       (f"bar1_{L}",)),
-            _JointSpec(f"phi4{L}", f"phi3{L}_bar1", "RZ", np.array([0, 0, -1.0]),
-                       lambda th, fr: (fr[f"distal_{L}"][0], C_of(th) + half), (f"distal_{L}",)),
-        ]
-        if carries:
-            js.append(_JointSpec(f"phi5{L}", f"phi4{L}", "RY", np.array([0, -1.0, 0]),
-                                 lambda th, fr: (np.broadcast_to(leg.E, (len(th), 3, 3)), C_of(th)),
-                                 ("platform", "payload")))
-        # bar2 last: Pinocchio needs the joints in depth-first order (contiguous subtrees)
-        js.append(
-            _JointSpec(f"phi3{L}_bar2", f"phi2{L}", "RZ", np.array([0, 0, 1.0]),
-                       lambda th, fr: (fr[f"bar2_{L}"][0], fr[f"proximal_{L}"][1] - half),
-                       (f"bar2_{L}",)))
-    else:
-        js = [
-            _JointSpec(f"q_{L}", None, "PX", np.array([1.0, 0, 0]),
-                       lambda th, fr: fr[f"slider_{L}"], (f"slider_{L}",), True),
-            _JointSpec(f"phi2{L}", f"q_{L}", "RX", np.array([0, 1.0, 0]),
-                       lambda th, fr: fr[f"link3_{L}"], (f"link3_{L}",)),
-            _JointSpec(f"phi3{L}", f"phi2{L}", "RX", np.array([0, 0, 1.0]),
-                       lambda th, fr: fr[f"link4_{L}"], (f"link4_{L}",)),
-        ]
-        if carries:
-            js.append(_JointSpec(f"phi4{L}", f"phi3{L}", "RX", np.array([0, -1.0, -1.0]),
-                                 lambda th, fr: (np.broadcast_to(leg.E, (len(th), 3, 3)), C_of(th)),
-                                 ("platform", "payload")))
-    return js
-
-
 class PinocchioModel:
-    """Pinocchio tree + loop closures of a :class:`~workbench.robots.base.ParallelRobot`.
+    """Pinocchio tree + loop closures of a :class:`~workbench.robots.base.ParallelRobot`, from its
+    generated URDF and closure side file.
 
     Parameters
     ----------
@@ -176,13 +110,17 @@ class PinocchioModel:
     ----------
     model, data : pinocchio.Model, pinocchio.Data
     constraints : pinocchio.StdVec_RigidConstraintModel
+    constraint_names : list of str
+        Side-file names of the closures, in the order of ``constraints``.
     nq : int
     actuated : ndarray of int, shape (3,)
         Indices of q1, q2, q3 in ``q_pin``.
-    T : ndarray, shape (nq, 9)
-        ``q_pin = T theta`` (theta = the robot's 9 leg coordinates).
+    T : ndarray, shape (nq, n_theta)
+        ``q_pin = T theta`` (theta = the robot's stacked leg coordinates).
     platform_frame : int
         Frame id of the platform (at P, world-aligned).
+    urdf : str
+        The URDF text the model was read from.
     """
 
     def __init__(self, robot, gravity: float = 9.81, mu: float = 1e-8, max_iter: int = 20):
@@ -194,90 +132,76 @@ class PinocchioModel:
         #: forward-dynamics samples solved by the KKT fallback (singular mass matrix)
         self.fd_fallbacks = 0
         self.fd_worst_violation = 0.0
-        model = pin.Model()
+
+        # reference pose: the centre of the workspace (the URDF zero configuration)
+        try:
+            spec = _urdf.model_spec(robot)
+        except ValueError as exc:
+            raise ValueError(f"{robot.name}: {exc}") from None
+        self.spec = spec
+        self.urdf = _urdf.urdf_string(robot, spec=spec, exact_inertia=True, collisions=False,
+                                      visuals=False)
+        model = pin.buildModelFromXML(self.urdf)
         model.name = robot.name
         model.gravity = pin.Motion(np.array([0.0, 0.0, -self.gravity, 0.0, 0.0, 0.0]))
+        names, M = _urdf.joint_map(spec)
+        if not (model.nq == model.nv == len(names) == model.njoints - 1):
+            raise ValueError(f"{robot.name}: the URDF tree must have one-coordinate joints only "
+                             f"(nq = {model.nq}, nv = {model.nv}, {len(names)} joints)")
+        self.joint_ids: dict[str, int] = {n: int(model.getJointId(n)) for n in names}
+        T = np.zeros((model.nq, M.shape[1]))
+        q_shift = np.zeros(model.nq)
+        for n, row in zip(names, M):
+            iq = model.joints[self.joint_ids[n]].idx_q
+            T[iq] = row
+            q_shift[iq] = -float(row @ spec["theta0"])
+        # q_pin = T theta: each joint's zero moves to theta = 0 (placement times the joint's
+        # motion at -M theta0; liMi = placement * motion(q))
+        data = model.createData()
+        pin.forwardKinematics(model, data, q_shift)
+        for j in range(1, model.njoints):
+            model.jointPlacements[j] = data.liMi[j].copy()
 
-        # reference pose: the centre of the workspace
-        P_ref = np.zeros((1, 3))
-        theta_ref, ok = robot.joint_coordinates(P_ref)
-        if not ok.all():
-            raise ValueError(f"{robot.name}: the reference pose P = 0 is not reachable")
-        frames_ref = robot.body_frames(theta_ref)
-
-        self.joint_ids: dict[str, int] = {}
-        self._oMj_ref: dict[str, Any] = {}
-        T = []
-        actuated = []
+        # link frames (parsed) -> body frames of the description, same names
+        self.link_frame: dict[str, tuple[int, Any]] = {}
         self.body_joint: dict[str, str] = {}
-        for i, leg in enumerate(robot.legs):
-            th_leg = theta_ref[:, 3 * i:3 * i + 3]
-            specs = _leg_joints(robot, i)
-            for s in specs:
-                R, p = s.frame(th_leg, frames_ref)
-                oMj = _se3(R[0], p[0])
-                q_ref = float(s.coeff @ th_leg[0])
-                parent_id = 0 if s.parent is None else self.joint_ids[s.parent]
-                oMp = pin.SE3.Identity() if s.parent is None else self._oMj_ref[s.parent]
-                placement = oMp.inverse() * oMj * _joint_motion(s.kind, q_ref).inverse()
-                jmodel = {"PX": pin.JointModelPX, "RX": pin.JointModelRX,
-                          "RY": pin.JointModelRY, "RZ": pin.JointModelRZ}[s.kind]()
-                jid = model.addJoint(parent_id, jmodel, placement, s.name)
-                self.joint_ids[s.name] = jid
-                self._oMj_ref[s.name] = oMj
-                row = np.zeros(9)
-                row[3 * i:3 * i + 3] = s.coeff
-                T.append(row)
-                if s.actuated:
-                    actuated.append(model.joints[jid].idx_q)
-                for b in s.bodies:
-                    Rb, ob = frames_ref[b]
-                    jMb = oMj.inverse() * _se3(Rb[0], ob[0])
-                    bi = robot.bodies[b]
-                    inertia = pin.Inertia(float(bi.mass), np.array(bi.com, float),
-                                          np.array(bi.inertia, float))
-                    model.appendBodyToJoint(jid, inertia, jMb)
-                    model.addFrame(pin.Frame(b, jid, jMb, pin.FrameType.BODY))
-                    self.body_joint[b] = s.name
+        for link in spec["X0"]:
+            if link == "base":
+                continue
+            fid = model.getFrameId(link, pin.FrameType.BODY)
+            f = model.frames[fid]
+            self.link_frame[link] = (int(f.parentJoint), f.placement.copy())
+            if link in robot.bodies:
+                model.frames[fid].placement = f.placement * _se3(*_urdf._inverse(
+                    _urdf.link_from_body(robot, link)))
+                self.body_joint[link] = model.names[f.parentJoint]
+        mass = sum(float(i.mass) for i in model.inertias)
+        total = sum(float(robot.bodies[b].mass) for b in self.body_joint)
+        if abs(mass - total) > 1e-12 * max(1.0, total):
+            raise ValueError(f"{robot.name}: Pinocchio read {mass!r} kg from the URDF, the "
+                             f"description has {total!r} kg")
         self.model = model
         self.data = model.createData()
         self.nq = model.nq
-        assert model.nq == model.nv == len(T)
-        self.T = np.array(T)
-        self.actuated = np.array(actuated, dtype=int)
+        self.T = T
+        self.actuated = np.array([model.joints[self.joint_ids[n]].idx_q
+                                  for n in spec["actuators"]], dtype=int)
         self.passive = np.setdiff1d(np.arange(self.nq), self.actuated)
-        self.platform_frame = model.getFrameId("platform")
+        self.platform_frame = model.getFrameId("platform", pin.FrameType.BODY)
 
-        # --- loop closures ------------------------------------------------------------------
+        # --- loop closures (side file) -----------------------------------------------------------
         cms = pin.StdVec_RigidConstraintModel()
         self.constraint_names: list[str] = []
-        Cref = {}
-        for i, leg in enumerate(robot.legs):
-            Cref[i] = leg.point(theta_ref[:, 3 * i:3 * i + 3])[0] + leg.c
-
-        def point_contact(name, j1, j2, point):
-            M = _se3(np.eye(3), point)
+        for c in spec["closures"]:
+            (j1, M1), (j2, M2) = self.link_frame[c["parent"]], self.link_frame[c["child"]]
             cm = pin.RigidConstraintModel(
                 pin.ContactType.CONTACT_3D, model,
-                self.joint_ids[j1], self._oMj_ref[j1].inverse() * M,
-                self.joint_ids[j2], self._oMj_ref[j2].inverse() * M,
+                j1, M1 * _se3(np.eye(3), c["parent_pivot"]),
+                j2, M2 * _se3(np.eye(3), c["child_pivot"]),
                 pin.ReferenceFrame.LOCAL)
-            cm.name = name
+            cm.name = c["name"]
             cms.append(cm)
-            self.constraint_names.append(name)
-
-        plat_joint = self.body_joint["platform"]
-        for i, leg in enumerate(robot.legs):
-            L = leg.label
-            if leg.type_name == "PRPaR":
-                point_contact(f"parallelogram_{L}", f"phi3{L}_bar2", f"phi4{L}",
-                              Cref[i] - 0.5 * leg.w * leg.f)
-            if i == robot.PLATFORM_LEG:
-                continue
-            last = f"phi4{L}" if leg.type_name == "PRPaR" else f"phi3{L}"
-            axis = leg.f if leg.type_name == "PRPaR" else leg.e
-            point_contact(f"platform_{L}_1", last, plat_joint, Cref[i])
-            point_contact(f"platform_{L}_2", last, plat_joint, Cref[i] + AXIS_SPAN * axis)
+            self.constraint_names.append(c["name"])
         self.constraints = cms
         self._contact_local = np.array([M.translation for cm in cms
                                         for M in (cm.joint1_placement, cm.joint2_placement)])
@@ -287,12 +211,12 @@ class PinocchioModel:
             self.constraint_datas.append(cm.createData())
         self.nc = sum(int(cm.residualSize()) if callable(cm.residualSize) else int(cm.residualSize) for cm in cms)
         pin.initConstraintDynamics(model, self.data, self.constraints, self.constraint_datas)
-        self._S = np.zeros((self.nq, 3))
-        self._S[self.actuated, np.arange(3)] = 1.0
+        self._S = np.zeros((self.nq, len(self.actuated)))
+        self._S[self.actuated, np.arange(len(self.actuated))] = 1.0
 
     # --- kinematics --------------------------------------------------------------------------
     def q_from_theta(self, theta: np.ndarray) -> np.ndarray:
-        """Pinocchio coordinates from the 9 closed-form leg coordinates, (N, 9) -> (N, nq)."""
+        """Pinocchio coordinates from the closed-form leg coordinates, (N, n_theta) -> (N, nq)."""
         return np.asarray(theta) @ self.T.T
 
     def constraint_residual(self, q: np.ndarray) -> np.ndarray:

@@ -131,10 +131,10 @@ class SimRobot:
         URDF joint name -> PyBullet joint (= child link) index.
     link_index : dict of str to int
         Link name -> PyBullet link index (base = -1).
-    names, M : list of str, ndarray (n, 9)
+    names, M : list of str, ndarray (n, n_theta)
         Non-fixed joints and the map ``value = M (theta - theta0)``.
     actuators : list of int
-        Joint indices of q_a, q_b, q_c.
+        Joint indices of the driven joints (q1, q2, q3: the side file's ``actuators``).
     constraints : list of (name, uid, parent_link, child_link, pivot_parent, pivot_child)
         Pivots in link frames.
     """
@@ -145,7 +145,7 @@ class SimRobot:
         self.spec = spec
         self.theta0 = spec["theta0"]
         self.names, self.M = _urdf.joint_map(spec)
-        text = _urdf.urdf_string(robot, collisions=False)
+        text = _urdf.urdf_string(robot, collisions=False, spec=spec)
         fd, path = tempfile.mkstemp(suffix=".urdf", prefix="workbench_")
         try:
             with os.fdopen(fd, "w") as fh:
@@ -160,7 +160,8 @@ class SimRobot:
             self.joint_index[info[1].decode()] = j
             self.link_index[info[12].decode()] = j
         self.movable = [self.joint_index[n] for n in self.names]
-        self.actuators = [self.joint_index[f"q_{leg.label}"] for leg in robot.legs]
+        self.actuators = [self.joint_index[n] for n in spec["actuators"]]
+        self.actuated_columns = list(spec["actuated_columns"])
         n_all = p.getNumJoints(self.body, physicsClientId=client)
         for j in range(-1, n_all):
             p.changeDynamics(self.body, j, linearDamping=0.0, angularDamping=0.0,
@@ -193,11 +194,11 @@ class SimRobot:
                                      np.asarray(c["parent_pivot"]), np.asarray(c["child_pivot"])))
 
     def joint_values(self, theta):
-        """URDF joint values, shape (N, n), for leg coordinates theta (N, 9)."""
+        """URDF joint values, shape (N, n), for leg coordinates theta (N, n_theta)."""
         return (theta - self.theta0) @ self.M.T
 
     def reset(self, theta, dtheta=None):
-        """Put every joint at the configuration theta (9,) (and rates dtheta (9,))."""
+        """Put every joint at the configuration theta (n_theta,) (and rates dtheta)."""
         vals = self.joint_values(np.asarray(theta)[None])[0]
         rates = (np.zeros_like(vals) if dtheta is None
                  else (np.asarray(dtheta)[None] @ self.M.T)[0])
@@ -250,7 +251,7 @@ class SimRobot:
     def actuator_state(self):
         """Positions and velocities of the three actuators (leg coordinates q), (3,), (3,)."""
         st = self.p.getJointStates(self.body, self.actuators, physicsClientId=self.client)
-        q0 = self.theta0[[0, 3, 6]]
+        q0 = self.theta0[self.actuated_columns]
         return np.array([s[0] for s in st]) + q0, np.array([s[1] for s in st])
 
     def motor_forces(self):
@@ -306,7 +307,7 @@ def _simulate(robot, settings, tr, F_cf, mode, progress=None, cancel=None, frac=
         dth0 = robot.joint_rates(theta[:1], tr["v"][:1])[0]
         sim = SimRobot(p, client, sim_robot or robot, settings, theta[0], dth0)
         n = len(tr["t"])
-        q0 = sim.theta0[[0, 3, 6]]
+        q0 = sim.theta0[sim.actuated_columns]
         out = {k: np.zeros((n, 3)) for k in ("x_sim", "q_sim", "qd_sim", "F_cmd", "F_pd", "F_motor")}
         out["rot_angle"] = np.zeros(n)
         out["loop_residual"] = np.zeros(n)
@@ -529,7 +530,7 @@ def run_pybullet(robot, settings: PyBulletSettings, traj, closed_form_forces=Non
         The model the trajectory and the closed-form forces belong to.
     settings : PyBulletSettings
     traj : dict or object
-        ``t`` (N,), ``x, v, a`` (N, 3), ``q, qd, qdd`` (N, 3), ``theta`` (N, 9) (e.g. a
+        ``t`` (N,), ``x, v, a`` (N, 3), ``q, qd, qdd`` (N, 3), ``theta`` (N, n_theta) (e.g. a
         :class:`workbench.analysis.trajectory.Trajectory`). Resampled to ``settings.time_step``
         when its grid differs: platform motion by quintic Hermite interpolation
         (:func:`workbench.analysis.trajectory.resample_quintic`, exact for quintic segments), joints recomputed from it, forces
@@ -628,7 +629,7 @@ def render_images(robot, poses, size=(640, 480), camera=None):
     client = p.connect(p.DIRECT)
     try:
         spec = _urdf.model_spec(robot)
-        text = _urdf.urdf_string(robot, collisions=False)
+        text = _urdf.urdf_string(robot, collisions=False, spec=spec)
         fd, path = tempfile.mkstemp(suffix=".urdf", prefix="workbench_")
         with os.fdopen(fd, "w") as fh:
             fh.write(text)

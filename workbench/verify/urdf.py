@@ -1,29 +1,36 @@
-"""URDF model of a parallel robot: the kinematic tree, exact inertias, loop closures in a side file.
+"""URDF model of a parallel robot, generated from the legs' declared chains; closures in a side file.
+
+Every leg type declares its kinematic chain once (``leg.CHAIN``, :mod:`workbench.robots.chain`);
+this module turns the declarations into the URDF tree and the loop-closure side file. Nothing
+here knows a leg type: the same code writes any chain.
 
 URDF describes trees only, so the model is split in two files:
 
-* ``<name>.urdf``: the tree. From a fixed ``base`` link, each leg's actuated prismatic joint
-  ``q_L`` carries ``slider_L``; a PRPaR leg continues with ``proximal_L`` (joint ``phi2L`` about f),
-  both parallelogram bars ``bar1_L`` / ``bar2_L`` (joints ``phi3L`` / ``phi3L_bar2``) and
-  ``distal_L`` (carried by ``bar1_L``); a PRRR leg with ``link3_L`` and ``link4_L``. The platform
-  hangs on the last link of leg ``robot.PLATFORM_LEG`` by that leg's last revolute joint (``psi_L``)
-  and the payload is fixed to the platform. Every link has exactly the mass, centre of mass and
-  inertia of ``robot.bodies`` (the body frames of :mod:`workbench.robots.legs`), plus simple
-  boxes and cylinders as visual and collision shapes (one colour per leg).
-* ``<name>.closures.json``: what URDF cannot hold. Point-to-point constraints closing each
-  parallelogram (end of ``bar2_L`` on ``distal_L``) and, for every leg that does not carry the
-  platform, two point-to-point constraints at ``C_L +- d h_L`` on the leg's last revolute axis
-  ``h_L`` (f for PRPaR, e for PRRR), i.e. that revolute joint. One point per leg would leave the
-  platform free to turn about the carrying leg's last axis. It also holds the map from leg
-  coordinates to URDF joint values and the reference pose.
+* ``<name>.urdf``: the tree. From a fixed ``base`` link, each leg's joints (parents before
+  children, as declared) carry the leg's bodies, one URDF link per body (``<role>_<label>``);
+  the platform hangs on the platform-carrying leg (``robot.PLATFORM_LEG``) by a revolute joint
+  about that leg's ``End.hinge`` with the value ``End.value``, and the payload is fixed to the
+  platform. Joint names: ``<joint name>_<label>`` (``q_a``, ``phi2_a``, ``phi3_bar2_a``, ...),
+  the platform joint ``psi_<label>``; Pinocchio reads its joints from this text, so the two
+  models have the same names. Every link has exactly the mass, centre of mass and inertia of
+  ``robot.bodies`` (given in body frames), plus simple shapes as visuals (see :func:`_shapes`).
+* ``<name>.closures.json``: what URDF cannot hold. The chains' own closures (``CHAIN.closures``,
+  e.g. a parallelogram's second bar on its distal link: point-to-point) and, for every leg that
+  does not carry the platform, two point-to-point constraints at ``C +- d h`` on the axis ``h``
+  of the leg's ``End.hinge`` (``d`` = :data:`HINGE_HALF_LENGTH`), i.e. that revolute joint. One
+  point per leg would leave the platform free to turn about the carrying leg's hinge. It also
+  holds the map from leg coordinates to URDF joint values and the reference pose.
 
 URDF zero configuration = the reference pose (default P = 0), so a URDF viewer shows the robot
-assembled. Joint values are ``M (theta - theta0)`` with the 0/+-1 matrix ``M`` of the side file.
+assembled. Joint values are ``M (theta - theta0)``: row ``k`` of ``M`` holds the declared
+coefficients of joint ``k`` over the robot's stacked leg coordinates (leg ``i`` starts at the sum
+of the ``CHAIN.n_coordinates`` of the legs before it).
 
-Link frames equal body frames except where the joint axis does not pass through the body frame
-origin: the bars (link frame at the slider-side pivot, ``+l4`` along the bar from the body frame)
-and the platform (link frame at ``C_a`` with the leg frame's axes). The URDF inertials are the
-body data expressed in link frames; :func:`link_from_body` gives those constant transforms.
+Link frames are the chain's joint frames (after the joint's motion, before its
+``child_offset``): a body frame need not sit on its joint (a parallelogram bar keeps its body
+frame at the platform end), a URDF link frame does. The platform's link frame is its hinge
+frame (at ``C`` of the carrying leg, with that leg's rail axes). The URDF inertials are the body
+data expressed in link frames; :func:`link_from_body` gives those constant transforms.
 
 Massless bodies: PyBullet needs a positive mass and inertia on every moving link, and its
 iterative constraint solver converges badly when the loops are made of nearly massless links
@@ -32,7 +39,8 @@ with 1000 solver iterations they stay below 5e-6 m). So bodies with ``mass < MIN
 ``MIN_MASS`` = 1e-3 kg and principal inertias below ``MIN_INERTIA`` = 1e-8 kg m^2 are raised to
 it. For the massless-leg Orthoglide (12 such bodies) that changes the closed-form forces by about
 0.5 % of the peak force, which ``tests/test_pybullet.py`` measures and reports; the bundled
-robots have no massless body, so nothing is changed for them.
+robots have no massless body, so nothing is changed for them. Pinocchio reads the exact
+inertias (``urdf_string(..., exact_inertia=True)``).
 """
 
 from __future__ import annotations
@@ -45,17 +53,27 @@ from xml.sax.saxutils import escape
 import numpy as np
 
 from workbench.fileio import write_atomic
+from workbench.robots import chain as _chain
 
 #: mass given to a massless body in the simulator, kg
 MIN_MASS = 1e-3
 #: smallest principal inertia given to a body in the simulator, kg m^2
 MIN_INERTIA = 1e-8
+#: half the distance between the two point-to-point constraints that make a leg's last revolute
+#: joint on the platform, m
+HINGE_HALF_LENGTH = 0.04
+#: joint range written for revolute joints in the URDF (``type="revolute"``), rad: wide enough
+#: never to bind (URDF ``continuous`` joints would be two-coordinate joints in Pinocchio)
+REVOLUTE_RANGE = 4 * math.pi
 
 LEG_COLOURS = {"a": (0.85, 0.25, 0.20, 1.0), "b": (0.20, 0.65, 0.25, 1.0),
                "c": (0.20, 0.40, 0.85, 1.0)}
 GREY = (0.55, 0.55, 0.58, 1.0)
 DARK = (0.25, 0.25, 0.28, 1.0)
 GOLD = (0.90, 0.70, 0.15, 1.0)
+
+_I3 = np.eye(3)
+_O3 = np.zeros(3)
 
 
 # --- small rigid-transform helpers (R (3, 3), p (3,)) -------------------------------------
@@ -79,16 +97,23 @@ def _rpy(R):
     return roll, pitch, yaw
 
 
+def rpy_matrix(rpy):
+    """Rotation of URDF roll-pitch-yaw angles, ``Rz(yaw) Ry(pitch) Rx(roll)`` (the inverse of the
+    writer's conversion; for readers of the text such as the tests)."""
+    r, p, y = (float(a) for a in rpy)
+    cr, sr, cp, sp, cy, sy = (math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y),
+                              math.sin(y))
+    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                     [-sp, cp * sr, cp * cr]])
+
+
 def _fmt(v):
     return " ".join(repr(float(x)) for x in v)
 
 
 def _origin(X):
     return f'<origin xyz="{_fmt(X[1])}" rpy="{_fmt(_rpy(X[0]))}"/>'
-
-
-_ALONG_X = np.array([[0.0, 0, 1], [0, 1, 0], [-1, 0, 0]])   # cylinder z -> x
-_ALONG_Y = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])   # cylinder z -> y
 
 
 def _segment_rotation(d):
@@ -103,6 +128,41 @@ def _segment_rotation(d):
     return np.eye(3) + K + K @ K / (1 + c)
 
 
+# --- names and coordinates ----------------------------------------------------------------------
+def joint_name(leg, name: str) -> str:
+    """The robot's name of a leg's declared joint: ``<joint name>_<label>`` (URDF and Pinocchio)."""
+    return f"{name}_{leg.label}"
+
+
+def platform_joint_name(leg) -> str:
+    """Name of the revolute joint by which the platform hangs on ``leg``."""
+    return f"psi_{leg.label}"
+
+
+def link_name(leg, role: str) -> str:
+    """URDF link (= body) name of a leg's body role."""
+    return f"{role}_{leg.label}"
+
+
+def coordinate_offsets(robot) -> list[int]:
+    """Where each leg's coordinates start in the stacked ``theta``, plus the total at the end
+    (the cumulative sum of the legs' ``CHAIN.n_coordinates``)."""
+    out = [0]
+    for leg in robot.legs:
+        out.append(out[-1] + leg.CHAIN.n_coordinates)
+    return out
+
+
+def actuated_columns(robot) -> list[int]:
+    """Index in ``theta`` of every driven coordinate, leg by leg (q1, q2, q3)."""
+    offs = coordinate_offsets(robot)
+    return [offs[i] + a for i, leg in enumerate(robot.legs) for a in leg.CHAIN.actuated]
+
+
+def _parent_link(leg, role: str) -> str:
+    return "base" if role == "rail" else link_name(leg, role)
+
+
 # --- the model ------------------------------------------------------------------------------
 def reference_theta(robot, P_ref=None):
     """Leg coordinates at the reference pose (the URDF zero configuration).
@@ -115,7 +175,7 @@ def reference_theta(robot, P_ref=None):
 
     Returns
     -------
-    theta0 : ndarray, shape (9,)
+    theta0 : ndarray, shape (n_theta,)
     """
     P = np.zeros((1, 3)) if P_ref is None else np.asarray(P_ref, float).reshape(1, 3)
     theta, ok = robot.joint_coordinates(P)
@@ -127,119 +187,155 @@ def reference_theta(robot, P_ref=None):
 def link_from_body(robot, body):
     """Constant transform from a body frame to its URDF link frame, ``X_body_link``.
 
+    A leg body's link frame is the frame of the joint that carries it: ``-child_offset`` from the
+    body frame, same axes. The platform's link frame is its hinge frame: at ``C = P + c`` of the
+    carrying leg, with that leg's rail axes ``E`` (the chain's ``End`` turns the last body back
+    to the rail axes: the platform keeps its orientation; :func:`model_spec` checks it). Other
+    bodies (the payload): the body frame.
+
     Returns
     -------
     R : ndarray, shape (3, 3)
     p : ndarray, shape (3,)
         Link frame axes and origin in body-frame coordinates.
     """
-    if body.startswith("bar"):
-        leg = robot.legs["abc".index(body[-1])]
-        return np.eye(3), np.array([leg.l4, 0.0, 0.0])
-    if body.startswith("distal"):
-        leg = robot.legs["abc".index(body[-1])]
-        return np.eye(3), np.array([0.0, 0.5 * leg.w, 0.0])
     if body == "platform":
         leg = robot.legs[robot.PLATFORM_LEG]
-        return leg.E.copy(), leg.c
+        return leg.E.copy(), np.array(leg.c, float)
+    for leg in robot.legs:
+        for j in leg.CHAIN.joints:
+            if link_name(leg, j.child) == body:
+                return np.eye(3), -_chain.vector(j.child_offset, leg.params)
     return np.eye(3), np.zeros(3)
 
 
+def _hinge(leg, bodies, theta_leg):
+    """The platform hinge of a leg: (R_end (N,3,3), C (N,3), hinge axis in world (N,3),
+    hinge frame rotation (N,3,3)) from the chain's body frames."""
+    end = leg.CHAIN.end
+    Rb, ob = bodies[end.body]
+    C = ob + Rb @ _chain.vector(end.point, leg.params)
+    h = np.asarray(end.hinge, float)
+    psi = theta_leg @ leg.CHAIN.coefficients(end.value)
+    return Rb, C, Rb @ h, Rb @ _chain._axis_rotation(h, psi)
+
+
 def link_frames(robot, theta):
-    """World poses of every URDF link frame.
+    """World poses of every URDF link frame, composed from the declared chains.
 
     Parameters
     ----------
-    theta : ndarray, shape (N, 9)
+    theta : ndarray, shape (N, n_theta)
 
     Returns
     -------
     dict of str to (R (N, 3, 3), origin (N, 3))
     """
+    theta = np.atleast_2d(np.asarray(theta, float))
+    offs = coordinate_offsets(robot)
     out = {}
-    for name, (R, o) in robot.body_frames(theta).items():
-        Rl, pl = link_from_body(robot, name)
-        out[name] = (R @ Rl, o + R @ pl)
+    for i, leg in enumerate(robot.legs):
+        th = theta[:, offs[i]:offs[i + 1]]
+        bodies, jframes = _chain.frames(leg.CHAIN, leg.params, leg.E, leg.o, th)
+        for j in leg.CHAIN.joints:
+            out[link_name(leg, j.child)] = jframes[j.name]
+        if i == robot.PLATFORM_LEG:
+            _, C, _, Rh = _hinge(leg, bodies, th)
+            out["platform"] = (Rh, C)
+            out["payload"] = (Rh @ leg.E.T, C - Rh @ leg.E.T @ leg.c)   # the platform body frame
     return out
 
 
 def model_spec(robot, P_ref=None, hinge_half_length=None):
-    """Everything the URDF and the simulator need, as plain data.
+    """Everything the URDF, Pinocchio and the simulator need, as plain data.
 
     Returns
     -------
     dict
-        ``links`` (name -> dict with ``body``, ``leg``, world pose at the reference), ``joints``
-        (list, tree order: name, type, parent, child, origin (R, p), axis, ``row`` (9,) so that
-        value = row . (theta - theta0)), ``closures`` (list of dict: name, kind, parent link,
-        child link, pivots in each link frame), ``theta0`` (9,).
+        ``joints`` (list, tree order: name, type, parent, child, origin (R, p), axis, ``row``
+        (n_theta,) so that value = row . (theta - theta0)), ``closures`` (list of dict: name,
+        kind, parent link, child link, pivots in each link frame, ``chain``: declared by a leg
+        chain or made of a leg's platform hinge), ``ends`` (link and C in its frame, per leg),
+        ``actuators`` (URDF joint of each driven coordinate, in order), ``actuated_columns``,
+        ``theta0`` (n_theta,), ``X0`` (link frames at the reference pose).
     """
     theta0 = reference_theta(robot, P_ref)
-    frames = link_frames(robot, theta0[None])
-    X0 = {k: (R[0], o[0]) for k, (R, o) in frames.items()}
-    X0["base"] = (np.eye(3), np.zeros(3))
-    joints, closures = [], []
+    d = HINGE_HALF_LENGTH if hinge_half_length is None else float(hinge_half_length)
+    offs = coordinate_offsets(robot)
+    n_theta = offs[-1]
+    X0 = {"base": (np.eye(3), np.zeros(3))}
+    joints, closures, ends, hinges = [], [], [], []
+    columns = actuated_columns(robot)
+    actuators = {}
 
-    def joint(name, jtype, parent, child, axis, coeffs=None):
-        row = np.zeros(9)
-        for idx, c in (coeffs or {}).items():
-            row[idx] = c
+    def add_joint(name, jtype, parent, child, axis, row):
         origin = _compose(_inverse(X0[parent]), X0[child])
         joints.append({"name": name, "type": jtype, "parent": parent, "child": child,
                        "origin": origin, "axis": np.asarray(axis, float), "row": row})
+        nz = np.flatnonzero(row)
+        if jtype != "fixed" and len(nz) == 1 and row[nz[0]] == 1.0 and nz[0] in columns:
+            actuators.setdefault(int(nz[0]), name)
 
     def local_point(link, p_world):
         R, o = X0[link]
         return R.T @ (p_world - o)
 
-    pl = robot.PLATFORM_LEG
-    if hinge_half_length is None:
-        hinge_half_length = 0.5 * float(robot.geometry.get("parallelogram_width", 0.05))
     for i, leg in enumerate(robot.legs):
-        L = leg.label
-        k = 3 * i
-        joint(f"q_{L}", "prismatic", "base", f"slider_{L}", (1, 0, 0), {k: 1})
-        if leg.type_name == "PRPaR":
-            joint(f"phi2{L}", "revolute", f"slider_{L}", f"proximal_{L}", (0, 1, 0), {k + 1: 1})
-            joint(f"phi3{L}", "revolute", f"proximal_{L}", f"bar1_{L}", (0, 0, 1), {k + 2: 1})
-            joint(f"phi3{L}_bar2", "revolute", f"proximal_{L}", f"bar2_{L}", (0, 0, 1), {k + 2: 1})
-            joint(f"phi3{L}_distal", "revolute", f"bar1_{L}", f"distal_{L}", (0, 0, -1), {k + 2: 1})
-            end, axis_local, end_coeffs = f"distal_{L}", (0, -1, 0), {k + 1: 1}
-            # parallelogram closure: far end of bar 2 (C - w/2 f) on the distal link
-            C = leg.point(theta0[None, k:k + 3])[0] + leg.c
-            pw = C - 0.5 * leg.w * leg.f
-            closures.append({"name": f"parallelogram_{L}", "kind": "point2point",
-                             "parent": f"bar2_{L}", "child": f"distal_{L}",
-                             "parent_pivot": local_point(f"bar2_{L}", pw),
-                             "child_pivot": local_point(f"distal_{L}", pw),
-                             "why": "closes the parallelogram: bar 2 meets the distal link"})
-            hinge = leg.f
-        elif leg.type_name == "PRRR":
-            joint(f"phi2{L}", "revolute", f"slider_{L}", f"link3_{L}", (1, 0, 0), {k + 1: 1})
-            joint(f"phi3{L}", "revolute", f"link3_{L}", f"link4_{L}", (1, 0, 0), {k + 2: 1})
-            end, axis_local, end_coeffs = f"link4_{L}", (-1, 0, 0), {k + 1: 1, k + 2: 1}
-            hinge = leg.e
-        else:  # pragma: no cover - new leg types must add their tree here
-            raise NotImplementedError(f"no URDF tree for leg type {leg.type_name!r}")
-        if i == pl:
-            joint(f"psi_{L}", "revolute", end, "platform", axis_local, end_coeffs)
+        ch, k = leg.CHAIN, offs[i]
+        th = theta0[None, k:offs[i + 1]]
+        bodies, jframes = _chain.frames(ch, leg.params, leg.E, leg.o, th)
+        for j in ch.joints:
+            child = link_name(leg, j.child)
+            X0[child] = (jframes[j.name][0][0], jframes[j.name][1][0])
+            row = np.zeros(n_theta)
+            row[k:offs[i + 1]] = ch.coefficients(j.value)
+            add_joint(joint_name(leg, j.name), j.type, _parent_link(leg, j.parent), child,
+                      j.axis, row)
+        for cl in ch.closures:
+            Rc, oc = bodies[cl.child]
+            pw = oc[0] + Rc[0] @ _chain.vector(cl.point, leg.params)
+            parent, child = link_name(leg, cl.parent), link_name(leg, cl.child)
+            closures.append({"name": f"{cl.name}_{leg.label}", "kind": "point2point",
+                             "parent": parent, "child": child,
+                             "parent_pivot": local_point(parent, pw),
+                             "child_pivot": local_point(child, pw), "why": cl.why,
+                             "chain": True})
+        Rb, C, h, Rh = _hinge(leg, bodies, th)
+        end_link = link_name(leg, ch.end.body)
+        ends.append({"leg": leg.label, "link": end_link, "point": local_point(end_link, C[0])})
+        if i == robot.PLATFORM_LEG:
+            if not np.allclose(Rh[0], leg.E, rtol=0, atol=1e-12):
+                raise ValueError(f"leg {leg.label}: the declared End does not give the platform "
+                                 f"the rail axes (the platform must keep its orientation)")
+            X0["platform"] = (Rh[0], C[0])
+            X0["payload"] = (np.eye(3), C[0] - leg.c)
+            row = np.zeros(n_theta)
+            row[k:offs[i + 1]] = ch.coefficients(ch.end.value)
+            add_joint(platform_joint_name(leg), "revolute", end_link, "platform", ch.end.hinge,
+                      row)
         else:
-            Cw = robot.legs[pl].point(theta0[None, 3 * pl:3 * pl + 3])[0] + leg.c
-            for sgn, tag in ((1.0, "p"), (-1.0, "m")):
-                pw = Cw + sgn * hinge_half_length * hinge
-                closures.append({"name": f"platform_{L}_{tag}", "kind": "point2point",
-                                 "parent": end, "child": "platform",
-                                 "parent_pivot": local_point(end, pw),
-                                 "child_pivot": local_point("platform", pw),
-                                 "why": (f"leg {L} meets the platform: with its twin at the other "
-                                         f"end of the hinge axis it is the last revolute joint")})
-    joint("payload_fixed", "fixed", "platform", "payload", (1, 0, 0))
-    return {"joints": joints, "closures": closures, "theta0": theta0, "X0": X0,
-            "hinge_half_length": hinge_half_length}
+            hinges.append((leg, end_link, C[0], h[0]))
+    for leg, end_link, C, h in hinges:
+        for sgn, tag in ((1.0, "p"), (-1.0, "m")):
+            pw = C + sgn * d * h
+            closures.append({"name": f"platform_{leg.label}_{tag}", "kind": "point2point",
+                             "parent": end_link, "child": "platform",
+                             "parent_pivot": local_point(end_link, pw),
+                             "child_pivot": local_point("platform", pw),
+                             "why": (f"leg {leg.label} meets the platform: with its twin at the "
+                                     f"other end of the hinge axis it is the last revolute joint"),
+                             "chain": False})
+    add_joint("payload_fixed", "fixed", "platform", "payload", (1, 0, 0), np.zeros(n_theta))
+    if sorted(actuators) != columns:
+        raise ValueError("every driven coordinate needs a joint whose value it is")
+    return {"joints": joints, "closures": closures, "ends": ends, "theta0": theta0, "X0": X0,
+            "hinge_half_length": d, "actuated_columns": columns,
+            "actuators": [actuators[c] for c in columns]}
 
 
 def joint_map(spec):
-    """Matrix M (n_joints, 9) and names of the non-fixed URDF joints: value = M (theta - theta0)."""
+    """Matrix M (n_joints, n_theta) and names of the non-fixed URDF joints:
+    value = M (theta - theta0)."""
     js = [j for j in spec["joints"] if j["type"] != "fixed"]
     return [j["name"] for j in js], np.array([j["row"] for j in js])
 
@@ -262,9 +358,17 @@ def simulated_inertia(body_inertia):
     return m, np.array(body_inertia.com, float), I
 
 
-def link_inertial(robot, body):
-    """URDF inertial of a link: mass, com and inertia in link-frame coordinates."""
-    m, com, I = simulated_inertia(robot.bodies[body])
+def link_inertial(robot, body, exact=False):
+    """URDF inertial of a link: mass, com and inertia in link-frame coordinates.
+
+    ``exact``: the description's values (massless bodies stay massless); otherwise
+    :func:`simulated_inertia`.
+    """
+    bi = robot.bodies[body]
+    if exact:
+        m, com, I = float(bi.mass), np.array(bi.com, float), np.array(bi.inertia, float)
+    else:
+        m, com, I = simulated_inertia(bi)
     Rl, pl = link_from_body(robot, body)
     return m, Rl.T @ (com - pl), Rl.T @ I @ Rl
 
@@ -273,45 +377,67 @@ def link_inertial(robot, body):
 def _shapes(robot, spec):
     """Visual shapes per link: list of (kind, size, X_link_shape, rgba). Cylinders along z.
 
-    Shapes are laid out in body frames (see :mod:`workbench.robots.legs`), then moved to the
-    link frames.
+    Generic, from the declared chains and the side-file data (link frames):
+
+    * the base: each leg's rail, a bar along the rail over the stroke through the slider axis;
+    * a body that is a link (``Body.link``): a cylinder along the link, of its length;
+    * another body: rods from its joint to every point where it meets another body (its child
+      joints, its declared closure points, its platform point); a small block when there is none
+      (a slider);
+    * a pin along every revolute joint's axis; the platform: a block at P and a rod to every
+      attachment point ``C = P + c``; the payload: a cylinder under P.
     """
-    body = {name: [] for name in list(spec["X0"])}
+    shapes = {name: [] for name in spec["X0"]}
+    ends = {e["link"]: e["point"] for e in spec["ends"]}
+
+    def rod(link, a, b, radius, rgba):
+        v = np.asarray(b, float) - np.asarray(a, float)
+        n = float(np.linalg.norm(v))
+        if n > 1e-6:
+            shapes[link].append(("cylinder", (radius, n), (_segment_rotation(v / n), 0.5 * (a + b)),
+                                 rgba))
+        return n > 1e-6
+
     for i, leg in enumerate(robot.legs):
-        L, col = leg.label, LEG_COLOURS.get(leg.label, GREY)
-        # the rail (fixed, on the base): along e over the stroke, through the slider axis
+        col = LEG_COLOURS.get(leg.label, GREY)
         lo, hi = robot.strokes[i]
         B_lo = leg.slider_position(np.array([lo]))[0]
         B_hi = leg.slider_position(np.array([hi]))[0]
         mid, length = 0.5 * (B_lo + B_hi), float(np.linalg.norm(B_hi - B_lo)) + 0.12
-        body["base"].append(("box", (length, 0.016, 0.016), (leg.E, mid), DARK))
-        body[f"slider_{L}"].append(("box", (0.09, 0.05, 0.05), (np.eye(3), np.zeros(3)), col))
-        if leg.type_name == "PRPaR":
-            w, l4 = leg.w, leg.l4
-            for b in ("proximal", "distal"):
-                body[f"{b}_{L}"].append(("cylinder", (0.007, w + 0.014),
-                                         (_ALONG_Y, np.zeros(3)), GREY))
-            for b in ("bar1", "bar2"):
-                body[f"{b}_{L}"].append(("cylinder", (0.006, l4),
-                                         (_ALONG_X, np.array([0.5 * l4, 0, 0])), col))
-        else:
-            for b, ln in (("link3", leg.l3), ("link4", leg.l4)):
-                body[f"{b}_{L}"].append(("box", (0.02, ln, 0.014),
-                                         (np.eye(3), np.array([0.0, 0.5 * ln, 0.0])), col))
-                body[f"{b}_{L}"].append(("cylinder", (0.014, 0.03), (_ALONG_X, np.zeros(3)), GREY))
-    # platform (body frame at P, world axes): a block plus a rod to each attachment C_L = P + r e_L
-    body["platform"].append(("box", (0.05, 0.05, 0.05), (np.eye(3), np.zeros(3)), GOLD))
+        shapes["base"].append(("box", (length, 0.016, 0.016), (leg.E, mid), DARK))
+        links = leg.CHAIN.links()
+        for role in leg.CHAIN.roles:
+            name = link_name(leg, role)
+            Rl, pl = link_from_body(robot, name)
+            X_lb = _inverse((Rl, pl))                     # body frame in link coordinates
+            if role in links:
+                param, axis = links[role]
+                u = np.zeros(3)
+                u[axis] = leg.params[param]
+                rod(name, X_lb[1], X_lb[1] + X_lb[0] @ u, 0.007, col)
+                continue
+            points = [j["origin"][1] for j in spec["joints"] if j["parent"] == name]
+            points += [c["parent_pivot"] for c in spec["closures"] if c["chain"] and c["parent"] == name]
+            points += [c["child_pivot"] for c in spec["closures"] if c["chain"] and c["child"] == name]
+            if name in ends:
+                points.append(ends[name])
+            drawn = [rod(name, _O3, p, 0.006, GREY) for p in points]
+            if not any(drawn):
+                shapes[name].append(("box", (0.09, 0.05, 0.05), (_I3, _O3), col))
+    for j in spec["joints"]:
+        if j["type"] == "revolute":
+            shapes[j["child"]].append(("cylinder", (0.012, 0.03),
+                                       (_segment_rotation(j["axis"]), _O3), GREY))
+    # platform (body frame at P, world axes): a block plus a rod to each attachment C = P + r e
+    X_lp = _inverse(link_from_body(robot, "platform"))
+    plat = [("box", (0.05, 0.05, 0.05), (_I3, _O3), GOLD)]
     for leg in robot.legs:
         r = float(np.linalg.norm(leg.c))
         if r > 1e-6:
-            body["platform"].append(("cylinder", (0.008, r),
-                                     (_segment_rotation(leg.c / r), 0.5 * leg.c), GOLD))
-    body["payload"].append(("cylinder", (0.01, 0.06), (np.eye(3), np.array([0, 0, -0.05])), DARK))
-    out = {}
-    for name, items in body.items():
-        X_lb = _inverse(link_from_body(robot, name)) if name != "base" else (np.eye(3), np.zeros(3))
-        out[name] = [(k, size, _compose(X_lb, X), rgba) for k, size, X, rgba in items]
-    return out
+            plat.append(("cylinder", (0.008, r), (_segment_rotation(leg.c / r), 0.5 * leg.c), GOLD))
+    shapes["platform"] += [(k, s, _compose(X_lp, X), c) for k, s, X, c in plat]
+    shapes["payload"].append(("cylinder", (0.01, 0.06), (_I3, np.array([0, 0, -0.05])), DARK))
+    return shapes
 
 
 def _shape_xml(kind, size, X, rgba, tag, name):
@@ -322,7 +448,8 @@ def _shape_xml(kind, size, X, rgba, tag, name):
     return f"    <{tag}>{_origin(X)}<geometry>{geom}</geometry>{mat}</{tag}>"
 
 
-def urdf_string(robot, P_ref=None, collisions=True):
+def urdf_string(robot, P_ref=None, collisions=True, exact_inertia=False, spec=None,
+                visuals=True):
     """The URDF text of the robot's kinematic tree (see the module docstring).
 
     Parameters
@@ -332,13 +459,19 @@ def urdf_string(robot, P_ref=None, collisions=True):
         Reference pose = URDF zero configuration (default the origin).
     collisions : bool
         Also write collision shapes (same boxes and cylinders as the visuals).
+    exact_inertia : bool
+        Write the description's inertias as they are (Pinocchio), not floored for the simulator.
+    spec : dict, optional
+        :func:`model_spec` of the same robot and pose, if already computed.
+    visuals : bool
+        Write the visual shapes.
 
     Returns
     -------
     str
     """
-    spec = model_spec(robot, P_ref)
-    shapes = _shapes(robot, spec)
+    spec = spec or model_spec(robot, P_ref)
+    shapes = _shapes(robot, spec) if (visuals or collisions) else {}
     name = escape(robot.name, {'"': "&quot;"})
     lines = ['<?xml version="1.0"?>',
              f'<!-- {escape(robot.name)} ({escape(robot.kind)}) written by workbench export-urdf.',
@@ -353,38 +486,47 @@ def urdf_string(robot, P_ref=None, collisions=True):
             lines.append('    <inertial><mass value="0"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" '
                          'iyz="0" izz="0"/></inertial>')
         else:
-            m, c, I = link_inertial(robot, link)
-            lines.append(f'    <inertial><origin xyz="{_fmt(c)}" rpy="0 0 0"/><mass value="{m:.12g}"/>'
-                         f'<inertia ixx="{I[0, 0]:.12g}" ixy="{I[0, 1]:.12g}" ixz="{I[0, 2]:.12g}" '
-                         f'iyy="{I[1, 1]:.12g}" iyz="{I[1, 2]:.12g}" izz="{I[2, 2]:.12g}"/></inertial>')
+            m, c, I = link_inertial(robot, link, exact=exact_inertia)
+            ixx, ixy, ixz, iyy, iyz, izz = (repr(float(I[a, b])) for a, b in
+                                            ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)))
+            lines.append(f'    <inertial><origin xyz="{_fmt(c)}" rpy="0 0 0"/>'
+                         f'<mass value="{float(m)!r}"/><inertia ixx="{ixx}" ixy="{ixy}" '
+                         f'ixz="{ixz}" iyy="{iyy}" iyz="{iyz}" izz="{izz}"/></inertial>')
         for k, (kind, size, X, rgba) in enumerate(shapes.get(link, [])):
-            lines.append(_shape_xml(kind, size, X, rgba, "visual", f"{link}_{k}"))
+            if visuals:
+                lines.append(_shape_xml(kind, size, X, rgba, "visual", f"{link}_{k}"))
             if collisions:
                 lines.append(_shape_xml(kind, size, X, rgba, "collision", f"{link}_{k}"))
         lines.append("  </link>")
-    strokes = {f"q_{leg.label}": robot.strokes[i] for i, leg in enumerate(robot.legs)}
+    strokes = dict(zip(spec["actuators"], robot.strokes))
     theta0 = spec["theta0"]
     for j in spec["joints"]:
-        jt = "continuous" if j["type"] == "revolute" else j["type"]
-        lines.append(f'  <joint name="{j["name"]}" type="{jt}">')
+        lines.append(f'  <joint name="{j["name"]}" type="{j["type"]}">')
         lines.append(f'    <parent link="{j["parent"]}"/><child link="{j["child"]}"/>{_origin(j["origin"])}')
         if j["type"] != "fixed":
             lines.append(f'    <axis xyz="{_fmt(j["axis"])}"/>')
         if j["type"] == "prismatic":
             q0 = float(j["row"] @ theta0)
-            lo, hi = strokes[j["name"]]
+            lo, hi = strokes.get(j["name"], (q0 - 10.0, q0 + 10.0))
             lines.append(f'    <limit lower="{lo - q0 - 0.05:.12g}" upper="{hi - q0 + 0.05:.12g}" '
                          f'effort="10000" velocity="10"/>')
+        elif j["type"] == "revolute":
+            lines.append(f'    <limit lower="{-REVOLUTE_RANGE!r}" upper="{REVOLUTE_RANGE!r}" '
+                         f'effort="10000" velocity="100"/>')
         lines.append('    <dynamics damping="0" friction="0"/>')
         lines.append("  </joint>")
     lines.append("</robot>")
     return "\n".join(lines) + "\n"
 
 
-def closures_dict(robot, P_ref=None):
+def closures_dict(robot, P_ref=None, spec=None):
     """The loop-closure side file's content (JSON-serialisable)."""
-    spec = model_spec(robot, P_ref)
+    spec = spec or model_spec(robot, P_ref)
     names, M = joint_map(spec)
+    theta_names = list(robot.joint_names)
+    pl = robot.PLATFORM_LEG
+    offs = coordinate_offsets(robot)
+    P0 = robot.legs[pl].point(spec["theta0"][None, offs[pl]:offs[pl + 1]])[0]
     return {
         "schema_version": 1,
         "robot": robot.name,
@@ -395,12 +537,12 @@ def closures_dict(robot, P_ref=None):
                  "from link frames to centre-of-mass frames) after putting the joints at the "
                  "values of a closed configuration: joint = M (theta - theta0)."),
         "units": "m, rad",
-        "reference_pose": {"P": robot.legs[robot.PLATFORM_LEG].point(
-            spec["theta0"][None, 3 * robot.PLATFORM_LEG:3 * robot.PLATFORM_LEG + 3])[0].tolist(),
-            "theta0": spec["theta0"].tolist(), "theta_names": list(robot.joint_names)},
-        "joint_map": {n: {tn: float(c) for tn, c in zip(robot.joint_names, row) if c != 0}
+        "reference_pose": {"P": P0.tolist(), "theta0": spec["theta0"].tolist(),
+                           "theta_names": theta_names},
+        "joint_map": {n: {tn: float(c) for tn, c in zip(theta_names, row) if c != 0}
                       for n, row in zip(names, M)},
         "joint_map_note": "URDF joint value = sum of coefficient * (theta - theta0) over the listed leg coordinates",
+        "actuators": list(spec["actuators"]),
         "hinge_half_length": spec["hinge_half_length"],
         "constraints": [{"name": c["name"], "type": c["kind"], "parent_link": c["parent"],
                          "child_link": c["child"],
@@ -436,6 +578,7 @@ def write_urdf(robot, out_dir, P_ref=None):
     slug = _slug(robot.name)
     urdf_path = out / f"{slug}.urdf"
     closures_path = out / f"{slug}.closures.json"
-    write_atomic(urdf_path, urdf_string(robot, P_ref))
-    write_atomic(closures_path, json.dumps(closures_dict(robot, P_ref), indent=2) + "\n")
+    spec = model_spec(robot, P_ref)
+    write_atomic(urdf_path, urdf_string(robot, P_ref, spec=spec))
+    write_atomic(closures_path, json.dumps(closures_dict(robot, P_ref, spec=spec), indent=2) + "\n")
     return urdf_path, closures_path
