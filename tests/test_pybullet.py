@@ -48,7 +48,7 @@ def test_feedforward_pd_share(run):
     """Closed-form forces in TORQUE_CONTROL: the light PD has almost nothing to add."""
     s = run[4].scalars()["feedforward"]
     assert s["pd_share"] < 0.02                     # issue: 2 % of the peak force
-    assert s["pd_share"] < 1e-3                     # reached: 8e-5 (Orthoglide), 2.5e-4 (PRRR)
+    assert s["pd_share"] < 1e-3                     # reached: 9e-5 (Orthoglide), 1.2e-4 (PRRR)
 
 
 def test_feedforward_tracking_and_loops(run):
@@ -56,8 +56,8 @@ def test_feedforward_tracking_and_loops(run):
     assert s["tracking_error"] < 1e-4               # issue: 0.1 mm
     assert s["tracking_error"] < 5e-6               # reached: 7e-7 .. 9e-7 m
     assert s["loop_residual"] < 1e-5                # issue: 0.01 mm
-    assert s["loop_residual"] < 3e-6                # reached: 6e-7 .. 7e-7 m
-    assert s["orientation_drift"] < 1e-4            # reached: 2e-7 .. 5e-6 rad
+    assert s["loop_residual"] < 3e-6                # reached: 6e-7 .. 8e-7 m
+    assert s["orientation_drift"] < 1e-4            # reached: 2e-7 .. 4e-6 rad
 
 
 def test_tracking_force_error_after_and_inside_startup(run):

@@ -421,7 +421,8 @@ def _shapes(robot, spec):
             points += [c["child_pivot"] for c in spec["closures"] if c["chain"] and c["child"] == name]
             if name in ends:
                 points.append(ends[name])
-            drawn = [rod(name, _O3, p, 0.006, GREY) for p in points]
+            unique = {tuple(np.round(p, 12)): p for p in points}
+            drawn = [rod(name, _O3, p, 0.006, GREY) for p in unique.values()]
             if not any(drawn):
                 shapes[name].append(("box", (0.09, 0.05, 0.05), (_I3, _O3), col))
     for j in spec["joints"]:
