@@ -97,17 +97,6 @@ def _rpy(R):
     return roll, pitch, yaw
 
 
-def rpy_matrix(rpy):
-    """Rotation of URDF roll-pitch-yaw angles, ``Rz(yaw) Ry(pitch) Rx(roll)`` (the inverse of the
-    writer's conversion; for readers of the text such as the tests)."""
-    r, p, y = (float(a) for a in rpy)
-    cr, sr, cp, sp, cy, sy = (math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y),
-                              math.sin(y))
-    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                     [-sp, cp * sr, cp * cr]])
-
-
 def _fmt(v):
     return " ".join(repr(float(x)) for x in v)
 
