@@ -105,6 +105,9 @@ class InputError(WorkbenchError):
         self.key = key
         super().__init__(self.one_line())
 
+    def __reduce__(self):        # rebuilt with its parts from a child process (pickle)
+        return (type(self), (self.message, self.source, self.key))
+
     def one_line(self) -> str:
         parts = [cut(p, 200) for p in (self.source, self.key) if p]
         line = escape_text(": ".join(parts + [str(self.message)]))
@@ -117,6 +120,9 @@ class InputErrors(WorkbenchError):
     def __init__(self, errors: list[InputError]):
         self.errors = list(errors)
         super().__init__("\n".join(self.lines()))
+
+    def __reduce__(self):
+        return (type(self), (self.errors,))
 
     def lines(self, limit: int = MAX_ERRORS) -> list[str]:
         """One line per problem, capped at ``limit`` (then ``... and N more problems``)."""

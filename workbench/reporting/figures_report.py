@@ -157,11 +157,14 @@ def workspace_figures(robots, arrays):
     return out
 
 
-def conditioning_figures(robots, arrays):
+def conditioning_figures(robots, arrays, part: str | None = None):
     """Maps on the study's slices, robots side by side on one colour scale, singular loci over
     them: 1/kappa on every slice (two slices per figure); on the first slice, the smallest and
     largest transmission factors (the psi bounds), the distance to the nearest singularity and
-    the per-actuator transmission, when the maps hold them."""
+    the per-actuator transmission, when the maps hold them.
+
+    ``part``: ``"kappa"`` only the 1/kappa maps, ``"fields"`` only the others (the report
+    draws the two parts in two processes); None: all of them."""
     from workbench.reporting import figures_workspace as fw
 
     maps, colours = _saved_results(robots, arrays, "maps")
@@ -175,6 +178,8 @@ def conditioning_figures(robots, arrays):
               f"colour; white dashed: limit of {psi}; dots: singular points found on the "
               "slice (sign changes of det A, det B, refined)")
     out = []
+    if part == "fields":
+        n = 0                                  # the 1/kappa maps are the other part
     for start in range(0, n, 2):
         idx = list(range(start, min(start + 2, n)))
         where = " and ".join(first.slices[i].label for i in idx)
@@ -184,6 +189,9 @@ def conditioning_figures(robots, arrays):
                            f"Inverse condition number 1/κ(J_h) on the slices {where} (0: "
                            f"singular, 1: isotropic); {common}; faded: where the IGM is "
                            "real but a stroke or joint limit is exceeded."))
+
+    if part == "kappa":
+        return out
 
     def has(field):
         return all(field in m.slices[0].fields for m in maps.values())

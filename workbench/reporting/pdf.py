@@ -14,6 +14,7 @@ timeout): it is set for the child when the parent runs as root.
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -48,8 +49,103 @@ def pdf_engine_problem() -> str | None:
     return "PySide6.QtWebEngineCore is not installed (pip install pyside6-addons)"
 
 
+def _child_env() -> dict:
+    env = dict(os.environ)
+    env["QT_QPA_PLATFORM"] = "offscreen"
+    env["WORKBENCH_PDF_PARENT"] = str(os.getpid())
+    env.setdefault("QTWEBENGINE_CHROMIUM_FLAGS", "--disable-gpu --disable-logging")
+    if hasattr(os, "geteuid") and os.geteuid() == 0:
+        env["QTWEBENGINE_DISABLE_SANDBOX"] = "1"
+    return env
+
+
+class PdfEngine:
+    """A QtWebEngine child process started ahead of time, waiting for one page to print.
+
+    Starting Qt and Chromium takes about a second; a study run starts the engine with its
+    analyses (:meth:`start`) and hands it the finished HTML (:meth:`print`), so that the start
+    costs nothing on the way to the PDF. The child lives in a process group of its own, dies
+    with its parent (``PR_SET_PDEATHSIG``) and is killed by :meth:`close` if it was not used.
+    """
+
+    def __init__(self, proc, err_file):
+        self._proc = proc
+        self._err = err_file
+
+    @classmethod
+    def start(cls) -> "PdfEngine":
+        """Start the child; raises :class:`PdfUnavailable` when QtWebEngine is missing."""
+        problem = pdf_engine_problem()
+        if problem:
+            raise PdfUnavailable(problem)
+        err = tempfile.TemporaryFile(mode="w+", encoding="utf-8", errors="replace")
+        proc = subprocess.Popen([sys.executable, "-m", "workbench.reporting.pdf", "--serve"],
+                                env=_child_env(), stdin=subprocess.PIPE,
+                                stdout=subprocess.DEVNULL, stderr=err, text=True,
+                                preexec_fn=_dies_with_parent)
+        return cls(proc, err)
+
+    def print(self, html_path, pdf_path, *, timeout: float = DEFAULT_TIMEOUT,
+              notes: list | None = None) -> Path:
+        """Print ``html_path`` to ``pdf_path`` (atomically) and end the child.
+
+        Raises
+        ------
+        PdfUnavailable
+            The child failed, died or did not finish within ``timeout`` s.
+        """
+        html_path = Path(html_path).resolve()
+        pdf_path = Path(pdf_path).resolve()
+        fd, tmp = tempfile.mkstemp(prefix=".report-", suffix=".pdf.part", dir=pdf_path.parent)
+        os.close(fd)
+        try:
+            try:
+                self._proc.stdin.write(json.dumps({"html": str(html_path), "pdf": tmp}) + "\n")
+                self._proc.stdin.close()
+            except (BrokenPipeError, OSError):
+                pass                          # the child died early: its stderr says why
+            try:
+                rc = self._proc.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                self.close()
+                raise PdfUnavailable(f"QtWebEngine did not finish printing within {timeout:g} s "
+                                     "(as root it needs QTWEBENGINE_DISABLE_SANDBOX=1)") from None
+            self._err.seek(0)
+            stderr = self._err.read()
+            if rc != 0 or os.path.getsize(tmp) == 0:
+                lines = [ln for ln in stderr.strip().splitlines()
+                         if ln.startswith("pdf:")] or stderr.strip().splitlines()[-3:]
+                raise PdfUnavailable("QtWebEngine printToPdf failed: "
+                                     + (" | ".join(lines) or f"exit code {rc}"))
+            os.replace(tmp, pdf_path)
+            tmp = None
+            if notes is not None:
+                notes.extend(ln[5:] for ln in stderr.splitlines()
+                             if ln.startswith("pdf:") and "without" in ln)
+        finally:
+            if tmp is not None and os.path.exists(tmp):
+                os.unlink(tmp)
+            self.close()
+        return pdf_path
+
+    def close(self) -> None:
+        """End the child and its Chromium processes (no-op once it has exited)."""
+        if self._proc.poll() is None:
+            try:
+                os.killpg(self._proc.pid, 9)
+            except (ProcessLookupError, PermissionError):
+                self._proc.kill()
+            self._proc.wait()
+        for f in (self._proc.stdin, self._err):
+            try:
+                f.close()
+            except (OSError, ValueError):
+                pass
+
+
 def html_to_pdf(html_path: str | os.PathLike, pdf_path: str | os.PathLike, *,
-                timeout: float = DEFAULT_TIMEOUT, notes: list | None = None) -> Path:
+                timeout: float = DEFAULT_TIMEOUT, notes: list | None = None,
+                engine: PdfEngine | None = None) -> Path:
     """Print an HTML file to PDF in a headless QtWebEngine child process.
 
     Parameters
@@ -62,6 +158,8 @@ def html_to_pdf(html_path: str | os.PathLike, pdf_path: str | os.PathLike, *,
         Seconds before the child is killed.
     notes : list, optional
         Receives what the PDF lacks and why (e.g. no page numbers without pypdf).
+    engine : PdfEngine, optional
+        A child started ahead of time (:meth:`PdfEngine.start`); used up by this call.
 
     Returns
     -------
@@ -73,42 +171,8 @@ def html_to_pdf(html_path: str | os.PathLike, pdf_path: str | os.PathLike, *,
     PdfUnavailable
         When QtWebEngine is missing, the child fails or times out; the message says why.
     """
-    problem = pdf_engine_problem()
-    if problem:
-        raise PdfUnavailable(problem)
-    html_path = Path(html_path).resolve()
-    pdf_path = Path(pdf_path).resolve()
-    env = dict(os.environ)
-    env["QT_QPA_PLATFORM"] = "offscreen"
-    env["WORKBENCH_PDF_PARENT"] = str(os.getpid())
-    env.setdefault("QTWEBENGINE_CHROMIUM_FLAGS", "--disable-gpu --disable-logging")
-    if hasattr(os, "geteuid") and os.geteuid() == 0:
-        env["QTWEBENGINE_DISABLE_SANDBOX"] = "1"
-    fd, tmp = tempfile.mkstemp(prefix=".report-", suffix=".pdf.part", dir=pdf_path.parent)
-    os.close(fd)
-    try:
-        try:
-            proc = subprocess.run(
-                [sys.executable, "-m", "workbench.reporting.pdf", str(html_path), tmp],
-                env=env, capture_output=True, text=True, timeout=timeout,
-                preexec_fn=_dies_with_parent)
-        except subprocess.TimeoutExpired:
-            raise PdfUnavailable(f"QtWebEngine did not finish printing within {timeout:g} s "
-                                 "(as root it needs QTWEBENGINE_DISABLE_SANDBOX=1)") from None
-        if proc.returncode != 0 or os.path.getsize(tmp) == 0:
-            lines = [ln for ln in (proc.stderr or "").strip().splitlines()
-                     if ln.startswith("pdf:")] or (proc.stderr or "").strip().splitlines()[-3:]
-            raise PdfUnavailable("QtWebEngine printToPdf failed: "
-                                 + (" | ".join(lines) or f"exit code {proc.returncode}"))
-        os.replace(tmp, pdf_path)
-        tmp = None
-        if notes is not None:
-            notes.extend(ln[5:] for ln in (proc.stderr or "").splitlines()
-                         if ln.startswith("pdf:") and "without" in ln)
-    finally:
-        if tmp is not None and os.path.exists(tmp):
-            os.unlink(tmp)
-    return pdf_path
+    engine = engine if engine is not None else PdfEngine.start()
+    return engine.print(html_path, pdf_path, timeout=timeout, notes=notes)
 
 
 def _dies_with_parent() -> None:
@@ -198,6 +262,71 @@ def stamp_page_numbers(pdf_file: str | os.PathLike, *, font_size: float = 8.0,
     return n
 
 
+def stamp_toc_pages(pdf_file: str | os.PathLike, pages: dict[str, int]) -> int:
+    """Write the page numbers of the table of contents into the printed PDF, in place.
+
+    Each contents entry is two links to its section on one line: the title, then a blank
+    placeholder (``a.toc-page``) where the number goes. The number of ``#ID``'s page is written
+    right-aligned in the placeholder's link rectangle (Helvetica, the report's muted grey), so
+    one print gives the numbered contents. Returns how many numbers were written (0: no
+    contents links found; the caller then prints a second time with the numbers filled in).
+    """
+    from pypdf import PdfReader, PdfWriter
+    from pypdf.generic import ContentStream, DictionaryObject, NameObject
+
+    reader = PdfReader(str(pdf_file))
+    writer = PdfWriter(clone_from=reader)
+    done = 0
+    for page in writer.pages[:3]:
+        rows: dict[tuple, list] = {}
+        for ref in page.get("/Annots") or []:
+            a = ref.get_object()
+            dest = a.get("/Dest")
+            if a.get("/Subtype") != "/Link" or dest is None:
+                continue
+            name = str(dest).lstrip("/")
+            if name not in pages:
+                continue
+            x0, y0, x1, y1 = (float(v) for v in a["/Rect"])
+            rows.setdefault((name, round(y0)), []).append((x0, y0, x1, y1))
+        ops = []
+        for (name, _), rects in sorted(rows.items()):
+            if len(rects) != 2:
+                continue
+            x0, y0, x1, y1 = max(rects)              # the placeholder: right of the title
+            h = y1 - y0
+            size = 0.78 * h
+            text = str(pages[name]).encode("latin-1")
+            width = 0.556 * size * len(text)        # Helvetica digits: 556/1000 em
+            ops.append(b"BT /WbTocNo %.2f Tf %.2f %.2f Td (%s) Tj ET"
+                       % (size, x1 - width, y0 + 0.24 * h, text))
+        if not ops:
+            continue
+        font = DictionaryObject({
+            NameObject("/Type"): NameObject("/Font"), NameObject("/Subtype"): NameObject("/Type1"),
+            NameObject("/BaseFont"): NameObject("/Helvetica"),
+            NameObject("/Encoding"): NameObject("/WinAnsiEncoding")})
+        res = page.get("/Resources")
+        res = res.get_object() if res is not None else DictionaryObject()
+        fonts = res.get("/Font")
+        fonts = fonts.get_object() if fonts is not None else DictionaryObject()
+        fonts[NameObject("/WbTocNo")] = writer._add_object(font)
+        res[NameObject("/Font")] = fonts
+        page[NameObject("/Resources")] = res
+        contents = page.get_contents()
+        base = contents.get_data() if contents is not None else b""
+        new = ContentStream(None, writer)
+        new.set_data(b"q\n" + base + b"\nQ\nq 0.353 g\n" + b"\n".join(ops) + b"\nQ\n")
+        page.replace_contents(new)
+        done += len(ops)
+    if done:
+        tmp = str(pdf_file) + ".toc"
+        with open(tmp, "wb") as fh:
+            writer.write(fh)
+        os.replace(tmp, pdf_file)
+    return done
+
+
 def anchor_pages(pdf_file: str | os.PathLike) -> dict[str, int]:
     """``{anchor id: 1-based page}`` of the PDF's named destinations (HTML ids). Needs pypdf."""
     from pypdf import PdfReader
@@ -212,11 +341,12 @@ def anchor_pages(pdf_file: str | os.PathLike) -> dict[str, int]:
     return out
 
 
-#: fills ``<span class="toc-page" data-for="ID">`` with the page of ``#ID`` (second print)
+#: fills ``<a class="toc-page" data-for="ID">`` with the page of ``#ID`` (second print, when
+#: :func:`stamp_toc_pages` found no place to write them)
 _TOC_JS = """
 (function (pages) {
   var n = 0;
-  document.querySelectorAll('span.toc-page[data-for]').forEach(function (el) {
+  document.querySelectorAll('.toc-page[data-for]').forEach(function (el) {
     var p = pages[el.getAttribute('data-for')];
     if (p) { el.textContent = String(p); n += 1; }
   });
@@ -225,7 +355,7 @@ _TOC_JS = """
 """
 
 
-def _child(html_file: str, pdf_file: str, timeout_ms: int = 90_000) -> int:
+def _child(html_file: str, pdf_file: str, timeout_ms: int = 90_000, page=None) -> int:
     """Run in the child process: load, print, number the contents, print again, stamp pages."""
     from PySide6.QtCore import QMarginsF, QTimer, QUrl
     from PySide6.QtGui import QPageLayout, QPageSize
@@ -233,7 +363,7 @@ def _child(html_file: str, pdf_file: str, timeout_ms: int = 90_000) -> int:
     from PySide6.QtWebEngineCore import QWebEnginePage
 
     app = QApplication.instance() or QApplication(["workbench-pdf"])
-    page = QWebEnginePage()
+    page = page if page is not None else QWebEnginePage()
     state = {"rc": 3, "msg": "timed out"}
 
     state["pass"] = 1
@@ -242,15 +372,17 @@ def _child(html_file: str, pdf_file: str, timeout_ms: int = 90_000) -> int:
         state["rc"], state["msg"] = (0, "ok") if ok else (1, "printToPdf returned failure")
         if ok and state["pass"] == 1:
             state["pass"] = 2
-            try:  # second pass: page numbers in the table of contents
-                import json
-
+            try:  # page numbers in the table of contents: written into this print
                 pages = anchor_pages(pdf_file)
+                if stamp_toc_pages(pdf_file, pages):
+                    app.quit()
+                    return
             except Exception as exc:  # pypdf missing: contents without page numbers
                 print(f"pdf: contents without page numbers ({type(exc).__name__})",
                       file=sys.stderr)
                 app.quit()
                 return
+            # no contents links in the print: a second pass with the numbers in the page
 
             def reprint(n):
                 if n:
@@ -270,8 +402,8 @@ def _child(html_file: str, pdf_file: str, timeout_ms: int = 90_000) -> int:
         layout = QPageLayout(QPageSize(QPageSize.A4), QPageLayout.Portrait,
                              QMarginsF(15, 14, 15, 16), QPageLayout.Millimeter)
         state["layout"] = layout
-        # give images and fonts one event-loop turn to settle
-        QTimer.singleShot(200, lambda: page.printToPdf(pdf_file, layout))
+        # give images and fonts an event-loop turn to settle
+        QTimer.singleShot(50, lambda: page.printToPdf(pdf_file, layout))
 
     page.pdfPrintingFinished.connect(on_printed)
     page.loadFinished.connect(on_loaded)
@@ -286,10 +418,35 @@ def _child(html_file: str, pdf_file: str, timeout_ms: int = 90_000) -> int:
     return 0
 
 
+def _serve() -> int:
+    """``--serve``: start Qt and Chromium (one blank page loaded), then read one JSON line
+    ``{"html": IN, "pdf": OUT}`` from stdin and print it (:class:`PdfEngine`). End of input
+    without a line: exit 0."""
+    from PySide6.QtCore import QEventLoop, QTimer
+    from PySide6.QtWidgets import QApplication
+    from PySide6.QtWebEngineCore import QWebEnginePage
+
+    app = QApplication.instance() or QApplication(["workbench-pdf"])
+    page = QWebEnginePage()
+    loop = QEventLoop()
+    page.loadFinished.connect(lambda ok: loop.quit())
+    QTimer.singleShot(30_000, loop.quit)
+    page.setHtml("<!doctype html><html><body></body></html>")
+    loop.exec()                               # the renderer process is up
+    page.loadFinished.disconnect()
+    line = sys.stdin.readline()
+    if not line.strip():
+        return 0
+    job = json.loads(line)
+    return _child(job["html"], job["pdf"], page=page)
+
+
 if __name__ == "__main__":
-    if len(sys.argv) != 3:
-        print("usage: python -m workbench.reporting.pdf IN.html OUT.pdf", file=sys.stderr)
+    serve = sys.argv[1:] == ["--serve"]
+    if not serve and len(sys.argv) != 3:
+        print("usage: python -m workbench.reporting.pdf IN.html OUT.pdf | --serve",
+              file=sys.stderr)
         sys.exit(2)
-    if os.getpgid(0) == os.getpid():  # started by html_to_pdf: in a process group of its own
+    if os.getpgid(0) == os.getpid():  # started by PdfEngine: in a process group of its own
         _kill_group_on_sigterm(int(os.environ.get("WORKBENCH_PDF_PARENT", os.getppid())))
-    sys.exit(_child(sys.argv[1], sys.argv[2]))
+    sys.exit(_serve() if serve else _child(sys.argv[1], sys.argv[2]))

@@ -412,12 +412,14 @@ def _robot_description(rv: dict) -> dict:
             "text": str(d.get("description", ""))}
 
 
-def build_context(res) -> dict:
+def build_context(res, interactive: bool = False) -> dict:
     """Everything the template shows, as plain strings and lists (figures as SVG strings).
 
     Parameters
     ----------
     res : workbench.studies.results.StudyResult
+    interactive : bool
+        Also build the plotly figures (``interactive``), alongside the static ones.
     """
     from markupsafe import Markup
 
@@ -440,15 +442,26 @@ def build_context(res) -> dict:
         r["wins"] = [f"{a} ({', '.join(labs)})" for a, labs in wins.get(r["index"], {}).items()]
 
     fig: dict[str, list] = {}
+    # tasks "section" or "section/part" (a costly section split in two for the workers)
     draw = {"robots": figs.robot_pictures, "workspace": figs.workspace_figures,
-            "conditioning": figs.conditioning_figures, "trajectory": figs.trajectory_figures,
+            "conditioning/kappa": lambda r, a: figs.conditioning_figures(r, a, part="kappa"),
+            "conditioning/fields": lambda r, a: figs.conditioning_figures(r, a, part="fields"),
+            "trajectory": figs.trajectory_figures,
             "dynamics": figs.force_figures, "verification": figs.verification_figures}
-    drawn = draw_sections([s for s in draw if s in sections], draw, robots, arrays)
-    for section in draw:
-        items = drawn.get(section, [])
+    todo = [t for t in draw if t.split("/")[0] in sections]
+    if interactive:
+        from workbench.reporting import interactive as _interactive
+
+        draw["interactive"] = lambda r, a: _interactive.context(*_interactive_inputs(res))
+        todo.append("interactive")
+    drawn = draw_sections(todo, draw, robots, arrays)
+    for task in draw:
+        if task == "interactive":
+            continue
+        items = drawn.get(task, [])
         for it in items:
             it["svg"] = Markup(it["svg"]) if it.get("svg") else None
-        fig[section] = items
+        fig.setdefault(task.split("/")[0], []).extend(items)
     prov = res.provenance
     rep = study.get("report") or {}
     title = str(rep.get("title") or study.get("name") or "Comparison of parallel robots")
@@ -468,40 +481,25 @@ def build_context(res) -> dict:
         "verification": _verification(res), "claims": _claims(res),
         "provenance": _provenance_rows(prov),
         "study_lines": study_lines(study),
+        **({"interactive": drawn["interactive"]} if interactive else {}),
         "css": Markup((TEMPLATE_DIR / "report.css").read_text(encoding="utf-8")),
     }
 
 
-#: the figure sections, most expensive first (measured on the paper's study: conditioning
-#: 2.9 s, workspace 1.7 s, dynamics 1.0 s, trajectory 0.9 s, verification 0.8 s)
-_COST_ORDER = ("conditioning", "workspace", "dynamics", "trajectory", "verification", "robots")
+#: the drawing tasks, most expensive first (measured on the paper's study, CPU seconds:
+#: interactive 1.1, conditioning/kappa 0.6, workspace 0.6, conditioning/fields 0.5, dynamics
+#: 0.5, verification 0.35, trajectory 0.2)
+_COST_ORDER = ("interactive", "conditioning/kappa", "workspace", "conditioning/fields",
+               "dynamics", "verification", "trajectory", "robots")
 _FORK_JOB: tuple | None = None
 
 
 def report_workers() -> int:
     """Processes that draw the report's figure sections: ``WORKBENCH_REPORT_WORKERS`` when set
     (1: in this process), else one per core up to 4."""
-    env = os.environ.get("WORKBENCH_REPORT_WORKERS", "").strip()
-    if env:
-        try:
-            return max(1, min(int(env), 16))
-        except ValueError:
-            return 1
-    return max(1, min(len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
-                      else (os.cpu_count() or 1), 4))
+    from workbench import forking
 
-
-def _fork_worker_init():
-    """A drawing child: SIGINT is the parent's to honour (it cancels the run at its next
-    check); it dies with its parent (Linux ``PR_SET_PDEATHSIG``)."""
-    import signal
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    try:
-        import ctypes
-        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM, 0, 0, 0)
-    except (OSError, AttributeError):
-        pass
+    return forking.workers(16, "WORKBENCH_REPORT_WORKERS")
 
 
 def _fork_draw(section: str):
@@ -518,20 +516,20 @@ def draw_sections(todo, draw, robots, arrays) -> dict[str, list]:
     held lock); the result is byte-identical to drawing them here, one after the other."""
     global _FORK_JOB
     import multiprocessing
-    import threading
+
+    from workbench import forking
 
     todo = sorted(todo, key=lambda s: _COST_ORDER.index(s) if s in _COST_ORDER else -1)
     workers = min(report_workers(), len(todo))
     t0 = time.perf_counter()
-    if (workers < 2 or threading.active_count() > 1
-            or "fork" not in multiprocessing.get_all_start_methods()):
+    if workers < 2 or not forking.can_fork():
         out = {s: draw[s](robots, arrays) for s in todo}
         LAST_DRAW.update(processes=1, seconds=time.perf_counter() - t0)
         return out
     _FORK_JOB = (draw, robots, arrays)
     try:
         ctx = multiprocessing.get_context("fork")
-        with ctx.Pool(workers, initializer=_fork_worker_init) as pool:
+        with ctx.Pool(workers, initializer=forking.worker_init) as pool:
             out = dict(pool.imap_unordered(_fork_draw, todo))
     finally:
         _FORK_JOB = None
@@ -596,17 +594,13 @@ def render_html(res, interactive: bool = False) -> str:
     ``interactive``: add the plotly figures of :mod:`workbench.reporting.interactive`
     (screen only; the printed page keeps the static figures).
     """
-    ctx = build_context(res)
-    # --- interactive figures (workbench.reporting.interactive) ---
-    if interactive:
-        from workbench.reporting import interactive as _interactive
-        ctx["interactive"] = _interactive.context(*_interactive_inputs(res))
-    # ---
+    ctx = build_context(res, interactive=interactive)
     return _environment().get_template("report.html.j2").render(**ctx)
 
 
 def render_report(results_dir: str | os.PathLike, formats: Iterable[str] = ("html", "pdf"),
-                  *, pdf_timeout: float = 120.0, interactive: bool = False) -> ReportPaths:
+                  *, pdf_timeout: float = 120.0, interactive: bool = False,
+                  pdf_engine=None) -> ReportPaths:
     """Write ``report.html`` (and ``report.pdf``) into a results directory.
 
     Reads only ``results.json`` and ``arrays.npz`` from ``results_dir``. The HTML is always
@@ -620,6 +614,8 @@ def render_report(results_dir: str | os.PathLike, formats: Iterable[str] = ("htm
         Seconds allowed to the QtWebEngine child process.
     interactive : bool
         Add the interactive (plotly) figures to the HTML; the PDF prints the static ones.
+    pdf_engine : workbench.reporting.pdf.PdfEngine, optional
+        A PDF child started ahead of time (a study run starts it with its analyses); used up.
 
     Returns
     -------
@@ -649,7 +645,7 @@ def render_report(results_dir: str | os.PathLike, formats: Iterable[str] = ("htm
         t1 = time.perf_counter()
         try:
             out["pdf"] = html_to_pdf(html_path, d / "report.pdf", timeout=pdf_timeout,
-                                     notes=out.messages)
+                                     notes=out.messages, engine=pdf_engine)
             os.chmod(out["pdf"], file_mode())
             out.timings["pdf"] = time.perf_counter() - t1
         except PdfUnavailable as exc:

@@ -272,10 +272,23 @@ def save_arrays(path: Path, arrays: dict[str, np.ndarray]) -> None:
         np.savez_compressed(fh, **{k: np.asarray(v) for k, v in sorted(arrays.items())})
 
 
-def _render(results_dir: Path, formats) -> tuple[dict, list[str]]:
+def _start_pdf_engine(formats):
+    """The PDF child, started now so that Qt and Chromium are up when the report is written;
+    None when no PDF is asked for or the engine is missing (the report then says why)."""
+    if "pdf" not in formats:
+        return None
+    from workbench.reporting.pdf import PdfEngine, PdfUnavailable
+
+    try:
+        return PdfEngine.start()
+    except (PdfUnavailable, OSError):
+        return None
+
+
+def _render(results_dir: Path, formats, pdf_engine=None) -> tuple[dict, list[str]]:
     from workbench.reporting.report import render_report
 
-    out = render_report(results_dir, list(formats))
+    out = render_report(results_dir, list(formats), pdf_engine=pdf_engine)
     return dict(out), list(out.messages)
 
 
@@ -334,6 +347,131 @@ def geometry_scalars(geo) -> dict:
 
 
 # --- the runner ------------------------------------------------------------------------------
+def _run_robot(study: Study, entry, kinds, tmp: Path, sub_progress, check_cancel,
+               step0: int, report, n_steps: int, cancel=None) -> RobotRun:
+    """Every enabled analysis of one robot of the study, in order (the workspace's surface
+    mesh is written into ``tmp``)."""
+    from workbench.robots import build_robot
+
+    robot = build_robot(entry.description)
+    run = RobotRun(entry.key, entry.description.name, robot)
+    for i, kind in enumerate(kinds):
+        check_cancel()
+        label = f"{entry.key} {kind}"
+        report((step0 + i) / n_steps, label)
+        ak = ANALYSES[kind].protocol()
+        settings = study.settings(kind)
+        inputs = {k: run.results[k] for k in ak.needs}
+        t0 = time.perf_counter()
+        try:
+            res = ak.run(robot, settings, inputs, sub_progress(label, step0 + i), cancel)
+        except (InputError, InputErrors) as exc:
+            raise _in_study(exc, study, kind, entry.key) from None
+        run.results[kind] = res
+        run.declared[kind] = ak.declare(res, settings)
+        contract.check_arrays(kind, run.declared[kind], res.arrays())
+        run.timings[kind] = time.perf_counter() - t0
+        if kind == "workspace":
+            check_cancel()
+            report((step0 + i + 1) / n_steps, f"{label}: surface mesh")
+            t0 = time.perf_counter()
+            run.geometry = workspace_geometry(res, robot, tmp, entry.key)
+            run.timings["geometry"] = time.perf_counter() - t0
+    return run
+
+
+def study_workers(n_robots: int) -> int:
+    """Processes that run a study's robots side by side: ``WORKBENCH_STUDY_WORKERS`` when set
+    (1: one after the other, in this process), else one per core, at most one per robot."""
+    from workbench import forking
+
+    return forking.workers(n_robots, "WORKBENCH_STUDY_WORKERS")
+
+
+_ROBOT_JOB: tuple | None = None
+
+
+def _forked_robot(index: int):
+    """In a forked child: run robot ``index``; progress goes to the parent through a queue."""
+    study, kinds, tmp, queue, n_steps = _ROBOT_JOB
+    entry = study.robots[index]
+    step0 = index * len(kinds)
+
+    def report(fraction, message):
+        queue.put((index, fraction, message))
+
+    def sub_progress(label, base):
+        def p(fraction, message=""):
+            f = min(max(float(fraction), 0.0), 1.0)
+            queue.put((index, (base + f) / n_steps, f"{label}: {message}" if message else label))
+        return p
+
+    return _run_robot(study, entry, kinds, tmp, sub_progress, lambda: None, step0, report,
+                      n_steps)
+
+
+def _run_robots(study: Study, kinds, tmp: Path, check_cancel, state, report, n_steps: int,
+                cancel) -> list[RobotRun]:
+    """Every robot's analyses: side by side in forked child processes when there are several
+    robots and cores (:func:`study_workers`), else one after the other here. The results are
+    the same either way (each robot's analyses only read that robot and the study); a child's
+    error is raised here, and a cancel ends the children."""
+    global _ROBOT_JOB
+    from workbench import forking
+
+    n = len(study.robots)
+    if study_workers(n) < 2 or not forking.can_fork():
+        runs = []
+        for entry in study.robots:
+            runs.append(_run_robot(
+                study, entry, kinds, tmp,
+                lambda label, base: _progress(report, label, base, n_steps),
+                check_cancel, state["step"], report, n_steps, cancel))
+            state["step"] += len(kinds)
+        return runs
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("fork")
+    queue = ctx.SimpleQueue()
+    _ROBOT_JOB = (study, kinds, tmp, queue, n_steps)
+    done = [0.0] * n
+
+    def drain():
+        while not queue.empty():
+            i, fraction, message = queue.get()
+            done[i] = max(done[i], fraction - i * len(kinds) / n_steps)
+            report(sum(done), message)
+
+    pool = ctx.Pool(study_workers(n), initializer=forking.worker_init)
+    try:
+        jobs = [pool.apply_async(_forked_robot, (i,)) for i in range(n)]
+        while True:
+            drain()
+            pending = [j for j in jobs if not j.ready()]
+            if not pending:
+                break
+            check_cancel()
+            pending[0].wait(0.02)
+        drain()
+        runs = [j.get() for j in jobs]         # re-raises a robot's error here
+        pool.close()
+    except BaseException:
+        pool.terminate()
+        raise
+    finally:
+        pool.join()
+        _ROBOT_JOB = None
+    state["step"] += n * len(kinds)
+    return runs
+
+
+def _progress(report, label, base, n_steps):
+    def p(fraction, message=""):
+        f = min(max(float(fraction), 0.0), 1.0)
+        report((base + f) / n_steps, f"{label}: {message}" if message else label)
+    return p
+
+
 def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress | None = None,
               cancel: Callable[[], bool] | None = None, formats=None) -> StudyResult:
     """Run every enabled analysis of a study for every robot and save the results.
@@ -398,14 +536,6 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
     n_steps = max(1, len(study.robots) * len(kinds)) + 1 + (1 if formats else 0)
     state = {"step": 0}
 
-    def sub_progress(label: str):
-        base = state["step"]
-
-        def p(fraction, message=""):
-            f = min(max(float(fraction), 0.0), 1.0)
-            report((base + f) / n_steps, f"{label}: {message}" if message else label)
-        return p
-
     def check_cancel():
         if cancel is not None and cancel():
             raise Cancelled("study run cancelled")
@@ -414,41 +544,14 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
     if tmp.exists():
         shutil.rmtree(tmp)
     timings: dict[str, float] = {}
+    pdf_engine = None
     try:
         tmp.mkdir(parents=True)
-        runs: list[RobotRun] = []
-        for entry in study.robots:
-            robot = build_robot(entry.description)
-            run = RobotRun(entry.key, entry.description.name, robot)
-            runs.append(run)
-            for kind in kinds:
-                check_cancel()
-                label = f"{entry.key} {kind}"
-                report(state["step"] / n_steps, label)
-                ak = ANALYSES[kind].protocol()
-                settings = study.settings(kind)
-                inputs = {k: run.results[k] for k in ak.needs}
-                t0 = time.perf_counter()
-                try:
-                    res = ak.run(robot, settings, inputs, sub_progress(label), cancel)
-                except (InputError, InputErrors) as exc:
-                    raise _in_study(exc, study, kind, entry.key) from None
-                run.results[kind] = res
-                run.declared[kind] = ak.declare(res, settings)
-                contract.check_arrays(kind, run.declared[kind], res.arrays())
-                run.timings[kind] = time.perf_counter() - t0
-                timings[f"{entry.key}/{kind}"] = run.timings[kind]
-                if kind == "workspace":
-                    from workbench.analysis.geometry3d import declare_geometry
-
-                    check_cancel()
-                    report((state["step"] + 1) / n_steps, f"{label}: surface mesh")
-                    t0 = time.perf_counter()
-                    run.geometry = workspace_geometry(res, robot, tmp, entry.key)
-                    run.timings["geometry"] = time.perf_counter() - t0
-                    timings[f"{entry.key}/geometry"] = run.timings["geometry"]
-                    geo_decl = declare_geometry(run.geometry)
-                state["step"] += 1
+        pdf_engine = _start_pdf_engine(formats)
+        runs = _run_robots(study, kinds, tmp, check_cancel, state, report, n_steps, cancel)
+        for run in runs:
+            for k, v in run.timings.items():
+                timings[f"{run.key}/{k}"] = v
         check_cancel()
         report(state["step"] / n_steps, "comparison and verification summary")
         t0 = time.perf_counter()
@@ -468,7 +571,10 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
                 if kind == "workspace" and run.geometry is not None:
                     # the mesh itself is in the PLY/STL files; the scalars hold the cross-check
                     analyses["geometry"] = geometry_scalars(run.geometry)
-                    declared["geometry"] = declared_json(geo_decl, analyses["geometry"], {})
+                    from workbench.analysis.geometry3d import declare_geometry
+
+                    declared["geometry"] = declared_json(declare_geometry(run.geometry),
+                                                         analyses["geometry"], {})
             d = run.robot.description
             robots_json.append({"key": run.key, "name": run.name, "kind": d.kind,
                                 "source": d.source, "description": jsonable(d.to_dict()),
@@ -498,7 +604,7 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
             report(state["step"] / n_steps, f"report ({', '.join(formats)})")
             t0 = time.perf_counter()
             try:
-                reports, messages = _render(tmp, formats)
+                reports, messages = _render(tmp, formats, pdf_engine)
             except (Cancelled, KeyboardInterrupt, MemoryError):
                 raise
             except Exception as exc:          # noqa: BLE001 - said, and the results are kept
@@ -510,6 +616,9 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+    finally:
+        if pdf_engine is not None:
+            pdf_engine.close()
     timings["total"] = time.perf_counter() - t_start
     report(1.0, "done")
     out = StudyResult.load(out_dir)
