@@ -28,6 +28,13 @@ Closures (:class:`Closure`) are the points where the tree must meet itself (a pa
 second bar on its distal link) and :class:`End` is where the leg meets the platform: a point of
 a body (the leg's attachment point ``C = P + c``), the axis of the leg's last revolute joint in
 that body's frame and the value of that joint (the platform keeps its orientation).
+
+:class:`Numeric` evaluates a chain for one leg (its parameters and rail placement), vectorised
+over N poses: the body frames, the platform point, the leg Jacobian ``dC/dtheta`` (revolute
+joint: ``coefficient * a x (C - p)``, prismatic: ``coefficient * a``, ``a`` the world axis and
+``p`` the joint centre), ``Jdot(theta, dtheta) dtheta`` (the acceleration of C at zero
+coordinate accelerations, by the forward recursion of velocities and accelerations along the
+bodies) and the line drawing of the leg (:meth:`Numeric.skeleton`).
 """
 
 from __future__ import annotations
@@ -74,6 +81,7 @@ class Closure:
     child: str
     point: tuple                   # in the child's body frame
     why: str = ""
+    parent_point: tuple = (0.0, 0.0, 0.0)   # in the parent's body frame
 
 
 @dataclass(frozen=True)
@@ -136,8 +144,8 @@ def _axis_rotation(axis: np.ndarray, t: np.ndarray) -> np.ndarray:
     return (np.eye(3) + s[:, None, None] * K + (1.0 - c)[:, None, None] * (K @ K))
 
 
-def frames(chain: Chain, params: dict, E, o, theta) -> dict:
-    """Every body frame of one leg, vectorised.
+def frames(chain: Chain, params: dict, E, o, theta) -> tuple[dict, dict]:
+    """Every body frame of one leg, vectorised (:meth:`Numeric.frames`).
 
     Parameters
     ----------
@@ -157,23 +165,230 @@ def frames(chain: Chain, params: dict, E, o, theta) -> dict:
     joints : dict of joint name to (R (N, 3, 3), origin (N, 3))
         The joint frames (after the joint's motion, before ``child_offset``).
     """
-    theta = np.asarray(theta, dtype=float)
-    n = len(theta)
-    out = {"rail": (np.broadcast_to(np.asarray(E, float), (n, 3, 3)),
-                    np.broadcast_to(np.asarray(o, float), (n, 3)))}
-    joints = {}
-    for j in chain.joints:
-        R, p = out[j.parent]
-        axis = np.asarray(j.axis, dtype=float)
-        val = theta @ chain.coefficients(j.value)
-        p = p + R @ vector(j.origin, params)
-        if j.type == "prismatic":
-            p = p + val[:, None] * (R @ axis)
-        elif j.type == "revolute":
-            R = R @ _axis_rotation(axis, val)
-        else:
-            raise ValueError(f"joint {j.name!r}: unknown type {j.type!r}")
-        joints[j.name] = (R, p)
-        out[j.child] = (R, p + R @ vector(j.child_offset, params))
-    del out["rail"]
-    return out, joints
+    return Numeric(chain, params, E, o).frames(theta)
+
+
+def _cross(a, b):
+    """Row-wise cross product of (N, 3) arrays (cheaper than np.cross for small N)."""
+    return np.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1], a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+                     a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], -1)
+
+
+@dataclass(frozen=True)
+class _Step:
+    joint: Joint
+    axis: np.ndarray               # in the parent body frame
+    origin: np.ndarray
+    offset: np.ndarray
+    coeffs: np.ndarray             # (n_coordinates,)
+
+
+class Numeric:
+    """A chain evaluated for one leg: its parameters and rail placement (``E``, ``o``).
+
+    Everything is vectorised over N poses ``theta`` of shape (N, n_coordinates) and computed
+    from the declaration alone; the numbers are those of the closed forms (tests/test_chain.py).
+    """
+
+    def __init__(self, chain: Chain, params: dict, E, o):
+        self.chain = chain
+        self.E = np.asarray(E, dtype=float)
+        self.o = np.asarray(o, dtype=float)
+        self.steps = tuple(_Step(j, np.asarray(j.axis, float), vector(j.origin, params),
+                                 vector(j.child_offset, params), chain.coefficients(j.value))
+                           for j in chain.joints)
+        self.end_point = vector(chain.end.point, params)
+        hang = {j.child: j for j in chain.joints}
+        path, body = [], chain.end.body
+        while body != "rail":                  # the joints from the rail to the platform body
+            path.append(hang[body].name)
+            body = hang[body].parent
+        self.path = frozenset(path)
+        self._drawing = self._drawing_plan(params)
+
+    # --- frames -----------------------------------------------------------------------------
+    def _walk(self, theta):
+        """Body frames, joint frames and world joint axes (axis before the joint's motion)."""
+        theta = np.asarray(theta, dtype=float)
+        n = len(theta)
+        out = {"rail": (np.broadcast_to(self.E, (n, 3, 3)), np.broadcast_to(self.o, (n, 3)))}
+        joints, axes = {}, {}
+        for st in self.steps:
+            j = st.joint
+            R, p = out[j.parent]
+            a = R @ st.axis
+            val = theta @ st.coeffs
+            p = p + R @ st.origin
+            if j.type == "prismatic":
+                p = p + val[:, None] * a
+            elif j.type == "revolute":
+                R = R @ _axis_rotation(st.axis, val)
+            else:
+                raise ValueError(f"joint {j.name!r}: unknown type {j.type!r}")
+            joints[j.name] = (R, p)
+            axes[j.name] = a
+            out[j.child] = (R, p + R @ st.offset)
+        del out["rail"]
+        return out, joints, axes
+
+    def frames(self, theta) -> tuple[dict, dict]:
+        """``(bodies, joints)``: role -> (R, origin) and joint name -> (R, origin) (see
+        :func:`frames`)."""
+        bodies, joints, _ = self._walk(theta)
+        return bodies, joints
+
+    def _end(self, bodies):
+        R, o = bodies[self.chain.end.body]
+        return o + R @ self.end_point
+
+    def end(self, theta) -> np.ndarray:
+        """The leg's platform joint centre ``C``, shape (N, 3)."""
+        return self._end(self._walk(theta)[0])
+
+    # --- derivatives ------------------------------------------------------------------------
+    def jacobian(self, theta) -> np.ndarray:
+        """``dC/dtheta``, shape (N, 3, n_coordinates)."""
+        bodies, joints, axes = self._walk(theta)
+        C = self._end(bodies)
+        J = np.zeros((len(C), 3, self.chain.n_coordinates))
+        for st in self.steps:
+            name = st.joint.name
+            if name not in self.path:
+                continue
+            a = axes[name]
+            col = a if st.joint.type == "prismatic" else _cross(a, C - joints[name][1])
+            for k in np.flatnonzero(st.coeffs):
+                J[:, :, k] += st.coeffs[k] * col
+        return J
+
+    def jacobian_dot_rate(self, theta, dtheta) -> np.ndarray:
+        """``Jdot(theta, dtheta) @ dtheta``: the acceleration of C when the coordinates move at
+        the rates ``dtheta`` (N, n_coordinates) with zero accelerations, shape (N, 3).
+
+        Forward recursion along the path to the platform body: angular velocity ``w``, angular
+        acceleration ``al``, velocity ``v`` and acceleration ``acc`` of each body origin."""
+        bodies, joints, axes = self._walk(theta)
+        dtheta = np.asarray(dtheta, dtype=float)
+        n = len(dtheta)
+        zero = np.zeros((n, 3))
+        state = {"rail": (zero, zero, zero, zero)}            # w, al, v, acc of the origin
+        origin = dict({"rail": np.broadcast_to(self.o, (n, 3))},
+                      **{r: o for r, (_, o) in bodies.items()})
+        for st in self.steps:
+            j = st.joint
+            if j.name not in self.path:
+                continue
+            w, al, v, acc = state[j.parent]
+            a = axes[j.name]
+            s = (dtheta @ st.coeffs)[:, None]
+            p = joints[j.name][1]
+            r = p - origin[j.parent]
+            wr = _cross(w, r)
+            vp = v + wr                                # the parent's point at the joint centre
+            ap = acc + _cross(al, r) + _cross(w, wr)
+            if j.type == "prismatic":                  # the centre slides along a at rate s
+                vp = vp + s * a
+                ap = ap + 2.0 * _cross(w, s * a)
+            else:
+                al = al + _cross(w, s * a)
+                w = w + s * a
+            d = origin[j.child] - p
+            wd = _cross(w, d)
+            state[j.child] = (w, al, vp + wd, ap + _cross(al, d) + _cross(w, wd))
+        w, al, _, acc = state[self.chain.end.body]
+        d = self._end(bodies) - origin[self.chain.end.body]
+        return acc + _cross(al, d) + _cross(w, _cross(w, d))
+
+    # --- drawing ----------------------------------------------------------------------------
+    def _drawing_plan(self, params, tol=1e-12):
+        """Which points of which bodies the line drawing joins (fixed by the declaration).
+
+        Each body's points: the centre of the joint it hangs on, the centres of the revolute
+        joints hanging on it, its closure and platform points and, for a link, both ends of the
+        link. Coincident points of one body are one point; the joints of the drawing are
+        identified across bodies by name. A body whose points are collinear is one segment
+        between its extreme points (a link: oriented along the link); otherwise it is drawn as
+        a star from the joint it hangs on. Link bodies come first, then the others, tree order.
+        """
+        alias = {}
+
+        def root(k):
+            while k in alias:
+                k = alias[k]
+            return k
+
+        def add(pts, key, x):
+            for k0, x0 in pts:
+                if np.all(np.abs(x0 - x) <= tol):
+                    if root(k0) != root(key):
+                        alias[root(key)] = root(k0)
+                    return
+            pts.append((key, x))
+
+        pts = {r: [] for r in self.chain.roles}
+        links = self.chain.links()
+        for st in self.steps:
+            add(pts[st.joint.child], ("joint", st.joint.name), -st.offset)
+        for st in self.steps:
+            if st.joint.type == "revolute" and st.joint.parent in pts:
+                add(pts[st.joint.parent], ("joint", st.joint.name), st.origin)
+        for cl in self.chain.closures:
+            add(pts[cl.parent], ("closure", cl.name), vector(cl.parent_point, params))
+            add(pts[cl.child], ("closure", cl.name), vector(cl.point, params))
+        add(pts[self.chain.end.body], ("end",), self.end_point)
+        for role, (par, axis) in links.items():
+            add(pts[role], ("link", role, 0), np.zeros(3))
+            add(pts[role], ("link", role, 1), params[par] * np.eye(3)[axis])
+        segments = []
+        order = [r for r in self.chain.roles if r in links] + \
+                [r for r in self.chain.roles if r not in links]
+        for role in order:
+            p = pts[role]
+            if len(p) < 2:
+                continue
+            X = np.array([x for _, x in p])
+            if role in links:
+                d = np.eye(3)[links[role][1]]
+            else:
+                far = X - X[0]
+                d = far[int(np.argmax(np.linalg.norm(far, axis=1)))]
+                d = d / np.linalg.norm(d)
+            t = (X - X[0]) @ d
+            off = X - X[0] - t[:, None] * d
+            if np.all(np.linalg.norm(off, axis=1) <= tol * (1.0 + np.abs(t).max())):
+                ends = [int(np.argmin(t)), int(np.argmax(t))]
+                segments.append((role, p[ends[0]], p[ends[1]]))
+            else:
+                segments += [(role, p[0], q) for q in p[1:]]
+        joints, seen = [], set()
+        for role, *ends in segments:
+            for key, x in ends:
+                if root(key) not in seen:
+                    seen.add(root(key))
+                    joints.append((role, x))
+        return segments, joints
+
+    def skeleton(self, theta):
+        """Line drawing of the leg (see :meth:`_drawing_plan`).
+
+        Returns
+        -------
+        segments : ndarray, shape (N, S, 2, 3)
+        joints : ndarray, shape (N, K, 3)
+            The joint centres at the ends of the segments.
+        C : ndarray, shape (N, 3)
+            The platform joint centre.
+        """
+        bodies = self._walk(theta)[0]
+        segments, joints = self._drawing
+
+        def at(role, x):
+            R, o = bodies[role]
+            return o + R @ x
+
+        C = self._end(bodies)
+        if not segments:
+            return np.zeros((len(C), 0, 2, 3)), np.zeros((len(C), 0, 3)), C
+        segs = np.stack([np.stack([at(r, a[1]), at(r, b[1])], 1) for r, a, b in segments], 1)
+        dots = np.stack([at(r, x) for r, x in joints], 1)
+        return segs, dots, C
