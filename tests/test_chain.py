@@ -182,3 +182,40 @@ def test_declared_structure_is_derived_from_the_chain():
         assert cls.n_coordinates == len(cls.CHAIN.coordinates)
         assert cls.actuated_coordinates == cls.CHAIN.actuated
     assert leg_type("PRPaR").coordinate_names("b") == ("q_b", "phi2b", "phi3b")
+
+
+def test_fk_constraint_is_the_declared_kind():
+    robot = load_robot("1prrr-2prpar")
+    for leg in robot.legs:
+        con = leg.fk_constraint(np.array([0.1, 0.2]))
+        assert (con is None and leg.CONSTRAINT is None) or con[0] == leg.CONSTRAINT
+
+
+def test_a_declaration_file_adds_a_leg_type(tmp_path, monkeypatch):
+    """The registry scans the legtypes package: one more file there is one more leg type (here a
+    renamed copy of the PRRR declaration), usable in a robot file's ``kind`` list at once."""
+    from workbench.robots import legtypes, registry
+    from workbench.robots.description import BUNDLED_DIR, parse_robot, read_toml
+    from workbench.robots import build_robot
+
+    (tmp_path / "copy_of_prrr.py").write_text(
+        "from workbench.robots.legtypes.prrr import PRRRLeg\n\n\n"
+        "class CopyLeg(PRRRLeg):\n"
+        "    type_name = 'PRRRcopy'\n"
+        "    CHAIN = PRRRLeg.CHAIN\n")
+    monkeypatch.setattr(legtypes, "__path__", list(legtypes.__path__) + [str(tmp_path)])
+    registry._registry.cache_clear()
+    try:
+        assert "PRRRcopy" in registry.leg_types()
+        data = read_toml(BUNDLED_DIR / "3prrr.toml")
+        ref = build_robot(parse_robot(data))
+        data["kind"] = ["PRRRcopy", "PRRR", "PRRR"]
+        robot = build_robot(parse_robot(data))
+        assert robot.body_names == ref.body_names
+        P = np.random.default_rng(2).uniform(-0.05, 0.05, (20, 3))
+        np.testing.assert_array_equal(robot.solve_ik(P)[1], ref.solve_ik(P)[1])
+    finally:
+        monkeypatch.undo()
+        registry._registry.cache_clear()
+        import sys
+        sys.modules.pop("workbench.robots.legtypes.copy_of_prrr", None)

@@ -268,14 +268,28 @@ def test_uncovered_or_disagreeing_robots_fall_back():
 
     import copy
 
-    class Other(type(r.legs[0])):
+    class Other(type(r.legs[0])):          # a leg type that names no kernel
         type_name = "PRPaR-custom"
+        KERNEL = None
 
     r2 = workbench.load_robot("orthoglide")
     leg0 = copy.copy(r2.legs[0])
     leg0.__class__ = Other
     r2.legs = (leg0,) + tuple(r2.legs[1:])
     assert kernels.robot_table(r2) is None
+    # a leg type that names a kernel its formulas do not match: the agreement check refuses it
+    class Wrong(type(r.legs[0])):
+        type_name = "PRPaR-wrong"
+
+        def ik_row(self, P):
+            q, row, S, ok = super().ik_row(P)
+            return q + 1e-9, row, S, ok
+
+    r4 = workbench.load_robot("orthoglide")
+    leg0 = copy.copy(r4.legs[0])
+    leg0.__class__ = Wrong
+    r4.legs = (leg0,) + tuple(r4.legs[1:])
+    assert kernels.robot_table(r4) is None
     P = np.random.default_rng(1).uniform(-0.2, 0.2, (50, 3))
     np.testing.assert_allclose(workspace.evaluate_reachable(r2, P),
                                workspace._evaluate_reachable_numpy(r, P))
@@ -297,11 +311,12 @@ def test_thresholds_cover_every_limit_case():
 
 @pytest.mark.parametrize("name", ["orthoglide", "1prrr-2prpar"])
 def test_an_unknown_leg_type_takes_the_numpy_path_with_the_same_answers(name):
-    """A leg type the kernels do not know (here a leg renamed) gets no kernel table: the public
-    API then gives the numpy layer's answers, so a new leg type is correct before it is fast."""
+    """A leg whose declaration names no kernel (``KERNEL = None``) gets no kernel table: the
+    public API then gives the numpy layer's answers, so a new leg type is correct before it is
+    fast."""
     r = workbench.load_robot(name)
     assert kernels.robot_table(r) is not None
-    r.legs[1].type_name = "PRUU"          # an instance attribute: this robot object only
+    r.legs[1].KERNEL = None               # an instance attribute: this robot object only
     assert kernels.robot_table(r) is None
     P = np.random.default_rng(3).uniform(-0.2, 0.2, (500, 3))
     q, J, ok = r.solve_ik(P)

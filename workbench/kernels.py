@@ -3,7 +3,7 @@ closed-form singular values of J_h^-1, det A and det B of the velocity equation,
 bisections that refine boundaries and singular loci.
 
 Each kernel does, per platform position and in one pass, exactly the arithmetic of the plain
-numpy formulas (:meth:`workbench.robots.legs.PRPaRLeg.ik_row` and ``inverse``,
+numpy formulas (the leg types' ``ik_row`` and ``inverse``,
 :meth:`ParallelRobot.within_limits`, :func:`workbench.linalg3.singular_values3`,
 :func:`workbench.linalg3.det3`), in float64 and without fast-math, so the results agree with them
 to rounding (tests/test_kernels.py checks 1e-12, unreachable poses and singular points
@@ -12,11 +12,12 @@ limits, no Python loop over bisection steps.
 
 Robots
 ------
-A robot is described to the kernels by a small table (:func:`robot_table`): per leg its type
-(PRPaR or PRRR), its frame ``E = [e, f, g]``, the vector ``c - o`` from its rail origin to its
+A robot is described to the kernels by a small table (:func:`robot_table`): per leg the closed
+form its declaration names (``Leg.KERNEL``: ``"sphere"``, the parallelogram leg's
+``|C - B| = l4``; ``"planar2r"``, a planar 2R arm carried by the slider), its frame ``E = [e, f, g]``, the vector ``c - o`` from its rail origin to its
 attachment point (so legs on any rails are covered), its lengths and the limits of its joints.
-Every bundled robot is covered. A leg of
-another type, or a robot whose own numpy formulas disagree with the kernels on a seeded sample of
+Every bundled robot is covered. A leg that names no
+kernel (``KERNEL = None``), or a robot whose own numpy formulas disagree with the kernels on a seeded sample of
 poses (checked once per geometry), gets ``None``: the callers then use the numpy path, so a new
 leg type is correct before it is fast.
 
@@ -62,7 +63,9 @@ __all__ = ["robot_table", "solve_ik", "masked_ik", "masked_inverse_jacobian", "r
 _LOCK = threading.RLock()
 _JIT = dict(cache=True, fastmath=False, error_model="numpy", nogil=True)
 
-PRPAR, PRRR = 0.0, 1.0
+#: the leg kernels (``Leg.KERNEL``) and their code in the table's first column
+SPHERE, PLANAR2R = 0.0, 1.0
+KERNELS = {"sphere": SPHERE, "planar2r": PLANAR2R}
 # columns of the per-leg parameter table
 # (DX, DY, DZ: the world vector c - o from the rail origin to the attachment point, so that the
 # leg-frame components are (P + c - o) . E, as Leg.local computes them)
@@ -100,7 +103,7 @@ def _leg(x, y, z, T, i, want_lim):
     pe = xc * T[i, 1] + yc * T[i, 4] + zc * T[i, 7]
     pf = xc * T[i, 2] + yc * T[i, 5] + zc * T[i, 8]
     pg = xc * T[i, 3] + yc * T[i, 6] + zc * T[i, 9]
-    if T[i, 0] == PRPAR:
+    if T[i, 0] == SPHERE:
         rad = T[i, PO + L4SQ] - pf * pf - pg * pg
         ok = rad > 0.0
         S = math.sqrt(abs(rad))
@@ -144,7 +147,7 @@ def _leg(x, y, z, T, i, want_lim):
                 else:
                     lim_ok = math.atan2(pg, S) <= T[i, LO + 1]
         return q, r0, r1, r2, bb, ok, ok, lim_ok
-    # PRRR: q = (P + c - o).e, constant row e
+    # planar 2R: q = (P + c - o).e, constant row e
     dy = pf
     dz = pg
     d2 = dy * dy + dz * dz
@@ -882,7 +885,9 @@ def _build_table(robot) -> RobotTable | None:
     strokes = np.asarray(robot.strokes, float)
     limits = robot.joint_limits
     for i, leg in enumerate(legs):
-        name = getattr(leg, "type_name", None)
+        kind = KERNELS.get(getattr(leg, "KERNEL", None))
+        if kind is None:
+            return None
         try:
             E[i] = np.asarray(leg.E, float)
             l4 = float(leg.l4)
@@ -893,11 +898,10 @@ def _build_table(robot) -> RobotTable | None:
             return None
         par[i, L4] = l4
         par[i, DX], par[i, DY], par[i, DZ] = d
-        if name == "PRPaR":
-            kinds[i] = PRPAR
+        kinds[i] = kind
+        if kind == SPHERE:
             par[i, L4SQ] = l4 * l4
-        elif name == "PRRR":
-            kinds[i] = PRRR
+        else:
             try:
                 l3, elbow = float(leg.l3), float(leg.elbow)
             except (AttributeError, TypeError, ValueError):
@@ -908,13 +912,13 @@ def _build_table(robot) -> RobotTable | None:
             par[i, L3SQ] = l3 ** 2
             par[i, L4SQ] = l4 ** 2
             par[i, TWOL3L4] = 2 * l3 * l4
-        else:
+        names = leg.joint_names                  # (q, phi2, phi3) of both kernels' legs
+        if len(names) != 3:
             return None
-        L = leg.label
-        lim[i, 0:2] = limits.get(f"phi2{L}", (-np.pi, np.pi))
-        lim[i, 2:4] = limits.get(f"phi3{L}", (-np.pi, np.pi))
+        lim[i, 0:2] = limits.get(names[1], (-np.pi, np.pi))
+        lim[i, 2:4] = limits.get(names[2], (-np.pi, np.pi))
         lim[i, 4:6] = strokes[i]
-        if name == "PRRR":
+        if kind == PLANAR2R:
             lim[i, 6:10] = _prrr_thresholds(lim[i, :4], par[i, ELBOW])
         else:
             lim[i, 6:10] = _thresholds(lim[i, :4])
@@ -996,7 +1000,7 @@ def robot_table(robot) -> RobotTable | None:
         return hit[1]
     table = _build_table(robot)
     if table is not None:
-        key = (type(robot).__qualname__, table.key)
+        key = (type(robot).__qualname__, tuple(type(leg) for leg in robot.legs), table.key)
         valid = _VALID.get(key)
         if valid is None:
             valid = _VALID[key] = _agrees(robot, table)
@@ -1010,7 +1014,7 @@ def robot_table(robot) -> RobotTable | None:
 def _signature(robot):
     """What :func:`_build_table` reads of a robot, as a comparable value (None: unknown)."""
     try:
-        legs = tuple((getattr(leg, "type_name", None), id(leg), np.asarray(leg.E).tobytes(),
+        legs = tuple((getattr(leg, "KERNEL", None), id(leg), np.asarray(leg.E).tobytes(),
                       np.asarray(leg.o).tobytes(), np.asarray(leg.c).tobytes(),
                       tuple(sorted(leg.params.items()))) for leg in robot.legs)
         return (legs, np.asarray(robot.strokes).tobytes(),

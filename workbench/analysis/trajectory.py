@@ -136,7 +136,7 @@ class Trajectory:
         Platform position (m), velocity (m/s), acceleration (m/s^2).
     q, qd, qdd : ndarray, shape (N, 3) or None
         Actuator coordinates q1..q3 and their rates.
-    theta, dtheta, ddtheta : ndarray, shape (N, 9) or None
+    theta, dtheta, ddtheta : ndarray, shape (N, n_theta) or None
         Every leg coordinate (``robot.joint_names``: q_a, phi2a, phi3a, q_b, ...) and rates.
     """
 
@@ -414,7 +414,7 @@ class TrajectoryResult:
     settings : dict
         The settings used (``TrajectorySettings.to_dict()``).
     joint_names : list of str
-        Names of the 9 leg coordinates.
+        Names of the leg coordinates (the columns of theta).
     """
 
     trajectory: Trajectory
@@ -476,7 +476,7 @@ class TrajectoryResult:
         }
 
     def arrays(self) -> dict:
-        """``t`` (N,), ``x, v, a, q, qd, qdd`` (N, 3), ``theta, dtheta, ddtheta`` (N, 9)."""
+        """``t`` (N,), ``x, v, a, q, qd, qdd`` (N, 3), ``theta, dtheta, ddtheta`` (N, n_theta)."""
         return {k: np.asarray(getattr(self.trajectory, k)) for k in Trajectory.ARRAYS}
 
     @classmethod
@@ -524,7 +524,7 @@ def run_trajectory(robot, settings: TrajectorySettings | None = None, progress=N
     if not np.all(okm):
         _raise_unreachable(robot, settings, tr.t, tr.x, okm)
     tr.theta, tr.dtheta, tr.ddtheta = theta, dtheta, ddtheta
-    idx = [3 * i for i in range(len(robot.legs))]
+    idx = robot.actuator_indices
     tr.q, tr.qd, tr.qdd = theta[:, idx], dtheta[:, idx], ddtheta[:, idx]
     if progress:
         progress(1.0, "trajectory done")

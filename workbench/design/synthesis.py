@@ -372,10 +372,13 @@ def synthesize(robot, side: float, psi: tuple[float, float], centre=None,
                                                                               base_dir)
     cls = build_robot
     base = build_robot(desc)
-    # the closed form: three parallelogram legs of one length on mutually orthogonal rails
+    # the closed form: three legs whose actuator puts the platform on a sphere of radius l4
+    # about the slider (declared CONSTRAINT, e.g. a parallelogram leg), of one length, on
+    # mutually orthogonal rails
     E = np.array([leg.e for leg in base.legs]) if all(hasattr(leg, "e") for leg in base.legs) \
         else None
-    closed_ok = (centre is None and all(leg.type_name == "PRPaR" for leg in base.legs)
+    closed_ok = (centre is None and all(getattr(leg, "CONSTRAINT", None) == "sphere"
+                                        and hasattr(leg, "l4") for leg in base.legs)
                  and E is not None and np.allclose(E @ E.T, np.eye(3), atol=1e-12)
                  and len({round(leg.l4, 12) for leg in base.legs}) == 1)
     if method == "closed-form" and not closed_ok:

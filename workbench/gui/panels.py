@@ -45,8 +45,8 @@ class RobotStatusBox(QtWidgets.QGroupBox):
     def show_status(self, st):
         f = self.fields
         f["q"].setText("  ".join(f"{v * 1e3:8.2f}" for v in st.q))
-        th = np.degrees(st.theta.reshape(3, 3)[:, 1:])
-        f["passive"].setText("\n".join(f"{a:+7.2f} {b:+7.2f}" for a, b in th))
+        f["passive"].setText("\n".join(" ".join(f"{a:+7.2f}" for a in np.degrees(p))
+                                       for p in st.passive))
         f["J"].setText(_fmt_mat(st.J))
         f["cond"].setText(f"{st.cond:.3f}  (1/k = {st.inv_cond:.3f})" if np.isfinite(st.cond)
                           else "inf (singular)")

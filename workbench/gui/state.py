@@ -135,8 +135,8 @@ class PoseStatus:
     P : ndarray, shape (3,)
     q : ndarray, shape (3,)
         Actuator coordinates q1, q2, q3, m.
-    theta : ndarray, shape (9,)
-        Leg coordinates (q, phi2, phi3 per leg).
+    theta : ndarray, shape (n_theta,)
+        Leg coordinates (q, phi2, phi3 per leg of the bundled types; ``robot.leg_slices``).
     J : ndarray, shape (3, 3)
         ``J_h`` with ``v = J_h qdot`` (NaN when singular).
     Jinv : ndarray, shape (3, 3)
@@ -171,6 +171,8 @@ class PoseStatus:
     reachable: bool
     level: int
     messages: list = field(default_factory=list)
+    #: the passive joint angles of each leg (rad), leg by leg
+    passive: list = field(default_factory=list)
 
     @property
     def inv_cond(self) -> float:
@@ -193,9 +195,11 @@ def why_unreachable(robot, P: np.ndarray, min_inv_cond: float = DEFAULT_MIN_INV_
             lo, hi = robot.strokes[i]
             if np.any(q[:, i] < lo) or np.any(q[:, i] > hi):
                 reasons.append(f"actuator q{i + 1} leaves its stroke [{lo * 1e3:.0f}, {hi * 1e3:.0f}] mm")
-        for i, leg in enumerate(robot.legs):
-            thi = theta[:, 3 * i:3 * i + 3]
-            for j, key in ((1, f"phi2{leg.label}"), (2, f"phi3{leg.label}")):
+        for sl, leg in zip(robot.leg_slices, robot.legs):
+            thi = theta[:, sl]
+            for j, key in enumerate(leg.joint_names):
+                if j in leg.actuated_coordinates:
+                    continue
                 lo, hi = robot.joint_limits.get(key, (-np.pi, np.pi))
                 if np.any(thi[:, j] < lo) or np.any(thi[:, j] > hi):
                     reasons.append(f"passive joint {key} leaves [{np.degrees(lo):.0f}, "
@@ -255,7 +259,10 @@ def pose_status(robot, P, min_inv_cond: float = DEFAULT_MIN_INV_COND,
     return PoseStatus(P=P[0].copy(), q=q[0].copy(), theta=theta[0].copy(), J=J, Jinv=Ji.copy(),
                       cond=cond, psi=psi, det_A=float(dA[0]), det_B=float(dB[0]),
                       dist_sing=float(dist[0]), dist_method=method, stroke_margin=margin,
-                      reachable=reachable, level=level, messages=messages)
+                      reachable=reachable, level=level, messages=messages,
+                      passive=[np.array([theta[0, sl][j] for j in range(leg.n_coordinates)
+                                         if j not in leg.actuated_coordinates])
+                               for sl, leg in zip(robot.leg_slices, robot.legs)])
 
 
 def inverse_condition(robot, P: np.ndarray) -> np.ndarray:
@@ -449,7 +456,7 @@ class Manipulator:
         return out
 
     def theta(self, i: int = 0) -> np.ndarray:
-        """Leg coordinates of robot ``i`` at the current pose, shape (9,)."""
+        """Leg coordinates of robot ``i`` at the current pose, shape (n_theta,)."""
         return self.robots[i].joint_coordinates(self.pose(i)[None])[0][0]
 
     def home(self) -> np.ndarray:
@@ -868,23 +875,23 @@ class RobotDrawing:
 
 
 def robot_drawing(robot, theta: np.ndarray) -> RobotDrawing:
-    """Drawing geometry from each leg's skeleton (:meth:`workbench.robots.legs.Leg.skeleton`).
-
-    PRPaR legs: both parallelogram bars and the proximal and distal cross links; PRRR legs:
-    link l3 and link l4. The platform triangle joins the three legs' platform-side joints.
+    """Drawing geometry from each leg's skeleton (:meth:`workbench.robots.legs.Leg.skeleton`,
+    generated from the leg's declared chain: its link bodies first, e.g. both bars of a
+    parallelogram, then its other bodies, e.g. the parallelogram's short sides), a spoke from P
+    to each leg's platform joint, and the platform triangle joining those joints.
 
     Parameters
     ----------
-    theta : ndarray, shape (9,)
+    theta : ndarray, shape (n_theta,)
     """
-    th = np.asarray(theta, float).reshape(1, 9)
+    th = np.asarray(theta, float).reshape(1, -1)
     frames = robot.body_frames(th)
     P = frames["platform"][1][0]
     segs, legs, sliders, joints, plat = [], [], [], [], []
-    for i, leg in enumerate(robot.legs):
-        R, B = frames[f"slider_{leg.label}"]
+    for i, (sl, leg) in enumerate(zip(robot.leg_slices, robot.legs)):
+        R, B = frames[leg.body_names[0]]              # the body on the rail
         sliders.append((R[0], B[0]))
-        s, j, C = leg.skeleton(th[:, 3 * i:3 * i + 3])
+        s, j, C = leg.skeleton(th[:, sl])
         segs += list(s[0])
         legs += [i] * len(s[0])
         joints += list(j[0])

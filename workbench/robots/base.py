@@ -39,7 +39,8 @@ class ParallelRobot:
     """A translational parallel robot built from a :class:`RobotDescription`.
 
     One class for every architecture: the description lists the legs (type and placement),
-    :mod:`workbench.robots.legs` gives each leg type's closed forms, and the forward model is
+    each leg type's declaration (:mod:`workbench.robots.legtypes`) gives its chain and
+    closed-form inverse, and the forward model is
     assembled from what each actuator alone says about the platform point (a sphere for a
     parallelogram leg, a plane for a decoupled leg; :meth:`forward_arrays`).
 
@@ -80,7 +81,8 @@ class ParallelRobot:
 
     @property
     def joint_names(self) -> list[str]:
-        """Names of the 9 leg coordinates, leg by leg: q_a, phi2a, phi3a, q_b, ..."""
+        """Names of every leg coordinate, leg by leg: q_a, phi2a, phi3a, q_b, ... (the columns
+        of ``theta``; :attr:`leg_slices` gives each leg's)."""
         return [n for leg in self.legs for n in leg.joint_names]
 
     @property
@@ -118,8 +120,8 @@ class ParallelRobot:
     def velocity_matrices(self, P: np.ndarray):
         """``A v = B qdot``: A rows are the leg constraint directions, B diagonal.
 
-        For a PRPaR leg the row is ``u^T`` (unit bar direction) and ``B_ii = u.e``; for a PRRR
-        leg the row is ``e^T`` and ``B_ii = 1``.
+        Each leg gives its row (``Leg.velocity_row``): for a parallelogram leg ``u^T`` (unit
+        bar direction) and ``B_ii = u.e``; for a decoupled leg ``e^T`` and ``B_ii = 1``.
 
         Returns
         -------
@@ -143,11 +145,13 @@ class ParallelRobot:
             return np.stack([leg.ik_row_dot(P, v) for leg in self.legs], -1)
 
     def joint_coordinates(self, P: np.ndarray):
-        """All 9 leg coordinates (q, phi2, phi3 per leg) for platform positions.
+        """All leg coordinates (q, phi2, phi3 per leg of the bundled types) for platform
+        positions.
 
         Returns
         -------
-        theta : ndarray, shape (N, 9)
+        theta : ndarray, shape (N, n_theta)
+            ``n_theta``: the sum of the legs' ``n_coordinates`` (9 for three 3-coordinate legs).
         ok : ndarray of bool, shape (N,)
         """
         thetas, oks = [], []
@@ -184,14 +188,15 @@ class ParallelRobot:
         return out
 
     def joint_rates(self, theta: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """Leg coordinate rates from the platform velocity: ``thetadot_i = J_i^-1 v``, (N, 9)."""
+        """Leg coordinate rates from the platform velocity: ``thetadot_i = J_i^-1 v``, (N, n_theta)
+        (each leg Jacobian square: legs of 3 coordinates)."""
         out = []
         for s, leg in zip(self.leg_slices, self.legs):
             out.append(np.linalg.solve(leg.jacobian(theta[:, s]), v[..., None])[..., 0])
         return np.concatenate(out, -1)
 
     def joint_accelerations(self, theta, dtheta, a) -> np.ndarray:
-        """``thetaddot_i = J_i^-1 (a - Jdot_i thetadot_i)``, shape (N, 9)."""
+        """``thetaddot_i = J_i^-1 (a - Jdot_i thetadot_i)``, shape (N, n_theta)."""
         out = []
         for s, leg in zip(self.leg_slices, self.legs):
             th, dth = theta[:, s], dtheta[:, s]
@@ -204,7 +209,7 @@ class ParallelRobot:
 
         Returns
         -------
-        theta, dtheta, ddtheta : ndarray, shape (N, 9)
+        theta, dtheta, ddtheta : ndarray, shape (N, n_theta)
         ok : ndarray of bool, shape (N,)
         """
         theta, ok = self.joint_coordinates(P)

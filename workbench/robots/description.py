@@ -645,7 +645,9 @@ def parse_robot(data: Mapping[str, Any], source: str = "<memory>") -> RobotDescr
             strokes[key] = iv
     ck.unknown(a, set(acts), "actuators")
 
-    passive = [f"phi{j}{L}" for L in labels for j in (2, 3)]
+    passive = [n for L, t in zip(labels, types)
+               for k, n in enumerate(leg_type(t).coordinate_names(L))
+               if k not in leg_type(t).actuated_coordinates]
     limits: dict[str, tuple[float, float]] = {}
     jl = data.get("joint_limits", {})
     if not isinstance(jl, Mapping):

@@ -25,10 +25,10 @@ def _registry() -> dict:
         for obj in vars(mod).values():
             if (isinstance(obj, type) and issubclass(obj, Leg) and obj.__module__ == mod.__name__
                     and obj.__dict__.get("CHAIN") is not None):
-                if obj.type_name in out:
+                first = out.setdefault(obj.type_name, obj)
+                if first is not obj:
                     raise RuntimeError(f"leg type {obj.type_name!r} declared twice "
-                                       f"({out[obj.type_name].__module__}, {mod.__name__})")
-                out[obj.type_name] = obj
+                                       f"({first.__module__}, {mod.__name__})")
     return out
 
 
