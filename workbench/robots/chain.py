@@ -208,8 +208,11 @@ class Numeric:
 
     # --- frames -----------------------------------------------------------------------------
     def _walk(self, theta):
-        """Body frames, joint frames and world joint axes (axis before the joint's motion)."""
-        theta = np.asarray(theta, dtype=float)
+        """Body frames, joint frames and world joint axes (axis before the joint's motion).
+        Complex ``theta`` is kept complex (complex-step derivatives of the frames)."""
+        theta = np.asarray(theta)
+        if not np.iscomplexobj(theta):
+            theta = theta.astype(float, copy=False)
         n = len(theta)
         out = {"rail": (np.broadcast_to(self.E, (n, 3, 3)), np.broadcast_to(self.o, (n, 3)))}
         joints, axes = {}, {}
@@ -247,18 +250,30 @@ class Numeric:
 
     # --- derivatives ------------------------------------------------------------------------
     def jacobian(self, theta) -> np.ndarray:
-        """``dC/dtheta``, shape (N, 3, n_coordinates)."""
+        """``dC/dtheta``, shape (N, 3, n_coordinates).
+
+        The lever arms ``C - p`` are summed from the body-frame offsets along the path (from the
+        platform back to the rail), not as differences of world positions: their rounding is
+        that of the link lengths, not of the distance to the world origin."""
+        theta = np.asarray(theta)
         bodies, joints, axes = self._walk(theta)
-        C = self._end(bodies)
-        J = np.zeros((len(C), 3, self.chain.n_coordinates))
-        for st in self.steps:
+        R, _ = bodies[self.chain.end.body]
+        r = R @ self.end_point                          # C - (origin of the current body)
+        J = np.zeros(r.shape[:1] + (3, self.chain.n_coordinates), dtype=r.dtype)
+        for st in reversed(self.steps):
             name = st.joint.name
             if name not in self.path:
                 continue
+            Rj = joints[name][0]
+            r = r + Rj @ st.offset                      # C - p (the joint centre)
             a = axes[name]
-            col = a if st.joint.type == "prismatic" else _cross(a, C - joints[name][1])
+            col = a if st.joint.type == "prismatic" else _cross(a, r)
             for k in np.flatnonzero(st.coeffs):
                 J[:, :, k] += st.coeffs[k] * col
+            Rp = bodies[st.joint.parent][0] if st.joint.parent != "rail" else self.E
+            r = r + Rp @ st.origin                      # C - (origin of the parent body)
+            if st.joint.type == "prismatic":
+                r = r + (theta @ st.coeffs)[:, None] * a
         return J
 
     def jacobian_dot_rate(self, theta, dtheta) -> np.ndarray:
@@ -268,9 +283,9 @@ class Numeric:
         Forward recursion along the path to the platform body: angular velocity ``w``, angular
         acceleration ``al``, velocity ``v`` and acceleration ``acc`` of each body origin."""
         bodies, joints, axes = self._walk(theta)
-        dtheta = np.asarray(dtheta, dtype=float)
+        dtheta = np.asarray(dtheta)
         n = len(dtheta)
-        zero = np.zeros((n, 3))
+        zero = np.zeros((n, 3), dtype=np.result_type(dtheta, bodies[self.chain.end.body][1]))
         state = {"rail": (zero, zero, zero, zero)}            # w, al, v, acc of the origin
         origin = dict({"rail": np.broadcast_to(self.o, (n, 3))},
                       **{r: o for r, (_, o) in bodies.items()})
