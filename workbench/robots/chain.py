@@ -74,7 +74,8 @@ class Body:
 
 @dataclass(frozen=True)
 class Closure:
-    """A point of ``child`` (in its body frame) that must coincide with a point of ``parent``."""
+    """A point of ``child`` (``point``, in its body frame) that must coincide with a point of
+    ``parent`` (``parent_point``, in the parent's body frame; by default its origin)."""
 
     name: str
     parent: str
@@ -174,6 +175,43 @@ def _cross(a, b):
                      a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], -1)
 
 
+def _apply(R, v):
+    """``R @ v`` for rotations R (N, 3, 3) and a constant vector v (3,), by v's non-zero
+    components (a frame axis costs no multiplication)."""
+    out = None
+    for m in np.flatnonzero(v):
+        col = R[:, :, m] if v[m] == 1.0 else -R[:, :, m] if v[m] == -1.0 else v[m] * R[:, :, m]
+        out = col if out is None else out + col
+    return np.zeros(R.shape[:2], R.dtype) if out is None else out
+
+
+def _value(theta, coeffs):
+    """A joint value ``theta @ coeffs`` (N,) by the non-zero coefficients."""
+    out = None
+    for k in np.flatnonzero(coeffs):
+        term = theta[:, k] if coeffs[k] == 1.0 else coeffs[k] * theta[:, k]
+        out = term if out is None else out + term
+    return np.zeros(len(theta), theta.dtype) if out is None else out
+
+
+def _rotate(R, axis, t):
+    """``R @ Rot(axis, t)`` for rotations R (N, 3, 3), angles t (N,): about a frame axis
+    ``+-e_i`` two columns turn (``col_j' = c col_j + s col_k``, ``col_k' = c col_k - s col_j``
+    with ``(i, j, k)`` cyclic and ``s`` the signed sine); any other axis by Rodrigues."""
+    nz = np.flatnonzero(axis)
+    if len(nz) != 1 or abs(axis[nz[0]]) != 1.0:
+        return R @ _axis_rotation(axis, t)
+    i = int(nz[0])
+    j, k = (i + 1) % 3, (i + 2) % 3
+    c, s = np.cos(t)[:, None], (axis[i] * np.sin(t))[:, None]
+    cj, ck = R[:, :, j], R[:, :, k]
+    out = np.empty(R.shape, np.result_type(R, t))
+    out[:, :, i] = R[:, :, i]
+    out[:, :, j] = c * cj + s * ck
+    out[:, :, k] = c * ck - s * cj
+    return out
+
+
 @dataclass(frozen=True)
 class _Step:
     joint: Joint
@@ -207,9 +245,13 @@ class Numeric:
         self._drawing = self._drawing_plan(params)
 
     # --- frames -----------------------------------------------------------------------------
-    def _walk(self, theta):
-        """Body frames, joint frames and world joint axes (axis before the joint's motion).
-        Complex ``theta`` is kept complex (complex-step derivatives of the frames)."""
+    def _walk(self, theta, only=None):
+        """Body frames, joint frames and world joint axes (axis before the joint's motion), of
+        every joint or of the joints named in ``only``. Complex ``theta`` is kept complex
+        (complex-step derivatives of the frames).
+
+        A rotation about a frame axis turns two columns of the parent's rotation (no 3x3
+        products); a body-frame vector is applied by its non-zero components only."""
         theta = np.asarray(theta)
         if not np.iscomplexobj(theta):
             theta = theta.astype(float, copy=False)
@@ -218,19 +260,22 @@ class Numeric:
         joints, axes = {}, {}
         for st in self.steps:
             j = st.joint
+            if only is not None and j.name not in only:
+                continue
             R, p = out[j.parent]
-            a = R @ st.axis
-            val = theta @ st.coeffs
-            p = p + R @ st.origin
+            a = _apply(R, st.axis)
+            val = _value(theta, st.coeffs)
+            if st.origin.any():
+                p = p + _apply(R, st.origin)
             if j.type == "prismatic":
                 p = p + val[:, None] * a
             elif j.type == "revolute":
-                R = R @ _axis_rotation(st.axis, val)
+                R = _rotate(R, st.axis, val)
             else:
                 raise ValueError(f"joint {j.name!r}: unknown type {j.type!r}")
             joints[j.name] = (R, p)
             axes[j.name] = a
-            out[j.child] = (R, p + R @ st.offset)
+            out[j.child] = (R, p + _apply(R, st.offset) if st.offset.any() else p)
         del out["rail"]
         return out, joints, axes
 
@@ -242,11 +287,11 @@ class Numeric:
 
     def _end(self, bodies):
         R, o = bodies[self.chain.end.body]
-        return o + R @ self.end_point
+        return o + _apply(R, self.end_point) if self.end_point.any() else o
 
     def end(self, theta) -> np.ndarray:
         """The leg's platform joint centre ``C``, shape (N, 3)."""
-        return self._end(self._walk(theta)[0])
+        return self._end(self._walk(theta, self.path)[0])
 
     # --- derivatives ------------------------------------------------------------------------
     def jacobian(self, theta) -> np.ndarray:
@@ -256,24 +301,26 @@ class Numeric:
         platform back to the rail), not as differences of world positions: their rounding is
         that of the link lengths, not of the distance to the world origin."""
         theta = np.asarray(theta)
-        bodies, joints, axes = self._walk(theta)
+        bodies, joints, axes = self._walk(theta, self.path)
         R, _ = bodies[self.chain.end.body]
-        r = R @ self.end_point                          # C - (origin of the current body)
+        r = _apply(R, self.end_point)                   # C - (origin of the current body)
         J = np.zeros(r.shape[:1] + (3, self.chain.n_coordinates), dtype=r.dtype)
         for st in reversed(self.steps):
             name = st.joint.name
             if name not in self.path:
                 continue
             Rj = joints[name][0]
-            r = r + Rj @ st.offset                      # C - p (the joint centre)
+            if st.offset.any():
+                r = r + _apply(Rj, st.offset)           # C - p (the joint centre)
             a = axes[name]
             col = a if st.joint.type == "prismatic" else _cross(a, r)
             for k in np.flatnonzero(st.coeffs):
                 J[:, :, k] += st.coeffs[k] * col
             Rp = bodies[st.joint.parent][0] if st.joint.parent != "rail" else self.E
-            r = r + Rp @ st.origin                      # C - (origin of the parent body)
+            if st.origin.any():
+                r = r + _apply(Rp, st.origin)           # C - (origin of the parent body)
             if st.joint.type == "prismatic":
-                r = r + (theta @ st.coeffs)[:, None] * a
+                r = r + _value(theta, st.coeffs)[:, None] * a
         return J
 
     def jacobian_dot_rate(self, theta, dtheta) -> np.ndarray:
@@ -282,7 +329,7 @@ class Numeric:
 
         Forward recursion along the path to the platform body: angular velocity ``w``, angular
         acceleration ``al``, velocity ``v`` and acceleration ``acc`` of each body origin."""
-        bodies, joints, axes = self._walk(theta)
+        bodies, joints, axes = self._walk(theta, self.path)
         dtheta = np.asarray(dtheta)
         n = len(dtheta)
         zero = np.zeros((n, 3), dtype=np.result_type(dtheta, bodies[self.chain.end.body][1]))
@@ -295,7 +342,7 @@ class Numeric:
                 continue
             w, al, v, acc = state[j.parent]
             a = axes[j.name]
-            s = (dtheta @ st.coeffs)[:, None]
+            s = _value(dtheta, st.coeffs)[:, None]
             p = joints[j.name][1]
             r = p - origin[j.parent]
             wr = _cross(w, r)
@@ -399,7 +446,7 @@ class Numeric:
 
         def at(role, x):
             R, o = bodies[role]
-            return o + R @ x
+            return o + _apply(R, x) if x.any() else o
 
         C = self._end(bodies)
         if not segments:
