@@ -53,8 +53,11 @@ class Leg:
     type_name = "leg"
     #: the kinematic chain (the one declaration of the leg's structure)
     CHAIN: Chain | None = None
-    #: the fused closed form of :mod:`workbench.kernels` for this leg's inverse ("sphere",
-    #: "planar2r") or None (numpy path)
+    #: the fused closed form of :mod:`workbench.kernels` for this leg's inverse, or None (numpy
+    #: path): "sphere" (``|C - B| = l4``, the parallelogram leg's IGM; parameter ``l4``) or
+    #: "planar2r" (a planar 2R arm on the slider; ``l3``, ``l4``, ``elbow``), both for the leg
+    #: coordinates (q, phi2, phi3); the kernels check once per geometry that they reproduce the
+    #: leg's own formulas
     KERNEL: str | None = None
     #: kind of :meth:`fk_constraint` ("sphere", "plane") or None (no closed form: Newton)
     CONSTRAINT: str | None = None
