@@ -396,7 +396,8 @@ def _leg_parameters(robot, i, leg, gravity):
     from workbench.analysis import lagrange_generated as lg
 
     # the rail origin and the attachment point only shift every body by a constant vector,
-    # which changes neither T nor dV/dtheta: the generated code's offsets (l7, r, y0, z0) are 0
+    # which changes neither T nor dV/dtheta: the derivation checks they drop out, and the
+    # generated code takes the declared lengths only
     geometry = {k: float(leg.params.get(k, 0.0)) for k in lg.LEG_GEOMETRY[leg.type_name]}
     bodies = {}
     for role in lg.LEG_BODIES[leg.type_name]:

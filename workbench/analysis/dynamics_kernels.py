@@ -60,7 +60,7 @@ __all__ = ["dynamics_table", "cartesian", "joint_space", "compile_all", "disable
            "GENERATED_SHA256"]
 
 #: sha256 of workbench/analysis/lagrange_generated.py that the kernels below were built against
-GENERATED_SHA256 = "a3302ea28bbc47ec8ca2f5f0c1fc081d1de9d29102615defede2d03222cf894a"
+GENERATED_SHA256 = "b0234d545364c2e763e52728341c0cd7b4f7e363d8f11b7638dd1085ae87d054"
 
 _LOCK = getattr(_wk, "_LOCK", None) or threading.RLock()
 _JIT = dict(cache=True, fastmath=False, error_model="numpy", nogil=True)

@@ -1,7 +1,14 @@
 r"""Symbolic derivation (sympy) of the Lagrange terms of each leg type; generates numeric code.
 
-The open counterpart of the paper's Maple step (eq. 7, 8). For each leg type, in the leg frame
-``E = [e, f, g]`` (the body frames of :mod:`workbench.robots.legs` written in leg coordinates),
+The open counterpart of the paper's Maple step (eq. 7, 8). Each leg type's kinematic chain is
+declared once, as data (``CHAIN`` of the leg class, :mod:`workbench.robots.chain`); this module
+evaluates that declaration symbolically (:func:`leg_kinematics`, the symbolic twin of
+:func:`workbench.robots.chain.frames`) in the leg frame ``E = [e, f, g]``: every joint moves
+its child body by ``Trans(origin) * Motion(axis, value) * Trans(child_offset)``, consecutive
+rotations about the same axis are merged by adding their angles (so the parallelogram's bars
+turn by ``phi3`` and its distal link does not turn, a PRRR leg's second link by
+``phi2 + phi3``), the lengths are the declared parameters and the rail origin ``o`` and the
+attachment point ``c`` (leg axes) are symbols. From the body frames,
 
 * the kinetic energy of every body of the leg,
   ``T_b = 1/2 m_b |v_cb|^2 + 1/2 w_b^T I_b w_b`` with ``c_b = o_b + R_b com_b``,
@@ -10,9 +17,11 @@ The open counterpart of the paper's Maple step (eq. 7, 8). For each leg type, in
 * the potential energy ``V_b = m_b gamma . c_b`` with ``gamma = g E^T e_z`` (gravity along -z in
   world axes, written in the leg frame),
 * for the platform leg, the platform and payload as a translating mass ``m_P`` at the platform
-  point ``P_i(theta_i)`` (the platform keeps its orientation: no rotational energy),
+  point ``P_i(theta_i) = C - c`` (``C``: the chain's end point; the platform keeps its
+  orientation: no rotational energy),
 
-and the Euler-Lagrange expression of the leg's three coordinates ``theta_i = (q, phi2, phi3)``,
+and the Euler-Lagrange expression of each of the leg's coordinates ``theta_i`` (the chain's
+``coordinates``, e.g. ``(q, phi2, phi3)``),
 
 ``tau_j = d/dt dL/dthetadot_j - dL/dtheta_j
         = sum_k (d2L/dthetadot_j dtheta_k) thetadot_k + (d2L/dthetadot_j dthetadot_k) thetaddot_k
@@ -21,17 +30,23 @@ and the Euler-Lagrange expression of the leg's three coordinates ``theta_i = (q,
 is differentiated symbolically, the expanded terms are grouped by their state-dependent factor
 (the parameter combinations become scalar coefficients), common subexpressions are eliminated and
 code is written to :mod:`workbench.analysis.lagrange_generated` (committed;
-``tests/test_dynamics.py`` checks that regenerating gives the same file). The loop closures
-(eq. 9, 10) and the multipliers are handled numerically in :mod:`workbench.analysis.dynamics`
+``tests/test_dynamics.py`` checks that regenerating gives the same file). The rail origin and
+the attachment point shift every body by a constant vector: they drop out of the terms (checked
+here), so the generated code takes only the declared lengths. The loop closures (eq. 9, 10) and
+the multipliers are handled numerically in :mod:`workbench.analysis.dynamics`
 (``[S Gamma_theta^T][F; lambda] = tau``).
 
-Per leg type three functions are written: ``coefficients_<type>`` (the scalar coefficients K
+Per leg type five functions are written: ``coefficients_<type>`` (the scalar coefficients K
 from the inertial and geometric parameters and gravity), ``terms_<type>(K, ca, sa, cb, sb, dq,
-..., ddphi3)`` (the state-dependent part, from the cosines and sines of the leg's two angles of
-``LEG_ANGLES`` and the rates and accelerations; elementwise: the numpy path calls it on columns,
-and :mod:`workbench.analysis.dynamics_kernels` compiles the very same function with numba and
-calls it on floats, so both paths share one text of the formulas) and ``tau_<type>`` (the numpy
-entry point, (N, 3) in and out).
+..., ddphi3)`` (the state-dependent part, from the cosines and sines of the leg's angles of
+``LEG_ANGLES`` -- the distinct rotation angles of its bodies -- and the rates and accelerations;
+elementwise: the numpy path calls it on columns, and :mod:`workbench.analysis.dynamics_kernels`
+compiles the very same function with numba and calls it on floats, so both paths share one text
+of the formulas), ``tau_<type>`` (the numpy entry point, (N, n) in and out), and the leg
+Jacobian of the platform point in leg axes, ``jacobian_<type>(G, ca, sa, cb, sb)``
+(``dP/dtheta``, row-major) and ``jdot_rate_<type>(G, ca, sa, cb, sb, dq, ...)``
+(``dJ/dt thetadot``), ``G`` the values of ``LEG_GEOMETRY``, elementwise as well (the fused
+kernels' leg Jacobians).
 
 Regenerate with::
 
@@ -43,107 +58,194 @@ from __future__ import annotations
 
 import argparse
 import sys
+from functools import lru_cache
 from pathlib import Path
 
 GENERATED = Path(__file__).with_name("lagrange_generated.py")
 
-#: the bodies of each leg type (leg-local roles), as in workbench.robots.legs
-LEG_BODIES = {
-    "PRPaR": ("slider", "proximal", "bar1", "bar2", "distal"),
-    "PRRR": ("slider", "link3", "link4"),
-}
-#: geometry parameters of each leg type
-LEG_GEOMETRY = {
-    "PRPaR": ("l4", "l7", "r", "w"),
-    "PRRR": ("l3", "l4", "l7", "r", "y0", "z0"),
-}
 INERTIA_PARAMS = ("m", "cx", "cy", "cz", "Ixx", "Iyy", "Izz", "Ixy", "Ixz", "Iyz")
-#: the two angles whose cosines and sines are all the terms need: (ca, sa, cb, sb) arguments
-LEG_ANGLES = {
-    "PRPaR": ("phi2", "phi3"),
-    "PRRR": ("phi2", "phi2 + phi3"),
-}
+#: letters of the cosine and sine arguments of the generated functions: ca, sa, cb, sb, ...
+_TRIG_LETTERS = "abcdefghijklmnop"
+_AXIS_NAMES = "xyz"
 
 
-def _rot(axis, a):
+def _chains() -> dict:
+    """Leg type name -> its declared chain, in the registry's order."""
+    from workbench.robots import registry
+
+    return {name: registry.leg_type(name).CHAIN for name in registry.leg_types()}
+
+
+def _number(c):
+    """A declared coefficient (int or float) as an exact sympy number."""
+    import sympy as sp
+
+    if isinstance(c, int) or float(c).is_integer():
+        return sp.Integer(int(c))
+    return sp.Rational(c)
+
+
+def _length(v, geo: dict):
+    """A declared :data:`~workbench.robots.chain.Length` as a sympy expression."""
+    import sympy as sp
+
+    if isinstance(v, (int, float)):
+        return _number(v)
+    out = sp.Integer(0)
+    for c, p in v:
+        if p not in geo:
+            geo[p] = sp.Symbol(p, real=True)
+        out += _number(c) * geo[p]
+    return out
+
+
+def _vector(v, geo: dict):
+    import sympy as sp
+
+    return sp.Matrix([_length(x, geo) for x in v])
+
+
+def _value(chain, value: dict, coords: dict):
+    """A joint value ``{coordinate: coefficient}`` as a linear expression of the coordinates."""
+    import sympy as sp
+
+    return sp.Add(*(_number(c) * coords[name] for name, c in value.items()))
+
+
+def _rot(axis: int, a):
     import sympy as sp
 
     c, s = sp.cos(a), sp.sin(a)
-    if axis == "x":
+    if axis == 0:
         return sp.Matrix([[1, 0, 0], [0, c, -s], [0, s, c]])
-    if axis == "y":
+    if axis == 1:
         return sp.Matrix([[c, 0, s], [0, 1, 0], [-s, 0, c]])
     return sp.Matrix([[c, -s, 0], [s, c, 0], [0, 0, 1]])
 
 
+def _rotation(factors):
+    """The rotation matrix of a product of elementary rotations ``((axis, angle), ...)``."""
+    import sympy as sp
+
+    R = sp.eye(3)
+    for axis, angle in factors:
+        R = R * _rot(axis, angle)
+    return R
+
+
+def _frame_axis(joint):
+    """A joint axis as (frame axis index, sign); the chain declares axes along a frame axis."""
+    nz = [k for k, a in enumerate(joint.axis) if a != 0]
+    if len(nz) != 1 or abs(float(joint.axis[nz[0]])) != 1.0:
+        raise ValueError(f"joint {joint.name!r}: axis {joint.axis} is not +-x, +-y or +-z")
+    return nz[0], (1 if joint.axis[nz[0]] > 0 else -1)
+
+
+@lru_cache(maxsize=None)
 def leg_kinematics(leg_type: str):
-    """Symbolic body frames of one leg in leg coordinates.
+    """Symbolic body frames of one leg in leg coordinates, from its declared chain.
+
+    The rail frame is the leg frame: identity rotation, origin ``o = (o_e, o_f, o_g)``; the
+    attachment point is ``c = (c_e, c_f, c_g)`` (leg axes).
 
     Returns
     -------
     coords : list of sympy.Symbol
-        ``q, phi2, phi3``.
+        The chain's coordinates, e.g. ``q, phi2, phi3``.
     geometry : dict of str to Symbol
+        The declared length parameters (sorted by name).
     frames : dict of str to (R (3x3 Matrix), origin (3x1 Matrix))
+        In the chain's body order.
     P : Matrix
-        The platform point ``P_i(theta_i)``.
+        The platform point ``P_i(theta_i) = C - c``.
+    angles : tuple of sympy expressions
+        The distinct rotation angles of the bodies, in order of appearance.
+    offsets : tuple of Symbol
+        ``o_e, o_f, o_g, c_e, c_f, c_g`` (they drop out of the Lagrange terms).
     """
     import sympy as sp
 
-    q, phi2, phi3 = sp.symbols("q phi2 phi3", real=True)
-    geo = {k: sp.Symbol(k, real=True) for k in LEG_GEOMETRY[leg_type]}
-    e, f = sp.Matrix([1, 0, 0]), sp.Matrix([0, 1, 0])
-    I3 = sp.eye(3)
-    if leg_type == "PRPaR":
-        l4, l7, r, w = (geo[k] for k in ("l4", "l7", "r", "w"))
-        B = (q - l7 + r) * e
-        u = sp.Matrix([sp.cos(phi3) * sp.cos(phi2), sp.sin(phi3), -sp.cos(phi3) * sp.sin(phi2)])
-        P = (q - l7) * e - l4 * u
-        C = P + r * e
-        Ry = _rot("y", phi2)
-        Rbar = Ry * _rot("z", phi3)
-        frames = {"slider": (I3, B), "proximal": (Ry, B), "bar1": (Rbar, C + w / 2 * f),
-                  "bar2": (Rbar, C - w / 2 * f), "distal": (Ry, C)}
-    elif leg_type == "PRRR":
-        l3, l4, l7, r, y0, z0 = (geo[k] for k in ("l3", "l4", "l7", "r", "y0", "z0"))
-        B = sp.Matrix([q - l7 + r, y0, z0])
-        K = B + l3 * sp.Matrix([0, sp.cos(phi2), sp.sin(phi2)])
-        P = sp.Matrix([q - l7, y0 + l3 * sp.cos(phi2) + l4 * sp.cos(phi2 + phi3),
-                       z0 + l3 * sp.sin(phi2) + l4 * sp.sin(phi2 + phi3)])
-        frames = {"slider": (I3, B), "link3": (_rot("x", phi2), B),
-                  "link4": (_rot("x", phi2 + phi3), K)}
-    else:
-        raise KeyError(leg_type)
-    return [q, phi2, phi3], geo, frames, P
+    chain = _chains()[leg_type]
+    coords = {name: sp.Symbol(name, real=True) for name in chain.coordinates}
+    o = sp.Matrix(sp.symbols("o_e o_f o_g", real=True))
+    c = sp.Matrix(sp.symbols("c_e c_f c_g", real=True))
+    geo: dict = {}
+    # a body's orientation as a product of elementary rotations (axis, angle), merged
+    placed = {"rail": ((), o)}
+    for j in chain.joints:
+        if j.parent not in placed:
+            raise ValueError(f"joint {j.name!r}: parent {j.parent!r} comes later in the chain")
+        factors, p = placed[j.parent]
+        R = _rotation(factors)
+        p = p + R * _vector(j.origin, geo)
+        val = _value(chain, j.value, coords)
+        if j.type == "prismatic":
+            p = p + val * (R * sp.Matrix(j.axis).applyfunc(_number))
+        elif j.type == "revolute":
+            axis, sign = _frame_axis(j)
+            angle = sign * val
+            if factors and factors[-1][0] == axis:
+                merged = sp.expand(factors[-1][1] + angle)
+                factors = factors[:-1] + (((axis, merged),) if merged != 0 else ())
+            else:
+                factors = factors + ((axis, angle),)
+        else:
+            raise ValueError(f"joint {j.name!r}: unknown type {j.type!r}")
+        placed[j.child] = (factors, p + _rotation(factors) * _vector(j.child_offset, geo))
+    frames, angles = {}, []
+    for role in chain.roles:
+        factors, p = placed[role]
+        frames[role] = (_rotation(factors), p)
+        for _, a in factors:
+            if a not in angles:
+                angles.append(a)
+    factors, p = placed[chain.end.body]
+    P = p + _rotation(factors) * _vector(chain.end.point, geo) - c
+    geometry = {k: geo[k] for k in sorted(geo)}
+    return (list(coords.values()), geometry, frames, P, tuple(angles),
+            tuple(o) + tuple(c))
 
 
-def _pythagoras(expr, coords):
-    """``expr`` expanded with every ``sin(a)**2`` of the leg's angles (``phi2``, ``phi3``,
-    ``phi2 + phi3``) written ``1 - cos(a)**2``: like terms then cancel (about a third fewer
-    state monomials), the same function."""
+def _tables():
+    """``LEG_BODIES, LEG_GEOMETRY, LEG_ANGLES`` derived from the declared chains."""
+    bodies, geometry, angles = {}, {}, {}
+    for name, chain in _chains().items():
+        _, geo, _, _, ang, _ = leg_kinematics(name)
+        bodies[name] = chain.roles
+        geometry[name] = tuple(geo)
+        angles[name] = tuple(str(a) for a in ang)
+    return bodies, geometry, angles
+
+
+def _pythagoras(expr, angles):
+    """``expr`` expanded with every ``sin(a)**2`` of the leg's angles written
+    ``1 - cos(a)**2``: like terms then cancel (about a third fewer state monomials), the same
+    function."""
     import sympy as sp
 
-    q, phi2, phi3 = coords
-    for a in (phi2, phi3, phi2 + phi3):
+    for a in angles:
         expr = sp.expand(expr.subs(sp.sin(a) ** 2, 1 - sp.cos(a) ** 2))
     return expr
 
 
+@lru_cache(maxsize=None)
 def derive(leg_type: str):
     """Euler-Lagrange expressions of one leg type.
 
     Returns
     -------
-    tau : list of 3 sympy expressions
+    tau : list of sympy expressions, one per coordinate
     inputs : dict
         ``coords, rates, accels`` (lists of Symbols), ``geometry`` (dict), ``bodies``
-        (role -> dict of inertia Symbols), ``mP``, ``gamma`` (3 Symbols).
+        (role -> dict of inertia Symbols), ``mP``, ``gamma`` (3 Symbols), ``P`` (the platform
+        point), ``angles``.
     """
     import sympy as sp
 
-    coords, geo, frames, P = leg_kinematics(leg_type)
-    rates = list(sp.symbols("dq dphi2 dphi3", real=True))
-    accels = list(sp.symbols("ddq ddphi2 ddphi3", real=True))
+    coords, geo, frames, P, angles, offsets = leg_kinematics(leg_type)
+    rates = [sp.Symbol(f"d{c}", real=True) for c in coords]
+    accels = [sp.Symbol(f"dd{c}", real=True) for c in coords]
+    n = len(coords)
     gamma = sp.Matrix(sp.symbols("gx gy gz", real=True))
     mP = sp.Symbol("mP", real=True)
     bodies = {}
@@ -172,14 +274,42 @@ def derive(leg_type: str):
     V += mP * (gamma.T * P)[0]
     L = T - V
     tau = []
-    for j in range(3):
+    for j in range(n):
         dL_dqd = sp.diff(L, rates[j])
-        expr = (sum(sp.diff(dL_dqd, coords[k]) * rates[k] for k in range(3))
-                + sum(sp.diff(dL_dqd, rates[k]) * accels[k] for k in range(3))
+        expr = (sum(sp.diff(dL_dqd, coords[k]) * rates[k] for k in range(n))
+                + sum(sp.diff(dL_dqd, rates[k]) * accels[k] for k in range(n))
                 - sp.diff(L, coords[j]))
-        tau.append(_pythagoras(sp.expand(expr), coords))
+        tau.append(_pythagoras(sp.expand(expr), angles))
+    left = set().union(*(t.free_symbols for t in tau)) & set(offsets)
+    if left:
+        raise ValueError(f"{leg_type}: the Lagrange terms depend on the offsets "
+                         f"{sorted(map(str, left))} (a constant shift cannot matter)")
     return tau, {"coords": coords, "rates": rates, "accels": accels, "geometry": geo,
-                 "bodies": bodies, "mP": mP, "gamma": list(gamma)}
+                 "bodies": bodies, "mP": mP, "gamma": list(gamma), "P": P, "angles": angles,
+                 "offsets": offsets}
+
+
+def _trig_symbols(inp):
+    """cos/sin of the leg's angles -> the argument symbols ``ca, sa, cb, sb, ...``."""
+    import sympy as sp
+
+    if len(inp["angles"]) > len(_TRIG_LETTERS):
+        raise ValueError("too many distinct angles")
+    trig, args = {}, []
+    for k, angle in zip(_TRIG_LETTERS, inp["angles"]):
+        trig[sp.cos(angle)] = cs = sp.Symbol(f"c{k}", real=True)
+        trig[sp.sin(angle)] = sn = sp.Symbol(f"s{k}", real=True)
+        args += [str(cs), str(sn)]
+    return trig, args
+
+
+def _replace_trig(leg_type, exprs, inp, trig):
+    exprs = [sp_e.xreplace(trig) for sp_e in exprs]
+    left = set().union(*(g.free_symbols for g in exprs)) & set(inp["coords"])
+    if left:
+        raise ValueError(f"{leg_type}: terms still depend on {sorted(map(str, left))} beyond "
+                         f"the cosines and sines of {[str(a) for a in inp['angles']]}")
+    return exprs
 
 
 def _function_source(leg_type: str) -> str:
@@ -187,12 +317,18 @@ def _function_source(leg_type: str) -> str:
     from sympy.printing.numpy import NumPyPrinter
 
     tau, inp = derive(leg_type)
+    coords = inp["coords"]
+    n = len(coords)
+    cnames = ", ".join(map(str, coords))
+    roles = tuple(inp["bodies"])
+    geometry = tuple(inp["geometry"])
+    angle_texts = [str(a) for a in inp["angles"]]
     # group the expanded terms by their state-dependent factor: tau_j = sum_k K_jk(params) *
     # m_jk(theta, thetadot, thetaddot). The coefficients K_jk (combinations of the inertial and
     # geometric parameters, like the base parameters of a regressor form) are scalars computed
     # once per call; only the monomials m_jk cost array operations (about 3x fewer than the
     # expanded sum).
-    state = set(inp["coords"] + inp["rates"] + inp["accels"])
+    state = set(coords + inp["rates"] + inp["accels"])
     coefficients = []
     grouped = []
     for j, expr in enumerate(tau):
@@ -209,28 +345,22 @@ def _function_source(leg_type: str) -> str:
             coefficients.append((c, coef))
             terms.append(c * mono)
         grouped.append(sp.Add(*terms))
-    # the angles enter through the cosines and sines of two of them only: those become the
-    # arguments (ca, sa, cb, sb), computed once per sample by the caller (the kernels share them
-    # with the leg Jacobian)
-    q, phi2, phi3 = inp["coords"]
-    trig = {}
-    for k, text in zip("ab", LEG_ANGLES[leg_type]):
-        angle = sp.sympify(text, locals={"phi2": phi2, "phi3": phi3})
-        trig[sp.cos(angle)] = sp.Symbol(f"c{k}", real=True)
-        trig[sp.sin(angle)] = sp.Symbol(f"s{k}", real=True)
-    grouped = [g.xreplace(trig) for g in grouped]
-    left = set().union(*(g.free_symbols for g in grouped)) & {q, phi2, phi3}
-    if left:
-        raise ValueError(f"{leg_type}: terms still depend on {sorted(map(str, left))} beyond "
-                         f"the cosines and sines of {LEG_ANGLES[leg_type]}")
+    # the angles enter through the cosines and sines of the leg's rotation angles only: those
+    # become the arguments (ca, sa, cb, sb, ...), computed once per sample by the caller (the
+    # kernels share them with the leg Jacobian)
+    trig, trig_args = _trig_symbols(inp)
+    grouped = _replace_trig(leg_type, grouped, inp, trig)
     repl, reduced = sp.cse(grouped, symbols=sp.numbered_symbols("x"), optimizations="basic")
     printer = NumPyPrinter({"fully_qualified_modules": True})
     name = f"tau_{leg_type}"
-    roles = LEG_BODIES[leg_type]
     ksyms = [sym for sym, _ in coefficients]
-    state_args = "ca, sa, cb, sb, dq, dphi2, dphi3, ddq, ddphi2, ddphi3"
-    a_text, b_text = (t.replace("phi2", "th[:, 1]").replace("phi3", "th[:, 2]")
-                      for t in LEG_ANGLES[leg_type])
+    rate_args = ", ".join(str(s) for s in inp["rates"])
+    state_args = ", ".join(trig_args) + ", " + rate_args + ", " \
+        + ", ".join(str(s) for s in inp["accels"])
+    columns = {c: sp.Symbol(f"th[:, {k}]") for k, c in enumerate(coords)}
+    angle_code = [str(a.xreplace(columns)) for a in inp["angles"]]
+    trig_desc = " and ".join(f"{k} = {t}" for k, t in zip(_TRIG_LETTERS, angle_texts))
+    trig_names = ", ".join(trig_args)
     # 1. the coefficients K (scalars, once per robot and gravity)
     lines = [
         f"def coefficients_{leg_type}(geometry, bodies, mP, gamma):",
@@ -240,8 +370,8 @@ def _function_source(leg_type: str) -> str:
         f"    Arguments as :func:`{name}`; ``K`` is the first argument of "
         f":func:`terms_{leg_type}`.",
         '    """',
-        f"    {', '.join(LEG_GEOMETRY[leg_type])}, = "
-        f"({', '.join(f'geometry[{k!r}]' for k in LEG_GEOMETRY[leg_type])},)",
+        f"    {', '.join(geometry)}, = "
+        f"({', '.join(f'geometry[{k!r}]' for k in geometry)},)",
         "    gx, gy, gz = gamma",
     ]
     for role in roles:
@@ -259,12 +389,11 @@ def _function_source(leg_type: str) -> str:
     # compiled by numba, on floats (workbench.analysis.dynamics_kernels)
     lines += [
         f"def terms_{leg_type}(K, {state_args}):",
-        f'    """``(tau_q, tau_phi2, tau_phi3)`` of a {leg_type} leg from its coefficients K '
-        f'(generated).',
+        f'    """``({", ".join(f"tau_{c}" for c in coords)})`` of a {leg_type} leg from its '
+        f'coefficients K (generated).',
         "",
-        f"    ``ca, sa, cb, sb``: cos and sin of a = {LEG_ANGLES[leg_type][0]} and "
-        f"b = {LEG_ANGLES[leg_type][1]}; then the",
-        "    rates and accelerations of (q, phi2, phi3). Elementwise: arrays of one shape, or",
+        f"    ``{trig_names}``: cos and sin of {trig_desc}; then the",
+        f"    rates and accelerations of ({cnames}). Elementwise: arrays of one shape, or",
         "    floats (the numba kernels compile this function).",
         '    """',
     ]
@@ -281,15 +410,18 @@ def _function_source(leg_type: str) -> str:
     lines.append(f"    return {', '.join(outs)}")
     lines += ["", ""]
     # 3. the numpy entry point
+    trig_call = ", ".join(f"numpy.{fn}({k})" for k in _TRIG_LETTERS[:len(angle_code)]
+                          for fn in ("cos", "sin"))
+    col_call = ", ".join([f"dth[:, {k}]" for k in range(n)] + [f"ddth[:, {k}]" for k in range(n)])
     lines += [
         f"def {name}(th, dth, ddth, geometry, bodies, mP, gamma):",
         f'    """Euler-Lagrange terms of a {leg_type} leg (generated; see lagrange_derivation).',
         "",
         "    Parameters",
         "    ----------",
-        "    th, dth, ddth : ndarray, shape (N, 3)",
-        "        Leg coordinates (q, phi2, phi3) and their first and second time derivatives.",
-        f"    geometry : dict  ({', '.join(LEG_GEOMETRY[leg_type])})",
+        f"    th, dth, ddth : ndarray, shape (N, {n})",
+        f"        Leg coordinates ({cnames}) and their first and second time derivatives.",
+        f"    geometry : dict  ({', '.join(geometry)})",
         f"    bodies : dict of role ({', '.join(roles)}) to dict of "
         f"({', '.join(INERTIA_PARAMS)}) in body axes",
         "    mP : float",
@@ -299,46 +431,94 @@ def _function_source(leg_type: str) -> str:
         "",
         "    Returns",
         "    -------",
-        "    tau : ndarray, shape (N, 3)",
+        f"    tau : ndarray, shape (N, {n})",
         '    """',
         f"    K = coefficients_{leg_type}(geometry, bodies, mP, gamma)",
-        f"    a, b = {a_text}, {b_text}",
-        f"    tau = terms_{leg_type}(K, numpy.cos(a), numpy.sin(a), numpy.cos(b), numpy.sin(b),",
-        "                         dth[:, 0], dth[:, 1], dth[:, 2], ddth[:, 0], ddth[:, 1], "
-        "ddth[:, 2])",
+        f"    {', '.join(_TRIG_LETTERS[:len(angle_code)])}, = {', '.join(angle_code)},",
+        f"    tau = terms_{leg_type}(K, {trig_call},",
+        f"        {col_call})",
         "    n = len(th)",
         "    return numpy.stack([numpy.broadcast_to(numpy.asarray(t, dtype=float), (n,)) "
         "for t in tau], -1)",
     ]
+    lines += ["", ""]
+    lines += _kinematics_source(leg_type, inp, trig, trig_args, printer)
     return "\n".join(lines) + "\n"
+
+
+def _kinematics_source(leg_type, inp, trig, trig_args, printer):
+    """``jacobian_<type>`` and ``jdot_rate_<type>``: the platform point's leg Jacobian
+    ``dP/dtheta`` (leg axes, row-major) and ``(dJ/dt) thetadot``, elementwise."""
+    import sympy as sp
+
+    coords, rates, P = inp["coords"], inp["rates"], inp["P"]
+    geometry = tuple(inp["geometry"])
+    J = P.jacobian(coords)
+    Jdot = J.applyfunc(lambda x: sum(sp.diff(x, c) * r for c, r in zip(coords, rates)))
+    jd = [sp.expand(x) for x in Jdot * sp.Matrix(rates)]
+    Jl = [sp.expand(x) for x in J]                   # row-major
+    unpack = (f"    {', '.join(geometry)}, = ("
+              + ", ".join(f"G[{k}]" for k in range(len(geometry))) + ",)")
+    out = []
+    for fname, exprs, extra, doc in (
+            ("jacobian", Jl, "", f"``dP/dtheta`` ({len(Jl)} entries, row-major, leg axes)"),
+            ("jdot_rate", jd, ", " + ", ".join(map(str, rates)),
+             "``(dJ/dt) thetadot`` (leg axes)")):
+        exprs = _replace_trig(leg_type, exprs, inp, trig)
+        repl, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("y"), optimizations="basic")
+        out += [
+            f"def {fname}_{leg_type}(G, {', '.join(trig_args)}{extra}):",
+            f'    """{doc} of the platform point of a {leg_type} leg (generated).',
+            "",
+            f"    ``G``: the values of LEG_GEOMETRY[{leg_type!r}]; cosines and sines as for "
+            f":func:`terms_{leg_type}`.",
+            '    """',
+            unpack,
+        ]
+        for sym, expr in repl:
+            out.append(f"    {sym} = {printer.doprint(expr)}")
+        # constant entries as floats: a tuple of one type (numba compiles these functions)
+        out.append("    return (" + ", ".join(repr(float(x)) if x.is_number else printer.doprint(x)
+                                          for x in reduced) + ",)")
+        out += ["", ""]
+    return out[:-2]
 
 
 def generate_source() -> str:
     """The full text of :mod:`workbench.analysis.lagrange_generated`."""
     import sympy as sp
 
+    bodies, geometry, angles = _tables()
+    coordinates = {name: chain.coordinates for name, chain in _chains().items()}
+    types = tuple(bodies)
     head = [
         '"""Generated by workbench.analysis.lagrange_derivation (sympy '
         f'{sp.__version__}); do not edit.',
         "",
         "Euler-Lagrange terms d/dt dL/dthetadot - dL/dtheta of each leg type, from the symbolic",
-        "Lagrangian L = T - V of its bodies (see the derivation module's docstring).",
+        "Lagrangian L = T - V of the bodies of its declared chain (see the derivation module's",
+        "docstring), and the leg Jacobian of its platform point.",
         '"""',
         "",
         "import numpy",
         "",
-        f"LEG_BODIES = {LEG_BODIES!r}",
-        f"LEG_GEOMETRY = {LEG_GEOMETRY!r}",
+        f"LEG_TYPES = {types!r}",
+        f"LEG_COORDINATES = {coordinates!r}",
+        f"LEG_BODIES = {bodies!r}",
+        f"LEG_GEOMETRY = {geometry!r}",
         f"INERTIA_PARAMS = {INERTIA_PARAMS!r}",
-        f"LEG_ANGLES = {LEG_ANGLES!r}",
+        f"LEG_ANGLES = {angles!r}",
         "",
         "",
     ]
-    body = ["\n\n".join(_function_source(t) for t in LEG_BODIES)]
-    tail = ["", "", "FUNCTIONS = {" + ", ".join(f"{t!r}: tau_{t}" for t in LEG_BODIES) + "}",
-            "COEFFICIENTS = {" + ", ".join(f"{t!r}: coefficients_{t}" for t in LEG_BODIES) + "}",
-            "TERMS = {" + ", ".join(f"{t!r}: terms_{t}" for t in LEG_BODIES) + "}", ""]
-    return "\n".join(head) + "\n" + "\n".join(body) + "\n".join(tail)
+    body = ["\n\n".join(_function_source(t) for t in types)]
+    tail = [""]
+    for table, prefix in (("FUNCTIONS", "tau"), ("COEFFICIENTS", "coefficients"),
+                          ("TERMS", "terms"), ("JACOBIANS", "jacobian"),
+                          ("JDOT_RATES", "jdot_rate")):
+        tail.append(f"{table} = {{" + ", ".join(f"{t!r}: {prefix}_{t}" for t in types) + "}")
+    tail.append("")
+    return "\n".join(head) + "\n" + "\n".join(body) + "\n" + "\n".join(tail)
 
 
 def main(argv=None) -> int:
