@@ -78,8 +78,17 @@ a 9 x 9 linear system, solved by block elimination (:func:`solve_multipliers`: i
 of leg a transmits to close the loop with leg b, ``lambda[3:6]`` with leg c (the sign convention of
 eq. 7 with ``Q = S F`` moved to the right-hand side).
 
-Body kinematics per leg type (world axes; ``E = [e, f, g]`` the leg frame)
--------------------------------------------------------------------------
+Body kinematics (world axes; ``E = [e, f, g]`` the leg frame)
+-----------------------------------------------------------
+Every body's motion is composed from its leg type's declared chain (``leg.CHAIN``,
+:mod:`workbench.robots.chain`; :func:`_leg_motion`), joint by joint: a joint at ``d`` from its
+parent's origin moves rigidly with the parent (``J_o += [J_w]_x d``,
+``a_o += wdot x d + w x (w x d)``), then a prismatic joint along ``a`` adds ``value' a`` to the
+origin velocity and ``value'' a + 2 w x value' a`` to its acceleration, a revolute joint about
+``a`` adds ``value' a`` to the angular velocity and ``value'' a + w x value' a`` to its
+derivative. Nothing here is written for a particular leg type; for the two bundled types this
+gives (tests/test_lagrange_chain.py checks the motions against finite differences):
+
 PRPaR leg ``(q, phi2, phi3)``, ``C = P_i + r e``:
 
 =========== ======== =================================== ===============================
@@ -103,6 +112,10 @@ Platform and payload: origin ``P = P_a(theta_a)``, world-aligned, ``w = 0``, ``J
 For every body, with ``r = R_b com_b``: ``J_v = J_o - [r]_x J_w``, ``a_c = a_o + wdot x r + w x (w x r)``.
 
 The frames and centres of mass agree with :meth:`ParallelRobot.body_frames` (tested).
+
+The leg Jacobians of the elimination (:func:`leg_jacobian`) are the generated ones of the
+chain's platform point, evaluated in the fused kernels' order of operations, so both paths
+eliminate with the same numbers.
 """
 
 from __future__ import annotations
@@ -220,81 +233,135 @@ class BodyMotion:
         return _columns_matrix(self.Jo, n), _columns_matrix(Jw, n)
 
 
-def _prpar_motion(leg, th, dth, ddth):
-    """Body motions of a PRPaR leg (see the module docstring)."""
-    q, phi2, phi3 = th[:, 0], th[:, 1], th[:, 2]
-    d2, d3 = dth[:, 1], dth[:, 2]
-    dd2, dd3 = ddth[:, 1], ddth[:, 2]
-    e, f, g = leg.e, leg.f, leg.g
-    B = leg.slider_position(q)
-    J = leg.jacobian(th)
-    P = leg.point(th)
-    aP = np.einsum("nij,nj->ni", J, ddth) + leg.jacobian_dot_rate(th, dth)
-    C = P + leg.c
-    # R_y = E R_y(phi2) = [c2 e - s2 g, f, s2 e + c2 g]; R_bar = R_y R_z(phi3) (explicit columns)
-    c2, s2 = np.cos(phi2)[:, None], np.sin(phi2)[:, None]
-    c3, s3 = np.cos(phi3)[:, None], np.sin(phi3)[:, None]
-    g1 = c2 * e - s2 * g
-    g2 = s2 * e + c2 * g
-    Ry = (g1, f, g2)
-    Rbar = (c3 * g1 + s3 * f, -s3 * g1 + c3 * f, g2)
-    Jo_B = (e, None, None)
-    aB = ddth[:, 0:1] * e
-    JP = (e, np.ascontiguousarray(J[:, :, 1]), np.ascontiguousarray(J[:, :, 2]))
-    Jw_f = (None, f, None)
-    w_f = d2[:, None] * f
-    wd_f = dd2[:, None] * f
-    Jw_bar = (None, f, g2)
-    w_bar = w_f + d3[:, None] * g2
-    wd_bar = wd_f + dd3[:, None] * g2 + (d3 * d2)[:, None] * _cross(f, g2)
-    half = 0.5 * leg.w * f
+def _sum(a, b):
+    """``a + b`` where either may be None (zero)."""
+    if a is None:
+        return b
+    return a if b is None else a + b
+
+
+def _cross_or_none(a, b):
+    return None if a is None or b is None else _cross(a, b)
+
+
+def _apply(R, v):
+    """``R v`` for R (3, 3) or (N, 3, 3) and v (3,) or (N, 3)."""
+    if R.ndim == 2:
+        return R @ v if v.ndim == 1 else v @ R.T
+    if v.ndim == 1:
+        return R @ v
+    return np.einsum("nij,nj->ni", R, v)
+
+
+def _elementary(axis: int, t):
+    """Rotations by ``t`` (N,) about frame axis 0, 1 or 2, shape (N, 3, 3)."""
+    c, s = np.cos(t), np.sin(t)
+    out = np.zeros((len(t), 3, 3))
+    i, j = (axis + 1) % 3, (axis + 2) % 3            # cyclic: R_x, R_y, R_z as usual
+    out[:, axis, axis] = 1.0
+    out[:, i, i], out[:, j, j] = c, c
+    out[:, j, i], out[:, i, j] = s, -s
+    return out
+
+
+def _combination(coefficients, x):
+    """``x @ coefficients`` (x (N, n)) summed over the nonzero coefficients only, or None."""
+    out = None
+    for j, c in enumerate(coefficients):
+        if c != 0.0:
+            out = _sum(out, x[:, j] if c == 1.0 else c * x[:, j])
+    return out
+
+
+class _Moving:
+    """The motion of one frame of a leg's chain: rotation R ((3, 3) while constant, else
+    (N, 3, 3)), origin p, the columns of the origin and angular-velocity Jacobians over the
+    leg coordinates (None: zero), angular velocity and acceleration (None: zero), origin
+    acceleration."""
+
+    __slots__ = ("R", "p", "Jo", "Jw", "w", "wd", "ao")
+
+    def __init__(self, R, p, Jo, Jw, w, wd, ao):
+        self.R, self.p, self.Jo, self.Jw, self.w, self.wd, self.ao = R, p, Jo, Jw, w, wd, ao
+
+    def shifted(self, d):
+        """The frame moved by ``d`` (world, (3,) or (N, 3)) rigidly with this one."""
+        ao = self.ao
+        if self.w is not None:
+            ao = ao + _cross(self.wd, d) + _cross(self.w, _cross(self.w, d))
+        return _Moving(self.R, self.p + d, [_sum(j, _cross_or_none(w, d))
+                                            for j, w in zip(self.Jo, self.Jw)],
+                       self.Jw, self.w, self.wd, ao)
+
+
+def _leg_motion(leg, th, dth, ddth):
+    """Body motions of one leg from its declared chain (``leg.CHAIN``, the numeric twin of
+    :func:`workbench.robots.chain.frames` with velocities and accelerations): every joint moves
+    its child by ``Trans(origin) Motion(axis, value) Trans(child_offset)``; a prismatic joint
+    adds ``value' a`` to the origin velocity (``a`` its world axis) and ``value'' a + 2 w x
+    value' a`` to its acceleration, a revolute joint ``value' a`` to the angular velocity and
+    ``value'' a + w x value' a`` to its derivative.
+
+    Returns
+    -------
+    bodies : dict of body name to BodyMotion
+    platform : (P, J_P columns, a_P)
+        The platform point ``C - c`` and its motion.
+    """
+    from workbench.robots.chain import vector
+
+    chain = leg.CHAIN
+    n, m = th.shape
+    params = leg.params
+    zero = np.zeros((n, 3))
+    moving = {"rail": _Moving(np.asarray(leg.E, float), np.broadcast_to(leg.o, (n, 3)),
+                              [None] * m, [None] * m, None, None, zero)}
+    for j in chain.joints:
+        f = moving[j.parent]
+        f = f.shifted(_apply(f.R, vector(j.origin, params)))
+        coef = chain.coefficients(j.value)
+        val, vd, vdd = (_combination(coef, x) for x in (th, dth, ddth))
+        axis = np.asarray(j.axis, dtype=float)
+        a = _apply(f.R, axis)
+        if j.type == "prismatic":
+            f = f.shifted(val[:, None] * a)
+            Jo = [_sum(col, c * a if c != 0.0 else None) for col, c in zip(f.Jo, coef)]
+            va = vd[:, None] * a
+            ao = f.ao + vdd[:, None] * a
+            if f.w is not None:
+                ao = ao + 2.0 * _cross(f.w, va)
+            f = _Moving(f.R, f.p, Jo, f.Jw, f.w, f.wd, ao)
+        elif j.type == "revolute":
+            k = int(np.flatnonzero(axis)[0])
+            R = f.R @ _elementary(k, axis[k] * val)
+            Jw = [_sum(col, c * a if c != 0.0 else None) for col, c in zip(f.Jw, coef)]
+            va = vd[:, None] * a
+            w = _sum(f.w, va)
+            wd = _sum(f.wd, vdd[:, None] * a)
+            if f.w is not None:
+                wd = wd + _cross(f.w, va)
+            f = _Moving(R, f.p, f.Jo, Jw, w, wd, f.ao)
+        else:
+            raise ValueError(f"joint {j.name!r}: unknown type {j.type!r}")
+        moving[j.child] = f.shifted(_apply(f.R, vector(j.child_offset, params)))
     L = leg.label
-    return {
-        f"slider_{L}": BodyMotion((leg.e, leg.f, leg.g), B, Jo_B, aB),
-        f"proximal_{L}": BodyMotion(Ry, B, Jo_B, aB, Jw_f, w_f, wd_f),
-        f"bar1_{L}": BodyMotion(Rbar, C + half, JP, aP, Jw_bar, w_bar, wd_bar),
-        f"bar2_{L}": BodyMotion(Rbar, C - half, JP, aP, Jw_bar, w_bar, wd_bar),
-        f"distal_{L}": BodyMotion(Ry, C, JP, aP, Jw_f, w_f, wd_f),
-    }, (P, JP, aP)
+    bodies = {}
+    for role in chain.roles:
+        f = moving[role]
+        R = f.R
+        Rc = tuple(R[:, k] if R.ndim == 2 else np.ascontiguousarray(R[:, :, k])
+                   for k in range(3))
+        rotates = any(c is not None for c in f.Jw)
+        bodies[f"{role}_{L}"] = BodyMotion(
+            Rc, np.broadcast_to(f.p, (n, 3)), tuple(f.Jo), f.ao,
+            tuple(f.Jw) if rotates else None,
+            (f.w if f.w is not None else zero) if rotates else None,
+            (f.wd if f.wd is not None else zero) if rotates else None)
+    end = moving[chain.end.body]
+    end = end.shifted(_apply(end.R, vector(chain.end.point, params)))
+    P = end.p - leg.c
+    return bodies, (P, tuple(end.Jo), end.ao)
 
-
-def _prrr_motion(leg, th, dth, ddth):
-    """Body motions of a PRRR leg (see the module docstring)."""
-    q, phi2, phi3 = th[:, 0], th[:, 1], th[:, 2]
-    d2, d3 = dth[:, 1], dth[:, 2]
-    dd2, dd3 = ddth[:, 1], ddth[:, 2]
-    e, f, g = leg.e, leg.f, leg.g
-    c2, s2 = np.cos(phi2)[:, None], np.sin(phi2)[:, None]
-    B = leg.slider_position(q)
-    radial = c2 * f + s2 * g
-    tangent = -s2 * f + c2 * g
-    K = B + leg.l3 * radial
-    Jo_B = (e, None, None)
-    aB = ddth[:, 0:1] * e
-    Jo_K = (e, leg.l3 * tangent, None)
-    aK = aB + leg.l3 * (tangent * dd2[:, None] - radial * (d2 * d2)[:, None])
-    Jw3 = (None, e, None)
-    Jw4 = (None, e, e)
-    w3, wd3 = d2[:, None] * e, dd2[:, None] * e
-    w4, wd4 = (d2 + d3)[:, None] * e, (dd2 + dd3)[:, None] * e
-    # E R_x(a) = [e, c f + s g, -s f + c g]
-    R3 = (e, radial, tangent)
-    c23, s23 = np.cos(phi2 + phi3)[:, None], np.sin(phi2 + phi3)[:, None]
-    R4 = (e, c23 * f + s23 * g, -s23 * f + c23 * g)
-    J = leg.jacobian(th)
-    P = leg.point(th)
-    aP = np.einsum("nij,nj->ni", J, ddth) + leg.jacobian_dot_rate(th, dth)
-    JP = (e, np.ascontiguousarray(J[:, :, 1]), np.ascontiguousarray(J[:, :, 2]))
-    L = leg.label
-    return {
-        f"slider_{L}": BodyMotion((leg.e, leg.f, leg.g), B, Jo_B, aB),
-        f"link3_{L}": BodyMotion(R3, B, Jo_B, aB, Jw3, w3, wd3),
-        f"link4_{L}": BodyMotion(R4, K, Jo_K, aK, Jw4, w4, wd4),
-    }, (P, JP, aP)
-
-
-#: leg type name -> body-motion kernel; a new leg type registers its kernel here
-LEG_KERNELS = {"PRPaR": _prpar_motion, "PRRR": _prrr_motion}
 
 _WORLD = (np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0]))
 
@@ -313,13 +380,8 @@ def body_motions(robot, theta, dtheta, ddtheta):
         Body name -> (leg index whose coordinates it depends on, motion).
     """
     out = {}
-    for i, leg in enumerate(robot.legs):
-        sl = slice(3 * i, 3 * i + 3)
-        try:
-            kernel = LEG_KERNELS[leg.type_name]
-        except KeyError:
-            raise NotImplementedError(f"no dynamics kernel for leg type {leg.type_name!r}") from None
-        bodies, (P, JP, aP) = kernel(leg, theta[:, sl], dtheta[:, sl], ddtheta[:, sl])
+    for i, (sl, leg) in enumerate(zip(robot.leg_slices, robot.legs)):
+        bodies, (P, JP, aP) = _leg_motion(leg, theta[:, sl], dtheta[:, sl], ddtheta[:, sl])
         for k, m in bodies.items():
             out[k] = (i, m)
         if i == robot.PLATFORM_LEG:
@@ -338,7 +400,8 @@ def generalized_forces(robot, theta, dtheta, ddtheta, gravity: float = GRAVITY):
     the platform and the payload) have their wrenches summed before the projection.
     """
     n = len(theta)
-    tau = np.zeros((n, 9))
+    starts = [sl.start for sl in robot.leg_slices]
+    tau = np.zeros((n, robot.leg_slices[-1].stop))
     ge = gravity * E_Z
     # id(Jacobian) -> [Jacobian columns, leg index, summed force or moment]
     forces: dict[int, list] = {}
@@ -387,7 +450,7 @@ def generalized_forces(robot, theta, dtheta, ddtheta, gravity: float = GRAVITY):
         for J, i, vec in store.values():
             for k, col in enumerate(J):
                 if col is not None:
-                    tau[:, 3 * i + k] += _dot(col, vec)
+                    tau[:, starts[i] + k] += _dot(col, vec)
     return tau
 
 
@@ -398,7 +461,7 @@ def _leg_parameters(robot, i, leg, gravity):
     # the rail origin and the attachment point only shift every body by a constant vector,
     # which changes neither T nor dV/dtheta: the derivation checks they drop out, and the
     # generated code takes the declared lengths only
-    geometry = {k: float(leg.params.get(k, 0.0)) for k in lg.LEG_GEOMETRY[leg.type_name]}
+    geometry = {k: float(getattr(leg, k)) for k in lg.LEG_GEOMETRY[leg.type_name]}
     bodies = {}
     for role in lg.LEG_BODIES[leg.type_name]:
         b = robot.bodies[f"{role}_{leg.label}"]
@@ -422,9 +485,8 @@ def generalized_forces_lagrange(robot, theta, dtheta, ddtheta, gravity: float = 
     """
     from workbench.analysis import lagrange_generated as lg
 
-    tau = np.empty((len(theta), 9))
-    for i, leg in enumerate(robot.legs):
-        sl = slice(3 * i, 3 * i + 3)
+    tau = np.empty((len(theta), robot.leg_slices[-1].stop))
+    for i, (sl, leg) in enumerate(zip(robot.leg_slices, robot.legs)):
         try:
             fn = lg.FUNCTIONS[leg.type_name]
         except KeyError:
@@ -461,6 +523,44 @@ def _inv3(M):
     return out / det[:, None, None]
 
 
+def _angle(row, th):
+    """A leg angle from its coefficients over the leg coordinates (``LEG_ANGLE_COEFFICIENTS``),
+    summed over the nonzero ones in order, as the fused kernels do."""
+    a = None
+    for j, c in enumerate(row):
+        if c != 0.0:
+            t = th[:, j] if c == 1.0 else c * th[:, j]
+            a = t if a is None else a + t
+    return np.zeros(len(th)) if a is None else a
+
+
+def leg_jacobian(leg, th):
+    """``dP/dtheta`` of one leg, shape (N, 3, n): ``E`` times the leg-axes Jacobian generated
+    from the leg type's declared chain (:mod:`workbench.analysis.lagrange_generated`), in the
+    order of operations of the fused kernels (both paths eliminate with the same numbers); the
+    leg's own ``jacobian`` for a type without generated code."""
+    from workbench.analysis import lagrange_generated as lg
+
+    name = getattr(leg, "type_name", None)
+    fn = lg.JACOBIANS.get(name)
+    m = th.shape[1]
+    if fn is None or m != len(lg.LEG_COORDINATES[name]):
+        return leg.jacobian(th)
+    n = len(th)
+    trig = []
+    for row in lg.LEG_ANGLE_COEFFICIENTS[name]:
+        a = _angle(row, th)
+        trig += [np.cos(a), np.sin(a)]
+    G = [float(getattr(leg, k)) for k in lg.LEG_GEOMETRY[name]]
+    Jl = [np.broadcast_to(np.asarray(x, dtype=float), (n,)) for x in fn(G, *trig)]
+    E = np.asarray(leg.E, dtype=float)
+    J = np.empty((n, 3, m))
+    for r in range(3):
+        for k in range(m):
+            J[:, r, k] = E[r, 0] * Jl[k] + E[r, 1] * Jl[m + k] + E[r, 2] * Jl[2 * m + k]
+    return J
+
+
 def solve_multipliers(robot, theta, tau):
     """Solve ``[S  Gamma_theta^T] [F; lambda] = tau`` by block elimination.
 
@@ -488,14 +588,13 @@ def solve_multipliers(robot, theta, tau):
     lam : ndarray, shape (N, 6)
     """
     u, w = [], []
-    for i, leg in enumerate(robot.legs):
-        sl = slice(3 * i, 3 * i + 3)
-        JiT_inv = _inv3(np.swapaxes(leg.jacobian(theta[:, sl]), 1, 2))
+    for sl, leg in zip(robot.leg_slices, robot.legs):
+        JiT_inv = _inv3(np.swapaxes(leg_jacobian(leg, theta[:, sl]), 1, 2))
         u.append(JiT_inv[:, :, 0])
         w.append(np.einsum("nij,nj->ni", JiT_inv, tau[:, sl]))
     U = np.stack(u, -1)
-    F = np.einsum("nij,nj->ni", _inv3(U), w[0] + w[1] + w[2])
-    lam = np.concatenate([u[1] * F[:, 1:2] - w[1], u[2] * F[:, 2:3] - w[2]], -1)
+    F = np.einsum("nij,nj->ni", _inv3(U), sum(w[1:], w[0]))
+    lam = np.concatenate([u[i] * F[:, i:i + 1] - w[i] for i in range(1, len(w))], -1)
     return F, lam
 
 
@@ -503,11 +602,13 @@ def solve_multipliers_dense(robot, theta, tau):
     """The same system by a batched 9 x 9 ``numpy.linalg.solve`` on ``[S  Gamma_theta^T]`` built
     from ``robot.constraint_jacobian`` (reference for :func:`solve_multipliers`)."""
     G = robot.constraint_jacobian(theta)
-    M = np.empty((len(theta), 9, 9))
-    M[:, :, 0:3] = actuator_selector(robot)
-    M[:, :, 3:9] = np.swapaxes(G, 1, 2)
+    S = actuator_selector(robot)
+    m, k = S.shape
+    M = np.empty((len(theta), m, m))
+    M[:, :, 0:k] = S
+    M[:, :, k:] = np.swapaxes(G, 1, 2)
     sol = np.linalg.solve(M, tau[..., None])[..., 0]
-    return sol[:, 0:3], sol[:, 3:9]
+    return sol[:, 0:k], sol[:, k:]
 
 
 def _inverse_dynamics_block_numpy(robot, theta, dtheta, ddtheta, gravity, method="lagrange"):
@@ -576,8 +677,8 @@ def inverse_dynamics(robot, theta, dtheta, ddtheta, gravity: float = GRAVITY,
     table = _kernel_table(robot, gravity, method)
     if n <= chunk or table is not None:
         return _inverse_dynamics_block(robot, theta, dtheta, ddtheta, gravity, method, table)
-    F = np.empty((n, 3))
-    lam = np.empty((n, 6))
+    F = np.empty((n, len(robot.legs)))
+    lam = np.empty((n, 3 * (len(robot.legs) - 1)))
     for k0 in range(0, n, chunk):
         sl = slice(k0, min(n, k0 + chunk))
         F[sl], lam[sl] = _inverse_dynamics_block(robot, theta[sl], dtheta[sl], ddtheta[sl],
@@ -613,8 +714,8 @@ def _inverse_dynamics_cartesian_numpy(robot, P, v, a, gravity=GRAVITY, method="l
     blocks of ``chunk`` samples."""
     P, v, a = (np.asarray(x, dtype=float).reshape(-1, 3) for x in (P, v, a))
     n = len(P)
-    F = np.empty((n, 3))
-    lam = np.empty((n, 6))
+    F = np.empty((n, len(robot.legs)))
+    lam = np.empty((n, 3 * (len(robot.legs) - 1)))
     ok = np.empty(n, bool)
     for k0 in range(0, n, chunk):
         sl = slice(k0, min(n, k0 + chunk))
@@ -725,11 +826,11 @@ def run_dynamics(robot, trajectory_result, settings: DynamicsSettings | None = N
     settings.validate()
     tr = trajectory_result
     theta, dth, ddth = tr.theta, tr.dtheta, tr.ddtheta
-    if theta is None or theta.shape[1] != 9:
+    if theta is None or theta.shape[1] != robot.leg_slices[-1].stop:
         raise InputError("the trajectory has no joint motion (use run_trajectory)", "dynamics")
     n = len(theta)
-    F = np.empty((n, 3))
-    lam = np.empty((n, 6))
+    F = np.empty((n, len(robot.legs)))
+    lam = np.empty((n, 3 * (len(robot.legs) - 1)))
     table = _kernel_table(robot, settings.gravity, settings.method)
     for k0 in range(0, n, settings.chunk):
         if cancel and cancel():
@@ -749,7 +850,7 @@ def run_dynamics(robot, trajectory_result, settings: DynamicsSettings | None = N
 __all__ = ["DynamicsSettings", "DynamicsResult", "run_dynamics", "inverse_dynamics",
            "generalized_forces_lagrange", "solve_multipliers", "solve_multipliers_dense",
            "inverse_dynamics_cartesian", "generalized_forces", "body_motions", "actuator_selector",
-           "LEG_KERNELS", "GRAVITY"]
+           "GRAVITY"]
 
 
 # --- analysis protocol (workbench.analysis.contract) ----------------------------------------

@@ -4,11 +4,12 @@ One pass per sample, in float64 and without fast-math, of what the numpy path do
 passes over (N, 3) and (N, 3, 3) temporaries:
 
 * from the platform motion (P, v, a) (:func:`cartesian`, behind
-  :func:`~workbench.analysis.dynamics.inverse_dynamics_cartesian`): the leg coordinates
-  (:meth:`PRPaRLeg.inverse`, :meth:`PRRRLeg.inverse`), the leg Jacobians ``J_i`` and
-  ``Jdot_i thetadot_i`` (:meth:`Leg.jacobian`, :meth:`Leg.jacobian_dot_rate`), the rates
-  ``thetadot_i = J_i^-1 v`` and accelerations ``thetaddot_i = J_i^-1 (a - Jdot_i thetadot_i)``
-  (``robot.motion``), then as below;
+  :func:`~workbench.analysis.dynamics.inverse_dynamics_cartesian`): the leg coordinates come
+  from the legs' own closed-form ``inverse`` (``robot.joint_coordinates``, the numpy path's),
+  then one kernel pass computes the leg Jacobians ``J_i`` and ``Jdot_i thetadot_i`` (the
+  generated ``jacobian_<type>`` and ``jdot_rate_<type>`` of the platform point, derived from the
+  declared chain), the rates ``thetadot_i = J_i^-1 v`` and accelerations
+  ``thetaddot_i = J_i^-1 (a - Jdot_i thetadot_i)`` (``robot.motion``), then as below;
 * from (theta, thetadot, thetaddot) (:func:`joint_space`, behind
   :func:`~workbench.analysis.dynamics.inverse_dynamics` and ``run_dynamics``): the Lagrange
   terms ``tau_i`` of each leg (the generated ``terms_<type>`` of
@@ -24,11 +25,15 @@ poses and parallel singularities included).
 
 Robots
 ------
-A robot is described by a small table (:func:`dynamics_table`): per leg its type (PRPaR or
-PRRR), its frame ``E``, ``c - o``, its lengths and elbow sign, and the coefficients K of its
-generated Lagrange terms (inertia, geometry and gravity). A leg of another type, a robot with
-another number of legs or coordinates, or one whose numpy path disagrees with the kernels on a
-seeded sample (checked once per table content) gets ``None``: the callers use the numpy path.
+A robot is described by a small table (:func:`dynamics_table`): per leg its kind (the index of
+its type in :data:`KERNEL_TYPES`, which picks its generated functions: nothing here is written
+for a particular leg type), its frame ``E``, the coefficients of its angles over its
+coordinates (``LEG_ANGLE_COEFFICIENTS``), its lengths (``LEG_GEOMETRY``), and the coefficients
+K of its generated Lagrange terms (inertia, geometry and gravity). The kernels are written for
+three legs of three coordinates, the first actuated, and two angles per leg (every generated
+type so far); a leg of a type without generated terms or of another shape, or a robot whose
+numpy path disagrees with the kernels on a seeded sample (checked once per table content),
+gets ``None``: the callers use the numpy path.
 
 Compilation and threads
 -----------------------
@@ -60,19 +65,49 @@ __all__ = ["dynamics_table", "cartesian", "joint_space", "compile_all", "disable
            "GENERATED_SHA256"]
 
 #: sha256 of workbench/analysis/lagrange_generated.py that the kernels below were built against
-GENERATED_SHA256 = "b0234d545364c2e763e52728341c0cd7b4f7e363d8f11b7638dd1085ae87d054"
+GENERATED_SHA256 = "524d0689056759027c8f1b459bd9bb6bee009150357d6ff69f4edb462e7a8d5a"
 
 _LOCK = getattr(_wk, "_LOCK", None) or threading.RLock()
 _JIT = dict(cache=True, fastmath=False, error_model="numpy", nogil=True)
 
-PRPAR, PRRR = 0.0, 1.0
-# table columns: type, E row-major (E[j, k] at 1 + 3 j + k), c - o, l3, l4, elbow
-TYPE, E0, D0, L3, L4, ELBOW, NT = 0, 1, 10, 13, 14, 15, 16
+#: the number of leg coordinates and of rotation angles the kernels are written for
+N_COORDINATES, N_ANGLES = 3, 2
+#: the generated leg types the kernels cover (those of N_COORDINATES coordinates, N_ANGLES
+#: angles and a single actuated first coordinate); a leg's kind is its index here
+KERNEL_TYPES = tuple(
+    name for name in lg.LEG_TYPES
+    if len(lg.LEG_COORDINATES[name]) == N_COORDINATES and len(lg.LEG_ANGLES[name]) == N_ANGLES)
+#: the most geometry values of a covered type
+N_GEOMETRY = max((len(lg.LEG_GEOMETRY[name]) for name in KERNEL_TYPES), default=0)
+# table columns: kind, E row-major (E[j, k] at E0 + 3 j + k), the angle coefficients
+# (A0 + 3 k + j: coordinate j in angle k), the geometry values of LEG_GEOMETRY
+KIND, E0, A0, G0 = 0, 1, 10, 16
+NT = G0 + N_GEOMETRY
 
-assert lg.LEG_ANGLES == {"PRPaR": ("phi2", "phi3"), "PRRR": ("phi2", "phi2 + phi3")}, \
-    "the angles of the generated terms changed: update _trig"
-_terms_prpar = njit(**_JIT)(lg.terms_PRPaR)
-_terms_prrr = njit(**_JIT)(lg.terms_PRRR)
+
+def _select(functions):
+    """One compiled function ``f(kind, *args)`` calling ``functions[kind](*args)``: the
+    generated functions of the covered types, picked by the table's kind (numba cannot index a
+    tuple of functions at run time, so the choice is a chain of compiled calls)."""
+    head = njit(**_JIT)(functions[0])
+    if len(functions) == 1:
+        @njit(**_JIT)
+        def only(kind, *args):
+            return head(*args)
+        return only
+    rest = _select(functions[1:])
+
+    @njit(**_JIT)
+    def pick(kind, *args):
+        if kind == 0:
+            return head(*args)
+        return rest(kind - 1, *args)
+    return pick
+
+
+_terms = _select([lg.TERMS[name] for name in KERNEL_TYPES])
+_leg_jacobian = _select([lg.JACOBIANS[name] for name in KERNEL_TYPES])
+_leg_jdot_rate = _select([lg.JDOT_RATES[name] for name in KERNEL_TYPES])
 
 
 def generated_sha256() -> str:
@@ -82,91 +117,55 @@ def generated_sha256() -> str:
 
 # --- one leg, one sample -----------------------------------------------------------------------
 @njit(**_JIT)
-def _ik(x, y, z, T, i):
-    """``Leg.inverse`` of one leg at one platform point: (q, phi2, phi3, ok)."""
-    xc = x + T[i, D0]
-    yc = y + T[i, D0 + 1]
-    zc = z + T[i, D0 + 2]
-    pe = xc * T[i, E0] + yc * T[i, E0 + 3] + zc * T[i, E0 + 6]
-    pf = xc * T[i, E0 + 1] + yc * T[i, E0 + 4] + zc * T[i, E0 + 7]
-    pg = xc * T[i, E0 + 2] + yc * T[i, E0 + 5] + zc * T[i, E0 + 8]
-    l4 = T[i, L4]
-    if T[i, TYPE] == PRPAR:
-        rad = l4 ** 2 - pf ** 2 - pg ** 2
-        if not rad > 0.0:
-            return 0.0, 0.0, 0.0, False
-        S = math.sqrt(rad)
-        t = -pf / l4
-        if t < -1.0:
-            t = -1.0
-        elif t > 1.0:
-            t = 1.0
-        return pe + S, math.atan2(pg, S), math.asin(t), True
-    l3 = T[i, L3]
-    d2 = pf * pf + pg * pg
-    c3 = (d2 - l3 ** 2 - l4 ** 2) / (2 * l3 * l4)
-    if not abs(c3) < 1.0:
-        return 0.0, 0.0, 0.0, False
-    phi3 = T[i, ELBOW] * math.acos(c3)
-    phi2 = math.atan2(pg, pf) - math.atan2(l4 * math.sin(phi3), l3 + l4 * math.cos(phi3))
-    phi2 = (phi2 + np.pi) % (2 * np.pi) - np.pi
-    return pe, phi2, phi3, True
+def _angle(T, i, k, q, p2, p3):
+    """Angle k of leg i (``LEG_ANGLES``) from its coordinates: the declared linear combination,
+    summed over its nonzero coefficients only (``phi2 + phi3`` exactly as the numpy path)."""
+    c = (T[i, A0 + 3 * k], T[i, A0 + 3 * k + 1], T[i, A0 + 3 * k + 2])
+    x = (q, p2, p3)
+    a = 0.0
+    first = True
+    for j in range(3):
+        if c[j] != 0.0:
+            t = x[j] if c[j] == 1.0 else c[j] * x[j]
+            a = t if first else a + t
+            first = False
+    return a
 
 
 @njit(**_JIT)
-def _trig(T, i, p2, p3):
-    """The cosines and sines of one leg's Jacobian and Lagrange terms: (cos phi2, sin phi2,
-    cos u, sin u) with u = phi3 (PRPaR) or phi2 + phi3 (PRRR), the generator's LEG_ANGLES."""
-    if T[i, TYPE] == PRPAR:
-        return math.cos(p2), math.sin(p2), math.cos(p3), math.sin(p3)
-    p23 = p2 + p3
-    return math.cos(p2), math.sin(p2), math.cos(p23), math.sin(p23)
+def _trig(T, i, q, p2, p3):
+    """The cosines and sines of one leg's angles (the generator's LEG_ANGLES), shared by its
+    Jacobian and its Lagrange terms: (ca, sa, cb, sb)."""
+    a = _angle(T, i, 0, q, p2, p3)
+    b = _angle(T, i, 1, q, p2, p3)
+    return math.cos(a), math.sin(a), math.cos(b), math.sin(b)
 
 
 @njit(**_JIT)
-def _jacobian(T, i, c2, s2, c3, s3):
-    """``Leg.jacobian`` of one leg: J row-major (9 floats), from :func:`_trig`."""
-    e0, e1, e2 = T[i, E0], T[i, E0 + 3], T[i, E0 + 6]
-    f0, f1, f2 = T[i, E0 + 1], T[i, E0 + 4], T[i, E0 + 7]
-    g0, g1, g2 = T[i, E0 + 2], T[i, E0 + 5], T[i, E0 + 8]
-    l4 = T[i, L4]
-    if T[i, TYPE] == PRPAR:
-        # du2 = E (-c3 s2, 0, -c3 c2), du3 = E (-s3 c2, c3, s3 s2); J = [e, -l4 du2, -l4 du3]
-        a0, a2 = -c3 * s2, -c3 * c2
-        b0, b1, b2 = -s3 * c2, c3, s3 * s2
-        return (e0, -l4 * (a0 * e0 + a2 * g0), -l4 * (b0 * e0 + b1 * f0 + b2 * g0),
-                e1, -l4 * (a0 * e1 + a2 * g1), -l4 * (b0 * e1 + b1 * f1 + b2 * g1),
-                e2, -l4 * (a0 * e2 + a2 * g2), -l4 * (b0 * e2 + b1 * f2 + b2 * g2))
-    l3 = T[i, L3]
-    c23, s23 = c3, s3
-    # J = E [[1, 0, 0], [0, -l3 s2 - l4 s23, -l4 s23], [0, l3 c2 + l4 c23, l4 c23]]
-    m11, m12 = -l3 * s2 - l4 * s23, -l4 * s23
-    m21, m22 = l3 * c2 + l4 * c23, l4 * c23
-    return (e0, f0 * m11 + g0 * m21, f0 * m12 + g0 * m22,
-            e1, f1 * m11 + g1 * m21, f1 * m12 + g1 * m22,
-            e2, f2 * m11 + g2 * m21, f2 * m12 + g2 * m22)
+def _world(T, i, M, k):
+    """Column k of ``E M`` for M (3 x 3) row-major."""
+    return (T[i, E0] * M[k] + T[i, E0 + 1] * M[3 + k] + T[i, E0 + 2] * M[6 + k],
+            T[i, E0 + 3] * M[k] + T[i, E0 + 4] * M[3 + k] + T[i, E0 + 5] * M[6 + k],
+            T[i, E0 + 6] * M[k] + T[i, E0 + 7] * M[3 + k] + T[i, E0 + 8] * M[6 + k])
 
 
 @njit(**_JIT)
-def _jdot_rate(T, i, c2, s2, c3, s3, d2, d3):
-    """``Leg.jacobian_dot_rate`` of one leg (3 floats), from :func:`_trig`."""
-    e0, e1, e2 = T[i, E0], T[i, E0 + 3], T[i, E0 + 6]
-    f0, f1, f2 = T[i, E0 + 1], T[i, E0 + 4], T[i, E0 + 7]
-    g0, g1, g2 = T[i, E0 + 2], T[i, E0 + 5], T[i, E0 + 8]
-    l4 = T[i, L4]
-    if T[i, TYPE] == PRPAR:
-        dd, dx, ee = d2 * d2, d2 * d3, d3 * d3
-        u0 = -c3 * c2 * dd + 2 * (s3 * s2) * dx + (-c3 * c2) * ee
-        u1 = (-s3) * ee
-        u2 = c3 * s2 * dd + 2 * (s3 * c2) * dx + c3 * s2 * ee
-        return (-l4 * (u0 * e0 + u1 * f0 + u2 * g0), -l4 * (u0 * e1 + u1 * f1 + u2 * g1),
-                -l4 * (u0 * e2 + u1 * f2 + u2 * g2))
-    l3 = T[i, L3]
-    c23, s23 = c3, s3
-    d23 = d2 + d3
-    ay = -l3 * c2 * d2 ** 2 - l4 * c23 * d23 ** 2
-    az = -l3 * s2 * d2 ** 2 - l4 * s23 * d23 ** 2
-    return f0 * ay + g0 * az, f1 * ay + g1 * az, f2 * ay + g2 * az
+def _jacobian(T, i, ca, sa, cb, sb):
+    """``Leg.jacobian`` of one leg: ``E`` times the generated leg-axes Jacobian, row-major."""
+    Jl = _leg_jacobian(int(T[i, KIND]), T[i, G0:], ca, sa, cb, sb)
+    c0 = _world(T, i, Jl, 0)
+    c1 = _world(T, i, Jl, 1)
+    c2 = _world(T, i, Jl, 2)
+    return (c0[0], c1[0], c2[0], c0[1], c1[1], c2[1], c0[2], c1[2], c2[2])
+
+
+@njit(**_JIT)
+def _jdot_rate(T, i, ca, sa, cb, sb, dq, d2, d3):
+    """``Leg.jacobian_dot_rate`` of one leg: ``E`` times the generated leg-axes term."""
+    j = _leg_jdot_rate(int(T[i, KIND]), T[i, G0:], ca, sa, cb, sb, dq, d2, d3)
+    return (T[i, E0] * j[0] + T[i, E0 + 1] * j[1] + T[i, E0 + 2] * j[2],
+            T[i, E0 + 3] * j[0] + T[i, E0 + 4] * j[1] + T[i, E0 + 5] * j[2],
+            T[i, E0 + 6] * j[0] + T[i, E0 + 7] * j[1] + T[i, E0 + 8] * j[2])
 
 
 @njit(**_JIT)
@@ -186,12 +185,10 @@ def _inv_jt(J):
 
 
 @njit(**_JIT)
-def _tau(Ki, T, i, c2, s2, c3, s3, dq, d2, d3, ddq, dd2, dd3):
-    """Lagrange terms of leg i (generated ``terms_<type>``) with its coefficients Ki, from the
-    cosines and sines of :func:`_trig` (the generator's ``LEG_ANGLES``)."""
-    if T[i, TYPE] == PRPAR:
-        return _terms_prpar(Ki, c2, s2, c3, s3, dq, d2, d3, ddq, dd2, dd3)
-    return _terms_prrr(Ki, c2, s2, c3, s3, dq, d2, d3, ddq, dd2, dd3)
+def _tau(Ki, T, i, ca, sa, cb, sb, dq, d2, d3, ddq, dd2, dd3):
+    """Lagrange terms of leg i (the generated ``terms_<type>`` of its kind) with its
+    coefficients Ki, from the cosines and sines of :func:`_trig`."""
+    return _terms(int(T[i, KIND]), Ki, ca, sa, cb, sb, dq, d2, d3, ddq, dd2, dd3)
 
 
 @njit(**_JIT)
@@ -226,10 +223,10 @@ def _eliminate(ua, ub, uc, F, lam, n):
 @njit(**_JIT)
 def _leg_joint(T, Ki, i, th, dth, ddth, n):
     k = 3 * i
-    p2, p3 = th[n, k + 1], th[n, k + 2]
-    c2, s2, c3, s3 = _trig(T, i, p2, p3)
-    N = _inv_jt(_jacobian(T, i, c2, s2, c3, s3))
-    t0, t1, t2 = _tau(Ki, T, i, c2, s2, c3, s3, dth[n, k], dth[n, k + 1], dth[n, k + 2],
+    q, p2, p3 = th[n, k], th[n, k + 1], th[n, k + 2]
+    ca, sa, cb, sb = _trig(T, i, q, p2, p3)
+    N = _inv_jt(_jacobian(T, i, ca, sa, cb, sb))
+    t0, t1, t2 = _tau(Ki, T, i, ca, sa, cb, sb, dth[n, k], dth[n, k + 1], dth[n, k + 2],
                       ddth[n, k], ddth[n, k + 1], ddth[n, k + 2])
     return _uw(N, t0, t1, t2)
 
@@ -244,32 +241,28 @@ def _k_joint(th, dth, ddth, T, Ka, Kb, Kc, F, lam):
 
 
 @njit(**_JIT)
-def _leg_cart(T, Ki, i, q, p2, p3, v0, v1, v2, a0, a1, a2):
-    c2, s2, c3, s3 = _trig(T, i, p2, p3)
-    N = _inv_jt(_jacobian(T, i, c2, s2, c3, s3))
+def _leg_cart(T, Ki, i, th, n, v0, v1, v2, a0, a1, a2):
+    k = 3 * i
+    q, p2, p3 = th[n, k], th[n, k + 1], th[n, k + 2]
+    ca, sa, cb, sb = _trig(T, i, q, p2, p3)
+    N = _inv_jt(_jacobian(T, i, ca, sa, cb, sb))
     # thetadot = J^-1 v = N^T v
     dq = N[0] * v0 + N[3] * v1 + N[6] * v2
     d2 = N[1] * v0 + N[4] * v1 + N[7] * v2
     d3 = N[2] * v0 + N[5] * v1 + N[8] * v2
-    j0, j1, j2 = _jdot_rate(T, i, c2, s2, c3, s3, d2, d3)
+    j0, j1, j2 = _jdot_rate(T, i, ca, sa, cb, sb, dq, d2, d3)
     r0, r1, r2 = a0 - j0, a1 - j1, a2 - j2
     ddq = N[0] * r0 + N[3] * r1 + N[6] * r2
     dd2 = N[1] * r0 + N[4] * r1 + N[7] * r2
     dd3 = N[2] * r0 + N[5] * r1 + N[8] * r2
-    t0, t1, t2 = _tau(Ki, T, i, c2, s2, c3, s3, dq, d2, d3, ddq, dd2, dd3)
+    t0, t1, t2 = _tau(Ki, T, i, ca, sa, cb, sb, dq, d2, d3, ddq, dd2, dd3)
     return _uw(N, t0, t1, t2)
 
 
 @njit(parallel=True, **_JIT)
-def _k_cart(P, v, a, T, Ka, Kb, Kc, F, lam, ok):
-    for n in prange(P.shape[0]):
-        x, y, z = P[n, 0], P[n, 1], P[n, 2]
-        qa, p2a, p3a, oka = _ik(x, y, z, T, 0)
-        qb, p2b, p3b, okb = _ik(x, y, z, T, 1)
-        qc, p2c, p3c, okc = _ik(x, y, z, T, 2)
-        good = oka and okb and okc
-        ok[n] = good
-        if not good:
+def _k_cart(th, ok, v, a, T, Ka, Kb, Kc, F, lam):
+    for n in prange(th.shape[0]):
+        if not ok[n]:
             for k in range(3):
                 F[n, k] = np.nan
             for k in range(6):
@@ -277,24 +270,26 @@ def _k_cart(P, v, a, T, Ka, Kb, Kc, F, lam, ok):
             continue
         v0, v1, v2 = v[n, 0], v[n, 1], v[n, 2]
         a0, a1, a2 = a[n, 0], a[n, 1], a[n, 2]
-        ua = _leg_cart(T, Ka, 0, qa, p2a, p3a, v0, v1, v2, a0, a1, a2)
-        ub = _leg_cart(T, Kb, 1, qb, p2b, p3b, v0, v1, v2, a0, a1, a2)
-        uc = _leg_cart(T, Kc, 2, qc, p2c, p3c, v0, v1, v2, a0, a1, a2)
+        ua = _leg_cart(T, Ka, 0, th, n, v0, v1, v2, a0, a1, a2)
+        ub = _leg_cart(T, Kb, 1, th, n, v0, v1, v2, a0, a1, a2)
+        uc = _leg_cart(T, Kc, 2, th, n, v0, v1, v2, a0, a1, a2)
         _eliminate(ua, ub, uc, F, lam, n)
 
 
 # --- robot tables ------------------------------------------------------------------------------
 class DynamicsTable:
-    """Kernel arguments of one robot and gravity: the leg table T (3, NT) and coefficients K."""
+    """Kernel arguments of one robot and gravity: the leg table T (3, NT), the coefficients K
+    and the robot (whose legs' ``inverse`` gives the coordinates of platform poses)."""
 
-    __slots__ = ("T", "K", "key", "args")
+    __slots__ = ("T", "K", "key", "args", "robot")
 
-    def __init__(self, T, K):
+    def __init__(self, T, K, robot=None):
         self.T = np.ascontiguousarray(T, dtype=np.float64)
         self.K = np.ascontiguousarray(K, dtype=np.float64)
         self.key = self.T.tobytes() + self.K.tobytes()
         #: T and one contiguous coefficient row per leg (no slicing inside the kernels)
         self.args = (self.T,) + tuple(np.ascontiguousarray(k) for k in self.K)
+        self.robot = robot
 
 
 _VALID: dict = {}
@@ -321,27 +316,29 @@ def _build_table(robot, gravity) -> DynamicsTable | None:
     rows = []
     for i, leg in enumerate(legs):
         name = getattr(leg, "type_name", None)
-        if name not in ("PRPaR", "PRRR") or getattr(leg, "n_coordinates", 3) != 3 \
-                or tuple(getattr(leg, "actuated_coordinates", (0,))) != (0,):
+        if name not in KERNEL_TYPES or getattr(leg, "n_coordinates", None) != N_COORDINATES \
+                or tuple(getattr(leg, "actuated_coordinates", ())) != (0,):
+            return None
+        chain = getattr(leg, "CHAIN", None)
+        if chain is None or tuple(chain.coordinates) != lg.LEG_COORDINATES[name]:
             return None
         try:
             E = np.asarray(leg.E, float)
-            d = np.asarray(leg.c, float) - np.asarray(leg.o, float)
-            T[i, L4] = float(leg.l4)
-            if name == "PRRR":
-                T[i, L3], T[i, ELBOW] = float(leg.l3), float(leg.elbow)
+            G = [float(getattr(leg, k)) for k in lg.LEG_GEOMETRY[name]]
         except (AttributeError, TypeError, ValueError):
             return None
-        if E.shape != (3, 3) or d.shape != (3,):
+        if E.shape != (3, 3):
             return None
-        T[i, TYPE] = PRPAR if name == "PRPaR" else PRRR
+        T[i, KIND] = KERNEL_TYPES.index(name)
         T[i, E0:E0 + 9] = E.reshape(9)
-        T[i, D0:D0 + 3] = d
+        for k, row in enumerate(lg.LEG_ANGLE_COEFFICIENTS[name]):
+            T[i, A0 + 3 * k:A0 + 3 * k + 3] = row
+        T[i, G0:G0 + len(G)] = G
         rows.append(lg.COEFFICIENTS[name](*_leg_parameters(robot, i, leg, gravity)))
     K = np.zeros((3, max(len(r) for r in rows)))
     for i, r in enumerate(rows):
         K[i, :len(r)] = r
-    return DynamicsTable(T, K)
+    return DynamicsTable(T, K, robot)
 
 
 def _agrees(robot, table, gravity) -> bool:
@@ -364,7 +361,7 @@ def _agrees(robot, table, gravity) -> bool:
     P[0] = robot.HOME
     v, a = rng.uniform(-1.0, 1.0, (2, n, 3))
     _, ok = robot.joint_coordinates(P)
-    kF, klam, kok = _cart_with(table, P, v, a)
+    kF, klam, kok = _cart_with(table, P, v, a, robot)
     if not np.array_equal(ok, kok) or not ok.any():
         return False
     try:
@@ -408,14 +405,19 @@ def _joint_with(table, theta, dtheta, ddtheta):
     return F, lam
 
 
-def _cart_with(table, P, v, a):
+def _cart_with(table, P, v, a, robot=None):
     P, v, a = _rows(P, 3), _rows(v, 3), _rows(a, 3)
+    robot = table.robot if robot is None else robot
+    # the leg coordinates from the legs' own closed-form inverse (the numpy path's), then the
+    # rates, accelerations, Lagrange terms and multipliers in one kernel pass
+    th, ok = robot.joint_coordinates(P)
+    th = np.ascontiguousarray(th, dtype=np.float64)
+    ok = np.ascontiguousarray(ok, dtype=bool)
     n = len(P)
     F = np.empty((n, 3))
     lam = np.empty((n, 6))
-    ok = np.empty(n, bool)
     with _LOCK:
-        _k_cart(P, v, a, *table.args, F, lam, ok)
+        _k_cart(th, ok, v, a, *table.args, F, lam)
     return F, lam, ok
 
 

@@ -207,14 +207,16 @@ def leg_kinematics(leg_type: str):
 
 
 def _tables():
-    """``LEG_BODIES, LEG_GEOMETRY, LEG_ANGLES`` derived from the declared chains."""
-    bodies, geometry, angles = {}, {}, {}
+    """``LEG_BODIES, LEG_GEOMETRY, LEG_ANGLES, LEG_ANGLE_COEFFICIENTS`` derived from the
+    declared chains (the last: each angle's coefficients over the leg coordinates)."""
+    bodies, geometry, angles, coefficients = {}, {}, {}, {}
     for name, chain in _chains().items():
-        _, geo, _, _, ang, _ = leg_kinematics(name)
+        coords, geo, _, _, ang, _ = leg_kinematics(name)
         bodies[name] = chain.roles
         geometry[name] = tuple(geo)
         angles[name] = tuple(str(a) for a in ang)
-    return bodies, geometry, angles
+        coefficients[name] = tuple(tuple(float(a.coeff(c)) for c in coords) for a in ang)
+    return bodies, geometry, angles, coefficients
 
 
 def _pythagoras(expr, angles):
@@ -488,7 +490,7 @@ def generate_source() -> str:
     """The full text of :mod:`workbench.analysis.lagrange_generated`."""
     import sympy as sp
 
-    bodies, geometry, angles = _tables()
+    bodies, geometry, angles, angle_coefficients = _tables()
     coordinates = {name: chain.coordinates for name, chain in _chains().items()}
     types = tuple(bodies)
     head = [
@@ -508,6 +510,7 @@ def generate_source() -> str:
         f"LEG_GEOMETRY = {geometry!r}",
         f"INERTIA_PARAMS = {INERTIA_PARAMS!r}",
         f"LEG_ANGLES = {angles!r}",
+        f"LEG_ANGLE_COEFFICIENTS = {angle_coefficients!r}",
         "",
         "",
     ]

@@ -13,6 +13,7 @@ LEG_BODIES = {'PRPaR': ('slider', 'proximal', 'bar1', 'bar2', 'distal'), 'PRRR':
 LEG_GEOMETRY = {'PRPaR': ('l4', 'w'), 'PRRR': ('l3', 'l4')}
 INERTIA_PARAMS = ('m', 'cx', 'cy', 'cz', 'Ixx', 'Iyy', 'Izz', 'Ixy', 'Ixz', 'Iyz')
 LEG_ANGLES = {'PRPaR': ('phi2', 'phi3'), 'PRRR': ('phi2', 'phi2 + phi3')}
+LEG_ANGLE_COEFFICIENTS = {'PRPaR': ((0.0, 1.0, 0.0), (0.0, 0.0, 1.0)), 'PRRR': ((0.0, 1.0, 0.0), (0.0, 1.0, 1.0))}
 
 
 def coefficients_PRPaR(geometry, bodies, mP, gamma):
