@@ -78,13 +78,14 @@ def test_generated_leg_jacobians_equal_the_closed_forms(robot_name):
             a = th @ np.asarray(row)
             trig += [np.cos(a), np.sin(a)]
         n = len(th)
-        Jl = np.stack([np.broadcast_to(x, (n,)) for x in lg.JACOBIANS[name](G, *trig)], -1)
-        J = leg.E @ Jl.reshape(n, 3, 3)
+        E = list(leg.E.reshape(9))
+        J = np.stack([np.broadcast_to(x, (n,)) for x in lg.JACOBIANS[name](G, E, *trig)],
+                     -1).reshape(n, 3, 3)
         Jr = leg.jacobian(th)
         np.testing.assert_allclose(J, Jr, rtol=0, atol=1e-15)
         np.testing.assert_allclose(leg_jacobian(leg, th), Jr, rtol=0, atol=1e-15)
         jd = np.stack([np.broadcast_to(x, (n,))
-                       for x in lg.JDOT_RATES[name](G, *trig, *dth.T)], -1) @ leg.E.T
+                       for x in lg.JDOT_RATES[name](G, E, *trig, *dth.T)], -1)
         np.testing.assert_allclose(jd, leg.jacobian_dot_rate(th, dth), rtol=0, atol=1e-13)
         # and finite differences of the platform point (independent of both)
         h = 1e-6

@@ -535,10 +535,10 @@ def _angle(row, th):
 
 
 def leg_jacobian(leg, th):
-    """``dP/dtheta`` of one leg, shape (N, 3, n): ``E`` times the leg-axes Jacobian generated
-    from the leg type's declared chain (:mod:`workbench.analysis.lagrange_generated`), in the
-    order of operations of the fused kernels (both paths eliminate with the same numbers); the
-    leg's own ``jacobian`` for a type without generated code."""
+    """``dP/dtheta`` of one leg, shape (N, 3, n): the Jacobian generated from the leg type's
+    declared chain (:mod:`workbench.analysis.lagrange_generated`), the very text the fused
+    kernels compile (both paths eliminate with the same numbers); the leg's own ``jacobian``
+    for a type without generated code."""
     from workbench.analysis import lagrange_generated as lg
 
     name = getattr(leg, "type_name", None)
@@ -552,13 +552,10 @@ def leg_jacobian(leg, th):
         a = _angle(row, th)
         trig += [np.cos(a), np.sin(a)]
     G = [float(getattr(leg, k)) for k in lg.LEG_GEOMETRY[name]]
-    Jl = [np.broadcast_to(np.asarray(x, dtype=float), (n,)) for x in fn(G, *trig)]
-    E = np.asarray(leg.E, dtype=float)
-    J = np.empty((n, 3, m))
-    for r in range(3):
-        for k in range(m):
-            J[:, r, k] = E[r, 0] * Jl[k] + E[r, 1] * Jl[m + k] + E[r, 2] * Jl[2 * m + k]
-    return J
+    E = [float(x) for x in np.asarray(leg.E, dtype=float).reshape(9)]
+    J = np.stack([np.broadcast_to(np.asarray(x, dtype=float), (n,)) for x in fn(G, E, *trig)],
+                 -1)
+    return J.reshape(n, 3, m)
 
 
 def solve_multipliers(robot, theta, tau):

@@ -65,7 +65,7 @@ __all__ = ["dynamics_table", "cartesian", "joint_space", "compile_all", "disable
            "GENERATED_SHA256"]
 
 #: sha256 of workbench/analysis/lagrange_generated.py that the kernels below were built against
-GENERATED_SHA256 = "524d0689056759027c8f1b459bd9bb6bee009150357d6ff69f4edb462e7a8d5a"
+GENERATED_SHA256 = "180ee0f6472a0508b647fcff39b87bcf295f78cd097900359184678eede11df6"
 
 _LOCK = getattr(_wk, "_LOCK", None) or threading.RLock()
 _JIT = dict(cache=True, fastmath=False, error_model="numpy", nogil=True)
@@ -142,30 +142,17 @@ def _trig(T, i, q, p2, p3):
 
 
 @njit(**_JIT)
-def _world(T, i, M, k):
-    """Column k of ``E M`` for M (3 x 3) row-major."""
-    return (T[i, E0] * M[k] + T[i, E0 + 1] * M[3 + k] + T[i, E0 + 2] * M[6 + k],
-            T[i, E0 + 3] * M[k] + T[i, E0 + 4] * M[3 + k] + T[i, E0 + 5] * M[6 + k],
-            T[i, E0 + 6] * M[k] + T[i, E0 + 7] * M[3 + k] + T[i, E0 + 8] * M[6 + k])
-
-
-@njit(**_JIT)
 def _jacobian(T, i, ca, sa, cb, sb):
-    """``Leg.jacobian`` of one leg: ``E`` times the generated leg-axes Jacobian, row-major."""
-    Jl = _leg_jacobian(int(T[i, KIND]), T[i, G0:], ca, sa, cb, sb)
-    c0 = _world(T, i, Jl, 0)
-    c1 = _world(T, i, Jl, 1)
-    c2 = _world(T, i, Jl, 2)
-    return (c0[0], c1[0], c2[0], c0[1], c1[1], c2[1], c0[2], c1[2], c2[2])
+    """``Leg.jacobian`` of one leg, row-major: the generated ``jacobian_<type>`` of its kind
+    (world axes, from the leg frame E)."""
+    return _leg_jacobian(int(T[i, KIND]), T[i, G0:], T[i, E0:E0 + 9], ca, sa, cb, sb)
 
 
 @njit(**_JIT)
 def _jdot_rate(T, i, ca, sa, cb, sb, dq, d2, d3):
-    """``Leg.jacobian_dot_rate`` of one leg: ``E`` times the generated leg-axes term."""
-    j = _leg_jdot_rate(int(T[i, KIND]), T[i, G0:], ca, sa, cb, sb, dq, d2, d3)
-    return (T[i, E0] * j[0] + T[i, E0 + 1] * j[1] + T[i, E0 + 2] * j[2],
-            T[i, E0 + 3] * j[0] + T[i, E0 + 4] * j[1] + T[i, E0 + 5] * j[2],
-            T[i, E0 + 6] * j[0] + T[i, E0 + 7] * j[1] + T[i, E0 + 8] * j[2])
+    """``Leg.jacobian_dot_rate`` of one leg: the generated ``jdot_rate_<type>`` of its kind."""
+    return _leg_jdot_rate(int(T[i, KIND]), T[i, G0:], T[i, E0:E0 + 9], ca, sa, cb, sb,
+                          dq, d2, d3)
 
 
 @njit(**_JIT)

@@ -43,10 +43,11 @@ from the inertial and geometric parameters and gravity), ``terms_<type>(K, ca, s
 elementwise: the numpy path calls it on columns, and :mod:`workbench.analysis.dynamics_kernels`
 compiles the very same function with numba and calls it on floats, so both paths share one text
 of the formulas), ``tau_<type>`` (the numpy entry point, (N, n) in and out), and the leg
-Jacobian of the platform point in leg axes, ``jacobian_<type>(G, ca, sa, cb, sb)``
-(``dP/dtheta``, row-major) and ``jdot_rate_<type>(G, ca, sa, cb, sb, dq, ...)``
-(``dJ/dt thetadot``), ``G`` the values of ``LEG_GEOMETRY``, elementwise as well (the fused
-kernels' leg Jacobians).
+Jacobian of the platform point in world axes, ``jacobian_<type>(G, E, ca, sa, cb, sb)``
+(``dP/dtheta``, row-major) and ``jdot_rate_<type>(G, E, ca, sa, cb, sb, dq, ...)``
+(``dJ/dt thetadot``), ``G`` the values of ``LEG_GEOMETRY`` and ``E`` the leg frame, elementwise
+as well (the leg Jacobians of both the numpy path's elimination and the fused kernels: one text
+of the formulas, so the two eliminate with the same numbers).
 
 Regenerate with::
 
@@ -450,33 +451,39 @@ def _function_source(leg_type: str) -> str:
 
 def _kinematics_source(leg_type, inp, trig, trig_args, printer):
     """``jacobian_<type>`` and ``jdot_rate_<type>``: the platform point's leg Jacobian
-    ``dP/dtheta`` (leg axes, row-major) and ``(dJ/dt) thetadot``, elementwise."""
+    ``E dP/dtheta`` (world axes, row-major) and ``E (dJ/dt) thetadot``, elementwise, from the
+    leg frame ``E`` (row-major) and the leg-axes derivatives of the chain's end point (the
+    products by the structural zeros and ones are dropped here, once)."""
     import sympy as sp
 
     coords, rates, P = inp["coords"], inp["rates"], inp["P"]
     geometry = tuple(inp["geometry"])
-    J = P.jacobian(coords)
+    Em = sp.Matrix(3, 3, sp.symbols("E0:9", real=True))
+    J = P.jacobian(coords).applyfunc(sp.expand)
     Jdot = J.applyfunc(lambda x: sum(sp.diff(x, c) * r for c, r in zip(coords, rates)))
-    jd = [sp.expand(x) for x in Jdot * sp.Matrix(rates)]
-    Jl = [sp.expand(x) for x in J]                   # row-major
-    unpack = (f"    {', '.join(geometry)}, = ("
-              + ", ".join(f"G[{k}]" for k in range(len(geometry))) + ",)")
+    jd = (Jdot * sp.Matrix(rates)).applyfunc(sp.expand)
+    Jw = list(Em * J)                                # row-major
+    jdw = list(Em * jd)
+    unpack = [f"    {', '.join(geometry)}, = ("
+              + ", ".join(f"G[{k}]" for k in range(len(geometry))) + ",)",
+              "    " + ", ".join(f"E{k}" for k in range(9)) + ", = ("
+              + ", ".join(f"E[{k}]" for k in range(9)) + ",)"]
     out = []
     for fname, exprs, extra, doc in (
-            ("jacobian", Jl, "", f"``dP/dtheta`` ({len(Jl)} entries, row-major, leg axes)"),
-            ("jdot_rate", jd, ", " + ", ".join(map(str, rates)),
-             "``(dJ/dt) thetadot`` (leg axes)")):
+            ("jacobian", Jw, "", f"``dP/dtheta`` ({len(Jw)} entries, row-major, world axes)"),
+            ("jdot_rate", jdw, ", " + ", ".join(map(str, rates)),
+             "``(dJ/dt) thetadot`` (world axes)")):
         exprs = _replace_trig(leg_type, exprs, inp, trig)
         repl, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("y"), optimizations="basic")
         out += [
-            f"def {fname}_{leg_type}(G, {', '.join(trig_args)}{extra}):",
+            f"def {fname}_{leg_type}(G, E, {', '.join(trig_args)}{extra}):",
             f'    """{doc} of the platform point of a {leg_type} leg (generated).',
             "",
-            f"    ``G``: the values of LEG_GEOMETRY[{leg_type!r}]; cosines and sines as for "
-            f":func:`terms_{leg_type}`.",
+            f"    ``G``: the values of LEG_GEOMETRY[{leg_type!r}]; ``E``: the leg frame "
+            "[e, f, g] row-major (9);",
+            f"    cosines and sines as for :func:`terms_{leg_type}`.",
             '    """',
-            unpack,
-        ]
+        ] + unpack
         for sym, expr in repl:
             out.append(f"    {sym} = {printer.doprint(expr)}")
         # constant entries as floats: a tuple of one type (numba compiles these functions)

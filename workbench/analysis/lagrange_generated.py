@@ -158,29 +158,36 @@ def tau_PRPaR(th, dth, ddth, geometry, bodies, mP, gamma):
     return numpy.stack([numpy.broadcast_to(numpy.asarray(t, dtype=float), (n,)) for t in tau], -1)
 
 
-def jacobian_PRPaR(G, ca, sa, cb, sb):
-    """``dP/dtheta`` (9 entries, row-major, leg axes) of the platform point of a PRPaR leg (generated).
+def jacobian_PRPaR(G, E, ca, sa, cb, sb):
+    """``dP/dtheta`` (9 entries, row-major, world axes) of the platform point of a PRPaR leg (generated).
 
-    ``G``: the values of LEG_GEOMETRY['PRPaR']; cosines and sines as for :func:`terms_PRPaR`.
+    ``G``: the values of LEG_GEOMETRY['PRPaR']; ``E``: the leg frame [e, f, g] row-major (9);
+    cosines and sines as for :func:`terms_PRPaR`.
     """
     l4, w, = (G[0], G[1],)
+    E0, E1, E2, E3, E4, E5, E6, E7, E8, = (E[0], E[1], E[2], E[3], E[4], E[5], E[6], E[7], E[8],)
     y0 = cb*l4
-    y1 = l4*sb
-    return (1.0, sa*y0, ca*y1, 0.0, 0.0, -y0, 0.0, ca*y0, -sa*y1,)
+    y1 = sa*sb
+    return (E0, y0*(E0*sa + E2*ca), l4*(E0*ca*sb - E1*cb - E2*y1), E3, y0*(E3*sa + E5*ca), l4*(E3*ca*sb - E4*cb - E5*y1), E6, y0*(E6*sa + E8*ca), l4*(E6*ca*sb - E7*cb - E8*y1),)
 
 
-def jdot_rate_PRPaR(G, ca, sa, cb, sb, dq, dphi2, dphi3):
-    """``(dJ/dt) thetadot`` (leg axes) of the platform point of a PRPaR leg (generated).
+def jdot_rate_PRPaR(G, E, ca, sa, cb, sb, dq, dphi2, dphi3):
+    """``(dJ/dt) thetadot`` (world axes) of the platform point of a PRPaR leg (generated).
 
-    ``G``: the values of LEG_GEOMETRY['PRPaR']; cosines and sines as for :func:`terms_PRPaR`.
+    ``G``: the values of LEG_GEOMETRY['PRPaR']; ``E``: the leg frame [e, f, g] row-major (9);
+    cosines and sines as for :func:`terms_PRPaR`.
     """
     l4, w, = (G[0], G[1],)
-    y0 = dphi2**2
-    y1 = ca*cb
-    y2 = dphi3**2
-    y3 = 2*dphi2*dphi3*sb
-    y4 = cb*sa
-    return (l4*(-sa*y3 + y0*y1 + y1*y2), l4*sb*y2, -l4*(ca*y3 + y0*y4 + y2*y4),)
+    E0, E1, E2, E3, E4, E5, E6, E7, E8, = (E[0], E[1], E[2], E[3], E[4], E[5], E[6], E[7], E[8],)
+    y0 = dphi3**2
+    y1 = sb*y0
+    y2 = dphi2**2
+    y3 = ca*cb
+    y4 = 2*dphi2*dphi3*sb
+    y5 = -sa*y4 + y0*y3 + y2*y3
+    y6 = cb*sa
+    y7 = ca*y4 + y0*y6 + y2*y6
+    return (l4*(E0*y5 + E1*y1 - E2*y7), l4*(E3*y5 + E4*y1 - E5*y7), l4*(E6*y5 + E7*y1 - E8*y7),)
 
 
 def coefficients_PRRR(geometry, bodies, mP, gamma):
@@ -296,30 +303,36 @@ def tau_PRRR(th, dth, ddth, geometry, bodies, mP, gamma):
     return numpy.stack([numpy.broadcast_to(numpy.asarray(t, dtype=float), (n,)) for t in tau], -1)
 
 
-def jacobian_PRRR(G, ca, sa, cb, sb):
-    """``dP/dtheta`` (9 entries, row-major, leg axes) of the platform point of a PRRR leg (generated).
+def jacobian_PRRR(G, E, ca, sa, cb, sb):
+    """``dP/dtheta`` (9 entries, row-major, world axes) of the platform point of a PRRR leg (generated).
 
-    ``G``: the values of LEG_GEOMETRY['PRRR']; cosines and sines as for :func:`terms_PRRR`.
+    ``G``: the values of LEG_GEOMETRY['PRRR']; ``E``: the leg frame [e, f, g] row-major (9);
+    cosines and sines as for :func:`terms_PRRR`.
     """
     l3, l4, = (G[0], G[1],)
-    y0 = l4*sb
-    y1 = cb*l4
-    return (1.0, 0.0, 0.0, 0.0, -l3*sa - y0, -y0, 0.0, ca*l3 + y1, y1,)
+    E0, E1, E2, E3, E4, E5, E6, E7, E8, = (E[0], E[1], E[2], E[3], E[4], E[5], E[6], E[7], E[8],)
+    y0 = l3*sa + l4*sb
+    y1 = ca*l3 + cb*l4
+    return (E0, -E1*y0 + E2*y1, l4*(-E1*sb + E2*cb), E3, -E4*y0 + E5*y1, l4*(-E4*sb + E5*cb), E6, -E7*y0 + E8*y1, l4*(-E7*sb + E8*cb),)
 
 
-def jdot_rate_PRRR(G, ca, sa, cb, sb, dq, dphi2, dphi3):
-    """``(dJ/dt) thetadot`` (leg axes) of the platform point of a PRRR leg (generated).
+def jdot_rate_PRRR(G, E, ca, sa, cb, sb, dq, dphi2, dphi3):
+    """``(dJ/dt) thetadot`` (world axes) of the platform point of a PRRR leg (generated).
 
-    ``G``: the values of LEG_GEOMETRY['PRRR']; cosines and sines as for :func:`terms_PRRR`.
+    ``G``: the values of LEG_GEOMETRY['PRRR']; ``E``: the leg frame [e, f, g] row-major (9);
+    cosines and sines as for :func:`terms_PRRR`.
     """
     l3, l4, = (G[0], G[1],)
+    E0, E1, E2, E3, E4, E5, E6, E7, E8, = (E[0], E[1], E[2], E[3], E[4], E[5], E[6], E[7], E[8],)
     y0 = dphi2**2
     y1 = l3*y0
     y2 = cb*l4
     y3 = dphi3**2
     y4 = 2*dphi2*dphi3
-    y5 = l4*sb
-    return (0.0, -ca*y1 - y0*y2 - y2*y3 - y2*y4, -sa*y1 - y0*y5 - y3*y5 - y4*y5,)
+    y5 = ca*y1 + y0*y2 + y2*y3 + y2*y4
+    y6 = l4*sb
+    y7 = sa*y1 + y0*y6 + y3*y6 + y4*y6
+    return (-E1*y5 - E2*y7, -E4*y5 - E5*y7, -E7*y5 - E8*y7,)
 
 
 FUNCTIONS = {'PRPaR': tau_PRPaR, 'PRRR': tau_PRRR}
