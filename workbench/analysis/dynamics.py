@@ -186,7 +186,7 @@ def _dot(col, vec):
 
 
 def _columns_matrix(cols, n):
-    """Stack columns (None, (3,) or (N, 3)) into an (N, 3, 3) matrix."""
+    """Stack columns (None, (3,) or (N, 3)) into an (N, 3, len(cols)) matrix."""
     return np.stack([np.zeros((n, 3)) if c is None else np.broadcast_to(c, (n, 3))
                      for c in cols], -1)
 
@@ -197,18 +197,18 @@ def _bcast(v, n):
 
 @dataclass
 class BodyMotion:
-    """Kinematics of one body with respect to its leg's three coordinates.
+    """Kinematics of one body with respect to its leg's coordinates.
 
     Attributes
     ----------
     Rc : tuple of 3 arrays
         Columns of the body-to-world rotation, each (3,) (constant) or (N, 3).
     origin : ndarray, shape (N, 3)
-    Jo : tuple of 3
+    Jo : tuple, one per leg coordinate
         Columns of d(origin)/d(theta_leg): None (zero), (3,) or (N, 3).
     ao : ndarray, shape (N, 3)
         Origin acceleration.
-    Jw : tuple of 3 or None
+    Jw : tuple (one per leg coordinate) or None
         Columns of the angular-velocity Jacobian (None: the body translates).
     w, wdot : ndarray, shape (N, 3) or None
     """
@@ -229,7 +229,7 @@ class BodyMotion:
     def jacobians(self):
         """``(J_o, J_w)`` as (N, 3, 3) arrays (J_w zero for a translating body)."""
         n = len(self.origin)
-        Jw = self.Jw if self.Jw is not None else (None, None, None)
+        Jw = self.Jw if self.Jw is not None else (None,) * len(self.Jo)
         return _columns_matrix(self.Jo, n), _columns_matrix(Jw, n)
 
 
@@ -320,6 +320,8 @@ def _leg_motion(leg, th, dth, ddth):
         f = moving[j.parent]
         f = f.shifted(_apply(f.R, vector(j.origin, params)))
         coef = chain.coefficients(j.value)
+        if not coef.any():
+            raise ValueError(f"joint {j.name!r}: its value names no leg coordinate")
         val, vd, vdd = (_combination(coef, x) for x in (th, dth, ddth))
         axis = np.asarray(j.axis, dtype=float)
         a = _apply(f.R, axis)
@@ -332,7 +334,10 @@ def _leg_motion(leg, th, dth, ddth):
                 ao = ao + 2.0 * _cross(f.w, va)
             f = _Moving(f.R, f.p, Jo, f.Jw, f.w, f.wd, ao)
         elif j.type == "revolute":
-            k = int(np.flatnonzero(axis)[0])
+            nz = np.flatnonzero(axis)
+            if len(nz) != 1 or abs(axis[nz[0]]) != 1.0:
+                raise ValueError(f"joint {j.name!r}: axis {j.axis} is not +-x, +-y or +-z")
+            k = int(nz[0])
             R = f.R @ _elementary(k, axis[k] * val)
             Jw = [_sum(col, c * a if c != 0.0 else None) for col, c in zip(f.Jw, coef)]
             va = vd[:, None] * a
