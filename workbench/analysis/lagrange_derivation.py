@@ -106,7 +106,7 @@ def _vector(v, geo: dict):
     return sp.Matrix([_length(x, geo) for x in v])
 
 
-def _value(chain, value: dict, coords: dict):
+def _value(value: dict, coords: dict):
     """A joint value ``{coordinate: coefficient}`` as a linear expression of the coordinates."""
     import sympy as sp
 
@@ -179,7 +179,7 @@ def leg_kinematics(leg_type: str):
         factors, p = placed[j.parent]
         R = _rotation(factors)
         p = p + R * _vector(j.origin, geo)
-        val = _value(chain, j.value, coords)
+        val = _value(j.value, coords)
         if j.type == "prismatic":
             p = p + val * (R * sp.Matrix(j.axis).applyfunc(_number))
         elif j.type == "revolute":
@@ -307,7 +307,7 @@ def _trig_symbols(inp):
 
 
 def _replace_trig(leg_type, exprs, inp, trig):
-    exprs = [sp_e.xreplace(trig) for sp_e in exprs]
+    exprs = [e.xreplace(trig) for e in exprs]
     left = set().union(*(g.free_symbols for g in exprs)) & set(inp["coords"])
     if left:
         raise ValueError(f"{leg_type}: terms still depend on {sorted(map(str, left))} beyond "
