@@ -43,12 +43,11 @@ def test_no_branch_on_kind_or_architecture_class():
 import ast  # noqa: E402
 import fnmatch  # noqa: E402
 
-#: where leg-type names may appear: the declarations and the schema-1 migration table
-LEG_TYPE_HOMES = ("robots/legtypes/*",)
+#: where leg-type names may appear: the declarations, the code generated from them (tables of
+#: generated functions keyed by type name; regenerated and compared by tests/test_dynamics.py)
+#: and the schema-1 migration table
+LEG_TYPE_HOMES = ("robots/legtypes/*", "analysis/lagrange_generated.py")
 MIGRATION = {"robots/description.py": {"_V1_KINDS", "migrate_v1"}}
-#: TEMPORARY: files owned by other work in progress that still branch on a leg type (to be
-#: declared from the chain there); the lead removes this list on merge
-ALLOW_FOR_NOW = ("verify/*", "analysis/lagrange_*", "analysis/dynamics*")
 
 
 def _docstrings(tree):
@@ -91,7 +90,7 @@ def test_no_branch_on_a_leg_type_outside_its_declaration():
     hits = []
     for p, text in _sources():
         rel = p.relative_to(ROOT).as_posix()
-        if any(fnmatch.fnmatch(rel, pat) for pat in LEG_TYPE_HOMES + ALLOW_FOR_NOW):
+        if any(fnmatch.fnmatch(rel, pat) for pat in LEG_TYPE_HOMES):
             continue
         for line, what in _leg_type_hits(rel, ast.parse(text), names):
             hits.append(f"{rel}:{line}: {what}: {text.splitlines()[line - 1].strip()}")

@@ -346,6 +346,57 @@ PARALLEL_MIN = 20000
 
 
 @njit(**_JIT)
+def _theta_row(n, P, T, th, ok):
+    """Leg coordinates (q, phi2, phi3) of every leg at point ``n``: each leg's ``inverse`` (NaN
+    where it is not real, as there), and whether all are real."""
+    x, y, z = P[n, 0], P[n, 1], P[n, 2]
+    good = True
+    for i in range(3):
+        xc = x + T[i, PO + DX]
+        yc = y + T[i, PO + DY]
+        zc = z + T[i, PO + DZ]
+        pe = xc * T[i, 1] + yc * T[i, 4] + zc * T[i, 7]
+        pf = xc * T[i, 2] + yc * T[i, 5] + zc * T[i, 8]
+        pg = xc * T[i, 3] + yc * T[i, 6] + zc * T[i, 9]
+        if T[i, 0] == SPHERE:
+            rad = T[i, PO + L4SQ] - pf * pf - pg * pg
+            real = rad > 0.0
+            S = math.sqrt(rad) if real else np.nan
+            t = -pf / T[i, PO + L4]
+            if t < -1.0:
+                t = -1.0
+            elif t > 1.0:
+                t = 1.0
+            th[n, 3 * i] = pe + S
+            th[n, 3 * i + 1] = math.atan2(pg, S)
+            th[n, 3 * i + 2] = math.asin(t)
+        else:
+            d2 = pf * pf + pg * pg
+            c3 = (d2 - T[i, PO + L3SQ] - T[i, PO + L4SQ]) / T[i, PO + TWOL3L4]
+            real = abs(c3) < 1.0
+            phi3 = T[i, PO + ELBOW] * math.acos(c3) if real else np.nan
+            phi2 = math.atan2(pg, pf) - math.atan2(T[i, PO + L4] * math.sin(phi3),
+                                                   T[i, PO + L3] + T[i, PO + L4] * math.cos(phi3))
+            th[n, 3 * i] = pe
+            th[n, 3 * i + 1] = (phi2 + np.pi) % _TWO_PI - np.pi
+            th[n, 3 * i + 2] = phi3
+        good = good and real
+    ok[n] = good
+
+
+@njit(**_JIT)
+def _k_theta(P, T, th, ok):
+    for n in range(P.shape[0]):
+        _theta_row(n, P, T, th, ok)
+
+
+@njit(parallel=True, **_JIT)
+def _k_theta_par(P, T, th, ok):
+    for n in prange(P.shape[0]):
+        _theta_row(n, P, T, th, ok)
+
+
+@njit(**_JIT)
 def _reach_point(x, y, z, T, thr, psi0, psi1, mode):
     """evaluate_reachable at one point: (reach, psi_ok). mode bit 1: min 1/kappa; bit 2: psi."""
     r = _robot(x, y, z, T, True)
@@ -951,9 +1002,15 @@ def _agrees(robot, table) -> bool:
     q, J, ok, reach, leg_ok = _numpy_reference(robot, P)
     kq, kJ, kok, kreach = _solve_with(table, P)
     dA, dB, kleg = _singular_with(table, P)
+    th, th_ok = robot.joint_coordinates(P)
+    kth, kth_ok = np.empty((len(P), 9)), np.empty(len(P), bool)
+    _k_theta(P, *table.args, kth, kth_ok)
     good = ok[:, None]
     scale = 1.0 + np.abs(J)
     return bool(np.array_equal(ok, kok) and np.array_equal(reach, kreach)
+                and np.array_equal(th_ok, kth_ok)
+                and np.all(np.where(th_ok[:, None], np.abs(th - kth)
+                                    <= 1e-12 * (1.0 + np.abs(th)), True))
                 and np.array_equal(leg_ok, kleg)
                 and np.all(np.abs(np.where(good, q - kq, 0.0)) <= 1e-12 * (1.0 + np.abs(q)))
                 and np.all(np.abs(np.where(good[..., None], J - kJ, 0.0)) <= 1e-12 * scale))
@@ -1050,6 +1107,21 @@ def _singular_with(table, P):
     with _LOCK:
         _k_singular(P, *table.args, dA, dB, leg_ok)
     return dA, dB, leg_ok
+
+
+def joint_coordinates(robot, P):
+    """``(theta (N, 9), ok (N,))`` as :meth:`ParallelRobot.joint_coordinates` (each leg's
+    ``inverse``), from the kernels when they cover the robot, else from the legs."""
+    table = robot_table(robot)
+    if table is None:
+        return robot.joint_coordinates(P)
+    P = _points(P)
+    n = len(P)
+    th = np.empty((n, 9))
+    ok = np.empty(n, bool)
+    with _LOCK:
+        (_k_theta_par if n >= PARALLEL_MIN else _k_theta)(P, *table.args, th, ok)
+    return th, ok
 
 
 def solve_ik(robot, P):
@@ -1264,6 +1336,8 @@ def compile_all() -> float:
     big = np.zeros((PARALLEL_MIN, 3))          # the parallel twins
     masked_ik(robot, big)
     masked_inverse_jacobian(robot, big)
+    joint_coordinates(robot, P)
+    joint_coordinates(robot, big)
     reachability(table, P, 0.1, (0.5, 2.0))
     reachability_grid(table, [np.zeros(1)] * 3, None, (0.5, 2.0))
     measures(table, P, (0.5, 2.0))

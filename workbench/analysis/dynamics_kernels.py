@@ -397,7 +397,7 @@ def _cart_with(table, P, v, a, robot=None):
     robot = table.robot if robot is None else robot
     # the leg coordinates from the legs' own closed-form inverse (the numpy path's), then the
     # rates, accelerations, Lagrange terms and multipliers in one kernel pass
-    th, ok = robot.joint_coordinates(P)
+    th, ok = _wk.joint_coordinates(robot, P)
     th = np.ascontiguousarray(th, dtype=np.float64)
     ok = np.ascontiguousarray(ok, dtype=bool)
     n = len(P)
