@@ -11,6 +11,7 @@ the user's files is refused.
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import random
 import resource
@@ -382,6 +383,14 @@ def test_sigterm_at_random_moments_leaves_the_folder_as_it_was(tmp_path):
     for k, delay, sent, rc, err, d, entries in results:
         if not sent:   # the run finished before the moment drawn (the machine was fast)
             assert rc == 0
+            continue
+        if "checks passed" in err:
+            # the signal came after the new results were in place (the run had printed its
+            # summary): they must be complete, nothing else left, whatever the exit code
+            out = tmp_path / f"t{k}" / "out"
+            assert rc in (0, -signal.SIGINT, -signal.SIGTERM), (k, rc, err[-800:])
+            assert json.loads((out / "results.json").read_text())["robots"], k
+            assert (out / "arrays.npz").is_file() and entries == ["out"], (k, entries)
             continue
         n_sent += 1
         assert rc == 3, (k, delay, trials[k], err[-1500:])

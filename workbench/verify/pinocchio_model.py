@@ -206,6 +206,7 @@ class PinocchioModel:
         self._contact_local = np.array([M.translation for cm in cms
                                         for M in (cm.joint1_placement, cm.joint2_placement)])
         self._contact_rot1 = np.array([cm.joint1_placement.rotation for cm in cms])
+        self._contact_joints = [j for cm in cms for j in (cm.joint1_id, cm.joint2_id)]
         self.constraint_datas = pin.StdVec_RigidConstraintData()
         for cm in cms:
             self.constraint_datas.append(cm.createData())
@@ -374,33 +375,28 @@ class PinocchioModel:
 
         From the classical accelerations of the two contact points of every closure (vectorised
         over the closures): with ``d = p1 - p2`` and ``e = R1^T d``,
-        ``e'' = R1^T (d'' - 2 w1 x d' - w1' x d + w1 x (w1 x d))``.
+        ``e'' = R1^T (d'' - 2 w1 x d' - w1' x d + w1 x (w1 x d))``. The point motions are
+        formed in each joint's own frame (where the contact offset is constant), then turned
+        to world axes once.
         """
         data = self.data
-        Rs, ts, vl, va, al, aa = [], [], [], [], [], []
-        for cm in self.constraints:
-            for jid, M in ((cm.joint1_id, cm.joint1_placement), (cm.joint2_id, cm.joint2_placement)):
-                oMj = data.oMi[jid]
-                Rs.append(oMj.rotation)
-                ts.append(oMj.translation)
-                vj, aj = data.v[jid], data.a[jid]      # spatial, in the joint's local frame
-                vl.append(vj.linear)
-                va.append(vj.angular)
-                al.append(aj.linear)
-                aa.append(aj.angular)
-        R = np.array(Rs)                               # (2K, 3, 3)
-        r = np.einsum("kij,kj->ki", R, self._contact_local)   # joint origin -> point, world
-        p = np.array(ts) + r
-        w = np.einsum("kij,kj->ki", R, np.array(va))
-        dw = np.einsum("kij,kj->ki", R, np.array(aa))
-        vo = np.einsum("kij,kj->ki", R, np.array(vl))
-        vp = vo + _cross(w, r)
-        ap = (np.einsum("kij,kj->ki", R, np.array(al)) + _cross(w, vo) + _cross(dw, r)
-              + _cross(w, _cross(w, r)))
-        w1, dw1 = w[0::2], dw[0::2]
-        d, dd, ddd = p[0::2] - p[1::2], vp[0::2] - vp[1::2], ap[0::2] - ap[1::2]
-        R1 = R[0::2] @ self._contact_rot1              # contact frame 1 rotations (K, 3, 3)
+        ids = self._contact_joints
+        H = np.array([data.oMi[j].homogeneous for j in ids])        # (2K, 4, 4)
+        V = np.array([data.v[j].vector for j in ids])               # (2K, 6): linear, angular
+        A = np.array([data.a[j].vector for j in ids])
+        R = H[:, :3, :3]
+        rl = self._contact_local                                    # joint origin -> point, local
+        vl, wl, al, dwl = V[:, :3], V[:, 3:], A[:, :3], A[:, 3:]
+        # local: point velocity v + w x r; classical acceleration a + dw x r + w x (v + w x r)
+        vp = vl + _cross(wl, rl)
+        ap = al + _cross(dwl, rl) + _cross(wl, vp)
+        loc = np.concatenate([rl, vp, ap, wl, dwl], 1).reshape(-1, 5, 3)
+        wor = np.einsum("kij,kmj->kmi", R, loc)                     # (2K, 5, 3) world
+        p = H[:, :3, 3] + wor[:, 0]
+        d, dd, ddd = p[0::2] - p[1::2], wor[0::2, 1] - wor[1::2, 1], wor[0::2, 2] - wor[1::2, 2]
+        w1, dw1 = wor[0::2, 3], wor[0::2, 4]
         rhs = ddd - 2 * _cross(w1, dd) - _cross(dw1, d) + _cross(w1, _cross(w1, d))
+        R1 = R[0::2] @ self._contact_rot1              # contact frame 1 rotations (K, 3, 3)
         return np.einsum("kji,kj->ki", R1, rhs).reshape(-1)
 
     # --- dynamics ----------------------------------------------------------------------------
