@@ -81,7 +81,10 @@ def test_headless_run_loads_no_qt_and_simulators_only_from_verify(tmp_path):
     probe.write_text(PROBE)
     report = tmp_path / "report.json"
     p = subprocess.run([sys.executable, str(probe), str(study), str(tmp_path / "out"), str(report)], cwd=tmp_path, capture_output=True, text=True, timeout=300,
-                       env={**os.environ, "PYTHONPATH": str(ROOT)})
+                       # one process: the probe sees only this process's imports (a study
+                       # with several robots otherwise runs them in forked children)
+                       env={**os.environ, "PYTHONPATH": str(ROOT),
+                            "WORKBENCH_STUDY_WORKERS": "1", "WORKBENCH_REPORT_WORKERS": "1"})
     assert p.returncode == 0, p.stderr
     doc = json.loads(report.read_text())
     assert doc["rc"] in (0, 1), p.stderr  # 1: a tolerance failed on this coarse run; still layered

@@ -389,6 +389,35 @@ def test_two_runs_identical_arrays(tmp_path):
             assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
 
 
+def test_robots_side_by_side_give_the_serial_results(tmp_path):
+    """The CLI runs a study's robots in forked processes (two cores) or one after the other
+    (``WORKBENCH_STUDY_WORKERS=1``): the same arrays bit for bit, the same scalars and
+    verification, the same mesh files."""
+    study = _small_study(tmp_path)
+    outs = {}
+    for n in ("1", "2"):
+        out = tmp_path / f"out{n}"
+        p = subprocess.run([sys.executable, "-m", "workbench", "run", str(study), "-o", str(out),
+                            "-q", "--format", "none"], env={**ENV, "WORKBENCH_STUDY_WORKERS": n},
+                           capture_output=True, text=True, timeout=300)
+        assert p.returncode == 0, p.stderr
+        outs[n] = out
+    A, B = load_arrays(outs["1"]), load_arrays(outs["2"])
+    assert sorted(A) == sorted(B) and A
+    for k in A:
+        assert A[k].dtype == B[k].dtype and np.array_equal(A[k], B[k], equal_nan=True), k
+    ja, jb = (json.loads((o / "results.json").read_text()) for o in (outs["1"], outs["2"]))
+    assert ja["verification"] == jb["verification"] and ja["comparison"] == jb["comparison"]
+    def untimed(d):                # wall-clock timings differ from run to run
+        return ({k: untimed(v) for k, v in d.items() if k != "timing"} if isinstance(d, dict)
+                else d)
+    for ra, rb in zip(ja["robots"], jb["robots"]):
+        assert untimed(ra["analyses"]) == untimed(rb["analyses"])
+        assert ra["declared"] == rb["declared"]
+        for name in ra["analyses"]["geometry"]["files"].values():
+            assert (outs["1"] / name).read_bytes() == (outs["2"] / name).read_bytes()
+
+
 #: What a run of the small study without report leaves in its folder.
 SMALL_FILES = ["arrays.npz", "og-workspace.ply", "og-workspace.stl", "pr-workspace.ply",
                "pr-workspace.stl", "results.json"]
