@@ -15,6 +15,7 @@ dynamics, verification, claims, provenance.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -556,7 +557,10 @@ def study_lines(study: Mapping, prefix: str = "") -> list[str]:
     return out
 
 
+@functools.lru_cache(maxsize=1)
 def _environment():
+    """The report's jinja2 environment, built once (it keeps its compiled templates and
+    reloads one whose file changed)."""
     from jinja2 import Environment, FileSystemLoader, StrictUndefined
 
     env = Environment(loader=FileSystemLoader(str(TEMPLATE_DIR)), autoescape=True,
@@ -594,8 +598,28 @@ def render_html(res, interactive: bool = False) -> str:
     ``interactive``: add the plotly figures of :mod:`workbench.reporting.interactive`
     (screen only; the printed page keeps the static figures).
     """
+    return _render_variants(res, interactive, twin=False)[0]
+
+
+def _render_variants(res, interactive: bool, twin: bool = True) -> tuple[str, str | None]:
+    """The report's HTML and, when it is interactive, its static twin (what the PDF prints:
+    the interactive section is hidden in print anyway, and without plotly the page loads in
+    about half the time), from one drawing of the figures."""
     ctx = build_context(res, interactive=interactive)
-    return _environment().get_template("report.html.j2").render(**ctx)
+    template = _environment().get_template("report.html.j2")
+    html = template.render(**ctx)
+    if not (interactive and twin):
+        return html, None
+    ctx = {k: v for k, v in ctx.items() if k != "interactive"}
+    return html, template.render(**ctx)
+
+
+def preload() -> None:
+    """Import the figure modules (matplotlib) and compile the template ahead of the report:
+    a study run does it while its robots' analyses run in child processes."""
+    from workbench.reporting import figures_report, figures_workspace  # noqa: F401
+
+    _environment().get_template("report.html.j2")
 
 
 def render_report(results_dir: str | os.PathLike, formats: Iterable[str] = ("html", "pdf"),
@@ -634,7 +658,7 @@ def render_report(results_dir: str | os.PathLike, formats: Iterable[str] = ("htm
     t0 = time.perf_counter()
     from workbench.studies.results import StudyResult
 
-    html = render_html(StudyResult.load(d), interactive=interactive)
+    html, static = _render_variants(StudyResult.load(d), interactive)
     html_path = d / "report.html"
     write_atomic(html_path, html)
     out["html"] = html_path
@@ -643,13 +667,22 @@ def render_report(results_dir: str | os.PathLike, formats: Iterable[str] = ("htm
         from workbench.reporting.pdf import PdfUnavailable, html_to_pdf
 
         t1 = time.perf_counter()
+        print_path = html_path
+        if static is not None:       # a temporary static twin, removed once printed
+            print_path = d / f".report-print-{os.getpid()}.html"
+            print_path.write_text(static, encoding="utf-8")
         try:
-            out["pdf"] = html_to_pdf(html_path, d / "report.pdf", timeout=pdf_timeout,
+            out["pdf"] = html_to_pdf(print_path, d / "report.pdf", timeout=pdf_timeout,
                                      notes=out.messages, engine=pdf_engine)
             os.chmod(out["pdf"], file_mode())
             out.timings["pdf"] = time.perf_counter() - t1
         except PdfUnavailable as exc:
             out.messages.append(f"PDF not written: {exc}; the HTML report is {html_path}")
+        finally:
+            if print_path != html_path:
+                print_path.unlink(missing_ok=True)
+    elif pdf_engine is not None:
+        pdf_engine.close()
     return out
 
 

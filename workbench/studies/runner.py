@@ -285,6 +285,12 @@ def _start_pdf_engine(formats):
         return None
 
 
+def _preload_report() -> None:
+    from workbench.reporting.report import preload
+
+    preload()
+
+
 def _render(results_dir: Path, formats, pdf_engine=None) -> tuple[dict, list[str]]:
     from workbench.reporting.report import render_report
 
@@ -411,7 +417,7 @@ def _forked_robot(index: int):
 
 
 def _run_robots(study: Study, kinds, tmp: Path, check_cancel, state, report, n_steps: int,
-                cancel) -> list[RobotRun]:
+                cancel, idle=None) -> list[RobotRun]:
     """Every robot's analyses: side by side in forked child processes when there are several
     robots and cores (:func:`study_workers`), else one after the other here. The results are
     the same either way (each robot's analyses only read that robot and the study); a child's
@@ -445,6 +451,8 @@ def _run_robots(study: Study, kinds, tmp: Path, check_cancel, state, report, n_s
     pool = ctx.Pool(study_workers(n), initializer=forking.worker_init)
     try:
         jobs = [pool.apply_async(_forked_robot, (i,)) for i in range(n)]
+        if idle is not None:
+            idle()                             # this process waits anyway
         while True:
             drain()
             pending = [j for j in jobs if not j.ready()]
@@ -548,7 +556,8 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
     try:
         tmp.mkdir(parents=True)
         pdf_engine = _start_pdf_engine(formats)
-        runs = _run_robots(study, kinds, tmp, check_cancel, state, report, n_steps, cancel)
+        runs = _run_robots(study, kinds, tmp, check_cancel, state, report, n_steps, cancel,
+                           idle=_preload_report if formats else None)
         for run in runs:
             for k, v in run.timings.items():
                 timings[f"{run.key}/{k}"] = v
