@@ -37,7 +37,7 @@ DEFAULT_MAX_TIME = 4 * 3600.0
 #: seconds per item). Measured with ``tests/test_abuse.py::test_estimates_bound_measured``'s
 #: method (ru_maxrss of a fresh process, wall time), then rounded up by about 1.5.
 COSTS = {
-    "workspace": (40.0, 170.0, 1.2e-5),         # per grid node
+    "workspace": (40.0, 120.0, 1.2e-5),         # per grid node
     "maps_slice": (150.0, 420.0, 2.0e-5),       # per slice node
     "maps_grid": (150.0, 750.0, 4.0e-5),        # per 3D grid node
     "trajectory": (700.0, 950.0, 3.0e-5),       # per sample
