@@ -53,7 +53,7 @@ def _robot_segments(description: dict):
         rail0 = leg.slider_position(np.array([lo]))[0]
         rail1 = leg.slider_position(np.array([hi]))[0]
         segs.append((rail0, rail1, "rail"))
-        s, _, C = leg.skeleton(theta[:, 3 * i:3 * i + 3])
+        s, _, C = leg.skeleton(theta[:, robot.leg_slices[i]])
         segs += [(a, b, "bar") for a, b in s[0]]
         segs.append((C[0], P[0], "platform"))
         segs.append((B, B, "slider"))

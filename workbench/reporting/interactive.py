@@ -220,8 +220,8 @@ def robot_solids(robot, theta: np.ndarray, colour: str) -> dict:
     P = frames["platform"][1]
     parts = []     # (label, V (N, k, 3), T, colour)
     Cs, Bs = [], []
-    for i, leg in enumerate(robot.legs):
-        th = theta[:, 3 * i:3 * i + 3]
+    for sl, leg in zip(robot.leg_slices, robot.legs):
+        th = theta[:, sl]
         R, B = frames[leg.body_names[0]]
         Bs.append(B)
         V, T = _box(R, B, (0.06, 0.045, 0.045))
@@ -338,7 +338,7 @@ def robot_figure(rd: dict, index: int, max_frames: int = MAX_FRAMES) -> dict | N
         if not ok.all():
             return None
     theta = np.asarray(theta, float)
-    q = np.asarray(tr["q"] if tr["q"] is not None else theta[:, [0, 3, 6]], float)
+    q = np.asarray(tr["q"] if tr["q"] is not None else theta[:, robot.actuator_indices], float)
     sol = robot_solids(robot, theta[idx], rd["colour"])
     mm = 1000.0
     dyn = rd["dynamics"]
