@@ -88,6 +88,17 @@ NSHELL = 16
 
 # --- one leg, one point ----------------------------------------------------------------------
 @njit(**_JIT)
+def _local(x, y, z, T, i):
+    """Leg-frame components (e, f, g) of ``C - o = P + c - o`` for leg ``i`` (``Leg.local``)."""
+    xc = x + T[i, PO + DX]
+    yc = y + T[i, PO + DY]
+    zc = z + T[i, PO + DZ]
+    return (xc * T[i, 1] + yc * T[i, 4] + zc * T[i, 7],
+            xc * T[i, 2] + yc * T[i, 5] + zc * T[i, 8],
+            xc * T[i, 3] + yc * T[i, 6] + zc * T[i, 9])
+
+
+@njit(**_JIT)
 def _leg(x, y, z, T, i, want_lim):
     """IGM and J_h^-1 row of one leg (``ik_row``), its IGM mask (``inverse``) and, when
     ``want_lim``, whether its actuator and passive joints are within limits.
@@ -97,12 +108,7 @@ def _leg(x, y, z, T, i, want_lim):
     functions where the pose is clearly inside or outside (``asin`` and ``atan2`` are monotone),
     and with them within 1e-12 of a limit, so the mask is the numpy one exactly.
     """
-    xc = x + T[i, PO + DX]
-    yc = y + T[i, PO + DY]
-    zc = z + T[i, PO + DZ]
-    pe = xc * T[i, 1] + yc * T[i, 4] + zc * T[i, 7]
-    pf = xc * T[i, 2] + yc * T[i, 5] + zc * T[i, 8]
-    pg = xc * T[i, 3] + yc * T[i, 6] + zc * T[i, 9]
+    pe, pf, pg = _local(x, y, z, T, i)
     if T[i, 0] == SPHERE:
         rad = T[i, PO + L4SQ] - pf * pf - pg * pg
         ok = rad > 0.0
@@ -352,12 +358,7 @@ def _theta_row(n, P, T, th, ok):
     x, y, z = P[n, 0], P[n, 1], P[n, 2]
     good = True
     for i in range(3):
-        xc = x + T[i, PO + DX]
-        yc = y + T[i, PO + DY]
-        zc = z + T[i, PO + DZ]
-        pe = xc * T[i, 1] + yc * T[i, 4] + zc * T[i, 7]
-        pf = xc * T[i, 2] + yc * T[i, 5] + zc * T[i, 8]
-        pg = xc * T[i, 3] + yc * T[i, 6] + zc * T[i, 9]
+        pe, pf, pg = _local(x, y, z, T, i)
         if T[i, 0] == SPHERE:
             rad = T[i, PO + L4SQ] - pf * pf - pg * pg
             real = rad > 0.0
