@@ -39,6 +39,7 @@ bodies) and the line drawing of the leg (:meth:`Numeric.skeleton`).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -175,12 +176,24 @@ def _cross(a, b):
                      a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], -1)
 
 
+@functools.lru_cache(maxsize=4096)
+def _nonzero_of(raw: bytes) -> tuple:
+    v = np.frombuffer(raw, dtype=float)
+    return tuple((int(m), float(v[m])) for m in np.flatnonzero(v))
+
+
+def _nonzero(v) -> tuple:
+    """``((index, value), ...)`` of a constant vector's non-zero entries, found once per vector
+    (a drag evaluates the same few axes and offsets at every mouse move)."""
+    return _nonzero_of(np.ascontiguousarray(v, dtype=float).tobytes())
+
+
 def _apply(R, v):
     """``R @ v`` for rotations R (N, 3, 3) and a constant vector v (3,), by v's non-zero
     components (a frame axis costs no multiplication)."""
     out = None
-    for m in np.flatnonzero(v):
-        col = R[:, :, m] if v[m] == 1.0 else -R[:, :, m] if v[m] == -1.0 else v[m] * R[:, :, m]
+    for m, vm in _nonzero(v):
+        col = R[:, :, m] if vm == 1.0 else -R[:, :, m] if vm == -1.0 else vm * R[:, :, m]
         out = col if out is None else out + col
     return np.zeros(R.shape[:2], R.dtype) if out is None else out
 
@@ -188,8 +201,8 @@ def _apply(R, v):
 def _value(theta, coeffs):
     """A joint value ``theta @ coeffs`` (N,) by the non-zero coefficients."""
     out = None
-    for k in np.flatnonzero(coeffs):
-        term = theta[:, k] if coeffs[k] == 1.0 else coeffs[k] * theta[:, k]
+    for k, ck in _nonzero(coeffs):
+        term = theta[:, k] if ck == 1.0 else ck * theta[:, k]
         out = term if out is None else out + term
     return np.zeros(len(theta), theta.dtype) if out is None else out
 
@@ -198,12 +211,12 @@ def _rotate(R, axis, t):
     """``R @ Rot(axis, t)`` for rotations R (N, 3, 3), angles t (N,): about a frame axis
     ``+-e_i`` two columns turn (``col_j' = c col_j + s col_k``, ``col_k' = c col_k - s col_j``
     with ``(i, j, k)`` cyclic and ``s`` the signed sine); any other axis by Rodrigues."""
-    nz = np.flatnonzero(axis)
-    if len(nz) != 1 or abs(axis[nz[0]]) != 1.0:
+    nz = _nonzero(axis)
+    if len(nz) != 1 or abs(nz[0][1]) != 1.0:
         return R @ _axis_rotation(axis, t)
-    i = int(nz[0])
+    i, sign = nz[0]
     j, k = (i + 1) % 3, (i + 2) % 3
-    c, s = np.cos(t)[:, None], (axis[i] * np.sin(t))[:, None]
+    c, s = np.cos(t)[:, None], (sign * np.sin(t))[:, None]
     cj, ck = R[:, :, j], R[:, :, k]
     out = np.empty(R.shape, np.result_type(R, t))
     out[:, :, i] = R[:, :, i]
@@ -243,6 +256,7 @@ class Numeric:
             body = hang[body].parent
         self.path = frozenset(path)
         self._drawing = self._drawing_plan(params)
+        self._last = None                      # (key, result) of the last few-pose walk
 
     # --- frames -----------------------------------------------------------------------------
     def _walk(self, theta, only=None):
@@ -256,6 +270,22 @@ class Numeric:
         if not np.iscomplexobj(theta):
             theta = theta.astype(float, copy=False)
         n = len(theta)
+        # a drag asks for the frames, then the drawing, of the same pose: the last few-pose
+        # walk is kept (read-only arrays, so no caller can change the kept copy)
+        key = (theta.tobytes(), theta.dtype.str, only) if n <= 4 else None
+        if key is not None and self._last is not None and self._last[0] == key:
+            return self._last[1]
+        result = self._walk_all(theta, only, n)
+        if key is not None:
+            for d in result:
+                for v in d.values():
+                    for a in (v if isinstance(v, tuple) else (v,)):
+                        if isinstance(a, np.ndarray) and a.flags.writeable:
+                            a.flags.writeable = False
+            self._last = (key, result)
+        return result
+
+    def _walk_all(self, theta, only, n):
         out = {"rail": (np.broadcast_to(self.E, (n, 3, 3)), np.broadcast_to(self.o, (n, 3)))}
         joints, axes = {}, {}
         for st in self.steps:
