@@ -125,6 +125,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from workbench.errors import Cancelled, InputError
+from workbench.robots.chain import combination, vector
 
 GRAVITY = 9.81
 E_Z = np.array([0.0, 0.0, 1.0])
@@ -264,15 +265,6 @@ def _elementary(axis: int, t):
     return out
 
 
-def _combination(coefficients, x):
-    """``x @ coefficients`` (x (N, n)) summed over the nonzero coefficients only, or None."""
-    out = None
-    for j, c in enumerate(coefficients):
-        if c != 0.0:
-            out = _sum(out, x[:, j] if c == 1.0 else c * x[:, j])
-    return out
-
-
 class _Moving:
     """The motion of one frame of a leg's chain: rotation R ((3, 3) while constant, else
     (N, 3, 3)), origin p, the columns of the origin and angular-velocity Jacobians over the
@@ -308,8 +300,6 @@ def _leg_motion(leg, th, dth, ddth):
     platform : (P, J_P columns, a_P)
         The platform point ``C - c`` and its motion.
     """
-    from workbench.robots.chain import vector
-
     chain = leg.CHAIN
     n, m = th.shape
     params = leg.params
@@ -322,7 +312,7 @@ def _leg_motion(leg, th, dth, ddth):
         coef = chain.coefficients(j.value)
         if not coef.any():
             raise ValueError(f"joint {j.name!r}: its value names no leg coordinate")
-        val, vd, vdd = (_combination(coef, x) for x in (th, dth, ddth))
+        val, vd, vdd = (combination(x, coef) for x in (th, dth, ddth))
         axis = np.asarray(j.axis, dtype=float)
         a = _apply(f.R, axis)
         if j.type == "prismatic":
@@ -528,17 +518,6 @@ def _inv3(M):
     return out / det[:, None, None]
 
 
-def _angle(row, th):
-    """A leg angle from its coefficients over the leg coordinates (``LEG_ANGLE_COEFFICIENTS``),
-    summed over the nonzero ones in order, as the fused kernels do."""
-    a = None
-    for j, c in enumerate(row):
-        if c != 0.0:
-            t = th[:, j] if c == 1.0 else c * th[:, j]
-            a = t if a is None else a + t
-    return np.zeros(len(th)) if a is None else a
-
-
 def leg_jacobian(leg, th):
     """``dP/dtheta`` of one leg, shape (N, 3, n): the Jacobian generated from the leg type's
     declared chain (:mod:`workbench.analysis.lagrange_generated`), the very text the fused
@@ -554,7 +533,7 @@ def leg_jacobian(leg, th):
     n = len(th)
     trig = []
     for row in lg.LEG_ANGLE_COEFFICIENTS[name]:
-        a = _angle(row, th)
+        a = combination(th, row)
         trig += [np.cos(a), np.sin(a)]
     G = [float(getattr(leg, k)) for k in lg.LEG_GEOMETRY[name]]
     E = [float(x) for x in np.asarray(leg.E, dtype=float).reshape(9)]

@@ -52,7 +52,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-import threading
 from pathlib import Path
 
 import numpy as np
@@ -67,7 +66,7 @@ __all__ = ["dynamics_table", "cartesian", "joint_space", "compile_all", "disable
 #: sha256 of workbench/analysis/lagrange_generated.py that the kernels below were built against
 GENERATED_SHA256 = "180ee0f6472a0508b647fcff39b87bcf295f78cd097900359184678eede11df6"
 
-_LOCK = getattr(_wk, "_LOCK", None) or threading.RLock()
+_LOCK = _wk._LOCK                  # one lock for every kernel call (numba threads)
 _JIT = dict(cache=True, fastmath=False, error_model="numpy", nogil=True)
 
 #: the number of leg coordinates and of rotation angles the kernels are written for

@@ -208,6 +208,43 @@ def _kill_group_on_sigterm(parent: int) -> None:
 
 
 # --- post-processing with pypdf (in the child) -----------------------------------------
+def _helvetica(writer):
+    """A Helvetica font object (a standard PDF font: nothing is embedded) added to ``writer``."""
+    from pypdf.generic import DictionaryObject, NameObject
+
+    return writer._add_object(DictionaryObject({
+        NameObject("/Type"): NameObject("/Font"), NameObject("/Subtype"): NameObject("/Type1"),
+        NameObject("/BaseFont"): NameObject("/Helvetica"),
+        NameObject("/Encoding"): NameObject("/WinAnsiEncoding")}))
+
+
+def _append_text(writer, page, font_key: str, font_ref, ops: bytes) -> None:
+    """Draw ``ops`` (PDF text operators using ``/font_key``) over a page: the font goes into
+    the page's resources and the existing content is wrapped in q/Q, so that a dangling
+    transform cannot move the text."""
+    from pypdf.generic import ContentStream, DictionaryObject, NameObject
+
+    res = page.get("/Resources")
+    res = res.get_object() if res is not None else DictionaryObject()
+    fonts = res.get("/Font")
+    fonts = fonts.get_object() if fonts is not None else DictionaryObject()
+    fonts[NameObject(font_key)] = font_ref
+    res[NameObject("/Font")] = fonts
+    page[NameObject("/Resources")] = res
+    contents = page.get_contents()
+    base = contents.get_data() if contents is not None else b""
+    new = ContentStream(None, writer)
+    new.set_data(b"q\n" + base + b"\nQ\n" + ops + b"\n")
+    page.replace_contents(new)
+
+
+def _write_in_place(writer, pdf_file, suffix: str) -> None:
+    tmp = str(pdf_file) + suffix
+    with open(tmp, "wb") as fh:
+        writer.write(fh)
+    os.replace(tmp, pdf_file)
+
+
 def stamp_page_numbers(pdf_file: str | os.PathLike, *, font_size: float = 8.0,
                        bottom_mm: float = 7.0, label: str = "") -> int:
     """Write "page i of n" centred at the foot of every page, in place.
@@ -216,18 +253,11 @@ def stamp_page_numbers(pdf_file: str | os.PathLike, *, font_size: float = 8.0,
     is embedded). Returns the page count. Raises ImportError when pypdf is missing.
     """
     from pypdf import PdfReader, PdfWriter
-    from pypdf.generic import (ContentStream, DictionaryObject, NameObject)
 
     reader = PdfReader(str(pdf_file))
     writer = PdfWriter(clone_from=reader)  # keeps the catalog: named destinations, outline
     n = len(writer.pages)
-    font = DictionaryObject({
-        NameObject("/Type"): NameObject("/Font"),
-        NameObject("/Subtype"): NameObject("/Type1"),
-        NameObject("/BaseFont"): NameObject("/Helvetica"),
-        NameObject("/Encoding"): NameObject("/WinAnsiEncoding"),
-    })
-    font_ref = writer._add_object(font)
+    font_ref = _helvetica(writer)
     for i, page in enumerate(writer.pages, start=1):
         w = float(page.mediabox.width)
         x0 = float(page.mediabox.left)
@@ -239,26 +269,9 @@ def stamp_page_numbers(pdf_file: str | os.PathLike, *, font_size: float = 8.0,
         y = y0 + bottom_mm / 25.4 * 72.0
         ops = (b"q 0.35 g BT /WbPageNo %.2f Tf %.2f %.2f Td (" % (font_size, x, y)
                + text + b") Tj ET Q")
-        res = page.get("/Resources")
-        res = res.get_object() if res is not None else DictionaryObject()
-        fonts = res.get("/Font")
-        fonts = fonts.get_object() if fonts is not None else DictionaryObject()
-        fonts[NameObject("/WbPageNo")] = font_ref
-        res[NameObject("/Font")] = fonts
-        page[NameObject("/Resources")] = res
-        stream = ContentStream(None, writer)
-        stream.set_data(ops)
-        # wrap the existing content in q/Q so a dangling transform cannot move the stamp
-        contents = page.get_contents()
-        base = contents.get_data() if contents is not None else b""
-        new = ContentStream(None, writer)
-        new.set_data(b"q\n" + base + b"\nQ\n" + ops + b"\n")
-        page.replace_contents(new)
+        _append_text(writer, page, "/WbPageNo", font_ref, ops)
     writer.add_metadata({"/Producer": "workbench (QtWebEngine, pypdf)"})
-    tmp = str(pdf_file) + ".stamp"
-    with open(tmp, "wb") as fh:
-        writer.write(fh)
-    os.replace(tmp, pdf_file)
+    _write_in_place(writer, pdf_file, ".stamp")
     return n
 
 
@@ -272,11 +285,11 @@ def stamp_toc_pages(pdf_file: str | os.PathLike, pages: dict[str, int]) -> int:
     contents links found; the caller then prints a second time with the numbers filled in).
     """
     from pypdf import PdfReader, PdfWriter
-    from pypdf.generic import ContentStream, DictionaryObject, NameObject
 
     reader = PdfReader(str(pdf_file))
     writer = PdfWriter(clone_from=reader)
     done = 0
+    font_ref = None
     for page in writer.pages[:3]:
         rows: dict[tuple, list] = {}
         for ref in page.get("/Annots") or []:
@@ -302,28 +315,12 @@ def stamp_toc_pages(pdf_file: str | os.PathLike, pages: dict[str, int]) -> int:
                        % (size, x1 - width, y0 + 0.24 * h, text))
         if not ops:
             continue
-        font = DictionaryObject({
-            NameObject("/Type"): NameObject("/Font"), NameObject("/Subtype"): NameObject("/Type1"),
-            NameObject("/BaseFont"): NameObject("/Helvetica"),
-            NameObject("/Encoding"): NameObject("/WinAnsiEncoding")})
-        res = page.get("/Resources")
-        res = res.get_object() if res is not None else DictionaryObject()
-        fonts = res.get("/Font")
-        fonts = fonts.get_object() if fonts is not None else DictionaryObject()
-        fonts[NameObject("/WbTocNo")] = writer._add_object(font)
-        res[NameObject("/Font")] = fonts
-        page[NameObject("/Resources")] = res
-        contents = page.get_contents()
-        base = contents.get_data() if contents is not None else b""
-        new = ContentStream(None, writer)
-        new.set_data(b"q\n" + base + b"\nQ\nq 0.353 g\n" + b"\n".join(ops) + b"\nQ\n")
-        page.replace_contents(new)
+        font_ref = font_ref or _helvetica(writer)
+        _append_text(writer, page, "/WbTocNo", font_ref,
+                     b"q 0.353 g\n" + b"\n".join(ops) + b"\nQ")
         done += len(ops)
     if done:
-        tmp = str(pdf_file) + ".toc"
-        with open(tmp, "wb") as fh:
-            writer.write(fh)
-        os.replace(tmp, pdf_file)
+        _write_in_place(writer, pdf_file, ".toc")
     return done
 
 

@@ -198,8 +198,9 @@ def _apply(R, v):
     return np.zeros(R.shape[:2], R.dtype) if out is None else out
 
 
-def _value(theta, coeffs):
-    """A joint value ``theta @ coeffs`` (N,) by the non-zero coefficients."""
+def combination(theta, coeffs):
+    """A joint value ``theta @ coeffs`` (N,), summed over the non-zero coefficients only, in
+    index order (``phi2 + phi3`` exactly; the numpy dynamics and the kernels sum the same way)."""
     out = None
     for k, ck in _nonzero(coeffs):
         term = theta[:, k] if ck == 1.0 else ck * theta[:, k]
@@ -294,7 +295,7 @@ class Numeric:
                 continue
             R, p = out[j.parent]
             a = _apply(R, st.axis)
-            val = _value(theta, st.coeffs)
+            val = combination(theta, st.coeffs)
             if st.origin.any():
                 p = p + _apply(R, st.origin)
             if j.type == "prismatic":
@@ -344,13 +345,13 @@ class Numeric:
                 r = r + _apply(Rj, st.offset)           # C - p (the joint centre)
             a = axes[name]
             col = a if st.joint.type == "prismatic" else _cross(a, r)
-            for k in np.flatnonzero(st.coeffs):
-                J[:, :, k] += st.coeffs[k] * col
+            for k, ck in _nonzero(st.coeffs):
+                J[:, :, k] += ck * col
             Rp = bodies[st.joint.parent][0] if st.joint.parent != "rail" else self.E
             if st.origin.any():
                 r = r + _apply(Rp, st.origin)           # C - (origin of the parent body)
             if st.joint.type == "prismatic":
-                r = r + _value(theta, st.coeffs)[:, None] * a
+                r = r + combination(theta, st.coeffs)[:, None] * a
         return J
 
     def jacobian_dot_rate(self, theta, dtheta) -> np.ndarray:
@@ -372,7 +373,7 @@ class Numeric:
                 continue
             w, al, v, acc = state[j.parent]
             a = axes[j.name]
-            s = _value(dtheta, st.coeffs)[:, None]
+            s = combination(dtheta, st.coeffs)[:, None]
             p = joints[j.name][1]
             r = p - origin[j.parent]
             wr = _cross(w, r)

@@ -353,8 +353,8 @@ def geometry_scalars(geo) -> dict:
 
 
 # --- the runner ------------------------------------------------------------------------------
-def _run_robot(study: Study, entry, kinds, tmp: Path, sub_progress, check_cancel,
-               step0: int, report, n_steps: int, cancel=None) -> RobotRun:
+def _run_robot(study: Study, entry, kinds, tmp: Path, check_cancel, step0: int, report,
+               n_steps: int, cancel=None) -> RobotRun:
     """Every enabled analysis of one robot of the study, in order (the workspace's surface
     mesh is written into ``tmp``)."""
     from workbench.robots import build_robot
@@ -370,7 +370,8 @@ def _run_robot(study: Study, entry, kinds, tmp: Path, sub_progress, check_cancel
         inputs = {k: run.results[k] for k in ak.needs}
         t0 = time.perf_counter()
         try:
-            res = ak.run(robot, settings, inputs, sub_progress(label, step0 + i), cancel)
+            res = ak.run(robot, settings, inputs,
+                         _progress(report, label, step0 + i, n_steps), cancel)
         except (InputError, InputErrors) as exc:
             raise _in_study(exc, study, kind, entry.key) from None
         run.results[kind] = res
@@ -406,14 +407,7 @@ def _forked_robot(index: int):
     def report(fraction, message):
         queue.put((index, fraction, message))
 
-    def sub_progress(label, base):
-        def p(fraction, message=""):
-            f = min(max(float(fraction), 0.0), 1.0)
-            queue.put((index, (base + f) / n_steps, f"{label}: {message}" if message else label))
-        return p
-
-    return _run_robot(study, entry, kinds, tmp, sub_progress, lambda: None, step0, report,
-                      n_steps)
+    return _run_robot(study, entry, kinds, tmp, lambda: None, step0, report, n_steps)
 
 
 def _run_robots(study: Study, kinds, tmp: Path, check_cancel, state, report, n_steps: int,
@@ -429,10 +423,8 @@ def _run_robots(study: Study, kinds, tmp: Path, check_cancel, state, report, n_s
     if study_workers(n) < 2 or not forking.can_fork():
         runs = []
         for entry in study.robots:
-            runs.append(_run_robot(
-                study, entry, kinds, tmp,
-                lambda label, base: _progress(report, label, base, n_steps),
-                check_cancel, state["step"], report, n_steps, cancel))
+            runs.append(_run_robot(study, entry, kinds, tmp, check_cancel, state["step"],
+                                   report, n_steps, cancel))
             state["step"] += len(kinds)
         return runs
     import multiprocessing

@@ -133,19 +133,10 @@ def link_name(leg, role: str) -> str:
     return f"{role}_{leg.label}"
 
 
-def coordinate_offsets(robot) -> list[int]:
-    """Where each leg's coordinates start in the stacked ``theta``, plus the total at the end
-    (the cumulative sum of the legs' ``CHAIN.n_coordinates``)."""
-    out = [0]
-    for leg in robot.legs:
-        out.append(out[-1] + leg.CHAIN.n_coordinates)
-    return out
-
-
 def actuated_columns(robot) -> list[int]:
     """Index in ``theta`` of every driven coordinate, leg by leg (q1, q2, q3)."""
-    offs = coordinate_offsets(robot)
-    return [offs[i] + a for i, leg in enumerate(robot.legs) for a in leg.CHAIN.actuated]
+    return [sl.start + a for sl, leg in zip(robot.leg_slices, robot.legs)
+            for a in leg.CHAIN.actuated]
 
 
 def _parent_link(leg, role: str) -> str:
@@ -221,11 +212,10 @@ def link_frames(robot, theta):
     dict of str to (R (N, 3, 3), origin (N, 3))
     """
     theta = np.atleast_2d(np.asarray(theta, float))
-    offs = coordinate_offsets(robot)
     out = {}
-    for i, leg in enumerate(robot.legs):
-        th = theta[:, offs[i]:offs[i + 1]]
-        bodies, jframes = _chain.frames(leg.CHAIN, leg.params, leg.E, leg.o, th)
+    for i, (sl, leg) in enumerate(zip(robot.leg_slices, robot.legs)):
+        th = theta[:, sl]
+        bodies, jframes = leg.chain.frames(th)
         for j in leg.CHAIN.joints:
             out[link_name(leg, j.child)] = jframes[j.name]
         if i == robot.PLATFORM_LEG:
@@ -250,8 +240,8 @@ def model_spec(robot, P_ref=None, hinge_half_length=None):
     """
     theta0 = reference_theta(robot, P_ref)
     d = HINGE_HALF_LENGTH if hinge_half_length is None else float(hinge_half_length)
-    offs = coordinate_offsets(robot)
-    n_theta = offs[-1]
+    slices = robot.leg_slices
+    n_theta = slices[-1].stop
     X0 = {"base": (np.eye(3), np.zeros(3))}
     joints, closures, ends, hinges = [], [], [], []
     columns = actuated_columns(robot)
@@ -269,15 +259,15 @@ def model_spec(robot, P_ref=None, hinge_half_length=None):
         R, o = X0[link]
         return R.T @ (p_world - o)
 
-    for i, leg in enumerate(robot.legs):
-        ch, k = leg.CHAIN, offs[i]
-        th = theta0[None, k:offs[i + 1]]
-        bodies, jframes = _chain.frames(ch, leg.params, leg.E, leg.o, th)
+    for i, (sl, leg) in enumerate(zip(slices, robot.legs)):
+        ch = leg.CHAIN
+        th = theta0[None, sl]
+        bodies, jframes = leg.chain.frames(th)
         for j in ch.joints:
             child = link_name(leg, j.child)
             X0[child] = (jframes[j.name][0][0], jframes[j.name][1][0])
             row = np.zeros(n_theta)
-            row[k:offs[i + 1]] = ch.coefficients(j.value)
+            row[sl] = ch.coefficients(j.value)
             add_joint(joint_name(leg, j.name), j.type, _parent_link(leg, j.parent), child,
                       j.axis, row)
         for cl in ch.closures:
@@ -299,7 +289,7 @@ def model_spec(robot, P_ref=None, hinge_half_length=None):
             X0["platform"] = (Rh[0], C[0])
             X0["payload"] = (np.eye(3), C[0] - leg.c)
             row = np.zeros(n_theta)
-            row[k:offs[i + 1]] = ch.coefficients(ch.end.value)
+            row[sl] = ch.coefficients(ch.end.value)
             add_joint(platform_joint_name(leg), "revolute", end_link, "platform", ch.end.hinge,
                       row)
         else:
@@ -515,8 +505,7 @@ def closures_dict(robot, P_ref=None, spec=None):
     names, M = joint_map(spec)
     theta_names = list(robot.joint_names)
     pl = robot.PLATFORM_LEG
-    offs = coordinate_offsets(robot)
-    P0 = robot.legs[pl].point(spec["theta0"][None, offs[pl]:offs[pl + 1]])[0]
+    P0 = robot.legs[pl].point(spec["theta0"][None, robot.leg_slices[pl]])[0]
     return {
         "schema_version": 1,
         "robot": robot.name,
