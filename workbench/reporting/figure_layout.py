@@ -68,7 +68,7 @@ def _needs(ax) -> dict:
     out = {"left": PAD, "bottom": PAD, "top": PAD, "right": PAD}
     ytl = _tick_labels(ax.yaxis) if _labels_on(ax.yaxis, "left") else []
     if ytl:
-        fs = float(ax.yaxis.get_major_ticks()[0].label1.get_fontsize()) if ytl else 8.0
+        fs = float(ax.yaxis.get_major_ticks()[0].label1.get_fontsize())
         out["left"] += max(text_width(t, fs) for t in ytl) + 3.5 * PT + PAD
     if ax.get_ylabel():
         out["left"] += _lines(ax.get_ylabel()) * 1.25 * _size(ax.yaxis.label) * PT + PAD
@@ -146,9 +146,8 @@ def apply(fig) -> None:
         sup.set_va("center")
     if cbar is not None:
         cax, cb, width = cbar
-        fs = float(cax.yaxis.get_major_ticks()[0].label1.get_fontsize()) \
-            if cax.yaxis.get_major_ticks() else 8.0
         labels = _tick_labels(cax.yaxis)
+        fs = float(cax.yaxis.get_major_ticks()[0].label1.get_fontsize()) if labels else 8.0
         tick_w = max((text_width(t, fs) for t in labels), default=0.0)
         lab = cax.get_ylabel()
         cb_need = 0.18 + width + 3.5 * PT + PAD + tick_w + \
