@@ -137,5 +137,10 @@ def test_mesh_volume_and_export(steinmetz, tmp_path):
     export_mesh(tmp_path / "np.ply", geo.vertices, geo.triangles, use_open3d=False)
     export_point_cloud(tmp_path / "np_pts.ply", geo.points, use_open3d=False)
     assert len(o3d.io.read_triangle_mesh(str(tmp_path / "np.stl")).triangles) == len(geo.triangles)
-    assert len(o3d.io.read_triangle_mesh(str(tmp_path / "np.ply")).triangles) == len(geo.triangles)
+    back = o3d.io.read_triangle_mesh(str(tmp_path / "np.ply"))   # what a study run writes
+    np.testing.assert_array_equal(np.asarray(back.vertices), geo.vertices)
+    np.testing.assert_array_equal(np.asarray(back.triangles), geo.triangles)
+    # open3d's own volume of that file: an independent divergence-theorem sum
+    assert back.is_edge_manifold() and back.is_orientable()
+    assert back.get_volume() == pytest.approx(geo.mesh_volume, rel=1e-12)
     assert len(o3d.io.read_point_cloud(str(tmp_path / "np_pts.ply")).points) == len(geo.points)

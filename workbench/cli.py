@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import os
 import sys
 
 from workbench.errors import InputError, InputErrors, WorkbenchError, cut, escape_text
@@ -209,5 +210,21 @@ def _main(argv: list[str]) -> int:
         return 3
 
 
+def console() -> None:
+    """The ``workbench`` command: :func:`main`, then the exit functions (``atexit``: temporary
+    files, child processes) and the process ends without the interpreter's teardown, which
+    spends a third of a second freeing the modules of a study run one object at a time."""
+    rc = main()
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except (BrokenPipeError, ValueError, OSError):
+        rc = rc or 120                # what the interpreter returns when it cannot flush
+    import atexit
+
+    atexit._run_exitfuncs()
+    os._exit(rc)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console()

@@ -19,6 +19,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 #: Seconds before the child process is killed.
@@ -86,8 +87,9 @@ class PdfEngine:
         return cls(proc, err)
 
     def print(self, html_path, pdf_path, *, timeout: float = DEFAULT_TIMEOUT,
-              notes: list | None = None) -> Path:
-        """Print ``html_path`` to ``pdf_path`` (atomically) and end the child.
+              notes: list | None = None, while_printing=None) -> Path:
+        """Print ``html_path`` to ``pdf_path`` (atomically) and end the child;
+        ``while_printing()`` runs here while the child prints (its exceptions propagate).
 
         Raises
         ------
@@ -104,8 +106,11 @@ class PdfEngine:
                 self._proc.stdin.close()
             except (BrokenPipeError, OSError):
                 pass                          # the child died early: its stderr says why
+            t_end = time.monotonic() + timeout
+            if while_printing is not None:
+                while_printing()
             try:
-                rc = self._proc.wait(timeout=timeout)
+                rc = _wait_exit(self._proc, max(0.0, t_end - time.monotonic()))
             except subprocess.TimeoutExpired:
                 self.close()
                 raise PdfUnavailable(f"QtWebEngine did not finish printing within {timeout:g} s "
@@ -143,9 +148,27 @@ class PdfEngine:
                 pass
 
 
+def _wait_exit(proc, timeout: float) -> int:
+    """``proc.wait(timeout)`` that returns as soon as the child exits: ``Popen.wait`` with a
+    timeout polls, sleeping up to 50 ms between looks; a pidfd (Linux) is readable at the
+    exit itself."""
+    try:
+        fd = os.pidfd_open(proc.pid)
+    except (AttributeError, OSError):       # not Linux >= 5.3, or the child is gone
+        return proc.wait(timeout=timeout)
+    try:
+        import select
+
+        if not select.select([fd], [], [], timeout)[0]:
+            raise subprocess.TimeoutExpired(proc.args, timeout)
+    finally:
+        os.close(fd)
+    return proc.wait()
+
+
 def html_to_pdf(html_path: str | os.PathLike, pdf_path: str | os.PathLike, *,
                 timeout: float = DEFAULT_TIMEOUT, notes: list | None = None,
-                engine: PdfEngine | None = None) -> Path:
+                engine: PdfEngine | None = None, while_printing=None) -> Path:
     """Print an HTML file to PDF in a headless QtWebEngine child process.
 
     Parameters
@@ -160,6 +183,8 @@ def html_to_pdf(html_path: str | os.PathLike, pdf_path: str | os.PathLike, *,
         Receives what the PDF lacks and why (e.g. no page numbers without pypdf).
     engine : PdfEngine, optional
         A child started ahead of time (:meth:`PdfEngine.start`); used up by this call.
+    while_printing : callable(), optional
+        Run in this process while the child prints.
 
     Returns
     -------
@@ -172,7 +197,8 @@ def html_to_pdf(html_path: str | os.PathLike, pdf_path: str | os.PathLike, *,
         When QtWebEngine is missing, the child fails or times out; the message says why.
     """
     engine = engine if engine is not None else PdfEngine.start()
-    return engine.print(html_path, pdf_path, timeout=timeout, notes=notes)
+    return engine.print(html_path, pdf_path, timeout=timeout, notes=notes,
+                        while_printing=while_printing)
 
 
 def _dies_with_parent() -> None:
@@ -245,17 +271,9 @@ def _write_in_place(writer, pdf_file, suffix: str) -> None:
     os.replace(tmp, pdf_file)
 
 
-def stamp_page_numbers(pdf_file: str | os.PathLike, *, font_size: float = 8.0,
-                       bottom_mm: float = 7.0, label: str = "") -> int:
-    """Write "page i of n" centred at the foot of every page, in place.
-
-    Uses pypdf to append a small content stream (Helvetica, a standard PDF font, so nothing
-    is embedded). Returns the page count. Raises ImportError when pypdf is missing.
-    """
-    from pypdf import PdfReader, PdfWriter
-
-    reader = PdfReader(str(pdf_file))
-    writer = PdfWriter(clone_from=reader)  # keeps the catalog: named destinations, outline
+def _number_pages(writer, *, font_size: float = 8.0, bottom_mm: float = 7.0,
+                  label: str = "") -> int:
+    """Draw "page i of n" centred at the foot of every page of ``writer``; returns n."""
     n = len(writer.pages)
     font_ref = _helvetica(writer)
     for i, page in enumerate(writer.pages, start=1):
@@ -271,23 +289,26 @@ def stamp_page_numbers(pdf_file: str | os.PathLike, *, font_size: float = 8.0,
                + text + b") Tj ET Q")
         _append_text(writer, page, "/WbPageNo", font_ref, ops)
     writer.add_metadata({"/Producer": "workbench (QtWebEngine, pypdf)"})
+    return n
+
+
+def stamp_page_numbers(pdf_file: str | os.PathLike, *, font_size: float = 8.0,
+                       bottom_mm: float = 7.0, label: str = "") -> int:
+    """Write "page i of n" centred at the foot of every page, in place.
+
+    Uses pypdf to append a small content stream (Helvetica, a standard PDF font, so nothing
+    is embedded). Returns the page count. Raises ImportError when pypdf is missing.
+    """
+    from pypdf import PdfReader, PdfWriter
+
+    writer = PdfWriter(clone_from=PdfReader(str(pdf_file)))  # keeps named destinations, outline
+    n = _number_pages(writer, font_size=font_size, bottom_mm=bottom_mm, label=label)
     _write_in_place(writer, pdf_file, ".stamp")
     return n
 
 
-def stamp_toc_pages(pdf_file: str | os.PathLike, pages: dict[str, int]) -> int:
-    """Write the page numbers of the table of contents into the printed PDF, in place.
-
-    Each contents entry is two links to its section on one line: the title, then a blank
-    placeholder (``a.toc-page``) where the number goes. The number of ``#ID``'s page is written
-    right-aligned in the placeholder's link rectangle (Helvetica, the report's muted grey), so
-    one print gives the numbered contents. Returns how many numbers were written (0: no
-    contents links found; the caller then prints a second time with the numbers filled in).
-    """
-    from pypdf import PdfReader, PdfWriter
-
-    reader = PdfReader(str(pdf_file))
-    writer = PdfWriter(clone_from=reader)
+def _number_contents(writer, pages: dict[str, int]) -> int:
+    """Write the contents' page numbers into ``writer`` (see :func:`stamp_toc_pages`)."""
     done = 0
     font_ref = None
     for page in writer.pages[:3]:
@@ -319,16 +340,28 @@ def stamp_toc_pages(pdf_file: str | os.PathLike, pages: dict[str, int]) -> int:
         _append_text(writer, page, "/WbTocNo", font_ref,
                      b"q 0.353 g\n" + b"\n".join(ops) + b"\nQ")
         done += len(ops)
+    return done
+
+
+def stamp_toc_pages(pdf_file: str | os.PathLike, pages: dict[str, int]) -> int:
+    """Write the page numbers of the table of contents into the printed PDF, in place.
+
+    Each contents entry is two links to its section on one line: the title, then a blank
+    placeholder (``a.toc-page``) where the number goes. The number of ``#ID``'s page is written
+    right-aligned in the placeholder's link rectangle (Helvetica, the report's muted grey), so
+    one print gives the numbered contents. Returns how many numbers were written (0: no
+    contents links found; the caller then prints a second time with the numbers filled in).
+    """
+    from pypdf import PdfReader, PdfWriter
+
+    writer = PdfWriter(clone_from=PdfReader(str(pdf_file)))
+    done = _number_contents(writer, pages)
     if done:
         _write_in_place(writer, pdf_file, ".toc")
     return done
 
 
-def anchor_pages(pdf_file: str | os.PathLike) -> dict[str, int]:
-    """``{anchor id: 1-based page}`` of the PDF's named destinations (HTML ids). Needs pypdf."""
-    from pypdf import PdfReader
-
-    reader = PdfReader(str(pdf_file))
+def _destination_pages(reader) -> dict[str, int]:
     out = {}
     for name, dest in reader.named_destinations.items():
         try:
@@ -336,6 +369,32 @@ def anchor_pages(pdf_file: str | os.PathLike) -> dict[str, int]:
         except Exception:  # pragma: no cover - malformed destination
             continue
     return out
+
+
+def anchor_pages(pdf_file: str | os.PathLike) -> dict[str, int]:
+    """``{anchor id: 1-based page}`` of the PDF's named destinations (HTML ids). Needs pypdf."""
+    from pypdf import PdfReader
+
+    return _destination_pages(PdfReader(str(pdf_file)))
+
+
+def finish_print(pdf_file: str | os.PathLike) -> tuple[dict[str, int], int, int]:
+    """The printed PDF read and written once: the contents' page numbers
+    (:func:`stamp_toc_pages`) and "page i of n" (:func:`stamp_page_numbers`), in place.
+    Returns ``(anchor pages, contents numbers written, page count)``; when no contents
+    number could be written, the file is left as printed (the caller prints again with the
+    numbers in the page, then stamps the page numbers)."""
+    from pypdf import PdfReader, PdfWriter
+
+    reader = PdfReader(str(pdf_file))
+    pages = _destination_pages(reader)
+    writer = PdfWriter(clone_from=reader)
+    done = _number_contents(writer, pages)
+    if not done:
+        return pages, 0, len(writer.pages)
+    n = _number_pages(writer)
+    _write_in_place(writer, pdf_file, ".stamp")
+    return pages, done, n
 
 
 #: fills ``<a class="toc-page" data-for="ID">`` with the page of ``#ID`` (second print, when
@@ -353,7 +412,8 @@ _TOC_JS = """
 
 
 def _child(html_file: str, pdf_file: str, timeout_ms: int = 90_000, page=None) -> int:
-    """Run in the child process: load, print, number the contents, print again, stamp pages."""
+    """Run in the child process: load, print, number the contents and the pages (one pypdf
+    pass; a second print when the contents have no links to write into)."""
     from PySide6.QtCore import QMarginsF, QTimer, QUrl
     from PySide6.QtGui import QPageLayout, QPageSize
     from PySide6.QtWidgets import QApplication
@@ -369,9 +429,10 @@ def _child(html_file: str, pdf_file: str, timeout_ms: int = 90_000, page=None) -
         state["rc"], state["msg"] = (0, "ok") if ok else (1, "printToPdf returned failure")
         if ok and state["pass"] == 1:
             state["pass"] = 2
-            try:  # page numbers in the table of contents: written into this print
-                pages = anchor_pages(pdf_file)
-                if stamp_toc_pages(pdf_file, pages):
+            try:  # the contents' and the pages' numbers: written into this print
+                pages, done, n = finish_print(pdf_file)
+                if done:
+                    state["stamped"] = n
                     app.quit()
                     return
             except Exception as exc:  # pypdf missing: contents without page numbers
@@ -410,7 +471,7 @@ def _child(html_file: str, pdf_file: str, timeout_ms: int = 90_000, page=None) -
     if state["rc"] != 0:
         print(f"pdf: {state['msg']}", file=sys.stderr)
         return state["rc"]
-    n = stamp_page_numbers(pdf_file)
+    n = state.get("stamped") or stamp_page_numbers(pdf_file)
     print(f"pdf: {n} pages, page numbers stamped", file=sys.stderr)
     return 0
 

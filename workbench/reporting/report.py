@@ -624,7 +624,7 @@ def preload() -> None:
 
 def render_report(results_dir: str | os.PathLike, formats: Iterable[str] = ("html", "pdf"),
                   *, pdf_timeout: float = 120.0, interactive: bool = False,
-                  pdf_engine=None) -> ReportPaths:
+                  pdf_engine=None, result=None, while_printing=None) -> ReportPaths:
     """Write ``report.html`` (and ``report.pdf``) into a results directory.
 
     Reads only ``results.json`` and ``arrays.npz`` from ``results_dir``. The HTML is always
@@ -640,6 +640,11 @@ def render_report(results_dir: str | os.PathLike, formats: Iterable[str] = ("htm
         Add the interactive (plotly) figures to the HTML; the PDF prints the static ones.
     pdf_engine : workbench.reporting.pdf.PdfEngine, optional
         A PDF child started ahead of time (a study run starts it with its analyses); used up.
+    result : workbench.studies.results.StudyResult, optional
+        The results of ``results_dir`` already in memory (a study run's): not read again.
+    while_printing : callable(), optional
+        Called once, while the PDF child prints (or once the HTML is written, when no PDF is
+        printed): a study run deflates its arrays then. Its exceptions propagate.
 
     Returns
     -------
@@ -658,11 +663,18 @@ def render_report(results_dir: str | os.PathLike, formats: Iterable[str] = ("htm
     t0 = time.perf_counter()
     from workbench.studies.results import StudyResult
 
-    html, static = _render_variants(StudyResult.load(d), interactive)
+    html, static = _render_variants(result if result is not None else StudyResult.load(d),
+                                    interactive)
     html_path = d / "report.html"
     write_atomic(html_path, html)
     out["html"] = html_path
     out.timings["html"] = time.perf_counter() - t0
+    pending = [while_printing] if while_printing is not None else []
+
+    def meanwhile():
+        while pending:
+            pending.pop()()
+
     if "pdf" in formats:
         from workbench.reporting.pdf import PdfUnavailable, html_to_pdf
 
@@ -673,7 +685,8 @@ def render_report(results_dir: str | os.PathLike, formats: Iterable[str] = ("htm
             print_path.write_text(static, encoding="utf-8")
         try:
             out["pdf"] = html_to_pdf(print_path, d / "report.pdf", timeout=pdf_timeout,
-                                     notes=out.messages, engine=pdf_engine)
+                                     notes=out.messages, engine=pdf_engine,
+                                     while_printing=meanwhile)
             os.chmod(out["pdf"], file_mode())
             out.timings["pdf"] = time.perf_counter() - t1
         except PdfUnavailable as exc:
@@ -683,6 +696,7 @@ def render_report(results_dir: str | os.PathLike, formats: Iterable[str] = ("htm
                 print_path.unlink(missing_ok=True)
     elif pdf_engine is not None:
         pdf_engine.close()
+    meanwhile()
     return out
 
 

@@ -214,6 +214,21 @@ class StudyResult:
         if npz.exists():
             with np.load(npz, allow_pickle=False) as z:
                 arrays = {k: z[k] for k in z.files}
+        return cls.from_document(d, doc, arrays)
+
+    @classmethod
+    def from_document(cls, folder: str | os.PathLike, doc: dict, arrays: dict) -> "StudyResult":
+        """The results of a ``results.json`` document (parsed, schema checked) and its arrays
+        (``robot/analysis/name`` -> array): what :meth:`load` reads, or what a study run holds
+        in memory before (or while) it writes them.
+
+        Raises
+        ------
+        InputError
+            A declared array missing from ``arrays``.
+        """
+        d = Path(folder)
+        npz = d / "arrays.npz"
         out = cls(folder=d, study=doc["study"], provenance=doc["provenance"], robots=[],
                   comparison=doc["comparison"] or {}, verification=doc["verification"],
                   timings=doc.get("timings") or {}, arrays=arrays)

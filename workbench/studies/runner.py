@@ -291,10 +291,12 @@ def _preload_report() -> None:
     preload()
 
 
-def _render(results_dir: Path, formats, pdf_engine=None) -> tuple[dict, list[str]]:
+def _render(results_dir: Path, formats, pdf_engine=None, result=None,
+            while_printing=None) -> tuple[dict, list[str]]:
     from workbench.reporting.report import render_report
 
-    out = render_report(results_dir, list(formats), pdf_engine=pdf_engine)
+    out = render_report(results_dir, list(formats), pdf_engine=pdf_engine, result=result,
+                        while_printing=while_printing)
     return dict(out), list(out.messages)
 
 
@@ -338,7 +340,9 @@ def workspace_geometry(ws, robot, folder: Path, robot_key: str):
         return geo
     for key, suffix in (("mesh_ply", "ply"), ("mesh_stl", "stl")):
         path = folder / f"{robot_key}-workspace.{suffix}"
-        export_mesh(path, geo.vertices, geo.triangles)
+        # the numpy writers: the same binary PLY / STL that open3d reads back (tested), without
+        # importing open3d, which costs 0.6-0.8 s in each robot's process
+        export_mesh(path, geo.vertices, geo.triangles, use_open3d=False)
         files[key] = path.name          # relative to the results folder
     geo.files = files
     return geo
@@ -591,11 +595,20 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
                "comparison": comparison,
                "verification": verification,
                "timings": {k: round(v, 6) for k, v in timings.items()}}
-        save_arrays(tmp / "arrays.npz", arrays)
-        (tmp / "results.json").write_text(json.dumps(doc, indent=1, allow_nan=False,
-                                                     ensure_ascii=False) + "\n",
-                                          encoding="utf-8")
-        timings["save"] = time.perf_counter() - t0
+        text = json.dumps(doc, indent=1, allow_nan=False, ensure_ascii=False) + "\n"
+        (tmp / "results.json").write_text(text, encoding="utf-8")
+        # the report is drawn from these results in memory (the document as it reads back);
+        # the arrays are deflated while the PDF prints, when a core is free
+        result = StudyResult.from_document(tmp, json.loads(text), arrays)
+        timings["summary"] = time.perf_counter() - t0
+        saved = []
+
+        def save():
+            if not saved:
+                t1 = time.perf_counter()
+                save_arrays(tmp / "arrays.npz", arrays)
+                saved.append(time.perf_counter() - t1)
+
         state["step"] += 1
         reports, messages = {}, []
         if formats:
@@ -605,13 +618,15 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
             report(state["step"] / n_steps, f"report ({', '.join(formats)})")
             t0 = time.perf_counter()
             try:
-                reports, messages = _render(tmp, formats, pdf_engine)
+                reports, messages = _render(tmp, formats, pdf_engine, result, save)
             except (Cancelled, KeyboardInterrupt, MemoryError):
                 raise
             except Exception as exc:          # noqa: BLE001 - said, and the results are kept
                 messages = [f"report not written ({type(exc).__name__}: {exc}); the results "
                             f"are saved: `workbench report {out_dir}` renders it again"]
             timings["report"] = time.perf_counter() - t0
+        save()
+        timings["save"] = saved[0]
         _normalise_permissions(tmp)
         _commit_dir(tmp, out_dir, cancel)
     except BaseException:
@@ -622,7 +637,8 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
             pdf_engine.close()
     timings["total"] = time.perf_counter() - t_start
     report(1.0, "done")
-    out = StudyResult.load(out_dir)
+    out = result
+    out.folder = out_dir
     out.reports = {k: out_dir / Path(v).name for k, v in reports.items()}
     out.messages = messages
     out.runs = runs
