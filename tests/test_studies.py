@@ -418,6 +418,43 @@ def test_robots_side_by_side_give_the_serial_results(tmp_path):
             assert (outs["1"] / name).read_bytes() == (outs["2"] / name).read_bytes()
 
 
+def test_analyses_declare_what_they_import(tmp_path):
+    """Each analysis names in ``imports`` what its run imports lazily; a forked study run
+    imports those once before the robots fork (``runner.import_ahead``). Checked by running
+    every analysis of the paper's study (one robot after the other) after ``import_ahead``:
+    nothing more of scipy, Pinocchio or PyBullet is imported."""
+    study = fast(load_study(ROOT / "studies" / "paper-comparison.toml"))
+    study = study.replace_settings("pinocchio", stride=60).replace_settings("trajectory",
+                                                                          duration=0.2)
+    assert set(study.enabled_kinds()) == set(ANALYSES)
+    path = tmp_path / "study.toml"
+    path.write_text(dumps_study(study), encoding="utf-8")
+    code = ("import json, sys\n"
+            "from workbench.studies import runner\n"
+            "from workbench.studies.study import load_study\n"
+            "st = load_study(sys.argv[1])\n"
+            "runner.import_ahead(st.enabled_kinds())\n"
+            "before = set(sys.modules)\n"
+            "runner.run_study(st, sys.argv[2], formats=())\n"
+            "print(json.dumps(sorted(set(sys.modules) - before)))\n")
+    p = subprocess.run([sys.executable, "-c", code, str(path), str(tmp_path / "out")],
+                       env={**ENV, "WORKBENCH_STUDY_WORKERS": "1"}, capture_output=True,
+                       text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    new = json.loads(p.stdout.strip().splitlines()[-1])
+    heavy = [m for m in new if m.split(".")[0] in ("scipy", "pinocchio", "pybullet", "coal")]
+    assert not heavy, heavy
+    # and the declarations are not padding: a run without import_ahead imports each of them
+    plain = code.replace("runner.import_ahead(st.enabled_kinds())", "pass").replace(
+        "set(sys.modules) - before", "sys.modules")
+    p = subprocess.run([sys.executable, "-c", plain, str(path), str(tmp_path / "out2")],
+                       env={**ENV, "WORKBENCH_STUDY_WORKERS": "1"}, capture_output=True,
+                       text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    declared = {m for k in ANALYSES for m in ANALYSES[k].protocol().imports}
+    assert declared <= set(json.loads(p.stdout.strip().splitlines()[-1]))
+
+
 #: What a run of the small study without report leaves in its folder.
 SMALL_FILES = ["arrays.npz", "og-workspace.ply", "og-workspace.stl", "pr-workspace.ply",
                "pr-workspace.stl", "results.json"]

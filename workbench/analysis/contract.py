@@ -145,6 +145,9 @@ class Analysis:
         Result class; ``result.from_saved(scalars, arrays)`` rebuilds one from saved data.
     title : str
         One line for the schema and the templates.
+    imports : tuple of str
+        Modules ``run`` imports on its usual path (lazily, to keep the start quick): a study run
+        that forks its robots imports them once beforehand, so the processes share them.
     """
 
     kind: str
@@ -154,6 +157,7 @@ class Analysis:
     declare: Callable
     result: type
     title: str = ""
+    imports: tuple = ()
 
 
 # --- reading declared values ---------------------------------------------------------------

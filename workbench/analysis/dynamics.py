@@ -873,7 +873,8 @@ def _analysis():
 
     return Analysis("dynamics", DynamicsSettings, ("trajectory",), _run_protocol,
                     declare_dynamics, DynamicsResult,
-                    "closed-form inverse dynamics (Lagrange multipliers) along the trajectory")
+                    "closed-form inverse dynamics (Lagrange multipliers) along the trajectory",
+                    imports=("scipy.integrate",))
 
 
 ANALYSIS = _analysis()

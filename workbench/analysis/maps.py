@@ -569,7 +569,8 @@ def _analysis():
     from workbench.analysis.contract import Analysis
 
     return Analysis("maps", MapsSettings, (), _run_protocol, declare_maps, MapsResult,
-                    "conditioning, transmission and singularity maps over planar slices")
+                    "conditioning, transmission and singularity maps over planar slices",
+                    imports=("scipy.spatial",))
 
 
 ANALYSIS = _analysis()

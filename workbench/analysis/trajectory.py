@@ -587,7 +587,8 @@ def _analysis():
     from workbench.analysis.contract import Analysis
 
     return Analysis("trajectory", TrajectorySettings, (), _run_protocol, declare_trajectory,
-                    TrajectoryResult, "platform trajectory and the joint motion it needs")
+                    TrajectoryResult, "platform trajectory and the joint motion it needs",
+                    imports=())
 
 
 ANALYSIS = _analysis()

@@ -897,7 +897,8 @@ def _analysis():
 
     return Analysis("workspace", WorkspaceSettings, (), _run_protocol, declare_workspace,
                     WorkspaceResult, "reachable workspace on a 3D grid, volume, largest cube "
-                    "within the psi bounds")
+                    "within the psi bounds",
+                    imports=("scipy.ndimage",))
 
 
 ANALYSIS = _analysis()

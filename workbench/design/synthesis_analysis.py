@@ -285,7 +285,8 @@ def _analysis():
 
     return Analysis("synthesis", SynthesisSettings, (), _run_protocol, declare_synthesis,
                     SynthesisAnalysisResult, "dimensional synthesis: leg lengths and strokes "
-                    "for a prescribed cube with the transmission factors within bounds")
+                    "for a prescribed cube with the transmission factors within bounds",
+                    imports=("scipy.optimize",))
 
 
 ANALYSIS = _analysis()

@@ -461,7 +461,7 @@ def _child(html_file: str, pdf_file: str, timeout_ms: int = 90_000, page=None) -
                              QMarginsF(15, 14, 15, 16), QPageLayout.Millimeter)
         state["layout"] = layout
         # give images and fonts an event-loop turn to settle
-        QTimer.singleShot(50, lambda: page.printToPdf(pdf_file, layout))
+        QTimer.singleShot(0, lambda: page.printToPdf(pdf_file, layout))
 
     page.pdfPrintingFinished.connect(on_printed)
     page.loadFinished.connect(on_loaded)

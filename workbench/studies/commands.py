@@ -343,10 +343,23 @@ def _run(args) -> int:
 
 
 def _run_study(args, interrupt) -> int:
+    from workbench.studies.runner import _start_pdf_engine
+
+    formats = _formats(args.format)
+    # the PDF child starts first: Qt and Chromium come up on the second core while this one
+    # reads and checks the study (closed unused when the study asks for no PDF)
+    engine = _start_pdf_engine(("pdf",)) if formats is None or "pdf" in formats else None
+    try:
+        return _run_study_with(args, interrupt, formats, engine)
+    finally:
+        if engine is not None:
+            engine.close()
+
+
+def _run_study_with(args, interrupt, formats, engine) -> int:
     from workbench.studies.runner import run_study
     from workbench.studies.study import load_study
 
-    formats = _formats(args.format)
     study = load_study(args.study, max_memory=getattr(args, "max_memory", None),
                        max_time=getattr(args, "max_time", None))
     out = Path(args.output) if args.output else Path.cwd() / "results" / Path(args.study).stem
@@ -359,7 +372,8 @@ def _run_study(args, interrupt) -> int:
     t0 = time.perf_counter()
     try:
         with _c_stdout_to_stderr():
-            result = run_study(study, out, progress=printer, formats=formats, cancel=interrupt)
+            result = run_study(study, out, progress=printer, formats=formats, cancel=interrupt,
+                               pdf_engine=engine)
     except Cancelled:
         return _cancelled(printer, interrupt)
     except (InputError, InputErrors):

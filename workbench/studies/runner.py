@@ -414,6 +414,17 @@ def _forked_robot(index: int):
     return _run_robot(study, entry, kinds, tmp, lambda: None, step0, report, n_steps)
 
 
+def import_ahead(kinds) -> None:
+    """Import what the analyses ``kinds`` import when they run (their ``imports``): before the
+    robots' processes fork, so that scipy's modules, Pinocchio and PyBullet are imported once
+    and shared, not once per robot (about 1 s each) and once more here for the summary."""
+    import importlib
+
+    for kind in kinds:
+        for module in ANALYSES[kind].protocol().imports:
+            importlib.import_module(module)
+
+
 def _run_robots(study: Study, kinds, tmp: Path, check_cancel, state, report, n_steps: int,
                 cancel, idle=None) -> list[RobotRun]:
     """Every robot's analyses: side by side in forked child processes when there are several
@@ -433,6 +444,7 @@ def _run_robots(study: Study, kinds, tmp: Path, check_cancel, state, report, n_s
         return runs
     import multiprocessing
 
+    import_ahead(kinds)
     ctx = multiprocessing.get_context("fork")
     queue = ctx.SimpleQueue()
     _ROBOT_JOB = (study, kinds, tmp, queue, n_steps)
@@ -477,7 +489,8 @@ def _progress(report, label, base, n_steps):
 
 
 def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress | None = None,
-              cancel: Callable[[], bool] | None = None, formats=None) -> StudyResult:
+              cancel: Callable[[], bool] | None = None, formats=None,
+              pdf_engine=None) -> StudyResult:
     """Run every enabled analysis of a study for every robot and save the results.
 
     Parameters
@@ -495,6 +508,9 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
     formats : sequence of str, optional
         Report formats (``"html"``, ``"pdf"``); default: the study's ``[report] formats``;
         an empty sequence writes no report.
+    pdf_engine : workbench.reporting.pdf.PdfEngine, optional
+        A PDF child the caller started ahead of time (the CLI starts it before it reads the
+        study); used up, or closed when no PDF is written. Default: started here.
 
     Returns
     -------
@@ -548,10 +564,13 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
     if tmp.exists():
         shutil.rmtree(tmp)
     timings: dict[str, float] = {}
-    pdf_engine = None
+    if pdf_engine is not None and "pdf" not in formats:
+        pdf_engine.close()
+        pdf_engine = None
     try:
         tmp.mkdir(parents=True)
-        pdf_engine = _start_pdf_engine(formats)
+        if pdf_engine is None:
+            pdf_engine = _start_pdf_engine(formats)
         runs = _run_robots(study, kinds, tmp, check_cancel, state, report, n_steps, cancel,
                            idle=_preload_report if formats else None)
         for run in runs:

@@ -868,7 +868,8 @@ def _analysis():
 
     return Analysis("pinocchio", PinocchioSettings, ("trajectory", "dynamics"), _run_protocol,
                     declare_pinocchio, PinocchioResult,
-                    "cross-check of the driving forces with Pinocchio constrained dynamics")
+                    "cross-check of the driving forces with Pinocchio constrained dynamics",
+                    imports=("pinocchio",))
 
 
 ANALYSIS = _analysis()

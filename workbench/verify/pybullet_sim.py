@@ -745,7 +745,8 @@ def _analysis():
 
     return Analysis("pybullet", PyBulletSettings, ("trajectory", "dynamics"), _run_protocol,
                     declare_pybullet, PyBulletResult,
-                    "PyBullet simulation of the trajectory (feed-forward and tracking)")
+                    "PyBullet simulation of the trajectory (feed-forward and tracking)",
+                    imports=("pybullet",))
 
 
 ANALYSIS = _analysis()
