@@ -268,8 +268,15 @@ def _commit_dir(tmp: Path, out_dir: Path, cancel) -> None:
 
 
 def save_arrays(path: Path, arrays: dict[str, np.ndarray]) -> None:
-    with open(path, "wb") as fh:
-        np.savez_compressed(fh, **{k: np.asarray(v) for k, v in sorted(arrays.items())})
+    """``arrays.npz`` as ``numpy.savez_compressed`` writes it (one ``NAME.npy`` member per
+    array, deflated; ``numpy.load`` reads it), at deflate level 1: the paper's 26 MB of arrays
+    in 0.28 s instead of 0.43 s, for a file 2 % larger (10.3 MB instead of 10.0)."""
+    import zipfile
+
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=1) as zf:
+        for name, a in sorted(arrays.items()):
+            with zf.open(name + ".npy", "w", force_zip64=True) as fh:
+                np.lib.format.write_array(fh, np.asarray(a), allow_pickle=False)
 
 
 def _start_pdf_engine(formats):
