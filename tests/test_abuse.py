@@ -190,10 +190,12 @@ def test_limit_is_named_and_can_be_raised(tmp_path):
 
 def test_estimate_bounds_measured_memory(tmp_path):
     """The workspace and trajectory estimates are upper bounds of the peak resident memory a
-    fresh process adds, and within a factor 6 of it (measured with ru_maxrss, which memory
-    freed and reused by the allocator makes uncertain by a factor 2 either way)."""
+    fresh process adds, and within a factor 6 of it. Measured as the peak resident size of
+    the run (``VmHWM``, reset just before it through ``/proc/self/clear_refs``) above the
+    resident size before it: ``ru_maxrss`` keeps the peak of the warm-up, so a run that fits
+    in memory the warm-up freed would measure as zero."""
     code = (
-        "import resource, json, sys\n"
+        "import sys\n"
         "from workbench.robots import load_robot\n"
         "from workbench.analysis import trajectory, workspace, dynamics\n"
         "r = load_robot('orthoglide')\n"
@@ -202,13 +204,20 @@ def test_estimate_bounds_measured_memory(tmp_path):
         "from workbench import kernels\n"
         "kernels.compile_all()   # the JIT's own memory is a fixed cost, not the analysis'\n"
         "workspace.run_workspace(r, workspace.WorkspaceSettings(step=0.05))\n"
-        "base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024\n"
+        "def status(key):\n"
+        "    for line in open('/proc/self/status'):\n"
+        "        if line.startswith(key):\n"
+        "            return int(line.split()[1]) * 1024\n"
+        "import gc; gc.collect()\n"
+        "with open('/proc/self/clear_refs', 'w') as fh:\n"
+        "    fh.write('5')   # resets VmHWM to the current resident size\n"
+        "base = status('VmRSS:')\n"
         "if kind == 'workspace':\n"
         "    workspace.run_workspace(r, workspace.WorkspaceSettings(step=0.003))\n"
         "else:\n"
         "    tr = trajectory.run_trajectory(r, trajectory.TrajectorySettings(samples=300001))\n"
         "    dynamics.run_dynamics(r, tr)\n"
-        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 - base)\n")
+        "print(status('VmHWM:') - base)\n")
     from workbench.robots import load_robot
     from workbench.studies import budget
     from workbench.studies.study import default_study
@@ -232,6 +241,7 @@ def test_estimate_bounds_measured_memory(tmp_path):
     est_tr = budget.totals(tr)[0] - budget.BASE_MEMORY
     assert m_ws <= est_ws <= 6 * m_ws, (m_ws, est_ws)
     assert m_tr <= est_tr <= 6 * m_tr, (m_tr, est_tr)
+    print(f"measured {m_ws / 1e6:.0f} / {m_tr / 1e6:.0f} MB, estimated {est_ws / 1e6:.0f} / {est_tr / 1e6:.0f} MB")
 
 
 def test_documented_maxima_pass_the_budget():

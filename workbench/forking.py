@@ -9,6 +9,8 @@ is not itself a pool worker (daemonic processes may not have children).
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import os
 
 
@@ -43,12 +45,27 @@ def can_fork() -> bool:
             and not multiprocessing.current_process().daemon)
 
 
+@contextlib.contextmanager
+def shared_heap():
+    """Around the forking of workers: the parent's objects move to the collector's permanent
+    generation (``gc.freeze``), so that the workers' collections neither walk them (the bulk
+    of a collection's time in a process holding scipy, Pinocchio and matplotlib) nor write
+    to their pages (copy-on-write); they return to the collector afterwards."""
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
+
+
 def worker_init() -> None:
     """In a forked worker: SIGINT is the parent's to honour (it cancels at its next check and
     ends the workers); SIGTERM ends the worker; the worker dies with its parent (Linux
-    ``PR_SET_PDEATHSIG``)."""
+    ``PR_SET_PDEATHSIG``); the collector runs on every 50,000 new objects instead of 700
+    (matplotlib and the analyses make many small objects; memory stays bounded)."""
     import signal
 
+    gc.set_threshold(50_000, 20, 20)   # a short-lived worker: young collections 70x rarer
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     try:

@@ -530,7 +530,9 @@ def draw_sections(todo, draw, robots, arrays) -> dict[str, list]:
     _FORK_JOB = (draw, robots, arrays)
     try:
         ctx = multiprocessing.get_context("fork")
-        with ctx.Pool(workers, initializer=forking.worker_init) as pool:
+        with forking.shared_heap():
+            pool = ctx.Pool(workers, initializer=forking.worker_init)
+        with pool:
             out = dict(pool.imap_unordered(_fork_draw, todo))
     finally:
         _FORK_JOB = None

@@ -463,7 +463,8 @@ def _run_robots(study: Study, kinds, tmp: Path, check_cancel, state, report, n_s
             done[i] = max(done[i], fraction - i * len(kinds) / n_steps)
             report(sum(done), message)
 
-    pool = ctx.Pool(study_workers(n), initializer=forking.worker_init)
+    with forking.shared_heap():
+        pool = ctx.Pool(study_workers(n), initializer=forking.worker_init)
     try:
         jobs = [pool.apply_async(_forked_robot, (i,)) for i in range(n)]
         if idle is not None:
