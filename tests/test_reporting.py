@@ -379,6 +379,57 @@ def test_pdf_missing_engine_still_writes_html(paper_run, tmp_path, monkeypatch):
     assert "QtWebEngineCore is not installed" in paths.messages[0]
 
 
+def test_while_printing_runs_once(paper_run, tmp_path, monkeypatch):
+    """A study run deflates its arrays in ``while_printing``: it runs exactly once, whether the
+    PDF prints, is not asked for, or cannot be printed."""
+    import workbench.reporting.pdf as pdfmod
+
+    copy = tmp_path / "once"
+    shutil.copytree(paper_run.out_dir, copy)
+    calls = []
+    render_report(copy, formats=("html",), while_printing=lambda: calls.append("html"))
+    assert calls == ["html"]
+    paths = render_report(copy, formats=("html", "pdf"), while_printing=lambda: calls.append("pdf"))
+    assert calls == ["html", "pdf"] and paths["pdf"].stat().st_size > 0
+    monkeypatch.setattr(pdfmod, "pdf_engine_problem", lambda: "no engine here")
+    paths = render_report(copy, formats=("pdf",), while_printing=lambda: calls.append("none"))
+    assert calls == ["html", "pdf", "none"] and "pdf" not in paths
+    # and the study run's own result, held in memory, is what its folder reads back as
+    back = StudyResult.load(paper_run.out_dir)
+    assert back.study == paper_run.study and back.verification == paper_run.verification
+    assert back.comparison == paper_run.comparison and back.provenance == paper_run.provenance
+    assert sorted(back.arrays) == sorted(paper_run.arrays)
+    for k, a in back.arrays.items():
+        assert a.dtype == paper_run.arrays[k].dtype
+        assert np.array_equal(a, paper_run.arrays[k], equal_nan=True), k
+    for ra, rb in zip(back.robots, paper_run.robots):
+        assert ra.key == rb.key and sorted(ra.analyses) == sorted(rb.analyses)
+        for kind in ra.analyses:
+            assert ra.analyses[kind].scalars == rb.analyses[kind].scalars, kind
+
+
+def test_pdf_child_exit_is_seen_at_once():
+    """The wait for the PDF child returns when it exits (not at the next poll), and a child
+    that outlives the timeout is reported as such."""
+    import time as _time
+
+    from workbench.reporting.pdf import _wait_exit
+
+    p = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(0.3)"])
+    t0 = _time.perf_counter()
+    assert _wait_exit(p, 30.0) == 0
+    assert _time.perf_counter() - t0 < 5.0
+    p = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+    try:
+        t0 = _time.perf_counter()
+        with pytest.raises(subprocess.TimeoutExpired):
+            _wait_exit(p, 0.3)
+        assert _time.perf_counter() - t0 < 5.0
+    finally:
+        p.kill()
+        p.wait()
+
+
 def test_report_command_never_loads_qt(paper_run, tmp_path):
     """The PDF is printed in a child process: the CLI process itself stays Qt-free."""
     d = tmp_path / "qt"
