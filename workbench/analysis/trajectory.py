@@ -587,8 +587,7 @@ def _analysis():
     from workbench.analysis.contract import Analysis
 
     return Analysis("trajectory", TrajectorySettings, (), _run_protocol, declare_trajectory,
-                    TrajectoryResult, "platform trajectory and the joint motion it needs",
-                    imports=())
+                    TrajectoryResult, "platform trajectory and the joint motion it needs")
 
 
 ANALYSIS = _analysis()

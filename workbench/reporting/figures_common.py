@@ -18,7 +18,6 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt  # noqa: E402
 
-from workbench.reporting import figures_dynamics  # noqa: E402  ROBOT_COLOURS: one palette
 
 RC = {
     "svg.hashsalt": "workbench-report",
@@ -38,15 +37,6 @@ RC = {
     "savefig.bbox": None,            # figure_layout places everything inside the figure
     "path.simplify": True,
 }
-
-
-def robot_colour(key: str, index: int, kind: str | None = None) -> str:
-    """Colour of a robot, the same in every figure of the report: the ``index``-th (place of
-    the robot in the study) of ``figures_dynamics.ROBOT_COLOURS``.
-
-    ``key`` and ``kind`` do not change the colour (two robots of one kind stay distinguishable).
-    """
-    return figures_dynamics.robot_colour(index)
 
 
 def new_figure(width_in: float = 7.0, height_in: float = 3.0, **kw):

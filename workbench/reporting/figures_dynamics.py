@@ -19,10 +19,9 @@ from matplotlib.figure import Figure  # noqa: E402
 
 from workbench.reporting import figure_layout  # noqa: E402
 
-#: one colour per robot, in study order (first robot blue, second orange, then the tab10 cycle);
-#: red stays free for warnings and failed checks (the GUI uses it for limits);
-#: other figure modules import this so that a robot has the same colour in every figure
-ROBOT_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f")
+#: one colour per robot, in study order (:mod:`workbench.reporting.palette`)
+from workbench.reporting.palette import ROBOT_COLOURS, robot_colour  # noqa: E402
+
 PLATFORM_COLOUR = "#222222"
 AXES = ("x", "y", "z")
 ACTUATORS = ("q1", "q2", "q3")
@@ -41,11 +40,6 @@ _RC = {
     "axes.spines.right": False,
     "legend.frameon": False,
 }
-
-
-def robot_colour(index: int) -> str:
-    """The colour of the robot at position ``index`` of the study."""
-    return ROBOT_COLOURS[index % len(ROBOT_COLOURS)]
 
 
 def _lw(index: int) -> float:

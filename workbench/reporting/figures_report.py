@@ -5,7 +5,7 @@ data URI) dicts. ``robots`` are the report's robot views (``key``, ``name``, ``c
 ``arrays[robot_key][analysis][name]`` the contents of arrays.npz under the names the analyses
 declare (``t``, ``x``, ``q``, ``F``, ...); a figure whose analysis did not run is left out.
 
-Robots keep one colour in every figure (:func:`figures_common.robot_colour`); each axis has a
+Robots keep one colour in every figure (:func:`palette.robot_colour`); each axis has a
 label with its unit; figures are SVG (text kept as text; dense surfaces and heat maps
 rasterised inside the SVG). The workspace and conditioning figures are drawn by
 :mod:`figures_workspace` from the result objects rebuilt with ``from_saved``, the trajectory

@@ -27,7 +27,7 @@ from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 
 from workbench.reporting import figure_layout  # noqa: E402
-from workbench.reporting.figures_dynamics import ROBOT_COLOURS  # noqa: E402  one palette
+from workbench.reporting.palette import ROBOT_COLOURS  # noqa: E402  one palette
 from workbench.reporting.figures_dynamics import save_figure as _save_figure  # noqa: E402
 
 __all__ = ["ROBOT_COLOURS", "save_figure", "fig_workspace_3d", "fig_workspace_sections",

@@ -85,7 +85,7 @@ def saved_data(results: dict, arrays: dict) -> list[dict]:
         ``psi``) and ``maps`` (``axes``, ``reachable``, ``fields`` name -> (nx, ny, nz)).
         Missing parts are None.
     """
-    from workbench.reporting.figures_common import robot_colour
+    from workbench.reporting.palette import robot_colour
 
     out = []
     for i, r in enumerate(results.get("robots") or []):
@@ -100,7 +100,7 @@ def saved_data(results: dict, arrays: dict) -> list[dict]:
 
         d = {"key": key, "name": str(r.get("name") or desc.get("name") or key),
              "kind": str(r.get("kind") or desc.get("kind") or ""),
-             "colour": robot_colour(key, i, r.get("kind")), "description": desc,
+             "colour": robot_colour(i), "description": desc,
              "trajectory": None, "dynamics": None, "workspace": None, "maps": None}
         t, x, theta = get("trajectory", "t"), get("trajectory", "x"), get("trajectory", "theta")
         if t is not None and x is not None and len(t) == len(x) and (theta is None

@@ -110,7 +110,7 @@ def unit_text(unit: str) -> str:
 
 # --- the view model ------------------------------------------------------------------------
 def _robot_views(res) -> list[dict]:
-    from workbench.reporting.figures_common import robot_colour
+    from workbench.reporting.palette import robot_colour
 
     views = []
     for i, r in enumerate(res.robots):
@@ -118,7 +118,7 @@ def _robot_views(res) -> list[dict]:
             "index": i, "key": r.key, "name": r.name,
             # the same name for matplotlib: "$" would start mathtext
             "plot_name": r.name.replace("$", r"\$"),
-            "kind": r.kind, "colour": robot_colour(r.key, i, r.kind),
+            "kind": r.kind, "colour": robot_colour(i),
             "description": r.description,
             "analyses": {k: a.details for k, a in r.analyses.items()},
             "mass_matching": getattr(r, "mass_matching", None),
@@ -413,6 +413,16 @@ def _robot_description(rv: dict) -> dict:
             "text": str(d.get("description", ""))}
 
 
+def _figures(name: str, **kw):
+    """``draw(robots, arrays)`` calling ``figures_report.<name>`` (imported on the first call)."""
+    def draw(robots, arrays):
+        from workbench.reporting import figures_report
+
+        return getattr(figures_report, name)(robots, arrays, **kw)
+
+    return draw
+
+
 def build_context(res, interactive: bool = False) -> dict:
     """Everything the template shows, as plain strings and lists (figures as SVG strings).
 
@@ -423,8 +433,6 @@ def build_context(res, interactive: bool = False) -> dict:
         Also build the plotly figures (``interactive``), alongside the static ones.
     """
     from markupsafe import Markup
-
-    from workbench.reporting import figures_report as figs
 
     robots = _robot_views(res)
     arrays = {r.key: {k: a.array_dict() for k, a in r.analyses.items()} for r in res.robots}
@@ -444,11 +452,14 @@ def build_context(res, interactive: bool = False) -> dict:
 
     fig: dict[str, list] = {}
     # tasks "section" or "section/part" (a costly section split in two for the workers)
-    draw = {"robots": figs.robot_pictures, "workspace": figs.workspace_figures,
-            "conditioning/kappa": lambda r, a: figs.conditioning_figures(r, a, part="kappa"),
-            "conditioning/fields": lambda r, a: figs.conditioning_figures(r, a, part="fields"),
-            "trajectory": figs.trajectory_figures,
-            "dynamics": figs.force_figures, "verification": figs.verification_figures}
+    # the figure module (matplotlib) is imported where the figures are drawn: by the workers
+    # side by side (unless this process has it already, e.g. a study run's preload)
+    draw = {"robots": _figures("robot_pictures"), "workspace": _figures("workspace_figures"),
+            "conditioning/kappa": _figures("conditioning_figures", part="kappa"),
+            "conditioning/fields": _figures("conditioning_figures", part="fields"),
+            "trajectory": _figures("trajectory_figures"),
+            "dynamics": _figures("force_figures"),
+            "verification": _figures("verification_figures")}
     todo = [t for t in draw if t.split("/")[0] in sections]
     if interactive:
         from workbench.reporting import interactive as _interactive

@@ -343,12 +343,12 @@ def _run(args) -> int:
 
 
 def _run_study(args, interrupt) -> int:
-    from workbench.studies.runner import _start_pdf_engine
+    from workbench.studies.runner import start_pdf_engine
 
     formats = _formats(args.format)
     # the PDF child starts first: Qt and Chromium come up on the second core while this one
     # reads and checks the study (closed unused when the study asks for no PDF)
-    engine = _start_pdf_engine(("pdf",)) if formats is None or "pdf" in formats else None
+    engine = start_pdf_engine(("pdf",)) if formats is None or "pdf" in formats else None
     try:
         return _run_study_with(args, interrupt, formats, engine)
     finally:

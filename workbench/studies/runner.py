@@ -279,7 +279,7 @@ def save_arrays(path: Path, arrays: dict[str, np.ndarray]) -> None:
                 np.lib.format.write_array(fh, np.asarray(a), allow_pickle=False)
 
 
-def _start_pdf_engine(formats):
+def start_pdf_engine(formats):
     """The PDF child, started now so that Qt and Chromium are up when the report is written;
     None when no PDF is asked for or the engine is missing (the report then says why)."""
     if "pdf" not in formats:
@@ -578,7 +578,7 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
     try:
         tmp.mkdir(parents=True)
         if pdf_engine is None:
-            pdf_engine = _start_pdf_engine(formats)
+            pdf_engine = start_pdf_engine(formats)
         runs = _run_robots(study, kinds, tmp, check_cancel, state, report, n_steps, cancel,
                            idle=_preload_report if formats else None)
         for run in runs:
