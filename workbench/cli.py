@@ -213,8 +213,13 @@ def _main(argv: list[str]) -> int:
 def console() -> None:
     """The ``workbench`` command: :func:`main`, then the exit functions (``atexit``: temporary
     files, child processes) and the process ends without the interpreter's teardown, which
-    spends a third of a second freeing the modules of a study run one object at a time."""
+    spends a third of a second freeing the modules of a study run one object at a time (the
+    ordinary exit when other threads still run)."""
     rc = main()
+    import threading
+
+    if threading.active_count() > 1:  # threads still running: the interpreter's exit joins them
+        sys.exit(rc)
     try:
         sys.stdout.flush()
         sys.stderr.flush()
