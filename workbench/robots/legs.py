@@ -79,6 +79,15 @@ class Leg:
         super().__init_subclass__(**kwargs)
         chain = cls.__dict__.get("CHAIN")
         if chain is not None:
+            if chain.n_coordinates != 3 or len(chain.actuated) != 1:
+                raise TypeError(
+                    f"leg type {cls.__name__} ({cls.__module__}): its chain declares "
+                    f"{chain.n_coordinates} coordinates with {len(chain.actuated)} actuated; "
+                    "the workbench solves legs of 3 independent coordinates with 1 actuated "
+                    "(the joint rates, the elimination of the multipliers and the kernels "
+                    "invert a 3 x 3 leg Jacobian): give a joint that follows the others its "
+                    "value as their combination (as legtypes/prpar.py does for the "
+                    "parallelogram and the platform hinge)")
             cls.BODY_ROLES = chain.roles
             cls.LINKS = chain.links()
             cls.n_coordinates = chain.n_coordinates
