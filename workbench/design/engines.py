@@ -67,6 +67,9 @@ def _worker_main(conn) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)       # Ctrl-C is for the parent
     from workbench.design.sweep import run_batch
 
+    import gc
+
+    gc.freeze()     # the imported modules' objects: out of every later collection's walk
     conn.send(("ready", None))
     while True:
         try:

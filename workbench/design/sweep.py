@@ -340,6 +340,31 @@ def _set(d: dict, path: list[str], value) -> None:
     d[path[-1]] = value
 
 
+_REFERENCE: dict = {}
+
+
+def _reference(robot: str, overrides, base_dir: Path):
+    """The base robot's strokes and its actuator values (and reachability) at the origin, the
+    same for every variant of a sweep: read and solved once per worker (a few entries kept,
+    keyed on the robot file's path, size and modification time and on the overrides)."""
+    from workbench.robots import build_robot
+    from workbench.robots.description import load_description, resolve_robot_path
+
+    path = resolve_robot_path(robot, base_dir)
+    st = path.stat()
+    key = (str(path), st.st_size, st.st_mtime_ns, json.dumps(overrides, sort_keys=True,
+                                                              default=str))
+    hit = _REFERENCE.get(key)
+    if hit is None:
+        ref = load_description(robot, overrides or None, base_dir)
+        q0, _, ok0 = build_robot(ref).solve_ik(np.zeros((1, 3)))
+        hit = ({k: tuple(v) for k, v in ref.strokes.items()}, q0.copy(), ok0.copy())
+        if len(_REFERENCE) > 16:
+            _REFERENCE.clear()
+        _REFERENCE[key] = hit
+    return hit
+
+
 def _variant_table(base: dict, values: Mapping[str, float]) -> dict:
     """The study table of one variant (the base with the variant's values written in)."""
     import copy
@@ -362,14 +387,13 @@ def _variant_table(base: dict, values: Mapping[str, float]) -> dict:
                 stroke_edits.append((parts[1], parts[2], v))
     if base["strokes"] == "follow" or stroke_edits:
         bdir = Path(base["base_dir"])
-        ref = load_description(entry["robot"], base["study"]["robots"][0].get("overrides") or None,
-                               bdir)
-        strokes = {k: list(v) for k, v in ref.strokes.items()}
+        ref_strokes, q0, ok0 = _reference(entry["robot"],
+                                          base["study"]["robots"][0].get("overrides"), bdir)
+        strokes = {k: list(v) for k, v in ref_strokes.items()}
         if base["strokes"] == "follow":
             from workbench.robots import build_robot
 
             var = build_robot(load_description(entry["robot"], ov or None, bdir))
-            q0, _, ok0 = build_robot(ref).solve_ik(np.zeros((1, 3)))
             q1, _, ok1 = var.solve_ik(np.zeros((1, 3)))
             if ok0[0] and ok1[0]:
                 for i, k in enumerate(("q1", "q2", "q3")):

@@ -256,7 +256,8 @@ class Numeric:
             path.append(hang[body].name)
             body = hang[body].parent
         self.path = frozenset(path)
-        self._drawing = self._drawing_plan(params)
+        self._params = dict(params)
+        self._drawing = None                   # the line drawing's plan, made when first drawn
         self._last = None                      # (key, result) of the last few-pose walk
 
     # --- frames -----------------------------------------------------------------------------
@@ -473,6 +474,8 @@ class Numeric:
             The platform joint centre.
         """
         bodies = self._walk(theta)[0]
+        if self._drawing is None:
+            self._drawing = self._drawing_plan(self._params)
         segments, joints = self._drawing
 
         def at(role, x):
