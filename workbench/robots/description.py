@@ -199,12 +199,17 @@ def read_toml(path: Path) -> dict:
 def deep_merge(base: dict, overrides: Mapping) -> dict:
     """Return ``base`` with ``overrides`` merged in, table by table (neither is modified)."""
     out = copy.deepcopy(base)
+    _merge_into(out, overrides)
+    return out
+
+
+def _merge_into(out: dict, overrides: Mapping) -> None:
+    """Merge ``overrides`` into ``out`` (a copy, changed in place: each level is copied once)."""
     for k, v in overrides.items():
         if isinstance(v, Mapping) and isinstance(out.get(k), dict):
-            out[k] = deep_merge(out[k], v)
+            _merge_into(out[k], v)
         else:
             out[k] = copy.deepcopy(v)
-    return out
 
 
 #: keys of a body table that are alternatives to one another: overriding one drops the others
