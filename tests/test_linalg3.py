@@ -93,3 +93,18 @@ def test_robot_condition_number_matches_lapack():
         np.testing.assert_allclose(c.compressed(), np.linalg.cond(Jinv[ok]), rtol=1e-9)
         assert robot.condition_number([0.0, 0.0, 0.0]) == pytest.approx(
             np.linalg.cond(robot.solve_ik(np.zeros((1, 3)))[1][0]), rel=1e-9)
+
+
+def test_cross_rows_against_numpy():
+    """The row-wise cross product equals numpy.cross, with a (3,) vector on either side and
+    for complex steps (the chain's complex-step derivatives)."""
+    from workbench.linalg3 import cross
+
+    rng = np.random.default_rng(7)
+    a, b, v = rng.normal(size=(50, 3)), rng.normal(size=(50, 3)), rng.normal(size=3)
+    np.testing.assert_allclose(cross(a, b), np.cross(a, b), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(cross(v, b), np.cross(v, b), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(cross(a, v), np.cross(a, v), rtol=0, atol=1e-15)
+    z = a + 1e-20j * b
+    assert cross(z, v).dtype == complex
+    np.testing.assert_allclose(cross(z, v), np.cross(z, v), rtol=0, atol=1e-15)

@@ -33,8 +33,22 @@ import numpy as np
 #: 16384 runs 3 to 7 times faster than one pass over 1e6 matrices).
 CHUNK = 16384
 
-__all__ = ["CHUNK", "det3", "adjugate3", "inv3", "gram3", "sym_eigvals3", "singular_values3",
-           "condition_number3", "inverse_condition_number3", "matvec3"]
+__all__ = ["CHUNK", "cross", "det3", "adjugate3", "inv3", "gram3", "sym_eigvals3",
+           "singular_values3", "condition_number3", "inverse_condition_number3", "matvec3"]
+
+
+def cross(a, b) -> np.ndarray:
+    """Row-wise cross product of (..., 3) arrays, either of which may be one (3,) vector; the
+    dtype follows the inputs (complex steps stay complex). The components written out: cheaper
+    than ``numpy.cross`` on the small stacks of the chain walks and the closure accelerations."""
+    a, b = np.asarray(a), np.asarray(b)
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape), np.result_type(a, b))
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    out[..., 0] = a1 * b2 - a2 * b1
+    out[..., 1] = a2 * b0 - a0 * b2
+    out[..., 2] = a0 * b1 - a1 * b0
+    return out
 
 
 def _entries(M):

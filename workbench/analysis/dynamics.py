@@ -125,7 +125,8 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from workbench.errors import Cancelled, InputError
-from workbench.robots.chain import combination, vector
+from workbench.linalg3 import cross as _cross
+from workbench.robots.chain import combination, rotate, vector
 
 GRAVITY = 9.81
 E_Z = np.array([0.0, 0.0, 1.0])
@@ -166,19 +167,6 @@ class DynamicsSettings:
 # A Jacobian is kept as a tuple of its three columns (one per leg coordinate), each None (zero),
 # a constant (3,) vector or an (N, 3) array: most columns of the body Jacobians are zero or
 # constant, and skipping them is the main cost saving. A rotation is kept the same way (columns).
-def _cross(a, b):
-    """Row-wise cross product of (N, 3) arrays (either may be a (3,) vector)."""
-    a = np.broadcast_to(a, np.broadcast_shapes(np.shape(a), np.shape(b)))
-    b = np.broadcast_to(b, a.shape)
-    out = np.empty(a.shape)
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    out[..., 0] = a1 * b2 - a2 * b1
-    out[..., 1] = a2 * b0 - a0 * b2
-    out[..., 2] = a0 * b1 - a1 * b0
-    return out
-
-
 def _dot(col, vec):
     """Row-wise ``col . vec`` for a column (3,) or (N, 3) and vec (N, 3), shape (N,)."""
     if col.ndim == 1:
@@ -254,17 +242,6 @@ def _apply(R, v):
     return np.einsum("nij,nj->ni", R, v)
 
 
-def _elementary(axis: int, t):
-    """Rotations by ``t`` (N,) about frame axis 0, 1 or 2, shape (N, 3, 3)."""
-    c, s = np.cos(t), np.sin(t)
-    out = np.zeros((len(t), 3, 3))
-    i, j = (axis + 1) % 3, (axis + 2) % 3            # cyclic: R_x, R_y, R_z as usual
-    out[:, axis, axis] = 1.0
-    out[:, i, i], out[:, j, j] = c, c
-    out[:, j, i], out[:, i, j] = s, -s
-    return out
-
-
 class _Moving:
     """The motion of one frame of a leg's chain: rotation R ((3, 3) while constant, else
     (N, 3, 3)), origin p, the columns of the origin and angular-velocity Jacobians over the
@@ -324,11 +301,7 @@ def _leg_motion(leg, th, dth, ddth):
                 ao = ao + 2.0 * _cross(f.w, va)
             f = _Moving(f.R, f.p, Jo, f.Jw, f.w, f.wd, ao)
         elif j.type == "revolute":
-            nz = np.flatnonzero(axis)
-            if len(nz) != 1 or abs(axis[nz[0]]) != 1.0:
-                raise ValueError(f"joint {j.name!r}: axis {j.axis} is not +-x, +-y or +-z")
-            k = int(nz[0])
-            R = f.R @ _elementary(k, axis[k] * val)
+            R = rotate(np.broadcast_to(f.R, (n, 3, 3)), axis, val)
             Jw = [_sum(col, c * a if c != 0.0 else None) for col, c in zip(f.Jw, coef)]
             va = vd[:, None] * a
             w = _sum(f.w, va)

@@ -308,7 +308,13 @@ def stamp_page_numbers(pdf_file: str | os.PathLike, *, font_size: float = 8.0,
 
 
 def _number_contents(writer, pages: dict[str, int]) -> int:
-    """Write the contents' page numbers into ``writer`` (see :func:`stamp_toc_pages`)."""
+    """Write the page numbers of the table of contents into ``writer``; returns how many.
+
+    Each contents entry is two links to its section on one line: the title, then a blank
+    placeholder (``a.toc-page``) where the number goes. The number of ``#ID``'s page is written
+    right-aligned in the placeholder's link rectangle (Helvetica, the report's muted grey), so
+    one print gives the numbered contents. 0: no contents links found (the caller then prints a
+    second time with the numbers filled in)."""
     done = 0
     font_ref = None
     for page in writer.pages[:3]:
@@ -343,24 +349,6 @@ def _number_contents(writer, pages: dict[str, int]) -> int:
     return done
 
 
-def stamp_toc_pages(pdf_file: str | os.PathLike, pages: dict[str, int]) -> int:
-    """Write the page numbers of the table of contents into the printed PDF, in place.
-
-    Each contents entry is two links to its section on one line: the title, then a blank
-    placeholder (``a.toc-page``) where the number goes. The number of ``#ID``'s page is written
-    right-aligned in the placeholder's link rectangle (Helvetica, the report's muted grey), so
-    one print gives the numbered contents. Returns how many numbers were written (0: no
-    contents links found; the caller then prints a second time with the numbers filled in).
-    """
-    from pypdf import PdfReader, PdfWriter
-
-    writer = PdfWriter(clone_from=PdfReader(str(pdf_file)))
-    done = _number_contents(writer, pages)
-    if done:
-        _write_in_place(writer, pdf_file, ".toc")
-    return done
-
-
 def _destination_pages(reader) -> dict[str, int]:
     out = {}
     for name, dest in reader.named_destinations.items():
@@ -380,7 +368,7 @@ def anchor_pages(pdf_file: str | os.PathLike) -> dict[str, int]:
 
 def finish_print(pdf_file: str | os.PathLike) -> tuple[dict[str, int], int, int]:
     """The printed PDF read and written once: the contents' page numbers
-    (:func:`stamp_toc_pages`) and "page i of n" (:func:`stamp_page_numbers`), in place.
+    (:func:`_number_contents`) and "page i of n" (:func:`stamp_page_numbers`), in place.
     Returns ``(anchor pages, contents numbers written, page count)``; when no contents
     number could be written, the file is left as printed (the caller prints again with the
     numbers in the page, then stamps the page numbers)."""
@@ -398,7 +386,7 @@ def finish_print(pdf_file: str | os.PathLike) -> tuple[dict[str, int], int, int]
 
 
 #: fills ``<a class="toc-page" data-for="ID">`` with the page of ``#ID`` (second print, when
-#: :func:`stamp_toc_pages` found no place to write them)
+#: :func:`_number_contents` found no place to write them)
 _TOC_JS = """
 (function (pages) {
   var n = 0;

@@ -44,6 +44,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from workbench.linalg3 import cross as _cross
+
 #: a length: a number (m) or ``((coefficient, parameter name), ...)`` summed
 Length = object
 
@@ -170,12 +172,6 @@ def frames(chain: Chain, params: dict, E, o, theta) -> tuple[dict, dict]:
     return Numeric(chain, params, E, o).frames(theta)
 
 
-def _cross(a, b):
-    """Row-wise cross product of (N, 3) arrays (cheaper than np.cross for small N)."""
-    return np.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1], a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
-                     a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], -1)
-
-
 @functools.lru_cache(maxsize=4096)
 def _nonzero_of(raw: bytes) -> tuple:
     v = np.frombuffer(raw, dtype=float)
@@ -208,7 +204,7 @@ def combination(theta, coeffs):
     return np.zeros(len(theta), theta.dtype) if out is None else out
 
 
-def _rotate(R, axis, t):
+def rotate(R, axis, t):
     """``R @ Rot(axis, t)`` for rotations R (N, 3, 3), angles t (N,): about a frame axis
     ``+-e_i`` two columns turn (``col_j' = c col_j + s col_k``, ``col_k' = c col_k - s col_j``
     with ``(i, j, k)`` cyclic and ``s`` the signed sine); any other axis by Rodrigues."""
@@ -302,7 +298,7 @@ class Numeric:
             if j.type == "prismatic":
                 p = p + val[:, None] * a
             elif j.type == "revolute":
-                R = _rotate(R, st.axis, val)
+                R = rotate(R, st.axis, val)
             else:
                 raise ValueError(f"joint {j.name!r}: unknown type {j.type!r}")
             joints[j.name] = (R, p)
@@ -394,7 +390,7 @@ class Numeric:
         return acc + _cross(al, d) + _cross(w, _cross(w, d))
 
     # --- drawing ----------------------------------------------------------------------------
-    def _drawing_plan(self, params, tol=1e-12):
+    def _drawing_plan(self, tol=1e-12):
         """Which points of which bodies the line drawing joins (fixed by the declaration).
 
         Each body's points: the centre of the joint it hangs on, the centres of the revolute
@@ -404,6 +400,7 @@ class Numeric:
         between its extreme points (a link: oriented along the link); otherwise it is drawn as
         a star from the joint it hangs on. Link bodies come first, then the others, tree order.
         """
+        params = self._params
         alias = {}
 
         def root(k):
@@ -475,7 +472,7 @@ class Numeric:
         """
         bodies = self._walk(theta)[0]
         if self._drawing is None:
-            self._drawing = self._drawing_plan(self._params)
+            self._drawing = self._drawing_plan()
         segments, joints = self._drawing
 
         def at(role, x):

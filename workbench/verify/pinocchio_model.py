@@ -66,6 +66,7 @@ from typing import Any
 import numpy as np
 
 from workbench.errors import Cancelled
+from workbench.linalg3 import cross as _cross
 from workbench.verify import urdf as _urdf
 
 
@@ -77,13 +78,6 @@ FD_VIOLATION_TOL = 1e-6
 def _pin():
     import pinocchio as pin
     return pin
-
-
-def _cross(a, b):
-    """Row-wise cross product of (K, 3) arrays (faster than numpy.cross for small K)."""
-    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
-    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], -1)
 
 
 def _se3(R, p):
