@@ -292,7 +292,7 @@ def test_comparison_claims_on_paper_trajectory(both):
     assert row["values"]["orthoglide"] == both["orthoglide"]["dynamics"].scalars()["peak_force"]["q3"]
 
 
-def test_dynamics_figures_svg_and_png(both, tmp_path):
+def test_dynamics_figures_svg(both, tmp_path):
     import xml.etree.ElementTree as ET
 
     from workbench.reporting import figures_dynamics as fd
@@ -302,13 +302,17 @@ def test_dynamics_figures_svg_and_png(both, tmp_path):
     for name, fig in (("fig10", fd.fig_displacement(trs, 0)), ("fig15", fd.fig_force(dys, 2))):
         paths = fd.save_figure(fig, tmp_path / name)
         svg = paths["svg"].read_text()
-        ET.fromstring(svg)                       # well-formed XML
-        assert "time (s)" in svg
+        root = ET.fromstring(svg)                       # well-formed XML
+        texts = ["".join(t.itertext()) for t in root.iter("{http://www.w3.org/2000/svg}text")]
+        assert "time (s)" in texts
         for colour in fd.ROBOT_COLOURS[:2]:
             assert colour in svg
-        assert paths["png"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-        ax = fig.axes[0]
-        assert [t.get_text() for t in ax.get_legend().get_texts()][-1].startswith("1PRRR")
+        # the legend names the robots, the second one last
+        assert texts.index(next(t for t in texts if t.startswith("1PRRR"))) > \
+            texts.index(next(t for t in texts if t.startswith("Orthoglide")))
+        again = fd.save_figure(fig, tmp_path / f"{name}-again")["svg"]
+        assert again.read_text() == svg.replace(f'id="{name}-', f'id="{name}-again-').replace(
+            f'url(#{name}-', f'url(#{name}-again-')       # deterministic, ids from the name
 
 
 def test_symbolic_lagrangian_matches_body_jacobian_form(robot):

@@ -106,6 +106,11 @@ def test_figures_are_written(ortho, tmp_path):
     files = workspace_figure_set({"Orthoglide": (ws, m), "copy": (ws, m)}, tmp_path)
     assert set(files) >= {"workspace_3d", "workspace_sections", "conditioning_maps",
                           "transmission_maps"}
+    import xml.etree.ElementTree as ET
+
     for f in files.values():
-        assert f["png"].stat().st_size > 10000
-        assert f["svg"].read_text().lstrip().startswith("<?xml")
+        text = f["svg"].read_text()
+        assert text.lstrip().startswith("<?xml")
+        root = ET.fromstring(text)
+        # every figure holds an embedded image (maps, sections, the rasterised surface)
+        assert any(el.tag.endswith("image") for el in root.iter()), f["svg"]

@@ -1,4 +1,4 @@
-"""Reports: figures (matplotlib), HTML (jinja2) and PDF.
+"""Reports: figures (SVG, :mod:`svgplot`), HTML (jinja2) and PDF.
 
 ``render_report(results_dir, formats=("html", "pdf"))`` reads ``results.json`` and
 ``arrays.npz`` of a study's results directory and writes ``report.html`` (self-contained) and

@@ -2,7 +2,7 @@
 
 Every function takes result objects (or anything with the same attributes: ``t``, ``x``, ``q``
 for trajectories; ``t``, ``F``, ``power``, ``energy``, ``lam`` for dynamics), keyed by robot, and
-returns a :class:`matplotlib.figure.Figure`; :func:`save_figure` writes it as SVG (vector) and PNG.
+returns a :class:`workbench.reporting.svgplot.Figure`; :func:`save_figure` writes it as SVG.
 The robots keep one colour everywhere (:data:`ROBOT_COLOURS`, in the order of the study).
 """
 
@@ -10,36 +10,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-
-from workbench.reporting import figure_layout  # noqa: E402
+from workbench.reporting.svgplot import Figure
 
 #: one colour per robot, in study order (:mod:`workbench.reporting.palette`)
-from workbench.reporting.palette import ROBOT_COLOURS, robot_colour  # noqa: E402
+from workbench.reporting.palette import ROBOT_COLOURS, robot_colour
 
 PLATFORM_COLOUR = "#222222"
 AXES = ("x", "y", "z")
 ACTUATORS = ("q1", "q2", "q3")
-
-#: deterministic SVG files (applied by :func:`save_figure` to every figure module's files)
-_SVG_RC = {
-    "svg.fonttype": "none",          # text stays text in the SVG
-    "svg.hashsalt": "workbench",     # stable element ids: same figure, same file
-}
-_RC = {
-    **_SVG_RC,
-    "font.size": 9,
-    "axes.grid": True,
-    "grid.alpha": 0.3,
-    "axes.spines.top": False,
-    "axes.spines.right": False,
-    "legend.frameon": False,
-}
 
 
 def _lw(index: int) -> float:
@@ -52,44 +32,23 @@ def _name(key, res) -> str:
 
 
 def _figure(nrows=1, ncols=1, size=(6.4, 3.6), **kw):
-    with plt.rc_context(_RC):
-        fig = Figure(figsize=size)        # laid out by figure_layout.apply
-        axs = fig.subplots(nrows, ncols, squeeze=False, **kw)
-    for ax in axs.flat:
-        ax.grid(True, alpha=0.3)
-        ax.spines["top"].set_visible(False)
-        ax.spines["right"].set_visible(False)
+    """A figure with a grid of panels in this module's style (left and bottom spines)."""
+    fig = Figure(*size)
+    axs = fig.grid(nrows, ncols, spines="lb", **kw)
     return fig, axs
 
 
-def save_figure(fig: Figure, path_without_ext, dpi: int = 150, rc: dict | None = None) -> dict:
-    """Write ``fig`` as ``<path>.svg`` and ``<path>.png``.
-
-    The SVG is deterministic (fixed ``svg.hashsalt``, no date), so the same figure gives the
-    same file on every run. Every figure module writes its files through this function.
-
-    Parameters
-    ----------
-    fig : matplotlib.figure.Figure
-    path_without_ext : path
-    dpi : int
-        Of the PNG.
-    rc : dict, optional
-        matplotlib rc in effect while saving: the style the figure was built with (default:
-        this module's); the deterministic-SVG settings of :data:`_SVG_RC` always apply.
+def save_figure(fig: Figure, path_without_ext) -> dict:
+    """Write ``fig`` as ``<path>.svg`` (deterministic: the same figure gives the same file).
+    Every figure module writes its files through this function.
 
     Returns
     -------
     dict
-        ``{"svg": Path, "png": Path}``.
+        ``{"svg": Path}``.
     """
     base = Path(path_without_ext)
-    base.parent.mkdir(parents=True, exist_ok=True)
-    out = {"svg": base.with_suffix(".svg"), "png": base.with_suffix(".png")}
-    with plt.rc_context({**(_RC if rc is None else rc), **_SVG_RC}):
-        fig.savefig(out["svg"], format="svg", metadata={"Date": None})
-        fig.savefig(out["png"], format="png", dpi=dpi)
-    return out
+    return {"svg": fig.save(base.with_suffix(".svg"))}
 
 
 def fig_displacement(trajectories: dict, axis: int) -> Figure:
@@ -107,9 +66,8 @@ def fig_displacement(trajectories: dict, axis: int) -> Figure:
         0, 1, 2 for x, y, z (actuator q1, q2, q3).
     """
     ax_name, act = AXES[axis], ACTUATORS[axis]
-    fig, axs = _figure(2, 1, size=(6.4, 4.6), sharex=True,
-                       gridspec_kw={"height_ratios": [2.2, 1]})
-    top, bot = axs[0, 0], axs[1, 0]
+    fig, axs = _figure(2, 1, size=(6.4, 4.6), sharex=True, height_ratios=[2.2, 1])
+    top, bot = axs[0][0], axs[1][0]
     first = True
     for i, (key, tr) in enumerate(trajectories.items()):
         t = np.asarray(tr.t)
@@ -125,11 +83,10 @@ def fig_displacement(trajectories: dict, axis: int) -> Figure:
         bot.plot(t, dq - dx, color=robot_colour(i), lw=_lw(i), label=_name(key, tr))
     top.set_ylabel("displacement from start (mm)")
     top.set_title(f"Displacement along {ax_name}: platform and actuator {act}")
-    top.legend(loc="best", fontsize=8)
+    top.legend(fontsize=8)
     bot.set_ylabel(f"\u0394{act} \u2212 \u0394{ax_name} (mm)")
     bot.set_xlabel("time (s)")
-    bot.legend(loc="best", fontsize=8)
-    figure_layout.apply(fig)
+    bot.legend(fontsize=8)
     return fig
 
 
@@ -145,22 +102,21 @@ def fig_force(dynamics: dict, actuator: int) -> Figure:
     """
     act = ACTUATORS[actuator]
     fig, axs = _figure(1, 1, size=(6.4, 3.4))
-    ax = axs[0, 0]
+    ax = axs[0][0]
     for i, (key, dy) in enumerate(dynamics.items()):
-        ax.plot(np.asarray(dy.t), np.asarray(dy.F)[:, actuator], color=robot_colour(i), lw=_lw(i),
-                label=_name(key, dy))
+        ax.plot(np.asarray(dy.t), np.asarray(dy.F)[:, actuator], color=robot_colour(i),
+                lw=_lw(i), label=_name(key, dy))
     ax.set_xlabel("time (s)")
-    ax.set_ylabel(f"F$_{{{act}}}$ (N)")
+    ax.set_ylabel(f"F_{act} (N)")
     ax.set_title(f"Driving force of actuator {act}")
-    ax.legend(loc="best", fontsize=8)
-    figure_layout.apply(fig)
+    ax.legend(fontsize=8)
     return fig
 
 
 def _per_actuator(dynamics: dict, attr: str, ylabel: str, title: str, scale=1.0) -> Figure:
-    fig, axs = _figure(1, 3, size=(9.6, 3.2), sharex=True)
+    fig, axs = _figure(1, 3, size=(9.6, 3.2))
     for j, act in enumerate(ACTUATORS):
-        ax = axs[0, j]
+        ax = axs[0][j]
         for i, (key, dy) in enumerate(dynamics.items()):
             ax.plot(np.asarray(dy.t), scale * np.asarray(getattr(dy, attr))[:, j],
                     color=robot_colour(i), lw=_lw(i), label=_name(key, dy))
@@ -168,9 +124,8 @@ def _per_actuator(dynamics: dict, attr: str, ylabel: str, title: str, scale=1.0)
         ax.set_xlabel("time (s)")
         if j == 0:
             ax.set_ylabel(ylabel)
-    axs[0, 0].legend(loc="best", fontsize=8)
+    axs[0][0].legend(fontsize=8)
     fig.suptitle(title)
-    figure_layout.apply(fig)
     return fig
 
 
@@ -186,10 +141,10 @@ def fig_energy(dynamics: dict) -> Figure:
 
 def fig_multipliers(dynamics: dict) -> Figure:
     """Magnitude of the two loop-closure forces ``|lambda_1..3|`` and ``|lambda_4..6|``."""
-    fig, axs = _figure(1, 2, size=(8.0, 3.2), sharex=True)
+    fig, axs = _figure(1, 2, size=(8.0, 3.2))
     for j, (sl, label) in enumerate(((slice(0, 3), "legs a-b (\u03bb1-\u03bb3)"),
                                      (slice(3, 6), "legs a-c (\u03bb4-\u03bb6)"))):
-        ax = axs[0, j]
+        ax = axs[0][j]
         for i, (key, dy) in enumerate(dynamics.items()):
             ax.plot(np.asarray(dy.t), np.linalg.norm(np.asarray(dy.lam)[:, sl], axis=1),
                     color=robot_colour(i), lw=_lw(i), label=_name(key, dy))
@@ -197,8 +152,7 @@ def fig_multipliers(dynamics: dict) -> Figure:
         ax.set_xlabel("time (s)")
         if j == 0:
             ax.set_ylabel("|\u03bb| (N)")
-    axs[0, 0].legend(loc="best", fontsize=8)
-    figure_layout.apply(fig)
+    axs[0][0].legend(fontsize=8)
     return fig
 
 
@@ -224,12 +178,12 @@ def dynamics_figures(results: dict, outdir=None) -> dict:
     results : dict
         Robot key -> {"trajectory": TrajectoryResult, "dynamics": DynamicsResult}.
     outdir : path, optional
-        When given, each figure is saved as ``outdir/<name>.svg`` and ``.png``.
+        When given, each figure is saved as ``outdir/<name>.svg``.
 
     Returns
     -------
     dict
-        Figure name -> Figure (no ``outdir``) or -> {"svg": Path, "png": Path}.
+        Figure name -> Figure (no ``outdir``) or -> {"svg": Path}.
     """
     trs = {k: v["trajectory"] for k, v in results.items()}
     dys = {k: v["dynamics"] for k, v in results.items()}

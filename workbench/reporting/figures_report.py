@@ -16,9 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from workbench.reporting import figure_layout
 from workbench.reporting import figures_dynamics as fd
-from workbench.reporting.figures_common import figure_svg, image_png_base64, new_figure, style
+from workbench.reporting.svgplot import Figure, png_data_uri
 
 AXES = ("X", "Y", "Z")
 
@@ -28,13 +27,7 @@ def get(arrays: dict, robot_key: str, analysis: str, name: str):
 
 
 def _finish(fig, ident, caption):
-    return {"id": ident, "caption": caption, "svg": figure_svg(fig, ident), "png": None}
-
-
-def _legend(ax, **kw):
-    h, l = ax.get_legend_handles_labels()
-    if h:
-        ax.legend(loc=kw.pop("loc", "best"), frameon=True, framealpha=0.9, **kw)
+    return {"id": ident, "caption": caption, "svg": fig.svg(ident), "png": None}
 
 
 # --- robot pictures --------------------------------------------------------------------------
@@ -68,40 +61,35 @@ def robot_pictures(robots, arrays):
         ident = f"robot-{r['index']}"
         if img is not None:
             out.append({"id": ident, "caption": f"{r['name']}: PyBullet rendering at the home "
-                        "pose.", "svg": None, "png": image_png_base64(img), "robot": r["index"]})
+                        "pose.", "svg": None, "png": png_data_uri(np.asarray(img, np.uint8)),
+                        "robot": r["index"]})
             continue
+        from workbench.reporting import view3d
+
         segs, ok = _robot_segments(r["description"])
-        with style():
-            fig = new_figure(3.4, 3.2)
-            ax = fig.add_subplot(projection="3d")
-            for p0, p1, kind in segs:
-                if kind == "rail":
-                    ax.plot(*np.stack([p0, p1]).T, color="0.55", lw=3.0, solid_capstyle="butt")
-                elif kind == "slider":
-                    ax.scatter(*p0, color=r["colour"], s=40, marker="s", depthshade=False)
-                elif kind == "platform":
-                    ax.plot(*np.stack([p0, p1]).T, color="0.15", lw=2.0)
-                elif kind == "joint":
-                    ax.plot(*np.stack([p0, p1]).T, color="0.3", lw=1.6)
-                else:
-                    ax.plot(*np.stack([p0, p1]).T, color=r["colour"], lw=1.6)
-            ax.scatter(0, 0, 0, color="k", s=14, depthshade=False)
-            pts = np.concatenate([np.stack([a, b]) for a, b, _ in segs])
-            c = 0.5 * (pts.min(0) + pts.max(0))
-            h = 0.5 * float((pts.max(0) - pts.min(0)).max())
-            ax.set_xlim(c[0] - h, c[0] + h)
-            ax.set_ylim(c[1] - h, c[1] + h)
-            ax.set_zlim(c[2] - h, c[2] + h)
-            ax.set_box_aspect((1, 1, 1))
-            ax.set_xlabel("x (m)", labelpad=-4)
-            ax.set_ylabel("y (m)", labelpad=-4)
-            ax.set_zlabel("z (m)", labelpad=-4)
-            ax.tick_params(labelsize=6, pad=0)
-            ax.view_init(elev=22, azim=-58)
-            ax.set_title(r["plot_name"], color=r["colour"])
-            out.append(dict(_finish(fig, ident, f"{r['name']} at the home pose P = (0, 0, 0) m: "
-                                    "grey actuator rails, legs in the robot's colour."),
-                            robot=r["index"]))
+        lines, dots = [], [((0.0, 0.0, 0.0), "#000000", 4.0)]
+        for p0, p1, kind in segs:
+            if kind == "rail":
+                lines.append((p0, p1, "0.55", 3.0))
+            elif kind == "slider":
+                dots.append((p0, r["colour"], 6.0))
+            elif kind == "platform":
+                lines.append((p0, p1, "0.15", 2.0))
+            else:
+                lines.append((p0, p1, r["colour"], 1.6))
+        pts = np.concatenate([np.stack([a, b]) for a, b, _ in segs])
+        c = 0.5 * (pts.min(0) + pts.max(0))
+        h = 0.5 * float((pts.max(0) - pts.min(0)).max())
+        fig = Figure(3.4, 3.2)
+        scene = view3d.Scene(title=r["plot_name"], title_colour=r["colour"], lines=lines,
+                             dots=dots)
+        view = view3d.View(centre=c, half=h or 1.0, elev=22.0, azim=-58.0,
+                           labels=("x (m)", "y (m)", "z (m)"), fontsize=6.0)
+        fig.overlays.append(lambda f, box, scene=scene, view=view:
+                            view3d.draw_panels(f, box, [scene], view))
+        out.append(dict(_finish(fig, ident, f"{r['name']} at the home pose P = (0, 0, 0) m: "
+                                "grey actuator rails, legs in the robot's colour."),
+                        robot=r["index"]))
     return out
 
 
@@ -310,33 +298,32 @@ def verification_figures(robots, arrays):
     """Per robot and actuator: closed form vs Pinocchio vs PyBullet forces, and their
     differences from the closed form on each engine's own samples."""
     out = []
-    with style():
-        for r in robots:
-            series = _engine_series(arrays, r["key"])
-            if len(series) < 2:
-                continue
-            fig = new_figure(7.0, 3.6)
-            axs = fig.subplots(2, 3, sharex=True, gridspec_kw={"height_ratios": [2, 1]})
-            for i in range(3):
-                ax, axd = axs[0, i], axs[1, i]
-                for label, ls, lw, t, F, ref in series:
-                    colour = r["colour"] if ls == "-" else ("0.15" if ls == "--" else "#E69F00")
-                    ax.plot(t, F[:, i], ls=ls, lw=lw, color=colour, label=label)
-                    if ref is not None:
-                        axd.plot(t, F[:, i] - ref[:, i], ls=ls, lw=1.0, color=colour,
-                                 label=f"{label} − closed form")
-                ax.set_title(f"F_q{i + 1}")
-                ax.set_ylabel("force (N)" if i == 0 else "")
-                axd.set_xlabel("time t (s)")
-                axd.set_ylabel("difference (N)" if i == 0 else "")
-                if i == 0:
-                    _legend(ax, fontsize=6.5)
-                    _legend(axd, fontsize=6.5)
-            fig.suptitle(r["plot_name"], color=r["colour"], fontsize=9.5)
-            figure_layout.apply(fig)
-            out.append(_finish(fig, f"verif-{r['index']}",
-                               f"{r['name']}: driving forces from the closed-form model and from "
-                               "the independent engines (top) and their differences from the "
-                               "closed form (bottom). PyBullet's force is the motor force over "
-                               "each 1-step interval."))
+    for r in robots:
+        series = _engine_series(arrays, r["key"])
+        if len(series) < 2:
+            continue
+        fig = Figure(7.0, 3.6)
+        axs = fig.grid(2, 3, sharex=True, height_ratios=[2, 1])
+        for i in range(3):
+            ax, axd = axs[0][i], axs[1][i]
+            ax.fontsize = axd.fontsize = 7.0
+            for label, ls, lw, t, F, ref in series:
+                colour = r["colour"] if ls == "-" else ("0.15" if ls == "--" else "#E69F00")
+                ax.plot(t, F[:, i], ls=ls, lw=lw, color=colour, label=label)
+                if ref is not None:
+                    axd.plot(t, F[:, i] - ref[:, i], ls=ls, lw=1.0, color=colour,
+                             label=f"{label} − closed form")
+            ax.set_title(f"F_q{i + 1}")
+            ax.set_ylabel("force (N)" if i == 0 else "")
+            axd.set_xlabel("time t (s)")
+            axd.set_ylabel("difference (N)" if i == 0 else "")
+            if i == 0:
+                ax.legend(fontsize=6.5)
+                axd.legend(fontsize=6.5)
+        fig.suptitle(r["plot_name"], color=r["colour"], size=9.5)
+        out.append(_finish(fig, f"verif-{r['index']}",
+                           f"{r['name']}: driving forces from the closed-form model and from "
+                           "the independent engines (top) and their differences from the "
+                           "closed form (bottom). PyBullet's force is the motor force over "
+                           "each 1-step interval."))
     return out

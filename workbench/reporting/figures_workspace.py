@@ -1,8 +1,8 @@
-"""Figures of the workspace, conditioning and singularity analyses (matplotlib, Agg; SVG + PNG).
+"""Figures of the workspace, conditioning and singularity analyses (SVG, :mod:`svgplot`).
 
 Every function takes result objects keyed by robot name (in study order: the first robot gets
-the first colour of :data:`ROBOT_COLOURS`) and returns a :class:`matplotlib.figure.Figure`;
-:func:`save_figure` writes SVG and PNG, :func:`workspace_figure_set` writes the whole set.
+the first colour of :data:`ROBOT_COLOURS`) and returns a :class:`svgplot.Figure`;
+:func:`save_figure` writes its SVG, :func:`workspace_figure_set` writes the whole set.
 
 * :func:`fig_workspace_3d`: the workspace surface (marching tetrahedra) and the largest cube
   within the psi bounds, robots side by side;
@@ -16,29 +16,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import matplotlib.ticker  # noqa: E402,F401
-import numpy as np  # noqa: E402
-from matplotlib.colors import Normalize  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-from matplotlib.lines import Line2D  # noqa: E402
-
-from workbench.reporting import figure_layout  # noqa: E402
-from workbench.reporting.palette import ROBOT_COLOURS  # noqa: E402  one palette
-from workbench.reporting.figures_dynamics import save_figure as _save_figure  # noqa: E402
+from workbench.reporting.figures_dynamics import save_figure
+from workbench.reporting.palette import ROBOT_COLOURS  # one palette
+from workbench.reporting.svgplot import Figure, colour, rgb
 
 __all__ = ["ROBOT_COLOURS", "save_figure", "fig_workspace_3d", "fig_workspace_sections",
            "fig_conditioning_maps", "fig_transmission_maps", "workspace_figure_set"]
-
-_RC = {
-    "svg.fonttype": "none",
-    "svg.hashsalt": "workbench",
-    "font.size": 9,
-    "axes.titlesize": 9.5,
-}
 
 #: colours of the singularity kinds (code 0 parallel, 1 + i leg i)
 KIND_COLOURS = ("#ff00ff", "#ff7f0e", "#17becf", "#bcbd22", "#8c564b", "#000000")
@@ -50,17 +35,6 @@ FIELD_LABELS = {
     "distance": ("distance to singularity (mm)", None),
 }
 _AX = "xyz"
-
-
-def save_figure(fig: Figure, path_without_ext, dpi: int = 150) -> dict:
-    """Write ``<path>.svg`` and ``<path>.png`` (:func:`figures_dynamics.save_figure` with this
-    module's style); returns ``{"svg": Path, "png": Path}``."""
-    return _save_figure(fig, path_without_ext, dpi, rc=_RC)
-
-
-def _figure(size):
-    with plt.rc_context(_RC):
-        return Figure(figsize=size)       # laid out by figure_layout.apply
 
 
 def _colour(i: int, colours=None, name=None) -> str:
@@ -83,8 +57,46 @@ def _cube_edges(centre, side):
     return edges
 
 
+def gaussian_smooth(F, sigma: float = 0.7, truncate: float = 4.0) -> np.ndarray:
+    """``scipy.ndimage.gaussian_filter(F, sigma, mode="constant", truncate=truncate)`` of a 3D
+    array: the same normalised kernel of radius ``int(truncate sigma + 0.5)``, zeros outside,
+    one axis after the other (numpy only; equal to ndimage's to rounding, tested)."""
+    r = int(truncate * sigma + 0.5)
+    x = np.arange(-r, r + 1, dtype=float)
+    w = np.exp(-0.5 * (x / sigma) ** 2)
+    w /= w.sum()
+    out = np.asarray(F, dtype=float)
+    for axis in range(out.ndim):
+        n = out.shape[axis]
+        pad = [(0, 0)] * out.ndim
+        pad[axis] = (r, r)
+        padded = np.pad(out, pad)
+        acc = np.zeros_like(out)
+        for k, wk in enumerate(w):
+            acc += wk * np.take(padded, np.arange(k, k + n), axis=axis)
+        out = acc
+    return out
+
+
+def _surface(ws, max_triangles):
+    """Vertices (mm) and triangles of a workspace's drawn surface: a lightly smoothed indicator
+    cut at 1/2 (no staircase of voxels), the grid coarsened (every other node) until the mesh
+    has at most ``max_triangles`` triangles."""
+    from workbench.analysis.geometry3d import marching_tetrahedra
+
+    F, axes = ws.reachable, ws.axes
+    while True:
+        vals = gaussian_smooth(F)
+        V, T = marching_tetrahedra(vals > 0.5, axes, values=vals)
+        if len(T) <= max_triangles or min(F.shape) <= 8:
+            return V * 1000.0, T
+        F = F[::2, ::2, ::2]
+        axes = [a[::2] for a in axes]
+
+
 def fig_workspace_3d(workspaces: dict, max_triangles: int = 20000, colours=None) -> Figure:
-    """The workspace surfaces (mm) with the largest cube within the psi bounds.
+    """The workspace surfaces (mm) with the largest cube within the psi bounds, robots side by
+    side in one orthographic view on the same scale.
 
     Parameters
     ----------
@@ -94,66 +106,41 @@ def fig_workspace_3d(workspaces: dict, max_triangles: int = 20000, colours=None)
     colours : dict of str to colour, optional
         Per robot name (default: :data:`ROBOT_COLOURS` in order).
     """
-    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
-    from scipy import ndimage
-
-    from workbench.analysis.geometry3d import marching_tetrahedra
+    from workbench.reporting import view3d
 
     n = len(workspaces)
-    fig = _figure((4.8 * n, 4.8))
+    fig = Figure(4.8 * n, 4.8)
     light = np.array([0.35, -0.5, 0.8])
     light /= np.linalg.norm(light)
-    lims = []
-    axs = []
+    scenes, lims = [], []
     for i, (name, ws) in enumerate(workspaces.items()):
-        ax = fig.add_subplot(1, n, i + 1, projection="3d")
-        axs.append(ax)
-        F, axes = ws.reachable, ws.axes
-        while True:
-            # a lightly smoothed indicator, cut at 1/2 with linear interpolation on the edges,
-            # draws the surface without the staircase of the voxels
-            vals = ndimage.gaussian_filter(F.astype(float), 0.7, mode="constant")
-            V, T = marching_tetrahedra(vals > 0.5, axes, values=vals)
-            if len(T) <= max_triangles or min(F.shape) <= 8:
-                break
-            F = F[::2, ::2, ::2]
-            axes = [a[::2] for a in axes]
-        V = V * 1000.0
+        V, T = _surface(ws, max_triangles)
         tri = V[T]
         nrm = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
         nrm /= np.maximum(np.linalg.norm(nrm, axis=1), 1e-300)[:, None]
         shade = 0.35 + 0.65 * np.clip(nrm @ light, 0, 1)
-        base = np.array(matplotlib.colors.to_rgb(_colour(i, colours, name)))
-        fc = np.clip(base[None] * shade[:, None] + 0.25 * (1 - shade[:, None]), 0, 1)
-        coll = Poly3DCollection(tri, facecolors=np.c_[fc, np.full(len(fc), 0.55)],
-                                edgecolors="none", rasterized=True)
-        ax.add_collection3d(coll)
+        col = _colour(i, colours, name)
+        fc = np.clip(rgb(col)[None] * shade[:, None] + 0.25 * (1 - shade[:, None]), 0, 1)
+        lines = []
         if ws.cube_side > 0:
-            for a, b in _cube_edges(ws.cube_centre * 1000, ws.cube_side * 1000):
-                ax.plot(*np.stack([a, b], 1), color="k", lw=1.2)
-        ax.set_title(f"{name}\nV = {ws.volume * 1e3:.2f} dm³, cube side {ws.cube_side * 1000:.1f} mm",
-                     fontsize=9, color=_colour(i, colours, name))
-        ax.set_xlabel("x (mm)")
-        ax.set_ylabel("y (mm)")
-        ax.set_zlabel("z (mm)")
+            lines = [(a, b) for a, b in _cube_edges(ws.cube_centre * 1000, ws.cube_side * 1000)]
+        scenes.append(view3d.Scene(
+            title=f"{name}\nV = {ws.volume * 1e3:.2f} dm³, cube side {ws.cube_side * 1000:.1f} mm",
+            title_colour=colour(col), vertices=V, triangles=T,
+            face_rgb=fc, opacity=0.55,
+            lines=[(a, b, "#000000", 1.2) for a, b in lines]))
         lims.append(np.stack([V.min(0), V.max(0)], -1) if len(V) else np.zeros((3, 2)))
     if lims:
         lo = np.min([l[:, 0] for l in lims], axis=0)
         hi = np.max([l[:, 1] for l in lims], axis=0)
-        c, r = 0.5 * (lo + hi), 0.5 * np.max(hi - lo)
-        for ax in axs:            # same scale on every axis and every robot
-            ax.set_xlim(c[0] - r, c[0] + r)
-            ax.set_ylim(c[1] - r, c[1] + r)
-            ax.set_zlim(c[2] - r, c[2] + r)
-            ax.set_box_aspect((1, 1, 1))
-            ax.view_init(elev=22, azim=-55)
-            for axis in (ax.xaxis, ax.yaxis, ax.zaxis):     # tick labels that do not overlap
-                axis.set_major_locator(matplotlib.ticker.MaxNLocator(4))
-    # 3D panels fill their cells (their own projection keeps the labels inside)
-    fig.subplots_adjust(left=0.0, right=1.0, top=0.93, bottom=0.07, wspace=0.02)
-    fig.legend(handles=[Line2D([], [], color="k", lw=1.2,
-                               label="largest cube within [ψ_min, ψ_max]")],
-               loc="lower center", frameon=False)
+        c, r = 0.5 * (lo + hi), 0.5 * float(np.max(hi - lo))
+    else:
+        c, r = np.zeros(3), 1.0
+    view = view3d.View(centre=c, half=r or 1.0, elev=22.0, azim=-55.0,
+                       labels=("x (mm)", "y (mm)", "z (mm)"))
+    fig.overlays.append(lambda f, box: view3d.draw_panels(f, box, scenes, view))
+    fig.legend_below([{"kind": "line", "color": "#000000", "lw": 1.2,
+                       "label": "largest cube within [ψ_min, ψ_max]"}], ncol=1, fontsize=8)
     return fig
 
 
@@ -163,13 +150,14 @@ def fig_workspace_sections(workspaces: dict, through=None, colours=None) -> Figu
     Light: reachable; dark: also within the psi bounds; black square: the cube's section.
     """
     n = len(workspaces)
-    fig = _figure((10.0, 3.3 * n))
-    axs = fig.subplots(n, 3, squeeze=False)
+    fig = Figure(10.0, 3.3 * n)
+    axs = fig.grid(n, 3, grid=False)
     for i, (name, ws) in enumerate(workspaces.items()):
         c = np.asarray(through if through is not None else ws.cube_centre, float)
         if not np.all(np.isfinite(c)):
             c = np.array([0.5 * (a[0] + a[-1]) for a in ws.axes])
-        base = np.array(matplotlib.colors.to_rgb(_colour(i, colours, name)))
+        col = _colour(i, colours, name)
+        base = rgb(col)
         for j, normal in enumerate((2, 0, 1)):          # z = c, x = c, y = c (cyclic axes)
             u, v = [(0, 1), (1, 2), (2, 0)][j]
             k = int(np.argmin(np.abs(ws.axes[normal] - c[normal])))
@@ -177,28 +165,25 @@ def fig_workspace_sections(workspaces: dict, through=None, colours=None) -> Figu
             G = np.take(ws.psi_ok, k, axis=normal)
             if u > v:
                 R, G = R.T, G.T
-            img = np.ones(R.shape + (3,))
-            img[R] = 1 - 0.35 * (1 - base)
-            img[G] = base
+            img = np.full(R.shape + (4,), 255, np.uint8)
+            img[R, :3] = np.round(255 * (1 - 0.35 * (1 - base))).astype(np.uint8)
+            img[G, :3] = np.round(255 * base).astype(np.uint8)
             au, av = ws.axes[u] * 1000, ws.axes[v] * 1000
-            ax = axs[i, j]
-            ax.imshow(np.swapaxes(img, 0, 1), origin="lower", interpolation="nearest",
-                      extent=(au[0], au[-1], av[0], av[-1]))
+            ax = axs[i][j]
+            ax.image(np.swapaxes(img, 0, 1), (au[0], au[-1], av[0], av[-1]))
             if ws.cube_side > 0:
                 h = ws.cube_side * 500
                 cu, cv = ws.cube_centre[u] * 1000, ws.cube_centre[v] * 1000
-                ax.add_patch(matplotlib.patches.Rectangle((cu - h, cv - h), 2 * h, 2 * h,
-                                                          fill=False, ec="k", lw=1.0))
+                ax.rect(cu - h, cv - h, 2 * h, 2 * h, color="k", lw=1.0)
             ax.set_xlabel(f"{_AX[u]} (mm)")
             ax.set_ylabel(f"{_AX[v]} (mm)")
-            ax.set_aspect("equal")
-            ax.set_title(f"{name}: {_AX[normal]} = {ws.axes[normal][k] * 1000:.1f} mm",
-                         color=_colour(i, colours, name))
-    handles = [matplotlib.patches.Patch(color=(0.8, 0.8, 0.8), label="reachable (lighter)"),
-               matplotlib.patches.Patch(color=(0.4, 0.4, 0.4), label="within [ψ_min, ψ_max] (darker)"),
-               Line2D([], [], color="k", lw=1, label="largest cube")]
-    figure_layout.legend_below(fig, handles, ncol=3, fontsize=9)
-    figure_layout.apply(fig)
+            ax.set_aspect_equal()
+            ax.set_title(f"{name}: {_AX[normal]} = {ws.axes[normal][k] * 1000:.1f} mm", color=col)
+    fig.legend_below([{"kind": "patch", "color": "#cccccc", "label": "reachable (lighter)"},
+                      {"kind": "patch", "color": "#666666",
+                       "label": "within [ψ_min, ψ_max] (darker)"},
+                      {"kind": "line", "color": "#000000", "lw": 1.0, "label": "largest cube"}],
+                     ncol=3, fontsize=9)
     return fig
 
 
@@ -220,20 +205,17 @@ def _draw_loci(ax, sm, kind_names, seen, kind_colours):
     for k in np.unique(sm.loci_kind):
         p = sm.loci[sm.loci_kind == k] * 1000
         label = kind_names[k] if k < len(kind_names) else f"kind {k}"
-        ax.scatter(p[:, u], p[:, v], s=1.5, color=kind_colours.get(label, "k"),
-                   label=None if label in seen else label, zorder=3, linewidths=0)
+        ax.scatter(p[:, u], p[:, v], size=1.4, color=kind_colours.get(label, "k"))
         seen.add(label)
 
 
-def _heat(ax, U, V, C, **kw):
-    """Cell-centred heat map of ``C`` (len(V), len(U)) on the grid U x V: one embedded image
-    (``imshow``) when the grid is uniform, as the maps' slices are; a mesh otherwise."""
+def _heat(ax, U, V, C, vmin, vmax, cmap="viridis", under=None):
+    """Cell-centred heat map of ``C`` (len(V), len(U)) on the grid U x V (uniform, as the
+    maps' slices are: one embedded image), ``under`` faded where ``C`` is NaN."""
     du, dv = np.diff(U), np.diff(V)
-    if len(U) > 1 and len(V) > 1 and np.allclose(du, du[0]) and np.allclose(dv, dv[0]):
-        ext = (U[0] - du[0] / 2, U[-1] + du[0] / 2, V[0] - dv[0] / 2, V[-1] + dv[0] / 2)
-        return ax.imshow(C, origin="lower", extent=ext, interpolation="nearest",
-                         aspect="auto", **kw)
-    return ax.pcolormesh(U, V, C, shading="nearest", rasterized=True, **kw)
+    if not (len(U) > 1 and len(V) > 1 and np.allclose(du, du[0]) and np.allclose(dv, dv[0])):
+        raise ValueError("a heat map needs a uniform grid of at least 2 x 2 points")
+    ax.heat(U, V, C, vmin, vmax, cmap, under=under)
 
 
 def fig_conditioning_maps(maps: dict, field: str = "inverse_condition", slices=None,
@@ -267,59 +249,53 @@ def fig_conditioning_maps(maps: dict, field: str = "inverse_condition", slices=N
         vals = np.concatenate([v[np.isfinite(v) & ~np.isnan(v)].ravel() for v in vals]) \
             if vals else np.zeros(1)
         rng = (float(np.nanmin(vals)), float(np.nanpercentile(vals, 99))) if vals.size else (0, 1)
-    norm = Normalize(*rng)
-    fig = _figure((4.0 * len(names) + 1.4, 3.3 * len(idx) + 0.6))
-    axs = fig.subplots(len(idx), len(names), squeeze=False)
+    fig = Figure(4.0 * len(names) + 1.4, 3.3 * len(idx) + 0.6)
+    axs = fig.grid(len(idx), len(names), grid=False)
     seen = set()
     kind_colours = _kind_colours(maps)
-    mesh = None
+    drawn = False
     has_psi = False
     for j, name in enumerate(names):
         m = maps[name]
+        col = _colour(j, colours, name)
         for r, s in enumerate(idx):
-            ax = axs[r, j]
+            ax = axs[r][j]
             if s >= len(m.slices):
-                ax.set_visible(False)
+                ax.visible = False
                 continue
             sm = m.slices[s]
             f = sm.fields[field] * scale
             U, V = sm.u * 1000, sm.v * 1000
-            ctx = sm.fields.get(field + "_igm")
-            if ctx is not None:       # the field beyond the limits (IGM real), faded, for context
-                _heat(ax, U, V, np.ma.masked_invalid(ctx * scale).T, norm=norm, cmap="viridis",
-                      alpha=0.35)
-            mesh = _heat(ax, U, V, np.ma.masked_invalid(f).T, norm=norm, cmap="viridis")
+            ctx = sm.fields.get(field + "_igm")   # beyond the limits (IGM real), faded
+            _heat(ax, U, V, f.T, *rng, under=None if ctx is None else (ctx * scale).T)
+            drawn = True
             reach = sm.fields["reachable"].astype(float)
             if reach.any() and not reach.all():
-                ax.contour(U, V, reach.T, levels=[0.5], colors=[_colour(j, colours, name)],
-                           linewidths=1.2)
+                ax.contour(U, V, reach.T, 0.5, color=col, lw=1.2)
             psi_ok = sm.fields.get("psi_ok")
             if psi_outline and psi_ok is not None:
                 g = (psi_ok & sm.fields["reachable"]).astype(float)
                 if g.any() and (g != reach).any():
-                    ax.contour(U, V, g.T, levels=[0.5], colors=["white"], linewidths=1.0,
-                               linestyles="--")
+                    ax.contour(U, V, g.T, 0.5, color="white", lw=1.0, ls="--")
                     has_psi = True
             _draw_loci(ax, sm, m.kind_names, seen, kind_colours)
             ax.set_xlim(U[0], U[-1])
             ax.set_ylim(V[0], V[-1])
-            ax.set_aspect("equal")
+            ax.set_aspect_equal()
             ax.set_xlabel(f"{_AX[sm.uv[0]]} (mm)")
             ax.set_ylabel(f"{_AX[sm.uv[1]]} (mm)")
-            ax.set_title(f"{name}: {sm.axis} = {sm.value * 1000:g} mm",
-                         color=_colour(j, colours, name))
-    if mesh is not None:
-        figure_layout.colorbar_right(fig, mesh, label)
-    handles = [Line2D([], [], color=_colour(j, colours, n), lw=1.2,
-                      label=f"{n}: workspace boundary") for j, n in enumerate(names)]
+            ax.set_title(f"{name}: {sm.axis} = {sm.value * 1000:g} mm", color=col)
+    if drawn:
+        fig.colorbar(*rng, "viridis", label)
+    handles = [{"kind": "line", "color": _colour(j, colours, n), "lw": 1.2,
+                "label": f"{n}: workspace boundary"} for j, n in enumerate(names)]
     if has_psi:
-        handles.append(Line2D([], [], color="0.55", lw=1.0, ls="--",
-                              label="limit of [ψ_min, ψ_max] (white dashed)"))
+        handles.append({"kind": "line", "color": "#8c8c8c", "lw": 1.0, "ls": "--",
+                        "label": "limit of [ψ_min, ψ_max] (white dashed)"})
     for lab in sorted(seen):
-        handles.append(Line2D([], [], ls="none", marker="o", ms=3,
-                              color=kind_colours.get(lab, "k"), label=lab))
-    figure_layout.legend_below(fig, handles, ncol=2, fontsize=8)
-    figure_layout.apply(fig)
+        handles.append({"kind": "dot", "color": colour(kind_colours.get(lab, "k")),
+                        "label": lab})
+    fig.legend_below(handles, ncol=2, fontsize=8)
     return fig
 
 
@@ -332,26 +308,22 @@ def fig_transmission_maps(maps: dict, slice_index: int = 0, colours=None) -> Fig
         t = m.slices[slice_index].fields["transmission"]
         vals.append(t[np.isfinite(t)])
     allv = np.concatenate(vals) if vals else np.ones(1)
-    norm = Normalize(1.0, float(np.percentile(allv, 99)) if allv.size else 2.0)
-    fig = _figure((10.0, 3.2 * len(names) + 0.6))
-    axs = fig.subplots(len(names), 3, squeeze=False)
-    mesh = None
+    rng = (1.0, float(np.percentile(allv, 99)) if allv.size else 2.0)
+    fig = Figure(10.0, 3.2 * len(names) + 0.6)
+    axs = fig.grid(len(names), 3, grid=False)
     for i, name in enumerate(names):
         sm = maps[name].slices[slice_index]
         U, V = sm.u * 1000, sm.v * 1000
         for a in range(3):
-            ax = axs[i, a]
-            mesh = _heat(ax, U, V, np.ma.masked_invalid(sm.fields["transmission"][..., a]).T,
-                         norm=norm, cmap="magma_r")
-            ax.set_aspect("equal")
+            ax = axs[i][a]
+            _heat(ax, U, V, sm.fields["transmission"][..., a].T, *rng, cmap="magma_r")
+            ax.set_aspect_equal()
             ax.set_xlabel(f"{_AX[sm.uv[0]]} (mm)")
             ax.set_ylabel(f"{_AX[sm.uv[1]]} (mm)")
             ax.set_title(f"{name}: q{a + 1}, {sm.axis} = {sm.value * 1000:g} mm",
                          color=_colour(i, colours, name))
-    if mesh is not None:
-        figure_layout.colorbar_right(fig, mesh,
-                                     "|∂q_i/∂P| (actuator speed per unit platform speed)")
-    figure_layout.apply(fig)
+    if names:
+        fig.colorbar(*rng, "magma_r", "|∂q_i/∂P| (actuator speed per unit platform speed)")
     return fig
 
 

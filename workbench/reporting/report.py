@@ -4,8 +4,8 @@ The report reads the results folder through :meth:`workbench.studies.results.Stu
 and nothing else: labels, units and which direction is better come from the declarations the
 analyses saved beside their values (never from key names). It reads nothing but the results
 directory, so ``workbench report DIR`` gives the same
-bytes as the run that wrote it: no clock, no random ids, matplotlib SVG with a fixed hash salt
-and no date. Every user string (study title, author, robot names) goes through jinja2's
+bytes as the run that wrote it: no clock, no random ids, figures written by :mod:`svgplot`
+(deterministic SVG). Every user string (study title, author, robot names) goes through jinja2's
 autoescaping; undefined template variables are errors (``StrictUndefined``).
 
 Sections (each only when the study asked for it in ``study.report.sections`` and the analyses
@@ -116,8 +116,7 @@ def _robot_views(res) -> list[dict]:
     for i, r in enumerate(res.robots):
         views.append({
             "index": i, "key": r.key, "name": r.name,
-            # the same name for matplotlib: "$" would start mathtext
-            "plot_name": r.name.replace("$", r"\$"),
+            "plot_name": r.name,       # the name in the figures (escaped there as SVG text)
             "kind": r.kind, "colour": robot_colour(i),
             "description": r.description,
             "analyses": {k: a.details for k, a in r.analyses.items()},
@@ -452,8 +451,8 @@ def build_context(res, interactive: bool = False) -> dict:
 
     fig: dict[str, list] = {}
     # tasks "section" or "section/part" (a costly section split in two for the workers)
-    # the figure module (matplotlib) is imported where the figures are drawn: by the workers
-    # side by side (unless this process has it already, e.g. a study run's preload)
+    # the figure modules are imported where the figures are drawn: by the workers side by
+    # side (unless this process has them already, e.g. a study run's preload)
     draw = {"robots": _figures("robot_pictures"), "workspace": _figures("workspace_figures"),
             "conditioning/kappa": _figures("conditioning_figures", part="kappa"),
             "conditioning/fields": _figures("conditioning_figures", part="fields"),
@@ -498,11 +497,11 @@ def build_context(res, interactive: bool = False) -> dict:
     }
 
 
-#: the drawing tasks, most expensive first (measured on the paper's study, CPU seconds:
-#: interactive 1.1, conditioning/kappa 0.6, workspace 0.6, conditioning/fields 0.5, dynamics
-#: 0.5, verification 0.35, trajectory 0.2)
-_COST_ORDER = ("interactive", "conditioning/kappa", "workspace", "conditioning/fields",
-               "dynamics", "verification", "trajectory", "robots")
+#: the drawing tasks, most expensive first (measured on the paper's study, CPU seconds in a
+#: fresh worker: interactive 1.1, workspace 0.38, conditioning/kappa 0.15, conditioning/fields
+#: 0.08, verification 0.02, dynamics 0.016, trajectory 0.01, robots 0.01)
+_COST_ORDER = ("interactive", "workspace", "conditioning/kappa", "conditioning/fields",
+               "verification", "dynamics", "trajectory", "robots")
 _FORK_JOB: tuple | None = None
 
 
@@ -628,7 +627,7 @@ def _render_variants(res, interactive: bool, twin: bool = True) -> tuple[str, st
 
 
 def preload() -> None:
-    """Import the figure modules (matplotlib) and compile the template ahead of the report:
+    """Import the figure modules and compile the template ahead of the report:
     a study run does it while its robots' analyses run in child processes."""
     from workbench.reporting import figures_report, figures_workspace  # noqa: F401
 

@@ -1,0 +1,149 @@
+"""The report's SVG plotting layer against matplotlib (ticks, colour tables, colour mapping),
+scipy (the drawing's smoothing) and a PNG decoder; escaping and determinism of its output."""
+
+from __future__ import annotations
+
+import io
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+
+from workbench.reporting import svgplot
+
+SVG = "{http://www.w3.org/2000/svg}"
+
+
+def test_ticks_are_matplotlibs_autolocator():
+    from matplotlib.ticker import MaxNLocator
+
+    rng = np.random.default_rng(3)
+    for _ in range(400):
+        a = rng.uniform(-1, 1) * 10.0 ** rng.integers(-11, 4)
+        span = abs(a) * rng.uniform(0.01, 5) + 10.0 ** rng.integers(-11, 4) * rng.random()
+        lo, hi = a, a + span
+        nbins = int(rng.integers(1, 10))
+        ref = MaxNLocator(nbins, steps=[1, 2, 2.5, 5, 10]).tick_values(lo, hi)
+        ref = ref[(ref >= lo - 1e-10 * span) & (ref <= hi + 1e-10 * span)]
+        got = svgplot.ticks(lo, hi, nbins)
+        np.testing.assert_allclose(got, ref, rtol=1e-9, atol=1e-9 * span, err_msg=f"{lo} {hi}")
+
+
+def test_tick_labels():
+    assert svgplot.tick_labels(np.array([0.0, 2.5, 5.0, 7.5]))[0] == ["0.0", "2.5", "5.0", "7.5"]
+    assert svgplot.tick_labels(np.array([-0.2, 0.0, 0.2]))[0] == ["\u22120.2", "0.0", "0.2"]
+    labels, mult = svgplot.tick_labels(np.array([-2e-10, 0.0, 2e-10, 4e-10]))
+    assert labels == ["\u22122", "0", "2", "4"] and mult == "\u00d710\u207b\u00b9\u2070"
+    assert svgplot.tick_labels(np.array([100.0, 200.0]))[0] == ["100", "200"]
+
+
+@pytest.mark.parametrize("name", ["viridis", "magma", "magma_r"])
+def test_colour_tables_and_mapping_are_matplotlibs(name):
+    import matplotlib
+    from matplotlib.colors import Normalize
+
+    cmap = matplotlib.colormaps[name]
+    ref = (np.array([cmap(i)[:3] for i in range(256)]) * 255).astype(np.uint8)
+    from workbench.reporting.colormaps import TABLES
+
+    np.testing.assert_array_equal(TABLES[name], ref)
+    v = np.random.default_rng(0).uniform(-0.5, 2.5, 2000)
+    v[::97] = np.nan
+    got = svgplot.colour_map(v, 0.2, 1.7, name)
+    want = cmap(Normalize(0.2, 1.7)(np.ma.masked_invalid(v)), bytes=True)
+    ok = np.isfinite(v)
+    np.testing.assert_array_equal(got[ok], want[ok])
+    assert (got[~ok] == 0).all()                                 # NaN: transparent
+
+
+def test_png_decodes_to_the_image():
+    from matplotlib.image import imread
+
+    rng = np.random.default_rng(1)
+    for shape in ((7, 13, 4), (40, 3, 3), (1, 1, 4)):
+        img = rng.integers(0, 256, shape, dtype=np.uint8)
+        back = imread(io.BytesIO(svgplot.png_bytes(img)), format="png")
+        np.testing.assert_array_equal(np.round(back * 255).astype(np.uint8), img)
+    with pytest.raises(ValueError):
+        svgplot.png_bytes(np.zeros((3, 3, 2), np.uint8))
+
+
+def test_drawing_smoothing_is_ndimages_gaussian_filter():
+    from scipy import ndimage
+
+    from workbench.reporting.figures_workspace import gaussian_smooth
+
+    F = np.random.default_rng(2).random((17, 23, 11)) > 0.45
+    np.testing.assert_allclose(gaussian_smooth(F), ndimage.gaussian_filter(
+        F.astype(float), 0.7, mode="constant"), rtol=0, atol=1e-14)
+
+
+def _figure(title):
+    fig = svgplot.Figure(5.0, 3.0)
+    (ax, ax2), = fig.grid(1, 2)
+    t = np.linspace(0, 1, 50)
+    ax.plot(t, np.sin(6 * t), color="#1f77b4", label=title)
+    ax.scatter([0.5], [0.0], color="k", size=3, label="a point")
+    ax.set_title(title, color="#ff7f0e")
+    ax.legend()
+    ax2.heat(np.arange(4.0), np.arange(3.0), np.arange(12.0).reshape(3, 4), 0, 11)
+    ax2.contour(np.arange(4.0), np.arange(3.0), np.arange(12.0).reshape(3, 4), 5.5)
+    fig.colorbar(0, 11, "viridis", title)
+    fig.suptitle(title)
+    return fig
+
+
+def test_user_strings_are_escaped_and_ids_prefixed():
+    evil = 'R<script>alert("x")</script> & co'
+    a, b = _figure(evil).svg("fig-a"), _figure(evil).svg("fig-b")
+    assert "<script" not in a and "&lt;script&gt;" in a
+    root = ET.fromstring(a)
+    texts = ["".join(t.itertext()) for t in root.iter(f"{SVG}text")]
+    assert texts.count(evil) == 4                    # title, legend, colour bar, suptitle
+    ids_a = {el.get("id") for el in root.iter() if el.get("id")}
+    ids_b = {el.get("id") for el in ET.fromstring(b).iter() if el.get("id")}
+    assert ids_a and all(i.startswith("fig-a-") for i in ids_a) and not ids_a & ids_b
+    assert _figure(evil).svg("fig-a") == a           # the same figure, the same bytes
+
+
+def test_equal_aspect_and_limits():
+    fig = svgplot.Figure(6.0, 3.0)
+    (ax,), = fig.grid(1, 1)
+    ax.plot([0, 2], [0, 1])
+    ax.set_xlim(0, 2)
+    ax.set_ylim(0, 1)
+    ax.set_aspect_equal()
+    boxes, _, _ = fig._layout()
+    (x0, y0, w, h), _, _ = boxes[ax]
+    assert w == pytest.approx(2 * h, rel=1e-12)
+    # 5 % margins around lines, none around images
+    fig = svgplot.Figure(6.0, 3.0)
+    (ax, ax2), = fig.grid(1, 2)
+    ax.plot([1, 3], [10, 20])
+    ax2.image(np.zeros((2, 2, 4), np.uint8), (0, 1, 0, 1))
+    assert ax.limits() == (pytest.approx((0.9, 3.1)), pytest.approx((9.5, 20.5)))
+    assert ax2.limits() == ((0.0, 1.0), (0.0, 1.0))
+
+
+def test_surface_image_keeps_the_nearest_triangle_and_its_area():
+    from workbench.reporting.view3d import surface_image
+
+    xy = np.array([[2.0, 2.0], [30.0, 4.0], [6.0, 28.0], [0.0, 0.0], [32.0, 0.0], [0.0, 32.0]])
+    depth = np.array([1.0, 1.0, 1.0, 5.0, 5.0, 5.0])             # the first triangle is nearer
+    red, blue = (1.0, 0.0, 0.0), (0.0, 0.0, 1.0)
+    for order in ([0, 1], [1, 0]):
+        tris = np.array([[0, 1, 2], [3, 4, 5]])[order]
+        cols = np.array([red, blue])[order]
+        img = surface_image(xy, depth, tris, cols, 32, 32, opacity=1.0)
+        assert tuple(img[10, 10]) == (255, 0, 0, 255)           # inside both: the near one
+        assert tuple(img[2, 26]) == (0, 0, 255, 255)            # only the far one
+        assert tuple(img[31, 31]) == (0, 0, 0, 0)               # neither
+    # coverage of one triangle = its area (to the pixels along its edges), times the opacity
+    img = surface_image(xy[:3], depth[:3], np.array([[0, 1, 2]]), np.array([red]), 32, 32,
+                        opacity=0.5)
+    area = 0.5 * abs((28.0 * 26.0) - (2.0 * 4.0))
+    perimeter = sum(np.hypot(*(xy[(k + 1) % 3] - xy[k])) for k in range(3))
+    cover = img[..., 3].sum() / (255 * 0.5)
+    assert abs(cover - area) <= perimeter
+    with pytest.raises(ValueError):
+        surface_image(xy, depth, np.array([[0, 1, 2]]), np.array([red]), 0, 10)
