@@ -147,3 +147,22 @@ def test_surface_image_keeps_the_nearest_triangle_and_its_area():
     assert abs(cover - area) <= perimeter
     with pytest.raises(ValueError):
         surface_image(xy, depth, np.array([[0, 1, 2]]), np.array([red]), 0, 10)
+
+
+def test_simplified_lines_stay_within_their_tolerance():
+    rng = np.random.default_rng(4)
+    t = np.linspace(0, 1, 601)
+    for y in (200 * np.sin(7 * t), 50 * t ** 5, rng.normal(0, 1, 601).cumsum()):
+        x = 400 * t
+        idx = svgplot.simplify(x, y, 0.1)
+        assert idx[0] == 0 and idx[-1] == 600 and len(idx) < 601
+        # every point within 0.1 of the kept polyline's segment over it
+        seg = np.searchsorted(idx, np.arange(601), side="right") - 1
+        seg = np.minimum(seg, len(idx) - 2)
+        a, b = idx[seg], idx[seg + 1]
+        dx, dy = x[b] - x[a], y[b] - y[a]
+        d = np.abs((x - x[a]) * dy - (y - y[a]) * dx) / np.hypot(dx, dy)
+        assert d.max() <= 0.1 + 1e-9
+    # NaN breaks a line in two
+    d = svgplot._polyline(np.array([0.0, 1.0, np.nan, 3.0, 4.0]), np.zeros(5))
+    assert d.count("M") == 2

@@ -522,21 +522,44 @@ def _dash(ls, lw) -> str:
     return ' stroke-dasharray="' + ",".join(_num(p * lw) for p in pattern) + '"'
 
 
+def simplify(x, y, tol: float = 0.1) -> np.ndarray:
+    """Indices of the vertices of a polyline kept by Ramer-Douglas-Peucker with tolerance
+    ``tol`` (the same units as x, y): every dropped vertex lies within ``tol`` of the kept
+    line (matplotlib simplifies its paths to about 0.1 pt the same way)."""
+    n = len(x)
+    if n <= 2:
+        return np.arange(n)
+    keep = np.zeros(n, bool)
+    keep[0] = keep[-1] = True
+    stack = [(0, n - 1)]
+    while stack:
+        i, j = stack.pop()
+        if j <= i + 1:
+            continue
+        dx, dy = x[j] - x[i], y[j] - y[i]
+        L = math.hypot(dx, dy)
+        xs, ys = x[i + 1:j] - x[i], y[i + 1:j] - y[i]
+        d = np.abs(xs * dy - ys * dx) / L if L > 0 else np.hypot(xs, ys)
+        k = int(np.argmax(d))
+        if d[k] > tol:
+            m = i + 1 + k
+            keep[m] = True
+            stack.append((i, m))
+            stack.append((m, j))
+    return np.flatnonzero(keep)
+
+
 def _polyline(px, py) -> str:
-    """Path data of a polyline in pt; NaN breaks the line; repeated points dropped."""
+    """Path data of a polyline in pt, simplified to 0.1 pt (:func:`simplify`); NaN breaks the
+    line."""
     ok = np.isfinite(px) & np.isfinite(py)
-    rx, ry = np.round(px, 2), np.round(py, 2)
-    parts, pen = [], False
-    keep = np.ones(len(px), bool)
-    keep[1:] = (rx[1:] != rx[:-1]) | (ry[1:] != ry[:-1]) | ~ok[:-1]
-    for x, y, good, k in zip(rx.tolist(), ry.tolist(), ok.tolist(), keep.tolist()):
-        if not good:
-            pen = False
-            continue
-        if not k and pen:
-            continue
-        parts.append(f"{'L' if pen else 'M'}{_num(x)} {_num(y)}")
-        pen = True
+    parts = []
+    edges = np.flatnonzero(np.diff(np.r_[0, ok.astype(np.int8), 0]))
+    for a, b in zip(edges[::2], edges[1::2]):         # runs of finite points
+        x, y = px[a:b], py[a:b]
+        idx = simplify(x, y)
+        pts = [f"{_num(u)} {_num(v)}" for u, v in zip(x[idx].tolist(), y[idx].tolist())]
+        parts.append("M" + "L".join(pts))
     return "".join(parts)
 
 
