@@ -222,18 +222,19 @@ def test_a_declaration_file_adds_a_leg_type(tmp_path, monkeypatch):
 
 
 def test_a_leg_of_other_than_three_coordinates_is_refused_where_it_is_declared():
-    """Legs of 3 independent coordinates with one actuated are what the solvers handle; a
-    declaration with more is refused when its class is defined, naming the class and saying
-    how to declare a joint that follows the others."""
+    """Legs of 3 independent coordinates (coordinates less constraints) with one actuated are
+    what the solvers handle; a declaration with more is refused when its class is defined,
+    naming the class and saying how to declare a joint that follows the others."""
     import dataclasses
 
     from workbench.robots.legs import Leg
     from workbench.robots.legtypes.prpar import PRPaRLeg
 
     four = dataclasses.replace(PRPaRLeg.CHAIN, coordinates=("q", "phi2", "phi3", "psi"))
-    with pytest.raises(TypeError, match=r"FourLeg .*4 coordinates with 1 actuated.*combination"):
+    with pytest.raises(TypeError, match=r"FourLeg .*4 coordinates, 0 constraints and 1 "
+                                        r"actuated.*Constraint.*combination"):
         type("FourLeg", (Leg,), {"CHAIN": four, "type_name": "four"})
     two = dataclasses.replace(PRPaRLeg.CHAIN, actuated=(0, 1))
-    with pytest.raises(TypeError, match=r"3 coordinates with 2 actuated"):
+    with pytest.raises(TypeError, match=r"3 coordinates, 0 constraints and 2 actuated"):
         type("TwoActuators", (Leg,), {"CHAIN": two, "type_name": "two"})
 

@@ -5,6 +5,7 @@ form against Pinocchio, massless legs against virtual work, energy balance, PyBu
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -84,8 +85,14 @@ def _robot(spec):
     return random_placement(types, seed)
 
 
-CASES = BUNDLED + [(t, 100 + k) for k, t in enumerate(RANDOM)] + [(RANDOM[0], 7), (RANDOM[1], 8)]
-IDS = BUNDLED + [f"random-{'-'.join(t)}-{s}" for t, s in CASES[len(BUNDLED):]]
+#: legs of four coordinates and one constraint (legtypes/prrr_hinge.py): the bundled 1PRRR+2PRPaR
+#: robot with leg a declared so (tests/data), and random placements
+HINGE_FILE = str(Path(__file__).parent / "data" / "prrr-hinge.toml")
+HINGE = [("PRRR_hinge", "PRPaR", "PRPaR"), ("PRPaR", "PRRR_hinge", "PRRR")]
+CASES = BUNDLED + [(t, 100 + k) for k, t in enumerate(RANDOM)] + [(RANDOM[0], 7), (RANDOM[1], 8)] \
+    + [HINGE_FILE] + [(t, 200 + k) for k, t in enumerate(HINGE)]
+IDS = BUNDLED + [f"random-{'-'.join(t)}-{s}" for t, s in CASES[len(BUNDLED):-3]] \
+    + ["prrr-hinge"] + [f"random-{'-'.join(t)}-{s}" for t, s in CASES[-2:]]
 
 
 @pytest.fixture(scope="module", params=CASES, ids=IDS)
@@ -188,7 +195,8 @@ def test_energy_balance(robot):
         _check_energy_balance(robot, tr, dyn, g, 1e-6)
 
 
-@pytest.mark.parametrize("spec", NEW + [(RANDOM[3], 103)], ids=NEW + ["random-2PRRR-1PRPaR"])
+@pytest.mark.parametrize("spec", NEW + [(RANDOM[3], 103), (HINGE[1], 201)],
+                         ids=NEW + ["random-2PRRR-1PRPaR", "random-PRPaR-PRRR_hinge-PRRR"])
 def test_pybullet_feedforward_share_below_one_percent(spec):
     from workbench.verify.pybullet_sim import PyBulletSettings, run_pybullet
 

@@ -515,6 +515,11 @@ def leg_jacobian(leg, th):
     return J.reshape(n, 3, m)
 
 
+def _inv(M):
+    """Inverses of (N, n, n) matrices: :func:`_inv3` for n = 3, else ``numpy.linalg.inv``."""
+    return _inv3(M) if M.shape[-1] == 3 else np.linalg.inv(M)
+
+
 def solve_multipliers(robot, theta, tau):
     """Solve ``[S  Gamma_theta^T] [F; lambda] = tau`` by block elimination.
 
@@ -530,31 +535,50 @@ def solve_multipliers(robot, theta, tau):
     (virtual work), then ``lambda_ab = u_b F2 - w_b`` and ``lambda_ac = u_c F3 - w_c``. Three
     3 x 3 inverses and one 3 x 3 solve per sample instead of a 9 x 9 solve (same result, tested).
 
+    A leg with constraints of its own (``G_i theta_i = 0``, multipliers ``mu_i``) has the rows
+    ``F_i e1 + J_i^T lambda_i + G_i^T mu_i = tau_i``: the same elimination with the square
+    ``A_i = [J_i; G_i]`` in place of ``J_i`` (``u_i``, ``w_i``: the first three components of
+    ``A_i^-T e1``, ``A_i^-T tau_i``), and ``mu_i`` the other components of
+    ``A_i^-T (tau_i - e1 F_i)``.
+
     Parameters
     ----------
     robot : ParallelRobot
-    theta : ndarray, shape (N, 9)
-    tau : ndarray, shape (N, 9)
+    theta : ndarray, shape (N, n_theta)
+    tau : ndarray, shape (N, n_theta)
 
     Returns
     -------
     F : ndarray, shape (N, 3)
-    lam : ndarray, shape (N, 6)
+    lam : ndarray, shape (N, robot.n_constraints)
+        The platform closures' multipliers (6), then the legs' own (:meth:`constraint_jacobian`
+        order).
     """
-    u, w = [], []
+    u, w, mu = [], [], []
     for sl, leg in zip(robot.leg_slices, robot.legs):
-        JiT_inv = _inv3(np.swapaxes(leg_jacobian(leg, theta[:, sl]), 1, 2))
-        u.append(JiT_inv[:, :, 0])
-        w.append(np.einsum("nij,nj->ni", JiT_inv, tau[:, sl]))
+        th = theta[:, sl]
+        A = leg.square_jacobian(th, leg_jacobian(leg, th))
+        AiT_inv = _inv(np.swapaxes(A, 1, 2))
+        k = leg.actuated_coordinates[0]
+        z = np.einsum("nij,nj->ni", AiT_inv, tau[:, sl])
+        u.append(AiT_inv[:, :3, k])
+        w.append(z[:, :3])
+        if A.shape[1] > 3:
+            mu.append((AiT_inv[:, 3:, k], z[:, 3:]))
+        else:
+            mu.append(None)
     U = np.stack(u, -1)
     F = np.einsum("nij,nj->ni", _inv3(U), sum(w[1:], w[0]))
-    lam = np.concatenate([u[i] * F[:, i:i + 1] - w[i] for i in range(1, len(w))], -1)
-    return F, lam
+    lam = [u[i] * F[:, i:i + 1] - w[i] for i in range(1, len(w))]
+    lam += [zi - yi * F[:, i:i + 1] for i, m in enumerate(mu) if m is not None
+            for yi, zi in (m,)]
+    return F, np.concatenate(lam, -1)
 
 
 def solve_multipliers_dense(robot, theta, tau):
-    """The same system by a batched 9 x 9 ``numpy.linalg.solve`` on ``[S  Gamma_theta^T]`` built
-    from ``robot.constraint_jacobian`` (reference for :func:`solve_multipliers`)."""
+    """The same system by a batched square ``numpy.linalg.solve`` (9 x 9 for three legs of
+    three coordinates) on ``[S  Gamma_theta^T]`` built from ``robot.constraint_jacobian``
+    (reference for :func:`solve_multipliers`)."""
     G = robot.constraint_jacobian(theta)
     S = actuator_selector(robot)
     m, k = S.shape
@@ -621,7 +645,7 @@ def inverse_dynamics(robot, theta, dtheta, ddtheta, gravity: float = GRAVITY,
     -------
     F : ndarray, shape (N, 3)
         F_q1, F_q2, F_q3, N.
-    lam : ndarray, shape (N, 6)
+    lam : ndarray, shape (N, robot.n_constraints)
         Multipliers lambda_1..6 (constraint forces), N.
     """
     theta, dtheta, ddtheta = (np.asarray(x, dtype=float) for x in (theta, dtheta, ddtheta))
@@ -632,7 +656,7 @@ def inverse_dynamics(robot, theta, dtheta, ddtheta, gravity: float = GRAVITY,
     if n <= chunk or table is not None:
         return _inverse_dynamics_block(robot, theta, dtheta, ddtheta, gravity, method, table)
     F = np.empty((n, len(robot.legs)))
-    lam = np.empty((n, 3 * (len(robot.legs) - 1)))
+    lam = np.empty((n, robot.n_constraints))
     for k0 in range(0, n, chunk):
         sl = slice(k0, min(n, k0 + chunk))
         F[sl], lam[sl] = _inverse_dynamics_block(robot, theta[sl], dtheta[sl], ddtheta[sl],
@@ -646,7 +670,7 @@ def inverse_dynamics_cartesian(robot, P, v, a, gravity: float = GRAVITY, method:
     Returns
     -------
     F : ndarray, shape (N, 3)
-    lam : ndarray, shape (N, 6)
+    lam : ndarray, shape (N, robot.n_constraints)
     ok : ndarray of bool, shape (N,)
         Poses where the inverse geometric model is real (F is NaN elsewhere).
 
@@ -669,7 +693,7 @@ def _inverse_dynamics_cartesian_numpy(robot, P, v, a, gravity=GRAVITY, method="l
     P, v, a = (np.asarray(x, dtype=float).reshape(-1, 3) for x in (P, v, a))
     n = len(P)
     F = np.empty((n, len(robot.legs)))
-    lam = np.empty((n, 3 * (len(robot.legs) - 1)))
+    lam = np.empty((n, robot.n_constraints))
     ok = np.empty(n, bool)
     for k0 in range(0, n, chunk):
         sl = slice(k0, min(n, k0 + chunk))
@@ -700,7 +724,7 @@ class DynamicsResult:
     t : ndarray, shape (N,)
     F : ndarray, shape (N, 3)
         Actuator forces F_q1..3, N.
-    lam : ndarray, shape (N, 6)
+    lam : ndarray, shape (N, robot.n_constraints)
         Lagrange multipliers (constraint forces), N.
     power : ndarray, shape (N, 3)
         ``F_i qdot_i``, W.
@@ -784,7 +808,7 @@ def run_dynamics(robot, trajectory_result, settings: DynamicsSettings | None = N
         raise InputError("the trajectory has no joint motion (use run_trajectory)", "dynamics")
     n = len(theta)
     F = np.empty((n, len(robot.legs)))
-    lam = np.empty((n, 3 * (len(robot.legs) - 1)))
+    lam = np.empty((n, robot.n_constraints))
     table = _kernel_table(robot, settings.gravity, settings.method)
     for k0 in range(0, n, settings.chunk):
         if cancel and cancel():

@@ -7,13 +7,13 @@ docstring), and the leg Jacobian of its platform point.
 
 import numpy
 
-LEG_TYPES = ('PRPaR', 'PRRR')
-LEG_COORDINATES = {'PRPaR': ('q', 'phi2', 'phi3'), 'PRRR': ('q', 'phi2', 'phi3')}
-LEG_BODIES = {'PRPaR': ('slider', 'proximal', 'bar1', 'bar2', 'distal'), 'PRRR': ('slider', 'link3', 'link4')}
-LEG_GEOMETRY = {'PRPaR': ('l4', 'w'), 'PRRR': ('l3', 'l4')}
+LEG_TYPES = ('PRPaR', 'PRRR', 'PRRR_hinge')
+LEG_COORDINATES = {'PRPaR': ('q', 'phi2', 'phi3'), 'PRRR': ('q', 'phi2', 'phi3'), 'PRRR_hinge': ('q', 'phi2', 'phi3', 'phi4')}
+LEG_BODIES = {'PRPaR': ('slider', 'proximal', 'bar1', 'bar2', 'distal'), 'PRRR': ('slider', 'link3', 'link4'), 'PRRR_hinge': ('slider', 'link3', 'link4')}
+LEG_GEOMETRY = {'PRPaR': ('l4', 'w'), 'PRRR': ('l3', 'l4'), 'PRRR_hinge': ('l3', 'l4')}
 INERTIA_PARAMS = ('m', 'cx', 'cy', 'cz', 'Ixx', 'Iyy', 'Izz', 'Ixy', 'Ixz', 'Iyz')
-LEG_ANGLES = {'PRPaR': ('phi2', 'phi3'), 'PRRR': ('phi2', 'phi2 + phi3')}
-LEG_ANGLE_COEFFICIENTS = {'PRPaR': ((0.0, 1.0, 0.0), (0.0, 0.0, 1.0)), 'PRRR': ((0.0, 1.0, 0.0), (0.0, 1.0, 1.0))}
+LEG_ANGLES = {'PRPaR': ('phi2', 'phi3'), 'PRRR': ('phi2', 'phi2 + phi3'), 'PRRR_hinge': ('phi2', 'phi2 + phi3')}
+LEG_ANGLE_COEFFICIENTS = {'PRPaR': ((0.0, 1.0, 0.0), (0.0, 0.0, 1.0)), 'PRRR': ((0.0, 1.0, 0.0), (0.0, 1.0, 1.0)), 'PRRR_hinge': ((0.0, 1.0, 0.0, 0.0), (0.0, 1.0, 1.0, 0.0))}
 
 
 def coefficients_PRPaR(geometry, bodies, mP, gamma):
@@ -335,8 +335,155 @@ def jdot_rate_PRRR(G, E, ca, sa, cb, sb, dq, dphi2, dphi3):
     return (-E1*y5 - E2*y7, -E4*y5 - E5*y7, -E7*y5 - E8*y7,)
 
 
-FUNCTIONS = {'PRPaR': tau_PRPaR, 'PRRR': tau_PRRR}
-COEFFICIENTS = {'PRPaR': coefficients_PRPaR, 'PRRR': coefficients_PRRR}
-TERMS = {'PRPaR': terms_PRPaR, 'PRRR': terms_PRRR}
-JACOBIANS = {'PRPaR': jacobian_PRPaR, 'PRRR': jacobian_PRRR}
-JDOT_RATES = {'PRPaR': jdot_rate_PRPaR, 'PRRR': jdot_rate_PRRR}
+def coefficients_PRRR_hinge(geometry, bodies, mP, gamma):
+    """The 37 parameter combinations K of a PRRR_hinge leg, shape (37,) (generated).
+
+    Arguments as :func:`tau_PRRR_hinge`; ``K`` is the first argument of :func:`terms_PRRR_hinge`.
+    """
+    l3, l4, = (geometry['l3'], geometry['l4'],)
+    gx, gy, gz = gamma
+    slider_m, slider_cx, slider_cy, slider_cz, slider_Ixx, slider_Iyy, slider_Izz, slider_Ixy, slider_Ixz, slider_Iyz = (
+        bodies['slider'][k] for k in ('m', 'cx', 'cy', 'cz', 'Ixx', 'Iyy', 'Izz', 'Ixy', 'Ixz', 'Iyz'))
+    link3_m, link3_cx, link3_cy, link3_cz, link3_Ixx, link3_Iyy, link3_Izz, link3_Ixy, link3_Ixz, link3_Iyz = (
+        bodies['link3'][k] for k in ('m', 'cx', 'cy', 'cz', 'Ixx', 'Iyy', 'Izz', 'Ixy', 'Ixz', 'Iyz'))
+    link4_m, link4_cx, link4_cy, link4_cz, link4_Ixx, link4_Iyy, link4_Izz, link4_Ixy, link4_Ixz, link4_Iyz = (
+        bodies['link4'][k] for k in ('m', 'cx', 'cy', 'cz', 'Ixx', 'Iyy', 'Izz', 'Ixy', 'Ixz', 'Iyz'))
+    K0_0 = link3_m + link4_m + mP + slider_m
+    K0_1 = gx*link3_m + gx*link4_m + gx*mP + gx*slider_m
+    K1_0 = l3**2*link4_m + l3**2*mP + l4**2*mP + link3_Ixx + link3_cy**2*link3_m + link3_cz**2*link3_m + link4_Ixx + link4_cy**2*link4_m + link4_cz**2*link4_m
+    K1_1 = l4**2*mP + link4_Ixx + link4_cy**2*link4_m + link4_cz**2*link4_m
+    K1_2 = -gy*link3_cz*link3_m + gz*l3*link4_m + gz*l3*mP + gz*link3_cy*link3_m
+    K1_3 = -gy*link4_cz*link4_m + gz*l4*mP + gz*link4_cy*link4_m
+    K1_4 = -gy*l3*link4_m - gy*l3*mP - gy*link3_cy*link3_m - gz*link3_cz*link3_m
+    K1_5 = -gy*l4*mP - gy*link4_cy*link4_m - gz*link4_cz*link4_m
+    K1_6 = l3*l4*mP + l3*link4_cy*link4_m
+    K1_7 = l3*l4*mP + l3*link4_cy*link4_m
+    K1_8 = l3*link4_cz*link4_m
+    K1_9 = l3*l4*mP + l3*link4_cy*link4_m
+    K1_10 = -l3*link4_cz*link4_m
+    K1_11 = -l3*l4*mP - l3*link4_cy*link4_m
+    K1_12 = -l3*link4_cz*link4_m
+    K1_13 = -l3*link4_cz*link4_m
+    K1_14 = -2*l3*link4_cz*link4_m
+    K1_15 = 2*l3*l4*mP + 2*l3*link4_cy*link4_m
+    K1_16 = 2*l3*l4*mP + 2*l3*link4_cy*link4_m
+    K1_17 = 2*l3*link4_cz*link4_m
+    K1_18 = -2*l3*l4*mP - 2*l3*link4_cy*link4_m
+    K1_19 = -2*l3*link4_cz*link4_m
+    K1_20 = -2*l3*link4_cz*link4_m
+    K1_21 = 2*l3*l4*mP + 2*l3*link4_cy*link4_m
+    K2_0 = l4**2*mP + link4_Ixx + link4_cy**2*link4_m + link4_cz**2*link4_m
+    K2_1 = l4**2*mP + link4_Ixx + link4_cy**2*link4_m + link4_cz**2*link4_m
+    K2_2 = -gy*link4_cz*link4_m + gz*l4*mP + gz*link4_cy*link4_m
+    K2_3 = -gy*l4*mP - gy*link4_cy*link4_m - gz*link4_cz*link4_m
+    K2_4 = l3*l4*mP + l3*link4_cy*link4_m
+    K2_5 = l3*l4*mP + l3*link4_cy*link4_m
+    K2_6 = l3*link4_cz*link4_m
+    K2_7 = l3*l4*mP + l3*link4_cy*link4_m
+    K2_8 = l3*link4_cz*link4_m
+    K2_9 = l3*link4_cz*link4_m
+    K2_10 = -l3*link4_cz*link4_m
+    K2_11 = -l3*l4*mP - l3*link4_cy*link4_m
+    K3_0 = 0
+    return numpy.array([
+        K0_0, K0_1, K1_0, K1_1, K1_2, K1_3, K1_4, K1_5,
+        K1_6, K1_7, K1_8, K1_9, K1_10, K1_11, K1_12, K1_13,
+        K1_14, K1_15, K1_16, K1_17, K1_18, K1_19, K1_20, K1_21,
+        K2_0, K2_1, K2_2, K2_3, K2_4, K2_5, K2_6, K2_7,
+        K2_8, K2_9, K2_10, K2_11, K3_0,
+    ], dtype=float)
+
+
+def terms_PRRR_hinge(K, ca, sa, cb, sb, dq, dphi2, dphi3, dphi4, ddq, ddphi2, ddphi3, ddphi4):
+    """``(tau_q, tau_phi2, tau_phi3, tau_phi4)`` of a PRRR_hinge leg from its coefficients K (generated).
+
+    ``ca, sa, cb, sb``: cos and sin of a = phi2 and b = phi2 + phi3; then the
+    rates and accelerations of (q, phi2, phi3, phi4). Elementwise: arrays of one shape, or
+    floats (the numba kernels compile this function).
+    """
+    K0_0, K0_1, K1_0, K1_1, K1_2, K1_3, K1_4, K1_5, = (K[0], K[1], K[2], K[3], K[4], K[5], K[6], K[7],)
+    K1_6, K1_7, K1_8, K1_9, K1_10, K1_11, K1_12, K1_13, = (K[8], K[9], K[10], K[11], K[12], K[13], K[14], K[15],)
+    K1_14, K1_15, K1_16, K1_17, K1_18, K1_19, K1_20, K1_21, = (K[16], K[17], K[18], K[19], K[20], K[21], K[22], K[23],)
+    K2_0, K2_1, K2_2, K2_3, K2_4, K2_5, K2_6, K2_7, = (K[24], K[25], K[26], K[27], K[28], K[29], K[30], K[31],)
+    K2_8, K2_9, K2_10, K2_11, K3_0, = (K[32], K[33], K[34], K[35], K[36],)
+    x0 = ca*sb
+    x1 = ddphi2*x0
+    x2 = ca*cb
+    x3 = ddphi2*x2
+    x4 = sa*sb
+    x5 = ddphi2*x4
+    x6 = cb*sa
+    x7 = ddphi2*x6
+    x8 = dphi2*dphi3
+    x9 = dphi3**2
+    x10 = dphi2**2
+    tau0 = K0_0*ddq + K0_1
+    tau1 = K1_0*ddphi2 + K1_1*ddphi3 + K1_10*ddphi3*x0 + K1_11*x0*x9 + K1_12*x2*x9 + K1_13*x4*x9 + K1_14*x1 + K1_15*x3 + K1_16*x5 + K1_17*x7 + K1_18*x0*x8 + K1_19*x2*x8 + K1_2*ca + K1_20*x4*x8 + K1_21*x6*x8 + K1_3*cb + K1_4*sa + K1_5*sb + K1_6*ddphi3*x2 + K1_7*ddphi3*x4 + K1_8*ddphi3*x6 + K1_9*x6*x9
+    tau2 = K2_0*ddphi2 + K2_1*ddphi3 + K2_10*x1 + K2_11*x10*x6 + K2_2*cb + K2_3*sb + K2_4*x3 + K2_5*x5 + K2_6*x7 + K2_7*x0*x10 + K2_8*x10*x2 + K2_9*x10*x4
+    tau3 = K3_0
+    return tau0, tau1, tau2, tau3
+
+
+def tau_PRRR_hinge(th, dth, ddth, geometry, bodies, mP, gamma):
+    """Euler-Lagrange terms of a PRRR_hinge leg (generated; see lagrange_derivation).
+
+    Parameters
+    ----------
+    th, dth, ddth : ndarray, shape (N, 4)
+        Leg coordinates (q, phi2, phi3, phi4) and their first and second time derivatives.
+    geometry : dict  (l3, l4)
+    bodies : dict of role (slider, link3, link4) to dict of (m, cx, cy, cz, Ixx, Iyy, Izz, Ixy, Ixz, Iyz) in body axes
+    mP : float
+        Translating mass at the platform point (platform + payload on the platform leg).
+    gamma : array-like, shape (3,)
+        Gravity vector g E^T e_z in leg axes.
+
+    Returns
+    -------
+    tau : ndarray, shape (N, 4)
+    """
+    K = coefficients_PRRR_hinge(geometry, bodies, mP, gamma)
+    a, b, = th[:, 1], th[:, 1] + th[:, 2],
+    tau = terms_PRRR_hinge(K, numpy.cos(a), numpy.sin(a), numpy.cos(b), numpy.sin(b),
+        dth[:, 0], dth[:, 1], dth[:, 2], dth[:, 3], ddth[:, 0], ddth[:, 1], ddth[:, 2], ddth[:, 3])
+    n = len(th)
+    return numpy.stack([numpy.broadcast_to(numpy.asarray(t, dtype=float), (n,)) for t in tau], -1)
+
+
+def jacobian_PRRR_hinge(G, E, ca, sa, cb, sb):
+    """``dP/dtheta`` (12 entries, row-major, world axes) of the platform point of a PRRR_hinge leg (generated).
+
+    ``G``: the values of LEG_GEOMETRY['PRRR_hinge']; ``E``: the leg frame [e, f, g] row-major (9);
+    cosines and sines as for :func:`terms_PRRR_hinge`.
+    """
+    l3, l4, = (G[0], G[1],)
+    E0, E1, E2, E3, E4, E5, E6, E7, E8, = (E[0], E[1], E[2], E[3], E[4], E[5], E[6], E[7], E[8],)
+    y0 = l3*sa + l4*sb
+    y1 = ca*l3 + cb*l4
+    return (E0, -E1*y0 + E2*y1, l4*(-E1*sb + E2*cb), 0.0, E3, -E4*y0 + E5*y1, l4*(-E4*sb + E5*cb), 0.0, E6, -E7*y0 + E8*y1, l4*(-E7*sb + E8*cb), 0.0,)
+
+
+def jdot_rate_PRRR_hinge(G, E, ca, sa, cb, sb, dq, dphi2, dphi3, dphi4):
+    """``(dJ/dt) thetadot`` (world axes) of the platform point of a PRRR_hinge leg (generated).
+
+    ``G``: the values of LEG_GEOMETRY['PRRR_hinge']; ``E``: the leg frame [e, f, g] row-major (9);
+    cosines and sines as for :func:`terms_PRRR_hinge`.
+    """
+    l3, l4, = (G[0], G[1],)
+    E0, E1, E2, E3, E4, E5, E6, E7, E8, = (E[0], E[1], E[2], E[3], E[4], E[5], E[6], E[7], E[8],)
+    y0 = dphi2**2
+    y1 = l3*y0
+    y2 = cb*l4
+    y3 = dphi3**2
+    y4 = 2*dphi2*dphi3
+    y5 = ca*y1 + y0*y2 + y2*y3 + y2*y4
+    y6 = l4*sb
+    y7 = sa*y1 + y0*y6 + y3*y6 + y4*y6
+    return (-E1*y5 - E2*y7, -E4*y5 - E5*y7, -E7*y5 - E8*y7,)
+
+
+FUNCTIONS = {'PRPaR': tau_PRPaR, 'PRRR': tau_PRRR, 'PRRR_hinge': tau_PRRR_hinge}
+COEFFICIENTS = {'PRPaR': coefficients_PRPaR, 'PRRR': coefficients_PRRR, 'PRRR_hinge': coefficients_PRRR_hinge}
+TERMS = {'PRPaR': terms_PRPaR, 'PRRR': terms_PRRR, 'PRRR_hinge': terms_PRRR_hinge}
+JACOBIANS = {'PRPaR': jacobian_PRPaR, 'PRRR': jacobian_PRRR, 'PRRR_hinge': jacobian_PRRR_hinge}
+JDOT_RATES = {'PRPaR': jdot_rate_PRPaR, 'PRRR': jdot_rate_PRRR, 'PRRR_hinge': jdot_rate_PRRR_hinge}

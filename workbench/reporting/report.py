@@ -152,21 +152,27 @@ def scalar_rows(res, kind: str, only_summary: bool = False) -> list[dict]:
         has its own marker; ties and rows that rank nothing have none.
     """
     decls: dict = {}
+    comps_of: dict = {}        # every component of a scalar over the robots, first seen first
     for r in res.robots:
         a = r.analyses.get(kind)
         for k, sc in (a.scalars.items() if a else ()):
             decls.setdefault(k, sc)
+            seen = comps_of.setdefault(k, [])
+            seen += [c for c in sc.components if c not in seen]
     rows = []
     for key, d in decls.items():
         if only_summary and not d.summary:
             continue
-        comps = list(d.components) or [None]
-        for j, comp in enumerate(comps):
+        comps = comps_of[key] or [None]
+        for comp in comps:
             raw = []
-            for r in res.robots:
+            for r in res.robots:     # a robot without that component (e.g. fewer multipliers)
                 a = r.analyses.get(kind)
                 sc = a.scalars.get(key) if a else None
-                v = None if sc is None else (sc.value[j] if sc.components else sc.value)
+                if sc is None or (comp is not None and comp not in sc.components):
+                    v = None
+                else:
+                    v = sc.value[list(sc.components).index(comp)] if comp is not None else sc.value
                 raw.append(v)
             best = None
             nums = [v for v in raw if v is not None]

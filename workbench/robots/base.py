@@ -35,6 +35,15 @@ def _as_points(points) -> tuple[np.ndarray, bool]:
     return P, single
 
 
+def _pad(v, n):
+    """``[v; 0]``: (N, 3) vectors padded with zeros to (N, n)."""
+    if v.shape[-1] == n:
+        return v
+    out = np.zeros(v.shape[:-1] + (n,), dtype=np.result_type(v, float))
+    out[..., :v.shape[-1]] = v
+    return out
+
+
 class ParallelRobot:
     """A translational parallel robot built from a :class:`RobotDescription`.
 
@@ -188,20 +197,24 @@ class ParallelRobot:
         return out
 
     def joint_rates(self, theta: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """Leg coordinate rates from the platform velocity: ``thetadot_i = J_i^-1 v``, (N, n_theta)
-        (each leg Jacobian square: legs of 3 coordinates)."""
+        """Leg coordinate rates from the platform velocity, (N, n_theta): ``[J_i; G_i]
+        thetadot_i = [v; 0]`` (``J_i^-1 v`` for a leg without constraints)."""
         out = []
         for s, leg in zip(self.leg_slices, self.legs):
-            out.append(np.linalg.solve(leg.jacobian(theta[:, s]), v[..., None])[..., 0])
+            A = leg.square_jacobian(theta[:, s])
+            rhs = _pad(v, A.shape[1])
+            out.append(np.linalg.solve(A, rhs[..., None])[..., 0])
         return np.concatenate(out, -1)
 
     def joint_accelerations(self, theta, dtheta, a) -> np.ndarray:
-        """``thetaddot_i = J_i^-1 (a - Jdot_i thetadot_i)``, shape (N, n_theta)."""
+        """``[J_i; G_i] thetaddot_i = [a - Jdot_i thetadot_i; 0]`` (the constraints are linear),
+        shape (N, n_theta)."""
         out = []
         for s, leg in zip(self.leg_slices, self.legs):
             th, dth = theta[:, s], dtheta[:, s]
-            rhs = a - leg.jacobian_dot_rate(th, dth)
-            out.append(np.linalg.solve(leg.jacobian(th), rhs[..., None])[..., 0])
+            A = leg.square_jacobian(th)
+            rhs = _pad(a - leg.jacobian_dot_rate(th, dth), A.shape[1])
+            out.append(np.linalg.solve(A, rhs[..., None])[..., 0])
         return np.concatenate(out, -1)
 
     def motion(self, P, v, a):
@@ -306,24 +319,38 @@ class ParallelRobot:
         return {k: o + R @ self.bodies[k].com for k, (R, o) in frames.items()}
 
     def constraint_residual(self, theta: np.ndarray) -> np.ndarray:
-        """The loop-closure equations Gamma (eq. 9, 10, re-derived), shape (N, 3 (n_legs - 1)).
+        """The loop-closure equations Gamma (eq. 9, 10, re-derived), then the legs' own
+        constraints (:class:`workbench.robots.chain.Constraint`), shape (N, 3 (n_legs - 1) + m).
 
-        ``Gamma = [P_a(theta_a) - P_b(theta_b); P_a(theta_a) - P_c(theta_c)]``.
+        ``Gamma = [P_a(theta_a) - P_b(theta_b); P_a(theta_a) - P_c(theta_c); G_i theta_i ...]``.
         """
         sl = self.leg_slices
         Pa = self.legs[0].point(theta[:, sl[0]])
-        return np.concatenate([Pa - leg.point(theta[:, s]) for leg, s in
-                               zip(self.legs[1:], sl[1:])], -1)
+        rows = [Pa - leg.point(theta[:, s]) for leg, s in zip(self.legs[1:], sl[1:])]
+        rows += [leg.constraint_residual(theta[:, s]) for leg, s in zip(self.legs, sl)
+                 if len(leg.CONSTRAINT_MATRIX)]
+        return np.concatenate(rows, -1)
+
+    @property
+    def n_constraints(self) -> int:
+        """Rows of :meth:`constraint_residual`: the platform closures and the legs' own."""
+        return 3 * (len(self.legs) - 1) + sum(len(leg.CONSTRAINT_MATRIX) for leg in self.legs)
 
     def constraint_jacobian(self, theta: np.ndarray) -> np.ndarray:
-        """dGamma/dtheta, shape (N, 3 (n_legs - 1), n_theta)."""
+        """dGamma/dtheta, shape (N, n_constraints, n_theta)."""
         n = len(theta)
         sl = self.leg_slices
         Ja = self.legs[0].jacobian(theta[:, sl[0]])
-        G = np.zeros((n, 3 * (len(self.legs) - 1), sl[-1].stop))
+        G = np.zeros((n, self.n_constraints, sl[-1].stop))
         for k, (leg, s) in enumerate(zip(self.legs[1:], sl[1:])):
             G[:, 3 * k:3 * k + 3, sl[0]] = Ja
             G[:, 3 * k:3 * k + 3, s] = -leg.jacobian(theta[:, s])
+        r = 3 * (len(self.legs) - 1)
+        for leg, s in zip(self.legs, sl):
+            m = len(leg.CONSTRAINT_MATRIX)
+            if m:
+                G[:, r:r + m, s] = leg.CONSTRAINT_MATRIX
+                r += m
         return G
 
     def _forward(self, q: np.ndarray):

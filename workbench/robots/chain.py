@@ -29,6 +29,12 @@ second bar on its distal link) and :class:`End` is where the leg meets the platf
 a body (the leg's attachment point ``C = P + c``), the axis of the leg's last revolute joint in
 that body's frame and the value of that joint (the platform keeps its orientation).
 
+A leg has three independent coordinates (the platform point moves in space) plus one for each
+declared :class:`Constraint`: a linear relation ``sum(coefficient * coordinate) = 0`` (modulo
+2 pi for angles) that the tree does not hold by itself, e.g. a platform hinge declared as a
+coordinate of its own, whose value the others fix (``legtypes/prrr_hinge.py``). The solvers
+then invert the square ``[J; G]`` (leg Jacobian over the constraint rows) instead of ``J``.
+
 :class:`Numeric` evaluates a chain for one leg (its parameters and rail placement), vectorised
 over N poses: the body frames, the platform point, the leg Jacobian ``dC/dtheta`` (revolute
 joint: ``coefficient * a x (C - p)``, prismatic: ``coefficient * a``, ``a`` the world axis and
@@ -89,6 +95,17 @@ class Closure:
 
 
 @dataclass(frozen=True)
+class Constraint:
+    """A linear relation between leg coordinates that the tree does not hold by itself:
+    ``sum(value[c] * c) = 0`` (modulo 2 pi when ``angle``)."""
+
+    name: str
+    value: dict                    # {coordinate: coefficient}
+    why: str = ""
+    angle: bool = True
+
+
+@dataclass(frozen=True)
 class End:
     """Where the leg meets the platform."""
 
@@ -108,6 +125,7 @@ class Chain:
     joints: tuple                  # Joint, parents before children
     end: End
     closures: tuple = field(default_factory=tuple)
+    constraints: tuple = field(default_factory=tuple)     # Constraint
 
     @property
     def roles(self) -> tuple:
@@ -120,6 +138,16 @@ class Chain:
     def links(self) -> dict:
         """role -> (length parameter, body-frame axis) of the bodies that are links."""
         return {b.role: b.link for b in self.bodies if b.link is not None}
+
+    @property
+    def n_independent(self) -> int:
+        """Independent coordinates: the coordinates less the constraints."""
+        return self.n_coordinates - len(self.constraints)
+
+    def constraint_matrix(self) -> np.ndarray:
+        """``G`` of the constraints ``G theta = 0``, shape (len(constraints), n_coordinates)."""
+        return np.array([self.coefficients(c.value) for c in self.constraints],
+                        dtype=float).reshape(len(self.constraints), self.n_coordinates)
 
     def coefficients(self, value: dict) -> np.ndarray:
         """A joint value's coefficients over the leg coordinates, shape (n_coordinates,)."""

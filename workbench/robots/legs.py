@@ -74,24 +74,29 @@ class Leg:
     LINKS: dict = {}
     n_coordinates = 0
     actuated_coordinates: tuple = ()
+    #: ``G`` of the chain's constraints ``G theta = 0``, shape (m, n_coordinates) (m = 0: none)
+    CONSTRAINT_MATRIX: np.ndarray = np.zeros((0, 0))
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)
         chain = cls.__dict__.get("CHAIN")
         if chain is not None:
-            if chain.n_coordinates != 3 or len(chain.actuated) != 1:
+            if chain.n_independent != 3 or len(chain.actuated) != 1:
                 raise TypeError(
                     f"leg type {cls.__name__} ({cls.__module__}): its chain declares "
-                    f"{chain.n_coordinates} coordinates with {len(chain.actuated)} actuated; "
-                    "the workbench solves legs of 3 independent coordinates with 1 actuated "
-                    "(the joint rates, the elimination of the multipliers and the kernels "
-                    "invert a 3 x 3 leg Jacobian): give a joint that follows the others its "
-                    "value as their combination (as legtypes/prpar.py does for the "
-                    "parallelogram and the platform hinge)")
+                    f"{chain.n_coordinates} coordinates, {len(chain.constraints)} constraints "
+                    f"and {len(chain.actuated)} actuated; a leg of a translational platform "
+                    "has 3 independent coordinates (coordinates less constraints) with 1 "
+                    "actuated: declare a Constraint for each coordinate beyond 3 (as "
+                    "legtypes/prrr_hinge.py does for its platform hinge), or give a joint that "
+                    "follows the others its value as their combination (as legtypes/prpar.py "
+                    "does for the parallelogram)")
             cls.BODY_ROLES = chain.roles
             cls.LINKS = chain.links()
             cls.n_coordinates = chain.n_coordinates
             cls.actuated_coordinates = tuple(chain.actuated)
+            cls.CONSTRAINT_MATRIX = chain.constraint_matrix()
+            cls.CONSTRAINT_MATRIX.flags.writeable = False
 
     def __init__(self, label: str, frame, params: dict, origin=(0.0, 0.0, 0.0),
                  attachment=(0.0, 0.0, 0.0)):
@@ -179,6 +184,24 @@ class Leg:
     def jacobian_dot_rate(self, theta, dtheta):
         """``Jdot(theta, dtheta) @ dtheta``, shape (N, 3)."""
         return self.chain.jacobian_dot_rate(theta, dtheta)
+
+    def square_jacobian(self, theta, J=None):
+        """``[J; G]``: the leg Jacobian over the constraint rows, shape (N, n, n) (``J`` alone
+        for a leg without constraints): ``[J; G] thetadot = [v; 0]``."""
+        J = self.jacobian(theta) if J is None else J
+        G = self.CONSTRAINT_MATRIX
+        if not len(G):
+            return J
+        return np.concatenate([J, np.broadcast_to(G, (len(J),) + G.shape)], 1)
+
+    def constraint_residual(self, theta):
+        """``G theta`` of the chain's constraints (angles wrapped to (-pi, pi]), (N, m)."""
+        G = self.CONSTRAINT_MATRIX
+        r = np.asarray(theta) @ G.T
+        for k, c in enumerate(self.CHAIN.constraints):
+            if c.angle:
+                r[:, k] = -((-r[:, k] + np.pi) % (2 * np.pi) - np.pi)
+        return r
 
     def body_frames(self, theta):
         """Body frames of this leg: body name -> (R (N, 3, 3) body-to-world, origin (N, 3))."""

@@ -1,0 +1,52 @@
+"""PRRR with its platform hinge as a coordinate: the PRRR leg (``legtypes/prrr.py``) declared
+with four coordinates ``(q, phi2, phi3, phi4)``, ``phi4`` the angle of the revolute joint between
+its second link and the platform, and one constraint, ``phi2 + phi3 + phi4 = 0`` (mod 2 pi: the
+platform keeps its orientation), in place of the hinge's value ``-(phi2 + phi3)``.
+
+The mechanism is the PRRR leg's, so every actuator quantity equals the PRRR leg's
+(``tests/test_leg_constraints.py`` checks them against the bundled 1PRRR+2PRPaR robot); what
+the declaration adds is the form: the leg's coordinates are its joints' angles, as in a
+multibody model (the URDF joint ``psi_a`` is ``phi4a`` itself), and the solvers invert the
+square ``[J; G]`` (4 x 4) where the PRRR leg inverts ``J`` (3 x 3).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from workbench.robots.chain import Body, Chain, Constraint, End, Joint
+from workbench.robots.legtypes.prrr import PRRRLeg
+
+
+class PRRRHingeLeg(PRRRLeg):
+    """Prismatic - revolute - revolute - revolute leg, the platform hinge a coordinate."""
+
+    type_name = "PRRR_hinge"
+    KERNEL = None              # the fused kernels solve legs of three coordinates
+    CHAIN = Chain(
+        coordinates=("q", "phi2", "phi3", "phi4"), actuated=(0,),
+        bodies=(Body("slider"), Body("link3", ("l3", 1)), Body("link4", ("l4", 1))),
+        joints=(
+            Joint("q", "prismatic", "rail", "slider", (1, 0, 0), {"q": 1}),
+            Joint("phi2", "revolute", "slider", "link3", (1, 0, 0), {"phi2": 1}),
+            Joint("phi3", "revolute", "link3", "link4", (1, 0, 0), {"phi3": 1},
+                  origin=(0, ((1, "l3"),), 0)),
+        ),
+        end=End("link4", (0, ((1, "l4"),), 0), (1, 0, 0), {"phi4": 1}),
+        constraints=(Constraint("platform", {"phi2": 1, "phi3": 1, "phi4": 1},
+                                "the platform keeps its orientation"),),
+    )
+
+    def inverse(self, P):
+        """Leg coordinates (q, phi2, phi3, phi4): the PRRR leg's, and ``phi4 = -(phi2 + phi3)``
+        wrapped to [-pi, pi).
+
+        Returns
+        -------
+        theta : ndarray, shape (N, 4)
+        S : ndarray, shape (N,)
+        ok : ndarray of bool, shape (N,)
+        """
+        th, S, ok = super().inverse(P)
+        phi4 = (-(th[:, 1] + th[:, 2]) + np.pi) % (2 * np.pi) - np.pi
+        return np.concatenate([th, phi4[:, None]], -1), S, ok
