@@ -12,9 +12,11 @@ square ``[J; G]`` (4 x 4) where the PRRR leg inverts ``J`` (3 x 3).
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
-from workbench.robots.chain import Body, Chain, Constraint, End, Joint
+from workbench.robots.chain import Constraint
 from workbench.robots.legtypes.prrr import PRRRLeg
 
 
@@ -23,19 +25,12 @@ class PRRRHingeLeg(PRRRLeg):
 
     type_name = "PRRR_hinge"
     KERNEL = None              # the fused kernels solve legs of three coordinates
-    CHAIN = Chain(
-        coordinates=("q", "phi2", "phi3", "phi4"), actuated=(0,),
-        bodies=(Body("slider"), Body("link3", ("l3", 1)), Body("link4", ("l4", 1))),
-        joints=(
-            Joint("q", "prismatic", "rail", "slider", (1, 0, 0), {"q": 1}),
-            Joint("phi2", "revolute", "slider", "link3", (1, 0, 0), {"phi2": 1}),
-            Joint("phi3", "revolute", "link3", "link4", (1, 0, 0), {"phi3": 1},
-                  origin=(0, ((1, "l3"),), 0)),
-        ),
-        end=End("link4", (0, ((1, "l4"),), 0), (1, 0, 0), {"phi4": 1}),
+    #: the PRRR leg's joints and bodies; the hinge a coordinate, held by the constraint
+    CHAIN = dataclasses.replace(
+        PRRRLeg.CHAIN, coordinates=PRRRLeg.CHAIN.coordinates + ("phi4",),
+        end=dataclasses.replace(PRRRLeg.CHAIN.end, value={"phi4": 1}),
         constraints=(Constraint("platform", {"phi2": 1, "phi3": 1, "phi4": 1},
-                                "the platform keeps its orientation"),),
-    )
+                                "the platform keeps its orientation"),))
 
     def inverse(self, P):
         """Leg coordinates (q, phi2, phi3, phi4): the PRRR leg's, and ``phi4 = -(phi2 + phi3)``
