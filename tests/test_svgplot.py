@@ -166,3 +166,20 @@ def test_simplified_lines_stay_within_their_tolerance():
     # NaN breaks a line in two
     d = svgplot._polyline(np.array([0.0, 1.0, np.nan, 3.0, 4.0]), np.zeros(5))
     assert d.count("M") == 2
+
+
+def test_markers_one_path_each_kind():
+    fig = svgplot.Figure(4.0, 3.0)
+    (ax,), = fig.grid(1, 1)
+    for k, marker in enumerate(svgplot._MARKERS):
+        ax.scatter([0.0, 1.0, 2.0], [k, k, k], color="#123456", size=4.0, marker=marker,
+                   label=marker)
+    ax.legend()
+    root = ET.fromstring(fig.svg("m"))
+    paths = [p.get("d") for p in root.iter(f"{SVG}path") if p.get("stroke") == "#123456"
+             or p.get("fill") == "#123456"]
+    # per kind: the panel's path of three markers, then the legend's key of one
+    counts = sorted(d.count("M") for d in paths)
+    assert counts == sorted([3, 1, 3, 1, 6, 2, 3, 1]), counts
+    with pytest.raises(ValueError, match="unknown marker"):
+        ax.scatter([0], [0], marker="+")

@@ -121,7 +121,7 @@ def test_table_rows_units_and_failed_variant(local_run):
     units = {c["name"]: c["unit"] for c in meta["columns"]}
     assert units["workspace.volume"] == "m^3" and units["L"] == "m"
     html = (tmp / "out" / "report.html").read_text()
-    assert "data:image/png;base64," in html and "Pareto front" in html
+    assert html.count('<svg xmlns="http://www.w3.org/2000/svg"') == 2 and "Pareto front" in html
 
 
 def test_variant_scalars_equal_a_hand_written_study(local_run, tmp_path):

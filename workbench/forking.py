@@ -49,7 +49,7 @@ def can_fork() -> bool:
 def shared_heap():
     """Around the forking of workers: the parent's objects move to the collector's permanent
     generation (``gc.freeze``), so that the workers' collections neither walk them (the bulk
-    of a collection's time in a process holding scipy, Pinocchio and matplotlib) nor write
+    of a collection's time in a process holding scipy and Pinocchio) nor write
     to their pages (copy-on-write); they return to the collector afterwards."""
     gc.freeze()
     try:
@@ -62,7 +62,7 @@ def worker_init() -> None:
     """In a forked worker: SIGINT is the parent's to honour (it cancels at its next check and
     ends the workers); SIGTERM ends the worker; the worker dies with its parent (Linux
     ``PR_SET_PDEATHSIG``); the collector runs on every 50,000 new objects instead of 700
-    (matplotlib and the analyses make many small objects; memory stays bounded)."""
+    (the analyses and the figures make many small objects; memory stays bounded)."""
     import signal
 
     gc.set_threshold(50_000, 20, 20)   # a short-lived worker: young collections 70x rarer

@@ -2,30 +2,20 @@
 
 Every objective (or, without objectives, the first few scalars) against every parameter, the
 Pareto front of the first two objectives with the chosen design highlighted, and the table of
-the front. matplotlib's object API with the Agg canvas (no pyplot, no GUI backend); PNGs are
-inlined as base64, every user string is escaped.
+the front. The figures are inline SVG (:mod:`workbench.reporting.svgplot`, the report's
+plotting layer); every user string is escaped.
 """
 
 from __future__ import annotations
 
-import base64
 import html
-import io
 
 import numpy as np
 
 from workbench.design.sweep import parse_constraint, parse_objective, scalar_unit
+from workbench.reporting.svgplot import Figure
 
 OK_C, FAIL_C, FRONT_C, CHOSEN_C = "#4c72b0", "#c44e52", "#dd8452", "#2ca02c"
-
-
-def _png(fig) -> str:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-    FigureCanvasAgg(fig)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    return base64.b64encode(buf.getvalue()).decode("ascii")
 
 
 def _label(name: str, unit: str) -> str:
@@ -45,62 +35,64 @@ def objective_names(settings, rows) -> list[str]:
 
 
 def parameter_figure(rows, settings, names, front, chosen) -> str:
-    from matplotlib.figure import Figure
-
+    """Each objective against each parameter: variants, failed ones (crosses at the lowest
+    value), the Pareto front (rings), the chosen design (star); SVG."""
     params = [p for p in settings.parameters]
     nr, nc = len(names), len(params)
-    fig = Figure(figsize=(3.3 * nc + 0.6, 2.5 * nr + 0.4))
+    fig = Figure(3.3 * nc + 0.6, 2.5 * nr + 0.4)
+    axs = fig.grid(nr, nc)
     ok = np.array([r["status"] == "ok" for r in rows], bool)
     for i, n in enumerate(names):
         y = np.array([r["scalars"].get(n, np.nan) for r in rows], float)
         for j, p in enumerate(params):
-            ax = fig.add_subplot(nr, nc, i * nc + j + 1)
+            ax = axs[i][j]
+            ax.fontsize, ax.label_size = 7.0, 8.0
             x = np.array([r["values"][p.name] for r in rows], float)
-            ax.scatter(x[ok], y[ok], s=9, c=OK_C, label="variants")
+            ax.scatter(x[ok], y[ok], color=OK_C, size=3.0, label="variants")
             if (~ok).any():
-                ax.scatter(x[~ok], np.full((~ok).sum(), np.nanmin(y) if np.isfinite(y).any()
-                                           else 0.0), s=12, marker="x", c=FAIL_C, label="failed")
+                low = np.nanmin(y) if np.isfinite(y).any() else 0.0
+                ax.scatter(x[~ok], np.full((~ok).sum(), low), color=FAIL_C, size=3.5,
+                           label="failed", marker="x")
             if front.any():
-                ax.scatter(x[front], y[front], s=16, facecolors="none", edgecolors=FRONT_C,
-                           label="Pareto front")
+                ax.scatter(x[front], y[front], color=FRONT_C, size=4.0, label="Pareto front",
+                           marker="ring")
             if chosen is not None:
-                ax.scatter([x[chosen]], [y[chosen]], s=70, marker="*", c=CHOSEN_C, label="chosen")
-            ax.set_xlabel(_label(p.name, p.unit), fontsize=8)
-            ax.set_ylabel(_label(n, scalar_unit(n)), fontsize=8)
-            ax.tick_params(labelsize=7)
+                ax.scatter([x[chosen]], [y[chosen]], color=CHOSEN_C, size=8.5, label="chosen",
+                           marker="*")
+            ax.set_xlabel(_label(p.name, p.unit))
+            ax.set_ylabel(_label(n, scalar_unit(n)))
             if i == 0 and j == 0:
-                ax.legend(fontsize=6)
-    fig.tight_layout()
-    return _png(fig)
+                ax.legend(fontsize=6.5)
+    return fig.svg("sweep-parameters")
 
 
 def pareto_figure(rows, settings, front, chosen, feasible) -> str | None:
-    from matplotlib.figure import Figure
-
+    """The first two objectives: feasible and infeasible variants, the front (joined in the
+    order of the first objective), the chosen design; SVG, or None with fewer than two
+    objectives."""
     objs = [parse_objective(o) for o in settings.objectives]
     if len(objs) < 2:
         return None
     (s1, n1), (s2, n2) = objs[:2]
     x = np.array([r["scalars"].get(n1, np.nan) for r in rows], float)
     y = np.array([r["scalars"].get(n2, np.nan) for r in rows], float)
-    fig = Figure(figsize=(6, 4.4))
-    ax = fig.add_subplot(1, 1, 1)
-    ax.scatter(x[feasible], y[feasible], s=10, c=OK_C, label="feasible")
+    fig = Figure(6.0, 4.4)
+    (ax,), = fig.grid(1, 1)
+    ax.scatter(x[feasible], y[feasible], color=OK_C, size=3.2, label="feasible")
     inf = ~feasible & np.isfinite(x) & np.isfinite(y)
     if inf.any():
-        ax.scatter(x[inf], y[inf], s=10, c="#bbbbbb", label="infeasible (constraints)")
+        ax.scatter(x[inf], y[inf], color="#bbbbbb", size=3.2, label="infeasible (constraints)")
     o = np.flatnonzero(front)
     o = o[np.argsort(x[o])]
-    ax.plot(x[o], y[o], "-o", c=FRONT_C, ms=4, label="Pareto front")
+    ax.plot(x[o], y[o], color=FRONT_C, lw=1.4, label="Pareto front")
+    ax.scatter(x[o], y[o], color=FRONT_C, size=4.0)
     if chosen is not None:
-        ax.scatter([x[chosen]], [y[chosen]], s=140, marker="*", c=CHOSEN_C, zorder=5,
-                   label="chosen")
+        ax.scatter([x[chosen]], [y[chosen]], color=CHOSEN_C, size=12.0, label="chosen",
+                   marker="*")
     ax.set_xlabel(f"{_label(n1, scalar_unit(n1))} ({s1}imise)")
     ax.set_ylabel(f"{_label(n2, scalar_unit(n2))} ({s2}imise)")
     ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    return _png(fig)
+    return fig.svg("sweep-pareto")
 
 
 def _table(rows, settings, names, idx) -> str:
@@ -147,14 +139,12 @@ def sweep_report_html(study, rows, settings, front, chosen, engine: dict, extra:
                      "over the front).</p>")
     pf = pareto_figure(rows, settings, front, chosen, feasible) if settings.objectives else None
     if pf:
-        parts.append(f"<h2>Pareto front</h2><img alt='Pareto front' src='data:image/png;base64,"
-                     f"{pf}'>")
+        parts.append(f"<h2>Pareto front</h2><figure>{pf}</figure>")
     if front.any():
         parts.append("<h3>Designs on the front</h3>" + _table(rows, settings, names,
                                                                 np.flatnonzero(front)))
-    parts.append("<h2>Objectives against parameters</h2><img alt='objectives against "
-                 f"parameters' src='data:image/png;base64,"
-                 f"{parameter_figure(rows, settings, names, front, chosen)}'>")
+    parts.append("<h2>Objectives against parameters</h2><figure>"
+                 f"{parameter_figure(rows, settings, names, front, chosen)}</figure>")
     failed = [r for r in rows if r["status"] != "ok"]
     if failed:
         parts.append("<h2>Variants that failed</h2><table><tr><th>variant</th><th>status</th>"
@@ -163,6 +153,6 @@ def sweep_report_html(study, rows, settings, front, chosen, engine: dict, extra:
                          f"<td>{e(r['reason'])}</td></tr>" for r in failed[:200]) + "</table>")
     css = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}"
            "table{border-collapse:collapse;font-size:12px}td,th{border:1px solid #ccc;"
-           "padding:2px 6px}img{max-width:100%}")
+           "padding:2px 6px}figure{margin:1em 0}svg.fig{max-width:100%;height:auto}")
     return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>Sweep: {e(study.name)}"
             f"</title><style>{css}</style></head><body>{''.join(parts)}</body></html>\n")

@@ -5,7 +5,7 @@ Two kinds of job, with one interface (signals ``progressed``, ``succeeded``, ``f
 
 * :class:`ChildJob` runs a ``workbench`` command (a study run, a report export, a sweep) in a
   child process through :class:`QtCore.QProcess`, reading machine-readable progress lines from
-  its stderr. The child has its own interpreter: numpy and matplotlib work there can never
+  its stderr. The child has its own interpreter: numpy and figure work there can never
   share the GIL with the window, and Cancel ends the process (SIGTERM, then SIGKILL). The
   results folder is replaced atomically by the child, so a killed run leaves it as it was.
 * :class:`Worker` runs short interactive work (surface meshes) in a plain Python thread that

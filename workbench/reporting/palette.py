@@ -1,5 +1,5 @@
 """The robots' colours, one per robot in study order, shared by every figure of the report,
-the interactive figures and the tables (a module without matplotlib: the parts of the report
+the interactive figures and the tables (a module without plotting code: the parts of the report
 that only need the colours do not import it).
 
 First robot blue, second orange, then the tab10 cycle; red stays free for warnings and failed

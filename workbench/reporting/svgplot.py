@@ -219,10 +219,13 @@ class Axes:
         x, y = np.asarray(x, float).ravel(), np.asarray(y, float).ravel()
         self.items.append(("line", x, y, colour(color), float(lw), ls, float(alpha), label))
 
-    def scatter(self, x, y, color="k", size=2.0, label=None):
-        """Round dots of diameter ``size`` pt."""
+    def scatter(self, x, y, color="k", size=2.0, label=None, marker="o"):
+        """Markers of width ``size`` pt: ``"o"`` round dots, ``"ring"`` circles, ``"x"``
+        crosses, ``"*"`` five-pointed stars."""
+        if marker not in _MARKERS:
+            raise ValueError(f"unknown marker {marker!r} (expected one of {', '.join(_MARKERS)})")
         x, y = np.asarray(x, float).ravel(), np.asarray(y, float).ravel()
-        self.items.append(("dots", x, y, colour(color), float(size), label))
+        self.items.append(("dots", x, y, colour(color), float(size), label, marker))
 
     def image(self, rgba: np.ndarray, extent):
         """An RGBA uint8 image (rows from bottom to top: row 0 at ``extent[2]``) on
@@ -286,7 +289,8 @@ class Axes:
                 out.append({"kind": "line", "color": it[3], "lw": it[4], "ls": it[5],
                             "alpha": it[6], "label": it[7]})
             elif it[0] == "dots" and it[5]:
-                out.append({"kind": "dot", "color": it[3], "label": it[5]})
+                out.append({"kind": "dot", "color": it[3], "label": it[5], "marker": it[6],
+                            "size": it[4]})
         return out
 
     # --- limits -----------------------------------------------------------------------------
@@ -609,13 +613,10 @@ def _draw_axes(ax, box, xt, yt, clip_id) -> str:
                 body.append(f'<path d="{d}" fill="none" stroke="{col}" stroke-width="{_num(lw)}"'
                             f'{op}{_dash(ls, lw)} stroke-linejoin="round"/>')
         elif it[0] == "dots":
-            _, x, y, col, size, _lab = it
+            _, x, y, col, size, _lab, marker = it
             px, py = m.x(x), m.y(y)
             ok = np.isfinite(px) & np.isfinite(py)
-            d = "".join(f"M{_num(a)} {_num(b)}h0" for a, b in zip(px[ok].tolist(), py[ok].tolist()))
-            if d:
-                body.append(f'<path d="{d}" stroke="{col}" stroke-width="{_num(size)}" '
-                            f'stroke-linecap="round" fill="none"/>')
+            body.append(_markers(px[ok], py[ok], col, size, marker))
     if body:
         out.append(f'<g clip-path="url(#{clip_id})">' + "".join(body) + "</g>")
     if ax.spines == "all":
@@ -656,6 +657,36 @@ def _draw_axes(ax, box, xt, yt, clip_id) -> str:
     return "\n".join(out)
 
 
+_MARKERS = ("o", "ring", "x", "*")
+_STAR = np.array([(math.sin(k * math.pi / 5) * (1.0 if k % 2 == 0 else 0.4),
+                   -math.cos(k * math.pi / 5) * (1.0 if k % 2 == 0 else 0.4)) for k in range(10)])
+
+
+def _markers(px, py, col, size, marker) -> str:
+    """One path of markers of width ``size`` pt at the points (pt)."""
+    if not len(px):
+        return ""
+    pts = list(zip(px.tolist(), py.tolist()))
+    r = 0.5 * size
+    if marker == "o":            # zero-length segments with round caps: one dot each
+        d = "".join(f"M{_num(a)} {_num(b)}h0" for a, b in pts)
+        return (f'<path d="{d}" stroke="{col}" stroke-width="{_num(size)}" '
+                f'stroke-linecap="round" fill="none"/>')
+    if marker == "ring":
+        d = "".join(f"M{_num(a - r)} {_num(b)}a{_num(r)} {_num(r)} 0 1 0 {_num(2 * r)} 0"
+                    f"a{_num(r)} {_num(r)} 0 1 0 {_num(-2 * r)} 0" for a, b in pts)
+        return f'<path d="{d}" stroke="{col}" stroke-width="0.9" fill="none"/>'
+    if marker == "x":
+        k = r * 0.8
+        d = "".join(f"M{_num(a - k)} {_num(b - k)}l{_num(2 * k)} {_num(2 * k)}"
+                    f"M{_num(a - k)} {_num(b + k)}l{_num(2 * k)} {_num(-2 * k)}" for a, b in pts)
+        return f'<path d="{d}" stroke="{col}" stroke-width="1.2" fill="none"/>'
+    star = _STAR * r
+    d = "".join("M" + "L".join(f"{_num(a + u)} {_num(b + v)}" for u, v in star.tolist()) + "Z"
+                for a, b in pts)
+    return f'<path d="{d}" fill="{col}" stroke="none"/>'
+
+
 def _handle_svg(hd, x, y, length) -> str:
     """A legend key at (x, y) (its vertical centre), ``length`` pt long."""
     col = hd.get("color", "#000000")
@@ -665,8 +696,9 @@ def _handle_svg(hd, x, y, length) -> str:
         return (f'<path d="M{_num(x)} {_num(y)}h{_num(length)}" stroke="{col}" '
                 f'stroke-width="{_num(lw)}"{op}{_dash(hd.get("ls", "-"), lw)} fill="none"/>')
     if hd["kind"] == "dot":
-        return (f'<path d="M{_num(x + length / 2)} {_num(y)}h0" stroke="{col}" stroke-width="4" '
-                f'stroke-linecap="round"/>')
+        size = max(4.0, min(float(hd.get("size", 4.0)), 9.0))
+        return _markers(np.array([x + length / 2]), np.array([y]), col, size,
+                        hd.get("marker", "o"))
     return (f'<rect x="{_num(x + length * 0.2)}" y="{_num(y - 3.5)}" width="{_num(length * 0.6)}"'
             f' height="7" fill="{col}"/>')
 
@@ -695,8 +727,19 @@ def _legend_in(ax, box, m) -> str:
              "upper center": (x0 + (w - bw) / 2, y0 + pad),
              "center": (x0 + (w - bw) / 2, y0 + (h - bh) / 2)}
     if loc == "best":
-        xs = [m.x(it[1]) for it in ax.items if it[0] in ("line", "dots")]
-        ys = [m.y(it[2]) for it in ax.items if it[0] in ("line", "dots")]
+        xs, ys = [], []
+        for it in ax.items:           # dots, and lines sampled along their segments
+            if it[0] not in ("line", "dots"):
+                continue
+            px, py = m.x(it[1]), m.y(it[2])
+            if it[0] == "line" and len(px) > 1:
+                t = np.linspace(0.0, len(px) - 1.0, min(4000, 8 * len(px)))
+                k = np.minimum(t.astype(int), len(px) - 2)
+                f = t - k
+                px = px[k] * (1 - f) + px[k + 1] * f
+                py = py[k] * (1 - f) + py[k + 1] * f
+            xs.append(px)
+            ys.append(py)
         px = np.concatenate(xs) if xs else np.zeros(0)
         py = np.concatenate(ys) if ys else np.zeros(0)
         best, bad = "upper right", None

@@ -46,7 +46,7 @@ from workbench.studies.study import Study, load_study
 
 #: Packages whose versions go into the provenance.
 PROVENANCE_PACKAGES = ("numpy", "scipy", "pin", "pybullet", "PySide6", "pyqtgraph", "open3d",
-                       "jinja2", "matplotlib")
+                       "jinja2", "pillow", "contourpy")
 
 Progress = Callable[[float, str], None]
 
