@@ -29,9 +29,9 @@ from __future__ import annotations
 import base64
 import html
 import math
-import os
 import struct
 import zlib
+from pathlib import Path
 
 import numpy as np
 
@@ -490,10 +490,8 @@ class Figure:
         out.append("</svg>")
         return "\n".join(out)
 
-    def save(self, path) -> "os.PathLike":
+    def save(self, path) -> Path:
         """Write the SVG to ``path`` (atomically); returns the path."""
-        from pathlib import Path
-
         from workbench.fileio import write_atomic
 
         p = Path(path)
