@@ -14,7 +14,7 @@ What is drawn the way matplotlib draws it, so that the figures read the same:
 
 * ticks: matplotlib's ``AutoLocator`` rule (the smallest step of 1, 2, 2.5, 5, 10 x 10^k at or
   above the range over the number of bins the axis length allows, at most 9), labels with the
-  step's decimals and a ``x10^k`` multiplier outside 1e-5 <= |value| < 1e6;
+  step's decimals and a ``x10^k`` multiplier outside 1e-4 <= |value| < 1e6;
 * 5 % margins around lines and dots, none around images; ``aspect="equal"`` shrinks the box;
 * dashes scale with the line width (``--`` 3.7/1.6, ``:`` 1/1.65);
 * heat maps: the colour tables of :mod:`colormaps` indexed as matplotlib indexes them
