@@ -183,3 +183,24 @@ def test_markers_one_path_each_kind():
     assert counts == sorted([3, 1, 3, 1, 6, 2, 3, 1]), counts
     with pytest.raises(ValueError, match="unknown marker"):
         ax.scatter([0], [0], marker="+")
+
+
+def test_no_margin_past_an_image_edge():
+    """As matplotlib: a rectangle drawn inside an image adds no margin; a line beyond it does."""
+    fig = svgplot.Figure(6.0, 3.0)
+    (ax, ax2), = fig.grid(1, 2)
+    for a in (ax, ax2):
+        a.image(np.zeros((2, 2, 4), np.uint8), (0, 10, 0, 10))
+    ax.rect(2, 2, 5, 5)
+    ax2.plot([5, 12], [5, 5])
+    assert ax.limits() == ((0.0, 10.0), (0.0, 10.0))
+    assert ax2.limits() == (pytest.approx((0.0, 12.6)), (0.0, 10.0))
+
+
+def test_heat_map_needs_a_uniform_grid():
+    fig = svgplot.Figure(3.0, 3.0)
+    (ax,), = fig.grid(1, 1)
+    with pytest.raises(ValueError, match="uniform grid"):
+        ax.heat(np.array([0.0, 1.0, 3.0]), np.arange(2.0), np.zeros((2, 3)), 0, 1)
+    ax.heat(np.arange(3.0), np.arange(2.0), np.zeros((2, 3)), 0, 1)
+    assert ax.limits() == ((-0.5, 2.5), (-0.5, 1.5))          # cells centred on the nodes

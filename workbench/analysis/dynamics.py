@@ -554,24 +554,17 @@ def solve_multipliers(robot, theta, tau):
         The platform closures' multipliers (6), then the legs' own (:meth:`constraint_jacobian`
         order).
     """
-    u, w, mu = [], [], []
+    y, z = [], []                      # A_i^-T e1 and A_i^-T tau_i (u_i, w_i: rows 0-2)
     for sl, leg in zip(robot.leg_slices, robot.legs):
         th = theta[:, sl]
-        A = leg.square_jacobian(th, leg_jacobian(leg, th))
-        AiT_inv = _inv(np.swapaxes(A, 1, 2))
-        k = leg.actuated_coordinates[0]
-        z = np.einsum("nij,nj->ni", AiT_inv, tau[:, sl])
-        u.append(AiT_inv[:, :3, k])
-        w.append(z[:, :3])
-        if A.shape[1] > 3:
-            mu.append((AiT_inv[:, 3:, k], z[:, 3:]))
-        else:
-            mu.append(None)
-    U = np.stack(u, -1)
-    F = np.einsum("nij,nj->ni", _inv3(U), sum(w[1:], w[0]))
-    lam = [u[i] * F[:, i:i + 1] - w[i] for i in range(1, len(w))]
-    lam += [zi - yi * F[:, i:i + 1] for i, m in enumerate(mu) if m is not None
-            for yi, zi in (m,)]
+        AiT_inv = _inv(np.swapaxes(leg.square_jacobian(th, leg_jacobian(leg, th)), 1, 2))
+        y.append(AiT_inv[:, :, leg.actuated_coordinates[0]])
+        z.append(np.einsum("nij,nj->ni", AiT_inv, tau[:, sl]))
+    F = np.einsum("nij,nj->ni", _inv3(np.stack([yi[:, :3] for yi in y], -1)),
+                  sum(zi[:, :3] for zi in z))
+    lam = [y[i][:, :3] * F[:, i:i + 1] - z[i][:, :3] for i in range(1, len(y))]
+    lam += [z[i][:, 3:] - y[i][:, 3:] * F[:, i:i + 1] for i in range(len(y))
+            if y[i].shape[1] > 3]
     return F, np.concatenate(lam, -1)
 
 

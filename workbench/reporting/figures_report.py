@@ -85,8 +85,8 @@ def robot_pictures(robots, arrays):
                              dots=dots)
         view = view3d.View(centre=c, half=h or 1.0, elev=22.0, azim=-58.0,
                            labels=("x (m)", "y (m)", "z (m)"), fontsize=6.0)
-        fig.overlays.append(lambda f, box, scene=scene, view=view:
-                            view3d.draw_panels(f, box, [scene], view))
+        fig.overlays.append(lambda box, scene=scene, view=view:
+                            view3d.draw_panels(box, [scene], view))
         out.append(dict(_finish(fig, ident, f"{r['name']} at the home pose P = (0, 0, 0) m: "
                                 "grey actuator rails, legs in the robot's colour."),
                         robot=r["index"]))

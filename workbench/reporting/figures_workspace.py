@@ -138,7 +138,7 @@ def fig_workspace_3d(workspaces: dict, max_triangles: int = 20000, colours=None)
         c, r = np.zeros(3), 1.0
     view = view3d.View(centre=c, half=r or 1.0, elev=22.0, azim=-55.0,
                        labels=("x (mm)", "y (mm)", "z (mm)"))
-    fig.overlays.append(lambda f, box: view3d.draw_panels(f, box, scenes, view))
+    fig.overlays.append(lambda box: view3d.draw_panels(box, scenes, view))
     fig.legend_below([{"kind": "line", "color": "#000000", "lw": 1.2,
                        "label": "largest cube within [ψ_min, ψ_max]"}], ncol=1, fontsize=8)
     return fig
@@ -209,15 +209,6 @@ def _draw_loci(ax, sm, kind_names, seen, kind_colours):
         seen.add(label)
 
 
-def _heat(ax, U, V, C, vmin, vmax, cmap="viridis", under=None):
-    """Cell-centred heat map of ``C`` (len(V), len(U)) on the grid U x V (uniform, as the
-    maps' slices are: one embedded image), ``under`` faded where ``C`` is NaN."""
-    du, dv = np.diff(U), np.diff(V)
-    if not (len(U) > 1 and len(V) > 1 and np.allclose(du, du[0]) and np.allclose(dv, dv[0])):
-        raise ValueError("a heat map needs a uniform grid of at least 2 x 2 points")
-    ax.heat(U, V, C, vmin, vmax, cmap, under=under)
-
-
 def fig_conditioning_maps(maps: dict, field: str = "inverse_condition", slices=None,
                           colours=None, psi_outline: bool = True) -> Figure:
     """Heat maps of a map field on every slice; columns are robots, one colour scale and one
@@ -267,7 +258,7 @@ def fig_conditioning_maps(maps: dict, field: str = "inverse_condition", slices=N
             f = sm.fields[field] * scale
             U, V = sm.u * 1000, sm.v * 1000
             ctx = sm.fields.get(field + "_igm")   # beyond the limits (IGM real), faded
-            _heat(ax, U, V, f.T, *rng, under=None if ctx is None else (ctx * scale).T)
+            ax.heat(U, V, f.T, *rng, under=None if ctx is None else (ctx * scale).T)
             drawn = True
             reach = sm.fields["reachable"].astype(float)
             if reach.any() and not reach.all():
@@ -316,7 +307,7 @@ def fig_transmission_maps(maps: dict, slice_index: int = 0, colours=None) -> Fig
         U, V = sm.u * 1000, sm.v * 1000
         for a in range(3):
             ax = axs[i][a]
-            _heat(ax, U, V, sm.fields["transmission"][..., a].T, *rng, cmap="magma_r")
+            ax.heat(U, V, sm.fields["transmission"][..., a].T, *rng, cmap="magma_r")
             ax.set_aspect_equal()
             ax.set_xlabel(f"{_AX[sm.uv[0]]} (mm)")
             ax.set_ylabel(f"{_AX[sm.uv[1]]} (mm)")

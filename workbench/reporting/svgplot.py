@@ -199,7 +199,7 @@ def colour_map(values, vmin: float, vmax: float, cmap: str, alpha: float = 1.0) 
 class Axes:
     """One panel: data in its own coordinates, drawn inside its box."""
 
-    def __init__(self, fig, row, col, rowspan=1, colspan=1):
+    def __init__(self, fig, row, col):
         self.fig, self.row, self.col = fig, row, col
         self.items: list[tuple] = []
         self.title = ("", None, 9.5)
@@ -237,8 +237,10 @@ class Axes:
         ``C`` is NaN, ``under`` (same shape) at ``under_alpha`` when given (one image: the
         same as drawing ``under`` faded, then ``C`` over it)."""
         U, V = np.asarray(U, float), np.asarray(V, float)
-        du = (U[-1] - U[0]) / max(len(U) - 1, 1) if len(U) > 1 else 1.0
-        dv = (V[-1] - V[0]) / max(len(V) - 1, 1) if len(V) > 1 else 1.0
+        steps = (np.diff(U), np.diff(V))
+        if len(U) < 2 or len(V) < 2 or not all(np.allclose(d, d[0]) for d in steps):
+            raise ValueError("a heat map needs a uniform grid of at least 2 x 2 points")
+        du, dv = steps[0][0], steps[1][0]
         img = colour_map(C, vmin, vmax, cmap)
         if under is not None:
             below = colour_map(under, vmin, vmax, cmap, under_alpha)
@@ -295,34 +297,23 @@ class Axes:
 
     # --- limits -----------------------------------------------------------------------------
     def _data_limits(self, which):
-        lo, hi, margin = math.inf, -math.inf, False
-        for it in self.items:
-            if it[0] in ("line", "dots"):
-                v = it[1] if which == 0 else it[2]
-                v = v[np.isfinite(v)]
-                if len(v):
-                    lo, hi, margin = min(lo, v.min()), max(hi, v.max()), True
-            elif it[0] == "image":
-                e = it[2][0:2] if which == 0 else it[2][2:4]
-                lo, hi = min(lo, *e), max(hi, *e)
-        if lo > hi:
-            return 0.0, 1.0
-        if hi == lo:
-            d = 0.05 * abs(lo) or 1.0 if not margin else (abs(lo) * 0.05 or 0.05)
-            return lo - d, hi + d
-        if margin:
-            d = 0.05 * (hi - lo)
-            lo_img, hi_img = self._image_limits(which)
-            lo, hi = min(lo - d, lo_img), max(hi + d, hi_img)
-        return float(lo), float(hi)
-
-    def _image_limits(self, which):
-        lo, hi = math.inf, -math.inf
+        """Limits of axis ``which`` (0: x, 1: y) from the content, as matplotlib sets them: 5 %
+        margins around lines and dots, none past an image's edge (images are "sticky")."""
+        lo, hi, ilo, ihi = math.inf, -math.inf, math.inf, -math.inf
         for it in self.items:
             if it[0] == "image":
                 e = it[2][0:2] if which == 0 else it[2][2:4]
-                lo, hi = min(lo, *e), max(hi, *e)
-        return lo, hi
+                ilo, ihi = min(ilo, *e), max(ihi, *e)
+            else:
+                v = it[1] if which == 0 else it[2]
+                v = v[np.isfinite(v)]
+                if len(v):
+                    lo, hi = min(lo, float(v.min())), max(hi, float(v.max()))
+        if lo > hi:                                    # images only, or nothing
+            return (ilo, ihi) if ilo < ihi else (0.0, 1.0)
+        lo, hi = min(lo, ilo), max(hi, ihi)
+        d = 0.05 * (hi - lo) if hi > lo else (0.05 * abs(lo) or 0.05)
+        return (lo if lo == ilo else lo - d), (hi if hi == ihi else hi + d)
 
     def limits(self):
         return (self.xlim or self._data_limits(0)), (self.ylim or self._data_limits(1))
@@ -349,8 +340,7 @@ class Figure:
         self.sup = None
         self.cbar = None
         self.below = None
-        self.overlays: list = []           # callable(fig, grid box) -> SVG text
-        self.prefix = "fig"
+        self.overlays: list = []           # callable(grid box) -> SVG text
 
     def grid(self, nrows=1, ncols=1, height_ratios=None, width_ratios=None, sharex=False,
              spines="all", grid=True):
@@ -470,7 +460,6 @@ class Figure:
     def svg(self, prefix: str) -> str:
         """The figure as one ``<svg>`` element (no XML prolog); ids start with ``prefix``."""
         prefix = "".join(ch if ch.isalnum() or ch in "-_" else "-" for ch in str(prefix))
-        self.prefix = prefix
         boxes, grid_box, cb_w = self._layout()
         out = [f'<svg xmlns="http://www.w3.org/2000/svg" xmlns:xlink="http://www.w3.org/1999/'
                f'xlink" class="fig" width="{_num(self.W)}pt" height="{_num(self.H)}pt" '
@@ -479,7 +468,7 @@ class Figure:
         for n, (ax, (box, xt, yt)) in enumerate(boxes.items()):
             out.append(_draw_axes(ax, box, xt, yt, f"{prefix}-c{n}"))
         for draw in self.overlays:
-            out.append(draw(self, grid_box))
+            out.append(draw(grid_box))
         if self.sup:
             text, col, size = self.sup
             out.append(_text(self.W / 2, EDGE + size, text, size, col, "middle"))

@@ -239,7 +239,7 @@ def _panel(scr: _Screen, box, scene: Scene, view: View) -> str:
     return "\n".join(out)
 
 
-def draw_panels(fig, grid_box, scenes, view: View) -> str:
+def draw_panels(grid_box, scenes, view: View) -> str:
     """The scenes side by side in the figure's panel area, same view and scale; SVG text."""
     gx, gy, gw, gh = grid_box
     n = max(len(scenes), 1)

@@ -195,12 +195,10 @@ class Leg:
         return np.concatenate([J, np.broadcast_to(G, (len(J),) + G.shape)], 1)
 
     def constraint_residual(self, theta):
-        """``G theta`` of the chain's constraints (angles wrapped to (-pi, pi]), (N, m)."""
-        G = self.CONSTRAINT_MATRIX
-        r = np.asarray(theta) @ G.T
-        for k, c in enumerate(self.CHAIN.constraints):
-            if c.angle:
-                r[:, k] = -((-r[:, k] + np.pi) % (2 * np.pi) - np.pi)
+        """``G theta`` of the chain's constraints (angles wrapped to [-pi, pi)), (N, m)."""
+        r = np.asarray(theta) @ self.CONSTRAINT_MATRIX.T
+        angle = np.array([c.angle for c in self.CHAIN.constraints], bool)
+        r[:, angle] = (r[:, angle] + np.pi) % (2 * np.pi) - np.pi
         return r
 
     def body_frames(self, theta):
