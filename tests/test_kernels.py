@@ -146,6 +146,19 @@ def test_measures(robot):
             assert ref["psi_ok"].any()
 
 
+def test_measures_do_not_depend_on_the_chunking(robot):
+    """The map kernel works in chunks of MEASURE_CHUNK points: any prefix of the poses gives the
+    same numbers, to the bit, as the whole call (sizes about one and two chunks, and empty)."""
+    P = _poses(robot)
+    whole = maps.point_measures(robot, P)
+    ch = kernels.MEASURE_CHUNK
+    for n in (0, 1, ch - 1, ch, ch + 1, 2 * ch + 3):
+        part = maps.point_measures(robot, P[:n])
+        for k, a in whole.items():
+            assert part[k].shape == (n,) + a.shape[1:], k
+            assert np.array_equal(part[k], a[:n], equal_nan=True), (k, n)
+
+
 def test_reachability(robot):
     P = _poses(robot)
     for thr, psi in ((None, None), (None, (0.5, 2.0)), (0.3, (0.6, 1.6)), (0.45, None)):
