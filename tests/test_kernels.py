@@ -159,6 +159,27 @@ def test_measures_do_not_depend_on_the_chunking(robot):
             assert np.array_equal(part[k], a[:n], equal_nan=True), (k, n)
 
 
+def test_cube_measures(robot):
+    """The synthesis' cube check: actuator values, transmission bounds, IGM and passive-limit
+    masks of the fused kernel against the numpy formulas (masks identical, floats 1e-12)."""
+    from workbench.design import synthesis
+
+    P = _poses(robot)
+    ref = synthesis._cube_measures_numpy(robot, P)
+    got = synthesis.cube_measures(robot, P)
+    assert kernels.robot_table(robot) is not None        # the kernel path was taken
+    q0, lo0, hi0, igm0, pas0 = ref
+    q1, lo1, hi1, igm1, pas1 = got
+    assert np.array_equal(igm0, igm1) and np.array_equal(pas0, pas1)
+    assert igm0.any() and pas0.any() and not pas0.all()
+    _close(q0[igm0], q1[igm0])
+    _close(lo0, lo1)
+    _close(hi0, hi1)
+    # the strokes and the assembly mode are not part of the passive mask
+    reach = workspace._evaluate_reachable_numpy(robot, P, None, None)
+    assert (pas1 & ~reach).any()
+
+
 def test_reachability(robot):
     P = _poses(robot)
     for thr, psi in ((None, None), (None, (0.5, 2.0)), (0.3, (0.6, 1.6)), (0.45, None)):

@@ -56,8 +56,8 @@ if "NUMBA_THREADING_LAYER" not in os.environ:
     numba.config.THREADING_LAYER = "workqueue"
 
 __all__ = ["robot_table", "solve_ik", "masked_ik", "masked_inverse_jacobian", "reachability",
-           "reachability_grid", "measures", "singularity", "bisect_singular", "bisect_line",
-           "bisect_segments", "verified_sides", "chebyshev_nearest", "blocks", "nearest_cascade",
+           "reachability_grid", "measures", "cube_measures", "singularity", "bisect_singular",
+           "bisect_line", "bisect_segments", "verified_sides", "chebyshev_nearest", "blocks", "nearest_cascade",
            "compile_all", "disabled", "enabled"]
 
 _LOCK = threading.RLock()
@@ -539,6 +539,25 @@ def _k_measures(P, T, psi0, psi1, fl, tr, bo):
             else:
                 fl[5, n] = nan
                 fl[6, n] = nan
+
+
+@njit(parallel=True, **_JIT)
+def _k_cube(P, T, q, lohi, flags):
+    """cube_measures: q (N, 3); lohi (N, 2) = 1 / sigma_max, 1 / sigma_min of J_h^-1 (of the
+    identity where the IGM is not real); flags (2, N) = igm, igm and every passive joint within
+    its limits. ``T`` is a table with open strokes and no assembly criterion."""
+    for n in prange(P.shape[0]):
+        r = _robot(P[n, 0], P[n, 1], P[n, 2], T, True)
+        igm = r[15]
+        q[n, 0], q[n, 1], q[n, 2] = r[0], r[1], r[2]
+        if igm:
+            s1, s2, s3, dj = _sv3(r[3], r[4], r[5], r[6], r[7], r[8], r[9], r[10], r[11])
+        else:
+            s1, s2, s3, dj = 1.0, 1.0, 1.0, 1.0       # singular values of the identity
+        lohi[n, 0] = 1.0 / s1
+        lohi[n, 1] = 1.0 / s3
+        flags[0, n] = igm
+        flags[1, n] = igm and r[16] and r[17]
 
 
 @njit(**_JIT)
@@ -1264,6 +1283,25 @@ def measures(table, P, psi):
     return out
 
 
+def cube_measures(table, P):
+    """What :func:`workbench.design.synthesis.check_cube` reads at points, in one pass:
+    ``(q (N, 3), psi_lo (N,), psi_hi (N,), igm (N,), passive (N,))``, with ``passive`` the IGM
+    real and every passive joint within its limits (strokes and assembly mode are not tested:
+    the check applies the strokes itself, with its own slack)."""
+    P = _points(P)
+    n = len(P)
+    T = table.T.copy()
+    T[:, LO + 4] = -np.inf
+    T[:, LO + 5] = np.inf
+    T[0, HOME] = 0.0
+    q = np.empty((n, 3))
+    lohi = np.empty((n, 2))
+    flags = np.empty((2, n), bool)
+    with _LOCK:
+        _k_cube(P, T, q, lohi, flags)
+    return q, lohi[:, 0], lohi[:, 1], flags[0], flags[1]
+
+
 def singularity(table, P):
     """:func:`workbench.analysis.singularities.singularity_functions`: (detA, detB, leg_ok)."""
     return _singular_with(table, P)
@@ -1398,6 +1436,7 @@ def compile_all() -> float:
     reachability(table, P, 0.1, (0.5, 2.0))
     reachability_grid(table, [np.zeros(1)] * 3, None, (0.5, 2.0))
     measures(table, P, (0.5, 2.0))
+    cube_measures(table, P)
     bisect_singular(table, P, P + 1e-3, 0, 2)
     bisect_line(table, P, 0, np.ones(2), np.ones(2, bool), 2, None, (0.5, 2.0))
     bisect_segments(table, P, P + 1e-3, 2, None, (0.5, 2.0))

@@ -144,14 +144,52 @@ def cube_points(centre, side: float, n: int, faces: int = 0) -> np.ndarray:
     return c + side * np.concatenate(parts)
 
 
-def transmission_factors(robot, P: np.ndarray):
-    """Smallest and largest transmission factor (singular values of J_h) and IGM mask."""
+def _factors(Jinv, ok):
+    """1 / sigma_max and 1 / sigma_min of J_h^-1 (of the identity where ``ok`` is False)."""
     from workbench.linalg3 import singular_values3
 
-    _, Jinv, ok = robot.solve_ik(P)
     s = singular_values3(np.where(ok[:, None, None], Jinv, np.eye(3)))
     with np.errstate(divide="ignore"):
-        return 1.0 / s[:, 0], 1.0 / s[:, 2], ok
+        return 1.0 / s[:, 0], 1.0 / s[:, 2]
+
+
+def transmission_factors(robot, P: np.ndarray):
+    """Smallest and largest transmission factor (singular values of J_h) and IGM mask."""
+    _, Jinv, ok = robot.solve_ik(P)
+    return (*_factors(Jinv, ok), ok)
+
+
+def cube_measures(robot, P: np.ndarray):
+    """``(q, psi_lo, psi_hi, igm, passive)`` at points: the actuator values, 1 / sigma_max and
+    1 / sigma_min of J_h^-1 (of the identity where the IGM is not real), the IGM mask and the
+    IGM real with every passive joint within its limits. One fused kernel pass where
+    :mod:`workbench.kernels` covers the robot, else :func:`_cube_measures_numpy` (the reference,
+    equal to 1e-12)."""
+    from workbench import kernels
+
+    table = kernels.robot_table(robot)
+    if table is not None:
+        return kernels.cube_measures(table, P)
+    return _cube_measures_numpy(robot, P)
+
+
+def _cube_measures_numpy(robot, P: np.ndarray):
+    """:func:`cube_measures` with the numpy formulas, in cache-sized chunks."""
+    from workbench.linalg3 import CHUNK
+
+    P = np.asarray(P, float).reshape(-1, 3)
+    n = len(P)
+    q = np.empty((n, 3))
+    lo, hi = np.empty(n), np.empty(n)
+    igm, passive = np.empty(n, bool), np.empty(n, bool)
+    for k in range(0, n, CHUNK):
+        sl = slice(k, k + CHUNK)
+        Pk = P[sl]
+        q[sl], Jinv, i_ = robot.solve_ik(Pk)
+        lo[sl], hi[sl] = _factors(Jinv, i_)
+        igm[sl] = i_
+        passive[sl] = i_ & robot.within_limits(Pk, q[sl])["passive"]
+    return q, lo, hi, igm, passive
 
 
 def check_cube(robot, centre, side: float, psi: tuple[float, float], grid: int = 41,
@@ -169,24 +207,13 @@ def check_cube(robot, centre, side: float, psi: tuple[float, float], grid: int =
         ``passed``, ``points``, ``failed`` (count), ``psi_min_found``, ``psi_max_found`` over
         the cube, ``grid``, ``faces``.
     """
-    from workbench.linalg3 import CHUNK, singular_values3
-
     P = cube_points(centre, side, grid, faces)
-    n = len(P)
-    lo, hi = np.empty(n), np.empty(n)
-    igm, good = np.empty(n, bool), np.empty(n, bool)
-    for k in range(0, n, CHUNK):       # cache-sized chunks, as the workspace analysis does
-        Pk = P[k:k + CHUNK]
-        q, Jinv, i_ = robot.solve_ik(Pk)
-        sv = singular_values3(np.where(i_[:, None, None], Jinv, np.eye(3)))
-        with np.errstate(divide="ignore"):
-            l_, h_ = 1.0 / sv[:, 0], 1.0 / sv[:, 2]
-        reach = i_ & robot.within_limits(Pk, q)["passive"]
-        if strokes:
-            s = robot.strokes
-            reach &= np.all((q >= s[:, 0] - STROKE_SLACK) & (q <= s[:, 1] + STROKE_SLACK), axis=1)
-        lo[k:k + CHUNK], hi[k:k + CHUNK], igm[k:k + CHUNK] = l_, h_, i_
-        good[k:k + CHUNK] = reach & (l_ >= psi[0] * (1 - PSI_SLACK)) & (h_ <= psi[1] * (1 + PSI_SLACK))
+    q, lo, hi, igm, reach = cube_measures(robot, P)
+    if strokes:
+        s = robot.strokes
+        reach = reach & np.all((q >= s[:, 0] - STROKE_SLACK) & (q <= s[:, 1] + STROKE_SLACK),
+                               axis=1)
+    good = reach & (lo >= psi[0] * (1 - PSI_SLACK)) & (hi <= psi[1] * (1 + PSI_SLACK))
     return {"passed": bool(good.all()), "points": int(len(P)), "failed": int((~good).sum()),
             "psi_min_found": float(lo[igm].min()) if igm.any() else None,
             "psi_max_found": float(hi[igm].max()) if igm.any() else None,
