@@ -87,7 +87,7 @@ NSHELL = 16
 
 
 # --- one leg, one point ----------------------------------------------------------------------
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _local(x, y, z, T, i):
     """Leg-frame components (e, f, g) of ``C - o = P + c - o`` for leg ``i`` (``Leg.local``)."""
     xc = x + T[i, PO + DX]
@@ -96,6 +96,23 @@ def _local(x, y, z, T, i):
     return (xc * T[i, 1] + yc * T[i, 4] + zc * T[i, 7],
             xc * T[i, 2] + yc * T[i, 5] + zc * T[i, 8],
             xc * T[i, 3] + yc * T[i, 6] + zc * T[i, 9])
+
+
+@njit(inline="always", **_JIT)
+def _sphere(pe, pf, pg, T, i):
+    """A sphere leg's IGM at leg-frame components (e, f, g): (ok, S, q, r0, r1, r2, b), the
+    J_h^-1 row r and B_ii = b (``ik_row`` of the PRPaR leg)."""
+    rad = T[i, PO + L4SQ] - pf * pf - pg * pg
+    ok = rad > 0.0
+    S = math.sqrt(abs(rad))
+    q = pe + S
+    inv = 1.0 / S
+    a = -pf * inv
+    b = -pg * inv
+    r0 = T[i, 1] + a * T[i, 2] + b * T[i, 3]
+    r1 = T[i, 4] + a * T[i, 5] + b * T[i, 6]
+    r2 = T[i, 7] + a * T[i, 8] + b * T[i, 9]
+    return ok, S, q, r0, r1, r2, S / T[i, PO + L4]
 
 
 @njit(**_JIT)
@@ -110,17 +127,7 @@ def _leg(x, y, z, T, i, want_lim):
     """
     pe, pf, pg = _local(x, y, z, T, i)
     if T[i, 0] == SPHERE:
-        rad = T[i, PO + L4SQ] - pf * pf - pg * pg
-        ok = rad > 0.0
-        S = math.sqrt(abs(rad))
-        q = pe + S
-        inv = 1.0 / S
-        a = -pf * inv
-        b = -pg * inv
-        r0 = T[i, 1] + a * T[i, 2] + b * T[i, 3]
-        r1 = T[i, 4] + a * T[i, 5] + b * T[i, 6]
-        r2 = T[i, 7] + a * T[i, 8] + b * T[i, 9]
-        bb = S / T[i, PO + L4]
+        ok, S, q, r0, r1, r2, bb = _sphere(pe, pf, pg, T, i)
         lim_ok = False
         if want_lim and ok and q >= T[i, LO + 4] and q <= T[i, LO + 5]:
             # phi3 = asin(clip(-pf / l4)), phi2 = atan2(pg, S) (S > 0 here)
@@ -209,7 +216,7 @@ def _robot(x, y, z, T, want_lim):
             k0 and k1 and k2, i0 and i1 and i2, m, i0, i1, i2)
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _sv3_head(a, b, c, d, e, f, g, h, i):
     """The invariants of :func:`_sv3` before its one trigonometric step: (q, p, r, e2, det) of
     the Gram matrix ``M^T M`` (``r`` clipped to [-1, 1]), as :func:`workbench.linalg3.
@@ -259,7 +266,7 @@ def _sv3_third(r):
     return math.cos(math.acos(r) * (1.0 / 3.0))
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _sv3_tail(q, p, ct, e2, det):
     """The singular values from the invariants and ``ct = _sv3_third(r)``: (s1, s2, s3, det)."""
     l1 = q + 2.0 * p * ct
@@ -293,7 +300,7 @@ def _sv3(a, b, c, d, e, f, g, h, i):
     return _sv3_tail(q, p, _sv3_third(r), e2, det)
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _det3(a, b, c, d, e, f, g, h, i):
     return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
 
@@ -455,6 +462,112 @@ def _k_reach_grid(ax, ay, az, T, thr, psi0, psi1, mode, reach, psi_ok):
             psi_ok[i, j, k] = b
 
 
+@njit(**_JIT)
+def _legs_chunk(P, lo, k, T, W, bo):
+    """The legs of :func:`_robot` at the points ``lo .. lo + k`` of ``P``, a leg at a time over
+    the chunk (loops without branches), into W (rows 0-8: J_h^-1 row major, the identity where
+    the IGM is not real; 9-11: B_ii; 12: reachable, 13: IGM real, 14: every ``ik_row`` real) and
+    ``bo[3:6]`` (the legs' IGM masks).
+
+    Where a limit test is within its 1e-12 band of a threshold (or its threshold is NaN, or
+    phi2 of a PRRR leg is limited), the point is marked and computed again by the point-by-point
+    :func:`_robot`, so every value and mask is that of :func:`_robot` to the bit.
+    """
+    X = np.empty((3, k))
+    for j in range(k):
+        X[0, j] = P[lo + j, 0]
+        X[1, j] = P[lo + j, 1]
+        X[2, j] = P[lo + j, 2]
+    # per leg: ik_row real, inverse real, limits met where certain, uncertain (1.0 / 0.0)
+    L = np.empty((12, k))
+    for i in range(3):
+        slo, shi = T[i, LO + 4], T[i, LO + 5]
+        if T[i, 0] == SPHERE:
+            l4 = T[i, PO + L4]
+            t8, t9, t6, t7 = T[i, LO + 8], T[i, LO + 9], T[i, LO + 6], T[i, LO + 7]
+            for j in range(k):
+                pe, pf, pg = _local(X[0, j], X[1, j], X[2, j], T, i)
+                ok, S, q, W[3 * i, j], W[3 * i + 1, j], W[3 * i + 2, j], W[9 + i, j] = _sphere(
+                    pe, pf, pg, T, i)
+                cand = ok & (q >= slo) & (q <= shi)
+                t = min(max(-pf / l4, -1.0), 1.0)
+                d1 = t - t8
+                d2 = t9 - t
+                d3 = pg - S * t6
+                d4 = S * t7 - pg
+                s1 = abs(d1) > 1e-12
+                s2 = abs(d2) > 1e-12
+                s3 = abs(d3) > 1e-12 * (abs(pg) + S * abs(t6))
+                s4 = abs(d4) > 1e-12 * (abs(pg) + S * abs(t7))
+                fails = ((s1 & (d1 <= 0.0)) | (s2 & (d2 <= 0.0)) | (s3 & (d3 <= 0.0))
+                         | (s4 & (d4 <= 0.0)))
+                sure = s1 & s2 & s3 & s4
+                L[4 * i, j] = 1.0 if ok else 0.0
+                L[4 * i + 1, j] = 1.0 if ok else 0.0
+                L[4 * i + 2, j] = 1.0 if (cand & ~fails) else 0.0
+                L[4 * i + 3, j] = 1.0 if (cand & ~fails & ~sure) else 0.0
+        else:
+            sumsq, diffsq = T[i, PO + SUMSQ], T[i, PO + DIFFSQ]
+            l3sq, l4sq, two = T[i, PO + L3SQ], T[i, PO + L4SQ], T[i, PO + TWOL3L4]
+            t6, t7 = T[i, LO + 6], T[i, LO + 7]
+            phi2_free = T[i, LO + 8] != 0.0
+            c1, c4, c7 = T[i, 1], T[i, 4], T[i, 7]
+            for j in range(k):
+                pe, pf, pg = _local(X[0, j], X[1, j], X[2, j], T, i)
+                d2 = pf * pf + pg * pg
+                ok = (d2 < sumsq) & (d2 > diffsq)
+                cc = (d2 - l3sq - l4sq) / two
+                ok_inv = abs(cc) < 1.0
+                W[3 * i, j] = c1
+                W[3 * i + 1, j] = c4
+                W[3 * i + 2, j] = c7
+                W[9 + i, j] = 1.0
+                cand = ok_inv & (pe >= slo) & (pe <= shi)
+                e1 = t6 - cc
+                e2 = cc - t7
+                s1 = abs(e1) > 1e-12
+                s2 = abs(e2) > 1e-12
+                fails = (s1 & (e1 <= 0.0)) | (s2 & (e2 <= 0.0))
+                sure = s1 & s2 & phi2_free
+                L[4 * i, j] = 1.0 if ok else 0.0
+                L[4 * i + 1, j] = 1.0 if ok_inv else 0.0
+                L[4 * i + 2, j] = 1.0 if (cand & ~fails) else 0.0
+                L[4 * i + 3, j] = 1.0 if (cand & ~fails & ~sure) else 0.0
+    home = T[0, HOME]
+    for j in range(k):
+        n = lo + j
+        i0, i1, i2 = L[1, j] != 0.0, L[5, j] != 0.0, L[9, j] != 0.0
+        igm = i0 & i1 & i2
+        okr = (L[0, j] != 0.0) & (L[4, j] != 0.0) & (L[8, j] != 0.0)
+        m = (L[2, j] != 0.0) & (L[6, j] != 0.0) & (L[10, j] != 0.0)
+        if home != 0.0:
+            b0, b1, b2 = W[9, j], W[10, j], W[11, j]
+            dA = _det3(W[0, j] * b0, W[1, j] * b0, W[2, j] * b0, W[3, j] * b1, W[4, j] * b1,
+                       W[5, j] * b1, W[6, j] * b2, W[7, j] * b2, W[8, j] * b2)
+            m = m & (dA * home > 0.0)
+        if not igm:
+            W[0, j], W[1, j], W[2, j] = 1.0, 0.0, 0.0
+            W[3, j], W[4, j], W[5, j] = 0.0, 1.0, 0.0
+            W[6, j], W[7, j], W[8, j] = 0.0, 0.0, 1.0
+        W[12, j] = 1.0 if (igm & okr & m) else 0.0
+        W[13, j] = 1.0 if igm else 0.0
+        W[14, j] = 1.0 if (igm & okr) else 0.0
+        bo[3, n] = i0
+        bo[4, n] = i1
+        bo[5, n] = i2
+    for j in range(k):
+        if L[3, j] != 0.0 or L[7, j] != 0.0 or L[11, j] != 0.0:
+            n = lo + j
+            r = _robot(P[n, 0], P[n, 1], P[n, 2], T, True)
+            igm = r[15]
+            if igm:
+                W[0, j], W[1, j], W[2, j] = r[3], r[4], r[5]
+                W[3, j], W[4, j], W[5, j] = r[6], r[7], r[8]
+                W[6, j], W[7, j], W[8, j] = r[9], r[10], r[11]
+            W[9, j], W[10, j], W[11, j] = r[12], r[13], r[14]
+            W[12, j] = 1.0 if (igm and r[16] and r[17]) else 0.0
+
+
 #: points per chunk of the map kernel: its scratch (22 rows of doubles) stays in the L1 cache
 MEASURE_CHUNK = 128
 
@@ -465,11 +578,11 @@ def _k_measures(P, T, psi0, psi1, fl, tr, bo):
     manipulability, detA, detB; tr (N, 3) transmission; bo (6, N) = reachable, igm, psi_ok,
     leg_ok a, b, c.
 
-    In chunks of :data:`MEASURE_CHUNK` points, in passes: the legs (scalar: their limit tests
-    branch), the singular values' invariants (a loop that vectorises), their one libm step, and
-    the rest (vectorises). The operations are those of the point-by-point formulas, in the same
-    order, so the numbers are the same to the bit; the passes only let the compiler work on
-    several points at once (1.5x on this machine).
+    In chunks of :data:`MEASURE_CHUNK` points, in passes: the legs, a leg at a time
+    (:func:`_legs_chunk`), the singular values' invariants (a loop that vectorises), their one
+    libm step, and the rest. The operations are those of the point-by-point formulas, in the
+    same order, so the numbers are the same to the bit; the passes only let the compiler and
+    the processor work on several points at once (1.7x the point-by-point loop here).
     """
     N = P.shape[0]
     nan = np.nan
@@ -479,27 +592,7 @@ def _k_measures(P, T, psi0, psi1, fl, tr, bo):
         k = min(N, lo + CH) - lo
         W = np.empty((15, CH))       # J_h^-1 (the identity where no IGM), B_ii, reach, igm, all
         F = np.empty((6, CH))        # q, p, r, e2, det, cos(acos(r) / 3)
-        for j in range(k):
-            n = lo + j
-            r = _robot(P[n, 0], P[n, 1], P[n, 2], T, True)
-            igm = r[15]
-            if igm:
-                W[0, j], W[1, j], W[2, j] = r[3], r[4], r[5]
-                W[3, j], W[4, j], W[5, j] = r[6], r[7], r[8]
-                W[6, j], W[7, j], W[8, j] = r[9], r[10], r[11]
-            else:
-                # J_h^-1 replaced by the identity, whose closed-form singular values are
-                # exactly 1 (and det 1)
-                W[0, j], W[1, j], W[2, j] = 1.0, 0.0, 0.0
-                W[3, j], W[4, j], W[5, j] = 0.0, 1.0, 0.0
-                W[6, j], W[7, j], W[8, j] = 0.0, 0.0, 1.0
-            W[9, j], W[10, j], W[11, j] = r[12], r[13], r[14]
-            W[12, j] = 1.0 if (igm and r[16] and r[17]) else 0.0
-            W[13, j] = 1.0 if igm else 0.0
-            W[14, j] = 1.0 if (igm and r[16]) else 0.0
-            bo[3, n] = r[18]
-            bo[4, n] = r[19]
-            bo[5, n] = r[20]
+        _legs_chunk(P, lo, k, T, W, bo)
         for j in range(k):
             F[0, j], F[1, j], F[2, j], F[3, j], F[4, j] = _sv3_head(
                 W[0, j], W[1, j], W[2, j], W[3, j], W[4, j], W[5, j], W[6, j], W[7, j], W[8, j])
