@@ -478,7 +478,8 @@ def _legs_chunk(P, lo, k, T, W, bo):
         X[0, j] = P[lo + j, 0]
         X[1, j] = P[lo + j, 1]
         X[2, j] = P[lo + j, 2]
-    # per leg: ik_row real, inverse real, limits met where certain, uncertain (1.0 / 0.0)
+    # per leg: ik_row real, inverse real, limits met where certain, uncertain (1.0 / 0.0); the
+    # tests combine with & | ~, which numba types as logical on booleans (as numpy's bool_)
     L = np.empty((12, k))
     for i in range(3):
         slo, shi = T[i, LO + 4], T[i, LO + 5]
