@@ -35,13 +35,13 @@ def _as_points(points) -> tuple[np.ndarray, bool]:
     return P, single
 
 
-def _pad(v, n):
-    """``[v; 0]``: (N, 3) vectors padded with zeros to (N, n)."""
-    if v.shape[-1] == n:
-        return v
-    out = np.zeros(v.shape[:-1] + (n,), dtype=np.result_type(v, float))
-    out[..., :v.shape[-1]] = v
-    return out
+def _leg_solve(leg, theta, r):
+    """``[J; G] x = [r; 0]`` of one leg at its coordinates ``theta``: r (N, 3), x (N, n)
+    (``J^-1 r`` for a leg without constraints)."""
+    A = leg.square_jacobian(theta)
+    rhs = np.zeros(r.shape[:-1] + (A.shape[1],), dtype=np.result_type(r, float))
+    rhs[..., :r.shape[-1]] = r
+    return np.linalg.solve(A, rhs[..., None])[..., 0]
 
 
 class ParallelRobot:
@@ -199,23 +199,15 @@ class ParallelRobot:
     def joint_rates(self, theta: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Leg coordinate rates from the platform velocity, (N, n_theta): ``[J_i; G_i]
         thetadot_i = [v; 0]`` (``J_i^-1 v`` for a leg without constraints)."""
-        out = []
-        for s, leg in zip(self.leg_slices, self.legs):
-            A = leg.square_jacobian(theta[:, s])
-            rhs = _pad(v, A.shape[1])
-            out.append(np.linalg.solve(A, rhs[..., None])[..., 0])
-        return np.concatenate(out, -1)
+        return np.concatenate([_leg_solve(leg, theta[:, s], v)
+                               for s, leg in zip(self.leg_slices, self.legs)], -1)
 
     def joint_accelerations(self, theta, dtheta, a) -> np.ndarray:
         """``[J_i; G_i] thetaddot_i = [a - Jdot_i thetadot_i; 0]`` (the constraints are linear),
         shape (N, n_theta)."""
-        out = []
-        for s, leg in zip(self.leg_slices, self.legs):
-            th, dth = theta[:, s], dtheta[:, s]
-            A = leg.square_jacobian(th)
-            rhs = _pad(a - leg.jacobian_dot_rate(th, dth), A.shape[1])
-            out.append(np.linalg.solve(A, rhs[..., None])[..., 0])
-        return np.concatenate(out, -1)
+        return np.concatenate([
+            _leg_solve(leg, theta[:, s], a - leg.jacobian_dot_rate(theta[:, s], dtheta[:, s]))
+            for s, leg in zip(self.leg_slices, self.legs)], -1)
 
     def motion(self, P, v, a):
         """Full joint-space motion for platform motion (x, v, a).
