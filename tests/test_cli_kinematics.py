@@ -161,6 +161,42 @@ def test_unknown_key(tmp_path):
     assert len(lines) == 1
 
 
+TOP_KEYS = ("actuators, bodies, description, geometry, joint_limits, kind, legs, name, "
+            "schema_version")
+
+
+@pytest.mark.parametrize("source, allowed", [
+    (ROOT / "tests" / "data" / "robots_v1" / "orthoglide.toml", TOP_KEYS.replace(" legs,", "")),
+    (ORTHO_FILE, TOP_KEYS)], ids=["schema-1", "schema-2"])
+def test_misspelt_table_is_named_in_one_line(tmp_path, source, allowed):
+    """``[geometryy]``: one line naming the table it did not know and the one it looks like;
+    the lengths its misspelling left missing are not listed one by one (schema 1 lists no
+    ``[legs]``: its named architecture places them)."""
+    text = source.read_text()
+    assert text.count("\n[geometry]\n") == 1
+    p = bad_file(tmp_path, text.replace("\n[geometry]\n", "\n[geometryy]\n"))
+    rc, out, err = cli("ik", p, 0, 0, 0)
+    lines = assert_clean_error(rc, out, err)
+    assert lines == [f"{p}: geometryy: unknown table (expected one of: {allowed}; did you mean "
+                     "geometry?)"]
+
+
+def test_misspelt_key_keeps_the_other_problems(tmp_path):
+    """A misspelt key hides only the "missing" line of the key it stands for; the file's other
+    problems are all listed, and a name like no key gets no suggestion."""
+    text = _ortho_text().replace("l4a = 0.31", "l4aa = 0.31").replace(
+        "l4b = 0.31", "l4b = -0.31") + "\n[zzz]\nq = 1\n"
+    p = bad_file(tmp_path, text)
+    rc, out, err = cli("ik", p, 0, 0, 0)
+    lines = assert_clean_error(rc, out, err)
+    assert len(lines) == 3, lines
+    assert lines[0].startswith(f"{p}: zzz: unknown table (expected one of: actuators, ") and (
+        "did you mean" not in lines[0])
+    assert f"{p}: geometry.l4aa: unknown key (expected one of: l4a, l4b, l4c, " \
+           "parallelogram_width; did you mean l4a?)" in lines
+    assert any(ln.startswith(f"{p}: geometry.l4b: expected a positive length") for ln in lines)
+
+
 def test_negative_length(tmp_path):
     p = bad_file(tmp_path, _ortho_text().replace("l4b = 0.31", "l4b = -0.31"))
     rc, out, err = cli("ik", p, 0, 0, 0)

@@ -21,7 +21,7 @@ from workbench.errors import InputErrors
 from workbench.robots import build_robot, load_description, parse_robot
 from workbench.studies.mass_matching import MassMatchingSettings, match_mass, scale_description
 from workbench.studies.runner import load_arrays, run_study
-from workbench.studies.settings import undocumented_fields
+from workbench.settings import undocumented_fields
 from workbench.studies.study import dumps_study, load_study, parse_study
 
 ROOT = Path(__file__).resolve().parents[1]

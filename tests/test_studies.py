@@ -27,9 +27,9 @@ import numpy as np
 import pytest
 
 from workbench.cli import main
-from workbench.errors import Cancelled, InputErrors
+from workbench.errors import Cancelled, InputError, InputErrors
 from workbench.robots.description import kind_string
-from workbench.studies import settings as S
+from workbench import settings as S
 from workbench.studies import tomlwrite
 from workbench.studies.migrations import STUDY_SCHEMA_VERSION, migrate
 from workbench.studies.registry import ANALYSES
@@ -117,10 +117,11 @@ def test_values_converted():
                          "seconds or 'none', got 'never'"),
     ({"inner": {"gain": 0}}, "f.toml: analyses.demo.inner.gain: expected a positive number "
                              "(dimensionless), got 0"),
-    ({"inner": {"gian": 1}}, "f.toml: analyses.demo.inner.gian: unknown key (expected one of: gain)"),
+    ({"inner": {"gian": 1}}, "f.toml: analyses.demo.inner.gian: unknown key (expected one of: "
+                             "gain; did you mean gain?)"),
     ({"weights": {"a": "heavy"}}, "f.toml: analyses.demo.weights.a: expected a mass in kg, got 'heavy'"),
     ({"gird": 0.01}, "f.toml: analyses.demo.gird: unknown key (expected one of: bounds, count, "
-                     "grid, inner, label, limit, mode, on, points, weights)"),
+                     "grid, inner, label, limit, mode, on, points, weights; did you mean grid?)"),
     ({"grid": float("nan")}, "f.toml: analyses.demo.grid: expected a positive length in metres, got nan"),
 ])
 def test_messages(table, expected):
@@ -176,6 +177,57 @@ def test_analysis_settings_documented(kind):
 
 def test_report_settings_documented():
     assert S.undocumented_fields(ReportSettings) == []
+
+
+def _settings_classes():
+    from workbench.studies.budget import LimitsSettings
+    from workbench.studies.mass_matching import MassMatchingSettings
+    from workbench.studies.registry import SECTIONS
+
+    out = [ak.settings_class() for ak in ANALYSES.values()]
+    out += [sk.protocol().settings for sk in SECTIONS.values()]
+    return out + [ReportSettings, LimitsSettings, MassMatchingSettings]
+
+
+def test_settings_are_validated_by_their_field_metadata_only():
+    """No settings class has a ``validate`` of its own: the field metadata is the one rule."""
+    classes = _settings_classes()
+    assert len(classes) >= 10
+    assert [c.__name__ for c in classes if hasattr(c, "validate")] == []
+
+
+@pytest.mark.parametrize("kind, changes, key, words", [
+    ("trajectory", {"samples": 1}, "samples", "expected 0 or an integer >= 2, got 1"),
+    ("trajectory", {"waypoints": ((0, 0, 0), (0.01, 0, 0), (0.02, 0, 0))}, "waypoints",
+     "law 'quintic' goes from one point to another: expected 2 points, got 3"),
+    ("trajectory", {"law": "waypoints", "waypoints": ((0, 0, 0), (0, 0, 0))}, "waypoints",
+     "two consecutive waypoints coincide"),
+    ("trajectory", {"waypoint_times": (0.0, 0.6)}, "waypoint_times",
+     "waypoint times need law = 'waypoints'"),
+    ("workspace", {"psi_min": 2.0, "psi_max": 1.5}, "psi_min",
+     "expected less than psi_max = 1.5 (velocity transmission factor bounds [psi_min, "
+     "psi_max]), got 2.0"),
+    ("synthesis", {"method": "closed-form", "centre": (0.0, 0.0, 0.0)}, "method",
+     "the closed form is for a free cube centre"),
+    ("dynamics", {"chunk": 0}, "chunk", "expected a positive integer, got 0"),
+    ("pybullet", {"erp": 0.0}, "erp", "expected a number > 0.0 and <= 1.0, got 0.0"),
+    ("pybullet", {"image_width": 9000}, "image_width",
+     "expected an integer in px >= 1 and <= 8192, got 9000"),
+])
+def test_a_file_and_the_python_api_get_the_same_rule(kind, changes, key, words):
+    """The same settings, read from a study table (parse_settings) and built in code
+    (validate_settings, which the analyses' functions call): the same one-line problem, from
+    the same field metadata."""
+    cls = ANALYSES[kind].settings_class()
+    obj = dataclasses.replace(cls(), **changes)
+    with pytest.raises(InputError) as e:
+        S.validate_settings(obj)
+    assert e.value.key == key and e.value.message.startswith(words), e.value.message
+    table = json.loads(json.dumps(S.settings_to_table(obj)))      # as a file holds it
+    parsed, errs = S.parse_settings(cls, table, "f.toml", f"analyses.{kind}")
+    assert parsed is None and [x.one_line() for x in errs] == [
+        f"f.toml: analyses.{kind}.{key}: {e.value.message}"]
+    assert S.parse_settings(cls, S.settings_to_table(cls()))[1] == []
 
 
 # --- study files -------------------------------------------------------------------------

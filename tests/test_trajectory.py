@@ -192,11 +192,12 @@ def test_waypoint_times_put_each_waypoint_at_its_time():
     time), at rest at both ends, and its velocity is continuous through the interior
     waypoints (one-sided differences agree)."""
     from workbench.analysis.trajectory import TrajectorySettings, plan
+    from workbench.settings import validate_settings
     W = ((-0.05, -0.04, -0.03), (0.0, 0.02, 0.0), (0.04, 0.0, 0.03), (0.05, 0.04, 0.03))
     times = (0.0, 0.1, 0.45, 0.6)
     s = TrajectorySettings(law="waypoints", waypoints=W, duration=0.6, waypoint_times=times,
                            samples=6001)
-    s.validate()
+    validate_settings(s)
     tr = plan(s)
     for tk, wk in zip(times, W):
         k = int(np.argmin(np.abs(tr.t - tk)))
@@ -222,8 +223,9 @@ def test_waypoint_times_put_each_waypoint_at_its_time():
 def test_waypoint_times_are_checked(times, why):
     from workbench.analysis.trajectory import TrajectorySettings
     from workbench.errors import InputError
+    from workbench.settings import validate_settings
     s = TrajectorySettings(law="waypoints", waypoints=((0, 0, 0), (0.01, 0, 0), (0.02, 0.01, 0)),
                            duration=0.6, waypoint_times=times)
     with pytest.raises(InputError) as e:
-        s.validate()
+        validate_settings(s)
     assert e.value.key == "waypoint_times"

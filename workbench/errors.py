@@ -8,7 +8,9 @@ characters (newlines, escape sequences, the right-to-left override ...) as ``\\n
 
 from __future__ import annotations
 
+import difflib
 import unicodedata
+from collections.abc import Mapping
 
 #: Longest text of a value quoted in a message.
 MAX_VALUE_CHARS = 80
@@ -72,6 +74,58 @@ def show_value(value, limit: int = MAX_VALUE_CHARS) -> str:
     except (ValueError, RecursionError):  # huge integers, deep structures
         text = f"<{type(value).__name__}>"
     return escape_text(cut(text, limit))
+
+
+def closest_name(word, names) -> str | None:
+    """The name of ``names`` that ``word`` looks like a misspelling of, or None."""
+    word = str(word)
+    if len(word) > 64:                       # a name, not a value: no fuzzy match on a 50 MB key
+        return None
+    close = difflib.get_close_matches(word, [str(n) for n in names], n=1, cutoff=0.75)
+    return close[0] if close else None
+
+
+def did_you_mean(word, names) -> str:
+    """``"; did you mean NAME?"`` for the name ``word`` looks like a misspelling of, or ``""``."""
+    close = closest_name(word, names)
+    return f"; did you mean {close}?" if close else ""
+
+
+def unknown_key(key, value, allowed) -> str:
+    """What to say of a key a table does not know: ``unknown table`` when its value is a table
+    (``unknown key`` otherwise), the keys it could be, and the one it looks like a misspelling
+    of: ``unknown table (expected one of: actuators, ..., geometry, ...; did you mean
+    geometry?)``."""
+    names = sorted(str(a) for a in allowed)
+    table = isinstance(value, Mapping) or (isinstance(value, list) and bool(value) and all(
+        isinstance(v, Mapping) for v in value))           # [[robot]]: an array of tables
+    what = "unknown table" if table else "unknown key"
+    return f"{what} (expected one of: {', '.join(names)}{did_you_mean(key, names)})"
+
+
+def misspelt(table: Mapping, allowed, path: str = "") -> set[str]:
+    """Key paths that the unknown keys of ``table`` look like misspellings of and that the
+    table lacks (``[geometryy]`` for a missing ``[geometry]``): their "missing" problems follow
+    from the misspelling, which is said once (see :func:`without_knock_on`)."""
+    out = set()
+    for k in table:
+        if k not in allowed:
+            close = closest_name(k, allowed)
+            if close is not None and close not in table:
+                out.add(f"{path}.{close}" if path else close)
+    return out
+
+
+def without_knock_on(errors: list, paths) -> list:
+    """``errors`` without the "missing ..." ones at or under ``paths`` (:func:`misspelt`)."""
+    paths = tuple(paths)
+    if not paths:
+        return list(errors)
+    def knock_on(e):
+        key = e.key or ""
+        return e.message.startswith("missing") and any(
+            key == p or key.startswith((p + ".", p + "[")) for p in paths)
+    return [e for e in errors if not knock_on(e)]
 
 
 def capped_lines(lines, limit: int = MAX_ERRORS) -> list[str]:

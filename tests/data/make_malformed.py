@@ -153,8 +153,10 @@ def _studies() -> dict[str, tuple[str, list[str]]]:
                                                            raise_t]),
         "pybullet_image_100000": (head + traj + "[analyses.dynamics]\n[analyses.pybullet]\n"
                                   "image_width = 100000\nimage_height = 100000\n",
-                                  ["analyses.pybullet.image_width: expected at most 8192",
-                                   "analyses.pybullet.image_height: expected at most 8192"]),
+                                  ["analyses.pybullet.image_width: expected an integer in px >= 1 "
+                                   "and <= 8192, got 100000",
+                                   "analyses.pybullet.image_height: expected an integer in px >= 1 "
+                                   "and <= 8192, got 100000"]),
         "pybullet_iterations_1e9": (head + traj + "[analyses.dynamics]\n[analyses.pybullet]\n"
                                     "solver_iterations = 1_000_000_000\n",
                                     ["analyses.pybullet.time_step: " + tim]),

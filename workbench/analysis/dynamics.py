@@ -124,7 +124,9 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from workbench.analysis.contract import Cost, ItemCost
 from workbench.errors import Cancelled, InputError
+from workbench.settings import validate_settings
 from workbench.linalg3 import cross as _cross
 from workbench.robots.chain import combination, rotate, vector
 
@@ -147,17 +149,7 @@ class DynamicsSettings:
         "unit": "", "choices": ("lagrange", "body-jacobians")})
     chunk: int = field(default=8192, metadata={
         "doc": "samples computed per vectorised block (progress and cancel between blocks)",
-        "unit": ""})
-
-    def validate(self, source: str = "dynamics") -> None:
-        if not (isinstance(self.gravity, (int, float)) and np.isfinite(self.gravity)):
-            raise InputError(f"expected a finite number in m/s^2, got {self.gravity!r}", source,
-                             "gravity")
-        if self.method not in METHODS:
-            raise InputError(f"expected one of {', '.join(METHODS)}, got {self.method!r}", source,
-                             "method")
-        if not (isinstance(self.chunk, int) and self.chunk >= 1):
-            raise InputError(f"expected a positive integer, got {self.chunk!r}", source, "chunk")
+        "unit": "", "positive": True})
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -794,7 +786,7 @@ def run_dynamics(robot, trajectory_result, settings: DynamicsSettings | None = N
     DynamicsResult
     """
     settings = settings or DynamicsSettings()
-    settings.validate()
+    validate_settings(settings)
     tr = trajectory_result
     theta, dth, ddth = tr.theta, tr.dtheta, tr.ddtheta
     if theta is None or theta.shape[1] != robot.leg_slices[-1].stop:

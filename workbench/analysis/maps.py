@@ -38,9 +38,11 @@ from typing import Literal
 
 import numpy as np
 
+from workbench.analysis.contract import Cost, ItemCost
 from workbench.analysis.singularities import (distance_map, grid_loci, kind_names,
                                               singularity_functions)
-from workbench.analysis.workspace import _f, _report, _settings_obj, check_cancel, default_box
+from workbench.analysis.workspace import (PSI_ORDERED, _f, _report, _settings_obj, check_cancel,
+                                          default_box)
 from workbench.analysis.workspace import json_plain as _plain
 from workbench.linalg3 import CHUNK, det3, singular_values3
 
@@ -88,7 +90,7 @@ class MapsSettings:
         "unit": "", "min": 0, "max": 201})
     psi_min: float = field(default=0.5, metadata={
         "doc": "smallest allowed velocity transmission factor (singular value of J_h)",
-        "unit": "1", "nonneg": True})
+        "unit": "1", "nonneg": True, "check": PSI_ORDERED})
     psi_max: float = field(default=2.0, metadata={
         "doc": "largest allowed velocity transmission factor (singular value of J_h)",
         "unit": "1", "positive": True})

@@ -29,10 +29,42 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from workbench.analysis.contract import Cost, ItemCost
 from workbench.errors import Cancelled, InputError
+from workbench.settings import validate_settings
 
 #: the paper-like default trajectory (quintic through the 200 mm cube, 0.6 s)
 DEFAULT_WAYPOINTS = ((-0.06, -0.05, -0.04), (0.06, 0.05, 0.04))
+
+
+def _points_for_law(points, s) -> str | None:
+    """``waypoints``: two points for the point-to-point law, no point twice in a row on a path
+    through waypoints (its segment timing divides by their distances)."""
+    if s.law == "quintic" and len(points) != 2:
+        return (f"law 'quintic' goes from one point to another: expected 2 points, got "
+                f"{len(points)} (use law = 'waypoints' to pass through more)")
+    if s.law == "waypoints" and any(tuple(a) == tuple(b) for a, b in zip(points, points[1:])):
+        return "two consecutive waypoints coincide"
+    return None
+
+
+def _times_for_waypoints(times, s) -> str | None:
+    """``waypoint_times``: none, or one per waypoint, increasing from 0 to the duration."""
+    if not times:
+        return None
+    n, T = len(s.waypoints), float(s.duration)
+    if (len(times) != n or times[0] != 0.0
+            or not math.isclose(times[-1], T, rel_tol=1e-9, abs_tol=1e-12)
+            or any(not a < b for a, b in zip(times, times[1:]))):
+        return (f"expected {n} increasing times in s from 0 to the duration {T!r} (one per "
+                f"waypoint), or [], got {list(times)!r}")
+    if s.law != "waypoints":
+        return "waypoint times need law = 'waypoints'"
+    return None
+
+
+def _zero_or_two(n, s) -> str | None:
+    return None if n == 0 or n >= 2 else f"expected 0 or an integer >= 2, got {n!r}"
 
 
 @dataclass(frozen=True)
@@ -45,7 +77,7 @@ class TrajectorySettings:
                "segments through every waypoint, continuous velocity and acceleration)",
         "unit": "", "choices": ("quintic", "waypoints")})
     waypoints: tuple[tuple[float, float, float], ...] = field(default=DEFAULT_WAYPOINTS, metadata={
-        "min_items": 2,
+        "min_items": 2, "check": _points_for_law,
         "doc": "platform positions [x, y, z] the path goes through (2 for point-to-point)",
         "unit": "m"})
     duration: float = field(default=0.6, metadata={"positive": True,
@@ -54,11 +86,11 @@ class TrajectorySettings:
         "doc": "law 'waypoints': the time at which the path passes each waypoint, from 0 to the "
                "duration, increasing; empty = segment durations proportional to their lengths "
                "(time scaling stretches these times in proportion)",
-        "unit": "s"})
+        "unit": "s", "check": _times_for_waypoints})
     time_step: float = field(default=1e-3, metadata={"positive": True,
         "doc": "sampling step (adjusted so that the duration is a whole number of steps)",
         "unit": "s"})
-    samples: int = field(default=0, metadata={"nonneg": True,
+    samples: int = field(default=0, metadata={"nonneg": True, "check": _zero_or_two,
         "doc": "number of samples including both ends; 0 = from the time step", "unit": ""})
     max_actuator_velocity: float = field(default=0.0, metadata={"nonneg": True,
         "doc": "largest allowed |qdot| of every actuator; 0 = no limit", "unit": "m/s"})
@@ -69,59 +101,11 @@ class TrajectorySettings:
                "'minimum' uses the smallest duration that meets the limits",
         "unit": "", "choices": ("extend", "minimum")})
 
-    def validate(self, source: str = "trajectory") -> None:
-        """Raise :class:`InputError` on the first invalid field."""
-        if self.law not in ("quintic", "waypoints"):
-            raise InputError(f"expected 'quintic' or 'waypoints', got {self.law!r}", source, "law")
-        W = np.asarray(self.waypoints, dtype=float) if _is_points(self.waypoints) else None
-        if W is None or W.ndim != 2 or W.shape[1] != 3 or len(W) < 2 or not np.all(np.isfinite(W)):
-            raise InputError(f"expected at least two [x, y, z] points in m, got {self.waypoints!r}",
-                             source, "waypoints")
-        if self.law == "quintic" and len(W) != 2:
-            raise InputError(f"law 'quintic' goes from one point to another: expected 2 points, got "
-                             f"{len(W)} (use law = 'waypoints' to pass through more)",
-                             source, "waypoints")
-        if self.law == "waypoints" and np.any(np.linalg.norm(np.diff(W, axis=0), axis=1) == 0):
-            raise InputError("two consecutive waypoints coincide", source, "waypoints")
-        if self.waypoint_times:
-            tt = np.asarray(self.waypoint_times, dtype=float)
-            T = float(self.duration) if isinstance(self.duration, (int, float)) else float("nan")
-            if (tt.ndim != 1 or len(tt) != len(W) or not np.all(np.isfinite(tt))
-                    or tt[0] != 0.0 or not math.isclose(tt[-1], T, rel_tol=1e-9, abs_tol=1e-12)
-                    or np.any(np.diff(tt) <= 0)):
-                raise InputError(f"expected {len(W)} increasing times in s from 0 to the duration "
-                                 f"{T!r} (one per waypoint), or [], got {list(self.waypoint_times)!r}",
-                                 source, "waypoint_times")
-            if self.law != "waypoints":
-                raise InputError("waypoint times need law = 'waypoints'", source, "waypoint_times")
-        for name in ("duration", "time_step"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise InputError(f"expected a positive number in s, got {v!r}", source, name)
-        if not (isinstance(self.samples, int) and (self.samples == 0 or self.samples >= 2)):
-            raise InputError(f"expected 0 or an integer >= 2, got {self.samples!r}", source,
-                             "samples")
-        for name in ("max_actuator_velocity", "max_actuator_acceleration"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                raise InputError(f"expected a non-negative number, got {v!r}", source, name)
-        if self.time_scaling not in ("extend", "minimum"):
-            raise InputError(f"expected 'extend' or 'minimum', got {self.time_scaling!r}",
-                             source, "time_scaling")
-
     def to_dict(self) -> dict:
         d = asdict(self)
         d["waypoints"] = [[float(c) for c in p] for p in self.waypoints]
         d["waypoint_times"] = [float(t) for t in self.waypoint_times]
         return d
-
-
-def _is_points(w) -> bool:
-    try:
-        np.asarray(w, dtype=float)
-        return True
-    except (TypeError, ValueError):
-        return False
 
 
 @dataclass
@@ -302,7 +286,7 @@ def plan(settings: TrajectorySettings, robot=None) -> Trajectory:
     Trajectory
         ``t, x, v, a``; the joint fields are None.
     """
-    settings.validate()
+    validate_settings(settings)
     T = float(settings.duration)
     if robot is not None and (settings.max_actuator_velocity > 0
                               or settings.max_actuator_acceleration > 0):

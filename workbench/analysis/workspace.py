@@ -42,8 +42,13 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from workbench.analysis.contract import Cost, ItemCost
 from workbench.errors import Cancelled
 from workbench.linalg3 import CHUNK, singular_values3
+from workbench.settings import less_than
+
+#: ``psi_min < psi_max`` (the ``check`` of a settings class' ``psi_min`` field)
+PSI_ORDERED = less_than("psi_max", "velocity transmission factor bounds [psi_min, psi_max]")
 
 __all__ = ["WorkspaceSettings", "WorkspaceResult", "run_workspace", "default_box", "grid_axes",
            "evaluate_reachable", "reachable_predicate", "largest_cube", "line_crossings",
@@ -63,7 +68,7 @@ class WorkspaceSettings:
         "doc": "grid step of the 3D grid", "unit": "m", "positive": True})
     psi_min: float = field(default=0.5, metadata={
         "doc": "smallest allowed velocity transmission factor (singular value of J_h) in the cube",
-        "unit": "1", "nonneg": True})
+        "unit": "1", "nonneg": True, "check": PSI_ORDERED})
     psi_max: float = field(default=2.0, metadata={
         "doc": "largest allowed velocity transmission factor (singular value of J_h) in the cube",
         "unit": "1", "positive": True})

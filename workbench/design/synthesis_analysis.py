@@ -41,6 +41,12 @@ def verification_points(verify_grid: int) -> int:
     return int(verify_grid) ** 3 + 6 * f * f
 
 
+def _free_centre(method, s) -> str | None:
+    if method == "closed-form" and s.centre is not None:
+        return 'the closed form is for a free cube centre: set centre = "none" or method = "auto"'
+    return None
+
+
 @dataclass(frozen=True)
 class SynthesisSettings:
     """Settings of the dimensional synthesis (study file table ``[analyses.synthesis]``)."""
@@ -60,16 +66,12 @@ class SynthesisSettings:
                "cube", "unit": "1", "exclusive_min": 1.0, "max": 1.0e6})
     method: Literal["auto", "closed-form", "numerical"] = field(default="auto", metadata={
         "doc": "'auto': the closed form where one exists (the Orthoglide with a free centre), "
-               "else the numerical path; 'closed-form' or 'numerical' to force one", "unit": ""})
+               "else the numerical path; 'closed-form' or 'numerical' to force one", "unit": "",
+        "check": _free_centre})
     verify_grid: int = field(default=41, metadata={
         "doc": "nodes per cube edge of the lattice the result is verified on (each face also "
                "gets a (2 n + 19)^2 lattice); the current robot is checked on the same points",
         "unit": "", "min": 5, "max": 201})
-
-    def validate(self, source=None):
-        if self.method == "closed-form" and self.centre is not None:
-            raise InputError("the closed form is for a free cube centre: set centre = \"none\" "
-                             "or method = \"auto\"", source, "method")
 
 
 # --- result ------------------------------------------------------------------------------------

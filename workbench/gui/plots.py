@@ -576,9 +576,10 @@ class TrajectoryTab(QtWidgets.QWidget):
                                       else ())
         results = []
         from workbench.errors import InputError, InputErrors
+        from workbench.settings import validate_settings
         for r in self.manipulator.robots:
             try:
-                settings.validate()
+                validate_settings(settings)
                 tr = run_trajectory(r, settings)
             except (InputError, InputErrors) as exc:
                 self.error.setText(f"{r.name}: {exc}")

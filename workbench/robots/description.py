@@ -15,7 +15,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from workbench.errors import InputError, InputErrors
+from workbench.errors import InputError, InputErrors, misspelt, unknown_key, without_knock_on
 
 #: The newest robot file schema this version reads (1: a named architecture ``kind``; 2: ``kind``
 #: is the list of leg types and ``[legs.L]`` says where each leg sits).
@@ -246,6 +246,12 @@ class _Checker:
     def __init__(self, source: str):
         self.source = source
         self.errors: list[InputError] = []
+        #: key paths an unknown key looks like a misspelling of (their "missing" go unsaid)
+        self.misspelt: set[str] = set()
+
+    def problems(self) -> list[InputError]:
+        """Every problem, without those that follow from a misspelt key (said once)."""
+        return without_knock_on(self.errors, self.misspelt)
 
     def err(self, key: str, msg: str) -> None:
         self.errors.append(InputError(msg, self.source, key))
@@ -294,7 +300,8 @@ class _Checker:
         for k in table:
             if k not in allowed:
                 where = f"{path}.{k}" if path else k
-                self.err(where, f"unknown key (expected one of: {', '.join(sorted(allowed))})")
+                self.err(where, unknown_key(k, table[k], allowed))
+        self.misspelt |= misspelt(table, allowed, path)
 
 
 def _tensor(ck: "_Checker", I6: np.ndarray, path: str) -> np.ndarray | None:
@@ -439,6 +446,10 @@ def parse_link_body(ck: "_Checker", t: Mapping, path: str, length: float, axis: 
     return BodyInertia(m, com, I)
 
 
+#: Top-level keys of a robot file.
+TOP_KEYS = {"schema_version", "kind", "name", "description", "legs", "geometry", "actuators",
+            "joint_limits", "bodies"}
+
 #: schema-1 architecture names and their legs: (type, frame columns e, f, g as world axes)
 _V1_KINDS = {
     "orthoglide-3prpar": (("PRPaR", (0, 1, 2)), ("PRPaR", (1, 2, 0)), ("PRPaR", (2, 0, 1))),
@@ -552,28 +563,28 @@ def parse_robot(data: Mapping[str, Any], source: str = "<memory>") -> RobotDescr
     elif sv < 1:
         ck.err("schema_version", f"expected an integer >= 1, got {sv}")
     if ck.errors:
-        raise InputErrors(ck.errors)
+        raise InputErrors(ck.problems())
+    # schema 1 has no [legs]: its named architecture places the legs
+    ck.unknown(data, TOP_KEYS - ({"legs"} if sv == 1 else set()), "")
     if sv == 1:
         if not isinstance(data.get("kind"), str):
             ck.err("kind", f"expected an architecture name string, got {data.get('kind')!r}")
-            raise InputErrors(ck.errors)
+            raise InputErrors(ck.problems())
         data = migrate_v1(data, ck)
         if ck.errors:
-            raise InputErrors(ck.errors)
+            raise InputErrors(ck.problems())
     types = data.get("kind")
     known = leg_types()
     if (not isinstance(types, list) or len(types) != 3
             or any(t not in known for t in types)):
         ck.err("kind", f"expected the list of the 3 legs' types (each one of: "
                        f"{', '.join(known)}), got {types!r}")
-        raise InputErrors(ck.errors)
+        raise InputErrors(ck.problems())
     labels = "abc"
     name = data.get("name", kind_string(types))
     if not isinstance(name, str):
         ck.err("name", f"expected a string, got {name!r}")
         name = str(name)
-    ck.unknown(data, {"schema_version", "kind", "name", "description", "legs", "geometry",
-                      "actuators", "joint_limits", "bodies"}, "")
     if "description" in data and not isinstance(data["description"], str):
         ck.err("description", "expected a string")
 

@@ -382,10 +382,6 @@ def parse_study(data: Mapping, source: str = "<memory>", base_dir: Path | None =
                 enabled = False
         t = {k: _tuples(v) for k, v in t.items()}
         settings, problems = parse_settings(cls, t, source, p, ignore=("enabled",))
-        if not problems and hasattr(settings, "validate"):
-            problems = _own_validate(settings, source, p)
-        if not problems:
-            problems = _cross_field(settings, source, p)
         if problems:
             errors.extend(problems)
             continue

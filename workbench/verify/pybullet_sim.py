@@ -29,18 +29,21 @@ Only this module (and :mod:`workbench.verify.urdf`'s callers in ``verify``) impo
 from __future__ import annotations
 
 import json
-import math
 import os
 import tempfile
 import time
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
+from workbench.analysis.contract import Cost, ItemCost
 from workbench.errors import Cancelled
+from workbench.settings import validate_settings
 from workbench.verify import urdf as _urdf
 
 GRAVITY = 9.81
+#: Largest side of a TinyRenderer picture, px: larger ones crash PyBullet.
+MAX_PICTURE = 8192
 
 
 @dataclass(frozen=True)
@@ -55,8 +58,8 @@ class PyBulletSettings:
         "doc": "the solver stops iterating below this residual (solverResidualThreshold; "
                "PyBullet's 1e-7 leaves 10 times more PD force and 30 times more platform rotation)",
         "unit": "m/s"})
-    erp: float = field(default=0.8, metadata={"min": 0.0, "max": 1.0,
-        "doc": "error reduction parameter of the loop-closure constraints (0..1)", "unit": ""})
+    erp: float = field(default=0.8, metadata={"exclusive_min": 0.0, "max": 1.0,
+        "doc": "error reduction parameter of the loop-closure constraints (0..1]", "unit": ""})
     kp: float = field(default=2.0e4, metadata={"nonneg": True,
         "doc": "feed-forward run: proportional gain of the light PD on each actuator", "unit": "N/m"})
     kd: float = field(default=3.0e2, metadata={"nonneg": True,
@@ -70,7 +73,7 @@ class PyBulletSettings:
     max_force: float = field(default=1.0e4, metadata={"positive": True,
         "doc": "largest actuator force in the tracking run and largest loop-closure force",
         "unit": "N"})
-    gravity: float = field(default=GRAVITY, metadata={
+    gravity: float = field(default=GRAVITY, metadata={"nonneg": True,
         "doc": "gravity acceleration along -z", "unit": "m/s^2"})
     startup_skip: float = field(default=0.005, metadata={"nonneg": True,
         "doc": "start-up window excluded from the tracking-run force error (reported apart)",
@@ -78,8 +81,12 @@ class PyBulletSettings:
     render: bool = field(default=True, metadata={
         "doc": "also render a TinyRenderer picture of the simulated robot at the home pose",
         "unit": ""})
-    image_width: int = field(default=640, metadata={"positive": True, "doc": "picture width", "unit": "px"})
-    image_height: int = field(default=480, metadata={"positive": True, "doc": "picture height", "unit": "px"})
+    image_width: int = field(default=640, metadata={"min": 1, "max": MAX_PICTURE, "unit": "px",
+        "doc": f"picture width (at most {MAX_PICTURE}: larger TinyRenderer pictures crash "
+               "PyBullet)"})
+    image_height: int = field(default=480, metadata={"min": 1, "max": MAX_PICTURE, "unit": "px",
+        "doc": f"picture height (at most {MAX_PICTURE}: larger TinyRenderer pictures crash "
+               "PyBullet)"})
     pd_share: float = field(default=0.02, metadata={"positive": True,
         "doc": "tolerance: max |PD force| / peak |closed-form force| in the feed-forward run",
         "unit": ""})
@@ -92,28 +99,6 @@ class PyBulletSettings:
     force_rms: float = field(default=0.02, metadata={"positive": True,
         "doc": "tolerance: RMS motor force error / peak force in the tracking run, after start-up",
         "unit": ""})
-
-    def validate(self, source: str = "pybullet") -> None:
-        """Raise :class:`InputError` on the first invalid field."""
-        from workbench.errors import InputError
-
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if f.name == "render":
-                if not isinstance(v, bool):
-                    raise InputError(f"expected true or false, got {v!r}", source, f.name)
-                continue
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise InputError(f"expected a finite number, got {v!r}", source, f.name)
-            if f.name in ("solver_iterations", "image_width", "image_height") and (
-                    not isinstance(v, int) or v < 1):
-                raise InputError(f"expected a positive integer, got {v!r}", source, f.name)
-            if f.name == "erp" and not 0 < v <= 1:
-                raise InputError(f"expected a number in (0, 1], got {v!r}", source, f.name)
-            if f.name in ("time_step", "max_force") and v <= 0:
-                raise InputError(f"expected a positive number, got {v!r}", source, f.name)
-            if v < 0:
-                raise InputError(f"expected a non-negative number, got {v!r}", source, f.name)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -548,7 +533,7 @@ def run_pybullet(robot, settings: PyBulletSettings, traj, closed_form_forces=Non
     PyBulletResult
     """
     settings = settings or PyBulletSettings()
-    settings.validate()
+    validate_settings(settings)
     tr = _traj(traj)
     if closed_form_forces is None:
         raise ValueError("run_pybullet needs the closed-form forces")

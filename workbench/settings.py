@@ -1,10 +1,13 @@
 """Settings dataclasses <-> TOML tables: validation, defaults, saving, JSON Schema.
 
 Every analysis declares a frozen dataclass ``XxxSettings`` whose fields carry
-``metadata={"doc": ..., "unit": ...}`` and a default. This module turns such a class into
+``metadata={"doc": ..., "unit": ...}`` and a default. The field metadata is the only statement
+of what a value may be: this module turns such a class into
 
 * :func:`parse_settings`: a validated instance from a TOML table (types, ranges, unknown keys;
   every problem as an :class:`~workbench.errors.InputError` naming the file and key path),
+* :func:`validate_settings`: the same rules applied to an instance built in code (the
+  analyses' Python API calls it),
 * :func:`settings_to_table`: a table holding every field, defaults included,
 * :func:`settings_schema`: JSON Schema ``properties`` for the class,
 * :func:`settings_docs`: ``(key, doc, unit, default)`` lines for commented templates.
@@ -23,6 +26,14 @@ Field metadata understood (all optional except ``doc``):
     A list of numbers must be strictly increasing (e.g. ``[min, max]`` bounds).
 ``min_items``, ``max_items`` (int)
     Length bounds of a variable-length list.
+``check`` (callable)
+    ``check(value, settings) -> str | None``: a rule that involves other fields of the same
+    table (``psi_min < psi_max``, a waypoint time per waypoint), run once every field alone is
+    valid; a string is the problem (what was expected, got what), keyed on this field.
+    :func:`less_than` makes the common one.
+
+This module sits in the shared base (it imports only :mod:`workbench.errors`): the analyses
+declare their settings here and validate them, the study files are read through it.
 
 Supported field types: ``bool``, ``int``, ``float``, ``str``, ``Literal[...]``, ``X | None``,
 ``tuple[X, ...]``, ``tuple[X, Y, Z]``, ``list[X]``, ``dict[str, X]`` and nested dataclasses
@@ -37,7 +48,7 @@ import types
 import typing
 from typing import Any, Literal, Mapping, get_args, get_origin
 
-from workbench.errors import MAX_VALUE_CHARS, InputError, show_value
+from workbench.errors import MAX_VALUE_CHARS, InputError, InputErrors, show_value, unknown_key
 
 #: How ``None`` is spelled in study files.
 NONE = "none"
@@ -356,8 +367,7 @@ def parse_settings(cls, table: Mapping | None, source: str | None = None, path: 
     names = {f.name for f, _ in specs}
     for k in table:
         if k not in names and k not in ignore:
-            allowed = sorted(names | set(ignore))
-            errs.add(f"{pre}{k}", f"unknown key (expected one of: {', '.join(allowed)})")
+            errs.add(f"{pre}{k}", unknown_key(k, table[k], names | set(ignore)))
     values = {}
     for f, spec in specs:
         if f.name not in table:
@@ -374,7 +384,52 @@ def parse_settings(cls, table: Mapping | None, source: str | None = None, path: 
     except (ValueError, TypeError) as exc:  # __post_init__ consistency checks of the class
         errs.add(path, f"inconsistent settings: {exc}")
         return None, errs.items
-    return obj, []
+    problems = _field_checks(obj, source, path)
+    return (None, problems) if problems else (obj, [])
+
+
+def _field_checks(obj, source: str | None, path: str) -> list[InputError]:
+    """The ``check`` rules of the fields' metadata (every field alone already valid)."""
+    pre = f"{path}." if path else ""
+    out = []
+    for f, _ in field_specs(type(obj)):
+        check = f.metadata.get("check")
+        if check is not None:
+            msg = check(getattr(obj, f.name), obj)
+            if msg:
+                out.append(InputError(msg, source, f"{pre}{f.name}"))
+    return out
+
+
+def settings_problems(obj, source: str | None = None, path: str = "") -> list[InputError]:
+    """Every problem of a settings instance built in code, by the rules :func:`parse_settings`
+    applies to a table (its fields written out as the table a file would hold)."""
+    errs = _Errors(source)
+    pre = f"{path}." if path else ""
+    for f, spec in field_specs(type(obj)):
+        check_value(spec, to_plain(getattr(obj, f.name)), f.metadata, f"{pre}{f.name}", errs)
+    return errs.items or _field_checks(obj, source, path)
+
+
+def validate_settings(obj, source: str | None = None, path: str = "") -> None:
+    """Raise :class:`InputError` (one problem) or :class:`InputErrors` (several) unless the
+    settings instance ``obj`` keeps its fields' metadata."""
+    problems = settings_problems(obj, source, path)
+    if len(problems) == 1:
+        raise problems[0]
+    if problems:
+        raise InputErrors(problems)
+
+
+def less_than(other: str, what: str):
+    """A ``check``: this number is below the field ``other`` (``what``: the pair, in words,
+    e.g. ``"velocity transmission factor bounds [psi_min, psi_max]"``)."""
+    def check(value, settings):
+        b = getattr(settings, other)
+        if not value < b:
+            return f"expected less than {other} = {b!r} ({what}), got {value!r}"
+        return None
+    return check
 
 
 # --- saving ---------------------------------------------------------------------------------
