@@ -244,6 +244,58 @@ def test_estimate_bounds_measured_memory(tmp_path):
     print(f"measured {m_ws / 1e6:.0f} / {m_tr / 1e6:.0f} MB, estimated {est_ws / 1e6:.0f} / {est_tr / 1e6:.0f} MB")
 
 
+def test_every_analysis_declares_its_cost_and_the_budget_knows_none():
+    """Each analysis says what it costs (its ``cost``); the budget only asks: no analysis kind,
+    setting name or analysis module appears in workbench/studies/budget.py."""
+    import ast
+    import dataclasses
+
+    from workbench.studies.registry import ANALYSES
+
+    for kind, ak in ANALYSES.items():
+        assert callable(ak.protocol().cost), kind
+    src = (ROOT / "workbench" / "studies" / "budget.py").read_text()
+    tree = ast.parse(src)
+    strings = {n.value for n in ast.walk(tree) if isinstance(n, ast.Constant)
+               and isinstance(n.value, str)}
+    fields = {f.name for ak in ANALYSES.values() for f in dataclasses.fields(ak.settings_class())}
+    assert strings & (set(ANALYSES) | fields) == set()
+    imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+    assert not any(m.startswith(("workbench.analysis", "workbench.verify", "workbench.design"))
+                   for m in imported if m), imported
+
+
+def test_the_estimate_is_the_sum_of_the_declared_costs():
+    """budget.estimate places each analysis' declared costs, robot by robot, in study order;
+    a disabled analysis costs nothing, and an analysis that needs the trajectory gets its
+    settings (a longer trajectory: more dynamics samples)."""
+    import dataclasses
+
+    from workbench.robots import load_robot
+    from workbench.studies import budget
+    from workbench.studies.registry import ANALYSES
+    from workbench.studies.study import default_study
+
+    robots = [("og", load_robot("orthoglide")), ("pr", load_robot("1prrr-2prpar"))]
+    st = default_study(["orthoglide"])
+    items = budget.estimate(st.analyses, robots)
+    want = []
+    on = {k: a.settings for k, a in st.analyses.items() if a.enabled}
+    for rkey, robot in robots:
+        for kind, s in on.items():
+            a = ANALYSES[kind].protocol()
+            want += [(kind, rkey, c.key, c.count, c.kept, c.peak, c.seconds)
+                     for c in a.cost(robot, s, {k: on[k] for k in a.needs})]
+    assert [(i.kind, i.robot, i.key, i.count, i.kept, i.peak, i.seconds) for i in items] == want
+    assert {i.kind for i in items} == set(on)
+    off = {k: dataclasses.replace(v, enabled=(k != "maps")) for k, v in st.analyses.items()}
+    assert {i.kind for i in budget.estimate(off, robots)} == set(on) - {"maps"}
+    longer = st.replace_settings("trajectory", duration=1.2)
+    n = [i.count for i in budget.estimate(st.analyses, robots[:1]) if i.kind == "dynamics"]
+    n2 = [i.count for i in budget.estimate(longer.analyses, robots[:1]) if i.kind == "dynamics"]
+    assert n == [601.0] and n2 == [1201.0]
+
+
 def test_documented_maxima_pass_the_budget():
     """Every setting at its documented maximum (the others at their defaults) is within the
     budget of a 16 GB machine (3/4 of it) and the default 4 h: the documented bounds can run."""

@@ -428,6 +428,7 @@ def test_budget_counts_the_checks_and_the_search():
     """The estimate: two fine-grid checks (synthesised and current robot) of
     n^3 + 6 (2 n + 19)^2 points, plus the numerical path's search grid; the documented maximum
     verify_grid stays within the default limits, and a tight time limit names verify_grid."""
+    from workbench.design import synthesis_analysis
     from workbench.errors import InputErrors
     from workbench.studies import budget
     from workbench.studies.study import parse_study
@@ -446,10 +447,11 @@ def test_budget_counts_the_checks_and_the_search():
     # two); the numerical path's scale search (counted for the Orthoglide too: "auto" falls
     # back to it when the closed form's cube fails its check)
     assert [i.count for i in checks] == [n] * 4
-    per = budget.COSTS["synthesis_check"]
+    per = synthesis_analysis.COST_PER_CHECK_POINT
     assert sorted(i.seconds for i in checks) == pytest.approx(
-        [2 * n * per[2]] * 2 + [budget.SYNTHESIS_SCALE_CHECKS * n * per[2]] * 2, rel=1e-12)
-    assert all(i.peak == n * per[1] for i in checks)
+        [2 * n * per.seconds] * 2 + [synthesis_analysis.SCALE_CHECKS * n * per.seconds] * 2,
+        rel=1e-12)
+    assert all(i.peak == n * per.peak for i in checks)
     search = [i for i in items if i.key == "analyses.synthesis.method"]
     assert len(search) == 2 and all(i.count > 1e4 for i in search)
     mem, tim = budget.totals(items)

@@ -17,6 +17,12 @@ GUI and the CSV export read units, labels and "better" from there instead of gue
 names. A declared check whose scalar has no value (missing, None or not finite) is a failed
 check; it never disappears.
 
+Before anything runs, ``cost(robot, settings, needs) -> list of Cost`` says what the analysis
+will need for one robot (``needs`` maps each needed kind to its settings): each :class:`Cost`
+is a count its settings decide (grid nodes, samples, simulator steps, pixels) times what one
+item costs (:class:`ItemCost`, measured). :mod:`workbench.studies.budget` adds them up against
+the limits; it knows no analysis.
+
 This module is plain Python (no numpy needed): results.json readers import it too.
 """
 
@@ -128,6 +134,67 @@ class Declared:
 
 
 @dataclasses.dataclass(frozen=True)
+class ItemCost:
+    """What one item of an analysis' work costs (a grid node, a sample, a simulator step ...),
+    measured on the bundled robots: the peak resident memory a fresh process adds while the
+    analysis runs and its wall time on a busy 2-core machine, rounded up by about 1.5 (the
+    method of ``tests/test_abuse.py::test_estimate_bounds_measured_memory``).
+
+    Attributes
+    ----------
+    kept : float
+        Bytes per item the result keeps after the analysis (results stay in memory until the
+        run saves them).
+    peak : float
+        Bytes per item at the peak while the analysis runs.
+    seconds : float
+        Seconds per item.
+    """
+
+    kept: float
+    peak: float
+    seconds: float
+
+
+@dataclasses.dataclass(frozen=True)
+class Cost:
+    """One line of an analysis' estimate for one robot: ``count`` items of ``per_item``.
+
+    Attributes
+    ----------
+    key : str
+        Dotted path, in the study file, of the setting that decides the count
+        (``"analyses.workspace.step"``): the message of a refused run names it.
+    count : float
+        Number of items (grid nodes, samples ...).
+    what : str
+        What is counted, for a person (``"grid nodes"``).
+    per_item : ItemCost
+    time_scale : float
+        Time multiplier of the items (iterations per item, checks repeated one after the other:
+        their memory counts once, their time each time).
+    """
+
+    key: str
+    count: float
+    what: str
+    per_item: ItemCost
+    time_scale: float = 1.0
+
+    @property
+    def kept(self) -> float:
+        return self.per_item.kept * self.count
+
+    @property
+    def peak(self) -> float:
+        return self.per_item.peak * self.count
+
+    @property
+    def seconds(self) -> float:
+        return self.per_item.seconds * self.count * self.time_scale
+
+
+@dataclasses.dataclass(frozen=True)
 class Analysis:
     """An analysis as the study runner sees it.
 
@@ -148,6 +215,9 @@ class Analysis:
     imports : tuple of str
         Modules ``run`` imports on its usual path (lazily, to keep the start quick): a study run
         that forks its robots imports them once beforehand, so the processes share them.
+    cost : callable(robot, settings, needs) -> list of Cost, or None
+        The memory and time a run will need for one robot, before anything is allocated;
+        ``needs`` maps each kind of :attr:`needs` to its settings. None: negligible.
     """
 
     kind: str
@@ -158,6 +228,7 @@ class Analysis:
     result: type
     title: str = ""
     imports: tuple = ()
+    cost: Callable | None = None
 
 
 # --- reading declared values ---------------------------------------------------------------
@@ -270,5 +341,6 @@ def check_arrays(kind: str, declared: Declared, arrays: Mapping[str, Any]) -> No
             raise ContractError(f"{kind}: array {a.name!r} has shape {shape}, declared {a.shape}")
 
 
-__all__ = ["ACTUATORS", "AXES", "Analysis", "Array", "Check", "ContractError", "Declared",
-           "Scalar", "check_arrays", "evaluate_checks", "lookup", "scalar_value", "to_json"]
+__all__ = ["ACTUATORS", "AXES", "Analysis", "Array", "Check", "ContractError", "Cost", "Declared",
+           "ItemCost", "Scalar", "check_arrays", "evaluate_checks", "lookup", "scalar_value",
+           "to_json"]

@@ -850,13 +850,27 @@ def _run_protocol(robot, settings, inputs, progress=None, cancel=None) -> Dynami
     return run_dynamics(robot, inputs["trajectory"], settings, progress, cancel)
 
 
+#: One trajectory sample of the inverse dynamics (measured: ItemCost).
+COST_PER_SAMPLE = ItemCost(kept=500.0, peak=1900.0, seconds=5.0e-5)
+
+
+def _cost(robot, settings, needs) -> list[Cost]:
+    from workbench.analysis.trajectory import planned_samples, samples_key
+
+    tr = needs.get("trajectory")
+    if tr is None:
+        return []
+    return [Cost(samples_key(tr), planned_samples(tr, robot), "trajectory samples",
+                 COST_PER_SAMPLE)]
+
+
 def _analysis():
     from workbench.analysis.contract import Analysis
 
     return Analysis("dynamics", DynamicsSettings, ("trajectory",), _run_protocol,
                     declare_dynamics, DynamicsResult,
                     "closed-form inverse dynamics (Lagrange multipliers) along the trajectory",
-                    imports=("scipy.integrate",))
+                    imports=("scipy.integrate",), cost=_cost)
 
 
 ANALYSIS = _analysis()

@@ -567,12 +567,29 @@ def _run_protocol(robot, settings, inputs, progress=None, cancel=None) -> MapsRe
     return run_maps(robot, settings, progress, cancel)
 
 
+# --- cost (workbench.analysis.contract.Cost) ----------------------------------------------------
+#: One node of a slice, and one node of the 3D grid (measured: ItemCost).
+COST_PER_SLICE_NODE = ItemCost(kept=150.0, peak=420.0, seconds=2.0e-5)
+COST_PER_GRID_NODE = ItemCost(kept=150.0, peak=750.0, seconds=4.0e-5)
+
+
+def _cost(robot, settings, needs) -> list[Cost]:
+    res = float(settings.resolution)
+    out = [Cost("analyses.maps.resolution", len(settings.slices or ()) * res * res,
+                "slice nodes", COST_PER_SLICE_NODE)]
+    g = float(settings.grid_resolution or 0)
+    if g:
+        out.append(Cost("analyses.maps.grid_resolution", g ** 3, "3D grid nodes",
+                        COST_PER_GRID_NODE))
+    return out
+
+
 def _analysis():
     from workbench.analysis.contract import Analysis
 
     return Analysis("maps", MapsSettings, (), _run_protocol, declare_maps, MapsResult,
                     "conditioning, transmission and singularity maps over planar slices",
-                    imports=("scipy.spatial",))
+                    imports=("scipy.spatial",), cost=_cost)
 
 
 ANALYSIS = _analysis()

@@ -567,11 +567,51 @@ def _run_protocol(robot, settings, inputs, progress=None, cancel=None) -> Trajec
     return run_trajectory(robot, settings, progress, cancel)
 
 
+# --- cost (workbench.analysis.contract.Cost) ----------------------------------------------------
+#: One trajectory sample, joint motion included (measured: ItemCost).
+COST_PER_SAMPLE = ItemCost(kept=700.0, peak=950.0, seconds=3.0e-5)
+
+
+def planned_duration(settings: TrajectorySettings, robot=None) -> float:
+    """Duration of the planned motion after time scaling to the actuator limits, s (the
+    settings' duration when there are no limits or no robot)."""
+    T = float(settings.duration)
+    vmax = settings.max_actuator_velocity or 0.0
+    amax = settings.max_actuator_acceleration or 0.0
+    if robot is not None and (vmax > 0 or amax > 0):
+        try:
+            Tm = float(minimum_duration(robot, settings, samples=401))
+        except Exception:  # noqa: BLE001 - an unreachable path is reported by its own check
+            return T
+        T = Tm if settings.time_scaling == "minimum" else max(T, Tm)
+    return T
+
+
+def planned_samples(settings: TrajectorySettings, robot=None) -> float:
+    """Number of trajectory samples a run will allocate (as :func:`_time_grid`)."""
+    if settings.samples:
+        return float(settings.samples)
+    v = planned_duration(settings, robot) / float(settings.time_step)
+    return max(2.0, math.floor(v + 0.5) + 1.0) if math.isfinite(v) else math.inf
+
+
+def samples_key(settings: TrajectorySettings) -> str:
+    """The setting that decides the number of samples (for the messages of the analyses along
+    the trajectory)."""
+    return "analyses.trajectory.samples" if settings.samples else "analyses.trajectory.time_step"
+
+
+def _cost(robot, settings, needs) -> list[Cost]:
+    return [Cost(samples_key(settings), planned_samples(settings, robot), "trajectory samples",
+                 COST_PER_SAMPLE)]
+
+
 def _analysis():
     from workbench.analysis.contract import Analysis
 
     return Analysis("trajectory", TrajectorySettings, (), _run_protocol, declare_trajectory,
-                    TrajectoryResult, "platform trajectory and the joint motion it needs")
+                    TrajectoryResult, "platform trajectory and the joint motion it needs",
+                    cost=_cost)
 
 
 ANALYSIS = _analysis()

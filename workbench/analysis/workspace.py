@@ -897,13 +897,48 @@ def _run_protocol(robot, settings, inputs, progress=None, cancel=None) -> Worksp
     return run_workspace(robot, settings, progress, cancel)
 
 
+# --- cost (workbench.analysis.contract.Cost) ----------------------------------------------------
+#: One grid node of the workspace search (measured: ItemCost).
+COST_PER_NODE = ItemCost(kept=40.0, peak=120.0, seconds=1.2e-5)
+
+
+def grid_node_count(extents, step: float) -> float:
+    """Nodes of the grid :func:`grid_axes` lays over a box of these side lengths (m)."""
+    n = 1.0
+    for e in extents:
+        n *= max(math.ceil(e / step - 1e-9), 1) + 1.0
+    return n
+
+
+def grid_nodes(settings: WorkspaceSettings, robot) -> float:
+    """Nodes of the workspace grid of ``settings`` for ``robot``: of its ``box``, or of the
+    scanned cube, or (when that one would be large) of :func:`default_box`."""
+    step = float(settings.step)
+    if settings.box is not None:
+        return grid_node_count([float(hi - lo) for lo, hi in settings.box], step)
+    # cheap upper bound first (the scanned cube); the derived box only when it matters
+    legs = robot.legs
+    links = max(getattr(leg, "l4", 0.0) + getattr(leg, "l3", 0.0) for leg in legs)
+    l7 = max(abs(getattr(leg, "l7", 0.0)) for leg in legs)
+    R = float(max(abs(x) for x in robot.strokes.ravel())) + links + l7
+    n = grid_node_count([2 * R] * 3, step)
+    if n * COST_PER_NODE.peak > 2e8:
+        n = grid_node_count([float(hi - lo) for lo, hi in default_box(robot)], step)
+    return n
+
+
+def _cost(robot, settings, needs) -> list[Cost]:
+    return [Cost("analyses.workspace.step", grid_nodes(settings, robot), "grid nodes",
+                 COST_PER_NODE)]
+
+
 def _analysis():
     from workbench.analysis.contract import Analysis
 
     return Analysis("workspace", WorkspaceSettings, (), _run_protocol, declare_workspace,
                     WorkspaceResult, "reachable workspace on a 3D grid, volume, largest cube "
                     "within the psi bounds",
-                    imports=("scipy.ndimage",))
+                    imports=("scipy.ndimage",), cost=_cost)
 
 
 ANALYSIS = _analysis()

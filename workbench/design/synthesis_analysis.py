@@ -20,6 +20,7 @@ from typing import Literal
 
 import numpy as np
 
+from workbench.analysis.contract import Cost, ItemCost
 from workbench.analysis.workspace import json_plain
 from workbench.errors import Cancelled, InputError, InputErrors
 
@@ -282,13 +283,60 @@ def _run_protocol(robot, settings, inputs, progress=None, cancel=None):
     return run_synthesis(robot, settings, progress, cancel)
 
 
+# --- cost (workbench.analysis.contract.Cost) ----------------------------------------------------
+#: One point of a fine-grid check of the cube (measured: ItemCost).
+COST_PER_CHECK_POINT = ItemCost(kept=0.0, peak=160.0, seconds=2.5e-6)
+#: Feasibility checks of the bisection on the scale with a prescribed centre (60 to bracket,
+#: 40 to bisect, at most) and the points of each (a 15^3 lattice and six 31^2 faces).
+BISECTION_CHECKS = (100, 15 ** 3 + 6 * 31 ** 2)
+#: Verification-lattice checks of the free-centre numerical path's scale: the workspace
+#: cube's, a few growth steps (one on the bundled PRRR robots) and 15 bisection steps.
+SCALE_CHECKS = 20
+
+
+def _cost(robot, settings, needs) -> list[Cost]:
+    """The fine-grid check of the synthesised robot and of the current one (``verify_grid``),
+    and, unless the closed form is forced, the numerical path's search (the workspace grid of
+    the robot with released strokes, step 1/25 of its longest length, and the lattice checks of
+    the scale; or the bisection's checks with a prescribed centre)."""
+    key = "analyses.synthesis.verify_grid"
+    n = float(verification_points(int(settings.verify_grid)))
+    # the checks run one after the other: memory of one, time of all (``time_scale``)
+    out = [Cost(key, n, "cube check points, twice (synthesised and current robot)",
+                COST_PER_CHECK_POINT, time_scale=2.0)]
+    if settings.method == "closed-form" or getattr(robot, "description", None) is None:
+        return out
+    if settings.centre is not None:
+        k, pts = BISECTION_CHECKS
+        out.append(Cost("analyses.synthesis.centre", float(pts),
+                        f"cube check points, {k} times (the bisection on the scale)",
+                        COST_PER_CHECK_POINT, time_scale=float(k)))
+        return out
+    from workbench.analysis.workspace import COST_PER_NODE, default_box, grid_node_count
+    from workbench.design.synthesis import _is_length, _scaled_description
+    from workbench.robots import build_robot
+
+    d = robot.description
+    try:
+        base = build_robot(_scaled_description(d, build_robot, 1.0, release=True))
+        step = max(abs(float(v)) for k, v in d.geometry.items() if _is_length(k)) / 25
+        nodes = grid_node_count([float(hi - lo) for lo, hi in default_box(base)], step)
+    except Exception:  # noqa: BLE001 - a robot the search cannot start from: the run says why
+        return out
+    out.append(Cost("analyses.synthesis.method", nodes, "grid nodes of the psi cube search",
+                    COST_PER_NODE))
+    out.append(Cost(key, n, f"cube check points, up to {SCALE_CHECKS} times (the scale search)",
+                    COST_PER_CHECK_POINT, time_scale=float(SCALE_CHECKS)))
+    return out
+
+
 def _analysis():
     from workbench.analysis.contract import Analysis
 
     return Analysis("synthesis", SynthesisSettings, (), _run_protocol, declare_synthesis,
                     SynthesisAnalysisResult, "dimensional synthesis: leg lengths and strokes "
                     "for a prescribed cube with the transmission factors within bounds",
-                    imports=("scipy.optimize",))
+                    imports=("scipy.optimize",), cost=_cost)
 
 
 ANALYSIS = _analysis()

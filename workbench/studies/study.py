@@ -583,8 +583,8 @@ def check_trajectory_reachable(robots: list[RobotEntry], settings, source: str) 
         if bad_point:
             continue
         try:  # the planned path between reachable points
-            from workbench.analysis.trajectory import plan
-            n = budget.trajectory_samples(settings)
+            from workbench.analysis.trajectory import plan, planned_samples
+            n = planned_samples(settings)
             coarse = dataclasses.replace(settings, samples=int(min(n, PATH_CHECK_SAMPLES)))
             tr = plan(coarse, None)
         except MemoryError:

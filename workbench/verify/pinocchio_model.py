@@ -59,12 +59,14 @@ Notes (Pinocchio 4.1)
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
 
+from workbench.analysis.contract import Cost, ItemCost
 from workbench.errors import Cancelled
 from workbench.linalg3 import cross as _cross
 from workbench.verify import urdf as _urdf
@@ -857,13 +859,30 @@ def _run_protocol(robot, settings, inputs, progress=None, cancel=None) -> Pinocc
                          progress, cancel)
 
 
+#: One trajectory sample with 20 proximal iterations (measured: ItemCost).
+COST_PER_SAMPLE = ItemCost(kept=200.0, peak=400.0, seconds=2.0e-3)
+
+
+def _cost(robot, settings, needs) -> list[Cost]:
+    from workbench.analysis.trajectory import planned_samples
+
+    tr = needs.get("trajectory")
+    if tr is None:
+        return []
+    m = math.ceil(planned_samples(tr, robot) / max(1, int(settings.stride)))
+    it = max(1.0, float(settings.max_iter))
+    rt = 2.0 if settings.round_trip else 1.0
+    return [Cost("analyses.pinocchio.max_iter", m, f"samples x {it:g} proximal iterations",
+                 COST_PER_SAMPLE, time_scale=rt * max(1.0, it / 20.0))]
+
+
 def _analysis():
     from workbench.analysis.contract import Analysis
 
     return Analysis("pinocchio", PinocchioSettings, ("trajectory", "dynamics"), _run_protocol,
                     declare_pinocchio, PinocchioResult,
                     "cross-check of the driving forces with Pinocchio constrained dynamics",
-                    imports=("pinocchio",))
+                    imports=("pinocchio",), cost=_cost)
 
 
 ANALYSIS = _analysis()

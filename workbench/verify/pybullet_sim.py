@@ -725,13 +725,38 @@ def _run_protocol(robot, settings, inputs, progress=None, cancel=None) -> PyBull
                         progress, cancel)
 
 
+#: One simulator step with 100 solver iterations, and one pixel of the picture (measured:
+#: ItemCost).
+COST_PER_STEP = ItemCost(kept=300.0, peak=3000.0, seconds=1.5e-3)
+COST_PER_PIXEL = ItemCost(kept=4.0, peak=60.0, seconds=3.0e-7)
+
+
+def _cost(robot, settings, needs) -> list[Cost]:
+    from workbench.analysis.trajectory import planned_duration
+
+    tr = needs.get("trajectory")
+    if tr is None:
+        return []
+    T = planned_duration(tr, robot)
+    steps = 2.0 * (T / float(settings.time_step) + 1.0)  # the feed-forward and the tracking runs
+    its = max(1.0, float(settings.solver_iterations))
+    out = [Cost("analyses.pybullet.time_step", steps,
+                f"simulator steps x {its:g} solver iterations", COST_PER_STEP,
+                time_scale=max(0.2, its / 100.0))]
+    if settings.render:
+        out.append(Cost("analyses.pybullet.image_width",
+                        float(settings.image_width) * float(settings.image_height),
+                        "picture pixels", COST_PER_PIXEL))
+    return out
+
+
 def _analysis():
     from workbench.analysis.contract import Analysis
 
     return Analysis("pybullet", PyBulletSettings, ("trajectory", "dynamics"), _run_protocol,
                     declare_pybullet, PyBulletResult,
                     "PyBullet simulation of the trajectory (feed-forward and tracking)",
-                    imports=("pybullet",))
+                    imports=("pybullet",), cost=_cost)
 
 
 ANALYSIS = _analysis()
