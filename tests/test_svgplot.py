@@ -3,7 +3,6 @@ scipy (the drawing's smoothing) and a PNG decoder; escaping and determinism of i
 
 from __future__ import annotations
 
-import io
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -56,14 +55,70 @@ def test_colour_tables_and_mapping_are_matplotlibs(name):
     assert (got[~ok] == 0).all()                                 # NaN: transparent
 
 
-def test_png_decodes_to_the_image():
-    from matplotlib.image import imread
+def _read_png(data: bytes):
+    """An independent PNG reader, from the PNG specification and zlib alone (no imaging
+    library): 8-bit RGB or RGBA, not interlaced, the five filter types. Returns the image
+    (H, W, 3|4) uint8 and the set of filter types its rows used."""
+    import struct
+    import zlib
 
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    pos, idat, head = 8, b"", None
+    while pos < len(data):
+        n, kind = struct.unpack(">I4s", data[pos:pos + 8])
+        body = data[pos + 8:pos + 8 + n]
+        assert struct.unpack(">I", data[pos + 8 + n:pos + 12 + n])[0] == zlib.crc32(kind + body)
+        if kind == b"IHDR":
+            head = struct.unpack(">IIBBBBB", body)
+        elif kind == b"IDAT":
+            idat += body
+        pos += 12 + n
+    w, h, depth, ctype, _, _, interlace = head
+    assert depth == 8 and ctype in (2, 6) and interlace == 0
+    ch = 3 if ctype == 2 else 4
+    raw, stride = zlib.decompress(idat), w * ch
+    assert len(raw) == h * (stride + 1)
+    prev, rows, filters = [0] * stride, [], set()
+    for y in range(h):
+        f, line = raw[y * (stride + 1)], raw[y * (stride + 1) + 1:(y + 1) * (stride + 1)]
+        filters.add(f)
+        cur = [0] * stride
+        for x in range(stride):
+            a = cur[x - ch] if x >= ch else 0
+            b = prev[x]
+            c = prev[x - ch] if x >= ch else 0
+            if f == 0:
+                pred = 0
+            elif f == 1:
+                pred = a
+            elif f == 2:
+                pred = b
+            elif f == 3:
+                pred = (a + b) // 2
+            else:                                        # Paeth
+                p = a + b - c
+                pa, pb, pc = abs(p - a), abs(p - b), abs(p - c)
+                pred = a if pa <= pb and pa <= pc else b if pb <= pc else c
+            cur[x] = (line[x] + pred) & 0xFF
+        rows.append(cur)
+        prev = cur
+    return np.array(rows, np.uint8).reshape(h, w, ch), filters
+
+
+def test_png_decodes_to_the_image():
+    """Pillow's PNG of an image, read by the specification's own unfiltering: the same pixels
+    (random images, and a smooth one with a transparent disc, as the heat maps are)."""
     rng = np.random.default_rng(1)
-    for shape in ((7, 13, 4), (40, 3, 3), (1, 1, 4)):
-        img = rng.integers(0, 256, shape, dtype=np.uint8)
-        back = imread(io.BytesIO(svgplot.png_bytes(img)), format="png")
-        np.testing.assert_array_equal(np.round(back * 255).astype(np.uint8), img)
+    y, x = np.mgrid[:40, :56]
+    smooth = np.stack([x * 4, y * 6, (x + y) * 2, np.where((x - 28) ** 2 + (y - 20) ** 2 < 300,
+                                                            255, 0)], -1).astype(np.uint8)
+    seen = set()
+    for img in [rng.integers(0, 256, shape, dtype=np.uint8)
+                for shape in ((7, 13, 4), (40, 3, 3), (1, 1, 4))] + [smooth, smooth[..., :3]]:
+        back, filters = _read_png(svgplot.png_bytes(img))
+        np.testing.assert_array_equal(back, img)
+        seen |= filters
+    assert len(seen) >= 2, seen                     # the reader's unfiltering was exercised
     with pytest.raises(ValueError):
         svgplot.png_bytes(np.zeros((3, 3, 2), np.uint8))
 

@@ -28,9 +28,8 @@ from __future__ import annotations
 
 import base64
 import html
+import io
 import math
-import struct
-import zlib
 from pathlib import Path
 
 import numpy as np
@@ -154,23 +153,22 @@ def _sup(n: int) -> str:
 
 
 # --- PNG -------------------------------------------------------------------------------------
+#: zlib level of the embedded PNG images: the paper study report's 36 images in 74 ms of CPU,
+#: as the former hand-written encoder (77 ms, medians of 15), 13 % larger; level 6 takes about
+#: 1.7 times as long.
+PNG_COMPRESS_LEVEL = 4
+
+
 def png_bytes(img: np.ndarray) -> bytes:
-    """PNG of an image (H, W, 3|4) uint8 (row 0 at the top); rows filtered by ``Up``."""
+    """PNG of an image (H, W, 3|4) uint8 (row 0 at the top), encoded by Pillow."""
+    from PIL import Image
+
     a = np.ascontiguousarray(img, dtype=np.uint8)
-    h, w, ch = a.shape
-    if ch not in (3, 4) or h < 1 or w < 1:
+    if a.ndim != 3 or a.shape[2] not in (3, 4) or a.shape[0] < 1 or a.shape[1] < 1:
         raise ValueError(f"image of shape {a.shape}: expected (H, W, 3 or 4)")
-    up = a.copy()
-    up[1:] -= a[:-1]
-    raw = np.concatenate([np.full((h, 1), 2, np.uint8), up.reshape(h, w * ch)], axis=1)
-
-    def chunk(kind, data):
-        return (struct.pack(">I", len(data)) + kind + data
-                + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF))
-
-    head = struct.pack(">IIBBBBB", w, h, 8, 6 if ch == 4 else 2, 0, 0, 0)
-    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", head)
-            + chunk(b"IDAT", zlib.compress(raw.tobytes(), 6)) + chunk(b"IEND", b""))
+    buf = io.BytesIO()
+    Image.fromarray(a).save(buf, format="PNG", compress_level=PNG_COMPRESS_LEVEL)
+    return buf.getvalue()
 
 
 def png_data_uri(img: np.ndarray) -> str:
