@@ -186,20 +186,10 @@ class InputErrors(WorkbenchError):
         return out
 
 
-class ResourceError(WorkbenchError):
-    """A computation would need (or ran out of) more memory or time than allowed (exit code 2).
-
-    The message says the estimate, the limit and how to raise it."""
-
-
 class SolverError(WorkbenchError):
     """A numerical solver did not converge under the settings given (exit code 2): the message
     names the solver, what was measured and the settings to change. Not a verification verdict:
     a verdict needs an answer to judge."""
-
-
-class UnreachablePoseError(WorkbenchError):
-    """A single pose asked for by a person is outside what the robot can reach."""
 
 
 class Cancelled(WorkbenchError):

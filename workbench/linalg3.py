@@ -34,7 +34,7 @@ import numpy as np
 CHUNK = 16384
 
 __all__ = ["CHUNK", "cross", "det3", "adjugate3", "inv3", "gram3", "sym_eigvals3",
-           "singular_values3", "condition_number3", "inverse_condition_number3", "matvec3"]
+           "singular_values3", "condition_number3", "inverse_condition_number3"]
 
 
 def cross(a, b) -> np.ndarray:
@@ -126,11 +126,6 @@ def inv3(M, return_det: bool = False):
     with np.errstate(divide="ignore", invalid="ignore"):
         inv = adj * (1.0 / det)[..., None, None]
     return (inv, det) if return_det else inv
-
-
-def matvec3(M, v) -> np.ndarray:
-    """``M @ v`` for stacks, shape (..., 3, 3) x (..., 3) -> (..., 3)."""
-    return np.einsum("...ij,...j->...i", M, v)
 
 
 def gram3(M) -> np.ndarray:

@@ -172,10 +172,6 @@ def _columns_matrix(cols, n):
                      for c in cols], -1)
 
 
-def _bcast(v, n):
-    return np.broadcast_to(v, (n, 3))
-
-
 @dataclass
 class BodyMotion:
     """Kinematics of one body with respect to its leg's coordinates.

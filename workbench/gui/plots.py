@@ -53,10 +53,6 @@ def slice_fields(robot, axis: int, value: float, half: float, n: int):
     return u, v, out
 
 
-def _qcolor(c, alpha=255):
-    return (int(c[0] * 255), int(c[1] * 255), int(c[2] * 255), alpha)
-
-
 def _finite_rect(im, u, v, du, dv):
     """The rectangle (mm) around the finite pixels of a map ``im[i, j]`` at ``(u[i], v[j])``
     (the reachable part of the slice), or None when none is finite: the map's axes are fitted

@@ -544,10 +544,6 @@ class Manipulator:
         self._changed()
         return res
 
-    def escape_directions(self) -> list[tuple[np.ndarray, float]]:
-        """:func:`escape_direction` of every robot at its pose."""
-        return [escape_direction(r, self.pose(i)) for i, r in enumerate(self.robots)]
-
     def _around(self, P, target) -> np.ndarray:
         """Where a move stopped at ``P`` on its way to ``target`` goes on to when it slides
         around the singularity: the rest of the move without its component toward lower

@@ -268,10 +268,6 @@ class StudyResult:
         return self.folder / "results.json"
 
     @property
-    def arrays_npz(self) -> Path:
-        return self.folder / "arrays.npz"
-
-    @property
     def checks(self) -> list:
         return list(self.verification.get("checks") or [])
 

@@ -679,9 +679,5 @@ def load_arrays(results_dir: str | Path) -> dict[str, np.ndarray]:
         return {k: z[k] for k in z.files}
 
 
-def file_sha256(path: str | Path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
 __all__ = ["run_study", "StudyResult", "RobotRun", "provenance", "verification_summary",
            "load_arrays", "jsonable", "RESULTS_SCHEMA_VERSION"]

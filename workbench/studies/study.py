@@ -704,8 +704,3 @@ def template_text(name: str = "my-study") -> str:
         "check it with `workbench validate THIS_FILE`. Units: SI (m, s, kg, N); angles in degrees.",
         "Every setting is listed with its documentation and default.",
         ""])
-
-
-def analysis_defaults(kind: str) -> dict:
-    """The default settings table of one analysis kind."""
-    return defaults_table(ANALYSES[kind].settings_class())
