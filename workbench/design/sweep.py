@@ -754,7 +754,6 @@ def run_sweep(study, out_dir: str | Path, progress: Callable[[float, str], None]
         An already open engine (tests, repeated sweeps); not closed here.
     """
     from workbench.design import engines as E
-    from workbench.studies.runner import _clean_stale, _normalise_permissions, _replace_dir
     from workbench.studies.study import Study, load_study
 
     t_start = time.perf_counter()
@@ -766,8 +765,8 @@ def run_sweep(study, out_dir: str | Path, progress: Callable[[float, str], None]
     out_dir = Path(out_dir).resolve()
     _check_out_dir(out_dir)
     out_dir.parent.mkdir(parents=True, exist_ok=True)
-    _clean_stale(out_dir)
-    tmp = out_dir.with_name(f".{out_dir.name}.partial-{os.getpid()}")
+    fileio.remove_stale(out_dir)
+    tmp = fileio.partial_folder(out_dir)
     if tmp.exists():
         shutil.rmtree(tmp)
     base = base_payload(study)
@@ -855,8 +854,8 @@ def run_sweep(study, out_dir: str | Path, progress: Callable[[float, str], None]
             report = out_dir / "report.html"
         if cancel is not None and cancel():
             raise Cancelled("sweep cancelled")
-        _normalise_permissions(tmp)
-        _replace_dir(tmp, out_dir)
+        fileio.normalise_permissions(tmp)
+        fileio.replace_folder(tmp, out_dir)
     except BaseException:
         if own and engine is not None and hasattr(engine, "terminate"):
             engine.terminate()

@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 
 from workbench.errors import Cancelled, InputError, InputErrors, SolverError
-from workbench.fileio import write_atomic
+from workbench.fileio import remove_stale, write_atomic
 
 
 def add_arguments(parser: argparse.ArgumentParser, name: str) -> None:
@@ -168,7 +168,7 @@ class _Interrupt:
     folder as it was. No exception is raised at a random point (a KeyboardInterrupt could land
     in a weakref callback or a ``finally`` and be lost). A second signal while the first is
     being honoured is ignored: cancelling is already under way. SIGKILL cannot be caught: the
-    next run removes the temporary folders it left (:func:`_clean_stale_siblings`).
+    next run removes the temporary folders it left (:func:`workbench.fileio.remove_stale`).
     """
 
     def __init__(self):
@@ -250,28 +250,6 @@ def foreign_entries(folder: Path) -> list[str]:
     return sorted(out)
 
 
-def _clean_stale_siblings(out: Path) -> None:
-    """Remove ``.NAME.partial-PID`` and ``.NAME.old-PID`` folders whose run is gone (SIGKILL,
-    power cut); the folders of a run still going are left alone."""
-    import shutil
-
-    try:
-        siblings = list(out.parent.glob(f".{out.name}.*-*"))
-    except OSError:
-        return
-    for p in siblings:
-        stem, _, pid = p.name.rpartition("-")
-        if not stem.endswith((".partial", ".old")) or not pid.isdigit():
-            continue
-        try:
-            os.kill(int(pid), 0)
-            continue  # that run is still going
-        except ProcessLookupError:
-            shutil.rmtree(p, ignore_errors=True)
-        except (PermissionError, OverflowError):
-            continue
-
-
 def prepare_output(out: Path, force: bool = False) -> None:
     """Check a results folder before anything is computed; one-line InputError when it cannot be
     used: a file in the way, a folder that is not writable, or a folder holding files the
@@ -296,7 +274,7 @@ def prepare_output(out: Path, force: bool = False) -> None:
     if not os.access(parent, os.W_OK | os.X_OK):
         raise InputError(f"cannot write in folder {str(parent)!r} (permission denied or "
                          "read-only file system)", source=src, key="--output")
-    _clean_stale_siblings(out)
+    remove_stale(out)
 
 
 @contextlib.contextmanager

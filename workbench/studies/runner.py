@@ -23,11 +23,9 @@ from __future__ import annotations
 
 import dataclasses
 import datetime as _dt
-import hashlib
 import importlib.metadata
 import json
 import math
-import os
 import platform
 import shutil
 import subprocess
@@ -37,6 +35,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from workbench import fileio
 from workbench.analysis import contract
 from workbench.errors import Cancelled, InputError, InputErrors
 from workbench.studies.migrations import STUDY_SCHEMA_VERSION
@@ -187,84 +186,6 @@ def _check_out_dir(out_dir: Path) -> None:
         if entries and "results.json" not in entries:
             raise InputError("the output directory exists and does not hold study results "
                              "(no results.json); choose another with -o", source=str(out_dir))
-
-
-def _clean_stale(out_dir: Path) -> None:
-    """Remove temporary siblings left by killed runs (their process is gone)."""
-    for p in out_dir.parent.glob(f".{out_dir.name}.partial-*"):
-        try:
-            pid = int(p.name.rsplit("-", 1)[1])
-        except ValueError:
-            continue
-        try:
-            os.kill(pid, 0)
-            continue  # still running
-        except ProcessLookupError:
-            shutil.rmtree(p, ignore_errors=True)
-        except PermissionError:
-            continue
-
-
-def _normalise_permissions(folder: Path) -> None:
-    """Files written through mkstemp are private (0600): give them the usual umask mode."""
-    umask = None
-    try:  # Linux: read it without changing it (os.umask is process-wide, the GUI has threads)
-        for line in Path("/proc/self/status").read_text().splitlines():
-            if line.startswith("Umask:"):
-                umask = int(line.split()[1], 8)
-    except (OSError, ValueError):
-        pass
-    if umask is None:
-        umask = os.umask(0o022)
-        os.umask(umask)
-    for p in folder.iterdir():
-        if p.is_file():
-            os.chmod(p, 0o666 & ~umask)
-
-
-def _swap_in(tmp: Path, out_dir: Path) -> Path | None:
-    """Move ``tmp`` to ``out_dir``; an older folder there is moved aside first. Returns where
-    it went (``.NAME.old-PID``, for the caller to remove or to put back), or None."""
-    old = None
-    if out_dir.exists():
-        old = out_dir.with_name(f".{out_dir.name}.old-{os.getpid()}")
-        if old.exists():
-            shutil.rmtree(old)
-        os.replace(out_dir, old)
-    os.replace(tmp, out_dir)
-    return old
-
-
-def _replace_dir(tmp: Path, out_dir: Path) -> None:
-    """Move ``tmp`` to ``out_dir``, replacing an older results folder."""
-    old = _swap_in(tmp, out_dir)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
-
-
-def _commit_dir(tmp: Path, out_dir: Path, cancel) -> None:
-    """:func:`_swap_in` with SIGTERM and SIGINT held: a last ``cancel`` check, the swap,
-    and a roll-back when a signal came during the swap, so that a cancelled run always leaves
-    ``out_dir`` as it was. Past this point the run is complete."""
-    import signal
-
-    sigs = {signal.SIGTERM, signal.SIGINT}
-    cancelled = lambda: (cancel is not None and cancel()) or bool(sigs & signal.sigpending())  # noqa: E731
-    held = signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
-    old = None
-    try:
-        if cancelled():
-            raise Cancelled("study run cancelled")
-        old = _swap_in(tmp, out_dir)
-        if cancelled():
-            os.replace(out_dir, tmp)
-            if old is not None:
-                os.replace(old, out_dir)
-            raise Cancelled("study run cancelled")
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, held)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
 
 
 def save_arrays(path: Path, arrays: dict[str, np.ndarray]) -> None:
@@ -557,7 +478,7 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
             raise InputErrors(errors)
     _check_out_dir(out_dir)
     out_dir.parent.mkdir(parents=True, exist_ok=True)
-    _clean_stale(out_dir)
+    fileio.remove_stale(out_dir)
 
     report = progress or (lambda f, m: None)
     kinds = study.enabled_kinds()
@@ -568,7 +489,7 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
         if cancel is not None and cancel():
             raise Cancelled("study run cancelled")
 
-    tmp = out_dir.with_name(f".{out_dir.name}.partial-{os.getpid()}")
+    tmp = fileio.partial_folder(out_dir)
     if tmp.exists():
         shutil.rmtree(tmp)
     timings: dict[str, float] = {}
@@ -654,8 +575,8 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
             timings["report"] = time.perf_counter() - t0
         save()
         timings["save"] = saved[0]
-        _normalise_permissions(tmp)
-        _commit_dir(tmp, out_dir, cancel)
+        fileio.normalise_permissions(tmp)
+        fileio.commit_folder(tmp, out_dir, cancel)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
