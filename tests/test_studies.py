@@ -273,7 +273,7 @@ def test_example_matches_the_paper_trajectory():
     assert tr.law == "quintic" and tr.duration == 0.6
     assert tr.waypoints == ((-0.06, -0.05, -0.04), (0.06, 0.05, 0.04))
     assert [r.robot for r in st.robots] == ["orthoglide", "1prrr-2prpar"]
-    assert set(st.enabled_kinds()) == {k for k, a in ANALYSES.items() if a.available() is None}
+    assert set(st.enabled_kinds()) == set(ANALYSES)
 
 
 def test_design_variant_overrides_apply():
@@ -317,8 +317,6 @@ def test_template_has_every_setting_with_its_doc(tmp_path):
     text = template_text("t")
     data = tomllib.loads(text)
     for kind, ak in ANALYSES.items():
-        if ak.available() is not None:
-            continue
         for name, doc, unit, default in S.settings_docs(ak.settings_class()):
             assert name in data["analyses"][kind]
             assert doc.split()[0] in text

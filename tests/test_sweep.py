@@ -23,7 +23,8 @@ import pytest
 
 import workbench
 
-from workbench.design.sweep import (choose, make_variants, pareto_mask, run_sweep, scalar_unit)
+from workbench.design.sweep import choose, make_variants, pareto_mask, run_sweep
+from workbench.design.variants import scalar_unit
 from workbench.errors import Cancelled, InputErrors
 from workbench.studies.runner import run_study
 from workbench.studies.study import load_study, parse_study
@@ -276,7 +277,7 @@ def test_pareto_mask_against_pymoo():
 
 
 def test_latin_hypercube_is_stratified_and_seeded():
-    from workbench.design.sweep import SweepParameter, SweepSettings
+    from workbench.design.sweep_settings import SweepParameter, SweepSettings
 
     s = SweepSettings(parameters=(SweepParameter("a", ("geometry.l4a",), range=(0.2, 0.4)),
                                   SweepParameter("b", ("bodies.platform.mass",), range=(1.0, 2.0))),
@@ -323,10 +324,10 @@ def test_sweep_table_round_trips_through_save(tmp_path):
     from workbench.studies.study import save_study
 
     a = load_study(ROOT / "studies" / "sweep-orthoglide.toml")
-    assert len(make_variants(a.sweep)) == 500
+    assert len(make_variants(a.sections["sweep"])) == 500
     save_study(a, tmp_path / "x.toml")
     b = load_study(tmp_path / "x.toml")
-    assert b.sweep == a.sweep and b.to_dict() == a.to_dict()
+    assert b.sections == a.sections and b.to_dict() == a.to_dict()
     assert scalar_unit("dynamics.peak_force.q1") == "N"
     assert parse_study  # the validator is reached through parse_study (above)
 

@@ -35,10 +35,11 @@ def main() -> None:
     a = ap.parse_args()
     study = load_study(ROOT / "studies" / "sweep-orthoglide.toml")
     if a.variants != 500:
-        p0, p1 = study.sweep.parameters
+        sweep = study.sections["sweep"]
+        p0, p1 = sweep.parameters
         p1 = dataclasses.replace(p1, steps=max(1, a.variants // p0.steps))
-        study = dataclasses.replace(study, sweep=dataclasses.replace(study.sweep,
-                                                                     parameters=(p0, p1)))
+        study = dataclasses.replace(study, sections={
+            "sweep": dataclasses.replace(sweep, parameters=(p0, p1))})
     out = Path(a.out or tempfile.mkdtemp(prefix="bench-sweep-"))
     tables = {}
     for eng in a.engines.split(","):

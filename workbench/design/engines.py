@@ -1,10 +1,10 @@
 """Execution engines of a sweep: local worker processes, or an existing Dask cluster.
 
-Both run the same task function, :func:`workbench.design.sweep.run_batch`, on batches of variants
+Both run the same task function, :func:`workbench.design.variants.run_batch`, on batches of variants
 and give the same rows (the table is sorted by variant index afterwards, so completion order
 does not matter). What travels:
 
-* the base study as plain data (:func:`workbench.design.sweep.base_payload`, about 2 kB
+* the base study as plain data (:func:`workbench.design.variants.base_payload`, about 2 kB
   pickled): Dask broadcasts it once with ``scatter(broadcast=True)`` and every task refers to
   that one future; the local workers (kept warm across sweeps) get it with each task;
 * per task: the batch (variant indices and parameter values, tens of bytes per variant) out,
@@ -30,7 +30,7 @@ _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
                 "NUMBA_NUM_THREADS")
 
 def _dask_task(base, k, batch):
-    from workbench.design.sweep import run_batch
+    from workbench.design.variants import run_batch
 
     return (k, *run_batch(base, batch))
 
@@ -65,7 +65,7 @@ def _worker_main(conn) -> None:
     import traceback
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)       # Ctrl-C is for the parent
-    from workbench.design.sweep import run_batch
+    from workbench.design.variants import run_batch
 
     import gc
 

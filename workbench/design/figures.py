@@ -12,7 +12,8 @@ import html
 
 import numpy as np
 
-from workbench.design.sweep import parse_constraint, parse_objective, scalar_unit
+from workbench.design.sweep_settings import parse_constraint, parse_objective
+from workbench.design.variants import scalar_unit
 from workbench.reporting.svgplot import Figure
 
 OK_C, FAIL_C, FRONT_C, CHOSEN_C = "#4c72b0", "#c44e52", "#dd8452", "#2ca02c"

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from workbench.design.sweep import objective_matrix
+from workbench.design.sweep_settings import objective_matrix
 
 
 def run_nsga2(settings, evaluator):

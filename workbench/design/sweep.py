@@ -1,35 +1,10 @@
 """Parameter sweeps of a study: variants, one table, Pareto front, per-variant results on request.
 
-A study's ``[sweep]`` table (validated by :func:`parse_sweep_table`, hooked into
-:func:`workbench.studies.study.parse_study`)::
-
-    [sweep]
-    robot = "orthoglide"          # key of the study robot that varies (default: the first)
-    method = "factorial"          # "factorial", "lhs" (Latin hypercube) or "nsga2" (optimise)
-    samples = 100                 # lhs: number of variants
-    seed = 1                      # lhs / nsga2
-    strokes = "follow"            # "fixed" or "follow" (shift each stroke with the IGM at P = 0)
-    objectives = ["max workspace.cube.side", "min dynamics.max_peak_force"]
-    constraints = ["maps.gci_mean >= 0.6"]
-
-    [[sweep.parameters]]
-    name = "L"                    # column name
-    targets = ["geometry.l4a", "geometry.l4b", "geometry.l4c"]
-    range = [0.28, 0.36]          # or values = [...]
-    steps = 25                    # factorial: points of the range
-    unit = "m"
-
-Targets: ``geometry.KEY`` and ``bodies.BODY.mass`` (robot file overrides, on top of the study's
-own), ``actuators.qK.min`` / ``.max`` / ``.length`` (stroke ends; length about the midpoint),
-``analyses.KIND.FIELD`` (a number of an analysis' settings, e.g. ``analyses.trajectory.duration``).
-
-Each variant is a study of that one robot with the variant's overrides, validated like a study
-file (an unreachable trajectory is a row with its reason), run analysis by analysis as
-:func:`workbench.studies.runner.run_study` does (through its ``_call_analysis``), or through
-``run_study`` itself into ``variants/NNNNN`` when ``keep_results = true``. The table holds one
-row per variant: index, status (``ok``, ``failed``, ``check-failed``), reason, the parameters and
-every scalar with its unit in the header (``name [unit]``). Scalars are read by ONE function,
-:func:`variant_scalars`.
+A study's ``[sweep]`` table (:mod:`workbench.design.sweep_settings`) says which parameters vary
+and how; every variant runs in a worker (:mod:`workbench.design.variants`, on the engines of
+:mod:`workbench.design.engines`), or NSGA-II chooses them (:mod:`workbench.design.optimise`).
+The table holds one row per variant: index, status (``ok``, ``failed``, ``check-failed``),
+reason, the parameters and every scalar with its unit in the header (``name [unit]``).
 
 Output folder (built in a temporary sibling and renamed into place at the end, as the runner
 does: a cancelled, failed or killed sweep leaves the folder as it was)::
@@ -48,244 +23,23 @@ import io
 import itertools
 import json
 import math
-import os
 import shutil
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Literal, Mapping
+from typing import Callable, Mapping
 
 import numpy as np
 
-from workbench.errors import Cancelled, InputError, InputErrors
+from workbench import fileio
+from workbench.design.sweep_settings import (SweepParameter, SweepSettings, objective_matrix,
+                                             parse_constraint, parse_objective)
+from workbench.design.variants import base_payload, scalar_unit
+from workbench.errors import Cancelled, InputError
 from workbench.fileio import write_atomic
+from workbench.settings import settings_to_table
 
 SWEEP_SCHEMA_VERSION = 1
-METHODS = ("factorial", "lhs", "nsga2")
-
-
-@dataclass(frozen=True)
-class SweepParameter:
-    """One swept parameter (a ``[[sweep.parameters]]`` table)."""
-
-    name: str = field(default="", metadata={
-        "doc": "column name of the parameter in the table (letters, digits, '_', '-', '.')",
-        "unit": ""})
-    targets: tuple[str, ...] = field(default=(), metadata={
-        "doc": "what the value sets: geometry.KEY, bodies.BODY.mass, actuators.qK.min|max|"
-               "length, analyses.KIND.FIELD (every target gets the same value)", "unit": "",
-        "min_items": 1})
-    values: tuple[float, ...] = field(default=(), metadata={
-        "doc": "explicit values (else the range is used)", "unit": ""})
-    range: tuple[float, float] | None = field(default=None, metadata={
-        "doc": "[low, high] of the parameter", "unit": "", "ordered": True})
-    steps: int = field(default=5, metadata={
-        "doc": "factorial: points of the range, ends included", "unit": "", "min": 1,
-        "max": 100000})
-    unit: str = field(default="", metadata={"doc": "unit shown in the table header", "unit": ""})
-
-
-@dataclass(frozen=True)
-class SweepSettings:
-    """Settings of a sweep (study file table ``[sweep]``)."""
-
-    parameters: tuple[SweepParameter, ...] = field(default=(), metadata={
-        "doc": "the swept parameters [[sweep.parameters]]", "unit": "", "min_items": 1})
-    robot: str = field(default="", metadata={
-        "doc": "key of the study robot that varies; empty = the first", "unit": ""})
-    method: Literal["factorial", "lhs", "nsga2"] = field(default="factorial", metadata={
-        "doc": "factorial (every combination), lhs (Latin hypercube of `samples` variants) or "
-               "nsga2 (multi-objective optimisation of the objectives)", "unit": ""})
-    samples: int = field(default=100, metadata={
-        "doc": "lhs: number of variants", "unit": "", "min": 1, "max": 10000000})
-    seed: int = field(default=0, metadata={
-        "doc": "seed of the Latin hypercube and of NSGA-II", "unit": "", "min": 0})
-    strokes: Literal["fixed", "follow"] = field(default="fixed", metadata={
-        "doc": "fixed: the strokes of the robot file; follow: each stroke shifts with the "
-               "actuator coordinate of the pose P = 0 when the geometry changes", "unit": ""})
-    objectives: tuple[str, ...] = field(default=(), metadata={
-        "doc": "'max SCALAR' or 'min SCALAR' (table column names, e.g. 'max workspace.cube."
-               "side'): the Pareto front and the chosen design", "unit": ""})
-    constraints: tuple[str, ...] = field(default=(), metadata={
-        "doc": "'SCALAR >= VALUE' or 'SCALAR <= VALUE' (feasible designs only on the front)",
-        "unit": ""})
-    generations: int = field(default=10, metadata={
-        "doc": "nsga2: number of generations", "unit": "", "min": 1, "max": 100000})
-    population: int = field(default=20, metadata={
-        "doc": "nsga2: population size", "unit": "", "min": 2, "max": 100000})
-    workers: int = field(default=0, metadata={
-        "doc": "local worker processes; 0 = one per core", "unit": "", "min": 0})
-    scheduler: str = field(default="", metadata={
-        "doc": "address of an existing Dask distributed scheduler (tcp://host:8786); empty = "
-               "local processes", "unit": ""})
-    batch_size: int = field(default=0, metadata={
-        "doc": "variants per task; 0 = automatic (local processes: about 16 tasks per worker, "
-               "at most 64 variants each; Dask: about 4 per worker, at most 256 each)",
-        "unit": "", "min": 0})
-    keep_results: bool = field(default=False, metadata={
-        "doc": "also write each variant's results folder (results.json, arrays.npz) under "
-               "variants/", "unit": ""})
-    report: bool = field(default=True, metadata={
-        "doc": "write report.html (figures of every objective against every parameter, the "
-               "Pareto front, the chosen design)", "unit": ""})
-
-
-# --- validation ---------------------------------------------------------------------------
-_NAME_OK = set("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-.")
-
-
-def _tuples(v):
-    if isinstance(v, list):
-        return tuple(_tuples(x) for x in v)
-    if isinstance(v, Mapping):
-        return {k: _tuples(x) for k, x in v.items()}
-    return v
-
-
-def parse_objective(text: str) -> tuple[str, str]:
-    """``'max NAME'`` -> ``('max', 'NAME')``; raises ValueError."""
-    parts = str(text).split()
-    if len(parts) != 2 or parts[0] not in ("max", "min"):
-        raise ValueError(f"expected 'max NAME' or 'min NAME', got {text!r}")
-    return parts[0], parts[1]
-
-
-def parse_constraint(text: str) -> tuple[str, str, float]:
-    """``'NAME >= 0.6'`` -> ``('NAME', '>=', 0.6)``; raises ValueError."""
-    parts = str(text).split()
-    if len(parts) != 3 or parts[1] not in (">=", "<="):
-        raise ValueError(f"expected 'NAME >= VALUE' or 'NAME <= VALUE', got {text!r}")
-    try:
-        v = float(parts[2])
-    except ValueError:
-        raise ValueError(f"expected a number after {parts[1]}, got {parts[2]!r}") from None
-    if not math.isfinite(v):
-        raise ValueError(f"expected a finite number after {parts[1]}, got {parts[2]!r}")
-    return parts[0], parts[1], v
-
-
-def parse_sweep_table(table, source: str, robots: list, analyses: Mapping,
-                      ) -> tuple[SweepSettings | None, list[InputError]]:
-    """Validate a ``[sweep]`` table against the study's robots and analyses.
-
-    Parameters
-    ----------
-    table : mapping
-    source : str
-        Study file name for messages.
-    robots : list of RobotEntry
-        With their descriptions when they were loaded.
-    analyses : dict of str to AnalysisEntry
-    """
-    from workbench.studies.settings import parse_settings
-
-    settings, errors = parse_settings(SweepSettings, _tuples(table), source, "sweep")
-    if errors:
-        return None, errors
-    err = lambda k, m: errors.append(InputError(m, source, f"sweep.{k}"))  # noqa: E731
-    keys = [r.key for r in robots]
-    entry = None
-    if settings.robot:
-        if settings.robot not in keys:
-            err("robot", f"expected one of the study's robot keys ({', '.join(keys)}), got "
-                         f"{settings.robot!r}")
-        else:
-            entry = robots[keys.index(settings.robot)]
-    elif robots:
-        entry = robots[0]
-    desc = getattr(entry, "description", None)
-    if not settings.parameters:
-        err("parameters", "expected at least one [[sweep.parameters]] table")
-    names = set()
-    for i, p in enumerate(settings.parameters):
-        pre = f"parameters[{i}]"
-        if not p.name or not set(p.name) <= _NAME_OK:
-            err(f"{pre}.name", f"expected a name of letters, digits, '_', '-' and '.', got "
-                               f"{p.name!r}")
-        elif p.name in names or p.name in ("variant", "status", "reason"):
-            err(f"{pre}.name", f"duplicate or reserved column name {p.name!r}")
-        names.add(p.name)
-        if not p.values and p.range is None:
-            err(pre, "expected values = [...] or range = [low, high]")
-        if p.values and not all(math.isfinite(float(v)) for v in p.values):
-            err(f"{pre}.values", "expected finite numbers")
-        if settings.method == "nsga2" and p.range is None:
-            err(f"{pre}.range", "nsga2 searches continuous ranges: expected range = [low, high]")
-        if not p.targets:
-            err(f"{pre}.targets", "expected at least one target, e.g. [\"geometry.l4a\"]")
-        for j, t in enumerate(p.targets):
-            why = _target_problem(t, desc, analyses)
-            if why:
-                err(f"{pre}.targets[{j}]", why)
-    for i, o in enumerate(settings.objectives):
-        try:
-            _, name = parse_objective(o)
-            why = _scalar_name_problem(name, analyses)
-            if why:
-                err(f"objectives[{i}]", why)
-        except ValueError as exc:
-            err(f"objectives[{i}]", str(exc))
-    for i, c in enumerate(settings.constraints):
-        try:
-            name, _, _ = parse_constraint(c)
-            why = _scalar_name_problem(name, analyses)
-            if why:
-                err(f"constraints[{i}]", why)
-        except ValueError as exc:
-            err(f"constraints[{i}]", str(exc))
-    if settings.method == "nsga2" and not settings.objectives:
-        err("objectives", "nsga2 needs at least one objective ('max NAME' or 'min NAME')")
-    if settings.scheduler and "://" not in settings.scheduler and ":" not in settings.scheduler:
-        err("scheduler", f"expected a scheduler address like tcp://host:8786, got "
-                         f"{settings.scheduler!r}")
-    return (None if errors else settings), errors
-
-
-def _scalar_name_problem(name: str, analyses: Mapping) -> str | None:
-    kind = name.split(".", 1)[0]
-    if kind == "verification":
-        return None
-    a = analyses.get(kind)
-    if a is None or not a.enabled:
-        on = [k for k, v in analyses.items() if v.enabled]
-        return (f"expected a scalar of an enabled analysis ({', '.join(on)}), got {name!r}")
-    return None
-
-
-def _target_problem(t: str, desc, analyses: Mapping) -> str | None:
-    parts = t.split(".")
-    head = parts[0]
-    if head == "geometry" and len(parts) == 2:
-        if desc is not None and parts[1] not in desc.geometry:
-            return (f"unknown geometry parameter {parts[1]!r} of {desc.name!r} (expected one "
-                    f"of: {', '.join(desc.geometry)})")
-        return None
-    if head == "bodies" and len(parts) == 3:
-        if parts[2] != "mass":
-            return f"expected bodies.BODY.mass, got {t!r}"
-        if desc is not None and parts[1] not in desc.bodies:
-            return f"unknown body {parts[1]!r} (expected one of: {', '.join(desc.bodies)})"
-        return None
-    if head == "actuators" and len(parts) == 3:
-        if parts[1] not in ("q1", "q2", "q3") or parts[2] not in ("min", "max", "length"):
-            return f"expected actuators.q1|q2|q3.min|max|length, got {t!r}"
-        return None
-    if head == "analyses" and len(parts) == 3:
-        a = analyses.get(parts[1])
-        if a is None or not a.enabled:
-            return f"analysis {parts[1]!r} is not enabled in this study"
-        v = getattr(a.settings, parts[2], None)
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            return (f"expected a numeric setting of [analyses.{parts[1]}], got {parts[2]!r}")
-        return None
-    return ("expected geometry.KEY, bodies.BODY.mass, actuators.qK.min|max|length or "
-            f"analyses.KIND.FIELD, got {t!r}")
-
-
-def sweep_to_table(s: SweepSettings) -> dict:
-    from workbench.studies.settings import settings_to_table
-
-    return settings_to_table(s)
 
 
 # --- variants -----------------------------------------------------------------------------
@@ -319,269 +73,6 @@ def make_variants(s: SweepSettings) -> list[dict[str, float]]:
             out.append(row)
         return out
     raise ValueError(f"no fixed variant list for method {s.method!r}")
-
-
-# --- one variant (runs in a worker process) ------------------------------------------------
-def base_payload(study) -> dict:
-    """What every worker needs, once: the study as plain data (a few kB)."""
-    s = study.sweep
-    key = s.robot or study.robots[0].key
-    d = study.to_dict()
-    d.pop("sweep", None)
-    d["robots"] = [r for r in d["robots"] if r["key"] == key]
-    return {"study": d, "base_dir": str(study.base_dir), "source": study.source,
-            "parameters": [{"name": p.name, "targets": list(p.targets)} for p in s.parameters],
-            "strokes": s.strokes, "keep_dir": None}
-
-
-def _set(d: dict, path: list[str], value) -> None:
-    for k in path[:-1]:
-        d = d.setdefault(k, {})
-    d[path[-1]] = value
-
-
-_REFERENCE: dict = {}
-
-
-def _reference(robot: str, overrides, base_dir: Path):
-    """The base robot's strokes and its actuator values (and reachability) at the origin, the
-    same for every variant of a sweep: read and solved once per worker (a few entries kept,
-    keyed on the robot file's path, size and modification time and on the overrides)."""
-    from workbench.robots import build_robot
-    from workbench.robots.description import load_description, resolve_robot_path
-
-    path = resolve_robot_path(robot, base_dir)
-    st = path.stat()
-    key = (str(path), st.st_size, st.st_mtime_ns, json.dumps(overrides, sort_keys=True,
-                                                              default=str))
-    hit = _REFERENCE.get(key)
-    if hit is None:
-        ref = load_description(robot, overrides or None, base_dir)
-        q0, _, ok0 = build_robot(ref).solve_ik(np.zeros((1, 3)))
-        hit = ({k: tuple(v) for k, v in ref.strokes.items()}, q0.copy(), ok0.copy())
-        if len(_REFERENCE) > 16:
-            _REFERENCE.clear()
-        _REFERENCE[key] = hit
-    return hit
-
-
-def _variant_table(base: dict, values: Mapping[str, float]) -> dict:
-    """The study table of one variant (the base with the variant's values written in)."""
-    import copy
-
-    from workbench.robots.description import load_description
-
-    t = copy.deepcopy(base["study"])
-    entry = t["robots"][0]
-    ov = entry.setdefault("overrides", {})
-    stroke_edits = []
-    for p in base["parameters"]:
-        v = float(values[p["name"]])
-        for target in p["targets"]:
-            parts = target.split(".")
-            if parts[0] in ("geometry", "bodies"):
-                _set(ov, parts, v)
-            elif parts[0] == "analyses":
-                t["analyses"].setdefault(parts[1], {})[parts[2]] = v
-            else:
-                stroke_edits.append((parts[1], parts[2], v))
-    if base["strokes"] == "follow" or stroke_edits:
-        bdir = Path(base["base_dir"])
-        ref_strokes, q0, ok0 = _reference(entry["robot"],
-                                          base["study"]["robots"][0].get("overrides"), bdir)
-        strokes = {k: list(v) for k, v in ref_strokes.items()}
-        if base["strokes"] == "follow":
-            from workbench.robots import build_robot
-
-            var = build_robot(load_description(entry["robot"], ov or None, bdir))
-            q1, _, ok1 = var.solve_ik(np.zeros((1, 3)))
-            if ok0[0] and ok1[0]:
-                for i, k in enumerate(("q1", "q2", "q3")):
-                    d = float(q1[0, i] - q0[0, i])
-                    strokes[k] = [strokes[k][0] + d, strokes[k][1] + d]
-        for k, end, v in stroke_edits:
-            lo, hi = strokes[k]
-            if end == "min":
-                strokes[k] = [v, hi]
-            elif end == "max":
-                strokes[k] = [lo, v]
-            else:
-                m = 0.5 * (lo + hi)
-                strokes[k] = [m - v / 2, m + v / 2]
-        ov["actuators"] = strokes
-    return t
-
-
-def _one_line(exc: BaseException) -> str:
-    if isinstance(exc, InputErrors):
-        msgs = [e.message + (f" ({e.key})" if e.key else "") for e in exc.errors]
-        return "; ".join(msgs[:3]) + (f"; and {len(msgs) - 3} more" if len(msgs) > 3 else "")
-    if isinstance(exc, InputError):
-        return exc.message + (f" ({exc.key})" if exc.key else "")
-    text = str(exc).splitlines()[0] if str(exc) else ""
-    return f"{type(exc).__name__}: {text}"
-
-
-def run_variant(base: dict, index: int, values: Mapping[str, float]) -> dict:
-    """Run one variant; never raises for the variant's own problems (a row with its reason).
-
-    Returns
-    -------
-    dict
-        ``{"variant", "status", "reason", "values", "scalars", "seconds"}``.
-    """
-    from workbench.studies.study import parse_study
-
-    t0 = time.perf_counter()
-    row = {"variant": int(index), "status": "ok", "reason": "", "values": dict(values),
-           "scalars": {}}
-    try:
-        table = _variant_table(base, values)
-        study = parse_study(table, source=base["source"], base_dir=Path(base["base_dir"]),
-                            check_robots=True, check_reachability=True)
-        if base.get("keep_dir"):
-            from workbench.studies.runner import run_study
-
-            res = run_study(study, Path(base["keep_dir"]) / f"{index:05d}", formats=())
-            live = res.runs[0]
-            results, verification, declared = live.results, res.verification, live.declared
-        else:
-            results, verification, declared = _run_analyses(study)
-        row["scalars"] = variant_scalars(results, verification)
-        row["units"] = declared_units(declared)
-        bad = [c for c in verification.get("checks", []) if not c.get("passed", True)]
-        if bad:
-            row["status"] = "check-failed"
-            row["reason"] = "; ".join(f"{c['check']} = {c['value']!r} (tolerance "
-                                      f"{c['tolerance']!r})" for c in bad[:3])
-    except (InputError, InputErrors) as exc:
-        row.update(status="failed", reason=_one_line(exc), scalars={})
-    except Cancelled:
-        raise
-    except Exception as exc:  # noqa: BLE001 - a variant that breaks is a row, not the end
-        row.update(status="failed", reason=_one_line(exc), scalars={})
-    row["seconds"] = time.perf_counter() - t0
-    return row
-
-
-def _run_analyses(study):
-    """Every enabled analysis of the one robot, as :func:`run_study` runs them (the analysis
-    protocol: exactly the declared inputs, the declarations, the declared checks; no files).
-
-    Returns
-    -------
-    results : dict of kind to result object
-    verification : dict
-        ``{"passed", "checks"}`` as in results.json.
-    declared : dict of kind to :class:`workbench.analysis.contract.Declared`
-    """
-    from workbench.robots import build_robot
-    from workbench.studies.registry import ANALYSES
-    from workbench.studies.runner import RobotRun, verification_summary
-
-    entry = study.robots[0]
-    robot = build_robot(entry.description)
-    run = RobotRun(entry.key, entry.description.name, robot)
-    for kind in study.enabled_kinds():
-        ak = ANALYSES[kind].protocol()
-        settings = study.settings(kind)
-        res = ak.run(robot, settings, {k: run.results[k] for k in ak.needs}, None, None)
-        run.results[kind] = res
-        run.declared[kind] = ak.declare(res, settings)
-    return run.results, verification_summary([run]), run.declared
-
-
-def run_batch(base: dict, batch: list[tuple[int, dict]]) -> tuple[list[dict], float, float]:
-    """A task: several variants in one go (batched so the per-task overhead stays small).
-
-    Returns
-    -------
-    rows : list of dict
-    seconds : float
-        Wall time spent inside the worker on this task.
-    cpu_seconds : float
-        CPU time of the worker process on this task (below ``seconds`` when the machine is
-        shared: their ratio is the share of a core the worker got).
-    """
-    t0, c0 = time.perf_counter(), time.process_time()
-    rows = [run_variant(base, i, v) for i, v in batch]
-    return rows, time.perf_counter() - t0, time.process_time() - c0
-
-
-# --- the scalars of a variant (the one place to re-point to declared contracts) -------------
-_SKIP = {"settings", "timing", "timings", "kind_names", "joint_names", "robot", "law", "slices",
-         "grid"}
-
-#: units by the last part of a flattened name (until analyses declare their scalars)
-_UNITS = (
-    ("workspace.volume", "m^3"), ("workspace.bounding_box", "m"), ("workspace.cube", "m"),
-    ("maps.gci", "1"), ("maps.fraction", "1"), ("maps.transmission", "1"), ("maps.psi", "1"),
-    ("trajectory.duration", "s"), ("trajectory.time_step", "s"), ("trajectory.samples", ""),
-    ("trajectory.max_abs_qdd", "m/s^2"), ("trajectory.max_abs_qd", "m/s"),
-    ("trajectory.max_speed", "m/s"), ("trajectory.max_acceleration", "m/s^2"),
-    ("trajectory.", "m"),
-    ("dynamics.total_moving_mass", "kg"), ("dynamics.peak_power", "W"),
-    ("dynamics.energy", "J"), ("dynamics.total_energy", "J"), ("dynamics.", "N"),
-    ("verification.", "1"),
-)
-
-
-def scalar_unit(name: str) -> str:
-    """Unit of a flattened scalar name ('' when unknown)."""
-    for prefix, unit in _UNITS:
-        if name.startswith(prefix):
-            return unit
-    return ""
-
-
-def _flatten(prefix: str, v, out: dict) -> None:
-    if isinstance(v, Mapping):
-        for k, x in v.items():
-            if k not in _SKIP:
-                _flatten(f"{prefix}.{k}", x, out)
-    elif isinstance(v, (list, tuple)):
-        if all(isinstance(x, (int, float)) and not isinstance(x, bool) or x is None for x in v):
-            for i, x in enumerate(v):
-                _flatten(f"{prefix}[{i}]", x, out)
-    elif isinstance(v, bool):
-        out[prefix] = float(v)
-    elif isinstance(v, (int, float)):
-        out[prefix] = float(v)
-    elif v is None:
-        out[prefix] = float("nan")
-
-
-def declared_units(declared: Mapping[str, Any]) -> dict[str, str]:
-    """``{flattened name: unit}`` of every declared scalar (``"kind.key"``, and
-    ``"kind.key[i]"`` for each component), from the analyses' declarations."""
-    out = {}
-    for kind, decl in declared.items():
-        for d in decl.scalars:
-            out[f"{kind}.{d.key}"] = d.unit
-            for i in range(len(d.components)):
-                out[f"{kind}.{d.key}[{i}]"] = d.unit
-    return out
-
-
-def variant_scalars(results: Mapping[str, Any], verification: Mapping | None = None
-                    ) -> dict[str, float]:
-    """Every numeric scalar of one robot's results, flattened: ``{"kind.a.b[i]": value}``.
-
-    Parameters
-    ----------
-    results : dict of str to result object
-        ``RobotRun.results`` of :mod:`workbench.studies.runner` (each with ``.scalars()``).
-    verification : dict, optional
-        ``verification_summary`` output: adds ``verification.passed`` (1 or 0).
-    """
-    from workbench.studies.runner import jsonable
-
-    out: dict[str, float] = {}
-    for kind, res in results.items():
-        _flatten(kind, jsonable(res.scalars()), out)
-    if verification is not None and verification.get("checks"):
-        out["verification.passed"] = float(bool(verification.get("passed", True)))
-    return out
 
 
 # --- table ------------------------------------------------------------------------------------
@@ -628,26 +119,6 @@ def write_table_text(rows: list[dict], settings: SweepSettings, extra: Mapping[s
 
 
 # --- Pareto front -------------------------------------------------------------------------------
-def objective_matrix(rows: list[dict], settings: SweepSettings):
-    """Objectives as minimisation (N, k), constraint violations (N, m), usable mask (N,)."""
-    objs = [parse_objective(o) for o in settings.objectives]
-    cons = [parse_constraint(c) for c in settings.constraints]
-    n = len(rows)
-    F = np.full((n, len(objs)), np.nan)
-    G = np.zeros((n, len(cons)))
-    for i, r in enumerate(rows):
-        s = r["scalars"]
-        for j, (sense, name) in enumerate(objs):
-            v = s.get(name, np.nan)
-            F[i, j] = -v if sense == "max" else v
-        for j, (name, op, bound) in enumerate(cons):
-            v = s.get(name, np.nan)
-            G[i, j] = (bound - v) if op == ">=" else (v - bound)
-    usable = np.array([r["status"] == "ok" for r in rows], bool) & np.all(np.isfinite(F), 1)
-    G = np.where(np.isfinite(G), G, np.inf)
-    return F, G, usable
-
-
 def pareto_mask(F: np.ndarray, ok: np.ndarray) -> np.ndarray:
     """Non-dominated rows among ``ok`` (minimisation), shape (N,)."""
     idx = np.flatnonzero(ok)
@@ -759,7 +230,7 @@ def run_sweep(study, out_dir: str | Path, progress: Callable[[float, str], None]
     t_start = time.perf_counter()
     if not isinstance(study, Study):
         study = load_study(study)
-    s = study.sweep
+    s = study.sections.get("sweep")
     if s is None:
         raise InputError("the study has no [sweep] table", study.source, "sweep")
     out_dir = Path(out_dir).resolve()
@@ -831,7 +302,7 @@ def run_sweep(study, out_dir: str | Path, progress: Callable[[float, str], None]
         cols = table_columns(rows, s)
         punit = {p.name: p.unit for p in s.parameters}
         meta = {"schema_version": SWEEP_SCHEMA_VERSION, "study": study.source,
-                "study_sha256": study.sha256, "sweep": sweep_to_table(s),
+                "study_sha256": study.sha256, "sweep": settings_to_table(s),
                 "variants": len(rows),
                 "failed": [{"variant": r["variant"], "status": r["status"], "reason": r["reason"]}
                            for r in rows if r["status"] != "ok"],

@@ -163,7 +163,7 @@ def setting_words(kind: str) -> dict:
     """``{setting: (label in words with its unit, the setting's one-sentence doc)}`` of an
     analysis kind (or of the ``mass_matching`` section), from its settings dataclass (the same
     metadata as the templates and the schema)."""
-    from workbench.studies.settings import settings_docs
+    from workbench.settings import settings_docs
 
     cls = _section_class(kind)
     if cls is None:

@@ -1,15 +1,21 @@
-"""The analyses a study can ask for: stable ``kind`` strings to the modules that implement them.
+"""What a study can ask for: analyses and top-level sections, by name, and the modules that
+implement them.
 
-A study file names analyses by these kind strings (``[analyses.workspace]``), never by Python
+A study file names analyses by stable kind strings (``[analyses.workspace]``), never by Python
 class paths, so modules can move without breaking saved studies. Each module publishes one
 :class:`workbench.analysis.contract.Analysis` named ``ANALYSIS`` (settings class, needed kinds,
-``run``, ``declare``, result class); modules are imported only when used.
+``run``, ``declare``, ``cost``, result class); modules are imported only when used.
+
+A feature above the studies layer that adds a top-level table to study files (the design
+package's ``[sweep]``) is registered the same way, as a :class:`Section` named ``SECTION``:
+the study loader validates and saves the table through it and never imports that package.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import importlib
+from typing import Callable
 
 
 @dataclasses.dataclass(frozen=True)
@@ -46,10 +52,6 @@ class AnalysisKind:
     def title(self) -> str:
         return self.protocol().title
 
-    def available(self) -> None:
-        """Always None: every analysis ships with the workbench (kept for callers that ask)."""
-        return None
-
 
 #: In the order they run for each robot (an analysis after the ones it needs).
 ANALYSES: dict[str, AnalysisKind] = {a.kind: a for a in (
@@ -63,5 +65,44 @@ ANALYSES: dict[str, AnalysisKind] = {a.kind: a for a in (
 )}
 
 
-def analysis_kinds() -> list[str]:
-    return list(ANALYSES)
+@dataclasses.dataclass(frozen=True)
+class Section:
+    """A top-level table of study files that a module above the studies layer declares.
+
+    Attributes
+    ----------
+    name : str
+        The table's name in study files (``sweep``).
+    settings : type
+        Its settings dataclass (:mod:`workbench.settings`: saving and the JSON Schema).
+    parse : callable(table, source, robots, analyses) -> (settings or None, list of InputError)
+        Validation of the table against the study's robots (:class:`RobotEntry` with their
+        descriptions) and analyses (kind to :class:`AnalysisEntry`).
+    title : str
+        One line for the schema.
+    """
+
+    name: str
+    settings: type
+    parse: Callable
+    title: str = ""
+
+
+@dataclasses.dataclass(frozen=True)
+class SectionKind:
+    """One registered top-level table: its name and the module whose ``SECTION`` reads it."""
+
+    name: str
+    module: str
+
+    def protocol(self) -> Section:
+        s = importlib.import_module(self.module).SECTION
+        if s.name != self.name:
+            raise RuntimeError(f"{self.module}.SECTION is {s.name!r}, registered as {self.name!r}")
+        return s
+
+
+#: Top-level tables of study files declared above the studies layer, in file order.
+SECTIONS: dict[str, SectionKind] = {s.name: s for s in (
+    SectionKind("sweep", "workbench.design.sweep_settings"),
+)}

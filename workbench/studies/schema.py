@@ -10,10 +10,10 @@ from __future__ import annotations
 import json
 import sys
 
-from workbench.studies.migrations import STUDY_SCHEMA_VERSION
-from workbench.studies.registry import ANALYSES
-from workbench.studies.settings import settings_schema
+from workbench.settings import settings_schema
 from workbench.studies.budget import LimitsSettings
+from workbench.studies.migrations import STUDY_SCHEMA_VERSION
+from workbench.studies.registry import ANALYSES, SECTIONS
 from workbench.studies.mass_matching import MassMatchingSettings
 from workbench.studies.study import STUDY_KIND, ReportSettings
 
@@ -22,8 +22,6 @@ def study_schema() -> dict:
     """The JSON Schema (draft 2020-12) of a current study file."""
     analyses = {}
     for kind, ak in ANALYSES.items():
-        if ak.available() is not None:
-            continue
         s = settings_schema(ak.settings_class(), extra={
             "enabled": {"type": "boolean", "default": True,
                         "description": "run this analysis (a missing table means false)"}})
@@ -64,18 +62,17 @@ def study_schema() -> dict:
             "robots": {"type": "array", "minItems": 1, "items": robot},
             "analyses": {"type": "object", "additionalProperties": False, "properties": analyses},
             "report": settings_schema(ReportSettings),
-            "sweep": _sweep_schema(),
+            **{name: _section_schema(sk.protocol()) for name, sk in SECTIONS.items()},
             "limits": settings_schema(LimitsSettings),
             "mass_matching": settings_schema(MassMatchingSettings),
         },
     }
 
 
-def _sweep_schema() -> dict:
-    from workbench.design.sweep import SweepSettings
-
-    s = settings_schema(SweepSettings)
-    s["description"] = "parameter sweep or optimisation of one robot (workbench sweep)"
+def _section_schema(section) -> dict:
+    s = settings_schema(section.settings)
+    if section.title:
+        s["description"] = section.title
     return s
 
 

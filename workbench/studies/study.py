@@ -40,14 +40,14 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from workbench.errors import InputError, InputErrors
-from workbench.fileio import write_atomic
 from workbench import safetoml
+from workbench.errors import (InputError, InputErrors, did_you_mean, misspelt, unknown_key,
+                             without_knock_on)
+from workbench.fileio import write_atomic
+from workbench.settings import field_specs, parse_settings, settings_docs, settings_to_table
 from workbench.studies import budget, tomlwrite
 from workbench.studies.migrations import STUDY_SCHEMA_VERSION, migrate
-from workbench.studies.registry import ANALYSES
-from workbench.studies.settings import (defaults_table, field_specs, parse_settings,
-                                        settings_docs, settings_to_table)
+from workbench.studies.registry import ANALYSES, SECTIONS
 
 STUDY_KIND = "study"
 
@@ -145,8 +145,10 @@ class Study:
     sha256: str = ""
     migrated_from: int | None = None
     limits: budget.LimitsSettings = field(default_factory=budget.LimitsSettings)
-    #: :class:`workbench.design.sweep.SweepSettings` of a ``[sweep]`` table, or None
-    sweep: Any = None
+    #: settings of the registered top-level tables the study has, by name
+    #: (:data:`workbench.studies.registry.SECTIONS`: ``"sweep"`` ->
+    #: :class:`workbench.design.sweep_settings.SweepSettings`)
+    sections: dict = field(default_factory=dict)
     #: :class:`workbench.studies.mass_matching.MassMatchingSettings` of a ``[mass_matching]``
     #: table, or None; the robots' descriptions are the scaled ones
     mass_matching: Any = None
@@ -172,7 +174,7 @@ class Study:
             "analyses": {k: a.to_dict() for k, a in self.analyses.items()},
             "report": settings_to_table(self.report),
             "limits": settings_to_table(self.limits),
-            **({"sweep": _sweep_table(self.sweep)} if self.sweep is not None else {}),
+            **{name: settings_to_table(s) for name, s in self.sections.items()},
             **({"mass_matching": settings_to_table(self.mass_matching)}
                if self.mass_matching is not None else {}),
         }
@@ -286,10 +288,11 @@ def parse_study(data: Mapping, source: str = "<memory>", base_dir: Path | None =
     migrated_from = version if version != STUDY_SCHEMA_VERSION else None
 
     top = {"schema_version", "kind", "name", "description", "robots", "analyses", "report",
-           "limits", "sweep", "mass_matching"}
+           "limits", "mass_matching", *SECTIONS}
     for k in data:
         if k not in top:
-            err(k, f"unknown key (expected one of: {', '.join(sorted(top))})")
+            err(k, unknown_key(k, data[k], top))
+    typos = misspelt(data, top)         # [[robot]]: "robots: missing" goes unsaid
     kind = data.get("kind", STUDY_KIND)
     if kind != STUDY_KIND:
         err("kind", f"expected {STUDY_KIND!r}, got {kind!r}")
@@ -360,15 +363,11 @@ def parse_study(data: Mapping, source: str = "<memory>", base_dir: Path | None =
         at = {}
     for k in at:
         if k not in ANALYSES:
-            err(f"analyses.{k}", f"unknown analysis (expected one of: {', '.join(ANALYSES)})")
+            err(f"analyses.{k}", f"unknown analysis (expected one of: {', '.join(ANALYSES)}"
+                                 f"{did_you_mean(k, ANALYSES)})")
     for kind_, ak in ANALYSES.items():
         p = f"analyses.{kind_}"
         table = at.get(kind_)
-        why = ak.available()
-        if why is not None:
-            if table is not None and (not isinstance(table, Mapping) or table.get("enabled", True)):
-                err(p, f"this installation cannot run the {kind_} analysis ({why})")
-            continue
         cls = ak.settings_class()
         if table is not None and not isinstance(table, Mapping):
             err(p, f"expected a table, got {table!r}")
@@ -389,7 +388,7 @@ def parse_study(data: Mapping, source: str = "<memory>", base_dir: Path | None =
     for kind_, a in analyses.items():
         if a.enabled:
             for req in ANALYSES[kind_].requires:
-                if req in ANALYSES and ANALYSES[req].available() is None and not (
+                if req in ANALYSES and not (
                         req in analyses and analyses[req].enabled) and not any(
                         e.key and e.key.startswith(f"analyses.{req}") for e in errors):
                     err(f"analyses.{kind_}", f"needs the {req} analysis: add [analyses.{req}] "
@@ -419,83 +418,34 @@ def parse_study(data: Mapping, source: str = "<memory>", base_dir: Path | None =
             errors.extend(check_trajectory_reachable(robots, analyses["trajectory"].settings,
                                                      source))
 
-    sweep = None
-    if data.get("sweep") is not None:  # validated by the design package
-        from workbench.design.sweep import parse_sweep_table
-
-        sweep, problems = parse_sweep_table(data["sweep"], source, robots, analyses)
-        errors.extend(problems)
+    sections = {}
+    for name, sk in SECTIONS.items():   # tables read by the packages above (the design's sweep)
+        if data.get(name) is not None:
+            settings, problems = sk.protocol().parse(data[name], source, robots, analyses)
+            errors.extend(problems)
+            if settings is not None:
+                sections[name] = settings
 
     if errors:
-        raise InputErrors(errors)
+        raise InputErrors(without_knock_on(errors, typos))
     study = Study(name=name, description=description, robots=robots, analyses=analyses,
                   report=report, source=source, base_dir=base_dir, migrated_from=migrated_from,
-                  limits=limits or budget.LimitsSettings(), sweep=sweep,
+                  limits=limits or budget.LimitsSettings(), sections=sections,
                   mass_matching=matching)
     study.sha256 = sha256 or hashlib.sha256(
         json.dumps(study.to_dict(), sort_keys=True).encode()).hexdigest()
     return study
 
 
-def _sweep_table(sweep) -> dict:
-    from workbench.design.sweep import sweep_to_table
-
-    return sweep_to_table(sweep)
-
-
 def _tuples_table(t):
     return {k: _tuples(v) for k, v in t.items()} if isinstance(t, Mapping) else t
-
-
-#: Settings pairs that must satisfy ``low < high`` (a bound pair given as two fields).
-_ORDERED_PAIRS = (("psi_min", "psi_max", "velocity transmission factor bounds"),)
-
-
-def _cross_field(settings, source, path) -> list[InputError]:
-    """Checks across fields of one settings table (each field alone was already valid):
-    ``psi_min < psi_max``. One error per broken pair, on the lower field's key."""
-    out = []
-    for lo, hi, what in _ORDERED_PAIRS:
-        a, b = getattr(settings, lo, None), getattr(settings, hi, None)
-        if isinstance(a, (int, float)) and isinstance(b, (int, float)) and not a < b:
-            out.append(InputError(f"expected less than {hi} = {b!r} ({what} [{lo}, {hi}]), "
-                                  f"got {a!r}", source, f"{path}.{lo}"))
-    return out
-
-
-def _own_validate(settings, source, path) -> list[InputError]:
-    """Run a settings class' own ``validate(source)``; re-key its errors under ``path``."""
-    try:
-        settings.validate(source)
-    except InputErrors as exc:
-        return [_rekey(e, source, path) for e in exc.errors]
-    except InputError as exc:
-        return [_rekey(exc, source, path)]
-    except TypeError:
-        try:
-            settings.validate()
-        except InputErrors as exc:
-            return [_rekey(e, source, path) for e in exc.errors]
-        except InputError as exc:
-            return [_rekey(exc, source, path)]
-        except (ValueError, TypeError) as exc:
-            return [InputError(str(exc), source, path)]
-    except ValueError as exc:
-        return [InputError(str(exc), source, path)]
-    return []
-
-
-def _rekey(e: InputError, source, path) -> InputError:
-    key = e.key or ""
-    if not key.startswith(path):
-        key = f"{path}.{key}" if key else path
-    return InputError(e.message, source, key)
 
 
 def _load_robot(entry: RobotEntry, path: str, base_dir: Path, source: str,
                 errors: list[InputError]):
     """Validate one robot (file + overrides); record problems; return the description or None."""
-    from workbench.robots.description import load_description, resolve_robot_path
+    from workbench.robots import load_description
+    from workbench.robots.description import resolve_robot_path
 
     try:
         resolve_robot_path(entry.robot, base_dir)
@@ -619,9 +569,8 @@ def default_study(robots: list[str] | None = None, enabled: tuple[str, ...] | No
     robots = robots if robots is not None else bundled_names()
     table = {"schema_version": STUDY_SCHEMA_VERSION, "kind": STUDY_KIND, "name": name,
              "robots": [{"key": Path(r).stem, "robot": r} for r in robots], "analyses": {}}
-    for k, ak in ANALYSES.items():
-        if ak.available() is None:
-            table["analyses"][k] = {"enabled": enabled is None or k in enabled}
+    for k in ANALYSES:
+        table["analyses"][k] = {"enabled": enabled is None or k in enabled}
     return parse_study(table, check_robots=True, check_reachability=False)
 
 
