@@ -89,8 +89,9 @@ def run_dir(tmp_path_factory):
 @pytest.fixture(scope="module")
 def page(run_dir):
     from workbench.reporting import render_report
+    from workbench.studies.results import StudyResult
 
-    paths = render_report(run_dir, formats=("html",), interactive=True)
+    paths = render_report(StudyResult.load(run_dir), formats=("html",), interactive=True)
     return paths["html"]
 
 
@@ -210,6 +211,7 @@ def test_maps_and_dynamics_carry_the_saved_values(page, run_dir):
 
 def test_user_strings_are_escaped_and_rerender_is_identical(page, run_dir, tmp_path):
     from workbench.reporting import render_report
+    from workbench.studies.results import StudyResult
 
     html = page.read_text(encoding="utf-8")
     results, _ = _load(run_dir)
@@ -224,7 +226,8 @@ def test_user_strings_are_escaped_and_rerender_is_identical(page, run_dir, tmp_p
     copy.mkdir()
     for name in ("results.json", "arrays.npz"):
         shutil.copy(run_dir / name, copy / name)
-    again = render_report(copy, formats=("html",), interactive=True)["html"].read_bytes()
+    again = render_report(StudyResult.load(copy), formats=("html",),
+                          interactive=True)["html"].read_bytes()
     assert again == page.read_bytes()
 
 

@@ -286,7 +286,7 @@ def _saved_results(paper_run, tmp_path) -> Path:
 def test_rerender_is_byte_identical(paper_run, tmp_path):
     first = paper_run.reports["html"].read_bytes()
     copy = _saved_results(paper_run, tmp_path)
-    again = render_report(copy, formats=("html",))["html"].read_bytes()
+    again = render_report(StudyResult.load(copy), formats=("html",))["html"].read_bytes()
     assert again == first
     assert "Small &lt;study&gt; &amp; report" in first.decode() and \
         "Test &lt;author&gt; &amp; co" in first.decode()
@@ -298,7 +298,7 @@ def test_figures_drawn_in_parallel_processes_are_the_same_bytes(paper_run, tmp_p
     (one per core); the page is byte-identical to the one drawn in one process, here."""
     copy = _saved_results(paper_run, tmp_path)
     monkeypatch.setenv("WORKBENCH_REPORT_WORKERS", "1")
-    serial = render_report(copy, formats=("html",))["html"].read_bytes()
+    serial = render_report(StudyResult.load(copy), formats=("html",))["html"].read_bytes()
     from workbench.reporting.report import LAST_DRAW
     assert LAST_DRAW["processes"] == 1
     env = {**os.environ, "WORKBENCH_REPORT_WORKERS": "2"}
@@ -374,7 +374,7 @@ def test_pdf_missing_engine_still_writes_html(paper_run, tmp_path, monkeypatch):
     (copy / "report.pdf").unlink()
     monkeypatch.setattr(pdfmod, "pdf_engine_problem",
                         lambda: "PySide6.QtWebEngineCore is not installed")
-    paths = render_report(copy)
+    paths = render_report(StudyResult.load(copy))
     assert paths["html"].exists() and "pdf" not in paths
     assert "QtWebEngineCore is not installed" in paths.messages[0]
 
@@ -387,12 +387,15 @@ def test_while_printing_runs_once(paper_run, tmp_path, monkeypatch):
     copy = tmp_path / "once"
     shutil.copytree(paper_run.out_dir, copy)
     calls = []
-    render_report(copy, formats=("html",), while_printing=lambda: calls.append("html"))
+    render_report(StudyResult.load(copy), formats=("html",),
+                  while_printing=lambda: calls.append("html"))
     assert calls == ["html"]
-    paths = render_report(copy, formats=("html", "pdf"), while_printing=lambda: calls.append("pdf"))
+    paths = render_report(StudyResult.load(copy), formats=("html", "pdf"),
+                          while_printing=lambda: calls.append("pdf"))
     assert calls == ["html", "pdf"] and paths["pdf"].stat().st_size > 0
     monkeypatch.setattr(pdfmod, "pdf_engine_problem", lambda: "no engine here")
-    paths = render_report(copy, formats=("pdf",), while_printing=lambda: calls.append("none"))
+    paths = render_report(StudyResult.load(copy), formats=("pdf",),
+                          while_printing=lambda: calls.append("none"))
     assert calls == ["html", "pdf", "none"] and "pdf" not in paths
     # and the study run's own result, held in memory, is what its folder reads back as
     back = StudyResult.load(paper_run.out_dir)

@@ -317,6 +317,7 @@ def test_report_section_values_units_and_escaping(example_run, tmp_path):
     import re
 
     from workbench.reporting import fmt, render_report
+    from workbench.studies.results import StudyResult
     from workbench.studies.runner import run_study
 
     res, out = example_run
@@ -368,7 +369,7 @@ def test_report_section_values_units_and_escaping(example_run, tmp_path):
     assert re.findall(r'<td class="([^"]*)"', row) == ["num best", "num"]
     assert "<script>" not in t2 and "<b>synth</b>" not in t2
     # re-rendering from the saved results gives the same bytes
-    render_report(tmp_path / "o2", ["html"])
+    render_report(StudyResult.load(tmp_path / "o2"), ["html"])
     assert (tmp_path / "o2" / "report.html").read_text() == t2
 
 

@@ -1,8 +1,8 @@
 """Reports: figures (SVG, :mod:`svgplot`), HTML (jinja2) and PDF.
 
-``render_report(results_dir, formats=("html", "pdf"))`` reads ``results.json`` and
-``arrays.npz`` of a study's results directory and writes ``report.html`` (self-contained) and
-``report.pdf`` (QtWebEngine in a child process; this package never imports Qt itself).
+``render_report(StudyResult.load(results_dir), formats=("html", "pdf"))`` writes
+``report.html`` (self-contained) and ``report.pdf`` (QtWebEngine in a child process; this
+package never imports Qt itself) into a study's results folder.
 """
 
 from workbench.reporting.report import SECTIONS, ReportPaths, fmt, render_html, render_report

@@ -1,4 +1,5 @@
-"""``workbench export RESULTS_DIR --format csv``: every saved array as CSV, for any tool.
+"""Every saved array of a study's results as CSV, for any tool (``workbench export RESULTS_DIR
+--format csv``, :mod:`workbench.studies.report_commands`).
 
 One file per array, ``{robot}/{analysis}/{name}.csv`` under ``RESULTS_DIR/csv`` (or ``-o DIR``),
 beside a ``README.txt`` listing each file with its label, shape and unit. The first row of each
@@ -12,12 +13,10 @@ MATLAB reads a file with ``readmatrix(file)`` (the header row is skipped) or ``r
 from __future__ import annotations
 
 import io
-import sys
 from pathlib import Path
 
 import numpy as np
 
-from workbench.errors import InputError
 from workbench.fileio import write_atomic
 
 FORMATS = ("csv",)
@@ -47,13 +46,13 @@ def array_csv(info, a: np.ndarray) -> str:
     return out.getvalue()
 
 
-def export_csv(results_dir, out_dir=None) -> list[Path]:
-    """Write every array of a results folder as CSV; return the files written (README last)."""
-    from workbench.studies.results import StudyResult
-
-    res = StudyResult.load(results_dir)
-    out = Path(out_dir) if out_dir else Path(results_dir) / "csv"
-    lines = [f"Arrays of {Path(results_dir).resolve()} (study {res.study.get('name', '')!r}), "
+def export_csv(res, out_dir=None) -> list[Path]:
+    """Write every array of a study's results (a :class:`workbench.studies.results.StudyResult`)
+    as CSV, under ``out_dir`` (default: ``csv`` in its results folder); return the files written
+    (README last)."""
+    results_dir = Path(res.folder)
+    out = Path(out_dir) if out_dir else results_dir / "csv"
+    lines = [f"Arrays of {results_dir.resolve()} (study {res.study.get('name', '')!r}), "
              "one CSV file each.", "First row: column names with their unit in brackets; "
              "numbers with 17 significant digits.", "Booleans are written 0/1.", "",
              "file | what | shape | unit"]
@@ -73,21 +72,3 @@ def export_csv(results_dir, out_dir=None) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     write_atomic(readme, "\n".join(lines) + "\n")
     return written + [readme]
-
-
-def add_arguments(parser, name: str) -> None:
-    parser.add_argument("results_dir", metavar="RESULTS_DIR",
-                        help="a study's results folder (with results.json and arrays.npz)")
-    parser.add_argument("--format", default="csv", metavar="FORMAT",
-                        help="file format: csv (default)")
-    parser.add_argument("-o", "--output", metavar="DIR",
-                        help="folder for the files (default: RESULTS_DIR/csv)")
-
-
-def run(args) -> int:
-    if args.format not in FORMATS:
-        raise InputError(f"unknown export format {args.format!r} (expected csv)", "--format")
-    files = export_csv(args.results_dir, args.output)
-    print(f"workbench export: {len(files) - 1} arrays", file=sys.stderr)
-    print(files[-1])
-    return 0

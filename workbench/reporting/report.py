@@ -1,7 +1,8 @@
 """Render a study's saved results (results.json + arrays.npz) as report.html and report.pdf.
 
-The report reads the results folder through :meth:`workbench.studies.results.StudyResult.load`
-and nothing else: labels, units and which direction is better come from the declarations the
+The report renders a :class:`workbench.studies.results.StudyResult` (the one reader of a
+results folder, :meth:`~workbench.studies.results.StudyResult.load`, in the layer above) and
+nothing else: labels, units and which direction is better come from the declarations the
 analyses saved beside their values (never from key names). It reads nothing but the results
 directory, so ``workbench report DIR`` gives the same
 bytes as the run that wrote it: no clock, no random ids, figures written by :mod:`svgplot`
@@ -19,7 +20,6 @@ import functools
 import json
 import math
 import os
-import sys
 import time
 from pathlib import Path
 from typing import Any, Iterable, Mapping
@@ -640,17 +640,19 @@ def preload() -> None:
     _environment().get_template("report.html.j2")
 
 
-def render_report(results_dir: str | os.PathLike, formats: Iterable[str] = ("html", "pdf"),
+def render_report(result, formats: Iterable[str] = ("html", "pdf"),
                   *, pdf_timeout: float = 120.0, interactive: bool = False,
-                  pdf_engine=None, result=None, while_printing=None) -> ReportPaths:
-    """Write ``report.html`` (and ``report.pdf``) into a results directory.
+                  pdf_engine=None, while_printing=None) -> ReportPaths:
+    """Write ``report.html`` (and ``report.pdf``) into the results folder of ``result``.
 
-    Reads only ``results.json`` and ``arrays.npz`` from ``results_dir``. The HTML is always
-    written when a PDF is asked for (the PDF is printed from it).
+    The HTML is always written when a PDF is asked for (the PDF is printed from it).
 
     Parameters
     ----------
-    results_dir : path
+    result : workbench.studies.results.StudyResult
+        The results to render (``StudyResult.load(folder)``, or a study run's, in memory);
+        the files go into ``result.folder``. This layer renders results, it does not read
+        folders: the studies layer above it does.
     formats : iterable of {"html", "pdf"}
     pdf_timeout : float
         Seconds allowed to the QtWebEngine child process.
@@ -658,8 +660,6 @@ def render_report(results_dir: str | os.PathLike, formats: Iterable[str] = ("htm
         Add the interactive (plotly) figures to the HTML; the PDF prints the static ones.
     pdf_engine : workbench.reporting.pdf.PdfEngine, optional
         A PDF child started ahead of time (a study run starts it with its analyses); used up.
-    result : workbench.studies.results.StudyResult, optional
-        The results of ``results_dir`` already in memory (a study run's): not read again.
     while_printing : callable(), optional
         Called once, while the PDF child prints (or once the HTML is written, when no PDF is
         printed): a study run deflates its arrays then. Its exceptions propagate.
@@ -675,14 +675,11 @@ def render_report(results_dir: str | os.PathLike, formats: Iterable[str] = ("htm
     if bad:
         from workbench.errors import InputError
         raise InputError(f"unknown report format {bad[0]!r} (expected html, pdf)",
-                         source=str(results_dir), key="format")
-    d = Path(results_dir)
+                         source=str(result.folder), key="format")
+    d = Path(result.folder)
     out = ReportPaths()
     t0 = time.perf_counter()
-    from workbench.studies.results import StudyResult
-
-    html, static = _render_variants(result if result is not None else StudyResult.load(d),
-                                    interactive)
+    html, static = _render_variants(result, interactive)
     html_path = d / "report.html"
     write_atomic(html_path, html)
     out["html"] = html_path
@@ -716,11 +713,3 @@ def render_report(results_dir: str | os.PathLike, formats: Iterable[str] = ("htm
         pdf_engine.close()
     meanwhile()
     return out
-
-
-def main(argv=None) -> int:  # pragma: no cover - convenience: python -m workbench.reporting.report
-    paths = render_report(argv[0] if argv else sys.argv[1])
-    for m in paths.messages:
-        print(m, file=sys.stderr)
-    print(paths.get("pdf", paths["html"]))
-    return 0

@@ -219,11 +219,11 @@ def _preload_report() -> None:
     preload()
 
 
-def _render(results_dir: Path, formats, pdf_engine=None, result=None,
+def _render(result: StudyResult, formats, pdf_engine=None,
             while_printing=None) -> tuple[dict, list[str]]:
     from workbench.reporting.report import render_report
 
-    out = render_report(results_dir, list(formats), pdf_engine=pdf_engine, result=result,
+    out = render_report(result, list(formats), pdf_engine=pdf_engine,
                         while_printing=while_printing)
     return dict(out), list(out.messages)
 
@@ -566,7 +566,7 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
             report(state["step"] / n_steps, f"report ({', '.join(formats)})")
             t0 = time.perf_counter()
             try:
-                reports, messages = _render(tmp, formats, pdf_engine, result, save)
+                reports, messages = _render(result, formats, pdf_engine, save)
             except (Cancelled, KeyboardInterrupt, MemoryError):
                 raise
             except Exception as exc:          # noqa: BLE001 - said, and the results are kept

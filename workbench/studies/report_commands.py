@@ -1,10 +1,15 @@
-"""``workbench report RESULTS_DIR [--format html,pdf] [--interactive|--static]``: re-render a
-saved study's report.
+"""The commands over a saved study's results folder, read through
+:meth:`workbench.studies.results.StudyResult.load` (the reporting layer below renders what it
+is given and reads no folder itself):
 
-Reads only results.json and arrays.npz (nothing is recomputed); the HTML is interactive by
-default (plotly figures embedded, still one offline file; ``--static``: images only), the PDF
+``workbench report RESULTS_DIR [--format html,pdf] [--interactive|--static]`` re-renders the
+report. Reads only results.json and arrays.npz (nothing is recomputed); the HTML is interactive
+by default (plotly figures embedded, still one offline file; ``--static``: images only), the PDF
 always prints the static figures. The size of each file written goes to stderr; the last line
 on stdout is the path of the report (the PDF when it was written, else the HTML).
+
+``workbench export RESULTS_DIR --format csv [-o DIR]`` writes every saved array as CSV
+(:mod:`workbench.reporting.export`).
 """
 
 from __future__ import annotations
@@ -16,6 +21,14 @@ from workbench.errors import InputError
 
 
 def add_arguments(parser, name: str) -> None:
+    if name == "export":
+        parser.add_argument("results_dir", metavar="RESULTS_DIR",
+                            help="a study's results folder (with results.json and arrays.npz)")
+        parser.add_argument("--format", default="csv", metavar="FORMAT",
+                            help="file format: csv (default)")
+        parser.add_argument("-o", "--output", metavar="DIR",
+                            help="folder for the files (default: RESULTS_DIR/csv)")
+        return
     parser.add_argument("results_dir", metavar="RESULTS_DIR",
                         help="a study's results folder (with results.json and arrays.npz)")
     parser.add_argument("--format", default="html,pdf", metavar="FORMATS",
@@ -31,14 +44,17 @@ def add_arguments(parser, name: str) -> None:
 
 
 def run(args) -> int:
+    if args.command == "export":
+        return _export(args)
     d = Path(args.results_dir)
     if not (d / "results.json").is_file():
         raise InputError("no results.json here (expected a study results folder)",
                          source=str(d))
     formats = [f.strip() for f in args.format.split(",") if f.strip()]
     from workbench.reporting import render_report
+    from workbench.studies.results import StudyResult
 
-    paths = render_report(d, formats=formats, pdf_timeout=args.pdf_timeout,
+    paths = render_report(StudyResult.load(d), formats=formats, pdf_timeout=args.pdf_timeout,
                           interactive=args.interactive)
     for m in paths.messages:
         print(m, file=sys.stderr)
@@ -54,6 +70,18 @@ def run(args) -> int:
         if fmt_ != "pdf" and "pdf" in paths:
             print(p)
     print(paths["pdf"] if "pdf" in paths else paths["html"])
+    return 0
+
+
+def _export(args) -> int:
+    from workbench.reporting.export import FORMATS, export_csv
+    from workbench.studies.results import StudyResult
+
+    if args.format not in FORMATS:
+        raise InputError(f"unknown export format {args.format!r} (expected csv)", "--format")
+    files = export_csv(StudyResult.load(args.results_dir), args.output)
+    print(f"workbench export: {len(files) - 1} arrays", file=sys.stderr)
+    print(files[-1])
     return 0
 
 
