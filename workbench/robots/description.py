@@ -307,7 +307,7 @@ class _Checker:
 def _tensor(ck: "_Checker", I6: np.ndarray, path: str) -> np.ndarray | None:
     """Symmetric 3x3 tensor from [Ixx, Iyy, Izz, Ixy, Ixz, Iyz], checked to be physical."""
     I = np.array([[I6[0], I6[3], I6[4]], [I6[3], I6[1], I6[5]], [I6[4], I6[5], I6[2]]])
-    with np.errstate(all="ignore"):  # huge entries: workbench.physical checks them scaled
+    with np.errstate(all="ignore"):  # huge entries: robots.physical checks them scaled
         ev = np.linalg.eigvalsh(I)
         tol = 1e-12 * max(1.0, float(np.abs(ev).max()))
         bad = ev.min() < -tol or (ev[0] + ev[1] < ev[2] - tol)
@@ -716,32 +716,7 @@ def parse_robot(data: Mapping[str, Any], source: str = "<memory>") -> RobotDescr
     ck.unknown(b, set(names), "bodies")
 
     if ck.errors:
-        raise InputErrors(ck.errors)
+        raise InputErrors(ck.problems())
     return RobotDescription(kind=kind_string(types), name=name, geometry=geometry,
                             strokes=strokes, joint_limits=limits, bodies=bodies, legs=legs,
                             source=source, raw=dict(data))
-
-
-def load_description(path_or_name: str | Path, overrides: Mapping | None = None,
-                     base_dir: Path | None = None) -> RobotDescription:
-    """Read and validate a robot file (path or bundled name), with optional overrides.
-
-    Parameters
-    ----------
-    path_or_name : str or Path
-        A path to a ``.toml`` robot file or a bundled name (``orthoglide``, ``1prrr-2prpar``).
-    overrides : mapping, optional
-        Tables merged into the file before validation, e.g. ``{"geometry": {"l4a": 0.35}}``.
-    base_dir : Path, optional
-        Folder that relative paths are resolved against (a study file's folder).
-    """
-    path = resolve_robot_path(path_or_name, base_dir)
-    data = read_toml(path)
-    if overrides:
-        data = merge_overrides(data, overrides)
-    try:
-        src = str(path.relative_to(Path.cwd()))
-    except ValueError:
-        src = str(path)
-    from workbench.physical import check_description
-    return check_description(parse_robot(data, source=src))

@@ -21,7 +21,7 @@ The robot file's own text (``RobotDescription.raw``) is scaled the same way (``m
 follows from a ``section`` follows its mass), so that a description rebuilt from it (a sweep
 variant, a geometry change) is the scaled robot, a link body still following its link.
 
-Bounds: ``total`` in (0, :data:`workbench.physical.BOUNDS` ``["mass"]``] kg, finite; the
+Bounds: ``total`` in (0, :data:`workbench.robots.physical.BOUNDS` ``["mass"]``] kg, finite; the
 scaled robot must stay within the physical bounds of a robot file (no inertia entry beyond
 ``BOUNDS["inertia"]``); a robot without mass cannot be scaled. Each problem is one line
 naming the study file and ``mass_matching.total``.
@@ -41,7 +41,7 @@ from typing import Mapping
 import numpy as np
 
 from workbench.errors import InputError
-from workbench.physical import BOUNDS, value_problems
+from workbench.robots.physical import BOUNDS, value_problems
 
 #: The study file table of this section.
 SECTION = "mass_matching"
@@ -127,7 +127,7 @@ def apply(robots, settings: MassMatchingSettings | None, source: str) -> list[In
 
 def parse(table, source: str) -> tuple[MassMatchingSettings | None, list[InputError]]:
     """The ``[mass_matching]`` table of a study (None when absent)."""
-    from workbench.studies.settings import parse_settings
+    from workbench.settings import parse_settings
 
     if table is None:
         return None, []
