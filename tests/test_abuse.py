@@ -202,7 +202,7 @@ def test_estimate_bounds_measured_memory(tmp_path):
         "kind = sys.argv[1]\n"
         "box = workspace.default_box(r)\n"
         "from workbench import kernels\n"
-        "kernels.compile_all()   # the JIT's own memory is a fixed cost, not the analysis'\n"
+        "kernels.compile_all(r)   # the JIT's own memory is a fixed cost, not the analysis'\n"
         "workspace.run_workspace(r, workspace.WorkspaceSettings(step=0.05))\n"
         "def status(key):\n"
         "    for line in open('/proc/self/status'):\n"
@@ -303,7 +303,7 @@ def test_documented_maxima_pass_the_budget():
 
     from workbench.robots import load_robot
     from workbench.studies import budget
-    from workbench.studies.settings import field_specs
+    from workbench.settings import field_specs
     from workbench.studies.study import default_study
 
     robots = [("og", load_robot("orthoglide")), ("pr", load_robot("1prrr-2prpar"))]

@@ -18,6 +18,7 @@ import workbench
 from workbench.analysis.dynamics import (
     DynamicsResult, DynamicsSettings, body_motions, inverse_dynamics, inverse_dynamics_cartesian,
     run_dynamics)
+from workbench.analysis.dynamics import _inverse_dynamics_block_numpy as NUMPY_PATH
 from workbench.analysis.trajectory import TrajectorySettings, run_trajectory
 
 ROBOTS = ("orthoglide", "1prrr-2prpar")
@@ -470,7 +471,7 @@ def test_fused_cartesian_dynamics_match_numpy_path(robot, gravity):
     locus both blow up (non-finite or |F| > 1e9 peak forces of the trajectory)."""
     from workbench.analysis import dynamics_kernels as dk
 
-    assert dk.dynamics_table(robot, gravity) is not None
+    assert dk.dynamics_table(robot, gravity, NUMPY_PATH) is not None
     rng = np.random.default_rng(11)
     P, v, a, sing = _cartesian_samples(robot, rng)
     F, lam, ok = inverse_dynamics_cartesian(robot, P, v, a, gravity=gravity)
@@ -503,10 +504,10 @@ def test_fused_joint_space_dynamics_match_numpy_path(robot):
     dth = np.concatenate([tr.dtheta, rng.normal(size=tr.dtheta.shape)])
     ddth = np.concatenate([tr.ddtheta, 10 * rng.normal(size=tr.ddtheta.shape)])
     for g in (G, 0.0):
-        assert dk.dynamics_table(rr, g) is not None
+        assert dk.dynamics_table(rr, g, NUMPY_PATH) is not None
         F, lam = inverse_dynamics(rr, th, dth, ddth, gravity=g)
         with dk.disabled():
-            assert dk.dynamics_table(rr, g) is None
+            assert dk.dynamics_table(rr, g, NUMPY_PATH) is None
             Fr, lamr = inverse_dynamics(rr, th, dth, ddth, gravity=g, chunk=500)
         got, ref = np.concatenate([F, lam], 1), np.concatenate([Fr, lamr], 1)
         scale = np.abs(ref).max(1, keepdims=True)
@@ -546,7 +547,7 @@ def test_fused_kernels_fall_back_for_other_leg_types(robot):
     leg = copy.copy(robot.legs[1])
     leg.type_name = "PRRRR"
     rc.legs = [robot.legs[0], leg, robot.legs[2]]
-    assert dk.dynamics_table(rc, G) is None
+    assert dk.dynamics_table(rc, G, NUMPY_PATH) is None
 
 
 def test_fused_kernels_refuse_a_table_that_disagrees(robot):
@@ -555,7 +556,7 @@ def test_fused_kernels_refuse_a_table_that_disagrees(robot):
     from workbench.analysis import dynamics_kernels as dk
 
     table = dk._build_table(robot, G)
-    assert dk._agrees(robot, table, G)
+    assert dk._agrees(robot, table, G, NUMPY_PATH)
     K = table.K.copy()
     K[0, 0] *= 1.001
-    assert not dk._agrees(robot, dk.DynamicsTable(table.T, K), G)
+    assert not dk._agrees(robot, dk.DynamicsTable(table.T, K), G, NUMPY_PATH)

@@ -17,6 +17,7 @@ import os
 import sys
 
 from workbench.errors import InputError, InputErrors, WorkbenchError, cut, escape_text
+from workbench.studies.commands import finite_number
 
 #: subcommand -> (module, one-line help)
 COMMANDS = {
@@ -25,23 +26,13 @@ COMMANDS = {
     "run": ("workbench.studies.commands", "run a study file headless and write its results and report"),
     "validate": ("workbench.studies.commands", "check study files and report every problem"),
     "new-study": ("workbench.studies.commands", "write a commented study template"),
-    "report": ("workbench.reporting.commands", "re-render the report of saved results"),
-    "export": ("workbench.reporting.export", "write every saved array as CSV with names and units"),
+    "report": ("workbench.studies.report_commands", "re-render the report of saved results"),
+    "export": ("workbench.studies.report_commands", "write every saved array as CSV with names and units"),
     "export-urdf": ("workbench.verify.commands", "write a robot's URDF and its loop-closure side file"),
     "synthesize": ("workbench.design.commands", "leg lengths and strokes for a prescribed cube and psi bounds"),
     "sweep": ("workbench.design.commands", "run a study's [sweep]: variants, table, Pareto front, report"),
     "gui": ("workbench.gui.commands", "open the desktop workbench"),
 }
-
-
-def _finite(s: str) -> float:
-    try:
-        v = float(s)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number in SI units, got {s!r}") from None
-    if v != v or v in (float("inf"), float("-inf")):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {s!r}")
-    return v
 
 
 class _Parser(argparse.ArgumentParser):
@@ -54,10 +45,10 @@ def add_arguments(parser: argparse.ArgumentParser, name: str) -> None:
     parser.add_argument("robot", help="robot file path or bundled name (see robots/: orthoglide, 1prrr-2prpar, ...)")
     if name == "ik":
         for c in "XYZ":
-            parser.add_argument(c.lower(), metavar=c, type=_finite, help=f"platform {c}, m")
+            parser.add_argument(c.lower(), metavar=c, type=finite_number, help=f"platform {c}, m")
     else:
         for c in ("Q1", "Q2", "Q3"):
-            parser.add_argument(c.lower(), metavar=c, type=_finite,
+            parser.add_argument(c.lower(), metavar=c, type=finite_number,
                                 help=f"actuator {c}, m (within its stroke)")
 
 

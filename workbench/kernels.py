@@ -1510,14 +1510,14 @@ def nearest_cascade(P, order, starts, B, R, need, bands_S, ub2, slack=0.0):
     return d2, band, idx
 
 
-def compile_all() -> float:
-    """Compile (or load from the disk cache) every kernel; returns the seconds it took."""
+def compile_all(robot) -> float:
+    """Compile (or load from the disk cache) every kernel; returns the seconds it took.
+
+    ``robot``: a robot the kernels cover (``.ci/setup`` passes the bundled Orthoglide); this
+    module sits below the robots and does not load one itself."""
     import time
 
     t0 = time.perf_counter()
-    import workbench
-
-    robot = workbench.load_robot("orthoglide")
     table = robot_table(robot)
     P = np.zeros((2, 3))
     masked_ik(robot, P)

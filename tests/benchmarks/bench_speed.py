@@ -103,7 +103,8 @@ def max_rel_arrays(a, b):
 
 def compile_times():
     code = ("import time; t=time.perf_counter(); import workbench.kernels as K; "
-            "t1=time.perf_counter(); c=K.compile_all(); print(f'{t1-t:.2f} {c:.2f}')")
+            "t1=time.perf_counter(); import workbench; r=workbench.load_robot('orthoglide'); "
+            "c=K.compile_all(r); print(f'{t1-t:.2f} {c:.2f}')")
     out = {}
     with tempfile.TemporaryDirectory() as d:
         env = dict(os.environ, NUMBA_CACHE_DIR=d, PYTHONPATH=str(ROOT))
@@ -148,7 +149,7 @@ def main(argv=None) -> int:
         ct = compile_times()
         print(f"kernels: import {ct['cold'][0]:.2f} s; first calls with an empty cache "
               f"(compile) {ct['cold'][1]:.2f} s, with the disk cache {ct['warm'][1]:.2f} s")
-    kernels.compile_all()
+    kernels.compile_all(workbench.load_robot("orthoglide"))
     ok_all = True
     rng = np.random.default_rng(0)
     for name in ("orthoglide", "1prrr-2prpar"):

@@ -410,28 +410,6 @@ def generalized_forces(robot, theta, dtheta, ddtheta, gravity: float = GRAVITY):
     return tau
 
 
-def _leg_parameters(robot, i, leg, gravity):
-    """Arguments of the generated Lagrange function of leg ``i`` (see lagrange_derivation)."""
-    from workbench.analysis import lagrange_generated as lg
-
-    # the rail origin and the attachment point only shift every body by a constant vector,
-    # which changes neither T nor dV/dtheta: the derivation checks they drop out, and the
-    # generated code takes the declared lengths only
-    geometry = {k: float(getattr(leg, k)) for k in lg.LEG_GEOMETRY[leg.type_name]}
-    bodies = {}
-    for role in lg.LEG_BODIES[leg.type_name]:
-        b = robot.bodies[f"{role}_{leg.label}"]
-        I = b.inertia
-        bodies[role] = {"m": float(b.mass), "cx": float(b.com[0]), "cy": float(b.com[1]),
-                        "cz": float(b.com[2]), "Ixx": I[0, 0], "Iyy": I[1, 1], "Izz": I[2, 2],
-                        "Ixy": I[0, 1], "Ixz": I[0, 2], "Iyz": I[1, 2]}
-    mP = 0.0
-    if i == robot.PLATFORM_LEG:
-        mP = float(robot.bodies["platform"].mass + robot.bodies["payload"].mass)
-    gamma = gravity * leg.E.T @ E_Z                      # g E^T e_z, leg axes
-    return geometry, bodies, mP, gamma
-
-
 def generalized_forces_lagrange(robot, theta, dtheta, ddtheta, gravity: float = GRAVITY):
     """``tau`` (N, 9) from the sympy-derived Lagrangian of each leg type.
 
@@ -440,6 +418,7 @@ def generalized_forces_lagrange(robot, theta, dtheta, ddtheta, gravity: float = 
     an independent derivation of the same quantity as :func:`generalized_forces`.
     """
     from workbench.analysis import lagrange_generated as lg
+    from workbench.analysis.dynamics_kernels import leg_parameters
 
     tau = np.empty((len(theta), robot.leg_slices[-1].stop))
     for i, (sl, leg) in enumerate(zip(robot.leg_slices, robot.legs)):
@@ -449,7 +428,7 @@ def generalized_forces_lagrange(robot, theta, dtheta, ddtheta, gravity: float = 
             raise NotImplementedError(f"no derived Lagrange terms for leg type "
                                       f"{leg.type_name!r}") from None
         tau[:, sl] = fn(theta[:, sl], dtheta[:, sl], ddtheta[:, sl],
-                        *_leg_parameters(robot, i, leg, gravity))
+                        *leg_parameters(robot, i, leg, gravity))
     return tau
 
 
@@ -587,7 +566,7 @@ def _kernel_table(robot, gravity, method):
         return None
     from workbench.analysis import dynamics_kernels
 
-    return dynamics_kernels.dynamics_table(robot, gravity)
+    return dynamics_kernels.dynamics_table(robot, gravity, _inverse_dynamics_block_numpy)
 
 
 def _inverse_dynamics_block(robot, theta, dtheta, ddtheta, gravity, method="lagrange",

@@ -292,9 +292,29 @@ def _is_disabled() -> bool:
     return _DISABLED[0] or not _wk.enabled()
 
 
-def _build_table(robot, gravity) -> DynamicsTable | None:
-    from workbench.analysis.dynamics import _leg_parameters
+def leg_parameters(robot, i, leg, gravity):
+    """Arguments of the generated Lagrange function of leg ``i`` (see lagrange_derivation):
+    the table's coefficients and the numpy path of :mod:`workbench.analysis.dynamics` both
+    take them from here."""
+    # the rail origin and the attachment point only shift every body by a constant vector,
+    # which changes neither T nor dV/dtheta: the derivation checks they drop out, and the
+    # generated code takes the declared lengths only
+    geometry = {k: float(getattr(leg, k)) for k in lg.LEG_GEOMETRY[leg.type_name]}
+    bodies = {}
+    for role in lg.LEG_BODIES[leg.type_name]:
+        b = robot.bodies[f"{role}_{leg.label}"]
+        I = b.inertia
+        bodies[role] = {"m": float(b.mass), "cx": float(b.com[0]), "cy": float(b.com[1]),
+                        "cz": float(b.com[2]), "Ixx": I[0, 0], "Iyy": I[1, 1], "Izz": I[2, 2],
+                        "Ixy": I[0, 1], "Ixz": I[0, 2], "Iyz": I[1, 2]}
+    mP = 0.0
+    if i == robot.PLATFORM_LEG:
+        mP = float(robot.bodies["platform"].mass + robot.bodies["payload"].mass)
+    gamma = gravity * leg.E.T @ np.array([0.0, 0.0, 1.0])  # g E^T e_z, leg axes
+    return geometry, bodies, mP, gamma
 
+
+def _build_table(robot, gravity) -> DynamicsTable | None:
     legs = getattr(robot, "legs", ())
     if len(legs) != 3:
         return None
@@ -320,22 +340,21 @@ def _build_table(robot, gravity) -> DynamicsTable | None:
         for k, row in enumerate(lg.LEG_ANGLE_COEFFICIENTS[name]):
             T[i, A0 + 3 * k:A0 + 3 * k + 3] = row
         T[i, G0:G0 + len(G)] = G
-        rows.append(lg.COEFFICIENTS[name](*_leg_parameters(robot, i, leg, gravity)))
+        rows.append(lg.COEFFICIENTS[name](*leg_parameters(robot, i, leg, gravity)))
     K = np.zeros((3, max(len(r) for r in rows)))
     for i, r in enumerate(rows):
         K[i, :len(r)] = r
     return DynamicsTable(T, K, robot)
 
 
-def _agrees(robot, table, gravity) -> bool:
-    """The kernels reproduce this robot's numpy dynamics on a seeded sample (formulas, not
-    rounding: 1e-9 of the largest force)."""
-    from workbench.analysis import dynamics as dy
-
+def _agrees(robot, table, gravity, reference) -> bool:
+    """The kernels reproduce this robot's numpy dynamics ``reference(robot, theta, dtheta,
+    ddtheta, gravity) -> (F, lam)`` on a seeded sample (formulas, not rounding: 1e-9 of the
+    largest force)."""
     rng = np.random.default_rng(20270101)
     n = 64
     th, dth, ddth = rng.uniform(-1.0, 1.0, (3, n, 9))
-    F, lam = dy._inverse_dynamics_block_numpy(robot, th, dth, ddth, gravity)
+    F, lam = reference(robot, th, dth, ddth, gravity)
     kF, klam = _joint_with(table, th, dth, ddth)
     ref = np.concatenate([F, lam], 1)
     got = np.concatenate([kF, klam], 1)
@@ -354,14 +373,17 @@ def _agrees(robot, table, gravity) -> bool:
         theta, d1, d2, _ = robot.motion(P[ok], v[ok], a[ok])
     except np.linalg.LinAlgError:
         return False
-    F, lam = dy._inverse_dynamics_block_numpy(robot, theta, d1, d2, gravity)
+    F, lam = reference(robot, theta, d1, d2, gravity)
     ref = np.concatenate([F, lam], 1)
     got = np.concatenate([kF, klam], 1)[ok]
     return bool(np.allclose(got, ref, rtol=0, atol=1e-9 * np.abs(ref).max()))
 
 
-def dynamics_table(robot, gravity: float) -> DynamicsTable | None:
-    """The kernel table of a robot and gravity, or None (the numpy path is used)."""
+def dynamics_table(robot, gravity: float, reference) -> DynamicsTable | None:
+    """The kernel table of a robot and gravity, or None (the numpy path is used): checked
+    once per content against ``reference``, the numpy path
+    (``workbench.analysis.dynamics._inverse_dynamics_block_numpy``, which this module,
+    below it, does not import)."""
     if _is_disabled():
         return None
     table = _build_table(robot, float(gravity))
@@ -371,7 +393,7 @@ def dynamics_table(robot, gravity: float) -> DynamicsTable | None:
     valid = _VALID.get(key)
     if valid is None:
         with np.errstate(all="ignore"):
-            valid = _VALID[key] = _agrees(robot, table, float(gravity))
+            valid = _VALID[key] = _agrees(robot, table, float(gravity), reference)
     return table if valid else None
 
 

@@ -20,23 +20,18 @@ from pathlib import Path
 
 from workbench.errors import Cancelled, InputError
 from workbench.fileio import write_atomic
-
-
-def _finite(s: str) -> float:
-    from workbench.cli import _finite as f
-
-    return f(s)
+from workbench.studies.commands import finite_number
 
 
 def add_arguments(parser: argparse.ArgumentParser, name: str) -> None:
     if name == "synthesize":
         parser.add_argument("robot", help="robot file path or bundled name: the architecture "
                                           "and everything but the dimensions")
-        parser.add_argument("--cube", metavar="SIDE", type=_finite, required=True,
+        parser.add_argument("--cube", metavar="SIDE", type=finite_number, required=True,
                             help="side of the prescribed cubic workspace, m")
         parser.add_argument("--centre", "--center", metavar=("X", "Y", "Z"), nargs=3,
-                            type=_finite, help="cube centre, m (default: the best one)")
-        parser.add_argument("--psi", metavar=("MIN", "MAX"), nargs=2, type=_finite,
+                            type=finite_number, help="cube centre, m (default: the best one)")
+        parser.add_argument("--psi", metavar=("MIN", "MAX"), nargs=2, type=finite_number,
                             required=True, help="bounds of the velocity transmission factors")
         parser.add_argument("--method", choices=("auto", "closed-form", "numerical"),
                             default="auto", help="closed form where one exists (default)")

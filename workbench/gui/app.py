@@ -1,4 +1,4 @@
-"""The desktop workbench main window and the ``workbench-gui`` launcher.
+"""The desktop workbench main window and its launcher (:func:`launch`).
 
 Layout: the study panel (left), the 3D view over the plot tabs (centre), the platform position
 and status panels (right), the log (bottom); the status bar holds the run progress and the
@@ -8,7 +8,6 @@ cancel button. All model logic lives in :mod:`workbench.gui.state`,
 
 from __future__ import annotations
 
-import argparse
 import html
 import json
 import sys
@@ -19,7 +18,6 @@ import numpy as np
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from workbench.gui import study_model
-from workbench.gui.commands import add_arguments  # the gui subcommand's arguments
 from workbench.gui.panels import JogPanel, LogPanel, ResultsTables, StatusPanel
 from workbench.gui.plots import MapsTab, TrajectoryTab
 from workbench.gui.state import Manipulator
@@ -801,13 +799,9 @@ def _elide(text: str, n: int) -> str:
 
 # --- launcher ------------------------------------------------------------------------------------
 def launch(args) -> int:
-    """Create the application and the window from parsed arguments; run the event loop."""
+    """Create the application and the window from parsed arguments (checked by
+    :func:`workbench.gui.commands.run`); run the event loop."""
     import os
-    from workbench.gui.commands import startup_problem
-    problem = startup_problem(args)
-    if problem:
-        print(f"workbench gui: {problem}", file=sys.stderr)
-        return 2
     if args.no_gl:
         os.environ["WORKBENCH_NO_GL"] = "1"
     from workbench.gui.view3d import prepare_application
@@ -824,16 +818,3 @@ def launch(args) -> int:
             app.quit()
         QtCore.QTimer.singleShot(800, shot)
     return int(app.exec())
-
-
-def main(argv=None) -> int:
-    """Entry point of the ``workbench-gui`` console script (the checks of ``workbench gui``
-    first: no display or a missing study file is one line and exit 2, never a Qt abort)."""
-    from workbench.gui.commands import run
-    parser = argparse.ArgumentParser(prog="workbench-gui", description="The desktop workbench.")
-    add_arguments(parser)
-    return run(parser.parse_args(argv))
-
-
-if __name__ == "__main__":
-    sys.exit(main())

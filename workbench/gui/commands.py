@@ -91,3 +91,15 @@ def run(args) -> int:
         return 2
     from workbench.gui.app import launch
     return launch(args)
+
+
+def main(argv=None) -> int:
+    """Entry point of the ``workbench-gui`` console script (the checks of ``workbench gui``
+    first: no display or a missing study file is one line and exit 2, never a Qt abort)."""
+    parser = argparse.ArgumentParser(prog="workbench-gui", description="The desktop workbench.")
+    add_arguments(parser)
+    return run(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -49,6 +49,17 @@ def add_arguments(parser: argparse.ArgumentParser, name: str) -> None:
         parser.add_argument("--force", action="store_true", help="overwrite an existing file")
 
 
+def finite_number(s: str) -> float:
+    """Command line type of a number in SI units (``ik``, ``fk``, ``synthesize``)."""
+    try:
+        v = float(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number in SI units, got {s!r}") from None
+    if v != v or v in (float("inf"), float("-inf")):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {s!r}")
+    return v
+
+
 def _size(text: str) -> float:
     from workbench.studies.budget import parse_size
     try:
