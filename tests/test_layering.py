@@ -1,4 +1,11 @@
-"""Layering: a headless study run loads no Qt, and only workbench/verify imports the simulators.
+"""Layering: the import contract holds, a headless study run loads no Qt, and only
+workbench/verify imports the simulators.
+
+The contract is pyproject.toml's ``[tool.importlinter]`` (``robots < analysis < verify |
+reporting < studies < design < gui | cli`` on a base of small modules, and no cycle between the
+modules of any package), checked by running ``lint-imports`` as CI does; a second check finds
+every import cycle between any two modules of the whole graph (grimp's, the graph
+import-linter reads), and is shown to find one when an import is added.
 
 A small study (both robots, every analysis, HTML report) runs through the real command line in
 a subprocess. An import hook records, for the first import of ``pinocchio`` and ``pybullet``,
@@ -68,15 +75,68 @@ formats = ["html"]
 """
 
 
-def test_headless_run_loads_no_qt_and_simulators_only_from_verify(tmp_path):
-    from workbench.studies.registry import ANALYSES
+def test_import_contract_holds():
+    """``lint-imports`` (import-linter) keeps both contracts of pyproject.toml."""
+    exe = Path(sys.executable).with_name("lint-imports")
+    p = subprocess.run([str(exe), "--no-cache"], cwd=ROOT, capture_output=True, text=True,
+                       timeout=300)
+    assert p.returncode == 0, p.stdout[-6000:] + p.stderr[-2000:]
+    assert "Contracts: 2 kept, 0 broken." in p.stdout, p.stdout[-3000:]
 
+
+def import_cycles(graph) -> list[list[str]]:
+    """Every set of modules that import one another in a circle (the strongly connected
+    components of more than one module, Tarjan), sorted."""
+    import sys as _sys
+
+    adj = {m: sorted(graph.find_modules_directly_imported_by(m)) for m in sorted(graph.modules)}
+    index, low, stack, on, out = {}, {}, [], set(), []
+    _sys.setrecursionlimit(max(10000, _sys.getrecursionlimit()))
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in adj[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for m in adj:
+        if m not in index:
+            visit(m)
+    return sorted(out)
+
+
+def test_no_import_cycle_between_any_two_modules():
+    """No module of workbench imports, even lazily or through others, a module that imports it
+    back; the check finds the circle an added import makes."""
+    import grimp
+
+    graph = grimp.build_graph("workbench", cache_dir=None)
+    assert len(graph.modules) > 50
+    assert import_cycles(graph) == []
+    graph.add_import(importer="workbench.errors", imported="workbench.studies.study")
+    cycles = import_cycles(graph)
+    assert cycles and all("workbench.errors" in c and "workbench.studies.study" in c
+                          for c in cycles), cycles
+
+
+def test_headless_run_loads_no_qt_and_simulators_only_from_verify(tmp_path):
     study = tmp_path / "layering.toml"
-    text = STUDY
-    for kind in ("maps",):  # enable every analysis this installation has
-        if ANALYSES[kind].available() is None:
-            text = text.replace("[report]", f"[analyses.{kind}]\n\n[report]")
-    study.write_text(text)
+    study.write_text(STUDY.replace("[report]", "[analyses.maps]\n\n[report]"))
     probe = tmp_path / "probe.py"
     probe.write_text(PROBE)
     report = tmp_path / "report.json"
@@ -94,9 +154,7 @@ def test_headless_run_loads_no_qt_and_simulators_only_from_verify(tmp_path):
     assert qt == []
     verify_dir = str(ROOT / "workbench" / "verify")
     for name in ("pinocchio", "pybullet"):
-        kind = "pinocchio" if name == "pinocchio" else "pybullet"
-        if ANALYSES[kind].available() is None:
-            assert name in doc["importers"], f"{name} was never imported: the probe did not work"
+        assert name in doc["importers"], f"{name} was never imported: the probe did not work"
         for importer in doc["importers"].get(name, []):
             assert importer and importer.startswith(verify_dir), (name, importer)
     assert (tmp_path / "out" / "report.html").is_file()
