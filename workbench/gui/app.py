@@ -40,6 +40,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.setWindowTitle("Parallel robot workbench[*]")
         self.resize(1560, 960)
         self.study_path: Path | None = None
+        self._file = None             # (text, table) of the study file read (see save_study)
         self.results_dir: Path | None = None
         self.worker: Worker | None = None
         self.manipulator = Manipulator([])
@@ -294,6 +295,7 @@ class MainWindow(QtWidgets.QMainWindow):
         traj = (table.get("analyses") or {}).get("trajectory")
         if isinstance(traj, dict):
             self.trajectory.load_settings(traj)
+        self._remember_file(path)
         self.setWindowTitle(f"Parallel robot workbench - {path.name}[*]")
         self.setWindowModified(False)
         self._update_undo_actions()
@@ -339,17 +341,45 @@ class MainWindow(QtWidgets.QMainWindow):
             an["trajectory"].update(self.trajectory.settings_table())
         return table
 
+    def _remember_file(self, path):
+        """Keep the study file's text and the table it gave: saving edits that text in place."""
+        try:
+            self._file = (Path(path).read_text(encoding="utf-8"), self.current_table())
+        except (OSError, UnicodeDecodeError):
+            self._file = None
+
     def save_study(self, path=None) -> Path | None:
+        """Save the study (to ``path``, or to the file it came from). A study read from a file
+        is that file's text with only the values edited since changed: comments, order and
+        layout stay. A new study is written in full: every setting with its documentation."""
         path = Path(path) if path else self.study_path
         if path is None:
             return None
         table = self.current_table()
-        study_model.save_study_table(table, path)
+        original = getattr(self, "_file", None)
+        if original is not None and self.study_path is not None and path == self.study_path:
+            try:
+                if path.read_text(encoding="utf-8") != original[0]:
+                    self.log(f"{path} was changed on disk since it was read: saved over",
+                             "warning")
+            except (OSError, UnicodeDecodeError):
+                pass
+        try:
+            _, how = study_model.save_study_table(table, path, original)
+        except OSError as exc:
+            self.log(f"not saved: {path}: {exc.strerror or exc}", "error")
+            return None
+        self._remember_file(path)
         self.study_path = path
         self.setWindowTitle(f"Parallel robot workbench - {path.name}[*]")
         self.setWindowModified(False)
         recent_files_add(path)
-        self.log(f"saved {path}")
+        self.log(f"saved {path}" + {
+            "edited": " (the values edited, in place)", "unchanged": " (nothing edited)",
+            "full": " (every setting, documented)" if original is None else
+                    " (in full, every setting documented: an older file format, migrated, or a "
+                    "file that could not be edited in place)",
+            "as is": " (with its problems, as shown)"}[how])
         return path
 
     def _open_dialog(self):

@@ -366,6 +366,24 @@ class MapsTab(QtWidgets.QWidget, ManipulatorView):
             mk.setData([P[others[0]]], [P[others[1]]])
 
 
+_EXACT = QtCore.Qt.ItemDataRole.UserRole + 7
+
+
+def _set_cell(item, metres: float) -> None:
+    """Show a coordinate (m) in mm with 0.01 mm, keeping the value itself."""
+    text = f"{metres * 1e3:.2f}"
+    item.setData(_EXACT, (text, float(metres)))
+    item.setText(text)
+
+
+def _cell_value(item) -> float:
+    """A coordinate cell's value (m): the value kept while the cell shows it, else the text."""
+    kept = item.data(_EXACT)
+    if kept is not None and kept[0] == item.text():
+        return kept[1]
+    return float(item.text()) * 1e-3
+
+
 class TrajectoryTab(QtWidgets.QWidget):
     """Waypoints, law and duration; q(t) and F(t) of every robot; animation with a time slider."""
 
@@ -466,11 +484,13 @@ class TrajectoryTab(QtWidgets.QWidget):
     waypoints_changed = QtCore.Signal()
 
     def waypoints(self) -> np.ndarray:
-        """Waypoints (K, 3) in m from the table (rows that do not parse are skipped)."""
+        """Waypoints (K, 3) in m from the table (rows that do not parse are skipped). A cell
+        that still shows the value it was given gives that value to the last digit (the table
+        shows 0.01 mm)."""
         pts = []
         for r in range(self.table.rowCount()):
             try:
-                pts.append([float(self.table.item(r, c).text()) * 1e-3 for c in range(3)])
+                pts.append([_cell_value(self.table.item(r, c)) for c in range(3)])
             except (AttributeError, ValueError):
                 continue
         return np.array(pts).reshape(-1, 3)
@@ -498,7 +518,7 @@ class TrajectoryTab(QtWidgets.QWidget):
         """Move waypoint ``k`` to ``p`` (3,), m (the 3D view's waypoint drag)."""
         self.table.blockSignals(True)
         for c in range(3):
-            self.table.item(k, c).setText(f"{p[c] * 1e3:.2f}")
+            _set_cell(self.table.item(k, c), p[c])
         self.table.blockSignals(False)
         self.waypoints_changed.emit()
 
@@ -511,9 +531,9 @@ class TrajectoryTab(QtWidgets.QWidget):
             return False
         self.table.blockSignals(True)
         for c in range(3):
-            a, b = self.table.item(r, c).text(), self.table.item(k, c).text()
-            self.table.item(r, c).setText(b)
-            self.table.item(k, c).setText(a)
+            a, b = self.table.takeItem(r, c), self.table.takeItem(k, c)
+            self.table.setItem(r, c, b)
+            self.table.setItem(k, c, a)
         self.table.blockSignals(False)
         self.table.setCurrentCell(k, 0)
         self.waypoints_changed.emit()
@@ -526,7 +546,9 @@ class TrajectoryTab(QtWidgets.QWidget):
         r = self.table.rowCount()
         self.table.insertRow(r)
         for c in range(3):
-            self.table.setItem(r, c, QtWidgets.QTableWidgetItem(f"{p[c] * 1e3:.2f}"))
+            it = QtWidgets.QTableWidgetItem()
+            _set_cell(it, p[c])
+            self.table.setItem(r, c, it)
         self.table.setItem(r, 3, QtWidgets.QTableWidgetItem("" if t is None else f"{t:g}"))
 
     def add_current_pose(self):
@@ -543,8 +565,15 @@ class TrajectoryTab(QtWidgets.QWidget):
 
     def settings_table(self) -> dict:
         times = self.waypoint_times() if self.law.currentText() == "waypoints" else ()
-        return {"law": self.law.currentText(), "duration": float(self.duration.value()),
+        return {"law": self.law.currentText(), "duration": self.duration_value(),
                 "waypoints": self.waypoints().tolist(), "waypoint_times": list(times)}
+
+    def duration_value(self) -> float:
+        """The duration (s): the value given to the spin box when it still shows it (the box
+        shows 1 ms)."""
+        v = float(self.duration.value())
+        given = getattr(self, "_duration_given", None)
+        return given if given is not None and round(given, self.duration.decimals()) == v else v
 
     def load_settings(self, table: dict):
         if not table:
@@ -554,7 +583,8 @@ class TrajectoryTab(QtWidgets.QWidget):
         if table.get("law") in ("quintic", "waypoints"):
             self.law.setCurrentText(table["law"])
         if "duration" in table:
-            self.duration.setValue(float(table["duration"]))
+            self._duration_given = float(table["duration"])
+            self.duration.setValue(self._duration_given)
 
     # computing
     def compute(self) -> bool:
@@ -566,7 +596,7 @@ class TrajectoryTab(QtWidgets.QWidget):
         from workbench.analysis.trajectory import TrajectorySettings, run_trajectory
         W = self.waypoints()
         law = self.law.currentText()
-        settings = TrajectorySettings(law=law, duration=float(self.duration.value()),
+        settings = TrajectorySettings(law=law, duration=self.duration_value(),
                                       waypoints=tuple(map(tuple, W)),
                                       waypoint_times=self.waypoint_times() if law == "waypoints"
                                       else ())

@@ -125,18 +125,82 @@ def dumps_table(table: dict) -> str:
         return dumps(table)
 
 
-def save_study_table(table: dict, path) -> Path:
-    """Write a study table to ``path`` atomically: a valid study by
-    :func:`workbench.studies.study.save_study`, an invalid one as it is."""
+def save_study_table(table: dict, path, original: tuple[str, dict] | None = None
+                     ) -> tuple[Path, str]:
+    """Write a study table to ``path`` atomically (a temporary file renamed into place).
+
+    Parameters
+    ----------
+    table : dict
+        The study as the panels hold it.
+    path : str or Path
+    original : (str, dict), optional
+        The text of the study file as it was read (or last saved) and the table the panels
+        held then. Given, the file is that text with only the values edited since changed
+        (:func:`workbench.studies.tomlwrite.edit`): the engineer's comments, order and layout
+        stay, and settings the file does not write keep taking their defaults. A valid study
+        is read back and must give the same study, else it is written in full.
+
+    Returns
+    -------
+    path : Path
+    how : str
+        ``"edited"`` (in place), ``"unchanged"`` (nothing edited: the text as it was),
+        ``"full"`` (a valid study with every field, defaults included, and its documentation
+        in comments, as ``workbench new-study`` writes: a new study, or a file of an older
+        schema version, which is migrated), ``"as is"`` (an invalid study without a file
+        behind it: its table as it is; the panel shows its problems).
+    """
+    import tomllib
+
     from workbench.fileio import write_atomic
-    from workbench.studies.study import save_study
+    from workbench.studies import tomlwrite
+    from workbench.studies.migrations import STUDY_SCHEMA_VERSION
+    from workbench.studies.study import dumps_study
 
     path = Path(path)
+    base = path.resolve().parent
     try:
-        return save_study(parse_study(table, str(path), path.resolve().parent), path)
+        study = parse_study(table, str(path), base)
     except (InputError, InputErrors):
-        write_atomic(path, dumps_table(table))
-        return path
+        study = None
+    text = None
+    if original is not None:
+        src, old = original
+        try:
+            version = tomllib.loads(src).get("schema_version")
+        except tomllib.TOMLDecodeError:
+            version = None
+        if version == STUDY_SCHEMA_VERSION:
+            from tomlkit.exceptions import TOMLKitError
+            try:
+                text = tomlwrite.edit(src, old, table)
+            except (tomlwrite.CannotEdit, TOMLKitError, KeyError, TypeError, ValueError):
+                text = None                    # a text tomlkit cannot edit: written in full
+            if text is not None and study is not None and not _reads_back(text, study, path):
+                text = None
+    if text is not None:
+        how = "unchanged" if text == original[0] else "edited"
+    elif study is not None:
+        text, how = dumps_study(study), "full"
+    else:
+        text, how = dumps_table(table), "as is"
+    write_atomic(path, text)
+    return path, how
+
+
+def _reads_back(text: str, study, path: Path) -> bool:
+    """Whether a study text validates to the same study (every field) as ``study``."""
+    import tomllib
+
+    from workbench.studies import tomlwrite
+    from workbench.studies.study import parse_study as _parse
+    try:
+        again = _parse(tomllib.loads(text), str(path), path.resolve().parent,
+                       check_reachability=False)
+    except (InputError, InputErrors, tomllib.TOMLDecodeError):
+        return False
+    return tomlwrite.same(again.to_dict(), study.to_dict())
 
 
 #: what the study panel calls the top-level keys and the analyses
@@ -153,6 +217,12 @@ def _section_class(kind: str):
     if kind == "mass_matching":
         from workbench.studies.mass_matching import MassMatchingSettings
         return MassMatchingSettings
+    if kind == "report":
+        from workbench.studies.study import ReportSettings
+        return ReportSettings
+    if kind == "limits":
+        from workbench.studies.budget import LimitsSettings
+        return LimitsSettings
     from workbench.studies.registry import ANALYSES
 
     a = ANALYSES.get(kind)
@@ -173,6 +243,42 @@ def setting_words(kind: str) -> dict:
         words = name.replace("_", " ")
         out[name] = (f"{words} ({unit})" if unit not in ("", "1") else words, doc)
     return out
+
+
+#: the top-level study tables that are settings sections (with defaults)
+SECTIONS = ("report", "limits", "mass_matching")
+
+
+def section_defaults(section: tuple) -> dict | None:
+    """The default settings (file layout) of a settings section, ``("analyses", kind)`` or
+    ``("report",)``, ``("limits",)``, ``("mass_matching",)``; None for anything else."""
+    section = tuple(section)
+    if len(section) == 2 and section[0] == "analyses":
+        cls = _section_class(section[1]) if section[1] != "mass_matching" else None
+    elif len(section) == 1 and section[0] in SECTIONS:
+        cls = _section_class(section[0])
+    else:
+        return None
+    if cls is None:
+        return None
+    from workbench.studies.settings import defaults_table
+    return defaults_table(cls)
+
+
+def resettable(path) -> bool:
+    """Whether a key path can be taken back to its default: a setting of an analysis (not its
+    ``enabled`` flag) or of the report, limits and mass matching sections (the default then
+    applies), or a robot's override (the robot file's value then applies)."""
+    p = tuple(path)
+    if len(p) >= 5 and p[0] == "robots" and p[2] == "overrides":
+        return True
+    if len(p) == 3 and p[0] == "analyses" and p[2] != "enabled":
+        d = section_defaults(p[:2])
+        return d is not None and p[2] in d
+    if len(p) == 2 and p[0] in SECTIONS:
+        d = section_defaults(p[:1])
+        return d is not None and p[1] in d
+    return False
 
 
 def write_child_study(table: dict, folder, base_dir=None, stem: str = "study") -> Path:

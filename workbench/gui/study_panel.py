@@ -86,6 +86,8 @@ class StudyPanel(QtWidgets.QWidget):
         self.tree.setHeaderLabels(["key", "value", "message"])
         self.tree.setAlternatingRowColors(True)
         self.tree.itemChanged.connect(self._item_changed)
+        self.tree.setContextMenuPolicy(QtCore.Qt.ContextMenuPolicy.CustomContextMenu)
+        self.tree.customContextMenuRequested.connect(self._context_menu)
         lay.addWidget(self.tree, 1)
         row = QtWidgets.QHBoxLayout()
         self.add_combo = QtWidgets.QComboBox()
@@ -133,7 +135,13 @@ class StudyPanel(QtWidgets.QWidget):
         for k, v in self.table.items():
             if k in ("robots", "analyses"):
                 continue
-            it = self._add(None, (k,), study_model.WORDS.get(k, k), v)
+            defaults = study_model.section_defaults((k,)) if isinstance(v, dict) else None
+            if defaults is not None:
+                it = QtWidgets.QTreeWidgetItem(self.tree, [study_model.WORDS.get(k, k), "", ""])
+                self._items[(k,)] = it
+                self._add_settings(it, (k,), v, defaults, {})
+            else:
+                it = self._add(None, (k,), study_model.WORDS.get(k, k), v)
             words = study_model.setting_words(k) if isinstance(v, dict) else {}
             for name, (label, doc) in words.items():   # a settings section: words and units
                 sub = self._items.get((k, name))
@@ -182,15 +190,30 @@ class StudyPanel(QtWidgets.QWidget):
             self._items[("analyses", name)] = a
             words = study_model.setting_words(name)
             if isinstance(settings, dict):
-                for k, v in settings.items():
-                    label, doc = words.get(k, (study_model.WORDS.get(k, k), ""))
-                    it = self._add(a, ("analyses", name, k), label, v)
-                    it.setToolTip(0, f"{doc} (key: {k})" if doc else f"key: {k}")
+                self._add_settings(a, ("analyses", name), settings,
+                                   study_model.section_defaults(("analyses", name)) or {}, words)
         an.setExpanded(True)
-        for k, v in self.table.items():
-            pass
         self.tree.resizeColumnToContents(0)
         self._filling = False
+
+    def _add_settings(self, parent, path, settings: dict, defaults: dict, words: dict):
+        """The settings of a section in their declared order: those of the study, and those
+        it leaves out (reset), shown at their default in grey italics."""
+        order = {k: i for i, k in enumerate(["enabled", *defaults])}
+        keys = list(settings) + [k for k in defaults if k not in settings]
+        keys.sort(key=lambda k: order.get(k, len(order)))
+        for k in keys:
+            label, doc = words.get(k, (study_model.WORDS.get(k, k), ""))
+            if k in settings:
+                it = self._add(parent, path + (k,), label, settings[k])
+            else:
+                it = self._add(parent, path + (k,), label, defaults[k])
+                f = it.font(1)
+                f.setItalic(True)
+                it.setFont(1, f)
+                it.setForeground(1, QtGui.QBrush(QtGui.QColor(120, 120, 120)))
+                it.setToolTip(1, "the default (the study does not set it)")
+            it.setToolTip(0, f"{doc} (key: {k})" if doc else f"key: {k}")
 
     def _add(self, parent, path, key, value, overridden=False):
         if isinstance(value, dict):
@@ -261,6 +284,42 @@ class StudyPanel(QtWidgets.QWidget):
             it.setText(1, show_value(value))   # -> _item_changed
         else:
             self._apply(tuple(path), value)
+
+    def can_reset(self, path) -> bool:
+        """Whether the study sets a value at ``path`` that :meth:`reset_value` can take back."""
+        return study_model.resettable(path) and self._get(tuple(path)) is not _MISSING
+
+    def reset_value(self, path) -> bool:
+        """Take a setting back to its default, or an override back to the robot file's value:
+        the key leaves the study (saving removes its line from the file). Undoable; False when
+        there is nothing to reset."""
+        path = tuple(path)
+        if not self.can_reset(path):
+            return False
+        self._remember()
+        del self._get(path[:-1])[path[-1]]
+        if path[0] == "robots":               # an override table left empty goes too
+            for n in range(len(path) - 1, 3, -1):
+                d = self._get(path[:n])
+                if isinstance(d, dict) and not d:
+                    del self._get(path[:n - 1])[path[n - 1]]
+            self._rebuild_robots(changed=path[1])
+        self.fill()
+        self.validate()
+        self.study_edited.emit()
+        return True
+
+    def _context_menu(self, pos):
+        it = self.tree.itemAt(pos)
+        path = it.data(0, PATH_ROLE) if it is not None else None
+        if path is None:
+            return
+        menu = QtWidgets.QMenu(self)
+        act = menu.addAction("Reset to the robot file's value" if path[0] == "robots"
+                             else "Reset to the default")
+        act.setEnabled(self.can_reset(path))
+        act.triggered.connect(lambda: self.reset_value(path))
+        menu.exec(self.tree.viewport().mapToGlobal(pos))
 
     def _item_changed(self, item, column):
         if self._filling or column != 1:
