@@ -232,8 +232,15 @@ def _item(value):
 
 
 def _set(tbl, k, value) -> None:
-    """Replace a value where it stands (tomlkit keeps its indent and end-of-line comment)."""
+    """Replace a value where it stands (tomlkit keeps its indent and end-of-line comment); the
+    comment stays in its column when the new value leaves room for it."""
+    old = tbl[k]
     tbl[k] = _item(value)
+    trivia_old, new = getattr(old, "trivia", None), tbl[k]
+    trivia_new = getattr(new, "trivia", None)
+    if trivia_old is not None and trivia_new is not None and trivia_old.comment:
+        col = len(old.as_string()) + len(trivia_old.comment_ws)
+        trivia_new.comment_ws = " " * max(1, col - len(new.as_string()))
 
 
 def _index(container, k) -> int:
@@ -396,8 +403,15 @@ def _edit_aot(aot, old: list, new: list, key_field: str | None) -> None:
     ko, kn = keys(old), keys(new)
     if ko is not None and kn is not None:
         pairs = [(ko.index(k), j) for j, k in enumerate(kn) if k in ko]
+        # an element whose key changed stays where it is
+        left_old = {i for i in range(len(old))} - {i for i, _ in pairs}
+        left_new = {j for j in range(len(new))} - {j for _, j in pairs}
+        pairs = sorted(pairs + [(i, i) for i in left_old & left_new], key=lambda p: p[1])
     else:
         pairs = [(i, i) for i in range(min(len(old), len(new)))]
+    if [i for i, _ in pairs] != sorted(i for i, _ in pairs) or \
+            any(j != n for n, (_, j) in enumerate(pairs)):
+        raise CannotEdit("the tables were reordered or inserted between others")
     kept = {i for i, _ in pairs}
     for i, j in pairs:
         _edit_table(aot.body[i], old[i], new[j], {})
