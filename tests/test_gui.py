@@ -317,8 +317,9 @@ def test_real_mouse_click_on_a_map(window, qtbot):
     maps.recompute()
     plot = maps.plots[0]
     scene_pt = plot.vb.mapViewToScene(QtCore.QPointF(30.0, -20.0))
-    px = maps.glw.mapFromScene(scene_pt)
-    qtbot.mouseClick(maps.glw.viewport(), QtCore.Qt.MouseButton.LeftButton, pos=px)
+    w = maps.map_widget(0)
+    px = w.mapFromScene(scene_pt)
+    qtbot.mouseClick(w.viewport(), QtCore.Qt.MouseButton.LeftButton, pos=px)
     qtbot.wait(50)
     np.testing.assert_allclose(window.manipulator.P[:2], [0.030, -0.020], atol=3e-3)
     assert window.manipulator.P[2] == pytest.approx(0.0, abs=1e-12)
@@ -635,10 +636,11 @@ def test_window_fits_a_1366_by_768_screen_and_a_clamp_does_not_widen_it(window, 
     assert window.clamp_label.text().startswith("clamped: ")
     assert window.clamp_label.toolTip() == window.clamp_label.text()
     assert window.minimumSizeHint().width() < 1300 and window.width() <= 1366
-    from workbench.gui.view3d import LIMIT_COLOR, ROBOT_COLORS, WARN_COLOR
+    from workbench.gui.state import robot_rgba
+    from workbench.gui.view3d import LIMIT_COLOR, WARN_COLOR
     assert all(np.abs(np.subtract(WARN_COLOR, c)[:3]).max() > 0.4
-               for c in [*ROBOT_COLORS, LIMIT_COLOR])
-    assert "Orthoglide" in window.legend.text() and "1PRRR+2PRPaR" in window.legend.text()
+               for c in [*(robot_rgba(c) for c in window.manipulator.colours), LIMIT_COLOR])
+    assert window.legend.names() == ["Orthoglide", "1PRRR+2PRPaR"]
 
 
 def _reach(robot, d, t=np.linspace(0.0, 0.4, 4001)):

@@ -7,8 +7,9 @@ event to the new frame on screen: the event handler (ray, plane intersection, cl
 IK, J_h, condition number, singularity distance, status panel), the GL item updates, the
 paint and the swap, waited for through the view's frameSwapped signal (second figure: the
 event handler alone). Prints the median and the 90th percentile for
-one robot, for two robots, and for the whole main window; the floor is a 16 ms median for one
-robot. Also times the Qt-free part alone (Manipulator.move_to + status) against a naive
+one robot, for two robots, for the whole main window, and for the family study's window with
+its five robots and with two of them picked in the legend; the floor is a 16 ms median for one
+robot and for two robots in the window. Also times the Qt-free part alone (Manipulator.move_to + status) against a naive
 per-sample scalar bisection on the numpy layer (kernels off).
 """
 
@@ -147,6 +148,23 @@ def main():
         app, w.view3d.gl_view, w.manipulator)
     renderer = GL.glGetString(GL.GL_RENDERER)
     w.close()
+    # the family study: five robots, then two of them picked in the legend
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    w = MainWindow(os.path.join(root, "studies", "family-comparison.toml"))
+    w.resize(1560, 960)
+    w.show()
+    for _ in range(30):
+        app.processEvents()
+        time.sleep(0.01)
+    results["main window, family study, 5 robots"] = drag_latency(
+        app, w.view3d.gl_view, w.manipulator)
+    w.legend.set_shown(["orthoglide", "prrr-2prpar"])
+    for _ in range(30):
+        app.processEvents()
+        time.sleep(0.01)
+    results["main window, family study, 2 of 5 shown"] = drag_latency(
+        app, w.view3d.gl_view, w.manipulator)
+    w.close()
 
     print(f"renderer: {renderer.decode() if renderer else '?'}; {N} drag events each")
     print(f"{'case':55s} {'event -> frameSwapped':>24s} {'event handler only':>24s}")
@@ -157,12 +175,17 @@ def main():
     two = results["main window, 2 robots (status panel, maps marker)"][0][0]
     print(f"floor: 16 ms median for one robot -> {'PASS' if one < 16 else 'FAIL'} ({one:.2f} ms); "
           f"both robots in the window -> {'PASS' if two < 16 else 'FAIL'} ({two:.2f} ms)")
+    five = results["main window, family study, 5 robots"][0][0]
+    picked = results["main window, family study, 2 of 5 shown"][0][0]
+    print(f"family study: 5 robots {five:.2f} ms ({five / two:.2f}x two robots), two of five "
+          f"shown {picked:.2f} ms ({picked / two:.2f}x two robots; floor -> "
+          f"{'PASS' if picked < 16 else 'FAIL'})")
     vec1, naive1 = state_only([og])
     vec2, naive2 = state_only([og, pr])
     print(f"Qt-free move_to + status: 1 robot {vec1:.2f} ms, 2 robots {vec2:.2f} ms per move; "
           f"naive per-pose bisection clamp {naive1:.2f} / {naive2:.2f} ms "
           f"(ratio {naive1 / vec1:.1f}x / {naive2 / vec2:.1f}x)")
-    return 0 if one < 16 and two < 16 else 1
+    return 0 if one < 16 and two < 16 and picked < 16 else 1
 
 
 if __name__ == "__main__":

@@ -96,6 +96,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.cancel_btn.setEnabled(False)
         self.cancel_btn.clicked.connect(self.cancel_run)
         sb = self.statusBar()
+        sb.addWidget(self.clamp_label, 1)
         sb.addPermanentWidget(self.progress_label)
         sb.addPermanentWidget(self.progress)
         sb.addPermanentWidget(self.cancel_btn)
@@ -174,17 +175,16 @@ class MainWindow(QtWidgets.QMainWindow):
         self.active_combo.currentIndexChanged.connect(self._set_active)
         bar.addWidget(self.active_combo)
         bar.addStretch(1)
-        # second row: the robots in their colours, the clamp message. Neither widens the
-        # window: the legend is clipped, the message elided to the room it has (the whole
-        # text in its tooltip and in the status panel)
+        # second row: the robots in their colours, which pick the robots shown; it never
+        # widens the window: it wraps onto more lines. The clamp message goes to the status
+        # bar, elided to the room it has (the whole text in its tooltip and the status panel)
         row2 = QtWidgets.QHBoxLayout()
         row2.setContentsMargins(4, 0, 4, 2)
-        self.legend = QtWidgets.QLabel("")
-        self.legend.setSizePolicy(QtWidgets.QSizePolicy.Policy.Ignored,
-                                  QtWidgets.QSizePolicy.Policy.Preferred)
+        from workbench.gui.legend import RobotLegend
+        self.legend = RobotLegend()
+        self.legend.shown_changed.connect(self._show_robots)
         row2.addWidget(self.legend, 1)
         self.clamp_label = _ElidedLabel()
-        row2.addWidget(self.clamp_label, 1)
         both = QtWidgets.QVBoxLayout()
         both.setSpacing(0)
         both.addLayout(bar)
@@ -235,17 +235,27 @@ class MainWindow(QtWidgets.QMainWindow):
 
     # --- model events ----------------------------------------------------------------------
     def _robots_changed(self, robots):
-        self.manipulator.set_robots([r for _, r in robots])
+        """The study's robots, (key, robot) in study order: each its colour of the palette,
+        the legend lists them all; the views show those the legend has checked."""
+        from workbench.reporting.palette import robot_colours
+        self.study_robots = list(robots)
+        self.robot_colours = dict(zip((k for k, _ in robots), robot_colours(len(robots))))
+        self.legend.set_robots([(k, r.name, self.robot_colours[k]) for k, r in robots])
+        self._show_robots()
+        self.log("robots: " + ", ".join(f"{r.name} ({k})" for k, r in robots))
+
+    def _show_robots(self):
+        """Hand the robots checked in the legend to the views (each keeps its colour)."""
+        shown = set(self.legend.shown_keys())
+        picked = [(k, r) for k, r in getattr(self, "study_robots", []) if k in shown]
+        self.manipulator.set_robots([r for _, r in picked],
+                                    [self.robot_colours[k] for k, _ in picked])
         self.active_combo.blockSignals(True)
         self.active_combo.clear()
-        self.active_combo.addItems([r.name for _, r in robots])
+        self.active_combo.addItems([r.name for _, r in picked])
         self.active_combo.setCurrentIndex(self.manipulator.active)
         self.active_combo.blockSignals(False)
-        from workbench.gui.view3d import ROBOT_COLORS
-        self.legend.setText("  ".join(
-            f'<span style="color:{QtGui.QColor.fromRgbF(*ROBOT_COLORS[k % len(ROBOT_COLORS)]).name()};'
-            f' font-weight:bold">&#9632; {html.escape(r.name)}</span>' for k, (_, r) in enumerate(robots)))
-        self.log("robots: " + ", ".join(f"{r.name} ({k})" for k, r in robots))
+        self.trajectory.show_only([r.name for _, r in picked])
 
     def _set_independent(self, on):
         self.manipulator.set_independent(on)
@@ -546,15 +556,19 @@ class MainWindow(QtWidgets.QMainWindow):
         return True
 
     def _plot_saved_trajectories(self, res):
-        triples = []
-        for r in res.robots:
+        """The saved trajectories, each robot in its colour of the results (the report's)."""
+        from workbench.reporting.palette import robot_colour
+        triples, colours = [], []
+        for i, r in enumerate(res.robots):
             an = r.analyses
             if "trajectory" not in an:
                 continue
             dyn = an["dynamics"].rebuild() if "dynamics" in an else None
             triples.append((r.name, an["trajectory"].rebuild(), dyn))
+            colours.append(robot_colour(i))
         if triples:
-            self.trajectory.show_results(triples)
+            self.trajectory.show_results(triples, colours)
+            self.trajectory.show_only([r.name for r in self.manipulator.robots])
 
     def _offer_saved_maps(self, res):
         """Give the map tab the saved map slices of every robot."""

@@ -27,6 +27,7 @@ class RobotStatusBox(QtWidgets.QGroupBox):
 
     def __init__(self, title, parent=None):
         super().__init__(title, parent)
+        self.colour = None
         form = QtWidgets.QFormLayout(self)
         form.setContentsMargins(6, 4, 6, 4)
         self.fields = {}
@@ -94,13 +95,18 @@ class StatusPanel(QtWidgets.QWidget, ManipulatorView):
             b.show_status(st)
 
     def _on_changed(self, m):
+        colours = [m.colour(i) for i in range(len(m.robots))]
         if len(self.boxes) != len(m.robots) or any(
-                b.title() != r.name for b, r in zip(self.boxes, m.robots)):
+                b.title() != r.name or b.colour != c
+                for b, r, c in zip(self.boxes, m.robots, colours)):
             for b in self.boxes:
                 b.setParent(None)
                 b.deleteLater()
             self.boxes = [RobotStatusBox(r.name) for r in m.robots]
-            for b in self.boxes:
+            for b, c in zip(self.boxes, colours):   # the title in the robot's colour
+                b.colour = c
+                b.setStyleSheet("QGroupBox::title { color: %s; font-weight: bold; }"
+                                % QtGui.QColor(c).darker(115).name())
                 self.boxes_layout.addWidget(b)
         if m.independent:
             self.pose.setText("; ".join(

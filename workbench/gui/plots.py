@@ -8,7 +8,6 @@ from PySide6 import QtCore, QtGui, QtWidgets
 
 from workbench.analysis.maps import point_measures, slice_points
 from workbench.gui.state import ManipulatorView
-from workbench.gui.view3d import ROBOT_COLORS
 
 pg.setConfigOptions(antialias=True, background="w", foreground="k")
 
@@ -53,6 +52,11 @@ def slice_fields(robot, axis: int, value: float, half: float, n: int):
     return u, v, out
 
 
+#: line style of each actuator's curves (q1, q2, q3) in the trajectory plots
+ACTUATOR_STYLES = (QtCore.Qt.PenStyle.SolidLine, QtCore.Qt.PenStyle.DashLine,
+                   QtCore.Qt.PenStyle.DotLine)
+
+
 def _finite_rect(im, u, v, du, dv):
     """The rectangle (mm) around the finite pixels of a map ``im[i, j]`` at ``(u[i], v[j])``
     (the reachable part of the slice), or None when none is finite: the map's axes are fitted
@@ -65,6 +69,20 @@ def _finite_rect(im, u, v, du, dv):
     u0, u1 = u[i[0]] - du / 2, u[i[-1]] + du / 2
     v0, v1 = v[j[0]] - dv / 2, v[j[-1]] + dv / 2
     return QtCore.QRectF(u0 * 1e3, v0 * 1e3, (u1 - u0) * 1e3, (v1 - v0) * 1e3)
+
+
+#: what a map's axes and title add to its square (pixels: width, height)
+_MAP_MARGIN = (60.0, 50.0)
+
+
+class _MapWidget(pg.PlotWidget):
+    """One robot's map. The mouse wheel scrolls the maps (Ctrl + wheel zooms the map)."""
+
+    def wheelEvent(self, ev):
+        if ev.modifiers() & QtCore.Qt.KeyboardModifier.ControlModifier:
+            super().wheelEvent(ev)
+        else:
+            ev.ignore()
 
 
 class MapsTab(QtWidgets.QWidget, ManipulatorView):
@@ -109,9 +127,26 @@ class MapsTab(QtWidgets.QWidget, ManipulatorView):
         bar.addWidget(self.source)
         lay.addLayout(bar)
         self.saved = []               # per result robot: (name, MapsResult)
-        self.glw = pg.GraphicsLayoutWidget()
-        self.glw.scene().sigMouseClicked.connect(self._scene_clicked)
-        lay.addWidget(self.glw, 1)
+        # the maps: one plot widget per robot in a grid that fits them all, or in a row (or
+        # rows) that scrolls when they would get too small; the colour bar beside, always seen
+        body = QtWidgets.QHBoxLayout()
+        body.setSpacing(2)
+        self.scroll = QtWidgets.QScrollArea()
+        self.scroll.setWidgetResizable(True)
+        self.scroll.setFrameShape(QtWidgets.QFrame.Shape.NoFrame)
+        self.grid_host = QtWidgets.QWidget()
+        self.grid = QtWidgets.QGridLayout(self.grid_host)
+        self.grid.setContentsMargins(0, 0, 0, 0)
+        self.grid.setSpacing(2)
+        self.scroll.setWidget(self.grid_host)
+        self.scroll.viewport().installEventFilter(self)
+        body.addWidget(self.scroll, 1)
+        self.bar_view = pg.GraphicsLayoutWidget()
+        self.bar_view.setFixedWidth(78)
+        body.addWidget(self.bar_view)
+        lay.addLayout(body, 1)
+        self.map_widgets: list[_MapWidget] = []
+        self.layout_grid = (1, 1, 0.0, False)
         self.info = QtWidgets.QLabel(self._caption("1/kappa"))
         self.info.setStyleSheet("color:#555;")
         self.info.setWordWrap(True)
@@ -203,12 +238,13 @@ class MapsTab(QtWidgets.QWidget, ManipulatorView):
         """The saved SliceMap of shown robot ``k`` for (axis, value), or None."""
         if not self.saved:
             return None
-        mr = None
-        if len(self.saved) == len(self._robots):
+        named = [m for n, m in self.saved if n == robot.name]
+        if len(named) == 1:
+            mr = named[0]
+        elif len(self.saved) == len(self._robots):
             mr = self.saved[k][1]
         else:
-            named = [m for n, m in self.saved if n == robot.name]
-            mr = named[0] if len(named) == 1 else None
+            mr = None
         if mr is None:
             return None
         for sm in mr.slices:
@@ -243,10 +279,18 @@ class MapsTab(QtWidgets.QWidget, ManipulatorView):
         self._update_markers()
 
     def _build_plots(self):
-        self.glw.clear()
-        self.plots, self.images, self.markers, self.curves = [], [], [], []
+        for w in self.map_widgets:
+            self.grid.removeWidget(w)
+            w.setParent(None)
+            w.deleteLater()
+        self.map_widgets, self.plots, self.images, self.markers, self.curves = [], [], [], [], []
+        m = self.manipulator
         for k, r in enumerate(self._robots):
-            p = self.glw.addPlot(row=0, col=k, title=r.name)
+            w = _MapWidget(self.scroll)
+            w.setBackground("w")
+            w.scene().sigMouseClicked.connect(lambda ev, k=k: self._scene_clicked(ev, k))
+            p = w.getPlotItem()
+            p.setTitle(r.name, color=m.colour(k) if m is not None else "k", bold=True, size="9pt")
             p.setAspectLocked(True)
             img = pg.ImageItem()
             img.setColorMap(self.cmap)
@@ -257,13 +301,66 @@ class MapsTab(QtWidgets.QWidget, ManipulatorView):
                   pg.IsocurveItem(level=0.0, pen=pg.mkPen((200, 0, 200), width=2))]
             for c in cs:
                 p.addItem(c)
+            self.map_widgets.append(w)
             self.curves.append(cs)
             self.plots.append(p)
             self.images.append(img)
             self.markers.append(mk)
+        self.bar_view.clear()
+        self.colorbar = None
         if self.images:
-            self.colorbar = pg.ColorBarItem(values=(0, 1), colorMap=self.cmap, interactive=False)
-            self.colorbar.setImageItem(self.images, insert_in=self.plots[-1])
+            self.colorbar = pg.ColorBarItem(values=(0, 1), colorMap=self.cmap, interactive=False,
+                                            width=14)
+            self.colorbar.setImageItem(self.images)
+            self.bar_view.addItem(self.colorbar)
+        self._relayout(force=True)
+
+    def eventFilter(self, obj, ev):
+        if obj is self.scroll.viewport() and ev.type() == QtCore.QEvent.Type.Resize:
+            self._relayout()
+        return super().eventFilter(obj, ev)
+
+    def _relayout(self, force=False):
+        """Put the maps in the grid (or the scrolled row) that their number and the room give
+        (:func:`workbench.gui.state.map_grid`)."""
+        from workbench.gui.state import map_grid
+        n = len(self.map_widgets)
+        spec = map_grid(n, self.scroll.width(), self.scroll.height(), min_side=100.0)
+        if not force and spec[:2] == self.layout_grid[:2] and spec[3] == self.layout_grid[3] \
+                and (not spec[3] or abs(spec[2] - self.layout_grid[2]) < 4):
+            return
+        self.layout_grid = spec
+        cols, rows, side, scroll = spec
+        for w in self.map_widgets:
+            self.grid.removeWidget(w)
+        # never narrower than a plot's title and axes need: every map as wide as the widest
+        least = [w.getPlotItem().effectiveSizeHint(QtCore.Qt.SizeHint.MinimumSize)
+                 for w in self.map_widgets]
+        cell_w = max([side + _MAP_MARGIN[0]] + [q.width() + 4 for q in least])
+        cell_h = max([side + _MAP_MARGIN[1]] + [q.height() for q in least])
+        for i, w in enumerate(self.map_widgets):
+            if scroll:
+                w.setFixedSize(int(cell_w), int(cell_h))
+            else:
+                w.setMinimumSize(0, 0)
+                w.setMaximumSize(16777215, 16777215)
+            self.grid.addWidget(w, i // cols, i % cols)
+        for c in range(max(cols, 1) + 1):
+            self.grid.setColumnStretch(c, 0 if scroll else (1 if c < cols else 0))
+        self.scroll.setHorizontalScrollBarPolicy(
+            QtCore.Qt.ScrollBarPolicy.ScrollBarAsNeeded if scroll and rows == 1
+            else QtCore.Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
+        self.scroll.setVerticalScrollBarPolicy(
+            QtCore.Qt.ScrollBarPolicy.ScrollBarAsNeeded if scroll and rows > 1
+            else QtCore.Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
+
+    def map_widget(self, k: int) -> "_MapWidget":
+        """The widget of robot ``k``'s map."""
+        return self.map_widgets[k]
+
+    def show_map(self, k: int) -> None:
+        """Scroll robot ``k``'s map into view."""
+        self.scroll.ensureWidgetVisible(self.map_widgets[k], 0, 0)
 
     @staticmethod
     def _caption(quantity: str) -> str:
@@ -285,20 +382,21 @@ class MapsTab(QtWidgets.QWidget, ManipulatorView):
         self._last = []
         for k, (p, img, r, curves) in enumerate(zip(self.plots, self.images, self._robots,
                                                     self.curves)):
+            colour = self.manipulator.colour(k) if self.manipulator is not None else "k"
             if spec is None:
                 u, v, fields = slice_fields(r, ax, val, self.half, self.n)
-                p.setTitle(r.name)
+                p.setTitle(r.name, color=colour, bold=True, size="9pt")
             else:
                 sm = self._saved_for(k, r, spec)
                 if sm is None:
                     img.clear()
                     for c in curves:
                         c.setData(None)
-                    p.setTitle(f"{r.name}: no saved map {self.source.currentText()[7:]}")
+                    p.setTitle(f"{r.name}: none saved", color=colour, bold=True, size="9pt")
                     self._last.append(None)
                     continue
                 u, v, fields = self._saved_fields(sm)
-                p.setTitle(f"{r.name} ({self.source.currentText()})")
+                p.setTitle(f"{r.name} (saved)", color=colour, bold=True, size="9pt")
             im = fields.get(key, fields["inverse_condition"])
             if key in ("detA", "detB") and "reachable" in fields:
                 im = np.where(fields["reachable"] > 0, im, np.nan)
@@ -345,16 +443,15 @@ class MapsTab(QtWidgets.QWidget, ManipulatorView):
             return None
         return self.manipulator.move_to(self.map_to_pose(u_mm, v_mm))
 
-    def _scene_clicked(self, ev):
-        if ev.button() != QtCore.Qt.MouseButton.LeftButton:
+    def _scene_clicked(self, ev, k):
+        if ev.button() != QtCore.Qt.MouseButton.LeftButton or k >= len(self.plots):
             return
         sp = ev.scenePos()
-        for p in self.plots:
-            if p.vb.sceneBoundingRect().contains(sp):
-                pos = p.vb.mapSceneToView(sp)
-                ev.accept()
-                self.click_at(pos.x(), pos.y())
-                return
+        p = self.plots[k]
+        if p.vb.sceneBoundingRect().contains(sp):
+            pos = p.vb.mapSceneToView(sp)
+            ev.accept()
+            self.click_at(pos.x(), pos.y())
 
     def _update_markers(self):
         if self.manipulator is None:
@@ -402,10 +499,11 @@ class TrajectoryTab(QtWidgets.QWidget):
             "time at the waypoint (law 'waypoints'); leave the column empty for timing by "
             "segment length")
         self.table.itemChanged.connect(self._table_edited)
-        self.table.setMinimumWidth(240)
+        self.table.setMinimumWidth(220)
+        self.table.setMaximumWidth(280)
         self.table.horizontalHeader().setSectionResizeMode(QtWidgets.QHeaderView.ResizeMode.Stretch)
         left.addWidget(self.table, 1)
-        row = QtWidgets.QHBoxLayout()
+        row = QtWidgets.QGridLayout()          # two by two: the plots keep the width
         self.add_pose = QtWidgets.QPushButton("Add current pose")
         self.add_pose.clicked.connect(self.add_current_pose)
         self.remove = QtWidgets.QPushButton("Remove")
@@ -416,10 +514,10 @@ class TrajectoryTab(QtWidgets.QWidget):
         self.down = QtWidgets.QPushButton("Down")
         self.down.setToolTip("move the selected waypoint later in the path")
         self.down.clicked.connect(lambda: self.move_selected(+1))
-        row.addWidget(self.add_pose)
-        row.addWidget(self.remove)
-        row.addWidget(self.up)
-        row.addWidget(self.down)
+        row.addWidget(self.add_pose, 0, 0)
+        row.addWidget(self.remove, 0, 1)
+        row.addWidget(self.up, 1, 0)
+        row.addWidget(self.down, 1, 1)
         left.addLayout(row)
         form = QtWidgets.QFormLayout()
         self.law = QtWidgets.QComboBox()
@@ -447,9 +545,9 @@ class TrajectoryTab(QtWidgets.QWidget):
         self.key_label = QtWidgets.QLabel("")
         self.key_label.setWordWrap(True)
         right.addWidget(self.key_label)
-        self.p_q = self.glw.addPlot(row=0, col=0, title="actuator displacement q(t) - q(0)")
+        self.p_q = self.glw.addPlot(row=0, col=0, title="q(t) - q(0)")
         self.p_q.setLabel("left", "mm")
-        self.p_f = self.glw.addPlot(row=1, col=0, title="driving forces F(t)")
+        self.p_f = self.glw.addPlot(row=1, col=0, title="F(t)")
         self.p_f.setLabel("left", "N")
         self.p_f.setLabel("bottom", "t (s)")
         self.p_f.setXLink(self.p_q)
@@ -617,33 +715,49 @@ class TrajectoryTab(QtWidgets.QWidget):
         self.log.emit("trajectory computed for " + ", ".join(r.name for r, _, _ in results), "info")
         return True
 
-    def show_results(self, results):
-        """Plot (robot or name, trajectory result, dynamics result or None) triples."""
+    def show_results(self, results, colours=None):
+        """Plot (robot or name, trajectory result, dynamics result or None) triples: each robot
+        in its colour (``colours``, ``"#rrggbb"`` per triple; default: the manipulator's colour
+        of that robot, else the palette in this order), each actuator in its line style."""
+        from workbench.reporting.palette import robot_colour
         self.results = results
         self.p_q.clear()
         self.p_f.clear()
         self.p_q.addItem(self.cursors[0])
         self.p_f.addItem(self.cursors[1])
-        styles = [QtCore.Qt.PenStyle.SolidLine, QtCore.Qt.PenStyle.DashLine,
-                  QtCore.Qt.PenStyle.DotLine]
-        axis_colors = [(214, 39, 40), (44, 160, 44), (31, 119, 180)]
+        m = self.manipulator
+        if colours is None:
+            colours = []
+            for k, (r, _, _) in enumerate(results):
+                shown = [i for i, x in enumerate(m.robots) if x is r] if m is not None else []
+                colours.append(m.colour(shown[0]) if shown else robot_colour(k))
+        self.colours = list(colours)
+        self.curves = []                 # per result: its plot items
         for k, (r, tr, dyn) in enumerate(results):
             name = r if isinstance(r, str) else r.name
+            items = []
             for i in range(3):
-                pen = pg.mkPen(axis_colors[i], width=2, style=styles[k % 3])
-                self.p_q.plot(tr.t, (tr.q[:, i] - tr.q[0, i]) * 1e3, pen=pen,
-                              name=f"q{i + 1} {name}")
+                pen = pg.mkPen(colours[k], width=2, style=ACTUATOR_STYLES[i])
+                items.append(self.p_q.plot(tr.t, (tr.q[:, i] - tr.q[0, i]) * 1e3, pen=pen,
+                                           name=f"q{i + 1} {name}"))
                 if dyn is not None:
-                    self.p_f.plot(dyn.t, dyn.F[:, i], pen=pen, name=f"F_q{i + 1} {name}")
-        names = [r if isinstance(r, str) else r.name for r, _, _ in results]
-        dash = ["solid", "dashed", "dotted"]
+                    items.append(self.p_f.plot(dyn.t, dyn.F[:, i], pen=pen,
+                                               name=f"F_q{i + 1} {name}"))
+            self.curves.append((name, items))
         self.key_label.setText(
-            "colour = actuator: <span style='color:#d62728'>&#9632; q1</span> "
-            "<span style='color:#2ca02c'>&#9632; q2</span> "
-            "<span style='color:#1f77b4'>&#9632; q3</span>; line = robot: "
-            + ", ".join(f"{dash[k % 3]} {n}" for k, n in enumerate(names)))
+            "<b>&#9472;&#9472;</b> q1 &nbsp;<b>&#8211; &#8211;</b> q2 &nbsp;<b>&#183;&#183;&#183;</b> q3"
+            " &nbsp;(colour: the robot, as in the legend)")
+        self.key_label.setToolTip("line style = actuator; colour = robot: " + ", ".join(
+            f"{r if isinstance(r, str) else r.name} {c}" for (r, _, _), c in zip(results, colours)))
         self.time.setValue(0)
         self._time_changed(0)
+
+    def show_only(self, names) -> None:
+        """Show the curves of these robots (names) only; the others stay computed."""
+        keep = set(names)
+        for name, items in getattr(self, "curves", []):
+            for it in items:
+                it.setVisible(name in keep)
 
     # animation
     def _play(self, on):

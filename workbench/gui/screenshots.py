@@ -13,7 +13,14 @@ Every picture is the whole window at 1366 x 768 (a laptop screen):
   surfaces det A = 0 in red, the det A map of the slice z = 110 mm;
 * ``gui-own-poses.png``: each robot its own pose, the Orthoglide near its parallel singularity
   with the way out (cyan arrow) while the other robot stays at the centre;
-* ``gui-results.png``: the Results tab's tables of a study run (in a child process).
+* ``gui-results.png``: the Results tab's tables of a study run (in a child process);
+* ``gui-family-maps.png``: the family study's five robots, each in its colour of the report,
+  their names placed apart in the 3D view, the legend (the robot picker) wrapped onto two
+  lines, the five conditioning maps in a grid;
+* ``gui-family-trajectory.png``: q(t) and F(t) of the five robots (colour = robot, line style =
+  actuator), the animation half-way;
+* ``gui-family-picker.png``: two robots of the five picked in the legend: the 3D view, the maps
+  and the status panel show those two, each in its own colour.
 """
 
 from __future__ import annotations
@@ -22,7 +29,7 @@ import sys
 import time
 from pathlib import Path
 
-from PySide6 import QtWidgets
+from PySide6 import QtCore, QtWidgets
 
 from workbench.gui.view3d import prepare_application
 
@@ -111,6 +118,49 @@ def take(out_dir) -> list[Path]:
         w.centre.setSizes([300, 660])
         _settle(app)
         paths.append(w.screenshot(out_dir / "gui-results.png"))
+    w.close()
+    paths += take_family(app, out_dir)
+    return paths
+
+
+def take_family(app, out_dir) -> list[Path]:
+    """The family study's screenshots (five robots)."""
+    from workbench.gui.app import MainWindow
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    w = MainWindow(ROOT / "studies" / "family-comparison.toml")
+    w.resize(1366, 768)
+    w.show()
+    _settle(app)
+    paths = []
+    # 1. five robots, five colours, their names apart; the maps of the slice z = 20 mm
+    w.manipulator.move_to([0.03, -0.04, 0.02])
+    w.maps.follow.setChecked(True)
+    w.tabs.setCurrentWidget(w.maps)
+    w.resizeDocks([w.findChild(QtWidgets.QDockWidget, "Log")], [60],
+                  QtCore.Qt.Orientation.Vertical)
+    w.centre.setSizes([262, 438])
+    w.status_panel.refine_distances()
+    _settle(app)
+    paths.append(w.screenshot(out_dir / "gui-family-maps.png"))
+    # 2. the trajectory of the five robots, half-way
+    w.maps.follow.setChecked(False)
+    w.tabs.setCurrentWidget(w.trajectory)
+    w.centre.setSizes([300, 420])
+    _settle(app)
+    w.trajectory.compute()
+    w.trajectory.time.setValue(500)
+    _settle(app)
+    paths.append(w.screenshot(out_dir / "gui-family-trajectory.png"))
+    # 3. two of the five picked in the legend: the Orthoglide and the linear delta
+    w.legend.set_shown(["orthoglide", "linear-delta"])
+    w.manipulator.move_to([0.03, -0.04, 0.02])
+    w.tabs.setCurrentWidget(w.maps)
+    w.centre.setSizes([380, 340])
+    w.status_panel.refine_distances()
+    _settle(app)
+    paths.append(w.screenshot(out_dir / "gui-family-picker.png"))
     w.close()
     return paths
 

@@ -338,8 +338,9 @@ class Manipulator:
     """
 
     def __init__(self, robots, P=None, min_inv_cond: float = DEFAULT_MIN_INV_COND,
-                 warn_inv_cond: float = DEFAULT_WARN_INV_COND):
+                 warn_inv_cond: float = DEFAULT_WARN_INV_COND, colours=None):
         self.robots = list(robots)
+        self.colours = self._colours(colours)
         self.min_inv_cond = float(min_inv_cond)
         self.warn_inv_cond = float(warn_inv_cond)
         self.independent = False
@@ -472,16 +473,38 @@ class Manipulator:
         return cand[np.argmin(np.linalg.norm(cand, axis=1))].copy()
 
     # changes
-    def set_robots(self, robots) -> None:
-        """Replace the robots (after an edit); keep the pose when it is still accepted."""
+    def _colours(self, colours) -> list[str]:
+        if colours is None:
+            from workbench.reporting.palette import robot_colours
+            return list(robot_colours(len(self.robots)))
+        if len(colours) != len(self.robots):
+            raise ValueError(f"{len(colours)} colours for {len(self.robots)} robots")
+        return list(colours)
+
+    def colour(self, i: int) -> str:
+        """The colour (``"#rrggbb"``) of robot ``i``: the study's colour of that robot (a view
+        that shows some of a study's robots keeps each robot's colour)."""
+        return self.colours[i]
+
+    def set_robots(self, robots, colours=None) -> None:
+        """Replace the robots (after an edit, or another choice of the robots shown), with
+        their colours (default: the palette in this order); keep the pose when it is still
+        accepted (with own poses, each robot kept keeps its own)."""
+        old = list(self.robots)
         self.robots = list(robots)
+        self.colours = self._colours(colours)
         if self.independent:
             keep = self._poses
+            was = {id(r): keep[i] for i, r in enumerate(old) if i < len(keep)}
+            active_robot = old[self.active] if self.active < len(old) else None
             self.active = min(self.active, max(0, len(self.robots) - 1))
+            for i, r in enumerate(self.robots):
+                if r is active_robot:
+                    self.active = i
             active = self.active
             self._poses = []
             for i, r in enumerate(self.robots):
-                P = keep[i] if i < len(keep) else (keep[-1] if keep else np.zeros(3))
+                P = was.get(id(r), keep[i] if i < len(keep) else (keep[-1] if keep else np.zeros(3)))
                 self._poses.append(P)
                 self.active = i
                 if not self.accepts(P[None])[0]:
@@ -940,3 +963,109 @@ def color_for_inv_cond(c: float, warn: float = DEFAULT_WARN_INV_COND,
         u = float(np.clip((c - refuse) / max(1e-9, warn - refuse), 0, 1))
         return (0.9, 0.15 + 0.5 * u, 0.1, 1.0)
     return (0.9 * (1 - t) + 0.1 * t, 0.65 + 0.2 * t, 0.15, 1.0)
+
+
+# --- laying out several robots -----------------------------------------------------------------
+def robot_rgba(colour: str, alpha: float = 1.0) -> tuple[float, float, float, float]:
+    """RGBA in [0, 1] of a ``"#rrggbb"`` colour."""
+    from workbench.reporting.palette import hex_rgb
+    return (*hex_rgb(colour), float(alpha))
+
+
+def side_by_side_offsets(n: int, spacing: float = 0.9) -> list[np.ndarray]:
+    """Where the 3D view puts ``n`` robots side by side (m): one row along -y up to three,
+    else a grid of rows along -y, row after row along +x (toward the default camera), as
+    square as two to three robots a row allows, centred on the origin."""
+    if n <= 0:
+        return [np.zeros(3)]
+    rows = 1 if n <= 3 else int(np.ceil(np.sqrt(n / 2.0)))
+    cols = int(np.ceil(n / rows))
+    out = []
+    for k in range(n):
+        r, c = divmod(k, cols)
+        out.append(np.array([(r - 0.5 * (rows - 1)) * spacing,
+                             -(c - 0.5 * (cols - 1)) * spacing, 0.0]))
+    return out
+
+
+def place_labels(anchors, sizes, bounds=None, gap: float = 3.0) -> np.ndarray:
+    """Rectangles for labels that do not overlap, each as near its anchor as the others allow.
+
+    Each label would sit centred above its anchor; a label that would overlap one placed
+    before it (in order) moves to the nearest free slot of a column of slots one label high
+    above and below that place (preferring slots inside ``bounds``), so that no two overlap
+    whatever the anchors: ``n`` labels block at most two slots each of the ``2 n + 1`` tried.
+
+    Parameters
+    ----------
+    anchors : array-like, shape (n, 2)
+        Pixel positions (x right, y down) the labels belong to.
+    sizes : array-like, shape (n, 2)
+        Width and height of each label (pixels).
+    bounds : (x0, y0, x1, y1), optional
+        The view's rectangle.
+
+    Returns
+    -------
+    rects : ndarray, shape (n, 4)
+        ``x0, y0, x1, y1`` of each label.
+    """
+    A = np.asarray(anchors, float).reshape(-1, 2)
+    S = np.asarray(sizes, float).reshape(-1, 2)
+    n = len(A)
+    out = np.zeros((n, 4))
+    placed = []
+
+    def free(r):
+        return all(r[2] <= q[0] or q[2] <= r[0] or r[3] <= q[1] or q[3] <= r[1] for q in placed)
+
+    def inside(r):
+        return bounds is None or (r[0] >= bounds[0] and r[1] >= bounds[1]
+                                  and r[2] <= bounds[2] and r[3] <= bounds[3])
+
+    for i in range(n):
+        w, h = S[i]
+        x0 = A[i, 0] - 0.5 * w
+        if bounds is not None:              # slide into the view sideways, if it is wide enough
+            x0 = min(max(x0, bounds[0]), max(bounds[0], bounds[2] - w))
+        y0 = A[i, 1] - gap - h
+        step = h + 1.0
+        slots = [y0 + s * step for k in range(n + 1) for s in ((0,) if k == 0 else (-k, k))]
+        rects = [np.array([x0, y, x0 + w, y + h]) for y in slots]
+        choice = next((r for r in rects if free(r) and inside(r)), None)
+        if choice is None:
+            choice = next(r for r in rects if free(r))
+        out[i] = choice
+        placed.append(choice)
+    return out
+
+
+def map_grid(n: int, width: float, height: float, min_side: float = 150.0,
+             margin: tuple[float, float] = (60.0, 50.0),
+             scrollbar: float = 16.0) -> tuple[int, int, float, bool]:
+    """How ``n`` square maps fill a ``width`` x ``height`` area (pixels).
+
+    When every map can have at least ``min_side`` pixels, a grid: the column count that makes
+    the maps largest. Else the maps scroll: one row, as tall as the area, scrolled sideways in
+    an area wider than high; in a taller one, as many columns of ``min_side`` maps as fit, in
+    rows scrolled up and down. ``margin`` is what a map's axes and title add to its square
+    (width, height); ``scrollbar`` the room a scroll bar takes.
+
+    Returns
+    -------
+    cols, rows : int
+    side : float
+        The square of each map (pixels).
+    scroll : bool
+        Whether the maps need a scroll area.
+    """
+    n = max(int(n), 1)
+    mw, mh = margin
+    best = max(range(1, n + 1), key=lambda c: min(width / c - mw, height / np.ceil(n / c) - mh))
+    side = min(width / best - mw, height / np.ceil(n / best) - mh)
+    if side >= min_side:
+        return best, int(np.ceil(n / best)), float(side), False
+    if width >= height:
+        return n, 1, float(max(60.0, min(height - mh - scrollbar, width - mw))), True
+    cols = int(max(1, width // (min_side + mw)))
+    return cols, int(np.ceil(n / cols)), float(max(60.0, width / cols - mw - scrollbar)), True

@@ -18,13 +18,12 @@ from PySide6 import QtCore, QtGui, QtWidgets
 
 from workbench.gui.state import (DRAG_MODES, LIMIT, WARN, ActuatorDrag, BodyDrag, Drag,
                                  actuator_axes, escape_direction, feasible, nearest_segment,
-                                 ManipulatorView, color_for_inv_cond,
-                                 project_point, robot_drawing, screen_ray, workspace_cloud)
+                                 ManipulatorView, color_for_inv_cond, place_labels,
+                                 project_point, robot_drawing, robot_rgba, screen_ray,
+                                 side_by_side_offsets, workspace_cloud)
 
-#: robot colours, the same in every view (and in the plots)
-ROBOT_COLORS = [(0x1f / 255, 0x77 / 255, 0xb4 / 255, 1.0),   # #1f77b4, as in the report figures
-                (0xff / 255, 0x7f / 255, 0x0e / 255, 1.0),   # #ff7f0e
-                (0x2c / 255, 0xa0 / 255, 0x2c / 255, 1.0)]   # #2ca02c
+# robot colours: each robot's colour of the study (workbench.reporting.palette, as in the
+# report), held by the manipulator with the robots shown
 #: near a singularity or a stroke end: magenta, unlike every robot colour and the limit red
 WARN_COLOR = (0.85, 0.0, 0.85, 1.0)
 LIMIT_COLOR = (0.9, 0.1, 0.1, 1.0)
@@ -257,17 +256,15 @@ class _RobotItems:
         self._cloud_done = False
         self.surfaces = {}            # name -> GLMeshItem (made when the mesh arrives)
         self._view = view
-        self.label = None
-        if hasattr(gl, "GLTextItem"):
-            # over the middle of the robot's workspace, where the camera always looks
-            self.label = gl.GLTextItem(pos=self.offset + np.array([0.0, 0.0, 0.21]),
-                                       text=robot.name, color=QtGui.QColor.fromRgbF(*color))
+        # the robot's name: over the middle of its workspace, placed with the other robots'
+        # names so that none overlaps (RobotView3D's _Labels)
+        self.label_anchor = self.offset + np.array([0.0, 0.0, 0.21])
         bv, _ = _box_mesh((0.09, 0.07, 0.07))
         self._box_corners = bv
         self._box_edge_index = np.array([(a, b) for a in range(8) for b in range(a + 1, 8)
                                          if np.count_nonzero(bv[a] != bv[b]) == 1])
         for it in [self.axes, self.lines, self.box_edges, self.joints, *self.sliders, self.platform, self.guide,
-                   self.handle, self.escape, self.waypoints, self.path, self.cloud] + ([self.label] if self.label else []):
+                   self.handle, self.escape, self.waypoints, self.path, self.cloud]:
             view.addItem(it)
             self.items.append(it)
 
@@ -376,6 +373,70 @@ class _RobotItems:
             a, b = [np.eye(3)[k] for k in range(3) if vec[k] == 0]
             g = [P - L * a, P + L * a, P - L * b, P + L * b]
         self.guide.setData(pos=np.array(g))
+
+
+def _labels_item_class(gl):
+    """The GL item that draws the robots' names where they do not overlap."""
+
+    class Labels(gl.GLGraphicsItem.GLGraphicsItem):
+        """Names at 3D anchors, placed in pixels by :func:`workbench.gui.state.place_labels`
+        (each centred above its anchor unless another name is there; a moved name gets a thin
+        line to its anchor), on a light box for legibility over the robots."""
+
+        def __init__(self):
+            super().__init__()
+            self.setGLOptions("additive")
+            self.anchors = np.zeros((0, 3))
+            self.texts: list[str] = []
+            self.colours: list[str] = []
+            self.font = QtGui.QFont()
+            self.font.setPointSize(11)
+            self.font.setBold(True)
+            #: the rectangles drawn last, (n, 4) pixels x0, y0, x1, y1
+            self.rects = np.zeros((0, 4))
+
+        def set_labels(self, anchors, texts, colours):
+            self.anchors = np.asarray(anchors, float).reshape(-1, 3)
+            self.texts, self.colours = list(texts), list(colours)
+            self.update()
+
+        def paint(self):
+            if not self.texts:
+                return
+            self.setupGLState()
+            view = self.view()
+            rect = QtCore.QRectF(view.rect())
+            ndc = QtGui.QMatrix4x4()
+            ndc.viewport(rect.left(), rect.bottom(), rect.width(), -rect.height())
+            project = ndc * self.mvpMatrix()
+            px = np.array([[q.x(), q.y()] for q in
+                           (project.map(QtGui.QVector3D(*a)).toPointF() for a in self.anchors)])
+            fm = QtGui.QFontMetrics(self.font)
+            pad = 3
+            sizes = np.array([[fm.horizontalAdvance(t) + 2 * pad, fm.height() + 2]
+                              for t in self.texts], float)
+            self.rects = place_labels(px, sizes, (rect.left(), rect.top(), rect.right(),
+                                                  rect.bottom()))
+            painter = QtGui.QPainter(view)
+            painter.setRenderHints(QtGui.QPainter.RenderHint.Antialiasing
+                                   | QtGui.QPainter.RenderHint.TextAntialiasing)
+            painter.setFont(self.font)
+            for (x0, y0, x1, y1), (ax, ay), text, colour in zip(self.rects, px, self.texts,
+                                                                 self.colours):
+                c = QtGui.QColor(colour)
+                box = QtCore.QRectF(x0, y0, x1 - x0, y1 - y0)
+                if not (x0 <= ax <= x1 and y1 <= ay <= y1 + 8):       # moved: a leader line
+                    painter.setPen(QtGui.QPen(c, 1.0))
+                    tip = QtCore.QPointF(min(max(ax, x0), x1), y1 if ay > y1 else y0)
+                    painter.drawLine(QtCore.QPointF(ax, ay), tip)
+                painter.setPen(QtCore.Qt.PenStyle.NoPen)
+                painter.setBrush(QtGui.QColor(255, 255, 255, 200))
+                painter.drawRoundedRect(box, 3, 3)
+                painter.setPen(c.darker(115))
+                painter.drawText(box, QtCore.Qt.AlignmentFlag.AlignCenter, text)
+            painter.end()
+
+    return Labels
 
 
 class _DragMixin:
@@ -651,9 +712,13 @@ class RobotView3D(QtWidgets.QWidget, ManipulatorView):
                 grid.setSize(2.4, 2.4)
                 grid.setSpacing(0.1, 0.1)
                 grid.setColor((180, 180, 190, 120))
-                grid.translate(0, -0.45, -0.25)
+                grid.translate(0, 0, -0.25)
                 self.gl_view.addItem(grid)
+                self._floor = grid
                 self._add_frame(gl)
+                self._labels = _labels_item_class(gl)()
+                self._labels.setDepthValue(20)        # drawn last, over everything
+                self.gl_view.addItem(self._labels)
                 if as_window:
                     self.gl_container = QtWidgets.QWidget.createWindowContainer(self.gl_view, self)
                     self.gl_container.setMinimumSize(200, 150)
@@ -889,7 +954,7 @@ class RobotView3D(QtWidgets.QWidget, ManipulatorView):
         if self.layout_mode == "overlay":
             self.offsets = [np.zeros(3) for _ in range(n)]
         else:
-            self.offsets = [(k - 0.5 * (n - 1)) * SIDE_OFFSET for k in range(n)] or [np.zeros(3)]
+            self.offsets = side_by_side_offsets(n, float(np.linalg.norm(SIDE_OFFSET)))
         if self.gl_view is None:
             return
         for it in self._items:
@@ -897,7 +962,7 @@ class RobotView3D(QtWidgets.QWidget, ManipulatorView):
         self._items = []
         for k, r in enumerate(m.robots if m is not None else []):
             alpha = 0.55 if (self.layout_mode == "overlay" and k > 0) else 1.0
-            it = _RobotItems(self._gl, self.gl_view, r, ROBOT_COLORS[k % len(ROBOT_COLORS)],
+            it = _RobotItems(self._gl, self.gl_view, r, robot_rgba(m.colour(k)),
                              self.offsets[k], alpha)
             it.set_cloud_visible(self.show_cloud)
             it.set_waypoints(self.waypoints, self.show_waypoints)
@@ -906,16 +971,35 @@ class RobotView3D(QtWidgets.QWidget, ManipulatorView):
             self._items.append(it)
         if any(self.show_surface.values()):
             self._request_surfaces()
+        self._place_floor_and_names()
         self.reset_camera()
         self.refresh()
+
+    def _place_floor_and_names(self):
+        """The floor grid under every robot; the robots' names (stacked where they meet)."""
+        O = np.array(self.offsets)
+        lo, hi = O[:, :2].min(axis=0) - 1.2, O[:, :2].max(axis=0) + 1.2
+        self._floor.resetTransform()
+        self._floor.setSize(*(hi - lo))
+        self._floor.translate(*(0.5 * (lo + hi)), -0.25)
+        m = self.manipulator
+        self._labels.set_labels([it.label_anchor for it in self._items],
+                                [it.robot.name for it in self._items],
+                                [m.colour(k) for k in range(len(self._items))])
+
+    def label_rects(self) -> np.ndarray:
+        """The robots' names as drawn in the last frame: (n, 4) pixels x0, y0, x1, y1."""
+        return self._labels.rects if self.gl_view is not None else np.zeros((0, 4))
 
     def reset_camera(self):
         """Frame every robot: centre between them, distance from their spread."""
         if self.gl_view is None:
             return
         c = np.mean(self.offsets, axis=0) + np.array([0.12, 0.12, 0.08])
-        spread = float(np.ptp(np.array(self.offsets)[:, 1])) if len(self.offsets) > 1 else 0.0
-        self.gl_view.setCameraPosition(pos=QtGui.QVector3D(*c), distance=1.25 + 1.1 * spread,
+        O = np.array(self.offsets)
+        spread = float(max(np.ptp(O[:, 1]), 1.3 * np.ptp(O[:, 0]))) if len(O) > 1 else 0.0
+        far = 1.1 if len(O) > 3 else 1.0          # a grid: closer, its rows cover the depth
+        self.gl_view.setCameraPosition(pos=QtGui.QVector3D(*c), distance=(1.25 + 1.1 * spread) / far,
                                        elevation=24, azimuth=-30)
 
     def refresh(self):

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from workbench.reporting.figures_dynamics import save_figure
-from workbench.reporting.palette import ROBOT_COLOURS  # one palette
+from workbench.reporting.palette import ROBOT_COLOURS, robot_colour  # one palette
 from workbench.reporting.svgplot import Figure, colour, rgb
 
 __all__ = ["ROBOT_COLOURS", "save_figure", "fig_workspace_3d", "fig_workspace_sections",
@@ -39,10 +39,10 @@ _AX = "xyz"
 
 def _colour(i: int, colours=None, name=None) -> str:
     """Colour of the i-th robot: ``colours[name]`` when given (the report's robot colours),
-    else the i-th of :data:`ROBOT_COLOURS`."""
+    else the i-th robot colour (:func:`palette.robot_colour`)."""
     if colours and name in colours:
         return colours[name]
-    return ROBOT_COLOURS[i % len(ROBOT_COLOURS)]
+    return robot_colour(i)
 
 
 def _cube_edges(centre, side):
