@@ -360,7 +360,9 @@ class MapsTab(QtWidgets.QWidget, ManipulatorView):
 
     def show_map(self, k: int) -> None:
         """Scroll robot ``k``'s map into view."""
-        self.scroll.ensureWidgetVisible(self.map_widgets[k], 0, 0)
+        g = self.map_widgets[k].geometry()            # in the grid's widget
+        self.scroll.ensureVisible(g.center().x(), g.center().y(), g.width() // 2 + 2,
+                                  g.height() // 2 + 2)
 
     @staticmethod
     def _caption(quantity: str) -> str:
