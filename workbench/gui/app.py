@@ -96,7 +96,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.cancel_btn.setEnabled(False)
         self.cancel_btn.clicked.connect(self.cancel_run)
         sb = self.statusBar()
-        sb.addWidget(self.clamp_label, 1)
+        sb.addPermanentWidget(self.clamp_label, 1)     # never hidden by a passing message
         sb.addPermanentWidget(self.progress_label)
         sb.addPermanentWidget(self.progress)
         sb.addPermanentWidget(self.cancel_btn)

@@ -339,6 +339,10 @@ class ResultsTables(QtWidgets.QWidget):
             names = [r.name for r in res.robots]
             t.setColumnCount(2 + len(names))
             t.setHorizontalHeaderLabels(["quantity", "unit"] + names)
+            from workbench.reporting.palette import robot_colour
+            for j in range(len(names)):        # each robot's column in its colour (the report's)
+                t.horizontalHeaderItem(2 + j).setForeground(
+                    QtGui.QBrush(QtGui.QColor(robot_colour(j)).darker(115)))
             t.setRowCount(len(rows))
             for i, (label, unit, vals, best) in enumerate(rows):
                 t.setItem(i, 0, QtWidgets.QTableWidgetItem(label))

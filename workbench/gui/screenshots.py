@@ -16,7 +16,7 @@ Every picture is the whole window at 1366 x 768 (a laptop screen):
 * ``gui-results.png``: the Results tab's tables of a study run (in a child process);
 * ``gui-family-maps.png``: the family study's five robots, each in its colour of the report,
   their names placed apart in the 3D view, the legend (the robot picker) wrapped onto two
-  lines, the five conditioning maps in a grid;
+  lines, the five conditioning maps in a grid (the log dock closed to give them its room);
 * ``gui-family-trajectory.png``: q(t) and F(t) of the five robots (colour = robot, line style =
   actuator), the animation half-way;
 * ``gui-family-picker.png``: two robots of the five picked in the legend: the 3D view, the maps
@@ -29,7 +29,7 @@ import sys
 import time
 from pathlib import Path
 
-from PySide6 import QtCore, QtWidgets
+from PySide6 import QtWidgets
 
 from workbench.gui.view3d import prepare_application
 
@@ -135,16 +135,17 @@ def take_family(app, out_dir) -> list[Path]:
     _settle(app)
     paths = []
     # 1. five robots, five colours, their names apart; the maps of the slice z = 20 mm
-    w.manipulator.move_to([0.03, -0.04, 0.02])
     w.maps.follow.setChecked(True)
+    w.manipulator.move_to([0.03, -0.04, 0.02])
     w.tabs.setCurrentWidget(w.maps)
-    w.resizeDocks([w.findChild(QtWidgets.QDockWidget, "Log")], [60],
-                  QtCore.Qt.Orientation.Vertical)
-    w.centre.setSizes([262, 438])
+    log = w.findChild(QtWidgets.QDockWidget, "Log")
+    log.hide()                    # its room to the maps: five in a grid at 1366 x 768
+    w.centre.setSizes([280, 442])
     w.status_panel.refine_distances()
     _settle(app)
     paths.append(w.screenshot(out_dir / "gui-family-maps.png"))
     # 2. the trajectory of the five robots, half-way
+    log.show()
     w.maps.follow.setChecked(False)
     w.tabs.setCurrentWidget(w.trajectory)
     w.centre.setSizes([300, 420])
