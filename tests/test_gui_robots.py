@@ -218,3 +218,25 @@ def test_the_picker_shows_a_subset_in_every_view(family, qtbot):
     w.legend.set_shown(["orthoglide", "linear-delta"])
     w.study.set_value(("robots", 0, "overrides", "geometry", "l4a"), 0.32)
     assert [r.name for r in w.manipulator.robots] == [names["orthoglide"], names["linear-delta"]]
+
+
+def test_own_poses_stay_with_their_robots_when_the_picker_changes():
+    """With own poses, hiding a robot leaves each other robot at its own pose (robots are
+    matched by identity, not by position in the list), and the active robot stays active."""
+    import workbench
+    from workbench.gui.state import Manipulator
+    a, b, c = (workbench.load_robot(n) for n in ("orthoglide", "1prrr-2prpar", "3prrr"))
+    m = Manipulator([a, b, c])
+    m.set_independent(True)
+    poses = {id(a): [0.01, 0.0, 0.0], id(b): [0.0, 0.02, 0.0], id(c): [0.0, 0.0, 0.03]}
+    for i, r in enumerate((a, b, c)):
+        m.set_active(i)
+        m.move_to(poses[id(r)])
+    assert m.active == 2
+    m.set_robots([a, c], ["#1f77b4", "#2ca02c"])
+    assert m.active == 1 and m.robots[m.active] is c
+    np.testing.assert_allclose(m.pose(0), poses[id(a)], atol=1e-12)
+    np.testing.assert_allclose(m.pose(1), poses[id(c)], atol=1e-12)
+    assert m.colours == ["#1f77b4", "#2ca02c"] and m.colour(1) == "#2ca02c"
+    with pytest.raises(ValueError):
+        m.set_robots([a, c], ["#1f77b4"])

@@ -340,7 +340,7 @@ class Manipulator:
     def __init__(self, robots, P=None, min_inv_cond: float = DEFAULT_MIN_INV_COND,
                  warn_inv_cond: float = DEFAULT_WARN_INV_COND, colours=None):
         self.robots = list(robots)
-        self.colours = self._colours(colours)
+        self.colours = self._colours(colours, self.robots)
         self.min_inv_cond = float(min_inv_cond)
         self.warn_inv_cond = float(warn_inv_cond)
         self.independent = False
@@ -473,12 +473,13 @@ class Manipulator:
         return cand[np.argmin(np.linalg.norm(cand, axis=1))].copy()
 
     # changes
-    def _colours(self, colours) -> list[str]:
+    @staticmethod
+    def _colours(colours, robots) -> list[str]:
         if colours is None:
             from workbench.reporting.palette import robot_colours
-            return list(robot_colours(len(self.robots)))
-        if len(colours) != len(self.robots):
-            raise ValueError(f"{len(colours)} colours for {len(self.robots)} robots")
+            return list(robot_colours(len(robots)))
+        if len(colours) != len(robots):
+            raise ValueError(f"{len(colours)} colours for {len(robots)} robots")
         return list(colours)
 
     def colour(self, i: int) -> str:
@@ -490,9 +491,10 @@ class Manipulator:
         """Replace the robots (after an edit, or another choice of the robots shown), with
         their colours (default: the palette in this order); keep the pose when it is still
         accepted (with own poses, each robot kept keeps its own)."""
+        colours = self._colours(colours, list(robots))
         old = list(self.robots)
         self.robots = list(robots)
-        self.colours = self._colours(colours)
+        self.colours = colours
         if self.independent:
             keep = self._poses
             was = {id(r): keep[i] for i, r in enumerate(old) if i < len(keep)}
