@@ -134,17 +134,18 @@ def edit(text: str, old: Mapping, new: Mapping, list_keys: Mapping[str, str] | N
     - A new key goes into its table after the table's last key (before comments that introduce
       what follows after a blank line); a new table after the last table of its parent; a new
       element of an array of tables after its last element.
-    - A key that ``new`` no longer has is removed with its own comment lines (directly above
-      it in its table, or continuing its end-of-line comment below it); a table whose last
-      key is removed that way goes too.
+    - A key that ``new`` no longer has is removed with its own comment lines: those directly
+      above it (unless they open its table, which they then describe) and those continuing its
+      end-of-line comment below it; a table whose last key is removed that way goes too.
     - Arrays of tables are matched element by element through the field named in
-      ``list_keys`` (``{"robots": "key"}``) when every element has a distinct one, else by
-      position.
+      ``list_keys`` (``{"robots": "key"}``) when every element has a distinct one (an element
+      whose key changed stays where it is), else by position; new elements come last.
 
     Raises
     ------
     CannotEdit
-        An array of tables of ``old`` has another length than in the text.
+        An array of tables of ``old`` has another length than in the text, or ``new`` reorders
+        its elements or puts one between others.
     """
     import tomlkit
 
