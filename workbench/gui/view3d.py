@@ -998,8 +998,7 @@ class RobotView3D(QtWidgets.QWidget, ManipulatorView):
         c = np.mean(self.offsets, axis=0) + np.array([0.12, 0.12, 0.08])
         O = np.array(self.offsets)
         spread = float(max(np.ptp(O[:, 1]), 1.3 * np.ptp(O[:, 0]))) if len(O) > 1 else 0.0
-        far = 1.1 if len(O) > 3 else 1.0          # a grid: closer, its rows cover the depth
-        self.gl_view.setCameraPosition(pos=QtGui.QVector3D(*c), distance=(1.25 + 1.1 * spread) / far,
+        self.gl_view.setCameraPosition(pos=QtGui.QVector3D(*c), distance=1.25 + 1.1 * spread,
                                        elevation=24, azimuth=-30)
 
     def refresh(self):
