@@ -237,9 +237,14 @@ class MainWindow(QtWidgets.QMainWindow):
     def _robots_changed(self, robots):
         """The study's robots, (key, robot) in study order: each its colour of the palette,
         the legend lists them all; the views show those the legend has checked."""
-        from workbench.reporting.palette import robot_colours
+        from workbench.reporting.palette import robot_colour
         self.study_robots = list(robots)
-        self.robot_colours = dict(zip((k for k, _ in robots), robot_colours(len(robots))))
+        # the colour of a robot's place in the study (a robot that fails to build leaves a gap,
+        # the others keep their colours, the report's)
+        keys = [e.get("key", f"r{i}") if isinstance(e, dict) else None
+                for i, e in enumerate(self.study.table.get("robots", []) or [])]
+        self.robot_colours = {k: robot_colour(keys.index(k) if k in keys else i)
+                              for i, (k, _) in enumerate(robots)}
         self.legend.set_robots([(k, r.name, self.robot_colours[k]) for k, r in robots])
         self._show_robots()
         self.log("robots: " + ", ".join(f"{r.name} ({k})" for k, r in robots))
