@@ -261,7 +261,7 @@ def section_defaults(section: tuple) -> dict | None:
         return None
     if cls is None:
         return None
-    from workbench.studies.settings import defaults_table
+    from workbench.settings import defaults_table
     return defaults_table(cls)
 
 
