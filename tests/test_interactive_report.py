@@ -258,6 +258,41 @@ def test_report_command_interactive_and_static(run_dir, tmp_path, capsys):
     assert exc.value.code == 2
 
 
+def test_run_writes_the_interactive_report_and_prints_the_static_one(tmp_path, capsys):
+    """``workbench run``: the interactive HTML by default (the same bytes as ``workbench
+    report``), the PDF printed from the static page; ``--static`` and the study's ``[report]
+    interactive = false`` opt out."""
+    from workbench.cli import main
+    from workbench.reporting import render_html
+    from workbench.studies.results import StudyResult
+
+    study = tmp_path / "small.toml"
+    study.write_text(STUDY.replace('formats = ["html"]', 'formats = ["html", "pdf"]'),
+                     encoding="utf-8")
+    out = tmp_path / "out"
+    assert main(["run", str(study), "-o", str(out), "--quiet"]) == 0
+    capsys.readouterr()
+    page = (out / "report.html").read_bytes()
+    assert b'id="interactive"' in page and b"wb-data-robot-0" in page
+    assert page.count(b"Plotly") > 0 and len(page) > 3e6        # plotly.js inlined
+    assert render_html(StudyResult.load(out), interactive=True).encode("utf-8") == page
+    assert (out / "report.pdf").stat().st_size > 10_000
+    assert sorted(p.name for p in out.iterdir() if p.name.startswith(".")) == []
+    assert main(["run", str(study), "-o", str(out), "--quiet", "--static",
+                 "--format", "html"]) == 0
+    assert b"<script" not in (out / "report.html").read_bytes()
+    study.write_text(STUDY.replace('formats = ["html"]', 'formats = ["html"]\ninteractive = false'),
+                     encoding="utf-8")
+    assert main(["run", str(study), "-o", str(out), "--quiet"]) == 0
+    assert b"<script" not in (out / "report.html").read_bytes()
+    assert main(["run", str(study), "-o", str(out), "--quiet", "--interactive"]) == 0
+    assert b'id="interactive"' in (out / "report.html").read_bytes()
+    # `workbench report` follows the study's setting unless told otherwise
+    assert main(["report", str(out), "--format", "html"]) == 0
+    assert b"<script" not in (out / "report.html").read_bytes()
+    capsys.readouterr()
+
+
 # --- the browser ------------------------------------------------------------------------------
 def browse(html_path, shots=None, timeout=150.0) -> dict:
     """Run this file as a script on ``html_path`` in a child process; what it saw."""

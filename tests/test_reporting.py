@@ -107,7 +107,7 @@ def run_tiny(tmp_path, robots, sections=None, formats=("html",)):
     p = tmp_path / "tiny.toml"
     p.write_text(TINY.format(robots="".join(robots),
                              sections=json.dumps(sections or list(SECTIONS))))
-    return run_study(p, tmp_path / "out", formats=formats)
+    return run_study(p, tmp_path / "out", formats=formats, interactive=False)  # static page
 
 
 @pytest.fixture(scope="module")
@@ -115,7 +115,9 @@ def paper_run(tmp_path_factory):
     base = tmp_path_factory.mktemp("paper")
     path = base / "small.toml"
     path.write_text(PAPER_SMALL, encoding="utf-8")
-    res = run_study(path, base / "out", formats=("html", "pdf"))
+    # the static page (what the PDF prints); the interactive one is tested in
+    # test_interactive_report.py
+    res = run_study(path, base / "out", formats=("html", "pdf"), interactive=False)
     return res
 
 
@@ -286,7 +288,8 @@ def _saved_results(paper_run, tmp_path) -> Path:
 def test_rerender_is_byte_identical(paper_run, tmp_path):
     first = paper_run.reports["html"].read_bytes()
     copy = _saved_results(paper_run, tmp_path)
-    again = render_report(StudyResult.load(copy), formats=("html",))["html"].read_bytes()
+    again = render_report(StudyResult.load(copy), formats=("html",),
+                          interactive=False)["html"].read_bytes()
     assert again == first
     assert "Small &lt;study&gt; &amp; report" in first.decode() and \
         "Test &lt;author&gt; &amp; co" in first.decode()
@@ -298,7 +301,8 @@ def test_figures_drawn_in_parallel_processes_are_the_same_bytes(paper_run, tmp_p
     (one per core); the page is byte-identical to the one drawn in one process, here."""
     copy = _saved_results(paper_run, tmp_path)
     monkeypatch.setenv("WORKBENCH_REPORT_WORKERS", "1")
-    serial = render_report(StudyResult.load(copy), formats=("html",))["html"].read_bytes()
+    serial = render_report(StudyResult.load(copy), formats=("html",),
+                           interactive=False)["html"].read_bytes()
     from workbench.reporting.report import LAST_DRAW
     assert LAST_DRAW["processes"] == 1
     env = {**os.environ, "WORKBENCH_REPORT_WORKERS": "2"}

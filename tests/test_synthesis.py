@@ -367,7 +367,8 @@ def test_report_section_values_units_and_escaping(example_run, tmp_path):
     assert og["longest_leg"] < ld["longest_leg"]     # the Orthoglide's legs are shorter: ◀
     row = re.search(r"<tr><td>synthesised longest leg.*?</tr>", sec2).group(0)
     assert re.findall(r'<td class="([^"]*)"', row) == ["num best", "num"]
-    assert "<script>" not in t2 and "<b>synth</b>" not in t2
+    assert "<script>alert" not in t2 and "<b>synth</b>" not in t2
+    assert 'id="interactive"' in t2          # the run's page is the interactive one
     # re-rendering from the saved results gives the same bytes
     render_report(StudyResult.load(tmp_path / "o2"), ["html"])
     assert (tmp_path / "o2" / "report.html").read_text() == t2

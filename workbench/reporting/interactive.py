@@ -39,6 +39,7 @@ layout (``results.json`` + ``arrays.npz``) and these figures.
 from __future__ import annotations
 
 import base64
+import functools
 import html
 import json
 import math
@@ -746,6 +747,17 @@ def interactive_figures(results: dict, arrays: dict) -> list[dict]:
     return figs
 
 
+@functools.lru_cache(maxsize=1)
+def _plotly_js() -> str:
+    """plotly.js (4.8 MB), read and checked once per process."""
+    import plotly.offline
+
+    js = plotly.offline.get_plotlyjs()
+    if "</script" in js.lower():   # never seen; it would end the script element early
+        js = js.replace("</script", "<\\/script").replace("</SCRIPT", "<\\/SCRIPT")
+    return js
+
+
 def context(results: dict, arrays: dict) -> dict:
     """The ``interactive`` variable of the report template (``interactive.html.j2``).
 
@@ -771,8 +783,5 @@ def context(results: dict, arrays: dict) -> dict:
         payload = {"kind": f["kind"], "figure": f["figure"], "extra": f["extra"]}
         out.append({"id": f["id"], "kind": f["kind"], "title": f["title"],
                     "caption": f["caption"], "data": Markup(_json_for_script(payload))})
-    js = plotly.offline.get_plotlyjs()
-    if "</script" in js.lower():   # never seen; it would end the script element early
-        js = js.replace("</script", "<\\/script").replace("</SCRIPT", "<\\/SCRIPT")
-    return {"figures": out, "plotly_js": Markup(js), "plotly_version": plotly.__version__,
+    return {"figures": out, "plotly_js": Markup(_plotly_js()), "plotly_version": plotly.__version__,
             "driver_js": Markup(_JS.read_text(encoding="utf-8")), "warnings": warnings}

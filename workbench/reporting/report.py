@@ -632,16 +632,24 @@ def _render_variants(res, interactive: bool, twin: bool = True) -> tuple[str, st
     return html, template.render(**ctx)
 
 
-def preload() -> None:
+def preload(interactive: bool = False) -> None:
     """Import the figure modules and compile the template ahead of the report:
-    a study run does it while its robots' analyses run in child processes."""
+    a study run does it while its robots' analyses run in child processes. ``interactive``:
+    also what the interactive figures import (plotly, scipy's ndimage and interpolate: 1.2 s
+    of imports that the report would otherwise pay on its critical path)."""
     from workbench.reporting import figures_report, figures_workspace  # noqa: F401
 
     _environment().get_template("report.html.j2")
+    if interactive:
+        import plotly.offline  # noqa: F401
+        import scipy.interpolate  # noqa: F401
+        import scipy.ndimage  # noqa: F401
+
+        from workbench.reporting import interactive as _interactive  # noqa: F401
 
 
 def render_report(result, formats: Iterable[str] = ("html", "pdf"),
-                  *, pdf_timeout: float = 120.0, interactive: bool = False,
+                  *, pdf_timeout: float = 120.0, interactive: bool | None = None,
                   pdf_engine=None, while_printing=None) -> ReportPaths:
     """Write ``report.html`` (and ``report.pdf``) into the results folder of ``result``.
 
@@ -656,8 +664,10 @@ def render_report(result, formats: Iterable[str] = ("html", "pdf"),
     formats : iterable of {"html", "pdf"}
     pdf_timeout : float
         Seconds allowed to the QtWebEngine child process.
-    interactive : bool
+    interactive : bool, optional
         Add the interactive (plotly) figures to the HTML; the PDF prints the static ones.
+        Default: what the study asked for (``[report] interactive``, true unless it says
+        false), so that the report re-rendered from a results folder is the run's.
     pdf_engine : workbench.reporting.pdf.PdfEngine, optional
         A PDF child started ahead of time (a study run starts it with its analyses); used up.
     while_printing : callable(), optional
@@ -679,12 +689,36 @@ def render_report(result, formats: Iterable[str] = ("html", "pdf"),
     d = Path(result.folder)
     out = ReportPaths()
     t0 = time.perf_counter()
-    html, static = _render_variants(result, interactive)
+    res = result
+    if interactive is None:
+        interactive = (res.study.get("report") or {}).get("interactive", True) is not False
     html_path = d / "report.html"
-    write_atomic(html_path, html)
-    out["html"] = html_path
-    out.timings["html"] = time.perf_counter() - t0
     pending = [while_printing] if while_printing is not None else []
+    late = interactive and "pdf" in formats
+    if late:
+        # the PDF prints the static figures: the static page is written and printed first,
+        # and the interactive one is drawn and written while the PDF child prints (the same
+        # bytes as drawing it first: the context differs only by its interactive figures)
+        ctx = build_context(res, interactive=False)
+        template = _environment().get_template("report.html.j2")
+        static = template.render(**ctx)
+
+        def interactive_page():
+            from workbench.reporting import interactive as _interactive
+
+            t2 = time.perf_counter()
+            page = template.render(**ctx, interactive=_interactive.context(
+                *_interactive_inputs(res)))
+            write_atomic(html_path, page)
+            out["html"] = html_path
+            out.timings["interactive"] = time.perf_counter() - t2
+
+        pending.append(interactive_page)   # run first (pop from the end)
+    else:
+        html, static = _render_variants(res, interactive)
+        write_atomic(html_path, html)
+        out["html"] = html_path
+    out.timings["html"] = time.perf_counter() - t0
 
     def meanwhile():
         while pending:

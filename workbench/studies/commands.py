@@ -1,6 +1,8 @@
 """``workbench run``, ``workbench validate`` and ``workbench new-study``.
 
-* ``workbench run STUDY [-o DIR] [--format html,pdf]``: runs the study headless; progress on
+* ``workbench run STUDY [-o DIR] [--format html,pdf] [--interactive|--static]``: runs the
+  study headless (the HTML report interactive unless the study or ``--static`` says otherwise,
+  the PDF with the static figures); progress on
   stderr (a bar on a terminal, plain lines otherwise); the last line on stdout is the path of the
   report written (or of results.json when no report was written). Exit 0 on success, 1 when a
   verification tolerance failed, 2 on invalid input (a resource estimate past its limit, an
@@ -32,6 +34,15 @@ def add_arguments(parser: argparse.ArgumentParser, name: str) -> None:
         parser.add_argument("--format", metavar="FORMATS", default=None,
                             help="report formats, comma separated: html, pdf, or none "
                                  "(default: the study's [report] formats)")
+        mode = parser.add_mutually_exclusive_group()
+        mode.add_argument("--interactive", dest="interactive", action="store_true",
+                          default=None,
+                          help="HTML report with interactive 3D robots, surfaces, maps and "
+                               "plots embedded (one offline file; the default unless the study "
+                               "says [report] interactive = false)")
+        mode.add_argument("--static", dest="interactive", action="store_false",
+                          help="HTML report with static images only (smaller); the PDF "
+                               "prints the static figures either way")
         parser.add_argument("--quiet", "-q", action="store_true", help="no progress output")
         parser.add_argument("--progress", choices=("text", "json"), default="text",
                             help="progress on stderr: a bar or lines (text, the default), or "
@@ -362,7 +373,7 @@ def _run_study_with(args, interrupt, formats, engine) -> int:
     try:
         with _c_stdout_to_stderr():
             result = run_study(study, out, progress=printer, formats=formats, cancel=interrupt,
-                               pdf_engine=engine)
+                               pdf_engine=engine, interactive=getattr(args, "interactive", None))
     except Cancelled:
         return _cancelled(printer, interrupt)
     except (InputError, InputErrors):

@@ -4,7 +4,8 @@ is given and reads no folder itself):
 
 ``workbench report RESULTS_DIR [--format html,pdf] [--interactive|--static]`` re-renders the
 report. Reads only results.json and arrays.npz (nothing is recomputed); the HTML is interactive
-by default (plotly figures embedded, still one offline file; ``--static``: images only), the PDF
+by default (plotly figures embedded, still one offline file; ``--static`` or the study's
+``[report] interactive = false``: images only), the PDF
 always prints the static figures. The size of each file written goes to stderr; the last line
 on stdout is the path of the report (the PDF when it was written, else the HTML).
 
@@ -36,9 +37,10 @@ def add_arguments(parser, name: str) -> None:
     parser.add_argument("--pdf-timeout", type=float, default=120.0, metavar="S",
                         help="seconds allowed to the PDF engine (default 120)")
     mode = parser.add_mutually_exclusive_group()
-    mode.add_argument("--interactive", dest="interactive", action="store_true", default=True,
+    mode.add_argument("--interactive", dest="interactive", action="store_true", default=None,
                       help="HTML with interactive 3D robots, surfaces, maps and plots, embedded "
-                           "(one offline file; the default)")
+                           "(one offline file; the default unless the study says [report] "
+                           "interactive = false)")
     mode.add_argument("--static", dest="interactive", action="store_false",
                       help="HTML with static images only (smaller)")
 
@@ -54,7 +56,10 @@ def run(args) -> int:
     from workbench.reporting import render_report
     from workbench.studies.results import StudyResult
 
-    paths = render_report(StudyResult.load(d), formats=formats, pdf_timeout=args.pdf_timeout,
+    res = StudyResult.load(d)
+    if args.interactive is None:       # what the study asked for (interactive by default)
+        args.interactive = (res.study.get("report") or {}).get("interactive", True) is not False
+    paths = render_report(res, formats=formats, pdf_timeout=args.pdf_timeout,
                           interactive=args.interactive)
     for m in paths.messages:
         print(m, file=sys.stderr)

@@ -213,18 +213,18 @@ def start_pdf_engine(formats):
         return None
 
 
-def _preload_report() -> None:
+def _preload_report(interactive: bool = False) -> None:
     from workbench.reporting.report import preload
 
-    preload()
+    preload(interactive=interactive)
 
 
 def _render(result: StudyResult, formats, pdf_engine=None,
-            while_printing=None) -> tuple[dict, list[str]]:
+            while_printing=None, interactive: bool = False) -> tuple[dict, list[str]]:
     from workbench.reporting.report import render_report
 
     out = render_report(result, list(formats), pdf_engine=pdf_engine,
-                        while_printing=while_printing)
+                        while_printing=while_printing, interactive=interactive)
     return dict(out), list(out.messages)
 
 
@@ -419,7 +419,7 @@ def _progress(report, label, base, n_steps):
 
 def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress | None = None,
               cancel: Callable[[], bool] | None = None, formats=None,
-              pdf_engine=None) -> StudyResult:
+              pdf_engine=None, interactive: bool | None = None) -> StudyResult:
     """Run every enabled analysis of a study for every robot and save the results.
 
     Parameters
@@ -440,6 +440,9 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
     pdf_engine : workbench.reporting.pdf.PdfEngine, optional
         A PDF child the caller started ahead of time (the CLI starts it before it reads the
         study); used up, or closed when no PDF is written. Default: started here.
+    interactive : bool, optional
+        The HTML report embeds the interactive figures; default: the study's ``[report]
+        interactive`` (true unless the study says otherwise). The PDF prints the static ones.
 
     Returns
     -------
@@ -458,6 +461,7 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
         study = load_study(study)
     out_dir = Path(out_dir).resolve()
     formats = tuple(study.report.formats if formats is None else formats)
+    interactive = bool(study.report.interactive if interactive is None else interactive)
     for f in formats:
         if f not in ("html", "pdf"):
             raise InputError(f"unknown report format {f!r} (expected html or pdf)", "--format")
@@ -501,7 +505,7 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
         if pdf_engine is None:
             pdf_engine = start_pdf_engine(formats)
         runs = _run_robots(study, kinds, tmp, check_cancel, state, report, n_steps, cancel,
-                           idle=_preload_report if formats else None)
+                           idle=(lambda: _preload_report(interactive)) if formats else None)
         for run in runs:
             for k, v in run.timings.items():
                 timings[f"{run.key}/{k}"] = v
@@ -566,7 +570,8 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
             report(state["step"] / n_steps, f"report ({', '.join(formats)})")
             t0 = time.perf_counter()
             try:
-                reports, messages = _render(result, formats, pdf_engine, save)
+                reports, messages = _render(result, formats, pdf_engine, save,
+                                            interactive=interactive)
             except (Cancelled, KeyboardInterrupt, MemoryError):
                 raise
             except Exception as exc:          # noqa: BLE001 - said, and the results are kept

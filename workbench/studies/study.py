@@ -75,6 +75,12 @@ class ReportSettings:
         "doc": "report sections in order; a section about an analysis appears only when the "
                "analysis ran: " + ", ".join(REPORT_SECTIONS), "unit": "",
         "choices": REPORT_SECTIONS})
+    interactive: bool = field(default=True, metadata={
+        "doc": "the HTML report embeds interactive figures (3D robots along the trajectory, "
+               "workspace and singularity surfaces, map slices, force plots; plotly, one "
+               "offline file); false = static images only (smaller). The PDF always prints "
+               "the static figures (the command line options --interactive / --static "
+               "override this)", "unit": ""})
 
 
 @dataclass
