@@ -31,6 +31,7 @@ COMMANDS = {
     "export-urdf": ("workbench.verify.commands", "write a robot's URDF and its loop-closure side file"),
     "synthesize": ("workbench.design.commands", "leg lengths and strokes for a prescribed cube and psi bounds"),
     "sweep": ("workbench.design.commands", "run a study's [sweep]: variants, table, Pareto front, report"),
+    "serve": ("workbench.serve.commands", "serve a study's robots live in a web page (viser)"),
     "gui": ("workbench.gui.commands", "open the desktop workbench"),
 }
 
