@@ -49,11 +49,12 @@ def project(X, cam_pos, look_at, fov, w, h):
 
 def _scenario(drag: bool, shot: str | None):
     seen: dict = {}
-    EXACT = ("(function(){var e=document.querySelector('[data-wb-exact]');"
+    EXACT = ("(function(){var e=document.querySelector('[data-wb-exact=\"own\"]')||"
+             "document.querySelector('[data-wb-exact=\"shared\"]');"
              "return e ? e.textContent : null;})()")
-    for _ in range(900):
+    for _ in range(900):          # the panel (its controls) is there: the server listens
         v = yield "js", EXACT
-        if v:
+        if v and (yield "js", "document.body.innerText.indexOf('Robots') >= 0"):
             break
         yield "wait", 100
     seen["exact_before"] = json.loads(v) if v else None
@@ -112,7 +113,8 @@ def _scenario(drag: bool, shot: str | None):
 def main(url: str, out_file: str, shot: str | None, drag: bool) -> int:
     from PySide6.QtCore import QPoint, QPointF, Qt, QTimer, QUrl
     from PySide6.QtGui import QMouseEvent
-    from PySide6.QtWebEngineCore import QWebEnginePage, QWebEngineProfile
+    from PySide6.QtWebEngineCore import (QWebEnginePage, QWebEngineProfile,
+                                         QWebEngineUrlRequestInterceptor)
     from PySide6.QtWebEngineWidgets import QWebEngineView
     from PySide6.QtWidgets import QApplication
 
@@ -123,7 +125,20 @@ def main(url: str, out_file: str, shot: str | None, drag: bool) -> int:
         def javaScriptConsoleMessage(self, level, message, line, source):
             seen["console"].append(str(message)[:300])
 
+    class Interceptor(QWebEngineUrlRequestInterceptor):
+        """Every request the page makes; anything but the server (and data:/blob:) blocked."""
+
+        def interceptRequest(self, info):
+            u = info.requestUrl().toString()
+            seen["requests"].append(u[:200])
+            base = url.split("?")[0].rstrip("/")
+            if not u.startswith((base, base.replace("http://", "ws://"), "data:", "blob:")):
+                info.block(True)
+
+    seen["requests"] = []
     profile = QWebEngineProfile()
+    interceptor = Interceptor()
+    profile.setUrlRequestInterceptor(interceptor)
     view = QWebEngineView()
     page = Page(profile, view)
     view.setPage(page)

@@ -42,7 +42,8 @@ class Client:
         self.frames = 0
         self.cv = threading.Condition()
         self.closed = None
-        self.events: list = []       # (time, message type, name or uuid)
+        self.events: list = []       # (time, message type, name or uuid), the last 1000
+        self.exact_t = None
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
         if camera:
@@ -80,7 +81,11 @@ class Client:
             self.gui[m["uuid"]] = dict(m["props"], type=kind)
         elif kind == "GuiUpdateMessage":
             self.gui.setdefault(m["uuid"], {}).update(m["updates"])
+            c = m["updates"].get("content")
+            if isinstance(c, str) and "data-wb-exact" in c:
+                self.exact_t = t              # when a panel's exact values last changed
             self.events.append((t, kind, m["uuid"]))
+            del self.events[:-1000]
         elif kind == "GuiRemoveMessage":
             self.gui.pop(m.get("uuid"), None)
         elif kind == "TransformControlsMessage":
@@ -91,6 +96,7 @@ class Client:
         elif kind == "SetPositionMessage":
             self.nodes.setdefault(m["name"], {})["position"] = list(m["position"])
             self.events.append((t, kind, m["name"]))
+            del self.events[:-1000]
 
     def wait(self, pred, timeout: float = 20.0):
         """Wait until ``pred(self)`` is true (called under the lock); its value."""
@@ -107,13 +113,21 @@ class Client:
 
     # what the page shows
     def exact(self) -> dict | None:
-        """The panel's exact values (JSON), or None before the panel arrived."""
+        """The exact values of the view this client follows (its own pose's panel when it
+        has one, else the shared view's), or None before the panel arrived."""
+        found = {}
         for g in self.gui.values():
             c = g.get("content")
             if isinstance(c, str) and "data-wb-exact" in c:
-                m = re.search(r"<pre[^>]*>(.*)</pre>", c, re.S)
-                return json.loads(_html.unescape(m.group(1)))
-        return None
+                m = re.search(r'<pre data-wb-exact="(\w+)"[^>]*>(.*)</pre>', c, re.S)
+                found[m.group(1)] = m.group(2)
+        v = found.get("own") or found.get("shared")
+        return json.loads(_html.unescape(v)) if v else None
+
+    def ready(self) -> bool:
+        """The server built this client's own panel (its controls): it listens to it now."""
+        return self.exact() is not None and any(g.get("label") == "Robots"
+                                                for g in self.gui.values())
 
     def widget(self, label: str) -> str:
         """The uuid of the GUI element labelled ``label``."""

@@ -141,7 +141,7 @@ def _connected(url, n=1):
             c = Client(url)
             cs.append(c)
         for c in cs:
-            c.wait(lambda c: c.exact(), 30)
+            c.wait(lambda c: c.ready(), 30)
         return cs
     except BaseException:
         for c in cs:
@@ -533,3 +533,108 @@ def test_sigterm_exits_3_with_no_child_left_and_no_qt(tmp_path):
         assert log.count("connected from") == 3
     finally:
         s.kill()
+
+
+# --- a real browser -------------------------------------------------------------------------------
+def browse(url, shot=None, drag=True, timeout=170):
+    """``tests/serve_browser.py`` in a child process (QtWebEngine, offscreen: with an X display
+    Chromium's GPU process picks GLX on Mesa's software rasterizer and dies, see
+    test_interactive_report.py); what it saw."""
+    out = Path(str(shot or f"/tmp/serve-browser-{os.getpid()}") + ".json")
+    env = dict(os.environ, QT_QPA_PLATFORM="offscreen", QTWEBENGINE_DISABLE_SANDBOX="1",
+               QTWEBENGINE_CHROMIUM_FLAGS="--ignore-gpu-blocklist")
+    for k in ("DISPLAY", "WAYLAND_DISPLAY", "XAUTHORITY"):
+        env.pop(k, None)
+    cmd = [sys.executable, str(Path(__file__).parent / "serve_browser.py"), url, str(out)]
+    cmd += ([str(shot)] if shot else []) + (["--drag"] if drag else [])
+    p = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=timeout)
+    assert p.returncode == 0, p.stderr[-3000:]
+    return json.loads(out.read_text(encoding="utf-8"))
+
+
+def test_browser_drags_the_handle_and_reads_back_the_pose_and_q_of_workbench_ik(tmp_path):
+    """The page from `serve` in QtWebEngine: real mouse events on the x arrow of the handle
+    (Chromium's own pointer events drive the gizmo's drag code, which sends the messages);
+    the pose and q read back from the page equal `workbench ik` at that pose."""
+    s = Server(tmp=tmp_path)
+    try:
+        seen = browse(s.urls[0])
+        assert "scenario_error" not in seen, seen.get("scenario_error")
+        assert seen["webgl"] and seen["exact_before"] is not None
+        base = s.urls[0].rstrip("/")
+        assert seen["requests"] and all(u.startswith((base, base.replace("http", "ws"),
+                                                      "data:", "blob:"))
+                                        for u in seen["requests"]), seen["requests"]
+        before, after = seen["exact_before"], seen["exact_after"]
+        P0, P = np.array(before["P"]), np.array(after["P"])
+        assert P[0] - P0[0] > 1e-3, (seen["press"], P0, P)   # moved along +x ...
+        np.testing.assert_allclose(P[1:], P0[1:], rtol=0, atol=1e-9)   # ... only
+        names = {"orthoglide": "orthoglide", "prrr-2prpar": "1prrr-2prpar"}
+        for r in after["robots"]:
+            assert r["P"] == after["P"]
+            ref = _ik_cli(names[r["key"]], r["P"])
+            np.testing.assert_allclose(r["q"], ref["q"], rtol=1e-12, atol=0)
+        s.wait_log("moved the platform handle of the shared view")
+    finally:
+        s.kill()
+
+
+# --- in-process parts ---------------------------------------------------------------------------
+@pytest.mark.parametrize("name", ["orthoglide", "1prrr-2prpar", "2prrr-1prpar", "3prrr",
+                                  "linear-delta"])
+def test_served_bodies_are_the_report_solids(name):
+    """The served meshes' batched builder gives the interactive report's solids."""
+    from workbench.reporting.interactive import robot_solids
+    from workbench.robots import load_robot
+    from workbench.serve.world import solids
+
+    r = load_robot(name)
+    rng = np.random.default_rng(5)
+    P = rng.uniform(-0.03, 0.03, (6, 3))
+    theta, ok = r.joint_coordinates(P)
+    assert ok.any()
+    for th in theta[ok]:
+        ref = robot_solids(r, th[None], "#123456")["vertices"][0]
+        np.testing.assert_allclose(solids(r, th), ref, rtol=0, atol=1e-12)
+
+
+def test_message_check_accepts_what_the_page_sends_and_nothing_else():
+    import msgspec
+
+    from workbench.serve.messages import Refused, check
+
+    enc = msgspec.msgpack.encode
+    cam = {"type": "ViewerCameraMessage", "wxyz": [1.0, 0, 0, 0], "position": [1, 2, 3],
+           "fov": 0.9, "near": 0.01, "far": 100.0, "image_height": 600, "image_width": 800,
+           "look_at": [0, 0, 0], "up_direction": [0, 0, 1]}
+    assert check(enc(cam), "view")["position"] == [1.0, 2.0, 3.0]
+    drag = {"type": "SceneNodeDragMessage", "phase": "update", "name": "/robots/a/legs",
+            "instance_index": None, "start_position": [0, 0, 0], "start_screen_pos": [0.5, 0.5],
+            "end_position": [0.1, 0, 0], "end_screen_pos": [0.6, 0.5], "button": "left",
+            "modifier": None, "owner": ""}
+    assert check(enc(drag), "control")["end_position"] == [0.1, 0.0, 0.0]
+    widgets = {"u1": ("choice", ("a", "b")), "u2": ("number", 0.0, 1.0), "u3": ("button",)}
+    assert check(enc({"type": "GuiUpdateMessage", "uuid": "u1", "updates": {"value": "b"}}),
+                 "control", widgets)["updates"] == {"value": "b"}
+    bad = [(enc(drag), "view", "view-only"),
+           (enc(dict(cam, type="ShareUrlRequest")), "control", "not accepted"),
+           (enc(dict(cam, fov=float("nan"))), "control", "finite"),
+           (enc(dict(cam, wxyz=[1.2, 0, 0, 0])), "control", "unit quaternion"),
+           (enc(dict(cam, extra=1)), "control", "unexpected field"),
+           (enc({k: v for k, v in cam.items() if k != "fov"}), "control", "missing"),
+           (enc(dict(drag, phase="sideways")), "control", "expected one of"),
+           (enc({"type": "GuiUpdateMessage", "uuid": "u1", "updates": {"value": "c"}}),
+            "control", "offered choices"),
+           (enc({"type": "GuiUpdateMessage", "uuid": "u2", "updates": {"value": 2.0}}),
+            "control", "[0, 1]"),
+           (enc({"type": "GuiUpdateMessage", "uuid": "u3", "updates": {"value": False}}),
+            "control", "button"),
+           (enc({"type": "GuiUpdateMessage", "uuid": "zz", "updates": {"value": 1}}),
+            "control", "not a widget"),
+           (enc({"type": "GuiUpdateMessage", "uuid": "u2", "updates": {"max": 9}}),
+            "control", "only a widget's value"),
+           (b"\xc1", "control", "not msgpack"), ("text", "control", "text frame"),
+           (b"\x00" * 20000, "control", "bytes")]
+    for raw, role, why in bad:
+        with pytest.raises(Refused, match=__import__("re").escape(why)):
+            check(raw, role, widgets)

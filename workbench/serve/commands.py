@@ -95,6 +95,9 @@ def serve(study, robots, keys, host, port, control, view, surfaces=True, log=_lo
     from workbench.serve.gate import Gate
     from workbench.serve.world import World
 
+    # four threads share the GIL here (viser's event loop, the gate's, the world's worker,
+    # the surfaces): hand it over within 0.5 ms instead of 5, so that a drag job waits less
+    sys.setswitchinterval(5e-4)
     with contextlib.redirect_stdout(io.StringIO()):     # viser prints its internal URL
         server = viser.ViserServer(host="127.0.0.1", port=0, label=study.name, verbose=False)
     server.gui.configure_theme(control_layout="fixed", control_width="medium",

@@ -128,10 +128,10 @@ class Pump(threading.Thread):
 class _Parts:
     """How :func:`robot_solids`' one mesh splits into the drawn meshes of one robot."""
 
-    names: list          # mesh name suffixes: "leg-a", ..., "platform"
+    names: list          # mesh name suffixes: "legs" (sliders and links), "platform"
     vertices: list       # vertex indices of each mesh
     faces: list          # faces of each mesh (indices into its own vertices)
-    leg: list            # leg index of each mesh (-1: the platform)
+    leg: list            # a leg index for the legs' mesh, -1 for the platform's
 
 
 def _split(robot, solids) -> _Parts:
@@ -142,7 +142,7 @@ def _split(robot, solids) -> _Parts:
         key, leg = "platform", -1
         for lab, i in labels.items():
             if label == robot.legs[i].body_names[0] or label.endswith(f"of leg {lab}"):
-                key, leg = f"leg-{lab}", i
+                key, leg = "legs", i
         groups.setdefault(key, []).extend(range(a, b))
         owner[key] = leg
     T = solids["triangles"]
@@ -157,6 +157,38 @@ def _split(robot, solids) -> _Parts:
         faces.append(remap[T[keep]].astype(np.uint32))
         legs.append(owner[key])
     return _Parts(names, verts, faces, legs)
+
+
+def solids(robot, theta) -> np.ndarray:
+    """The vertices (V, 3) of :func:`workbench.reporting.interactive.robot_solids` at one
+    pose ``theta`` (n_theta,), in its layout, with every link's prism built in one batched
+    call (the report builds them one by one: 10 ms a pose, here about 1 ms).
+    ``tests/test_serve.py`` checks the two against each other."""
+    from workbench.reporting.interactive import _box, _prism, _slab
+
+    th = np.asarray(theta, float).reshape(1, -1)
+    frames = robot.body_frames(th)
+    P = frames["platform"][1]
+    boxes, links, arms, Cs, order = [], [], [], [], []
+    for sl, leg in zip(robot.leg_slices, robot.legs):
+        R, B = frames[leg.body_names[0]]
+        boxes.append(_box(R, B, (0.06, 0.045, 0.045))[0][0])
+        segs, _j, C = leg.skeleton(th[:, sl])
+        Cs.append(C[0])
+        order.append(("box", len(boxes) - 1))
+        for k in range(segs.shape[1]):
+            links.append(segs[0, k])
+            order.append(("link", len(links) - 1))
+        arms.append((P[0], C[0]))
+        order.append(("arm", len(arms) - 1))
+    L = np.array(links) if links else np.zeros((0, 2, 3))
+    A = np.array(arms)
+    VL = _prism(L[:, 0], L[:, 1], 0.006)[0] if len(L) else np.zeros((0, 12, 3))
+    VA = _prism(A[:, 0], A[:, 1], 0.005)[0]
+    out = [boxes[i] if kind == "box" else VL[i] if kind == "link" else VA[i]
+           for kind, i in order]
+    out.append(_slab(np.array(Cs)[None], 0.008)[0][0])
+    return np.concatenate(out, 0)
 
 
 @dataclass
@@ -194,6 +226,8 @@ class Session:
         self.drags: dict = {}                # client id -> BodyDrag or "handle"
         self.playing = None                  # a playback thread's stop event
         self.t = 0.0
+        self._warned: dict = {}              # robot -> its legs drawn as warned
+        self._way: dict = {}                 # robot -> (way out direction or None, rate)
         self._build()
         self.set_shown(shown, log=False)
         for t in toggles:
@@ -472,6 +506,56 @@ class Session:
             self.playing.set()
             self.playing = None
 
+    def panel(self):
+        """``(status HTML, exact-values HTML)`` of the panel of this session's clients: each
+        shown robot's q, κ, ψ, distance to the nearest singularity, warnings and way out;
+        every user string escaped."""
+        w = self.world
+        m = self.m
+        st = m.status
+        rows = []
+        exact = {"view": "shared" if self.owner is None else "own", "shown": self.shown,
+                 "P": [float(x) for x in m.P], "robots": []}
+        for i, r in enumerate(w.robots):
+            if self.shown not in ("overlay", w.keys[i]):
+                continue
+            p = st[i]
+            col = w.colours[i]
+            warn = "".join(f"<li>{html.escape(msg)}</li>" for msg in p.messages)
+            way = ""
+            g, rate = self._way.get(i, (None, 0.0))
+            if g is not None:
+                way = (f"<div>way out: along ({g[0]:+.2f}, {g[1]:+.2f}, {g[2]:+.2f}) "
+                       f"(1/κ grows {rate:.1f} per m), the cyan arrow</div>")
+            dist = (f"{1e3 * p.dist_sing:.1f} mm ({p.dist_method})"
+                    if math.isfinite(p.dist_sing) else "–")
+            rows.append(
+                f'<div style="border-left:4px solid {col};padding-left:6px;margin:4px 0">'
+                f"<b>{html.escape(r.name)}</b> · {LEVEL_WORDS[p.level]}<br>"
+                f"q = ({_mm(p.q)}) mm<br>"
+                f"κ(J_h) = {p.cond:.3f}, 1/κ = {p.inv_cond:.3f}<br>"
+                f"ψ = {', '.join(f'{x:.3f}' for x in p.psi)}<br>"
+                f"nearest singularity: {dist}"
+                + (f"<ul style='margin:2px 0;padding-left:16px'>{warn}</ul>" if warn else "")
+                + way + "</div>")
+            exact["robots"].append({"key": w.keys[i], "name": r.name,
+                                    "P": [float(x) for x in m.pose(i)],
+                                    "q": [float(x) for x in p.q],
+                                    "condition_number": float(p.cond)
+                                    if math.isfinite(p.cond) else None,
+                                    "reachable": bool(p.reachable), "level": LEVEL_WORDS[p.level],
+                                    "distance_to_singularity": float(p.dist_sing)
+                                    if math.isfinite(p.dist_sing) else None})
+        head = f"<div>platform P = ({_mm(m.P)}) mm"
+        if m.last_move is not None and m.last_move.clamped:
+            head += " · <b style='color:#c00'>clamped</b>: " + html.escape(
+                "; ".join(m.last_move.reasons)[:300])
+        head += "</div>"
+        return (head + "".join(rows),
+                f'<pre data-wb-exact="{"shared" if self.owner is None else "own"}" '
+                'style="font-size:10px;white-space:pre-wrap;margin:0">'
+                + html.escape(json.dumps(exact, separators=(",", ":"))) + "</pre>")
+
     # drawing (worker thread)
     def render(self):
         """Show the current pose: the bodies, the handle, the way out, every panel."""
@@ -479,37 +563,43 @@ class Session:
             return
         w = self.world
         st = self.m.status
-        from workbench.reporting.interactive import robot_solids
-
         with w.server.atomic():
             for i, robot in enumerate(w.robots):
-                s = robot_solids(robot, st[i].theta[None], w.colours[i])
-                V = s["vertices"][0].astype(np.float32)
+                V = solids(robot, st[i].theta).astype(np.float32)
                 parts = w.parts[i]
+                warn = st[i].level != OK
                 for k in range(len(parts.names)):
                     node = self.nodes[f"mesh/{i}/{k}"]
                     node.vertices = V[parts.vertices[k]]
-                    if parts.leg[k] >= 0:
-                        node.color = (255, 0, 200) if st[i].level != OK else _rgb(w.colours[i])
+                    if parts.leg[k] >= 0 and self._warned.get(i) != warn:
+                        node.color = (255, 0, 200) if warn else _rgb(w.colours[i])
+                self._warned[i] = warn
                 way = self.nodes[f"way/{i}"]
                 g = None
                 if st[i].inv_cond < self.m.warn_inv_cond:
                     g, rate = escape_direction(robot, self.m.pose(i))
                     if rate == 0.0:
                         g = None
+                self._way[i] = (g, rate if g is not None else 0.0)
                 if g is not None:
                     P = self.m.pose(i)
                     way.points = np.array([[P, P + 0.08 * g]], np.float32)
-                way.visible = g is not None and self.shown in ("overlay", w.keys[i])
+                vis = g is not None and self.shown in ("overlay", w.keys[i])
+                if way.visible != vis:
+                    way.visible = vis
             if "handle" not in self.drags.values():
                 # not while a client drags it: the callback reads the position viser set
                 # from that client's message, and this write would race with it
                 self.handle.position = tuple(float(x) for x in self.m.P)
+        panel = self.panel()
+        if self.owner is None:          # one panel for everyone, in the broadcast
+            w.shared_status.content, w.shared_exact.content = panel
+        w.server.flush()
         for cid in list(self.clients):
             v = w.views.get(cid)
-            if v is not None:
-                v.show_status()
-        w.server.flush()
+            if v is not None and (self.owner == cid or self.playing is not None):
+                v.show_status(panel)
+                v.client.flush()        # its own panel is not in the broadcast buffer
 
 
 def _camera_forward(wxyz) -> np.ndarray:
@@ -600,11 +690,7 @@ class ClientView:
                 if u is not None:
                     w.gate.widgets[u] = kind
                     self._uuids.append(u)
-        with gui.add_folder("Status"):
-            self.status = gui.add_html("")
-        with gui.add_folder("Exact values", expand_by_default=True):
-            self.exact = gui.add_html("")
-        self.show_status()
+        self.own_panel = None      # (folder, status, exact) while this client has its own pose
 
     # helpers
     def _post(self, fn, coalesce=False):
@@ -675,55 +761,24 @@ class ClientView:
         self._post(lambda: self.session.set_policy(on, who=self.cid))
 
     # drawing (worker thread)
-    def show_status(self):
+    def show_status(self, panel=None):
+        """Show the panel texts of this client's own pose (the shared view's status is one
+        panel that the server broadcasts to everyone) and the playback time."""
         s = self.session
-        w = self.world
-        m = s.m
-        st = m.status
-        rows = []
-        exact = {"view": "shared" if s.owner is None else "own", "shown": s.shown,
-                 "P": [float(x) for x in m.P], "robots": []}
-        for i, r in enumerate(w.robots):
-            if s.shown not in ("overlay", w.keys[i]):
-                continue
-            p = st[i]
-            col = w.colours[i]
-            warn = "".join(f"<li>{html.escape(msg)}</li>" for msg in p.messages)
-            way = ""
-            if p.inv_cond < m.warn_inv_cond:
-                g, rate = escape_direction(r, m.pose(i))
-                if rate > 0:
-                    way = (f"<div>way out: along ({g[0]:+.2f}, {g[1]:+.2f}, {g[2]:+.2f}) "
-                           f"(1/κ grows {rate:.1f} per m), the cyan arrow</div>")
-            dist = (f"{1e3 * p.dist_sing:.1f} mm ({p.dist_method})"
-                    if math.isfinite(p.dist_sing) else "–")
-            rows.append(
-                f'<div style="border-left:4px solid {col};padding-left:6px;margin:4px 0">'
-                f"<b>{html.escape(r.name)}</b> · {LEVEL_WORDS[p.level]}<br>"
-                f"q = ({_mm(p.q)}) mm<br>"
-                f"κ(J_h) = {p.cond:.3f}, 1/κ = {p.inv_cond:.3f}<br>"
-                f"ψ = {', '.join(f'{x:.3f}' for x in p.psi)}<br>"
-                f"nearest singularity: {dist}"
-                + (f"<ul style='margin:2px 0;padding-left:16px'>{warn}</ul>" if warn else "")
-                + way + "</div>")
-            exact["robots"].append({"key": w.keys[i], "name": r.name,
-                                    "P": [float(x) for x in m.pose(i)],
-                                    "q": [float(x) for x in p.q],
-                                    "condition_number": float(p.cond)
-                                    if math.isfinite(p.cond) else None,
-                                    "reachable": bool(p.reachable), "level": LEVEL_WORDS[p.level],
-                                    "distance_to_singularity": float(p.dist_sing)
-                                    if math.isfinite(p.dist_sing) else None})
-        head = f"<div>platform P = ({_mm(m.P)}) mm"
-        if m.last_move is not None and m.last_move.clamped:
-            head += " · <b style='color:#c00'>clamped</b>: " + html.escape(
-                "; ".join(m.last_move.reasons)[:300])
-        head += "</div>"
-        self.status.content = head + "".join(rows)
-        self.exact.content = ('<pre data-wb-exact="1" style="font-size:10px;white-space:'
-                              'pre-wrap;margin:0">'
-                              + html.escape(json.dumps(exact, separators=(",", ":")))
-                              + "</pre>")
+        if s.owner == self.cid:
+            if self.own_panel is None:
+                gui = self.client.gui
+                folder = gui.add_folder("Your own pose", order=5e8)
+                with folder:
+                    st = gui.add_html("")
+                    ex = gui.add_html("")
+                self.own_panel = (folder, st, ex)
+            status, exact = panel if panel is not None else s.panel()
+            self.own_panel[1].content = status
+            self.own_panel[2].content = exact
+        elif self.own_panel is not None:
+            self.own_panel[0].remove()
+            self.own_panel = None
         if s.playing is not None:
             self.time.value = float(s.t)
 
@@ -775,6 +830,9 @@ class World:
         server.initial_camera.fov = CAMERA_FOV
         server.scene.add_grid("/floor", width=1.0, height=1.0, cell_size=0.05,
                               position=(0.0, 0.0, -0.35))
+        with server.gui.add_folder("Shared view", order=1e9):
+            self.shared_status = server.gui.add_html("")
+            self.shared_exact = server.gui.add_html("")
         self.shared = Session(self, server.scene)
         server.on_client_connect(self._connect)
         server.on_client_disconnect(self._disconnect)
