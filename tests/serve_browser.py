@@ -63,6 +63,11 @@ def _scenario(drag: bool, shot: str | None):
                         "var r=c.getBoundingClientRect();return [r.left,r.top,r.width,r.height];})()")
     seen["canvas"] = rect
     yield "wait", 2500                # the scene's meshes arrive and render
+    # close the page's notices (e.g. "software WebGL rendering detected")
+    yield "js", ("Array.from(document.querySelectorAll('button')).filter(b => "
+                 "(b.className || '').indexOf('CloseButton') >= 0 || "
+                 "(b.className || '').indexOf('closeButton') >= 0).map(b => b.click()).length")
+    yield "wait", 500
     if shot:
         yield "shot", shot
     if not drag or rect is None:

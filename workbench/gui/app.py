@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from workbench.gui import study_model
+from workbench.gui import share, study_model
 from workbench.gui.panels import JogPanel, LogPanel, ResultsTables, StatusPanel
 from workbench.gui.plots import MapsTab, TrajectoryTab
 from workbench.gui.state import Manipulator
@@ -201,6 +201,7 @@ class MainWindow(QtWidgets.QMainWindow):
         m.addSeparator()
         m.addAction("Load &results...", self._results_dialog)
         m.addAction("&View report", self.view_report)
+        m.addAction("S&hare this study...", lambda: share.share_study(self))
         m.addAction("Export arrays as &CSV...", self._csv_dialog)
         m.addAction("Export report (HTML)", lambda: self.export_report(("html",), background=True))
         m.addAction("Export report (HTML + PDF)",

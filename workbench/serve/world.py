@@ -406,14 +406,18 @@ class Session:
                 n = self.nodes.get(f"{t}/{i}")
                 if n is not None:
                     n.visible = vis and t in self.toggles
+        self.sync_views()
         if log:
-            self.world.log(f"client {who} showed {'every robot overlaid' if shown == 'overlay' else shown} in {self.name}")
+            self.world.log(f"client {who} showed "
+                           f"{'every robot overlaid' if shown == 'overlay' else shown} in "
+                           f"{self.name}")
 
     def toggle(self, what: str, on: bool, log: bool = True, who=None):
         if what not in ("workspace", "cube", "singular"):
             raise ValueError(what)
         (self.toggles.add if on else self.toggles.discard)(what)
         self.show_extras()
+        self.sync_views()
         if log:
             words = {"workspace": "the workspace", "cube": "the ψ-cube",
                      "singular": "the singularity surface"}[what]
@@ -450,6 +454,13 @@ class Session:
                 if n is not None:
                     n.visible = want and vis
 
+    def sync_views(self):
+        """Every client of this session shows its state in its controls."""
+        for cid in list(self.clients):
+            v = self.world.views.get(cid)
+            if v is not None:
+                v.sync()
+
     def step_away(self, who=None):
         res = self.m.escape(0.005)
         if res is None:
@@ -461,6 +472,7 @@ class Session:
 
     def set_policy(self, around: bool, who=None):
         self.m.singularity_policy = "around" if around else "stop"
+        self.sync_views()
         self.world.log(f"client {who} set the singularity policy of {self.name} to "
                        f"{self.m.singularity_policy}")
 
@@ -691,6 +703,7 @@ class ClientView:
                     w.gate.widgets[u] = kind
                     self._uuids.append(u)
         self.own_panel = None      # (folder, status, exact) while this client has its own pose
+        self.sync()
 
     # helpers
     def _post(self, fn, coalesce=False):
@@ -761,6 +774,16 @@ class ClientView:
         self._post(lambda: self.session.set_policy(on, who=self.cid))
 
     # drawing (worker thread)
+    def sync(self):
+        """Set the controls to the session's state (another client may have changed it)."""
+        s = self.session
+        self.view.value = "shared" if s.owner is None else "my own pose"
+        self.shown.value = s.shown
+        self.ws.value = "workspace" in s.toggles
+        self.cube.value = "cube" in s.toggles
+        self.sing.value = "singular" in s.toggles
+        self.around.value = s.m.singularity_policy == "around"
+
     def show_status(self, panel=None):
         """Show the panel texts of this client's own pose (the shared view's status is one
         panel that the server broadcasts to everyone) and the playback time."""
@@ -908,10 +931,7 @@ class World:
             view.session = self.shared
             self.shared.clients.add(view.cid)
             self.log(f"client {view.cid} joined the shared view")
-        view.shown.value = view.session.shown
-        view.ws.value = "workspace" in view.session.toggles
-        view.cube.value = "cube" in view.session.toggles
-        view.sing.value = "singular" in view.session.toggles
+        view.sync()
         view.session.render()
         view.show_status()
         self.server.flush()
