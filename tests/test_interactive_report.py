@@ -209,6 +209,25 @@ def test_maps_and_dynamics_carry_the_saved_values(page, run_dir):
         np.testing.assert_allclose(tr["y"], F[:, 0], atol=6e-5)
 
 
+def test_trilinear_is_scipys_regular_grid_interpolator():
+    """The page's det A = 0 filter interpolates as scipy does (NaN corners, outside)."""
+    from scipy.interpolate import RegularGridInterpolator
+
+    from workbench.reporting.interactive import trilinear
+
+    rng = np.random.default_rng(3)
+    axes = [np.sort(rng.uniform(-1, 1, n)) for n in (7, 5, 9)]
+    F = rng.normal(size=(7, 5, 9))
+    F[rng.random(F.shape) < 0.1] = np.nan
+    X = np.concatenate([rng.uniform(-1.2, 1.2, (2000, 3)),
+                        np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)])
+    ref = RegularGridInterpolator(axes, F, bounds_error=False, fill_value=np.nan)(X)
+    got = trilinear(axes, F, X)
+    np.testing.assert_array_equal(np.isnan(got), np.isnan(ref))
+    ok = ~np.isnan(ref)
+    np.testing.assert_allclose(got[ok], ref[ok], rtol=1e-12, atol=1e-14)
+
+
 def test_user_strings_are_escaped_and_rerender_is_identical(page, run_dir, tmp_path):
     from workbench.reporting import render_report
     from workbench.studies.results import StudyResult

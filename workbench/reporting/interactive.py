@@ -472,14 +472,14 @@ def robot_figure(rd: dict, index: int, max_frames: int = MAX_FRAMES) -> dict | N
 
 
 def _workspace_surface(ws: dict, max_triangles: int = MAX_TRIANGLES):
-    """The smoothed workspace surface of the saved grid (the static figure's surface), m."""
-    from scipy import ndimage
-
+    """The smoothed workspace surface of the saved grid (the static figure's surface, with its
+    smoothing: :func:`workbench.reporting.figures_workspace.gaussian_smooth`), m."""
     from workbench.analysis.geometry3d import marching_tetrahedra
+    from workbench.reporting.figures_workspace import gaussian_smooth
 
     F, axes = ws["reachable"], [np.asarray(a, float) for a in ws["axes"]]
     while True:
-        vals = ndimage.gaussian_filter(F.astype(float), 0.7, mode="constant")
+        vals = gaussian_smooth(F)
         V, T = marching_tetrahedra(vals > 0.5, axes, values=vals)
         if len(T) <= max_triangles or min(F.shape) <= 8:
             return V, T
@@ -489,8 +489,6 @@ def _workspace_surface(ws: dict, max_triangles: int = MAX_TRIANGLES):
 
 def _singularity_surface(maps: dict, rel_tol: float = 0.03):
     """Zero level set of the saved det A grid where the IGM is real, m (open surface)."""
-    from scipy.interpolate import RegularGridInterpolator
-
     from workbench.analysis.geometry3d import marching_tetrahedra
 
     dA = maps["fields"].get("detA")
@@ -504,13 +502,36 @@ def _singularity_surface(maps: dict, rel_tol: float = 0.03):
     V, T = marching_tetrahedra(vals > 0, maps["axes"], values=vals, level=0.0)
     if not len(T):
         return V, T
-    interp = RegularGridInterpolator(maps["axes"], dA, bounds_error=False, fill_value=np.nan)
-    near = np.abs(interp(V)) < rel_tol * scale              # NaN (next to no IGM) -> False
+    near = np.abs(trilinear(maps["axes"], dA, V)) < rel_tol * scale  # NaN (no IGM) -> False
     T = T[near[T].all(axis=1)]
     used = np.unique(T)
     remap = np.full(len(V), -1)
     remap[used] = np.arange(len(used))
     return V[used], remap[T]
+
+
+def trilinear(axes, F, X) -> np.ndarray:
+    """Trilinear interpolation of the grid values ``F`` (nx, ny, nz) on ``axes`` at the points
+    ``X`` (N, 3): what ``scipy.interpolate.RegularGridInterpolator(axes, F,
+    bounds_error=False, fill_value=nan)`` returns (a NaN corner gives NaN, outside the grid
+    NaN), without its import (0.7 s, a quarter of the interactive report's time; tested
+    against it).
+    """
+    X = np.asarray(X, float).reshape(-1, 3)
+    idx, t, inside = [], [], np.ones(len(X), bool)
+    for k, ax in enumerate(axes):
+        ax = np.asarray(ax, float)
+        x = X[:, k]
+        i = np.clip(np.searchsorted(ax, x, side="right") - 1, 0, len(ax) - 2)
+        inside &= (x >= ax[0]) & (x <= ax[-1])
+        idx.append(i)
+        t.append((x - ax[i]) / (ax[i + 1] - ax[i]))
+    out = np.zeros(len(X))
+    for c in range(8):
+        b = [(c >> k) & 1 for k in range(3)]
+        w = np.prod([t[k] if b[k] else 1.0 - t[k] for k in range(3)], axis=0)
+        out += w * F[idx[0] + b[0], idx[1] + b[1], idx[2] + b[2]]
+    return np.where(inside, out, np.nan)
 
 
 def _cube_mesh(centre, side):

@@ -635,17 +635,14 @@ def _render_variants(res, interactive: bool, twin: bool = True) -> tuple[str, st
 def preload(interactive: bool = False) -> None:
     """Import the figure modules and compile the template ahead of the report:
     a study run does it while its robots' analyses run in child processes. ``interactive``:
-    also what the interactive figures import (plotly, scipy's ndimage and interpolate: 1.2 s
-    of imports that the report would otherwise pay on its critical path)."""
+    also the interactive figures' modules and plotly.js (read once)."""
     from workbench.reporting import figures_report, figures_workspace  # noqa: F401
 
     _environment().get_template("report.html.j2")
     if interactive:
-        import plotly.offline  # noqa: F401
-        import scipy.interpolate  # noqa: F401
-        import scipy.ndimage  # noqa: F401
+        from workbench.reporting import interactive as _interactive
 
-        from workbench.reporting import interactive as _interactive  # noqa: F401
+        _interactive._plotly_js()
 
 
 def render_report(result, formats: Iterable[str] = ("html", "pdf"),
@@ -714,8 +711,8 @@ def render_report(result, formats: Iterable[str] = ("html", "pdf"),
             out.timings["interactive"] = time.perf_counter() - t2
 
         pending.append(interactive_page)   # run first (pop from the end)
-    else:
-        html, static = _render_variants(res, interactive)
+    else:                              # no PDF or a static page: no twin to print
+        html, static = _render_variants(res, interactive, twin="pdf" in formats)
         write_atomic(html_path, html)
         out["html"] = html_path
     out.timings["html"] = time.perf_counter() - t0
