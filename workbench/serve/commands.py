@@ -105,13 +105,17 @@ def serve(study, robots, keys, host, port, control, view, surfaces=True, log=_lo
     gate = Gate(host, port, server.get_port(), control, view, log=log)
     world = World(study, robots, keys, server, gate=gate, log=log)
 
-    async def main():
-        stop = asyncio.Event()
-        loop = asyncio.get_running_loop()
-        for sig in (signal.SIGTERM, signal.SIGINT):
-            loop.add_signal_handler(sig, stop.set)
+    # the gate runs on viser's own event loop: a relayed frame then never waits for another
+    # thread to get the GIL (one loop, its two servers; 10 clients' drag latency 60 -> 35 ms
+    # on a loaded machine); the main thread waits for a signal. viser keeps its loop in
+    # ``_event_loop`` (no public accessor): a release without it fails here, loudly.
+    loop = server._event_loop
+    stop = threading.Event()
+    previous = {sig: signal.signal(sig, lambda *_: stop.set())
+                for sig in (signal.SIGTERM, signal.SIGINT)}
+    try:
         try:
-            await gate.start()
+            asyncio.run_coroutine_threadsafe(gate.start(), loop).result(30)
         except OSError as exc:
             raise InputError(f"cannot listen on {host}:{port}: {exc.strerror or exc}",
                              "--port") from None
@@ -133,13 +137,16 @@ def serve(study, robots, keys, host, port, control, view, surfaces=True, log=_lo
                     log(f"surfaces not computed ({type(exc).__name__}: {exc})")
             threading.Thread(target=extras, name="workbench-serve-surfaces",
                              daemon=True).start()
-        await stop.wait()
+        while not stop.wait(0.5):
+            pass
         log("stopping (signal): closing every connection")
-        await gate.close()
-
-    try:
-        asyncio.run(main())
+        try:
+            asyncio.run_coroutine_threadsafe(gate.close(), loop).result(10)
+        except Exception as exc:  # noqa: BLE001 - stopping anyway
+            log(f"closing the connections: {type(exc).__name__}: {exc}")
     finally:
+        for sig, h in previous.items():
+            signal.signal(sig, h)
         world.close()
         with contextlib.redirect_stdout(io.StringIO()):
             server.stop()
