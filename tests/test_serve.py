@@ -182,6 +182,14 @@ def test_a_drag_gives_the_pose_and_q_of_workbench_ik(server, robots):
                                                               rel=1e-12)
                 q = robots[r["key"]].inverse_kinematics(np.array([r["P"]]))
                 np.testing.assert_allclose(r["q"], q[0].data, rtol=1e-12, atol=0)
+        # once the drag ended, the exact distance to the nearest singularity (the analysis'
+        # ray search) replaces the drag's estimate, as in the desktop window
+        from workbench.analysis.singularities import distance_to_singularity
+        e = c.wait(lambda c: (e := c.exact()) and all(r["distance_method"] == "exact"
+                                                      for r in e["robots"]) and e, 30)
+        for r in e["robots"]:
+            dist = distance_to_singularity(robots[r["key"]], np.array([r["P"]]))[0][0]
+            assert r["distance_to_singularity"] == pytest.approx(float(dist), rel=1e-12)
         server.wait_log("moved the platform handle of the shared view")
     finally:
         c.close()
@@ -201,6 +209,43 @@ def test_a_pose_beyond_the_workspace_is_clamped_on_the_way(server, robots):
         for r in robots.values():           # accepted there, refused just beyond
             assert feasible(r, np.array([[x, 0, 0]]))[0]
         assert not all(feasible(r, np.array([[x + 1e-4, 0, 0]]))[0] for r in robots.values())
+    finally:
+        c.close()
+
+
+def test_dragging_a_leg_moves_the_platform_so_that_the_grabbed_point_follows(server, robots):
+    from workbench.gui.state import robot_drawing
+
+    (c,) = _connected(server.ws())
+    try:
+        c.drag_handle([0.0, 0.0, 0.0], "start")
+        c.drag_handle([0.0, 0.0, 0.0], "end")
+        c.wait(_at([0.0, 0.0, 0.0]), 20)
+        r = robots["orthoglide"]
+        th = r.joint_coordinates(np.zeros((1, 3)))[0][0]
+        a, b = robot_drawing(r, th).segments[0]
+        X0 = 0.5 * (a + b)
+        T = X0 + np.array([0.012, -0.008, 0.0])      # in the plane facing the camera (+z)
+
+        def msg(phase, end):
+            return {"type": "SceneNodeDragMessage", "phase": phase,
+                    "name": "/robots/orthoglide/legs", "instance_index": None,
+                    "start_position": [float(x) for x in X0], "start_screen_pos": [0.5, 0.5],
+                    "end_position": [float(x) for x in end], "end_screen_pos": [0.5, 0.5],
+                    "button": "left", "modifier": None, "owner": ""}
+        c.send(msg("start", X0))
+        c.send(msg("update", T))
+        c.send(msg("end", T))
+        e = c.wait(lambda c: (e := c.exact()) and e["P"] != [0.0, 0.0, 0.0] and e, 20)
+        server.wait_log("moved a body of the shared view")
+        time.sleep(0.3)
+        e = c.exact()
+        P = np.array(e["P"])
+        th = r.joint_coordinates(P[None])[0][0]
+        a, b = robot_drawing(r, th).segments[0]
+        np.testing.assert_allclose(0.5 * (a + b), T, atol=2e-4)   # damped Gauss-Newton
+        q = r.inverse_kinematics(P[None])[0].data
+        np.testing.assert_allclose(e["robots"][0]["q"], q, rtol=1e-12, atol=0)
     finally:
         c.close()
 

@@ -377,6 +377,7 @@ class Session:
         else:
             self.world.log(f"client {cid} moved {what} of {self.name}: platform at "
                            f"({_mm(self.m.P)}) mm{clamped}")
+        self.settle()
 
     def drop_client(self, cid):
         """A client left: forget its drag (the pose stays where the last update put it)."""
@@ -469,6 +470,7 @@ class Session:
             self.world.log(f"client {who} stepped away from the singularity in {self.name}: "
                            f"platform at ({_mm(self.m.P)}) mm")
         self.render()
+        self.settle()
 
     def set_policy(self, around: bool, who=None):
         self.m.singularity_policy = "around" if around else "stop"
@@ -481,6 +483,7 @@ class Session:
         self.world.log(f"client {who} moved {self.name} to ({_mm(self.m.P)}) mm"
                        f"{' (clamped)' if self.m.last_move and self.m.last_move.clamped else ''}")
         self.render()
+        self.settle()
 
     def set_time(self, t: float):
         tr = self.world.trajectory
@@ -557,7 +560,8 @@ class Session:
                                     if math.isfinite(p.cond) else None,
                                     "reachable": bool(p.reachable), "level": LEVEL_WORDS[p.level],
                                     "distance_to_singularity": float(p.dist_sing)
-                                    if math.isfinite(p.dist_sing) else None})
+                                    if math.isfinite(p.dist_sing) else None,
+                                    "distance_method": p.dist_method})
         head = f"<div>platform P = ({_mm(m.P)}) mm"
         if m.last_move is not None and m.last_move.clamped:
             head += " · <b style='color:#c00'>clamped</b>: " + html.escape(
@@ -603,6 +607,10 @@ class Session:
                 # not while a client drags it: the callback reads the position viser set
                 # from that client's message, and this write would race with it
                 self.handle.position = tuple(float(x) for x in self.m.P)
+        self._show_panel()
+
+    def _show_panel(self):
+        w = self.world
         panel = self.panel()
         if self.owner is None:          # one panel for everyone, in the broadcast
             w.shared_status.content, w.shared_exact.content = panel
@@ -612,6 +620,15 @@ class Session:
             if v is not None and (self.owner == cid or self.playing is not None):
                 v.show_status(panel)
                 v.client.flush()        # its own panel is not in the broadcast buffer
+
+    def settle(self):
+        """The pose came to rest (a drag ended, a typed pose, a step away): the distance to
+        the nearest singularity by the analysis package's ray search replaces the drag's
+        local estimate, as in the desktop window."""
+        if self.closed or self.playing is not None:
+            return
+        self.m.exact_distances()
+        self._show_panel()
 
 
 def _camera_forward(wxyz) -> np.ndarray:
