@@ -683,3 +683,22 @@ def test_message_check_accepts_what_the_page_sends_and_nothing_else():
     for raw, role, why in bad:
         with pytest.raises(Refused, match=__import__("re").escape(why)):
             check(raw, role, widgets)
+
+
+def test_browser_with_a_token_connects_through_the_cookie_its_page_set(tmp_path):
+    """On this machine's non-loopback address: the page opened with the view-only URL sets
+    the token as a cookie, and the page's own websocket (whose URL has no token) is accepted
+    as a viewer through it."""
+    host = _host_address()
+    assert host is not None, "this machine has no non-loopback address to bind to"
+    s = Server("--host", host, tmp=tmp_path)
+    try:
+        seen = browse(s.urls[1], drag=False)
+        assert "scenario_error" not in seen, seen.get("scenario_error")
+        assert seen["exact_before"] is not None
+        ws = [u for u in seen["requests"] if u.startswith("ws://")]
+        assert ws and all("token" not in u for u in ws)
+        s.wait_log("(view)")
+        assert "refused" not in s.log()
+    finally:
+        s.kill()
