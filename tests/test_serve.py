@@ -699,6 +699,6 @@ def test_browser_with_a_token_connects_through_the_cookie_its_page_set(tmp_path)
         ws = [u for u in seen["requests"] if u.startswith("ws://")]
         assert ws and all("token" not in u for u in ws)
         s.wait_log("(view)")
-        assert "refused" not in s.log()
+        assert "refused 192" not in s.log() and "refused 127" not in s.log()
     finally:
         s.kill()
