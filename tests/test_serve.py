@@ -702,3 +702,24 @@ def test_browser_with_a_token_connects_through_the_cookie_its_page_set(tmp_path)
         assert "refused 192" not in s.log() and "refused 127" not in s.log()
     finally:
         s.kill()
+
+
+def test_user_strings_are_escaped_in_the_served_panel(tmp_path):
+    evil = "<script>alert(1)</script> & <b>x</b>"
+    study = tmp_path / "evil.toml"
+    study.write_text(
+        'schema_version = 1\nname = "evil"\n[[robots]]\nkey = "og"\nrobot = "orthoglide"\n'
+        f'overrides = {{ name = {json.dumps(evil)} }}\n'
+        f'[report]\ntitle = {json.dumps(evil)}\n', encoding="utf-8")
+    s = Server("--no-surfaces", study=study, tmp=tmp_path)
+    try:
+        (c,) = _connected(s.ws())
+        e = c.exact()
+        assert e["robots"][0]["name"] == evil             # the text, exactly
+        texts = [g.get("content", "") for g in c.gui.values() if isinstance(g.get("content"), str)]
+        assert texts and not any("<script>alert" in t or "<b>x</b>" in t for t in texts)
+        assert any("&lt;script&gt;alert(1)&lt;/script&gt; &amp; &lt;b&gt;x&lt;/b&gt;" in t
+                   for t in texts)
+        c.close()
+    finally:
+        s.kill()
