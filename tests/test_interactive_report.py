@@ -209,6 +209,25 @@ def test_maps_and_dynamics_carry_the_saved_values(page, run_dir):
         np.testing.assert_allclose(tr["y"], F[:, 0], atol=6e-5)
 
 
+def test_trilinear_is_scipys_regular_grid_interpolator():
+    """The page's det A = 0 filter interpolates as scipy does (NaN corners, outside)."""
+    from scipy.interpolate import RegularGridInterpolator
+
+    from workbench.reporting.interactive import trilinear
+
+    rng = np.random.default_rng(3)
+    axes = [np.sort(rng.uniform(-1, 1, n)) for n in (7, 5, 9)]
+    F = rng.normal(size=(7, 5, 9))
+    F[rng.random(F.shape) < 0.1] = np.nan
+    X = np.concatenate([rng.uniform(-1.2, 1.2, (2000, 3)),
+                        np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)])
+    ref = RegularGridInterpolator(axes, F, bounds_error=False, fill_value=np.nan)(X)
+    got = trilinear(axes, F, X)
+    np.testing.assert_array_equal(np.isnan(got), np.isnan(ref))
+    ok = ~np.isnan(ref)
+    np.testing.assert_allclose(got[ok], ref[ok], rtol=1e-12, atol=1e-14)
+
+
 def test_user_strings_are_escaped_and_rerender_is_identical(page, run_dir, tmp_path):
     from workbench.reporting import render_report
     from workbench.studies.results import StudyResult
@@ -256,6 +275,41 @@ def test_report_command_interactive_and_static(run_dir, tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:            # one or the other
         main(["report", str(d), "--static", "--interactive"])
     assert exc.value.code == 2
+
+
+def test_run_writes_the_interactive_report_and_prints_the_static_one(tmp_path, capsys):
+    """``workbench run``: the interactive HTML by default (the same bytes as ``workbench
+    report``), the PDF printed from the static page; ``--static`` and the study's ``[report]
+    interactive = false`` opt out."""
+    from workbench.cli import main
+    from workbench.reporting import render_html
+    from workbench.studies.results import StudyResult
+
+    study = tmp_path / "small.toml"
+    study.write_text(STUDY.replace('formats = ["html"]', 'formats = ["html", "pdf"]'),
+                     encoding="utf-8")
+    out = tmp_path / "out"
+    assert main(["run", str(study), "-o", str(out), "--quiet"]) == 0
+    capsys.readouterr()
+    page = (out / "report.html").read_bytes()
+    assert b'id="interactive"' in page and b"wb-data-robot-0" in page
+    assert page.count(b"Plotly") > 0 and len(page) > 3e6        # plotly.js inlined
+    assert render_html(StudyResult.load(out), interactive=True).encode("utf-8") == page
+    assert (out / "report.pdf").stat().st_size > 10_000
+    assert sorted(p.name for p in out.iterdir() if p.name.startswith(".")) == []
+    assert main(["run", str(study), "-o", str(out), "--quiet", "--static",
+                 "--format", "html"]) == 0
+    assert b"<script" not in (out / "report.html").read_bytes()
+    study.write_text(STUDY.replace('formats = ["html"]', 'formats = ["html"]\ninteractive = false'),
+                     encoding="utf-8")
+    assert main(["run", str(study), "-o", str(out), "--quiet"]) == 0
+    assert b"<script" not in (out / "report.html").read_bytes()
+    assert main(["run", str(study), "-o", str(out), "--quiet", "--interactive"]) == 0
+    assert b'id="interactive"' in (out / "report.html").read_bytes()
+    # `workbench report` follows the study's setting unless told otherwise
+    assert main(["report", str(out), "--format", "html"]) == 0
+    assert b"<script" not in (out / "report.html").read_bytes()
+    capsys.readouterr()
 
 
 # --- the browser ------------------------------------------------------------------------------
