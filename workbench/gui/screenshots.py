@@ -31,9 +31,9 @@ from pathlib import Path
 
 from PySide6 import QtWidgets
 
+from workbench import bundled
 from workbench.gui.view3d import prepare_application
 
-ROOT = Path(__file__).resolve().parents[2]
 
 
 def _settle(app, seconds=0.6):
@@ -50,7 +50,7 @@ def take(out_dir) -> list[Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
     prepare_application()
     app = QtWidgets.QApplication.instance() or QtWidgets.QApplication(sys.argv[:1])
-    w = MainWindow(ROOT / "studies" / "paper-comparison.toml")
+    w = MainWindow(bundled.folder("studies") / "paper-comparison.toml")
     w.resize(1366, 768)
     w.show()
     _settle(app)

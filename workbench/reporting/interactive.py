@@ -44,9 +44,10 @@ import html
 import json
 import math
 import zlib
-from pathlib import Path
 
 import numpy as np
+
+from workbench import bundled
 
 #: Most animation frames per robot (the trajectory is sampled evenly, last sample included).
 MAX_FRAMES = 121
@@ -59,7 +60,7 @@ ROBOT_DECIMALS = 7
 #: Decimals of other coordinates, mm.
 MM_DECIMALS = 2
 
-_JS = Path(__file__).resolve().parents[2] / "reports" / "templates" / "interactive.js"
+_JS = bundled.folder("templates") / "interactive.js"
 _ACT = ("q1", "q2", "q3")
 _DASH = ("solid", "dash", "dot")
 

@@ -26,10 +26,11 @@ from typing import Any, Iterable, Mapping
 
 import numpy as np
 
+from workbench import bundled
 from workbench.fileio import file_mode, write_atomic
 
 #: Folder of the jinja2 templates.
-TEMPLATE_DIR = Path(__file__).resolve().parents[2] / "reports" / "templates"
+TEMPLATE_DIR = bundled.folder("templates")
 
 #: Every section, in report order: key -> title.
 SECTIONS = {

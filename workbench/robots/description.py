@@ -15,6 +15,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from workbench import bundled
 from workbench.errors import InputError, InputErrors, misspelt, unknown_key, without_knock_on
 
 #: The newest robot file schema this version reads (1: a named architecture ``kind``; 2: ``kind``
@@ -22,7 +23,7 @@ from workbench.errors import InputError, InputErrors, misspelt, unknown_key, wit
 ROBOT_SCHEMA_VERSION = 2
 
 #: Folder of the bundled robot files.
-BUNDLED_DIR = Path(__file__).resolve().parents[2] / "robots"
+BUNDLED_DIR = bundled.folder("robots")
 
 
 @dataclass(frozen=True)

@@ -92,8 +92,10 @@ def jsonable(v):
 
 
 def _git_revision() -> str | None:
-    root = Path(__file__).resolve().parents[2]
-    if not (root / ".git").exists():
+    from workbench.bundled import source_checkout
+
+    root = source_checkout()
+    if root is None or not (root / ".git").exists():
         return None
     try:
         rev = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True,
