@@ -207,7 +207,9 @@ class DaskEngine:
     tasks_per_worker, max_batch = 4, 256
 
     def __init__(self, address: str | None = None, client=None):
-        from distributed import Client
+        from workbench.extras import require
+
+        Client = require("distributed", "dask", "sweep --scheduler").Client
 
         self._own = client is None
         t0 = time.perf_counter()

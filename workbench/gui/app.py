@@ -679,6 +679,13 @@ class MainWindow(QtWidgets.QMainWindow):
         if kind not in (".gif", ".mp4"):
             self.log(f"animation: {path.name}: expected a .gif or .mp4 file name", "warning")
             return None
+        if kind == ".mp4":
+            from workbench.extras import MissingExtra, require
+            try:
+                require("imageio_ffmpeg", "video", "MP4 export")
+            except MissingExtra as exc:
+                self.log(f"animation not written: {exc}", "error")
+                return None
         tab = self.trajectory
         if not tab.results:
             self.log("no trajectory to animate: compute it in the Trajectory tab first", "warning")
