@@ -769,6 +769,20 @@ def test_animation_export_writes_a_gif_and_an_mp4_of_the_playback(window, study_
     assert window.export_animation(tmp_path / "traj.avi") is None          # suffix named
 
 
+def test_mp4_export_without_imageio_ffmpeg_names_the_extra(window, study_file, tmp_path,
+                                                           monkeypatch):
+    """imageio-ffmpeg is the [video] extra: without it (None in sys.modules: every import of it
+    raises ImportError) MP4 export writes nothing and says in one log line what to install."""
+    window.open_study(study_file)
+    assert window.trajectory.compute(), window.trajectory.error.text()
+    monkeypatch.setitem(sys.modules, "imageio_ffmpeg", None)
+    assert window.export_animation(tmp_path / "traj.mp4", frames=4, width=160) is None
+    assert not [p for p in tmp_path.iterdir() if "traj" in p.name]        # nothing half-written
+    last = window.log_panel.toPlainText().strip().splitlines()[-1]
+    assert last.endswith("animation not written: MP4 export needs the 'imageio_ffmpeg' package, "
+                         "which is not installed: pip install 'workbench[video]'"), last
+
+
 def test_going_around_a_singularity_slides_along_the_conditioning_level():
     """A move into the Orthoglide's parallel singularity: "stop" clamps it at the last accepted
     pose, "go around" keeps its sideways part and ends farther, still accepted."""
