@@ -213,6 +213,7 @@ def test_a_declaration_file_adds_a_leg_type(tmp_path, monkeypatch):
         robot = build_robot(parse_robot(data))
         assert robot.body_names == ref.body_names
         P = np.random.default_rng(2).uniform(-0.05, 0.05, (20, 3))
+        # the copy inherits the PRRR leg's formulas and kernel: one path, the same poses
         np.testing.assert_array_equal(robot.solve_ik(P)[1], ref.solve_ik(P)[1])
     finally:
         monkeypatch.undo()

@@ -25,6 +25,7 @@ def test_structure_needs_more_than_the_isotropic_point():
     st = actuator_structure(pr, sample_poses(pr))
     assert st["q1"] == {"coupled": False, "axes": ["x"], "axis": "x"}   # q1 = x + l7a (eq. 2)
     _, Jinv, ok = pr.solve_ik(sample_poses(pr))
+    # exact: the decoupled leg's row is its rail axis (1, 0, 0), copied, not computed
     np.testing.assert_array_equal(Jinv[ok][:, 0, 1:], 0.0)
     np.testing.assert_allclose(Jinv[ok][:, 0, 0], 1.0, rtol=0, atol=0)
 

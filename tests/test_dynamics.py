@@ -21,6 +21,8 @@ from workbench.analysis.dynamics import (
 from workbench.analysis.dynamics import _inverse_dynamics_block_numpy as NUMPY_PATH
 from workbench.analysis.trajectory import TrajectorySettings, run_trajectory
 
+from tolerance import assert_decisions_agree
+
 ROBOTS = ("orthoglide", "1prrr-2prpar")
 G = 9.81
 WAYPOINTS = TrajectorySettings(law="waypoints", duration=0.8, time_step=1e-4,
@@ -476,7 +478,7 @@ def test_fused_cartesian_dynamics_match_numpy_path(robot, gravity):
     P, v, a, sing = _cartesian_samples(robot, rng)
     F, lam, ok = inverse_dynamics_cartesian(robot, P, v, a, gravity=gravity)
     Fr, lamr, okr = _numpy_cartesian_reachable(robot, P, v, a, gravity)
-    np.testing.assert_array_equal(ok, okr)
+    assert_decisions_agree(ok, okr, P, lambda X: robot.joint_coordinates(X)[1])
     assert 500 < (~ok).sum() and ok.sum() > 1500
     assert np.isnan(F[~ok]).all() and np.isnan(lam[~ok]).all()
     got, ref = np.concatenate([F, lam], 1), np.concatenate([Fr, lamr], 1)
@@ -487,7 +489,7 @@ def test_fused_cartesian_dynamics_match_numpy_path(robot, gravity):
     for out in (F, Fr):
         blown = ~np.isfinite(out[on_locus]).all(1) | (np.abs(out[on_locus]).max(1) > 1e9 * peak)
         assert blown.all()
-    _assert_agree(robot, P, got, ref, ok & ~on_locus)
+    _assert_agree(robot, P, got, ref, ok & okr & ~on_locus)
 
 
 def test_fused_joint_space_dynamics_match_numpy_path(robot):

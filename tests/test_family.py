@@ -218,6 +218,7 @@ def test_3prrr_is_isotropic_everywhere():
     assert ok.sum() > 1000
     k = robot.condition_number(P[ok])
     np.testing.assert_allclose(1.0 / k.data, 1.0, rtol=0, atol=1e-12)
+    # exact: the rows of J_h^-1 are the unit rail axes, and inverting 0s and 1s rounds nothing
     np.testing.assert_array_equal(robot.jacobian(P[ok]).data, np.broadcast_to(np.eye(3), (ok.sum(), 3, 3)))
     res = run_maps(robot, MapsSettings(resolution=21))
     assert res.gci_mean == pytest.approx(1.0, abs=1e-12) and res.gci_min == pytest.approx(1.0, abs=1e-12)
@@ -288,6 +289,7 @@ def test_schema_1_files_read_through_the_migration():
         th = new.joint_coordinates(P)[0]
         for k, (R, o) in new.body_frames(th).items():
             np.testing.assert_allclose(old.body_frames(th)[k][1], o, rtol=0, atol=1e-15)
+            # the same function on the same theta and the same (exact) rail axes
             np.testing.assert_array_equal(old.body_frames(th)[k][0], R)
         for k in new.bodies:
             np.testing.assert_array_equal(old.bodies[k].inertia, new.bodies[k].inertia)

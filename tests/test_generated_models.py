@@ -22,6 +22,7 @@ import workbench
 from workbench.verify import urdf as U
 
 from test_family import RANDOM, random_placement  # noqa: E402  (same tests dir)
+from tolerance import assert_ulp_close  # noqa: E402
 
 BUNDLED = ["orthoglide", "1prrr-2prpar", "2prrr-1prpar", "3prrr", "linear-delta"]
 #: random placements of every leg-type combination, seeds no other test uses
@@ -132,7 +133,9 @@ def test_urdf_link_frames_are_the_body_frames(robot, tmp_path):
     P = np.vstack([np.zeros((1, 3)), _poses(robot, 8, 1)])
     theta, ok = robot.joint_coordinates(P)
     assert ok.all()
-    np.testing.assert_allclose(theta[0], theta0, rtol=0, atol=0)
+    # the side file's theta0 is the pose alone, theta[0] the first row of a batch of nine:
+    # OpenBLAS rounds a row of (N, 3) @ (3, 3) by its place in its blocks, per CPU
+    assert_ulp_close(theta[0], theta0)
     ref = robot.body_frames(theta)
     for k in range(len(P)):
         values = _joint_values(side, theta[k])
@@ -188,6 +191,7 @@ def _check_pinocchio_frames(robot, P):
     ref = robot.body_frames(theta)
     for k in range(len(P)):
         q = pm.T @ theta[k]
+        # exact: an actuated row of T holds one coefficient 1.0 and zeros
         np.testing.assert_array_equal(q[pm.actuated], theta[k, robot.actuator_indices])
         pin.framesForwardKinematics(pm.model, pm.data, q)
         for b, (R, o) in ref.items():

@@ -3,7 +3,9 @@
 Every kernel is compared on the same poses with the numpy path it replaces: random poses over a
 box much larger than the workspace (most of them unreachable), poses exactly on the IGM
 boundary, on the Orthoglide's parallel singularity, at the isotropic point and within rounding
-of the passive-joint limits. Masks must be identical, floats equal to 1e-12 relative.
+of the passive-joint limits. Floats equal to 1e-12 relative; masks identical except at a pose
+where the numpy formulas themselves answer both ways within 4 ulp of the pose (two compiled
+paths round a value on a threshold differently: tolerance.assert_decisions_agree).
 """
 
 from __future__ import annotations
@@ -16,6 +18,8 @@ import pytest
 import workbench
 from workbench import kernels
 from workbench.analysis import maps, singularities, workspace
+
+from tolerance import assert_decisions_agree, assert_ulp_close
 
 #: robots the kernels cover: every bundled robot (PRPaR and PRRR legs on any rails); a leg of
 #: another type takes the numpy path (test_an_unknown_leg_type_takes_the_numpy_path)
@@ -88,12 +92,31 @@ def _poses(robot, n=6000):
     return np.concatenate(P)
 
 
-def _close(a, b, rtol=RTOL):
+def _close(a, b, rtol=RTOL, rows=None):
+    """Kernel and numpy floats to ``rtol``, NaN and inf at the same places (``rows``: only
+    the poses where both paths took the same decisions)."""
     a, b = np.asarray(a), np.asarray(b)
+    if rows is not None:
+        a, b = a[rows], b[rows]
     fa, fb = np.isfinite(a), np.isfinite(b)
     assert np.array_equal(fa, fb)
     assert np.array_equal(np.isnan(a), np.isnan(b))
     np.testing.assert_allclose(b[fa], a[fa], rtol=rtol, atol=rtol)
+
+
+def _agree(got, want, P, decide):
+    """Assert the kernel's decisions are the numpy formulas' (but at poses within rounding of a
+    threshold, tolerance.assert_decisions_agree); the rows where both decided alike."""
+    assert_decisions_agree(got, want, P, decide)
+    same = np.asarray(got) == np.asarray(want)
+    return same.reshape(len(same), -1).all(axis=1)
+
+
+def _ik_decisions(robot):
+    def decide(X):
+        q, _, ok = robot.solve_ik(X)
+        return np.stack([ok, ok & robot.within_limits(X, q)["all"]], -1)
+    return decide
 
 
 def test_kernels_cover_the_robots(robot):
@@ -105,11 +128,10 @@ def test_solve_ik_and_limits(robot):
     q, J, ok = robot.solve_ik(P)
     reach = ok & robot.within_limits(P, q)["all"]
     kq, kJ, kok, kreach = kernels.solve_ik(robot, P)
-    assert np.array_equal(ok, kok)
-    assert np.array_equal(reach, kreach)
+    same = _agree(np.stack([kok, kreach], -1), np.stack([ok, reach], -1), P, _ik_decisions(robot))
     assert reach.any() and (~reach).any() and (~ok).any()
-    _close(q, kq)
-    _close(J, kJ)
+    _close(q, kq, rows=same)
+    _close(J, kJ, rows=same)
 
 
 def test_public_api_equals_numpy_layer(robot):
@@ -117,14 +139,15 @@ def test_public_api_equals_numpy_layer(robot):
     q, J, ok = robot.solve_ik(P)
     reach = ok & robot.within_limits(P, q)["all"]
     ik = robot.inverse_kinematics(P)
-    assert np.array_equal(np.ma.getmaskarray(ik), np.broadcast_to(~reach[:, None], (len(P), 3)))
-    _close(np.where(reach[:, None], q, 0.0), ik.data)
+    assert np.ma.getmaskarray(ik).all(axis=1).tolist() == np.ma.getmaskarray(ik)[:, 0].tolist()
     Ji = robot.inverse_jacobian(P)
-    assert np.array_equal(np.ma.getmaskarray(Ji)[:, 0, 0], ~ok)
     assert np.ma.getmaskarray(Ji).all(axis=(1, 2)).tolist() == np.ma.getmaskarray(Ji)[:, 0, 0].tolist()
-    _close(np.where(ok[:, None, None], J, 0.0), Ji.data)
+    got = np.stack([~np.ma.getmaskarray(Ji)[:, 0, 0], ~np.ma.getmaskarray(ik)[:, 0]], -1)
+    same = _agree(got, np.stack([ok, reach], -1), P, _ik_decisions(robot))
+    _close(np.where(reach[:, None], q, 0.0), ik.data, rows=same)
+    _close(np.where(ok[:, None, None], J, 0.0), Ji.data, rows=same)
     # one pose in, one row out, as before
-    i = int(np.flatnonzero(reach)[0])
+    i = int(np.flatnonzero(reach & same)[0])
     np.testing.assert_allclose(robot.inverse_kinematics(P[i]), q[i], rtol=RTOL)
     assert robot.inverse_kinematics(P[i]).shape == (3,)
     assert robot.inverse_jacobian(P[i]).shape == (3, 3)
@@ -136,11 +159,16 @@ def test_measures(robot):
         ref = maps._point_measures_numpy(robot, P, psi)
         got = maps.point_measures(robot, P, psi)
         assert set(ref) == set(got)
+        flags = sorted(k for k, a in ref.items() if a.dtype == bool)
+
+        def cat(d):
+            return np.concatenate([np.reshape(d[k], (len(d[k]), -1)) for k in flags], 1)
+
+        same = _agree(cat(got), cat(ref), P,
+                      lambda X: cat(maps._point_measures_numpy(robot, X, psi)))
         for k, a in ref.items():
-            if a.dtype == bool:
-                assert np.array_equal(a, got[k]), k
-            else:
-                _close(a, got[k])
+            if a.dtype != bool:
+                _close(a, got[k], rows=same)
         assert ref["reachable"].any()
         if psi == (0.5, 2.0):         # a sample where the psi test decides something
             assert ref["psi_ok"].any()
@@ -170,11 +198,12 @@ def test_cube_measures(robot):
     assert kernels.robot_table(robot) is not None        # the kernel path was taken
     q0, lo0, hi0, igm0, pas0 = ref
     q1, lo1, hi1, igm1, pas1 = got
-    assert np.array_equal(igm0, igm1) and np.array_equal(pas0, pas1)
+    same = _agree(np.stack([igm1, pas1], -1), np.stack([igm0, pas0], -1), P,
+                  lambda X: np.stack(synthesis._cube_measures_numpy(robot, X)[3:], -1))
     assert igm0.any() and pas0.any() and not pas0.all()
-    _close(q0[igm0], q1[igm0])
-    _close(lo0, lo1)
-    _close(hi0, hi1)
+    _close(q0[igm0 & same], q1[igm0 & same])
+    _close(lo0, lo1, rows=same)
+    _close(hi0, hi1, rows=same)
     # the strokes and the assembly mode are not part of the passive mask
     reach = workspace._evaluate_reachable_numpy(robot, P, None, None)
     assert (pas1 & ~reach).any()
@@ -183,12 +212,13 @@ def test_cube_measures(robot):
 def test_reachability(robot):
     P = _poses(robot)
     for thr, psi in ((None, None), (None, (0.5, 2.0)), (0.3, (0.6, 1.6)), (0.45, None)):
-        ref = workspace._evaluate_reachable_numpy(robot, P, thr, psi)
+        def decide(X, thr=thr, psi=psi):
+            r = workspace._evaluate_reachable_numpy(robot, X, thr, psi)
+            return r if psi is None else np.stack(r, -1)
+
+        ref = decide(P)
         got = workspace.evaluate_reachable(robot, P, thr, psi)
-        if psi is None:
-            assert np.array_equal(ref, got)
-        else:
-            assert np.array_equal(ref[0], got[0]) and np.array_equal(ref[1], got[1])
+        _agree(got if psi is None else np.stack(got, -1), ref, P, decide)
 
 
 def test_reachability_grid_equals_points(robot):
@@ -197,18 +227,22 @@ def test_reachability_grid_equals_points(robot):
     table = kernels.robot_table(robot)
     F, G = kernels.reachability_grid(table, axes, 0.2, (0.5, 2.0))
     r, g = workspace._evaluate_reachable_numpy(robot, P, 0.2, (0.5, 2.0))
-    assert np.array_equal(F.ravel(), r) and np.array_equal(G.ravel(), g)
+    _agree(np.stack([F.ravel(), G.ravel()], -1), np.stack([r, g], -1), P,
+           lambda X: np.stack(workspace._evaluate_reachable_numpy(robot, X, 0.2, (0.5, 2.0)), -1))
 
 
 def test_singularity_functions(robot):
     P = _poses(robot)
     ref = singularities._singularity_functions_numpy(robot, P)
     got = singularities.singularity_functions(robot, P)
+    flags = [i for i, a in enumerate(ref) if a.dtype == bool]
+    same = _agree(np.concatenate([np.reshape(got[i], (len(P), -1)) for i in flags], 1),
+                  np.concatenate([np.reshape(ref[i], (len(P), -1)) for i in flags], 1), P,
+                  lambda X: np.concatenate([np.reshape(singularities._singularity_functions_numpy(
+                      robot, X)[i], (len(X), -1)) for i in flags], 1))
     for a, b in zip(ref, got):
-        if a.dtype == bool:
-            assert np.array_equal(a, b)
-        else:
-            _close(a, b)
+        if a.dtype != bool:
+            _close(a, b, rows=same)
 
 
 @pytest.mark.parametrize("kind", [0, 1, 2, 3])
@@ -247,6 +281,7 @@ def test_line_crossings_and_cube(robot):
     for axis in range(3):
         a = workspace.line_crossings(F, axes, axis, fast, 12)
         b = workspace.line_crossings(F, axes, axis, plain, 12)
+        # cut indices and sides come from the same grid F, not from the predicate
         assert np.array_equal(a[0], b[0]) and np.array_equal(a[3], b[3])
         np.testing.assert_allclose(a[1], b[1], rtol=0, atol=1e-12)
         np.testing.assert_allclose(a[2], b[2], rtol=0, atol=1e-12)
@@ -275,14 +310,15 @@ def test_cube_kernels(robot):
             g = faces_good(C, mid)
             lo, hi = np.where(g, mid, lo), np.where(g, hi, mid)
         got = fast.verified_sides(C, a_lo, a_hi, 12, unit, lo_box, hi_box)
-        assert np.array_equal(got, lo)
+        # the same bisection: the kernel's midpoints and face tests round on their own
+        assert_ulp_close(got, lo, scale=a_hi)
         assert (got > 0.05).any()
         # with a cap (the search only looks for sides above it): the same side above the cap,
         # some side at most the cap elsewhere
         for cap in np.quantile(lo, [0.25, 0.5, 0.9]):
             capped = fast.verified_sides(C, a_lo, a_hi, 12, unit, lo_box, hi_box, cap)
             above = lo > cap
-            assert np.array_equal(capped[above], lo[above])
+            assert_ulp_close(capped[above], lo[above], scale=a_hi)
             assert np.all(capped[~above] <= cap)
     inner = C
     outer = C + 0.4 * np.random.default_rng(4).normal(size=C.shape)
@@ -294,7 +330,8 @@ def test_cube_kernels(robot):
         mid = 0.5 * (lo_p + hi_p)
         g = plain(mid)
         lo_p, hi_p = np.where(g[:, None], mid, lo_p), np.where(g[:, None], hi_p, mid)
-    assert np.array_equal(flo, lo_p) and np.array_equal(fhi, hi_p)
+    assert_ulp_close(flo, lo_p)
+    assert_ulp_close(fhi, hi_p)
 
 
 def test_uncovered_or_disagreeing_robots_fall_back():
@@ -369,6 +406,7 @@ def test_chebyshev_nearest_is_the_kd_tree_query():
     C = np.concatenate([rng.uniform(-0.25, 0.25, (200, 3)), S[:5]])   # on a sample: 0
     got = kernels.chebyshev_nearest(C, S)
     want = cKDTree(S).query(C, p=np.inf)[0]
+    # exact on any CPU: a max-norm distance is a subtraction, an abs and a max, each exactly rounded
     assert np.array_equal(got, want)
     assert np.all(got[-5:] == 0.0)
     # a small lattice of centres inside a shell of samples (the search's case, where the
@@ -386,7 +424,8 @@ def test_chebyshev_nearest_is_the_kd_tree_query():
 @pytest.mark.parametrize("seed", [0, 1])
 def test_blocked_distance_cascade_equals_the_kd_tree_cascade(seed):
     """distance_map's blocked kernel against its KD-tree queries (kernels.disabled()): the same
-    distances bit for bit, and the kind of a locus point at exactly that distance."""
+    distances to a few ulp (each sums the same squares in its own compiled code), and the kind
+    of a locus point at that distance."""
     rng = np.random.default_rng(seed)
     # loci on two spheres and a plane (surfaces, as singular loci are), queries on a 3D grid,
     # a slice and scattered points, near and far (every band of the cascade)
@@ -405,7 +444,7 @@ def test_blocked_distance_cascade_equals_the_kd_tree_cascade(seed):
     d, k = singularities.distance_map(Q, loci, kinds, spacing)
     with kernels.disabled():
         d0, k0 = singularities.distance_map(Q, loci, kinds, spacing)
-    assert np.array_equal(d, d0)
+    np.testing.assert_allclose(d, d0, rtol=4 * np.finfo(float).eps, atol=0)
     assert np.all(d[-20:] == 0.0)
     # the kind is that of a locus point at the reported distance in the band that answered
     same = k == k0
@@ -420,7 +459,8 @@ def test_blocked_distance_cascade_equals_the_kd_tree_cascade(seed):
     d, k = singularities.distance_map(Q[:10], loci[:1], kinds[:1], spacing)
     with kernels.disabled():
         d0, k0 = singularities.distance_map(Q[:10], loci[:1], kinds[:1], spacing)
-    assert np.array_equal(d, d0) and np.array_equal(k, k0)
+    np.testing.assert_allclose(d, d0, rtol=4 * np.finfo(float).eps, atol=0)
+    assert np.array_equal(k, k0)
 
 
 @pytest.mark.parametrize("spread", [1.0, 1e6])
@@ -453,11 +493,14 @@ def test_large_batches_take_the_parallel_kernels_with_the_same_answers(robot):
     ik, Ji = robot.inverse_kinematics(P), robot.inverse_jacobian(P)
     with kernels.disabled():
         ik0, Ji0 = robot.inverse_kinematics(P), robot.inverse_jacobian(P)
-    assert np.array_equal(np.ma.getmaskarray(ik), np.ma.getmaskarray(ik0))
-    assert np.array_equal(np.ma.getmaskarray(Ji), np.ma.getmaskarray(Ji0))
+    same = _agree(np.stack([~np.ma.getmaskarray(Ji)[:, 0, 0], ~np.ma.getmaskarray(ik)[:, 0]], -1),
+                  np.stack([~np.ma.getmaskarray(Ji0)[:, 0, 0], ~np.ma.getmaskarray(ik0)[:, 0]], -1),
+                  P, _ik_decisions(robot))
     assert (~np.ma.getmaskarray(ik)).any()
-    _close(ik.filled(0.0), ik0.filled(0.0))
-    _close(Ji.filled(0.0), Ji0.filled(0.0))
+    _close(ik.filled(0.0), ik0.filled(0.0), rows=same)
+    _close(Ji.filled(0.0), Ji0.filled(0.0), rows=same)
+    # the serial kernel, batch by batch, and the parallel one: the same point function inlined
+    # in both, without fast-math (the same IEEE operations per point): chunk invariance, to the bit
     small = np.concatenate([robot.inverse_kinematics(P[i:i + 1000]).filled(np.nan)
                             for i in range(0, n, 1000)])
     np.testing.assert_array_equal(small, ik.filled(np.nan))

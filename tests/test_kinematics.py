@@ -13,6 +13,7 @@ import workbench
 
 ROBOTS = ["orthoglide", "1prrr-2prpar"]
 
+from tolerance import assert_rel_close  # noqa: E402
 from unequal_legs import UNEQUAL  # noqa: E402  (tests/unequal_legs.py)
 
 
@@ -473,6 +474,9 @@ def test_motion_of_a_batch_with_unreachable_poses(name):
     th, dth, ddth, ok = r.motion(P, v, a)
     assert ok.tolist() == [True, False, True, True, False, True]
     th1, dth1, ddth1, ok1 = r.motion(P[ok], v[ok], a[ok])
-    np.testing.assert_array_equal(dth[ok], dth1)
-    np.testing.assert_array_equal(ddth[ok], ddth1)
+    # a batch of six and one of four: OpenBLAS rounds a row of the poses' leg-frame products by
+    # its place in the batch, per CPU; 1e-12 of the largest rate (a placeholder row in the
+    # solve would change far more)
+    assert_rel_close(dth[ok], dth1)
+    assert_rel_close(ddth[ok], ddth1)
     assert np.isnan(dth[~ok]).all() and np.isnan(ddth[~ok]).all()

@@ -16,6 +16,8 @@ from workbench.analysis.dynamics import (generalized_forces, generalized_forces_
                                          inverse_dynamics, solve_multipliers,
                                          solve_multipliers_dense)
 
+from tolerance import assert_rel_close
+
 HINGE = str(Path(__file__).parent / "data" / "prrr-hinge.toml")
 
 
@@ -46,11 +48,14 @@ def test_kinematics_equal_the_three_coordinate_leg(pair):
     th, ok = hinge.joint_coordinates(P)
     th0, ok0 = base.joint_coordinates(P)
     assert ok.all() and ok0.all()
+    # the hinge leg's first three coordinates are the PRRR leg's inverse itself, on the same P
     np.testing.assert_array_equal(np.delete(th, 3, 1), th0)
     np.testing.assert_allclose(hinge.constraint_residual(th), 0.0, atol=1e-15)
     np.testing.assert_allclose(hinge.forward_kinematics(hinge.inverse_kinematics(P)), P,
                                rtol=0, atol=1e-12)
-    np.testing.assert_array_equal(hinge.inverse_jacobian(P), base.inverse_jacobian(P))
+    # the hinge leg names no kernel (numpy formulas), the PRRR leg takes the fused kernel: two
+    # compiled paths, 1e-12 relative as the kernels' own agreement check
+    assert_rel_close(hinge.inverse_jacobian(P), base.inverse_jacobian(P))
 
 
 def test_joint_rates_and_accelerations_vs_finite_differences(pair):
@@ -87,7 +92,8 @@ def test_dynamics_equal_the_three_coordinate_leg(pair):
     assert lam.shape == (len(P), 7)
     np.testing.assert_allclose(F, F0, rtol=0, atol=1e-12 * np.abs(F0).max())
     np.testing.assert_allclose(lam[:, :6], lam0, rtol=0, atol=1e-12 * np.abs(lam0).max())
-    np.testing.assert_array_equal(lam[:, 6], 0.0)
+    # the hinge constraint carries no force: zero to the rounding of the 10 x 10 solve
+    np.testing.assert_allclose(lam[:, 6], 0.0, rtol=0, atol=1e-12 * np.abs(lam0).max())
     tau = generalized_forces_lagrange(hinge, th, dth, ddth)
     np.testing.assert_allclose(tau, generalized_forces(hinge, th, dth, ddth), rtol=0,
                                atol=1e-12 * np.abs(tau).max())

@@ -6,6 +6,8 @@ import pytest
 from workbench.linalg3 import (adjugate3, condition_number3, det3, gram3, inv3,
                                inverse_condition_number3, singular_values3, sym_eigvals3)
 
+from tolerance import assert_decisions_agree
+
 
 def _with_singular_values(rng, n, sv):
     U = np.linalg.qr(rng.normal(size=(n, 3, 3)))[0]
@@ -89,8 +91,10 @@ def test_robot_condition_number_matches_lapack():
         P = rng.uniform(-0.15, 0.15, (40000, 3))      # more than one chunk
         c = robot.condition_number(P)
         _, Jinv, ok = robot.solve_ik(P)
-        np.testing.assert_array_equal(c.mask, ~ok)
-        np.testing.assert_allclose(c.compressed(), np.linalg.cond(Jinv[ok]), rtol=1e-9)
+        # the public condition number takes the fused kernel, solve_ik the numpy formulas
+        assert_decisions_agree(~c.mask, ok, P, lambda X: robot.solve_ik(X)[2])
+        same = ~c.mask & ok
+        np.testing.assert_allclose(c.data[same], np.linalg.cond(Jinv[same]), rtol=1e-9)
         assert robot.condition_number([0.0, 0.0, 0.0]) == pytest.approx(
             np.linalg.cond(robot.solve_ik(np.zeros((1, 3)))[1][0]), rel=1e-9)
 

@@ -99,7 +99,8 @@ def test_forces_scale_with_the_factor(name):
                                       waypoints=((-0.03, -0.02, -0.02), (0.03, 0.02, 0.02)))
     r0, r1 = build_robot(ref), build_robot(scaled)
     tr0, tr1 = run_trajectory(r0, settings), run_trajectory(r1, settings)
-    np.testing.assert_array_equal(tr0.theta, tr1.theta)       # kinematics unchanged
+    # kinematics unchanged: the same functions on the same geometry (masses do not enter)
+    np.testing.assert_array_equal(tr0.theta, tr1.theta)
     for g in (9.81, 0.0):
         d0 = run_dynamics(r0, tr0, DynamicsSettings(gravity=g))
         d1 = run_dynamics(r1, tr1, DynamicsSettings(gravity=g))

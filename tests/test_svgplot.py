@@ -51,6 +51,8 @@ def test_colour_tables_and_mapping_are_matplotlibs(name):
     got = svgplot.colour_map(v, 0.2, 1.7, name)
     want = cmap(Normalize(0.2, 1.7)(np.ma.masked_invalid(v)), bytes=True)
     ok = np.isfinite(v)
+    # exact on any CPU: the index is matplotlib's (v - vmin) / span * 256, floored, in the same
+    # exactly rounded operations
     np.testing.assert_array_equal(got[ok], want[ok])
     assert (got[~ok] == 0).all()                                 # NaN: transparent
 
