@@ -14,6 +14,9 @@ from workbench.errors import InputErrors
 from workbench.robots.description import (BUNDLED_DIR, parse_robot, read_toml,
                                           section_inertia)
 
+# compares numerical code paths: .ci/portable runs it again with another machine's rounding
+pytestmark = pytest.mark.numerics
+
 RHO, R = 0.15 / 0.31, 0.01   # the bundled bars: kg/m, solid rod radius (robots/orthoglide.toml)
 
 

@@ -13,6 +13,9 @@ import pytest
 from workbench.robots import chain as ch
 from workbench.robots import load_robot
 
+# compares numerical code paths: .ci/portable runs it again with another machine's rounding
+pytestmark = pytest.mark.numerics
+
 ROBOTS = ["orthoglide", "1prrr-2prpar", "2prrr-1prpar", "3prrr", "linear-delta"]
 
 

@@ -10,6 +10,9 @@ from workbench.analysis.comparison import actuator_structure, compare, sample_po
 from workbench.analysis.dynamics import run_dynamics
 from workbench.analysis.trajectory import TrajectorySettings, run_trajectory
 
+# compares numerical code paths: .ci/portable runs it again with another machine's rounding
+pytestmark = pytest.mark.numerics
+
 
 def test_structure_needs_more_than_the_isotropic_point():
     og = workbench.load_robot("orthoglide")

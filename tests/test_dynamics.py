@@ -23,6 +23,9 @@ from workbench.analysis.trajectory import TrajectorySettings, run_trajectory
 
 from tolerance import assert_decisions_agree
 
+# compares numerical code paths: .ci/portable runs it again with another machine's rounding
+pytestmark = pytest.mark.numerics
+
 ROBOTS = ("orthoglide", "1prrr-2prpar")
 G = 9.81
 WAYPOINTS = TrajectorySettings(law="waypoints", duration=0.8, time_step=1e-4,

@@ -18,6 +18,9 @@ from workbench.analysis.trajectory import TrajectorySettings, run_trajectory  # 
 from workbench.verify.pinocchio_model import (PinocchioModel, PinocchioSettings,  # noqa: E402
                                               run_pinocchio)
 
+# compares numerical code paths: .ci/portable runs it again with another machine's rounding
+pytestmark = pytest.mark.numerics
+
 ROBOTS = ["orthoglide", "1prrr-2prpar"]
 from unequal_legs import UNEQUAL  # noqa: E402  (tests/unequal_legs.py)
 

@@ -18,6 +18,9 @@ from workbench.robots.description import BUNDLED_DIR, bundled_names, parse_robot
 
 from test_dynamics import _check_energy_balance  # noqa: E402  (same tests dir)
 
+# compares numerical code paths: .ci/portable runs it again with another machine's rounding
+pytestmark = pytest.mark.numerics
+
 G = 9.81
 BUNDLED = ["orthoglide", "1prrr-2prpar", "2prrr-1prpar", "3prrr", "linear-delta"]
 NEW = ["2prrr-1prpar", "3prrr", "linear-delta"]

@@ -24,6 +24,9 @@ from workbench.verify import urdf as U
 from test_family import RANDOM, random_placement  # noqa: E402  (same tests dir)
 from tolerance import assert_ulp_close  # noqa: E402
 
+# compares numerical code paths: .ci/portable runs it again with another machine's rounding
+pytestmark = pytest.mark.numerics
+
 BUNDLED = ["orthoglide", "1prrr-2prpar", "2prrr-1prpar", "3prrr", "linear-delta"]
 #: random placements of every leg-type combination, seeds no other test uses
 UNSEEN = [(t, 300 + k) for k, t in enumerate(RANDOM)]

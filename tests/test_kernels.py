@@ -21,6 +21,9 @@ from workbench.analysis import maps, singularities, workspace
 
 from tolerance import assert_decisions_agree, assert_ulp_close
 
+# compares numerical code paths: .ci/portable runs it again with another machine's rounding
+pytestmark = pytest.mark.numerics
+
 #: robots the kernels cover: every bundled robot (PRPaR and PRRR legs on any rails); a leg of
 #: another type takes the numpy path (test_an_unknown_leg_type_takes_the_numpy_path)
 ROBOTS = ("orthoglide", "1prrr-2prpar", "2prrr-1prpar", "3prrr", "linear-delta")

@@ -16,6 +16,9 @@ ROBOTS = ["orthoglide", "1prrr-2prpar"]
 from tolerance import assert_rel_close  # noqa: E402
 from unequal_legs import UNEQUAL  # noqa: E402  (tests/unequal_legs.py)
 
+# compares numerical code paths: .ci/portable runs it again with another machine's rounding
+pytestmark = pytest.mark.numerics
+
 
 def reachable_poses(robot, n, seed, half=0.12, mask="all"):
     """``n`` seeded random poses in the cube [-half, half]^3 that pass ``within_limits``."""

@@ -18,6 +18,9 @@ from workbench.analysis.dynamics import (generalized_forces, generalized_forces_
 
 from tolerance import assert_rel_close
 
+# compares numerical code paths: .ci/portable runs it again with another machine's rounding
+pytestmark = pytest.mark.numerics
+
 HINGE = str(Path(__file__).parent / "data" / "prrr-hinge.toml")
 
 

@@ -8,6 +8,9 @@ from workbench.linalg3 import (adjugate3, condition_number3, det3, gram3, inv3,
 
 from tolerance import assert_decisions_agree
 
+# compares numerical code paths: .ci/portable runs it again with another machine's rounding
+pytestmark = pytest.mark.numerics
+
 
 def _with_singular_values(rng, n, sv):
     U = np.linalg.qr(rng.normal(size=(n, 3, 3)))[0]

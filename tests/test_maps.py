@@ -8,6 +8,9 @@ import pytest
 import workbench
 from workbench.analysis.maps import MapsResult, MapsSettings, SliceSpec, point_measures, run_maps
 
+# compares numerical code paths: .ci/portable runs it again with another machine's rounding
+pytestmark = pytest.mark.numerics
+
 BOX = ((-0.15, 0.15),) * 3
 
 

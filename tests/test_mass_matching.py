@@ -24,6 +24,9 @@ from workbench.studies.runner import load_arrays, run_study
 from workbench.settings import undocumented_fields
 from workbench.studies.study import dumps_study, load_study, parse_study
 
+# compares numerical code paths: .ci/portable runs it again with another machine's rounding
+pytestmark = pytest.mark.numerics
+
 ROOT = Path(__file__).resolve().parents[1]
 FAMILY = ROOT / "studies" / "family-comparison.toml"
 PAPER = ROOT / "studies" / "paper-comparison.toml"

@@ -18,6 +18,9 @@ import pinocchio as pin  # noqa: E402
 from workbench.verify.pinocchio_model import (PinocchioModel, PinocchioResult,  # noqa: E402
                                               PinocchioSettings, run_pinocchio)
 
+# compares numerical code paths: .ci/portable runs it again with another machine's rounding
+pytestmark = pytest.mark.numerics
+
 ROBOTS = ["orthoglide", "1prrr-2prpar"]
 G = 9.81
 from unequal_legs import UNEQUAL  # noqa: E402  (tests/unequal_legs.py)

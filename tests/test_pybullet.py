@@ -18,6 +18,9 @@ from workbench.verify import urdf as U  # noqa: E402
 from workbench.verify.pybullet_sim import (PyBulletResult, PyBulletSettings, SimRobot,  # noqa: E402
                                            connect, render_images, run_pybullet)
 
+# compares numerical code paths: .ci/portable runs it again with another machine's rounding
+pytestmark = pytest.mark.numerics
+
 ROBOTS = ["orthoglide", "1prrr-2prpar"]
 PAPER = TrajectorySettings(law="quintic", waypoints=((-0.06, -0.05, -0.04), (0.06, 0.05, 0.04)),
                            duration=0.6, time_step=1e-3)

@@ -11,6 +11,9 @@ from workbench.analysis.maps import SliceSpec, slice_axes
 from workbench.analysis.singularities import (distance_map, distance_to_singularity, grid_loci,
                                               roots_on_segment, singularity_functions)
 
+# compares numerical code paths: .ci/portable runs it again with another machine's rounding
+pytestmark = pytest.mark.numerics
+
 L = 0.31
 
 

@@ -25,6 +25,9 @@ from workbench.design.synthesis import (check_cube, orthoglide_closed_form,
                                         transmission_factors)
 from workbench.robots import load_robot
 
+# compares numerical code paths: .ci/portable runs it again with another machine's rounding
+pytestmark = pytest.mark.numerics
+
 ROOT = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
 CLI = [sys.executable, "-m", "workbench"]

@@ -8,6 +8,9 @@ import pytest
 
 from tolerance import EPS, assert_decisions_agree, assert_rel_close, assert_ulp_close
 
+# compares numerical code paths: .ci/portable runs it again with another machine's rounding
+pytestmark = pytest.mark.numerics
+
 
 def _decide(X):
     return np.asarray(X)[:, 0] < 0.1

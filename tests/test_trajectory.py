@@ -11,6 +11,9 @@ from workbench.analysis.trajectory import (
     quintic_hermite, quintic_profile, run_trajectory)
 from workbench.errors import InputError
 
+# compares numerical code paths: .ci/portable runs it again with another machine's rounding
+pytestmark = pytest.mark.numerics
+
 ROBOTS = ("orthoglide", "1prrr-2prpar")
 PAPER = TrajectorySettings()       # quintic [-0.06,-0.05,-0.04] -> [0.06,0.05,0.04] m, 0.6 s, 1 ms
 

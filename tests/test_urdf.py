@@ -12,6 +12,9 @@ import pytest
 import workbench
 from workbench.verify import urdf as U
 
+# compares numerical code paths: .ci/portable runs it again with another machine's rounding
+pytestmark = pytest.mark.numerics
+
 ROBOTS = ["orthoglide", "1prrr-2prpar"]
 
 

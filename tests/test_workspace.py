@@ -13,6 +13,9 @@ from workbench.analysis.workspace import (WorkspaceResult, WorkspaceSettings, gr
                                           largest_cube, run_workspace)
 from workbench.errors import Cancelled
 
+# compares numerical code paths: .ci/portable runs it again with another machine's rounding
+pytestmark = pytest.mark.numerics
+
 L = 0.31
 
 
