@@ -152,6 +152,7 @@ def test_sweep_on_a_cluster_without_dask_names_the_extra(tmp_path):
                  "'--scheduler', 'tcp://127.0.0.1:9']))")
     assert r.returncode == 2, r.stderr[-3000:]
     lines = r.stderr.strip().splitlines()
-    assert lines == ["sweep --scheduler needs the 'distributed' package, which is not installed: "
-                     "pip install 'workbench[dask]'"], r.stderr[-3000:]
+    assert lines == ["a sweep on a Dask scheduler (--scheduler, [sweep] scheduler) needs the "
+                     "'distributed' package, which is not installed: pip install 'workbench[dask]'"
+                     ], r.stderr[-3000:]
     assert not out.exists() and not list(tmp_path.iterdir())       # nothing half-written

@@ -45,7 +45,8 @@ def add_arguments(parser: argparse.ArgumentParser, name: str) -> None:
                             help="local worker processes (default: [sweep] workers, 0 = cores)")
         parser.add_argument("--scheduler", metavar="ADDRESS", default=None,
                             help="address of an existing Dask distributed scheduler "
-                                 "(default: [sweep] scheduler; empty = local processes)")
+                                 "(default: [sweep] scheduler; empty = local processes; needs "
+                                 "the [dask] extra: pip install 'workbench[dask]')")
         parser.add_argument("--progress", choices=("text", "json", "none"), default="text",
                             help="progress on stderr: a line per step, JSON lines, or nothing")
 

@@ -209,7 +209,8 @@ class DaskEngine:
     def __init__(self, address: str | None = None, client=None):
         from workbench.extras import require
 
-        Client = require("distributed", "dask", "sweep --scheduler").Client
+        Client = require("distributed", "dask",
+                         "a sweep on a Dask scheduler (--scheduler, [sweep] scheduler)").Client
 
         self._own = client is None
         t0 = time.perf_counter()
