@@ -15,7 +15,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from workbench import bundled
+from workbench.bundled import folder as bundled_folder
 from workbench.errors import InputError, InputErrors, misspelt, unknown_key, without_knock_on
 
 #: The newest robot file schema this version reads (1: a named architecture ``kind``; 2: ``kind``
@@ -23,7 +23,7 @@ from workbench.errors import InputError, InputErrors, misspelt, unknown_key, wit
 ROBOT_SCHEMA_VERSION = 2
 
 #: Folder of the bundled robot files.
-BUNDLED_DIR = bundled.folder("robots")
+BUNDLED_DIR = bundled_folder("robots")
 
 
 @dataclass(frozen=True)
