@@ -40,11 +40,34 @@ def write_module(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
+def _write_bytecode(path: Path) -> None:
+    """The module's bytecode beside it (``__pycache__``), written when missing or stale even
+    if Python writes none on import (``PYTHONDONTWRITEBYTECODE``): a generated module is this
+    cache's own file, and compiling its source again in every process costs about 20 ms.
+    ``py_compile`` writes atomically and keys the file by the source's mtime and size, as an
+    import does; a failure to write leaves the import to compile the source."""
+    import py_compile
+
+    cfile = importlib.util.cache_from_source(str(path))
+    try:
+        st = path.stat()
+        c = os.stat(cfile)
+        if c.st_mtime >= st.st_mtime:
+            return
+    except OSError:
+        pass
+    try:
+        py_compile.compile(str(path), cfile=cfile, doraise=True)
+    except (OSError, py_compile.PyCompileError):
+        pass
+
+
 def import_file(path: Path, name: str):
     """Import a generated module from its file, once per name."""
     mod = sys.modules.get(name)
     if mod is not None:
         return mod
+    _write_bytecode(Path(path))
     spec = importlib.util.spec_from_file_location(name, path)
     mod = importlib.util.module_from_spec(spec)
     sys.modules[name] = mod
