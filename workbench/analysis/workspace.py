@@ -616,6 +616,7 @@ def largest_cube(good: np.ndarray, axes, predicate=None, refine: bool = True,
         return lo
 
     def search(c, a_best, delta, delta_end):
+        last = -1
         while delta > delta_end:
             C = c + delta * dirs
             cap = a_best * (1 + 1e-9)
@@ -623,8 +624,26 @@ def largest_cube(good: np.ndarray, axes, predicate=None, refine: bool = True,
             k = int(np.argmax(a))
             if a[k] > cap:
                 a_best, c = float(a[k]), C[k]
+                # a climb (two polls in a row gained along one direction): a pattern move on
+                # along it, one centre at a time and with doubling steps while the side grows
+                # (the 3PRRR's ridge from its distance-transform start took 80 polls of 26
+                # centres at one step). A move by ``step`` changes the side by at most 2 step
+                # (the cube at c holds the cube of side a - 2 step at c + step d,
+                # |d|_inf <= 1): the window; the bisection keeps the poll's resolution
+                step, n = 2.0 * delta, 6
+                climb, last = k == last, k
+                while climb and step <= 64.0 * delta:
+                    c2 = c + step * dirs[k]
+                    cap2 = a_best * (1 + 1e-9)
+                    a2 = float(verified(c2[None], max(a_best - 2 * step, 0.0),
+                                        a_best + 2 * step, n, cap=cap2)[0])
+                    if not a2 > cap2:
+                        break
+                    a_best, c = a2, c2
+                    step, n = 2.0 * step, n + 1
             else:
                 delta *= 0.5
+                last = -1
         return a_best, c, delta
 
     # several starts (the side has local maxima off the ridge): the KD-tree optimum, the
