@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from workbench.design.synthesis import (check_cube, orthoglide_closed_form,
+from workbench.design.synthesis import (check_cube, cube_holds, orthoglide_closed_form,
                                         orthoglide_diagonal_bounds, synthesize,
                                         transmission_factors)
 from workbench.robots import load_robot
@@ -448,3 +448,22 @@ def test_budget_counts_the_checks_and_the_search():
         parse_study(study("verify_grid = 201"), source="s.toml", max_time=10.0)
     assert e.value.errors[0].key == "analyses.synthesis.verify_grid"
     assert "cube check points, up to 20 times (the scale search)" in e.value.errors[0].message
+
+
+@pytest.mark.parametrize("robot", ["1prrr-2prpar", "3prrr"])
+def test_the_staged_cube_check_decides_as_the_full_one(robot):
+    """``cube_holds`` (faces first, stopping at a failure) against ``check_cube`` on the same
+    lattice, over sides from well inside to well outside the workspace, with and without the
+    strokes, at a grid with and without face samples."""
+    r = load_robot(robot)
+    c = np.array([0.01, -0.02, 0.015])
+    seen = set()
+    for side in np.linspace(0.02, 0.4, 39):
+        for strokes in (False, True):
+            for grid, faces in ((9, 0), (15, 31)):
+                full = check_cube(r, c, side, (0.5, 2.0), grid=grid, faces=faces,
+                                  strokes=strokes)["passed"]
+                assert cube_holds(r, c, side, (0.5, 2.0), grid=grid, faces=faces,
+                                  strokes=strokes) == full
+                seen.add(full)
+    assert seen == {True, False}          # both answers occur in the sweep

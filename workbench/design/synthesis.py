@@ -212,16 +212,46 @@ def check_cube(robot, centre, side: float, psi: tuple[float, float], grid: int =
         the cube, ``grid``, ``faces``.
     """
     P = cube_points(centre, side, grid, faces)
+    good, lo, hi, igm = _good(robot, P, psi, strokes)
+    return {"passed": bool(good.all()), "points": int(len(P)), "failed": int((~good).sum()),
+            "psi_min_found": float(lo[igm].min()) if igm.any() else None,
+            "psi_max_found": float(hi[igm].max()) if igm.any() else None,
+            "grid": grid, "faces": faces}
+
+
+def _good(robot, P, psi, strokes):
+    """:func:`check_cube`'s criterion at points P: (good, psi_lo, psi_hi, igm)."""
     q, lo, hi, igm, reach = cube_measures(robot, P)
     if strokes:
         s = robot.strokes
         reach = reach & np.all((q >= s[:, 0] - STROKE_SLACK) & (q <= s[:, 1] + STROKE_SLACK),
                                axis=1)
     good = reach & (lo >= psi[0] * (1 - PSI_SLACK)) & (hi <= psi[1] * (1 + PSI_SLACK))
-    return {"passed": bool(good.all()), "points": int(len(P)), "failed": int((~good).sum()),
-            "psi_min_found": float(lo[igm].min()) if igm.any() else None,
-            "psi_max_found": float(hi[igm].max()) if igm.any() else None,
-            "grid": grid, "faces": faces}
+    return good, lo, hi, igm
+
+
+def cube_holds(robot, centre, side: float, psi: tuple[float, float], grid: int = 41,
+               faces: int = 101, strokes: bool = True) -> bool:
+    """``check_cube(...)["passed"]``, on the same points, in stages that stop at the first
+    failure: every fourth node of each face grid, then the other face nodes, then the
+    lattice inside (a cube that does not fit nearly always fails on its faces, so a failed
+    check costs a small part of the full one)."""
+    P = cube_points(centre, side, grid, faces)
+    n_in = grid ** 3
+    if faces:
+        i, j = np.divmod(np.arange(faces * faces), faces)
+        coarse = np.flatnonzero((i % 4 == 0) & (j % 4 == 0))
+        first = (n_in + faces * faces * np.arange(6)[:, None] + coarse[None]).ravel()
+        rest = np.ones(len(P), bool)
+        rest[first] = False
+        rest[:n_in] = False
+        stages = [first, np.flatnonzero(rest), np.arange(n_in)]
+    else:
+        stages = [np.arange(len(P))]
+    for idx in stages:
+        if not _good(robot, P[idx], psi, strokes)[0].all():
+            return False
+    return True
 
 
 def stroke_extremes(robot, centre, side: float, grid: int = 21) -> np.ndarray:
@@ -315,8 +345,8 @@ def _numerical(desc, cls, side, centre, psi, progress, verify_grid: int = 41):
 
         def holds(s):  # the scaled cube on the verification lattice (strokes released)
             r = build_robot(_scaled_description(desc, cls, s, release=True))
-            return check_cube(r, s * c0, side, psi, grid=verify_grid, faces=faces,
-                              strokes=False)["passed"]
+            return cube_holds(r, s * c0, side, psi, grid=verify_grid, faces=faces,
+                              strokes=False)
 
         if holds(s0):
             return s0, s0 * c0
@@ -345,7 +375,7 @@ def _numerical(desc, cls, side, centre, psi, progress, verify_grid: int = 41):
 
     def feasible(s):
         r = build_robot(_scaled_description(desc, cls, s, release=True))
-        return check_cube(r, c, side, psi, grid=15, faces=31, strokes=False)["passed"]
+        return cube_holds(r, c, side, psi, grid=15, faces=31, strokes=False)
 
     lo = hi = side / max(1e-9, _max_extent(desc, cls))
     k = 0
