@@ -62,32 +62,142 @@ def test_3prrr_rigid_massless_legs_frequency_is_sqrt_k_over_m():
 
 @pytest.mark.parametrize("name", ROBOTS)
 def test_frame_model_agrees_at_five_poses(name):
-    # the frame model's rigid bodies are RIGID = 1e4 times stiffer than the links, not rigid:
-    # measured differences 4e-6 .. 3e-4 on the bundled robots (the 3-PUU's universal joints:
-    # 2e-5 .. 5e-5); TOLERANCE = 1e-3. A robot with a part the frame model has no element for
-    # (a rotary actuator: the Delta) is refused in one line, and the analysis lists its check
-    # as not modelled (its VJM numbers are checked by the rigid limit and the numpy path)
-    from workbench.verify.stiffness_analysis import StiffnessSettings, run_stiffness
-    from workbench.verify.stiffness_fe import NotModelled, check_modelled
-
+    # every bundled robot, the Delta's rotary actuators (a torsion member) and 10 x 20 mm box
+    # upper arms included. Two shares of the difference (module docstring of stiffness_fe):
+    # the frame model's rigid bodies are RIGID = 1e4 times stiffer than the links, not rigid
+    # (a share falling tenfold per decade of RIGID: 2e-5 .. 2.4e-4 on the linear delta, the
+    # Orthoglide, the 3-PUU), and its solve's rounding with stiffnesses that far apart (rising
+    # with RIGID; its size shows in the asymmetry of the FE compliance, whose exact value is
+    # symmetric: 8.5e-5 at a Delta pose, where the Delta differs by 5e-5 .. 1.4e-4). Measured
+    # 7e-7 .. 2.4e-4 over the seven robots; TOLERANCE = 1e-3, four times the largest, where an
+    # upper arm section turned by 90 degrees differs by 0.35 .. 0.9 (test below)
     robot = workbench.load_robot(name)
     model = StiffnessModel(robot)
     P = np.random.default_rng(5).uniform(-0.07, 0.05, (5, 3))
-    try:
-        check_modelled(model)
-    except NotModelled as exc:
-        assert len(str(exc).splitlines()) == 1
-        assert any(w in str(exc) for w in ("spherical", "revolute actuator"))
-        from types import SimpleNamespace
-
-        ws = SimpleNamespace(cube_centre=(0.0, 0.0, 0.0), cube_side=0.04)
-        res = run_stiffness(robot, StiffnessSettings(resolution=3, grid_resolution=0,
-                                                     fe_poses=2), ws)
-        sc = res.scalars()
-        assert sc["fe_difference"] is None and sc["fe_not_modelled"] == str(exc)
-        return
     e, _, _ = agreement(model, P)
     assert e.max() < TOLERANCE
+
+
+E_AL, G_AL = 68.9e9, 26.0e9          # the bundled aluminium (robots/materials/materials.toml)
+
+
+def test_box_cantilever_deflections_by_hand_pin_the_section_orientation():
+    # a 10 x 20 mm aluminium box cantilever of L = 112 mm (the Delta's upper arm), width w =
+    # 10 mm along the body axis b = (a + 1) % 3, height h = 20 mm along c = (a + 2) % 3 (the
+    # convention of workbench/robots/elastic.py), a unit force at the tip. By hand
+    # (Euler-Bernoulli, delta = F L^3 / (3 E I)): along c (across the 20 mm side) it bends
+    # about b, I_b = w h^3 / 12 = 6.6667e-9 m^4: delta_c = 4 L^3 / (E w h^3) = 4 * 0.001404928
+    # / (68.9e9 * 0.01 * 8e-6) = 1.019541e-6 m; along b, I_c = h w^3 / 12: delta_b = 4 L^3 /
+    # (E h w^3) = 4.078165e-6 m, four times more ((h / w)^2). A unit moment about b (c) turns
+    # the tip by L / (E I_b) (L / (E I_c)). Both models against these values: the VJM's
+    # cantilever compliance and the frame model's link member in any orientation (its local
+    # axes turned onto the link's body axes), 1e-12 and 1e-9 relative (closed forms against
+    # the same closed forms; PyNite's 12 x 12 solve rounds)
+    import math
+
+    from Pynite import FEModel3D
+
+    from workbench.robots.elastic import LinkElastic, Material, section_constants
+    from workbench.verify.stiffness_fe import link_member
+
+    L, F = 0.112, 1.0
+    d_c, d_b = 1.019541e-6, 4.078165e-6                        # by hand, above
+    assert 4 * L ** 3 / (E_AL * 0.01 * 0.02 ** 3) == pytest.approx(d_c, rel=1e-6)
+    assert 4 * L ** 3 / (E_AL * 0.02 * 0.01 ** 3) == pytest.approx(d_b, rel=1e-6)
+    rot_b, rot_c = L / (E_AL * 0.01 * 0.02 ** 3 / 12), L / (E_AL * 0.02 * 0.01 ** 3 / 12)
+    mat = Material("aluminium", E_AL, G_AL, 2700.0)
+    for a in range(3):
+        b, c = (a + 1) % 3, (a + 2) % 3
+        A, I, J = section_constants("box", {"width": 0.01, "height": 0.02}, a)
+        el = LinkElastic(mat, a, A, I, J)
+        Cv = el.tip_compliance(L, np.eye(3)[a])
+        np.testing.assert_allclose([Cv[c, c], Cv[b, b]], [d_c * F, d_b * F], rtol=1e-6)
+        np.testing.assert_allclose([Cv[3 + b, 3 + b], Cv[3 + c, 3 + c]], [rot_b, rot_c],
+                                   rtol=1e-12)
+        # the frame model's member, the link's body frame turned at random
+        rng = np.random.default_rng(a)
+        R, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        R *= np.sign(np.linalg.det(R))
+        fe = FEModel3D()
+        fe.add_node("base", 0.0, 0.0, 0.0)
+        fe.add_node("tip", *map(float, L * R[:, a]))
+        fe.def_support("base", True, True, True, True, True, True)
+        link_member(fe, "arm", "base", "tip", el, R)
+        for k, (axis, ref) in enumerate(((c, d_c), (b, d_b))):
+            u = R[:, axis]
+            for comp, name in zip(u, ("FX", "FY", "FZ")):
+                fe.add_node_load("tip", name, float(F * comp), case=f"F{k}")
+            fe.add_load_combo(f"F{k}", {f"F{k}": 1.0})
+        fe.analyze_linear(log=False, check_stability=False, check_statics=False)
+        n = fe.nodes["tip"]
+        for k, (axis, ref) in enumerate(((c, d_c), (b, d_b))):
+            disp = np.array([n.DX[f"F{k}"], n.DY[f"F{k}"], n.DZ[f"F{k}"]])
+            assert disp @ R[:, axis] == pytest.approx(ref * F, rel=1e-6)
+            assert np.linalg.norm(disp - (disp @ R[:, axis]) * R[:, axis]) <= 1e-9 * ref
+        assert not math.isclose(d_b, d_c, rel_tol=0.5)
+
+
+def test_delta_upper_arm_section_as_the_robot_file_declares_it():
+    # delta.toml: the upper arm's box is 20 mm (height, body axis c = 1 of a link along body
+    # axis 2) along the actuator axis and 10 mm (width, b = 0) in the arm's plane of motion:
+    # the walker's body frame of the upper arm has its axis c along the actuator axis at any
+    # pose, and the stiffer bending (height cubed) is out of the plane of motion
+    from workbench.robots.walker import Walker
+
+    robot = workbench.load_robot("delta")
+    model = StiffnessModel(robot)
+    P = np.random.default_rng(2).uniform(-0.05, 0.05, (4, 3))
+    theta, ok = robot.joint_coordinates(P)
+    assert ok.all()
+    for sl, lm in zip(robot.leg_slices, model.legs):
+        L, el = lm.links[f"upper_arm_{lm.leg.label}"]
+        assert el.axis == 2 and el.I[0] == pytest.approx(0.01 * 0.02 ** 3 / 12, rel=1e-14)
+        assert el.I[1] == pytest.approx(0.02 * 0.01 ** 3 / 12, rel=1e-14)     # about c
+        k = Walker(lm.base_chain, lm.leg.params, lm.leg.E, lm.leg.o).walk(theta[:, sl])
+        R, _ = k.frame("upper_arm")
+        u = k.joint_axis("q")
+        np.testing.assert_allclose(np.abs(np.einsum("ni,ni->n", R[:, :, 1], u)), 1.0,
+                                   rtol=0, atol=1e-12)
+        np.testing.assert_allclose(np.einsum("ni,ni->n", R[:, :, 0], u), 0.0, atol=1e-12)
+
+
+def test_frame_model_follows_a_turned_box_section():
+    # the Delta with its upper arms' box turned by 90 degrees (width and height swapped: 20 mm
+    # in the plane of motion): both models still agree (TOLERANCE, as above), and the
+    # compliance differs from the declared section's by far more than TOLERANCE, so the
+    # agreement above pins the orientation in both models (a model that ignored it, or turned
+    # it, would fail one of the two)
+    turned = {f"upper_arm_{x}": {"width": 0.02, "height": 0.01} for x in "abc"}
+    robot = workbench.load_robot("delta", overrides={"bodies": turned})
+    P = np.random.default_rng(5).uniform(-0.07, 0.05, (2, 3))
+    e, C_fe, C_vjm = agreement(StiffnessModel(robot), P)
+    assert e.max() < TOLERANCE
+    from workbench.verify.stiffness_fe import relative_difference
+
+    C0, _ = StiffnessModel(workbench.load_robot("delta")).compliance(P)
+    assert (relative_difference(C_vjm, C0) > 100 * TOLERANCE).all()
+
+
+def test_frame_model_releases_a_spherical_joint():
+    # the Orthoglide with its leg c a P-S-U (tests/test_delta.py: the 3-PUU's leg with a
+    # spherical joint at the slider): the frame model releases the three moments at the ball,
+    # the VJM frees its three joint coordinates. They agree (TOLERANCE, as above), and the
+    # P-S-U's compliance differs from the P-U-U's (the ball passes no torsion to the bar) by
+    # far more (1e-2 to 0.2 at five poses), so the agreement is the release's
+    from test_delta import _psu_type, _third_leg
+    from workbench.robots import registry
+    from workbench.verify.stiffness_fe import relative_difference
+
+    registry.register(_psu_type())
+    try:
+        psu = _third_leg("PSU_test")
+        P = np.random.default_rng(5).uniform(-0.07, 0.05, (2, 3))
+        e, _, C_psu = agreement(StiffnessModel(psu), P)
+    finally:
+        registry.unregister("PSU_test")
+    assert e.max() < TOLERANCE
+    C_puu, _ = StiffnessModel(_third_leg("PUU")).compliance(P)
+    assert (relative_difference(C_psu, C_puu) > 10 * TOLERANCE).all()      # 0.036, 0.20
 
 
 @pytest.mark.parametrize("case", range(len(CASES)), ids=IDS)
@@ -186,8 +296,9 @@ def test_kernels_match_the_numpy_path(name):
 
 
 def test_frame_model_refuses_other_joint_kinds_as_not_modelled():
-    # a spherical passive joint (arriving with other leg types): the frame model says in one
-    # line that it does not model it, and the declared check is listed as not modelled
+    # a passive prismatic joint (no bundled leg has one; the frame model's end releases are
+    # moments only): the frame model says in one line that it does not model it, and the
+    # declared check is listed as not modelled
     from types import SimpleNamespace
 
     from workbench.analysis.contract import evaluate_checks, scalar_value
@@ -198,12 +309,12 @@ def test_frame_model_refuses_other_joint_kinds_as_not_modelled():
     m = StiffnessModel(robot)
     lm = m.legs[0]
     j = next(j for j in lm.base_chain.joints if j.name != lm.actuated_joint)
-    joints = tuple(SimpleNamespace(**{**vars(x), "type": "spherical"}) if x is j else x
+    joints = tuple(SimpleNamespace(**{**vars(x), "type": "prismatic"}) if x is j else x
                    for x in lm.base_chain.joints)
     lm.base_chain = SimpleNamespace(joints=joints)
     with pytest.raises(NotModelled) as e:
         check_modelled(m)
-    assert "spherical" in str(e.value) and len(str(e.value).splitlines()) == 1
+    assert "prismatic joint" in str(e.value) and len(str(e.value).splitlines()) == 1
     with pytest.raises(NotModelled):
         frame_compliance(m, np.zeros(3))
     res = SimpleNamespace(scalars=lambda: {"fe_difference": None,
@@ -289,15 +400,26 @@ sections = ["summary", "stiffness"]
 """
 
 
-def test_report_stiffness_section(tmp_path, capsys):
+def test_report_stiffness_section(tmp_path, capsys, monkeypatch):
     # the section from the saved results: the declared scalars (the same numbers as
     # results.json, formatted by the report's own fmt), the frame-model row of each robot (the
-    # Orthoglide checked, the Delta not modelled with its one-line reason), three figures, the
+    # Delta checked; the Orthoglide made not modelled here, every bundled robot being
+    # modelled, so that the row with its one-line reason is shown), three figures, the
     # interactive figure; user strings escaped in the page and in the figure data
     import json
 
+    import workbench.verify.stiffness_fe as sfe
     from workbench.cli import main
     from workbench.reporting.report import fmt
+
+    real = sfe.check_modelled
+
+    def refuse_orthoglide(model):
+        if model.robot.name == "Orthoglide":
+            raise sfe.NotModelled("leg a: made not modelled by the test")
+        real(model)
+
+    monkeypatch.setattr(sfe, "check_modelled", refuse_orthoglide)      # the robots fork
 
     study = tmp_path / "s.toml"
     study.write_text(STUDY, encoding="utf-8")
@@ -313,9 +435,10 @@ def test_report_stiffness_section(tmp_path, capsys):
         for k in ("k_min", "deflection_max", "f1_min", "f1_min_trajectory"):
             assert f">{fmt(sc[key][k])}<" in sec.replace('<span class="n">', "").replace(
                 "</span>", "") or fmt(sc[key][k]) in sec
-    assert sc["orthoglide"]["fe_difference"] < 1e-3 and "pass" in sec
-    assert sc["delta"]["fe_difference"] is None
-    assert "not modelled: " + sc["delta"]["fe_not_modelled"] in sec
+    assert sc["delta"]["fe_difference"] < 1e-3 and "pass" in sec
+    assert sc["orthoglide"]["fe_difference"] is None
+    assert sc["orthoglide"]["fe_not_modelled"] == "leg a: made not modelled by the test"
+    assert "not modelled: " + sc["orthoglide"]["fe_not_modelled"] in sec
     for fid in ("stiffness-deflection", "stiffness-f1", "stiffness-trajectory"):
         assert f'id="fig-{fid}"' in sec
     assert 'data-wb-figure="stiffness"' in html
