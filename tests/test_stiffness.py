@@ -200,6 +200,51 @@ def test_frame_model_releases_a_spherical_joint():
     assert (relative_difference(C_psu, C_puu) > 10 * TOLERANCE).all()      # 0.036, 0.20
 
 
+def test_frame_model_bar_between_two_balls():
+    # the Delta with its bar 2 hanging on a ball joint at the elbow (a spin coordinate psi held
+    # at zero, as tests/test_delta.py's P-S-U): the bar, between that ball and the point
+    # closure at its lower end, is a two-force member with an idle spin. The VJM gives the
+    # universal-joint Delta's compliance (the bar carries no torsion either way; its spin
+    # column is zero: measured equal, held to 1e-12 as two code paths), and the frame model, which releases the ball
+    # on the bar and keeps the bar's torsion at one end (PyNite cannot condense both), agrees
+    # within TOLERANCE, as for the Delta
+    import dataclasses
+
+    from workbench.robots import build_robot, registry
+    from workbench.robots.chain import Constraint, Joint
+    from workbench.robots.description import BUNDLED_DIR, parse_robot, read_toml
+    from workbench.robots.legtypes import rpa
+    from workbench.robots.scalar import closed_form
+    from workbench.verify.stiffness_fe import relative_difference
+
+    @closed_form
+    def inverse(x, y, z, rf, re, w):
+        ok, (q, phi2, phi3) = rpa.inverse(x, y, z, rf, re, w)
+        return ok, (q, phi2, phi3, 0.0 * x)
+
+    ch = rpa.RPaLeg.CHAIN
+    e2 = ch.joints[2]
+    ball = Joint("elbow2", "spherical", "upper_arm", "bar2", e2.axis + ((0, 0, 1),),
+                 e2.value + ({"psi": 1},), origin=e2.origin, child_offset=e2.child_offset)
+    chain = dataclasses.replace(ch, coordinates=ch.coordinates + ("psi",),
+                                joints=(ch.joints[0], ch.joints[1], ball, ch.joints[3]),
+                                constraints=(Constraint("spin", {"psi": 1}, "bar 2 idle"),))
+    registry.register(type("RPaBallLeg", (rpa.RPaLeg,), {
+        "type_name": "RPaBall_test", "CHAIN": chain, "CLOSED_FORM": inverse,
+        "__module__": __name__}))
+    try:
+        data = read_toml(BUNDLED_DIR / "delta.toml")
+        data["kind"] = ["RPaBall_test"] * 3
+        robot = build_robot(parse_robot(data, source="<ball delta>"))
+        P = np.random.default_rng(5).uniform(-0.07, 0.05, (2, 3))
+        e, _, C_ball = agreement(StiffnessModel(robot), P)
+    finally:
+        registry.unregister("RPaBall_test")
+    assert e.max() < TOLERANCE
+    C0, _ = StiffnessModel(workbench.load_robot("delta")).compliance(P)
+    assert (relative_difference(C_ball, C0) <= 1e-12).all()
+
+
 @pytest.mark.parametrize("case", range(len(CASES)), ids=IDS)
 def test_family_rigid_limit_and_frame_model(case):
     # the same code for any legs and rails: the family test's robots (bundled, random rails,

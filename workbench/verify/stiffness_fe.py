@@ -25,9 +25,12 @@ roll (its joint axes are body axes of the link, hence local axes of the member),
 member is turned about its axis so that its local z is the first joint axis released on it.
 A revolute joint releases the moment about its axis on the one member of the child body that
 starts at the joint or, when the child has several there, on the member of the parent side
-that ends there; a point closure and a spherical joint release all three moments; a universal
-joint is its two revolute joints at one centre, each released on the member on its side of
-the node (the moment about the third axis passes, as through a Cardan joint). The actuated
+that ends there; a point closure releases all three moments, and so does a spherical joint,
+on the member of its child that starts there (a bar between two balls is then a two-force
+member, released in torsion at one end only: it carries no torsion all the same, and PyNite
+cannot condense both); a universal joint is its two revolute joints at one centre, each
+released on the member on its side of the node (the moment about the third axis passes, as
+through a Cardan joint). The actuated
 joint is a member from a fixed node a metre behind the joint along its axis: for a prismatic
 actuator (the rail) of axial stiffness ``E A / L = k_actuator`` (N/m), for a revolute one (a
 Delta's motor and gearbox) of torsional stiffness ``G J / L = k_actuator`` (N m/rad) about the
@@ -262,15 +265,19 @@ def frame_compliance(model_vjm, P):
                 releases[enter[at]]["j"].append(("all" if all_moments else axis))
 
         # a spherical joint's elementary revolute joints: all three moments released at its
-        # first (the node is its centre), the others skipped
-        ball = {f"{j.name}_{n + 1}": n for j in lm.base_chain.joints if j.type == "spherical"
-                for n in range(j.n_axes)}
+        # first (the node is its centre), on the member of the joint's own child that starts
+        # there (a bar between two balls is then a two-force member whose nodes the other
+        # members hold: released on the parent side, the node would turn freely about the
+        # bar with it), the others skipped
+        ball = {f"{j.name}_{n + 1}": (n, j.child) for j in lm.base_chain.joints
+                if j.type == "spherical" for n in range(j.n_axes)}
         for j in chain.joints:
-            if j.name == lm.actuated_joint or ball.get(j.name, 0) > 0:
+            if j.name == lm.actuated_joint or ball.get(j.name, (0,))[0] > 0:
                 continue
             if j.type != "revolute":
                 raise ValueError(f"joint {j.name}: the frame model has revolute joints only")
-            release(j.parent, (leg.label, j.child), hub[j.child], k.joint_axis(j.name)[0],
+            child = ball[j.name][1] if j.name in ball else j.child
+            release(j.parent, (leg.label, child), hub[j.child], k.joint_axis(j.name)[0],
                     all_moments=j.name in ball)
         pm = f"platform_{leg.label}"
         if pm in members:
@@ -308,6 +315,11 @@ def frame_compliance(model_vjm, P):
                     flags[f"Ry{e}"] = True
                 else:
                     raise ValueError(f"member {name}: a joint axis oblique to it")
+        if flags["Rxi"] and flags["Rxj"]:
+            # torsion released at both ends (a bar between two balls): released at one, the
+            # member carries no torsion all the same, and PyNite's condensation of both is
+            # singular (the member's spin follows its j node)
+            flags["Rxj"] = False
         if any(flags.values()):
             fe.def_releases(name, **flags)
     loads = [("FX", 0), ("FY", 1), ("FZ", 2), ("MX", 3), ("MY", 4), ("MZ", 5)]
