@@ -205,9 +205,9 @@ def test_frame_model_bar_between_two_balls():
     # at zero, as tests/test_delta.py's P-S-U): the bar, between that ball and the point
     # closure at its lower end, is a two-force member with an idle spin. The VJM gives the
     # universal-joint Delta's compliance (the bar carries no torsion either way; its spin
-    # column is zero: measured equal, held to 1e-12 as two code paths), and the frame model, which releases the ball
-    # on the bar and keeps the bar's torsion at one end (PyNite cannot condense both), agrees
-    # within TOLERANCE, as for the Delta
+    # column is zero: measured equal, held to 1e-12 as two code paths), and the frame model,
+    # which releases the ball on the bar and keeps the bar's torsion at one end (PyNite cannot
+    # condense both), agrees within TOLERANCE, as for the Delta
     import dataclasses
 
     from workbench.robots import build_robot, registry
