@@ -98,6 +98,9 @@ def test_the_wheel_holds_the_package_data(installed):
 
 
 @pytest.mark.slow
+# the installed copy compiles its own numba kernels on these first runs (about 115 s of CPU);
+# 185 s were measured with the suite's two workers on two shared cores
+@pytest.mark.timeout(600)
 def test_the_installed_wheel_runs_from_another_folder(installed):
     """``workbench ik orthoglide 0 0 0`` and a bundled study run by the installed console script
     in a folder outside the checkout. How the source tree is kept out: the new environment's
