@@ -40,6 +40,7 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
 
 
+@pytest.hookimpl(optionalhook=True)      # a hook of pytest-xdist: a run without it (-p no:xdist)
 def pytest_xdist_make_scheduler(config, log):
     """``--dist loadgroup`` that counts a test whose worker died (a per-test timeout ends the
     worker: ``timeout_method = "thread"``) as failed once. pytest-xdist's own group scheduler
