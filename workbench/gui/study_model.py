@@ -13,6 +13,7 @@ robot-level validation only) in an installation where it is missing.
 from __future__ import annotations
 
 import copy
+import functools
 from pathlib import Path
 
 from workbench.errors import InputError, InputErrors
@@ -21,7 +22,14 @@ BUNDLED = ("orthoglide", "1prrr-2prpar")
 
 
 def default_study(robots=BUNDLED) -> dict:
-    """A new study comparing ``robots`` with every analysis at its defaults."""
+    """A new study comparing ``robots`` with every analysis at its defaults (a copy of the
+    table built once per robot list: the window and its study panel each start from it, and
+    building it parses and checks the study, about 0.12 s)."""
+    return copy.deepcopy(_default_table(tuple(robots)))
+
+
+@functools.lru_cache(maxsize=8)
+def _default_table(robots: tuple) -> dict:
     from workbench.studies.study import default_study as _default
     return _default(list(robots), name="comparison").to_dict()
 
