@@ -713,7 +713,9 @@ class RobotView3D(QtWidgets.QWidget, ManipulatorView):
                 self.gl_view = _make_gl_view_class(as_window)(self)
                 self.gl_view.setBackgroundColor((250, 250, 252))
                 self.gl_view.setCameraPosition(distance=1.9, elevation=22, azimuth=-35)
-                grid = gl.GLGridItem()
+                # aliased: llvmpipe's smooth lines made the faint 1 px floor a tenth of a
+                # drag frame (1-2 ms of 14), and look the same at this weight
+                grid = gl.GLGridItem(antialias=False)
                 grid.setSize(2.4, 2.4)
                 grid.setSpacing(0.1, 0.1)
                 grid.setColor((180, 180, 190, 120))
@@ -744,11 +746,14 @@ class RobotView3D(QtWidgets.QWidget, ManipulatorView):
             lay.addWidget(self.label)
 
     def _add_frame(self, gl):
+        """The base frame's x, y, z axes (red, green, blue): one line item, not three (each
+        item is a draw with its own state set-up)."""
         L = 0.08
-        for k, c in enumerate([(0.9, 0.1, 0.1, 1), (0.1, 0.7, 0.1, 1), (0.1, 0.2, 0.9, 1)]):
-            e = np.zeros((2, 3))
-            e[1, k] = L
-            self.gl_view.addItem(gl.GLLinePlotItem(pos=e, color=c, width=3, antialias=True))
+        pos = np.zeros((6, 3))
+        pos[[1, 3, 5], [0, 1, 2]] = L
+        colours = np.repeat([(0.9, 0.1, 0.1, 1), (0.1, 0.7, 0.1, 1), (0.1, 0.2, 0.9, 1)], 2, 0)
+        self.gl_view.addItem(gl.GLLinePlotItem(pos=pos, color=colours, width=3, mode="lines",
+                                               antialias=True))
 
     def release_gl(self) -> None:
         """Remove every GL item with the context current, so their buffers are freed now."""
