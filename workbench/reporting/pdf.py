@@ -480,6 +480,10 @@ def _serve() -> int:
     page.setHtml("<!doctype html><html><body></body></html>")
     loop.exec()                               # the renderer process is up
     page.loadFinished.disconnect()
+    try:  # imported while the analyses run: after the print it cost 0.3 s on the way to the PDF
+        import pypdf  # noqa: F401
+    except ImportError:
+        pass
     line = sys.stdin.readline()
     if not line.strip():
         return 0
