@@ -488,3 +488,22 @@ def test_report_stiffness_section(tmp_path, capsys, monkeypatch):
         assert f'id="fig-{fid}"' in sec
     assert 'data-wb-figure="stiffness"' in html
     assert "<script>alert" not in html and "</script><script>alert" not in sec
+
+
+def test_bundled_materials_are_read_again_when_the_file_changes(tmp_path, monkeypatch):
+    """The materials table is kept between calls (a synthesis asks 140 times), but a changed
+    file wins, and a caller that adds to its copy does not change the next caller's."""
+    from workbench.robots import elastic
+
+    f = tmp_path / "materials.toml"
+    f.write_text('[materials.steel]\nE = 2.1e11\nG = 8.1e10\ndensity = 7850\n', encoding="utf-8")
+    monkeypatch.setattr(elastic, "MATERIALS_FILE", f)
+    monkeypatch.setattr(elastic, "_MATERIALS", {})
+    first = elastic.bundled_materials()
+    assert first["steel"].E == 2.1e11
+    first["mine"] = first["steel"]
+    assert set(elastic.bundled_materials()) == {"steel"}
+    f.write_text('[materials.steel]\nE = 2.05e11\nG = 8.1e10\ndensity = 7850\n'
+                 '[materials.alu]\nE = 7.0e10\nG = 2.6e10\ndensity = 2700\n', encoding="utf-8")
+    again = elastic.bundled_materials()
+    assert again["steel"].E == 2.05e11 and again["alu"].density == 2700.0
