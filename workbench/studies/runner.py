@@ -202,6 +202,82 @@ def save_arrays(path: Path, arrays: dict[str, np.ndarray]) -> None:
                 np.lib.format.write_array(fh, np.asarray(a), allow_pickle=False)
 
 
+class ArraysWriter:
+    """``arrays.npz`` written by a forked child while this process draws the report (deflating
+    26 MB takes 0.3 s of a core; the report's own work runs meanwhile); written here, at
+    :meth:`finish`, when this process may not fork (see :mod:`workbench.forking`).
+
+    :meth:`finish` waits for the file and raises :class:`OSError` with the child's one-line
+    reason when it could not be written; :meth:`abort` ends the child (a cancel, an error)."""
+
+    def __init__(self, path: Path, arrays: dict[str, np.ndarray]):
+        import os
+
+        from workbench import forking
+
+        self.path, self.arrays = path, arrays
+        self.t0 = time.perf_counter()
+        self.pid = None
+        if forking.cores() < 2 or not forking.can_fork():
+            return
+        r, w = os.pipe()
+        pid = os.fork()
+        if pid == 0:                                    # the child: write, say why not, exit
+            code = 0
+            try:
+                import gc
+
+                gc.disable()            # short-lived: no collection copies the parent's pages
+                os.close(r)
+                forking.worker_init()
+                save_arrays(path, arrays)
+            except BaseException as exc:               # noqa: BLE001 - reported to the parent
+                code = 1
+                try:
+                    os.write(w, f"{type(exc).__name__}: {exc}".encode("utf-8", "replace")[:2000])
+                except OSError:
+                    pass
+            os._exit(code)                              # no atexit handlers, no stdio flush
+        os.close(w)
+        self.pid, self._fd = pid, r
+
+    def finish(self) -> float:
+        """Wait for the file; returns the seconds since the writing started."""
+        import os
+
+        if self.pid is None:
+            save_arrays(self.path, self.arrays)
+            return time.perf_counter() - self.t0
+        chunks = []
+        while True:
+            b = os.read(self._fd, 4096)
+            if not b:
+                break
+            chunks.append(b)
+        os.close(self._fd)
+        _, status = os.waitpid(self.pid, 0)
+        self.pid = None
+        if status != 0:
+            why = b"".join(chunks).decode("utf-8", "replace") or f"wait status {status}"
+            raise OSError(f"{self.path.name} not written: {why}")
+        return time.perf_counter() - self.t0
+
+    def abort(self) -> None:
+        """End the child, if it still runs (no-op otherwise)."""
+        import os
+        import signal
+
+        if self.pid is None:
+            return
+        try:
+            os.kill(self.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        os.waitpid(self.pid, 0)
+        os.close(self._fd)
+        self.pid = None
+
+
 def start_pdf_engine(formats):
     """The PDF child, started now so that Qt and Chromium are up when the report is written;
     None when no PDF is asked for or the engine is missing (the report then says why)."""
@@ -502,6 +578,7 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
     if tmp.exists():
         shutil.rmtree(tmp)
     timings: dict[str, float] = {}
+    writer = None
     if pdf_engine is not None and "pdf" not in formats:
         pdf_engine.close()
         pdf_engine = None
@@ -561,13 +638,14 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
         # the arrays are deflated while the PDF prints, when a core is free
         result = StudyResult.from_document(tmp, json.loads(text), arrays)
         timings["summary"] = time.perf_counter() - t0
+        # deflated by a child while the report is drawn (the figure pool forks after it: a
+        # child process, unlike a thread, leaves this process safe to fork)
+        writer = ArraysWriter(tmp / "arrays.npz", arrays)
         saved = []
 
         def save():
             if not saved:
-                t1 = time.perf_counter()
-                save_arrays(tmp / "arrays.npz", arrays)
-                saved.append(time.perf_counter() - t1)
+                saved.append(writer.finish())
 
         state["step"] += 1
         reports, messages = {}, []
@@ -591,6 +669,8 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
         fileio.normalise_permissions(tmp)
         fileio.commit_folder(tmp, out_dir, cancel)
     except BaseException:
+        if writer is not None:
+            writer.abort()
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     finally:
