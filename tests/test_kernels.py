@@ -536,6 +536,32 @@ def test_large_batches_take_the_parallel_kernels_with_the_same_answers(robot):
     np.testing.assert_array_equal(small, ik.filled(np.nan))
 
 
+def test_reachability_of_a_large_batch_is_the_serial_kernels_to_the_bit(robot):
+    """evaluate_reachable on PARALLEL_MIN points and more takes the parallel twin: the same
+    masks as the serial kernel batch by batch (the same point function, no fast-math) and as
+    the numpy layer away from the decisions' edges, for every mode (reach, 1/kappa, psi)."""
+    from workbench.analysis.workspace import evaluate_reachable
+
+    n = kernels.PARALLEL_MIN + 23
+    P = np.random.default_rng(5).uniform(-0.35, 0.35, (n, 3))
+    for thr, psi in ((None, None), (0.2, None), (None, (0.5, 2.0)), (0.1, (0.5, 2.0))):
+        big = evaluate_reachable(robot, P, thr, psi)
+        parts = [evaluate_reachable(robot, P[i:i + 999], thr, psi) for i in range(0, n, 999)]
+        if psi is None:
+            small = np.concatenate(parts)
+            got = big
+        else:
+            small = np.concatenate([p[1] for p in parts])
+            got = big[1]
+            np.testing.assert_array_equal(big[0], np.concatenate([p[0] for p in parts]))
+        np.testing.assert_array_equal(got, small)
+        assert 100 < np.count_nonzero(got) < n - 100          # both answers, many times
+        with kernels.disabled():
+            ref = evaluate_reachable(robot, P, thr, psi)
+        ref = ref if psi is None else ref[1]
+        assert np.count_nonzero(ref != got) <= 2, (thr, psi)   # at a threshold's edge only
+
+
 def test_status_determinants_from_the_kernels_are_the_numpy_formulas():
     """The drag's status takes det A and det B from the map kernels: on every bundled robot,
     at poses in and out of reach, the same masks and the numpy formulas' values to a few ulp

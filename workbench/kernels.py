@@ -763,8 +763,10 @@ def reachability(table, P, thr=None, psi=None):
     psi_ok = np.empty(n, bool)
     p0, p1 = psi if psi is not None else (0.0, np.inf)
     with _LOCK:
-        table.mod._k_reach(P, *table.args, float(thr or 0.0), float(p0), float(p1),
-                           _mode(thr, psi), reach, psi_ok)
+        # a drag's clamp asks for a few points at a time: threads only for many
+        kernel = table.mod._k_reach_par if n >= PARALLEL_MIN else table.mod._k_reach
+        kernel(P, *table.args, float(thr or 0.0), float(p0), float(p1), _mode(thr, psi),
+               reach, psi_ok)
     return reach, psi_ok
 
 
@@ -955,6 +957,7 @@ def compile_all(robot) -> float:
     singularity(table, P)
     singularity(table, big)
     reachability(table, P, 0.1, (0.5, 2.0))
+    reachability(table, big, 0.1, (0.5, 2.0))
     reachability_grid(table, [np.zeros(1)] * 3, None, (0.5, 2.0))
     measures(table, P, (0.5, 2.0))
     cube_measures(table, P)

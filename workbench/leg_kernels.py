@@ -388,6 +388,14 @@ def _reach_point(x, y, z, T, thr, psi0, psi1, mode):
 
 @njit(**_JIT)
 def _k_reach(P, T, thr, psi0, psi1, mode, reach, psi_ok):
+    for n in range(P.shape[0]):
+        a, b = _reach_point(P[n, 0], P[n, 1], P[n, 2], T, thr, psi0, psi1, mode)
+        reach[n] = a
+        psi_ok[n] = b
+
+
+@njit(parallel=True, **_JIT)
+def _k_reach_par(P, T, thr, psi0, psi1, mode, reach, psi_ok):
     for n in prange(P.shape[0]):
         a, b = _reach_point(P[n, 0], P[n, 1], P[n, 2], T, thr, psi0, psi1, mode)
         reach[n] = a
