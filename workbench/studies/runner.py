@@ -205,12 +205,13 @@ def save_arrays(path: Path, arrays: dict[str, np.ndarray]) -> None:
 class ArraysWriter:
     """``arrays.npz`` written by a forked child while this process draws the report (deflating
     26 MB takes 0.3 s of a core; the report's own work runs meanwhile); written here, at
-    :meth:`finish`, when this process may not fork (see :mod:`workbench.forking`).
+    :meth:`finish`, when ``fork`` is false or this process may not fork (see
+    :mod:`workbench.forking`).
 
     :meth:`finish` waits for the file and raises :class:`OSError` with the child's one-line
     reason when it could not be written; :meth:`abort` ends the child (a cancel, an error)."""
 
-    def __init__(self, path: Path, arrays: dict[str, np.ndarray]):
+    def __init__(self, path: Path, arrays: dict[str, np.ndarray], fork: bool = True):
         import os
 
         from workbench import forking
@@ -218,7 +219,7 @@ class ArraysWriter:
         self.path, self.arrays = path, arrays
         self.t0 = time.perf_counter()
         self.pid = None
-        if forking.cores() < 2 or not forking.can_fork():
+        if not fork or forking.cores() < 2 or not forking.can_fork():
             return
         r, w = os.pipe()
         pid = os.fork()
@@ -638,9 +639,10 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
         # the arrays are deflated while the PDF prints, when a core is free
         result = StudyResult.from_document(tmp, json.loads(text), arrays)
         timings["summary"] = time.perf_counter() - t0
-        # deflated by a child while the report is drawn (the figure pool forks after it: a
-        # child process, unlike a thread, leaves this process safe to fork)
-        writer = ArraysWriter(tmp / "arrays.npz", arrays)
+        # without a PDF: deflated by a child while the report is drawn (a child process,
+        # unlike a thread, leaves this process safe to fork the figure pool); with one, here
+        # while the PDF child prints (a third process then slowed the print by 0.1-0.4 s)
+        writer = ArraysWriter(tmp / "arrays.npz", arrays, fork="pdf" not in formats)
         saved = []
 
         def save():
