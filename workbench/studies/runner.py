@@ -639,10 +639,12 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
         # the arrays are deflated while the PDF prints, when a core is free
         result = StudyResult.from_document(tmp, json.loads(text), arrays)
         timings["summary"] = time.perf_counter() - t0
-        # without a PDF: deflated by a child while the report is drawn (a child process,
-        # unlike a thread, leaves this process safe to fork the figure pool); with one, here
-        # while the PDF child prints (a third process then slowed the print by 0.1-0.4 s)
-        writer = ArraysWriter(tmp / "arrays.npz", arrays, fork="pdf" not in formats)
+        # an HTML report alone: deflated by a child while it is drawn (a child process, unlike
+        # a thread, leaves this process safe to fork the figure pool); with a PDF, here while
+        # the PDF child prints (a third process then slowed the print by 0.1-0.4 s); without
+        # a report (a sweep's kept variants), here: nothing to overlap
+        writer = ArraysWriter(tmp / "arrays.npz", arrays,
+                              fork=bool(formats) and "pdf" not in formats)
         saved = []
 
         def save():
