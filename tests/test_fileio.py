@@ -69,7 +69,7 @@ arrays = {"a/workspace/grid": rng.standard_normal((64, 64, 32)),
           "a/maps/ok": rng.random((50, 50)) > 0.5, "b/trajectory/t": np.arange(7.0)}
 w = ArraysWriter(d / "arrays.npz", arrays)
 assert w.pid is not None, "not forked"
-assert w.finish() >= 0.0 and w.pid is None
+assert 0.0 < w.finish() < 60.0 and w.pid is None
 with np.load(d / "arrays.npz", allow_pickle=False) as z:
     assert sorted(z.files) == sorted(arrays)
     for k, a in arrays.items():

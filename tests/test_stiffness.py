@@ -498,7 +498,6 @@ def test_bundled_materials_are_read_again_when_the_file_changes(tmp_path, monkey
     f = tmp_path / "materials.toml"
     f.write_text('[materials.steel]\nE = 2.1e11\nG = 8.1e10\ndensity = 7850\n', encoding="utf-8")
     monkeypatch.setattr(elastic, "MATERIALS_FILE", f)
-    monkeypatch.setattr(elastic, "_MATERIALS", {})
     first = elastic.bundled_materials()
     assert first["steel"].E == 2.1e11
     first["mine"] = first["steel"]

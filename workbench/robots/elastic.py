@@ -38,6 +38,7 @@ Section constants (SI; ``a`` the link's body axis, ``b = (a+1) % 3``, ``c = (a+2
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Mapping
@@ -146,28 +147,25 @@ class ElasticDescription:
         return self.links[body]
 
 
-#: the parsed materials file, keyed on its modification time and size
-_MATERIALS: dict = {}
-
-
 def bundled_materials() -> dict:
     """The bundled materials table (``robots/materials/materials.toml``): name -> :class:`Material`
     (a new dict each call; the file is parsed again only when it changed: every link body with
     a material asks, 140 times in a synthesis that scales a robot 20 times)."""
     import os
-    import tomllib
 
     st = os.stat(MATERIALS_FILE)
-    key = (st.st_mtime_ns, st.st_size)
-    hit = _MATERIALS.get("table")
-    if hit is None or hit[0] != key:
-        with open(MATERIALS_FILE, "rb") as f:
-            data = tomllib.load(f)
-        hit = (key, {k: Material(k, float(v["E"]), float(v["G"]), float(v["density"]),
-                                 v.get("source", ""))
-                     for k, v in data["materials"].items()})
-        _MATERIALS["table"] = hit
-    return dict(hit[1])
+    return dict(_materials_table(str(MATERIALS_FILE), st.st_mtime_ns, st.st_size))
+
+
+@functools.lru_cache(maxsize=4)
+def _materials_table(path: str, mtime_ns: int, size: int) -> dict:
+    """The materials file at ``path`` parsed (keyed on its modification time and size)."""
+    import tomllib
+
+    with open(path, "rb") as f:
+        data = tomllib.load(f)
+    return {k: Material(k, float(v["E"]), float(v["G"]), float(v["density"]), v.get("source", ""))
+            for k, v in data["materials"].items()}
 
 
 def section_constants(section: str, dims: Mapping, axis: int):

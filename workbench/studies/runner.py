@@ -217,7 +217,6 @@ class ArraysWriter:
         from workbench import forking
 
         self.path, self.arrays = path, arrays
-        self.t0 = time.perf_counter()
         self.pid = None
         if not fork or forking.cores() < 2 or not forking.can_fork():
             return
@@ -231,24 +230,28 @@ class ArraysWriter:
                 gc.disable()            # short-lived: no collection copies the parent's pages
                 os.close(r)
                 forking.worker_init()
+                t0 = time.perf_counter()
                 save_arrays(path, arrays)
+                said = repr(time.perf_counter() - t0)  # the seconds it took
             except BaseException as exc:               # noqa: BLE001 - reported to the parent
                 code = 1
-                try:
-                    os.write(w, f"{type(exc).__name__}: {exc}".encode("utf-8", "replace")[:2000])
-                except OSError:
-                    pass
+                said = f"{type(exc).__name__}: {exc}"
+            try:
+                os.write(w, said.encode("utf-8", "replace")[:2000])
+            except OSError:
+                pass
             os._exit(code)                              # no atexit handlers, no stdio flush
         os.close(w)
         self.pid, self._fd = pid, r
 
     def finish(self) -> float:
-        """Wait for the file; returns the seconds since the writing started."""
+        """Wait for the file; returns the seconds its writing took."""
         import os
 
         if self.pid is None:
+            t0 = time.perf_counter()
             save_arrays(self.path, self.arrays)
-            return time.perf_counter() - self.t0
+            return time.perf_counter() - t0
         chunks = []
         while True:
             b = os.read(self._fd, 4096)
@@ -258,10 +261,10 @@ class ArraysWriter:
         os.close(self._fd)
         _, status = os.waitpid(self.pid, 0)
         self.pid = None
+        said = b"".join(chunks).decode("utf-8", "replace")
         if status != 0:
-            why = b"".join(chunks).decode("utf-8", "replace") or f"wait status {status}"
-            raise OSError(f"{self.path.name} not written: {why}")
-        return time.perf_counter() - self.t0
+            raise OSError(f"{self.path.name} not written: {said or f'wait status {status}'}")
+        return float(said)
 
     def abort(self) -> None:
         """End the child, if it still runs (no-op otherwise)."""
@@ -635,14 +638,13 @@ def run_study(study: Study | str | Path, out_dir: str | Path, progress: Progress
                "timings": {k: round(v, 6) for k, v in timings.items()}}
         text = json.dumps(doc, indent=1, allow_nan=False, ensure_ascii=False) + "\n"
         (tmp / "results.json").write_text(text, encoding="utf-8")
-        # the report is drawn from these results in memory (the document as it reads back);
-        # the arrays are deflated while the PDF prints, when a core is free
+        # the report is drawn from these results in memory (the document as it reads back).
+        # The arrays: for an HTML report alone, deflated by a child while it is drawn (a child
+        # process, unlike a thread, leaves this process safe to fork the figure pool); with a
+        # PDF, here while the PDF child prints (a third process slowed the print by 0.1-0.4 s);
+        # without a report (a sweep's kept variants), here: nothing to overlap
         result = StudyResult.from_document(tmp, json.loads(text), arrays)
         timings["summary"] = time.perf_counter() - t0
-        # an HTML report alone: deflated by a child while it is drawn (a child process, unlike
-        # a thread, leaves this process safe to fork the figure pool); with a PDF, here while
-        # the PDF child prints (a third process then slowed the print by 0.1-0.4 s); without
-        # a report (a sweep's kept variants), here: nothing to overlap
         writer = ArraysWriter(tmp / "arrays.npz", arrays,
                               fork=bool(formats) and "pdf" not in formats)
         saved = []
