@@ -192,6 +192,10 @@ def main(argv: list[str] | None = None) -> int:
 def _main(argv: list[str]) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.command != "new-study":     # every other command imports scipy
+        from workbench.startup import prepare_process
+
+        prepare_process()
     mod = importlib.import_module(args._module)
     try:
         return int(mod.run(args) or 0)

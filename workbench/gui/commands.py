@@ -98,7 +98,11 @@ def main(argv=None) -> int:
     first: no display or a missing study file is one line and exit 2, never a Qt abort)."""
     parser = argparse.ArgumentParser(prog="workbench-gui", description="The desktop workbench.")
     add_arguments(parser)
-    return run(parser.parse_args(argv))
+    args = parser.parse_args(argv)
+    from workbench.startup import prepare_process
+
+    prepare_process()
+    return run(args)
 
 
 if __name__ == "__main__":
