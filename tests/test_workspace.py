@@ -147,3 +147,55 @@ def test_mesh_volume_and_export(steinmetz, tmp_path):
     assert back.is_edge_manifold() and back.is_orientable()
     assert back.get_volume() == pytest.approx(geo.mesh_volume, rel=1e-12)
     assert len(o3d.io.read_point_cloud(str(tmp_path / "np_pts.ply")).points) == len(geo.points)
+
+
+def test_edge_ids_are_numpys_unique_of_the_edge_keys():
+    """The dense edge table of marching tetrahedra gives ``np.unique(a * n + b,
+    return_inverse=True)``, and so does its sorting fallback (grids too large for the table)."""
+    from workbench.analysis import geometry3d as g
+
+    rng = np.random.default_rng(3)
+    for shape in [(3, 4, 5), (12, 9, 17), (42, 42, 42)]:
+        n = int(np.prod(shape))
+        strides = np.array([shape[1] * shape[2], shape[2], 1])
+        # random tet edges: a node and one of the cell corner offsets, both inside the grid
+        ijk = rng.integers(0, np.array(shape) - 1, (5000, 3))
+        c1, c2 = g._CORNERS[rng.integers(0, 8, 5000)], g._CORNERS[rng.integers(0, 8, 5000)]
+        keep = np.any(c1 != c2, axis=1)
+        a, b = (ijk + c1)[keep] @ strides, (ijk + c2)[keep] @ strides
+        uk, inv = np.unique(a.astype(np.int64) * n + b, return_inverse=True)
+        for limit in (g._DENSE_EDGE_KEYS, 0):
+            old, g._DENSE_EDGE_KEYS = g._DENSE_EDGE_KEYS, limit
+            try:
+                a_id, b_id, index = g._edge_ids(a, b, shape)
+            finally:
+                g._DENSE_EDGE_KEYS = old
+            assert np.array_equal(a_id, uk // n) and np.array_equal(b_id, uk % n)
+            assert np.array_equal(index, inv)
+
+
+def test_stable_flag_order_is_numpys_stable_argsort():
+    from workbench.analysis import geometry3d as g
+
+    flags = np.array([[(p >> t) & 1 for t in range(4)] for p in range(16)], bool)
+    flags = np.concatenate([flags, np.random.default_rng(4).random((1000, 4)) > 0.5])
+    assert np.array_equal(g._stable_flag_order(flags), np.argsort(flags, axis=1, kind="stable"))
+
+
+def test_marching_tetrahedra_is_the_same_mesh_with_the_edge_table_or_the_sort(steinmetz):
+    """The mesh of a workspace, refined by bisection, with the dense edge table and with the
+    sort it replaces: the same vertices and triangles, in the same order (the same numpy
+    arithmetic on the same edges); and the mesh is closed."""
+    from workbench.analysis import geometry3d as g
+
+    robot, res = steinmetz
+    pred = lambda P: robot.within_limits(P)["igm"]    # noqa: E731
+    V, T = g.marching_tetrahedra(res.reachable, res.axes, pred, steps=6)
+    old, g._DENSE_EDGE_KEYS = g._DENSE_EDGE_KEYS, 0
+    try:
+        V2, T2 = g.marching_tetrahedra(res.reachable, res.axes, pred, steps=6)
+    finally:
+        g._DENSE_EDGE_KEYS = old
+    assert len(T) > 1000
+    assert np.array_equal(T, T2) and np.array_equal(V, V2)
+    assert mesh_is_closed(T)

@@ -50,6 +50,49 @@ def _kuhn_tets() -> np.ndarray:
 
 _TETS = _kuhn_tets()          # (6, 4) corner numbers
 
+#: ``_STABLE_ORDER[p]``: the stable argsort of the 4 flags whose bits make ``p`` (bit t: flag
+#: t), False first; rows of 4 flags are ordered by a lookup instead of a sort per row
+_STABLE_ORDER = np.array([np.argsort([(p >> t) & 1 for t in range(4)], kind="stable")
+                          for p in range(16)])
+_BITS = np.array([1, 2, 4, 8])
+
+#: largest dense table of edge keys (nodes x neighbour directions) :func:`_edge_ids` marks;
+#: beyond it the keys are sorted instead
+_DENSE_EDGE_KEYS = 1 << 25
+
+
+def _stable_flag_order(flags: np.ndarray) -> np.ndarray:
+    """``np.argsort(flags, axis=1, kind="stable")`` of an (M, 4) boolean array."""
+    return _STABLE_ORDER[flags @ _BITS]
+
+
+def _edge_ids(a: np.ndarray, b: np.ndarray, shape) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The distinct grid edges ``(a, b)`` (flat node ids of two corners of one cell), in the
+    order of ``a * n_nodes + b``, and the index of each given edge among them: what
+    ``np.unique(a * n_nodes + b, return_inverse=True)`` gives. ``b - a`` takes one of 14
+    values (the cell's corner offsets), so an edge is a node and a direction: a table of
+    ``n_nodes x 14`` flags replaces the sort (same order: the directions are numbered in
+    increasing offset)."""
+    n = int(np.prod(shape))
+    strides = np.array([shape[1] * shape[2], shape[2], 1])
+    corner = _CORNERS @ strides
+    offs = np.unique((corner[:, None] - corner[None, :]).ravel())
+    offs = offs[offs != 0]
+    k = len(offs)
+    d = b - a
+    code = np.searchsorted(offs, d)
+    if n * k > _DENSE_EDGE_KEYS:
+        uk, inv = np.unique(a.astype(np.int64) * n + b, return_inverse=True)
+        return uk // n, uk % n, inv.ravel()
+    dense = a.astype(np.int64) * k + code
+    mark = np.zeros(n * k, bool)
+    mark[dense] = True
+    used = np.flatnonzero(mark)                  # increasing: the order of the sort
+    rank = np.empty(n * k, np.int64)             # read only where marked
+    rank[used] = np.arange(len(used))
+    a_id = used // k
+    return a_id, a_id + offs[used % k], rank[dense]
+
 
 def _open3d():
     try:
@@ -89,16 +132,18 @@ def marching_tetrahedra(inside: np.ndarray, axes, predicate=None, steps: int = 1
         h = a[1] - a[0] if len(a) > 1 else 1.0
         ax.append(np.concatenate([[a[0] - h], a, [a[-1] + h]]))
     shape = np.array(F.shape)
-    # cells with mixed corners
-    c = np.stack([F[i:shape[0] - 1 + i, j:shape[1] - 1 + j, k:shape[2] - 1 + k]
-                  for i, j, k in _CORNERS], -1)          # (cx, cy, cz, 8)
-    mixed = c.any(-1) & ~c.all(-1)
+    # cells with mixed corners: between 1 and 7 of their 8 corners inside
+    count = np.zeros(tuple(shape - 1), np.uint8)
+    for i, j, k in _CORNERS:
+        count += F[i:shape[0] - 1 + i, j:shape[1] - 1 + j, k:shape[2] - 1 + k]
+    mixed = (count > 0) & (count < 8)
     cells = np.argwhere(mixed)                           # (C, 3)
     if not len(cells):
         return np.zeros((0, 3)), np.zeros((0, 3), int)
-    corner_ijk = cells[:, None, :] + _CORNERS[None]      # (C, 8, 3)
-    lin = np.ravel_multi_index(corner_ijk.reshape(-1, 3).T, F.shape).reshape(-1, 8)
-    val = c[mixed]                                       # (C, 8)
+    # flat node ids of each cell's corners, and their flags
+    lin = (np.ravel_multi_index(cells.T, F.shape)[:, None]
+           + _CORNERS @ np.array([F.shape[1] * F.shape[2], F.shape[2], 1]))   # (C, 8)
+    val = F.ravel()[lin]                                 # (C, 8)
     tv = lin[:, _TETS].reshape(-1, 4)                    # (C*6, 4) node ids
     ti = val[:, _TETS].reshape(-1, 4)                    # inside flags
     n_in = ti.sum(1)
@@ -117,7 +162,7 @@ def marching_tetrahedra(inside: np.ndarray, axes, predicate=None, steps: int = 1
             continue
         v, f = tv[m], ti[m]
         lone_flag = (cnt == 1)
-        order = np.argsort(f != lone_flag, axis=1, kind="stable")   # lone corner first
+        order = _stable_flag_order(f != lone_flag)                  # lone corner first
         vs = np.take_along_axis(v, order, 1)
         a = vs[:, :1]
         others = vs[:, 1:]
@@ -129,7 +174,7 @@ def marching_tetrahedra(inside: np.ndarray, axes, predicate=None, steps: int = 1
     m = n_in == 2
     if m.any():
         v, f = tv[m], ti[m]
-        order = np.argsort(~f, axis=1, kind="stable")     # inside corners first
+        order = _stable_flag_order(~f)                    # inside corners first
         vs = np.take_along_axis(v, order, 1)
         i0, i1, o0, o1 = vs[:, 0], vs[:, 1], vs[:, 2], vs[:, 3]
         e00 = np.stack([i0, o0], 1)
@@ -139,10 +184,7 @@ def marching_tetrahedra(inside: np.ndarray, axes, predicate=None, steps: int = 1
         tris_edges.append(np.stack([e00, e01, e11], 1))
         tris_edges.append(np.stack([e00, e11, e10], 1))
     E = np.concatenate(tris_edges)                        # (T, 3, 2) (inside id, outside id)
-    keys = E[..., 0].astype(np.int64) * int(np.prod(F.shape)) + E[..., 1]
-    uk, inv = np.unique(keys.ravel(), return_inverse=True)
-    a_id = uk // int(np.prod(F.shape))
-    b_id = uk % int(np.prod(F.shape))
+    a_id, b_id, inv = _edge_ids(E[..., 0].ravel(), E[..., 1].ravel(), F.shape)
     Pa, Pb = pos(a_id), pos(b_id)
     if predicate is not None:
         lo, hi = Pa.copy(), Pb.copy()                     # lo inside, hi outside
