@@ -301,14 +301,18 @@ def _packed(a, dtype="<f4", keep_bits: int = 16) -> str:
     """An array for the page: float32 with ``keep_bits`` of the 23 mantissa bits (relative
     precision 2^-keep_bits), bytes shuffled (all first bytes, then all second bytes, ...),
     zlib-deflated, base64. ``interactive.js`` (``unpack``) reverses it with the browser's
-    DecompressionStream. ``dtype="u1"``: bytes as they are, deflated."""
+    DecompressionStream. ``dtype="u1"``: bytes as they are, deflated.
+
+    Deflate level 1: on the paper study's 14 map arrays (3.4 MB shuffled) it takes a third of
+    level 6's time (0.04 s against 0.13 s) for 11 % more bytes (1.08 MB against 0.96 MB, 1.7 %
+    of the page)."""
     a = np.ascontiguousarray(a, dtype=dtype)
     if a.dtype.kind == "f":
         u = a.view("<u4") & np.uint32((0xFFFFFFFF << (23 - keep_bits)) & 0xFFFFFFFF)
         raw = u.view("u1").reshape(-1, 4).T.tobytes()
     else:
         raw = a.tobytes()
-    return base64.b64encode(zlib.compress(raw, 6)).decode("ascii")
+    return base64.b64encode(zlib.compress(raw, 1)).decode("ascii")
 
 
 def _frame_indices(n: int, max_frames: int = MAX_FRAMES) -> np.ndarray:
