@@ -536,6 +536,27 @@ def test_large_batches_take_the_parallel_kernels_with_the_same_answers(robot):
     np.testing.assert_array_equal(small, ik.filled(np.nan))
 
 
+def test_chunked_public_calls_are_the_point_kernel_to_the_bit(robot):
+    """inverse_kinematics and inverse_jacobian run a leg at a time over chunks of points, the
+    leg's numbers held in registers (loops that vectorise); a point whose limit test is within
+    its band of a threshold is computed again by the point function. Their values and masks
+    are those of the point-by-point kernel (kernels.solve_ik: the same formulas per point,
+    without fast-math), to the bit, on poses at every decision edge, in one thread and on
+    every core, for a batch that ends inside a chunk."""
+    P = _poses(robot)
+    P = np.concatenate([P] * (kernels.PARALLEL_MIN // len(P) + 1))[:kernels.PARALLEL_MIN + 77]
+    q, J, ok, reach = kernels.solve_ik(robot, P)
+    assert reach.any() and (~reach).any() and (~ok).any()
+    for batch in (slice(0, 3001), slice(None)):          # the serial and the parallel kernel
+        ik, Ji = robot.inverse_kinematics(P[batch]), robot.inverse_jacobian(P[batch])
+        r, o = reach[batch], ok[batch]
+        np.testing.assert_array_equal(np.ma.getmaskarray(ik), np.repeat(~r[:, None], 3, 1))
+        np.testing.assert_array_equal(np.ma.getmaskarray(Ji),
+                                      np.broadcast_to(~o[:, None, None], Ji.shape))
+        np.testing.assert_array_equal(ik.data, np.where(r[:, None], q[batch], 0.0))
+        np.testing.assert_array_equal(Ji.data, np.where(o[:, None, None], J[batch], 0.0))
+
+
 def test_reachability_of_a_large_batch_is_the_serial_kernels_to_the_bit(robot):
     """evaluate_reachable on PARALLEL_MIN points and more takes the parallel twin: the same
     masks as the serial kernel batch by batch (the same point function, no fast-math) and as

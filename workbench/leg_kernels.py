@@ -34,6 +34,7 @@ import math
 
 import numpy as np
 from numba import njit, prange
+from numba.np.unsafe.ndarray import to_fixed_tuple
 
 _JIT = dict(cache=True, fastmath=False, error_model="numpy", nogil=True)
 _INLINE = dict(inline="always", fastmath=False, error_model="numpy", nogil=True)
@@ -42,6 +43,8 @@ _TWO_PI = 2 * np.pi
 # --- the table layout and the dispatch: defined by the generated text after this file ---------
 KIND, E0, D0, ST, NC, ACT, LIM, THR, KO, HOME, LV, NT = range(12)
 NCMAX = NPMAX = NKMAX = 0
+#: lengths of the tuples of a leg's constants and thresholds in the chunked loops (at least 1)
+NKT = NTH = 1
 
 
 def leg_point(kind, x, y, z, T, i, want_lim):    # replaced by the generated dispatch
@@ -141,19 +144,54 @@ def _leg_theta(theta_fn, x, y, z, T, i, th, n, off):
 
 
 @njit(**_INLINE)
+def _thresholds_of(ts, TH):
+    """:func:`_thresholds` against the leg's thresholds ``TH`` (a tuple: no loads in a loop)."""
+    fails = False
+    sure = True
+    for m in range(len(ts)):
+        t = ts[m]
+        tol = BAND * (1.0 + abs(t))
+        d1 = t - TH[2 * m]
+        d2 = TH[2 * m + 1] - t
+        s1 = abs(d1) > tol
+        s2 = abs(d2) > tol
+        fails = fails | (s1 & (d1 <= 0.0)) | (s2 & (d2 <= 0.0))
+        sure = sure & s1 & s2
+    return ~fails, sure
+
+
+@njit(**_INLINE)
 def _chunk_leg(row_fn, X, k, T, i, W, L):
     """Leg i over the points of a chunk (a loop without branches): its J_h^-1 row into
-    ``W[3 i: 3 i + 3]``, B_ii into ``W[9 + i]``, and into ``L[4 i: 4 i + 4]``: IGM real twice (the
-    layout of the point path), limits met where certain, uncertain (1.0 / 0.0)."""
+    ``W[3 i: 3 i + 3]``, B_ii into ``W[9 + i]``, q into ``W[15 + i]`` and into ``L[4 i: 4 i + 4]``:
+    IGM real twice (the layout of the point path), limits met where certain, uncertain
+    (1.0 / 0.0). The leg's numbers are read into scalars and tuples before the loop (the same
+    arithmetic as :func:`_leg_point`): loads from ``T`` inside it, which the compiler cannot
+    tell apart from the stores into ``W`` and ``L``, kept it from running on several points at
+    once (6x slower)."""
+    e0, e1, e2 = T[i, E0], T[i, E0 + 1], T[i, E0 + 2]
+    e3, e4, e5 = T[i, E0 + 3], T[i, E0 + 4], T[i, E0 + 5]
+    e6, e7, e8 = T[i, E0 + 6], T[i, E0 + 7], T[i, E0 + 8]
+    d0, d1, d2 = T[i, D0], T[i, D0 + 1], T[i, D0 + 2]
     slo, shi = T[i, ST], T[i, ST + 1]
-    K = T[i]
+    K = to_fixed_tuple(T[i, KO:KO + NKT], NKT)
+    TH = to_fixed_tuple(T[i, THR:THR + NTH], NTH)
     for j in range(k):
-        pe, pf, pg = _local(X[0, j], X[1, j], X[2, j], T, i)
-        ok, q, l0, l1, l2, b, ts = row_fn(pe, pf, pg, K, KO)
-        W[3 * i, j], W[3 * i + 1, j], W[3 * i + 2, j] = _world(T, i, l0, l1, l2)
+        # _local and _world with the leg's frame in scalars
+        xc = X[0, j] + d0
+        yc = X[1, j] + d1
+        zc = X[2, j] + d2
+        pe = xc * e0 + yc * e3 + zc * e6
+        pf = xc * e1 + yc * e4 + zc * e7
+        pg = xc * e2 + yc * e5 + zc * e8
+        ok, q, l0, l1, l2, b, ts = row_fn(pe, pf, pg, K, 0)
+        W[3 * i, j] = e0 * l0 + e1 * l1 + e2 * l2
+        W[3 * i + 1, j] = e3 * l0 + e4 * l1 + e5 * l2
+        W[3 * i + 2, j] = e6 * l0 + e7 * l1 + e8 * l2
         W[9 + i, j] = b
+        W[15 + i, j] = q
         cand = ok & (q >= slo) & (q <= shi)
-        passed, sure = _thresholds(ts, T, i)
+        passed, sure = _thresholds_of(ts, TH)
         L[4 * i, j] = 1.0 if ok else 0.0
         L[4 * i + 1, j] = 1.0 if ok else 0.0
         L[4 * i + 2, j] = 1.0 if (cand & passed) else 0.0
@@ -301,48 +339,6 @@ def _k_solve(P, T, q, J, ok_row, reach):
 
 
 @njit(**_JIT)
-def _masked_row(n, P, T, want_j, data, mask):
-    """One row of the masked-array payloads: q where reachable (want_j False) or J_h^-1 where
-    the IGM is real (want_j True); zeros and True in the mask elsewhere."""
-    r = _robot(P[n, 0], P[n, 1], P[n, 2], T, not want_j)
-    if want_j:
-        good = r[15]
-        if good:
-            data[n, 0, 0], data[n, 0, 1], data[n, 0, 2] = r[3], r[4], r[5]
-            data[n, 1, 0], data[n, 1, 1], data[n, 1, 2] = r[6], r[7], r[8]
-            data[n, 2, 0], data[n, 2, 1], data[n, 2, 2] = r[9], r[10], r[11]
-        else:
-            for a in range(3):
-                for b in range(3):
-                    data[n, a, b] = 0.0
-        for a in range(3):
-            for b in range(3):
-                mask[n, a, b] = not good
-    else:
-        good = r[15] and r[16] and r[17]
-        if good:
-            data[n, 0, 0], data[n, 1, 0], data[n, 2, 0] = r[0], r[1], r[2]
-        else:
-            data[n, 0, 0], data[n, 1, 0], data[n, 2, 0] = 0.0, 0.0, 0.0
-        for k in range(3):
-            mask[n, k, 0] = not good
-
-
-@njit(**_JIT)
-def _k_masked(P, T, want_j, data, mask):
-    """:func:`_masked_row` over every point, in this thread (small batches: a drag's poses)."""
-    for n in range(P.shape[0]):
-        _masked_row(n, P, T, want_j, data, mask)
-
-
-@njit(parallel=True, **_JIT)
-def _k_masked_par(P, T, want_j, data, mask):
-    """:func:`_masked_row` over every point, on every core (large batches)."""
-    for n in prange(P.shape[0]):
-        _masked_row(n, P, T, want_j, data, mask)
-
-
-@njit(**_JIT)
 def _theta_row(n, P, T, th, ok):
     """Leg coordinates of every leg at point ``n``: each leg's ``inverse`` (NaN where it is not
     real, as there), and whether all are real."""
@@ -415,11 +411,11 @@ def _k_reach_grid(ax, ay, az, T, thr, psi0, psi1, mode, reach, psi_ok):
 
 
 @njit(**_JIT)
-def _legs_chunk(P, lo, k, T, W, bo):
+def _legs_chunk(P, lo, k, T, W):
     """The legs of :func:`_robot` at the points ``lo .. lo + k`` of ``P``, a leg at a time over
-    the chunk (loops without branches), into W (rows 0-8: J_h^-1 row major, the identity where
-    the IGM is not real; 9-11: B_ii; 12: reachable, 13: IGM real, 14: every ``ik_row`` real) and
-    ``bo[3:6]`` (the legs' IGM masks).
+    the chunk (loops without branches), into W (:data:`CHUNK_ROWS` rows by point: 0-8 J_h^-1 row
+    major, the identity where the IGM is not real; 9-11: B_ii; 12: reachable, 13: IGM real, 14:
+    every ``ik_row`` real; 15-17: q; 18-20: each leg's IGM real).
 
     Where a limit test is within its band of a threshold (or its threshold is NaN: decided
     exactly), the point is marked and computed again by the point-by-point :func:`_robot`, so
@@ -437,7 +433,6 @@ def _legs_chunk(P, lo, k, T, W, bo):
         leg_chunk(int(T[i, KIND]), X, k, T, i, W, L)
     home = T[0, HOME]
     for j in range(k):
-        n = lo + j
         i0, i1, i2 = L[1, j] != 0.0, L[5, j] != 0.0, L[9, j] != 0.0
         igm = i0 & i1 & i2
         okr = (L[0, j] != 0.0) & (L[4, j] != 0.0) & (L[8, j] != 0.0)
@@ -454,9 +449,9 @@ def _legs_chunk(P, lo, k, T, W, bo):
         W[12, j] = 1.0 if (igm & okr & m) else 0.0
         W[13, j] = 1.0 if igm else 0.0
         W[14, j] = 1.0 if (igm & okr) else 0.0
-        bo[3, n] = i0
-        bo[4, n] = i1
-        bo[5, n] = i2
+        W[18, j] = 1.0 if i0 else 0.0
+        W[19, j] = 1.0 if i1 else 0.0
+        W[20, j] = 1.0 if i2 else 0.0
     for j in range(k):
         if L[3, j] != 0.0 or L[7, j] != 0.0 or L[11, j] != 0.0:
             n = lo + j
@@ -468,9 +463,61 @@ def _legs_chunk(P, lo, k, T, W, bo):
                 W[6, j], W[7, j], W[8, j] = r[9], r[10], r[11]
             W[9, j], W[10, j], W[11, j] = r[12], r[13], r[14]
             W[12, j] = 1.0 if (igm and r[16] and r[17]) else 0.0
+            W[15, j], W[16, j], W[17, j] = r[0], r[1], r[2]
 
 
+#: rows of the scratch array of :func:`_legs_chunk`
+CHUNK_ROWS = 21
+#: points per chunk of the chunked kernels (:func:`_k_measures`, :func:`_k_masked_chunks`)
 MEASURE_CHUNK = 128
+
+
+@njit(**_JIT)
+def _masked_chunk(P, lo, k, T, want_j, data, mask, W):
+    """The rows ``lo .. lo + k`` of the masked-array payloads of the public API, from
+    :func:`_legs_chunk`: q where reachable (``want_j`` False: IGM real, strokes and passive
+    joints within limits, the home assembly mode) or J_h^-1 where the IGM is real (``want_j``
+    True); zeros and True in the mask elsewhere. The values and masks are those of
+    :func:`_robot`, to the bit."""
+    _legs_chunk(P, lo, k, T, W)
+    if want_j:
+        for j in range(k):
+            n = lo + j
+            good = W[13, j] != 0.0
+            for a in range(3):
+                for b in range(3):
+                    data[n, a, b] = W[3 * a + b, j] if good else 0.0
+                    mask[n, a, b] = not good
+    else:
+        for j in range(k):
+            n = lo + j
+            good = W[12, j] != 0.0
+            for a in range(3):
+                data[n, a, 0] = W[15 + a, j] if good else 0.0
+                mask[n, a, 0] = not good
+
+
+@njit(**_JIT)
+def _k_masked_chunks(P, T, want_j, data, mask):
+    """:func:`_masked_chunk` over every point, in this thread."""
+    N = P.shape[0]
+    CH = MEASURE_CHUNK
+    W = np.empty((CHUNK_ROWS, CH))
+    for c in range((N + CH - 1) // CH):
+        lo = c * CH
+        _masked_chunk(P, lo, min(N, lo + CH) - lo, T, want_j, data, mask, W)
+
+
+@njit(parallel=True, **_JIT)
+def _k_masked_chunks_par(P, T, want_j, data, mask):
+    """:func:`_masked_chunk` over every point, on every core."""
+    N = P.shape[0]
+    CH = MEASURE_CHUNK
+    for c in prange((N + CH - 1) // CH):
+        lo = c * CH
+        W = np.empty((CHUNK_ROWS, CH))
+        _masked_chunk(P, lo, min(N, lo + CH) - lo, T, want_j, data, mask, W)
+
 
 
 @njit(parallel=True, **_JIT)
@@ -491,9 +538,9 @@ def _k_measures(P, T, psi0, psi1, fl, tr, bo):
     for c in prange((N + CH - 1) // CH):
         lo = c * CH
         k = min(N, lo + CH) - lo
-        W = np.empty((15, CH))       # J_h^-1 (the identity where no IGM), B_ii, reach, igm, all
+        W = np.empty((CHUNK_ROWS, CH))   # J_h^-1 (the identity where no IGM), B_ii, masks, q
         F = np.empty((6, CH))        # q, p, r, e2, det, cos(acos(r) / 3)
-        _legs_chunk(P, lo, k, T, W, bo)
+        _legs_chunk(P, lo, k, T, W)
         l0, l1, l2 = T[0, LV], T[1, LV], T[2, LV]      # the dimensionless J_h^-1's rows
         for j in range(k):
             igm = W[13, j] != 0.0                      # the identity where no IGM: unscaled
@@ -521,6 +568,9 @@ def _k_measures(P, T, psi0, psi1, fl, tr, bo):
             fl[4, n] = man if reach else nan
             bo[0, n] = reach
             bo[1, n] = igm
+            bo[3, n] = W[18, j] != 0.0
+            bo[4, n] = W[19, j] != 0.0
+            bo[5, n] = W[20, j] != 0.0
             bo[2, n] = reach and (pmin >= psi0) and (pmax <= psi1)
         for j in range(k):
             n = lo + j
