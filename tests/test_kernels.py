@@ -557,6 +557,41 @@ def test_chunked_public_calls_are_the_point_kernel_to_the_bit(robot):
         np.testing.assert_array_equal(Ji.data, np.where(o[:, None, None], J[batch], 0.0))
 
 
+def test_forward_kernel_against_the_numpy_path(robot):
+    """forward_arrays through the fused kernel (the closed form, the IGM at it, the polish and
+    the check in one pass per pose) and through the numpy path: the same poses kept (but
+    within rounding of a decision), the points equal to rounding as the conditioning amplifies
+    it (their dot products and 3 x 3 solves sum in another order: within 1e-14 m where
+    kappa(J_h) < 100), and every kept point gives back q through the IGM to the check's
+    1e-9 m; in one thread and on every core."""
+    rng = np.random.default_rng(5)
+    q, _, ok = robot.solve_ik(_poses(robot))
+    q = q[ok]
+    # reachable values, values near them, and values with no assembly
+    q = np.concatenate([q, q + rng.normal(0.0, 1e-3, q.shape), 3.0 * q])
+    q = rng.permutation(np.concatenate([q] * (kernels.PARALLEL_MIN // len(q) + 1)))
+    q = q[:kernels.PARALLEL_MIN + 33]
+
+    def numpy_path(Q):
+        with kernels.disabled():
+            return robot.forward_arrays(Q)
+
+    for batch in (slice(0, 4001), slice(None)):          # the serial and the parallel kernel
+        Q = q[batch]
+        P, ok = robot.forward_arrays(Q)
+        P0, ok0 = numpy_path(Q)
+        assert ok.any() and (~ok).any()
+        assert_decisions_agree(ok, ok0, Q, lambda X: numpy_path(X)[1])
+        assert np.isnan(P[~ok]).all()
+        both = ok & ok0
+        kappa = np.asarray(robot.condition_number(P0[both]))
+        well = kappa < 100.0
+        assert well.mean() > 0.5
+        assert np.abs(P[both][well] - P0[both][well]).max() <= 1e-14
+        qk, _, okk = robot.solve_ik(P[ok])
+        assert okk.all() and np.abs(qk - Q[ok]).max() < 1e-9
+
+
 def test_reachability_of_a_large_batch_is_the_serial_kernels_to_the_bit(robot):
     """evaluate_reachable on PARALLEL_MIN points and more takes the parallel twin: the same
     masks as the serial kernel batch by batch (the same point function, no fast-math) and as

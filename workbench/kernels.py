@@ -70,7 +70,7 @@ if "NUMBA_THREADING_LAYER" not in os.environ:
 
 __all__ = ["robot_table", "solve_ik", "masked_ik", "masked_inverse_jacobian", "reachability",
            "reachability_grid", "measures", "cube_measures", "singularity", "bisect_singular",
-           "bisect_line", "bisect_segments", "verified_sides", "chebyshev_nearest", "blocks", "nearest_cascade",
+           "bisect_line", "bisect_segments", "forward", "verified_sides", "chebyshev_nearest", "blocks", "nearest_cascade",
            "compile_all", "disabled", "enabled"]
 
 _LOCK = threading.RLock()
@@ -750,6 +750,31 @@ def masked_ik(robot, P):
 def masked_inverse_jacobian(robot, P):
     """:meth:`inverse_jacobian` of (N, 3) points in one pass (None: use the numpy path)."""
     return _masked(robot, P, True)
+
+
+def forward(robot, q, planes, spheres, sdir):
+    """:meth:`ParallelRobot._forward_polished` of (N, 3) actuator values in one pass, from the
+    legs' constraints at them (``ParallelRobot._fk_constraints``): ``(P, ok)``, or None when the
+    kernels do not cover the robot."""
+    table = robot_table(robot)
+    if table is None:
+        return None
+    q = _points(q)
+    n = len(q)
+    PL = np.empty((len(planes), n, 4))
+    for k, (normal, offset) in enumerate(planes):
+        PL[k, :, :3] = normal
+        PL[k, :, 3] = offset
+    SP = np.empty((len(spheres), n, 4))
+    for k, (centre, radius) in enumerate(spheres):
+        SP[k, :, :3] = centre
+        SP[k, :, 3] = radius
+    P = np.empty((n, 3))
+    ok = np.empty(n, bool)
+    with _LOCK:
+        kernel = table.mod._k_forward_par if n >= PARALLEL_MIN else table.mod._k_forward
+        kernel(q, PL, SP, np.asarray(sdir, dtype=np.float64), *table.args, P, ok)
+    return P, ok
 
 
 def _mode(thr, psi):

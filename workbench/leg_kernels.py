@@ -338,6 +338,175 @@ def _k_solve(P, T, q, J, ok_row, reach):
         reach[n] = r[15] and r[16] and r[17]
 
 
+# --- the forward geometric model -------------------------------------------------------------
+@njit(inline="always", **_JIT)
+def _max3(a, b, c):
+    """``numpy.max`` of three values: NaN if any is NaN."""
+    if a != a or b != b or c != c:
+        return np.nan
+    m = a if a > b else b
+    return m if m > c else c
+
+
+@njit(**_JIT)
+def _fk_closed(n, PL, SP, sdir, P):
+    """:meth:`ParallelRobot._forward` at pose ``n``: the platform point into ``P[n]`` (0 where
+    there is none) from the legs' constraints at that pose, planes ``PL[k, n] = (normal,
+    offset)`` and spheres ``SP[k, n] = (centre, radius)``; returns whether it exists. The same
+    arithmetic as the numpy path (to rounding: its dot products and 3 x 3 solve may sum in
+    another order)."""
+    if SP.shape[0] == 0:                       # three planes: one linear solve
+        a, b, c = PL[0, n, 0], PL[0, n, 1], PL[0, n, 2]
+        d, e, f = PL[1, n, 0], PL[1, n, 1], PL[1, n, 2]
+        g, h, i = PL[2, n, 0], PL[2, n, 1], PL[2, n, 2]
+        r0, r1, r2 = PL[0, n, 3], PL[1, n, 3], PL[2, n, 3]
+        det = _det3(a, b, c, d, e, f, g, h, i)
+        if not abs(det) > 1e-12:
+            P[n, 0], P[n, 1], P[n, 2] = 0.0, 0.0, 0.0
+            return False
+        P[n, 0] = ((e * i - f * h) * r0 + (c * h - b * i) * r1 + (b * f - c * e) * r2) / det
+        P[n, 1] = ((f * g - d * i) * r0 + (a * i - c * g) * r1 + (c * d - a * f) * r2) / det
+        P[n, 2] = ((d * h - e * g) * r0 + (b * g - a * h) * r1 + (a * e - b * d) * r2) / det
+        return True
+    m0, m1, m2, rr = SP[0, n, 0], SP[0, n, 1], SP[0, n, 2], SP[0, n, 3]
+    mm1 = m0 * m0 + m1 * m1 + m2 * m2
+    # the two linear equations u . P = bu, w . P = bw: the planes, then each other sphere
+    # minus the first (three legs: two equations)
+    u0 = u1 = u2 = w0 = w1 = w2 = bu = bw = 0.0
+    row = 0
+    for k in range(PL.shape[0] + SP.shape[0] - 1):
+        if k < PL.shape[0]:
+            a0, a1, a2, rhs = PL[k, n, 0], PL[k, n, 1], PL[k, n, 2], PL[k, n, 3]
+        else:
+            s = k - PL.shape[0] + 1
+            c0, c1, c2, rk = SP[s, n, 0], SP[s, n, 1], SP[s, n, 2], SP[s, n, 3]
+            a0, a1, a2 = 2.0 * (c0 - m0), 2.0 * (c1 - m1), 2.0 * (c2 - m2)
+            rhs = rr * rr - rk * rk + (c0 * c0 + c1 * c1 + c2 * c2) - mm1
+        if row == 0:
+            u0, u1, u2, bu = a0, a1, a2, rhs
+        else:
+            w0, w1, w2, bw = a0, a1, a2, rhs
+        row += 1
+    n0 = u1 * w2 - u2 * w1
+    n1 = u2 * w0 - u0 * w2
+    n2 = u0 * w1 - u1 * w0
+    nn = n0 * n0 + n1 * n1 + n2 * n2
+    ok = nn > 1e-24
+    if ok:
+        a00 = u0 * u0 + u1 * u1 + u2 * u2
+        a01 = u0 * w0 + u1 * w1 + u2 * w2
+        a11 = w0 * w0 + w1 * w1 + w2 * w2
+    else:
+        a00, a01, a11 = 1.0, 0.0, 1.0
+    det2 = a00 * a11 - a01 * a01
+    y0 = (a11 * bu - a01 * bw) / det2
+    y1 = (a00 * bw - a01 * bu) / det2
+    p0 = u0 * y0 + w0 * y1
+    p1 = u1 * y0 + w1 * y1
+    p2 = u2 * y0 + w2 * y1
+    t_mid = -(n0 * (p0 - m0) + n1 * (p1 - m1) + n2 * (p2 - m2)) / nn
+    q0 = p0 + t_mid * n0
+    q1 = p1 + t_mid * n1
+    q2 = p2 + t_mid * n2
+    e0, e1, e2 = q0 - m0, q1 - m1, q2 - m2
+    h2 = (rr * rr - (e0 * e0 + e1 * e1 + e2 * e2)) / nn
+    ok = ok and h2 >= 0.0
+    hh = math.sqrt(h2) if ok else 0.0
+    side = n0 * sdir[0] + n1 * sdir[1] + n2 * sdir[2]
+    sh = (-1.0 if side > 0.0 else 1.0) * hh
+    x, y, z = q0 + sh * n0, q1 + sh * n1, q2 + sh * n2
+    ok = ok and math.isfinite(x) and math.isfinite(y) and math.isfinite(z)
+    if ok:
+        P[n, 0], P[n, 1], P[n, 2] = x, y, z
+    else:
+        P[n, 0], P[n, 1], P[n, 2] = 0.0, 0.0, 0.0
+    return ok
+
+
+@njit(**_JIT)
+def _newton_polish(n, q, P, T, qc0, qc1, qc2, J, ok, okc):
+    """The Newton steps of :meth:`ParallelRobot._forward_polished` at pose ``n`` (at most two,
+    while the IGM residual is above rounding): ``P[n]`` moves; returns whether it is kept."""
+    eps8 = 8.0 * 2.220446049250313e-16
+    tiny = eps8 * _max3(1.0 + abs(q[n, 0]), 1.0 + abs(q[n, 1]), 1.0 + abs(q[n, 2]))
+    for _ in range(2):
+        good = ok and okc
+        a, b, c = (J[0], J[1], J[2]) if good else (1.0, 0.0, 0.0)
+        d, e, f = (J[3], J[4], J[5]) if good else (0.0, 1.0, 0.0)
+        g, h, i = (J[6], J[7], J[8]) if good else (0.0, 0.0, 1.0)
+        dq0 = q[n, 0] - qc0 if good else 0.0
+        dq1 = q[n, 1] - qc1 if good else 0.0
+        dq2 = q[n, 2] - qc2 if good else 0.0
+        # the step by the adjugate formula (workbench.robots.base._newton_step)
+        c00, c01, c02 = e * i - f * h, c * h - b * i, b * f - c * e
+        c10, c11, c12 = f * g - d * i, a * i - c * g, c * d - a * f
+        c20, c21, c22 = d * h - e * g, b * g - a * h, a * e - b * d
+        det = a * c00 + b * c10 + c * c20
+        s0 = (c00 * dq0 + c01 * dq1 + c02 * dq2) / det
+        s1 = (c10 * dq0 + c11 * dq1 + c12 * dq2) / det
+        s2 = (c20 * dq0 + c21 * dq1 + c22 * dq2) / det
+        P[n, 0] += s0 if (good and math.isfinite(s0)) else 0.0
+        P[n, 1] += s1 if (good and math.isfinite(s1)) else 0.0
+        P[n, 2] += s2 if (good and math.isfinite(s2)) else 0.0
+        r = _robot(P[n, 0], P[n, 1], P[n, 2], T, False)
+        qc0, qc1, qc2 = r[0], r[1], r[2]
+        J[0], J[1], J[2], J[3], J[4] = r[3], r[4], r[5], r[6], r[7]
+        J[5], J[6], J[7], J[8] = r[8], r[9], r[10], r[11]
+        okc = r[15]
+        res = _max3(abs(qc0 - q[n, 0]), abs(qc1 - q[n, 1]), abs(qc2 - q[n, 2]))
+        ok = ok and okc and res < 1e-9
+        if not (ok and not res <= tiny):
+            break
+    return ok
+
+
+@njit(**_JIT)
+def _forward_chunk(c, q, PL, SP, sdir, T, P, okP):
+    """Chunk ``c`` of :func:`_k_forward`."""
+    N = q.shape[0]
+    CH = MEASURE_CHUNK
+    eps8 = 8.0 * 2.220446049250313e-16
+    lo = c * CH
+    k = min(N, lo + CH) - lo
+    W = np.empty((CHUNK_ROWS, CH))
+    J = np.empty(9)
+    for j in range(k):
+        okP[lo + j] = _fk_closed(lo + j, PL, SP, sdir, P)
+    _legs_chunk(P, lo, k, T, W)
+    for j in range(k):
+        n = lo + j
+        okc = W[13, j] != 0.0
+        qc0, qc1, qc2 = W[15, j], W[16, j], W[17, j]
+        tiny = eps8 * _max3(1.0 + abs(q[n, 0]), 1.0 + abs(q[n, 1]), 1.0 + abs(q[n, 2]))
+        res = _max3(abs(qc0 - q[n, 0]), abs(qc1 - q[n, 1]), abs(qc2 - q[n, 2]))
+        done = res <= tiny
+        ok = okP[n] and (okc or not done)
+        if ok and not done:
+            for m in range(9):
+                J[m] = W[m, j]
+            ok = _newton_polish(n, q, P, T, qc0, qc1, qc2, J, ok, okc)
+        okP[n] = ok
+        if not ok:
+            P[n, 0], P[n, 1], P[n, 2] = np.nan, np.nan, np.nan
+
+
+@njit(**_JIT)
+def _k_forward(q, PL, SP, sdir, T, P, okP):
+    """:meth:`ParallelRobot._forward_polished` over every pose, in this thread: the closed form
+    (:func:`_fk_closed`), the IGM at it a leg at a time over chunks (:func:`_legs_chunk`: q and
+    J_h^-1 those of :func:`_robot` to the bit), a pose within rounding of its q done, the others
+    polished (:func:`_newton_polish`); ``P`` is NaN where no pose is kept."""
+    for c in range((q.shape[0] + MEASURE_CHUNK - 1) // MEASURE_CHUNK):
+        _forward_chunk(c, q, PL, SP, sdir, T, P, okP)
+
+
+@njit(parallel=True, **_JIT)
+def _k_forward_par(q, PL, SP, sdir, T, P, okP):
+    """:func:`_k_forward` on every core."""
+    for c in prange((q.shape[0] + MEASURE_CHUNK - 1) // MEASURE_CHUNK):
+        _forward_chunk(c, q, PL, SP, sdir, T, P, okP)
+
+
 @njit(**_JIT)
 def _theta_row(n, P, T, th, ok):
     """Leg coordinates of every leg at point ``n``: each leg's ``inverse`` (NaN where it is not

@@ -17,6 +17,9 @@ from __future__ import annotations
 import numpy as np
 
 from workbench import kernels as _kernels
+
+#: poses per call of the fused forward kernel (its constraint arrays stay a few MB)
+FORWARD_BLOCK = 1 << 16
 from workbench.robots.description import RobotDescription
 from workbench.robots.legs import Leg
 
@@ -474,17 +477,10 @@ class ParallelRobot:
         only (three planes): one linear solve. A leg type without a closed-form constraint
         makes the whole model fall back to a Newton solve from the reference pose P = 0.
         """
-        n = len(q)
-        planes, spheres, sdir = [], [], np.zeros(3)
-        for i, leg in enumerate(self.legs):
-            con = leg.fk_constraint(q[:, i])
-            if con is None:
-                return self._forward_newton(q)
-            if con[0] == "plane":
-                planes.append((np.broadcast_to(con[1], (n, 3)), con[2]))
-            else:
-                spheres.append((con[1], con[2]))
-                sdir = sdir + leg.e
+        cons = self._fk_constraints(q)
+        if cons is None:
+            return self._forward_newton(q)
+        planes, spheres, sdir = cons
         with np.errstate(divide="ignore", invalid="ignore"):
             if not spheres:
                 A = np.stack([p[0] for p in planes], 1)
@@ -525,6 +521,24 @@ class ParallelRobot:
         ok &= np.all(np.isfinite(P), axis=1)
         return np.where(ok[:, None], P, 0.0), ok
 
+    def _fk_constraints(self, q: np.ndarray):
+        """The legs' constraints at actuator values q (N, 3) (``Leg.fk_constraint``): planes
+        ``[(normal (N, 3), offset (N,))]``, spheres ``[(centre (N, 3), radius)]`` and the sum
+        of the sphere legs' rail directions (the side of the reference assembly mode); None
+        when a leg has no closed-form constraint."""
+        n = len(q)
+        planes, spheres, sdir = [], [], np.zeros(3)
+        for i, leg in enumerate(self.legs):
+            con = leg.fk_constraint(q[:, i])
+            if con is None:
+                return None
+            if con[0] == "plane":
+                planes.append((np.broadcast_to(con[1], (n, 3)), con[2]))
+            else:
+                spheres.append((con[1], con[2]))
+                sdir = sdir + leg.e
+        return planes, spheres, sdir
+
     def _forward_newton(self, q: np.ndarray, steps: int = 40):
         """Forward model by Newton's method on the IGM from the reference pose P = 0."""
         P = np.zeros((len(q), 3))
@@ -540,10 +554,12 @@ class ParallelRobot:
         """Forward geometric model in the reference assembly mode (:meth:`_forward`),
         Newton-polished; a pose is kept when the IGM at it gives back q (to 1e-9 m).
 
-        Computed in cache-sized chunks (:data:`workbench.linalg3.CHUNK` poses): the closed
-        form's temporaries stay in cache, the IGM of the polish and of the check comes from the
-        fused kernels when they cover the robot, and each Newton step solves its 3 x 3 system by
-        the adjugate formula.
+        Where the fused kernels cover the robot, the legs' constraints are evaluated here
+        (:meth:`_fk_constraints`, blocks of :data:`FORWARD_BLOCK` poses) and the rest runs in
+        one pass per pose on every core (:func:`workbench.kernels.forward`: the closed form,
+        the IGM, the polish and the check, the same steps as here). Otherwise in cache-sized
+        chunks (:data:`workbench.linalg3.CHUNK` poses): the closed form's temporaries stay in
+        cache, and each Newton step solves its 3 x 3 system by the adjugate formula.
 
         Returns
         -------
@@ -556,9 +572,13 @@ class ParallelRobot:
         n = len(q)
         P = np.empty((n, 3))
         ok = np.empty(n, bool)
-        for s in range(0, n, CHUNK):
-            sl = slice(s, min(n, s + CHUNK))
-            P[sl], ok[sl] = self._forward_polished(q[sl])
+        fused = _kernels.robot_table(self) is not None and len(self.legs) == 3
+        step = FORWARD_BLOCK if fused else CHUNK
+        for s in range(0, n, step):
+            sl = slice(s, min(n, s + step))
+            cons = self._fk_constraints(q[sl]) if fused else None
+            out = None if cons is None else _kernels.forward(self, q[sl], *cons)
+            P[sl], ok[sl] = self._forward_polished(q[sl]) if out is None else out
         return P, ok
 
     def _igm(self, P):
