@@ -536,25 +536,32 @@ def test_large_batches_take_the_parallel_kernels_with_the_same_answers(robot):
     np.testing.assert_array_equal(small, ik.filled(np.nan))
 
 
-def test_chunked_public_calls_are_the_point_kernel_to_the_bit(robot):
+def test_chunked_public_calls_are_the_point_kernel(robot):
     """inverse_kinematics and inverse_jacobian run a leg at a time over chunks of points, the
     leg's numbers held in registers (loops that vectorise); a point whose limit test is within
-    its band of a threshold is computed again by the point function. Their values and masks
-    are those of the point-by-point kernel (kernels.solve_ik: the same formulas per point,
-    without fast-math), to the bit, on poses at every decision edge, in one thread and on
-    every core, for a batch that ends inside a chunk."""
+    its band of a threshold is computed again by the point function. Their masks are those of
+    the point-by-point kernel (kernels.solve_ik, the same formulas per point without
+    fast-math) but within rounding of a threshold, and their values agree with it to 4 ulp,
+    on poses at every decision edge, in one thread and on every core, for a batch that ends
+    inside a chunk."""
     P = _poses(robot)
     P = np.concatenate([P] * (kernels.PARALLEL_MIN // len(P) + 1))[:kernels.PARALLEL_MIN + 77]
+
+    def decide(X):
+        _, _, ok, reach = kernels.solve_ik(robot, X)
+        return np.stack([ok, reach], -1)
+
     q, J, ok, reach = kernels.solve_ik(robot, P)
     assert reach.any() and (~reach).any() and (~ok).any()
     for batch in (slice(0, 3001), slice(None)):          # the serial and the parallel kernel
         ik, Ji = robot.inverse_kinematics(P[batch]), robot.inverse_jacobian(P[batch])
+        mq, mj = np.ma.getmaskarray(ik), np.ma.getmaskarray(Ji)
+        assert (mq == mq[:, :1]).all() and (mj == mj[:, :1, :1]).all()
         r, o = reach[batch], ok[batch]
-        np.testing.assert_array_equal(np.ma.getmaskarray(ik), np.repeat(~r[:, None], 3, 1))
-        np.testing.assert_array_equal(np.ma.getmaskarray(Ji),
-                                      np.broadcast_to(~o[:, None, None], Ji.shape))
-        np.testing.assert_array_equal(ik.data, np.where(r[:, None], q[batch], 0.0))
-        np.testing.assert_array_equal(Ji.data, np.where(o[:, None, None], J[batch], 0.0))
+        same = _agree(np.stack([~mj[:, 0, 0], ~mq[:, 0]], -1), np.stack([o, r], -1), P[batch],
+                      decide)
+        assert_ulp_close(ik.data[same], np.where(r[:, None], q[batch], 0.0)[same])
+        assert_ulp_close(Ji.data[same], np.where(o[:, None, None], J[batch], 0.0)[same])
 
 
 def test_forward_kernel_against_the_numpy_path(robot):

@@ -493,8 +493,8 @@ def _forward_chunk(c, q, PL, SP, sdir, T, P, okP):
 @njit(**_JIT)
 def _k_forward(q, PL, SP, sdir, T, P, okP):
     """:meth:`ParallelRobot._forward_polished` over every pose, in this thread: the closed form
-    (:func:`_fk_closed`), the IGM at it a leg at a time over chunks (:func:`_legs_chunk`: q and
-    J_h^-1 those of :func:`_robot` to the bit), a pose within rounding of its q done, the others
+    (:func:`_fk_closed`), the IGM at it a leg at a time over chunks (:func:`_legs_chunk`: the
+    formulas of :func:`_robot`), a pose within rounding of its q done, the others
     polished (:func:`_newton_polish`); ``P`` is NaN where no pose is kept."""
     for c in range((q.shape[0] + MEASURE_CHUNK - 1) // MEASURE_CHUNK):
         _forward_chunk(c, q, PL, SP, sdir, T, P, okP)
@@ -646,8 +646,8 @@ def _masked_chunk(P, lo, k, T, want_j, data, mask, W):
     """The rows ``lo .. lo + k`` of the masked-array payloads of the public API, from
     :func:`_legs_chunk`: q where reachable (``want_j`` False: IGM real, strokes and passive
     joints within limits, the home assembly mode) or J_h^-1 where the IGM is real (``want_j``
-    True); zeros and True in the mask elsewhere. The values and masks are those of
-    :func:`_robot`, to the bit."""
+    True); zeros and True in the mask elsewhere. The formulas per point are those of
+    :func:`_robot` (tests/test_kernels.py: the same masks, values within 4 ulp)."""
     _legs_chunk(P, lo, k, T, W)
     if want_j:
         for j in range(k):
