@@ -17,11 +17,11 @@ from __future__ import annotations
 import numpy as np
 
 from workbench import kernels as _kernels
+from workbench.robots.description import RobotDescription
+from workbench.robots.legs import Leg
 
 #: poses per call of the fused forward kernel (its constraint arrays stay a few MB)
 FORWARD_BLOCK = 1 << 16
-from workbench.robots.description import RobotDescription
-from workbench.robots.legs import Leg
 
 
 def _mask_rows(a: np.ndarray, ok: np.ndarray) -> np.ma.MaskedArray:
