@@ -980,6 +980,8 @@ def compile_all(robot) -> float:
     masked_inverse_jacobian(robot, big)
     joint_coordinates(robot, P)
     joint_coordinates(robot, big)
+    robot.forward_arrays(P)                    # the forward kernel and its parallel twin
+    robot.forward_arrays(big)
     singularity(table, P)
     singularity(table, big)
     reachability(table, P, 0.1, (0.5, 2.0))
