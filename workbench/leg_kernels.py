@@ -461,18 +461,16 @@ def _newton_polish(n, q, P, T, qc0, qc1, qc2, J, ok, okc):
 
 
 @njit(**_JIT)
-def _forward_chunk(c, q, PL, SP, sdir, T, P, okP):
-    """Chunk ``c`` of :func:`_k_forward`."""
+def _forward_chunk(c, q, PL, SP, sdir, T, P, okP, W, X, L, J):
+    """Chunk ``c`` of :func:`_k_forward` (scratch: :func:`_scratch` and J, 9 values)."""
     N = q.shape[0]
     CH = MEASURE_CHUNK
     eps8 = 8.0 * 2.220446049250313e-16
     lo = c * CH
     k = min(N, lo + CH) - lo
-    W = np.empty((CHUNK_ROWS, CH))
-    J = np.empty(9)
     for j in range(k):
         okP[lo + j] = _fk_closed(lo + j, PL, SP, sdir, P)
-    _legs_chunk(P, lo, k, T, W)
+    _legs_chunk(P, lo, k, T, W, X, L)
     for j in range(k):
         n = lo + j
         okc = W[13, j] != 0.0
@@ -496,15 +494,21 @@ def _k_forward(q, PL, SP, sdir, T, P, okP):
     (:func:`_fk_closed`), the IGM at it a leg at a time over chunks (:func:`_legs_chunk`: the
     formulas of :func:`_robot`), a pose within rounding of its q done, the others
     polished (:func:`_newton_polish`); ``P`` is NaN where no pose is kept."""
+    W, X, L = _scratch()
+    J = np.empty(9)
     for c in range((q.shape[0] + MEASURE_CHUNK - 1) // MEASURE_CHUNK):
-        _forward_chunk(c, q, PL, SP, sdir, T, P, okP)
+        _forward_chunk(c, q, PL, SP, sdir, T, P, okP, W, X, L, J)
 
 
 @njit(parallel=True, **_JIT)
 def _k_forward_par(q, PL, SP, sdir, T, P, okP):
-    """:func:`_k_forward` on every core."""
-    for c in prange((q.shape[0] + MEASURE_CHUNK - 1) // MEASURE_CHUNK):
-        _forward_chunk(c, q, PL, SP, sdir, T, P, okP)
+    """:func:`_k_forward` on every core (:data:`BLOCK` chunks a task)."""
+    nch = (q.shape[0] + MEASURE_CHUNK - 1) // MEASURE_CHUNK
+    for b in prange((nch + BLOCK - 1) // BLOCK):
+        W, X, L = _scratch()
+        J = np.empty(9)
+        for c in range(b * BLOCK, min(nch, (b + 1) * BLOCK)):
+            _forward_chunk(c, q, PL, SP, sdir, T, P, okP, W, X, L, J)
 
 
 @njit(**_JIT)
@@ -580,7 +584,7 @@ def _k_reach_grid(ax, ay, az, T, thr, psi0, psi1, mode, reach, psi_ok):
 
 
 @njit(**_JIT)
-def _legs_chunk(P, lo, k, T, W):
+def _legs_chunk(P, lo, k, T, W, X, L):
     """The legs of :func:`_robot` at the points ``lo .. lo + k`` of ``P``, a leg at a time over
     the chunk (loops without branches), into W (:data:`CHUNK_ROWS` rows by point: 0-8 J_h^-1 row
     major, the identity where the IGM is not real; 9-11: B_ii; 12: reachable, 13: IGM real, 14:
@@ -588,16 +592,15 @@ def _legs_chunk(P, lo, k, T, W):
 
     Where a limit test is within its band of a threshold (or its threshold is NaN: decided
     exactly), the point is marked and computed again by the point-by-point :func:`_robot`, so
-    every value and mask is that of :func:`_robot` to the bit.
+    every value and mask is that of :func:`_robot` to the bit. ``X`` (3, chunk) and ``L``
+    (12, chunk) are scratch arrays (:func:`_scratch`), allocated once by the caller.
     """
-    X = np.empty((3, k))
     for j in range(k):
         X[0, j] = P[lo + j, 0]
         X[1, j] = P[lo + j, 1]
         X[2, j] = P[lo + j, 2]
     # per leg: ik_row real, inverse real, limits met where certain, uncertain (1.0 / 0.0); the
     # tests combine with & | ~, which numba types as logical on booleans (as numpy's bool_)
-    L = np.empty((12, k))
     for i in range(3):
         leg_chunk(int(T[i, KIND]), X, k, T, i, W, L)
     home = T[0, HOME]
@@ -611,10 +614,9 @@ def _legs_chunk(P, lo, k, T, W):
             dA = _det3(W[0, j] * b0, W[1, j] * b0, W[2, j] * b0, W[3, j] * b1, W[4, j] * b1,
                        W[5, j] * b1, W[6, j] * b2, W[7, j] * b2, W[8, j] * b2)
             m = m & (dA * home > 0.0)
-        if not igm:
-            W[0, j], W[1, j], W[2, j] = 1.0, 0.0, 0.0
-            W[3, j], W[4, j], W[5, j] = 0.0, 1.0, 0.0
-            W[6, j], W[7, j], W[8, j] = 0.0, 0.0, 1.0
+        # the identity where the IGM is not real, by selects (a loop without branches)
+        for a in range(9):
+            W[a, j] = W[a, j] if igm else (1.0 if a % 4 == 0 else 0.0)
         W[12, j] = 1.0 if (igm & okr & m) else 0.0
         W[13, j] = 1.0 if igm else 0.0
         W[14, j] = 1.0 if (igm & okr) else 0.0
@@ -639,16 +641,25 @@ def _legs_chunk(P, lo, k, T, W):
 CHUNK_ROWS = 21
 #: points per chunk of the chunked kernels (:func:`_k_measures`, :func:`_k_masked_chunks`)
 MEASURE_CHUNK = 128
+#: chunks per task of the parallel chunked kernels (their scratch is allocated once per task)
+BLOCK = 32
 
 
 @njit(**_JIT)
-def _masked_chunk(P, lo, k, T, want_j, data, mask, W):
+def _scratch():
+    """The scratch arrays of :func:`_legs_chunk` for one chunk: W, X, L."""
+    CH = MEASURE_CHUNK
+    return np.empty((CHUNK_ROWS, CH)), np.empty((3, CH)), np.empty((12, CH))
+
+
+@njit(**_JIT)
+def _masked_chunk(P, lo, k, T, want_j, data, mask, W, X, L):
     """The rows ``lo .. lo + k`` of the masked-array payloads of the public API, from
     :func:`_legs_chunk`: q where reachable (``want_j`` False: IGM real, strokes and passive
     joints within limits, the home assembly mode) or J_h^-1 where the IGM is real (``want_j``
     True); zeros and True in the mask elsewhere. The formulas per point are those of
     :func:`_robot` (tests/test_kernels.py: the same masks, values within 4 ulp)."""
-    _legs_chunk(P, lo, k, T, W)
+    _legs_chunk(P, lo, k, T, W, X, L)
     if want_j:
         for j in range(k):
             n = lo + j
@@ -671,21 +682,23 @@ def _k_masked_chunks(P, T, want_j, data, mask):
     """:func:`_masked_chunk` over every point, in this thread."""
     N = P.shape[0]
     CH = MEASURE_CHUNK
-    W = np.empty((CHUNK_ROWS, CH))
+    W, X, L = _scratch()
     for c in range((N + CH - 1) // CH):
         lo = c * CH
-        _masked_chunk(P, lo, min(N, lo + CH) - lo, T, want_j, data, mask, W)
+        _masked_chunk(P, lo, min(N, lo + CH) - lo, T, want_j, data, mask, W, X, L)
 
 
 @njit(parallel=True, **_JIT)
 def _k_masked_chunks_par(P, T, want_j, data, mask):
-    """:func:`_masked_chunk` over every point, on every core."""
+    """:func:`_masked_chunk` over every point, on every core (:data:`BLOCK` chunks a task)."""
     N = P.shape[0]
     CH = MEASURE_CHUNK
-    for c in prange((N + CH - 1) // CH):
-        lo = c * CH
-        W = np.empty((CHUNK_ROWS, CH))
-        _masked_chunk(P, lo, min(N, lo + CH) - lo, T, want_j, data, mask, W)
+    nch = (N + CH - 1) // CH
+    for b in prange((nch + BLOCK - 1) // BLOCK):
+        W, X, L = _scratch()
+        for c in range(b * BLOCK, min(nch, (b + 1) * BLOCK)):
+            lo = c * CH
+            _masked_chunk(P, lo, min(N, lo + CH) - lo, T, want_j, data, mask, W, X, L)
 
 
 
@@ -707,9 +720,9 @@ def _k_measures(P, T, psi0, psi1, fl, tr, bo):
     for c in prange((N + CH - 1) // CH):
         lo = c * CH
         k = min(N, lo + CH) - lo
-        W = np.empty((CHUNK_ROWS, CH))   # J_h^-1 (the identity where no IGM), B_ii, masks, q
+        W, X, L = _scratch()         # J_h^-1 (the identity where no IGM), B_ii, masks, q
         F = np.empty((6, CH))        # q, p, r, e2, det, cos(acos(r) / 3)
-        _legs_chunk(P, lo, k, T, W)
+        _legs_chunk(P, lo, k, T, W, X, L)
         l0, l1, l2 = T[0, LV], T[1, LV], T[2, LV]      # the dimensionless J_h^-1's rows
         for j in range(k):
             igm = W[13, j] != 0.0                      # the identity where no IGM: unscaled
