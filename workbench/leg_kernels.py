@@ -39,6 +39,7 @@ from numba.np.unsafe.ndarray import to_fixed_tuple
 _JIT = dict(cache=True, fastmath=False, error_model="numpy", nogil=True)
 _INLINE = dict(inline="always", fastmath=False, error_model="numpy", nogil=True)
 _TWO_PI = 2 * np.pi
+_EPS = float(np.finfo(np.float64).eps)
 
 # --- the table layout and the dispatch: defined by the generated text after this file ---------
 KIND, E0, D0, ST, NC, ACT, LIM, THR, KO, HOME, LV, NT = range(12)
@@ -65,35 +66,45 @@ BAND = 1e-12
 
 # --- one leg, generic over its type's functions ------------------------------------------------
 @njit(**_INLINE)
-def _local(x, y, z, T, i):
-    """Leg-frame components (e, f, g) of ``C - o = P + c - o`` for leg ``i`` (``Leg.local``)."""
-    xc = x + T[i, D0]
-    yc = y + T[i, D0 + 1]
-    zc = z + T[i, D0 + 2]
-    return (xc * T[i, E0] + yc * T[i, E0 + 3] + zc * T[i, E0 + 6],
-            xc * T[i, E0 + 1] + yc * T[i, E0 + 4] + zc * T[i, E0 + 7],
-            xc * T[i, E0 + 2] + yc * T[i, E0 + 5] + zc * T[i, E0 + 8])
+def _frame(T, i):
+    """Leg ``i``'s frame ``E`` (row major) and ``c - o``, as a tuple of 12 numbers (a loop over
+    points holds them in registers)."""
+    return (T[i, E0], T[i, E0 + 1], T[i, E0 + 2], T[i, E0 + 3], T[i, E0 + 4], T[i, E0 + 5],
+            T[i, E0 + 6], T[i, E0 + 7], T[i, E0 + 8], T[i, D0], T[i, D0 + 1], T[i, D0 + 2])
 
 
 @njit(**_INLINE)
-def _world(T, i, l0, l1, l2):
+def _local(x, y, z, F):
+    """Leg-frame components (e, f, g) of ``C - o = P + c - o`` (``Leg.local``); ``F`` the leg's
+    :func:`_frame`."""
+    xc = x + F[9]
+    yc = y + F[10]
+    zc = z + F[11]
+    return (xc * F[0] + yc * F[3] + zc * F[6],
+            xc * F[1] + yc * F[4] + zc * F[7],
+            xc * F[2] + yc * F[5] + zc * F[8])
+
+
+@njit(**_INLINE)
+def _world(F, l0, l1, l2):
     """The row ``E (l0, l1, l2)`` of J_h^-1 in world axes (``Leg.ik_row``)."""
-    return (T[i, E0] * l0 + T[i, E0 + 1] * l1 + T[i, E0 + 2] * l2,
-            T[i, E0 + 3] * l0 + T[i, E0 + 4] * l1 + T[i, E0 + 5] * l2,
-            T[i, E0 + 6] * l0 + T[i, E0 + 7] * l1 + T[i, E0 + 8] * l2)
+    return (F[0] * l0 + F[1] * l1 + F[2] * l2,
+            F[3] * l0 + F[4] * l1 + F[5] * l2,
+            F[6] * l0 + F[7] * l1 + F[8] * l2)
 
 
 @njit(**_INLINE)
-def _thresholds(ts, T, i):
-    """The monotone arguments against their thresholds: (no limit certainly broken, every test
-    certain). A test within BAND of its threshold (or against a NaN threshold) is uncertain."""
+def _thresholds(ts, TH):
+    """The monotone arguments against their thresholds ``TH`` (lo, hi per argument: the leg's
+    row from :data:`THR`, or a tuple of it): (no limit certainly broken, every test certain). A
+    test within BAND of its threshold (or against a NaN threshold) is uncertain."""
     fails = False
     sure = True
     for m in range(len(ts)):
         t = ts[m]
         tol = BAND * (1.0 + abs(t))
-        d1 = t - T[i, THR + 2 * m]
-        d2 = T[i, THR + 2 * m + 1] - t
+        d1 = t - TH[2 * m]
+        d2 = TH[2 * m + 1] - t
         s1 = abs(d1) > tol
         s2 = abs(d2) > tol
         fails = fails | (s1 & (d1 <= 0.0)) | (s2 & (d2 <= 0.0))
@@ -120,12 +131,13 @@ def _leg_point(row_fn, theta_fn, x, y, z, T, i, want_lim):
     limits are decided on the monotone arguments
     where clear of their thresholds, by the closed form itself elsewhere, so the mask is the
     numpy path's."""
-    pe, pf, pg = _local(x, y, z, T, i)
+    F = _frame(T, i)
+    pe, pf, pg = _local(x, y, z, F)
     ok, q, l0, l1, l2, b, ts = row_fn(pe, pf, pg, T[i], KO)
-    r0, r1, r2 = _world(T, i, l0, l1, l2)
+    r0, r1, r2 = _world(F, l0, l1, l2)
     lim_ok = False
     if want_lim and ok and q >= T[i, ST] and q <= T[i, ST + 1]:
-        passed, sure = _thresholds(ts, T, i)
+        passed, sure = _thresholds(ts, T[i, THR:])
         lim_ok = passed
         if passed and not sure:
             lim_ok = _exact(theta_fn, pe, pf, pg, T, i)
@@ -136,7 +148,7 @@ def _leg_point(row_fn, theta_fn, x, y, z, T, i, want_lim):
 def _leg_theta(theta_fn, x, y, z, T, i, th, n, off):
     """Leg i's coordinates at point n into ``th[n, off:]`` (NaN where not real, as
     ``Leg.inverse``); returns whether they are real."""
-    pe, pf, pg = _local(x, y, z, T, i)
+    pe, pf, pg = _local(x, y, z, _frame(T, i))
     ok, tt = theta_fn(pe, pf, pg, T[i], KO)
     for m in range(len(tt)):
         th[n, off + m] = tt[m] if ok else np.nan
@@ -144,54 +156,26 @@ def _leg_theta(theta_fn, x, y, z, T, i, th, n, off):
 
 
 @njit(**_INLINE)
-def _thresholds_of(ts, TH):
-    """:func:`_thresholds` against the leg's thresholds ``TH`` (a tuple: no loads in a loop)."""
-    fails = False
-    sure = True
-    for m in range(len(ts)):
-        t = ts[m]
-        tol = BAND * (1.0 + abs(t))
-        d1 = t - TH[2 * m]
-        d2 = TH[2 * m + 1] - t
-        s1 = abs(d1) > tol
-        s2 = abs(d2) > tol
-        fails = fails | (s1 & (d1 <= 0.0)) | (s2 & (d2 <= 0.0))
-        sure = sure & s1 & s2
-    return ~fails, sure
-
-
-@njit(**_INLINE)
 def _chunk_leg(row_fn, X, k, T, i, W, L):
     """Leg i over the points of a chunk (a loop without branches): its J_h^-1 row into
     ``W[3 i: 3 i + 3]``, B_ii into ``W[9 + i]``, q into ``W[15 + i]`` and into ``L[4 i: 4 i + 4]``:
     IGM real twice (the layout of the point path), limits met where certain, uncertain
-    (1.0 / 0.0). The leg's numbers are read into scalars and tuples before the loop (the same
-    arithmetic as :func:`_leg_point`): loads from ``T`` inside it, which the compiler cannot
-    tell apart from the stores into ``W`` and ``L``, kept it from running on several points at
-    once (6x slower)."""
-    e0, e1, e2 = T[i, E0], T[i, E0 + 1], T[i, E0 + 2]
-    e3, e4, e5 = T[i, E0 + 3], T[i, E0 + 4], T[i, E0 + 5]
-    e6, e7, e8 = T[i, E0 + 6], T[i, E0 + 7], T[i, E0 + 8]
-    d0, d1, d2 = T[i, D0], T[i, D0 + 1], T[i, D0 + 2]
+    (1.0 / 0.0). The leg's numbers are read into tuples before the loop (the arithmetic of
+    :func:`_leg_point`): loads from ``T`` inside it, which the compiler cannot tell apart from
+    the stores into ``W`` and ``L``, kept it from running on several points at once (6x
+    slower)."""
+    F = _frame(T, i)
     slo, shi = T[i, ST], T[i, ST + 1]
     K = to_fixed_tuple(T[i, KO:KO + NKT], NKT)
     TH = to_fixed_tuple(T[i, THR:THR + NTH], NTH)
     for j in range(k):
-        # _local and _world with the leg's frame in scalars
-        xc = X[0, j] + d0
-        yc = X[1, j] + d1
-        zc = X[2, j] + d2
-        pe = xc * e0 + yc * e3 + zc * e6
-        pf = xc * e1 + yc * e4 + zc * e7
-        pg = xc * e2 + yc * e5 + zc * e8
+        pe, pf, pg = _local(X[0, j], X[1, j], X[2, j], F)
         ok, q, l0, l1, l2, b, ts = row_fn(pe, pf, pg, K, 0)
-        W[3 * i, j] = e0 * l0 + e1 * l1 + e2 * l2
-        W[3 * i + 1, j] = e3 * l0 + e4 * l1 + e5 * l2
-        W[3 * i + 2, j] = e6 * l0 + e7 * l1 + e8 * l2
+        W[3 * i, j], W[3 * i + 1, j], W[3 * i + 2, j] = _world(F, l0, l1, l2)
         W[9 + i, j] = b
         W[15 + i, j] = q
         cand = ok & (q >= slo) & (q <= shi)
-        passed, sure = _thresholds_of(ts, TH)
+        passed, sure = _thresholds(ts, TH)
         L[4 * i, j] = 1.0 if ok else 0.0
         L[4 * i + 1, j] = 1.0 if ok else 0.0
         L[4 * i + 2, j] = 1.0 if (cand & passed) else 0.0
@@ -424,11 +408,10 @@ def _fk_closed(n, PL, SP, sdir, P):
 
 
 @njit(**_JIT)
-def _newton_polish(n, q, P, T, qc0, qc1, qc2, J, ok, okc):
+def _newton_polish(n, q, P, T, qc0, qc1, qc2, J, ok, okc, tiny):
     """The Newton steps of :meth:`ParallelRobot._forward_polished` at pose ``n`` (at most two,
-    while the IGM residual is above rounding): ``P[n]`` moves; returns whether it is kept."""
-    eps8 = 8.0 * 2.220446049250313e-16
-    tiny = eps8 * _max3(1.0 + abs(q[n, 0]), 1.0 + abs(q[n, 1]), 1.0 + abs(q[n, 2]))
+    while the IGM residual is above ``tiny``, rounding): ``P[n]`` moves; returns whether it is
+    kept."""
     for _ in range(2):
         good = ok and okc
         a, b, c = (J[0], J[1], J[2]) if good else (1.0, 0.0, 0.0)
@@ -465,7 +448,7 @@ def _forward_chunk(c, q, PL, SP, sdir, T, P, okP, W, X, L, J):
     """Chunk ``c`` of :func:`_k_forward` (scratch: :func:`_scratch` and J, 9 values)."""
     N = q.shape[0]
     CH = MEASURE_CHUNK
-    eps8 = 8.0 * 2.220446049250313e-16
+    eps8 = 8.0 * _EPS                  # 8 ulp of 1: a residual within rounding
     lo = c * CH
     k = min(N, lo + CH) - lo
     for j in range(k):
@@ -482,7 +465,7 @@ def _forward_chunk(c, q, PL, SP, sdir, T, P, okP, W, X, L, J):
         if ok and not done:
             for m in range(9):
                 J[m] = W[m, j]
-            ok = _newton_polish(n, q, P, T, qc0, qc1, qc2, J, ok, okc)
+            ok = _newton_polish(n, q, P, T, qc0, qc1, qc2, J, ok, okc, tiny)
         okP[n] = ok
         if not ok:
             P[n, 0], P[n, 1], P[n, 2] = np.nan, np.nan, np.nan
