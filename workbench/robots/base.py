@@ -572,7 +572,7 @@ class ParallelRobot:
         n = len(q)
         P = np.empty((n, 3))
         ok = np.empty(n, bool)
-        fused = _kernels.robot_table(self) is not None and len(self.legs) == 3
+        fused = _kernels.robot_table(self) is not None      # three legs the kernels cover
         step = FORWARD_BLOCK if fused else CHUNK
         for s in range(0, n, step):
             sl = slice(s, min(n, s + step))
